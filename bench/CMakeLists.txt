@@ -1,0 +1,7 @@
+# Benchmarks: each bench/*.cpp is build/<preset>/bin/lensroom-bench-<name>; they print time next
+# to error. ./lensroom bench NAME runs one.
+file(GLOB LENSROOM_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+foreach(src IN LISTS LENSROOM_BENCH_SOURCES)
+  get_filename_component(name ${src} NAME_WE)
+  lensroom_add_tool(bench-${name} ${src} LIBS lensroom_gl lensroom_core fmt::fmt)
+endforeach()

@@ -1,0 +1,15 @@
+# client: GLFW window, input, decoding. Depends on protocol only.
+file(GLOB LENSROOM_CLIENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+list(FILTER LENSROOM_CLIENT_SOURCES EXCLUDE REGEX "/main\\.cpp$")
+if(LENSROOM_CLIENT_SOURCES)
+  add_library(lensroom_client STATIC ${LENSROOM_CLIENT_SOURCES})
+  target_include_directories(lensroom_client PUBLIC ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(lensroom_client PUBLIC GL_GLEXT_PROTOTYPES)
+  target_link_libraries(lensroom_client
+    PUBLIC lensroom_protocol glfw OpenGL::OpenGL websockets_shared libjpeg-turbo::turbojpeg
+           Threads::Threads
+    PRIVATE lensroom_options)
+endif()
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
+  lensroom_add_tool(client main.cpp LIBS lensroom_client)
+endif()

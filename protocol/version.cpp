@@ -1,0 +1,7 @@
+#include "protocol/version.h"
+
+namespace lensroom::protocol {
+
+std::string_view projectVersion() { return LENSROOM_VERSION; }
+
+}  // namespace lensroom::protocol

@@ -1,0 +1,23 @@
+# Test tiers by file name: *_test.cpp is pure CPU, *_gltest.cpp needs an EGL context.
+# Each folder holds the tests of one part and links that part.
+add_library(lensroom_testsupport STATIC support/test_support.cpp)
+target_include_directories(lensroom_testsupport PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(lensroom_testsupport PUBLIC GTest::gtest PRIVATE lensroom_options)
+
+macro(lensroom_tests_in dir)
+  file(GLOB _srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*_test.cpp
+       ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*_gltest.cpp)
+  if(_srcs)
+    lensroom_add_tests(SOURCES ${_srcs} LIBS ${ARGN} LABELS ${dir})
+  endif()
+endmacro()
+
+lensroom_tests_in(protocol lensroom_protocol)
+lensroom_tests_in(core lensroom_core)
+lensroom_tests_in(gl lensroom_gl)
+if(TARGET lensroom_server)
+  lensroom_tests_in(server lensroom_server)
+endif()
+if(TARGET lensroom_client)
+  lensroom_tests_in(client lensroom_client)
+endif()
