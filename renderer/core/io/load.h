@@ -1,0 +1,46 @@
+#pragma once
+// Loading volumes from files: one entry point that picks the format from the path
+// (NIfTI .nii/.nii.gz, DICOM directory or DICOMDIR, NRRD .nrrd/.nhdr, image stacks, InVesalius .inv3).
+// Bad input is normal: every failure throws LoadError naming the file and what is wrong, and no
+// partial dataset is ever returned.
+#include <cstddef>
+#include <filesystem>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "renderer/core/volume.h"
+
+namespace lensroom {
+
+class LoadError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct LoadOptions {
+  // 4D files: which volume to load (default the first), or all of them.
+  int frame = 0;
+  bool allFrames = false;
+  // DICOM with several series: choose by SeriesInstanceUID or by index in the listing.
+  std::string seriesUid;
+  std::optional<int> seriesIndex;
+  // Image stacks carry no spacing: the caller gives it (mm).
+  std::optional<glm::dvec3> stackSpacing;
+  // A volume that would exceed this many bytes (as float samples) is refused before allocating.
+  std::size_t memoryBudgetBytes = std::size_t{4} << 30;
+};
+
+struct LoadedVolume {
+  std::vector<Volume> frames;           // one for 3D data; several for 4D with allFrames
+  std::string format;                   // "nifti", "dicom", "nrrd", "stack", "inv3"
+  std::vector<std::string> notes;       // what the loader decided ("4D file: loaded volume 0 of 20")
+  std::vector<std::string> series;      // DICOM: every series found (uid and description)
+};
+
+LoadedVolume loadVolume(const std::filesystem::path& path, const LoadOptions& options = {});
+
+}  // namespace lensroom
