@@ -87,7 +87,8 @@ std::vector<std::uint8_t> BrickGrid::classify(
 }
 
 std::vector<std::uint8_t> BrickGrid::classify(const OpacityTable& table) const {
-  return classify([&](float lo, float hi) { return table.maxOver(lo, hi) > 0.0f; });
+  // A brick of only NaN samples has lo > hi (NaNs are ignored by the min/max): nothing to show.
+  return classify([&](float lo, float hi) { return lo <= hi && table.maxOver(lo, hi) > 0.0f; });
 }
 
 }  // namespace lensroom

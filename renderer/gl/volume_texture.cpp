@@ -1,0 +1,145 @@
+#include "renderer/gl/volume_texture.h"
+
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+#include <vector>
+
+namespace lensroom::gl {
+namespace {
+
+// IEEE half round trip (round to nearest even), enough to decide exactness.
+std::uint16_t floatToHalf(float f) {
+  std::uint32_t x;
+  std::memcpy(&x, &f, 4);
+  const std::uint32_t sign = (x >> 16) & 0x8000u;
+  const int exp = static_cast<int>((x >> 23) & 0xffu) - 127 + 15;
+  std::uint32_t mant = x & 0x7fffffu;
+  if (((x >> 23) & 0xffu) == 0xffu) return static_cast<std::uint16_t>(sign | 0x7c00u | (mant ? 0x200u : 0u));
+  if (exp >= 31) return static_cast<std::uint16_t>(sign | 0x7c00u);
+  if (exp <= 0) {
+    if (exp < -10) return static_cast<std::uint16_t>(sign);
+    mant |= 0x800000u;
+    const int shift = 14 - exp;
+    std::uint32_t h = mant >> shift;
+    const std::uint32_t rem = mant & ((1u << shift) - 1u);
+    const std::uint32_t half = 1u << (shift - 1);
+    if (rem > half || (rem == half && (h & 1u))) ++h;
+    return static_cast<std::uint16_t>(sign | h);
+  }
+  std::uint32_t h = (static_cast<std::uint32_t>(exp) << 10) | (mant >> 13);
+  const std::uint32_t rem = mant & 0x1fffu;
+  if (rem > 0x1000u || (rem == 0x1000u && (h & 1u))) ++h;
+  return static_cast<std::uint16_t>(sign | h);
+}
+
+float halfToFloat(std::uint16_t h) {
+  const std::uint32_t sign = (h & 0x8000u) << 16;
+  const std::uint32_t exp = (h >> 10) & 0x1fu;
+  const std::uint32_t mant = h & 0x3ffu;
+  float f;
+  if (exp == 0) {
+    f = std::ldexp(static_cast<float>(mant), -24);
+  } else if (exp == 31) {
+    f = mant ? NAN : INFINITY;
+  } else {
+    f = std::ldexp(static_cast<float>(mant | 0x400u), static_cast<int>(exp) - 25);
+  }
+  std::uint32_t bits;
+  std::memcpy(&bits, &f, 4);
+  bits |= sign;
+  std::memcpy(&f, &bits, 4);
+  return f;
+}
+
+}  // namespace
+
+const char* volumeFormatName(VolumeFormat f) {
+  switch (f) {
+    case VolumeFormat::R8: return "R8";
+    case VolumeFormat::R16: return "R16";
+    case VolumeFormat::R16F: return "R16F";
+    case VolumeFormat::R32F: return "R32F";
+  }
+  return "?";
+}
+
+VolumeEncoding chooseEncoding(const Volume& volume) {
+  bool integral = true, halfExact = true, finite = true;
+  float lo = INFINITY, hi = -INFINITY;
+  for (float v : volume.voxels) {
+    if (!std::isfinite(v)) {
+      finite = false;
+      break;
+    }
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+    if (integral && v != std::floor(v)) integral = false;
+    if (halfExact && halfToFloat(floatToHalf(v)) != v) halfExact = false;
+  }
+  if (!finite || volume.voxels.empty()) return {VolumeFormat::R32F, 0.0f, 1.0f};
+  const double range = static_cast<double>(hi) - lo;
+  if (integral && range <= 255.0) return {VolumeFormat::R8, lo, 255.0f};
+  if (integral && range <= 65535.0) return {VolumeFormat::R16, lo, 65535.0f};
+  if (halfExact) return {VolumeFormat::R16F, 0.0f, 1.0f};
+  return {VolumeFormat::R32F, 0.0f, 1.0f};
+}
+
+VolumeTexture::VolumeTexture(const Volume& volume) : VolumeTexture(volume, chooseEncoding(volume)) {}
+
+VolumeTexture::VolumeTexture(const Volume& volume, const VolumeEncoding& encoding)
+    : encoding_(encoding), dims_(volume.dims) {
+  if (volume.voxels.size() != volume.voxelCount() || volume.voxelCount() == 0) {
+    throw std::invalid_argument("VolumeTexture: voxel count does not match dims");
+  }
+  texture_ = makeTexture(GL_TEXTURE_3D);
+  const GLuint t = texture_.id();
+  const std::size_t n = volume.voxelCount();
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  switch (encoding.format) {
+    case VolumeFormat::R8: {
+      std::vector<std::uint8_t> buf(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        buf[i] = static_cast<std::uint8_t>(std::lround(volume.voxels[i] - encoding.offset));
+      }
+      glTextureStorage3D(t, 1, GL_R8, dims_.x, dims_.y, dims_.z);
+      glTextureSubImage3D(t, 0, 0, 0, 0, dims_.x, dims_.y, dims_.z, GL_RED, GL_UNSIGNED_BYTE,
+                          buf.data());
+      bytes_ = n;
+      break;
+    }
+    case VolumeFormat::R16: {
+      std::vector<std::uint16_t> buf(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        buf[i] = static_cast<std::uint16_t>(std::lround(volume.voxels[i] - encoding.offset));
+      }
+      glTextureStorage3D(t, 1, GL_R16, dims_.x, dims_.y, dims_.z);
+      glTextureSubImage3D(t, 0, 0, 0, 0, dims_.x, dims_.y, dims_.z, GL_RED, GL_UNSIGNED_SHORT,
+                          buf.data());
+      bytes_ = 2 * n;
+      break;
+    }
+    case VolumeFormat::R16F: {
+      std::vector<std::uint16_t> buf(n);
+      for (std::size_t i = 0; i < n; ++i) buf[i] = floatToHalf(volume.voxels[i]);
+      glTextureStorage3D(t, 1, GL_R16F, dims_.x, dims_.y, dims_.z);
+      glTextureSubImage3D(t, 0, 0, 0, 0, dims_.x, dims_.y, dims_.z, GL_RED, GL_HALF_FLOAT,
+                          buf.data());
+      bytes_ = 2 * n;
+      break;
+    }
+    case VolumeFormat::R32F:
+      glTextureStorage3D(t, 1, GL_R32F, dims_.x, dims_.y, dims_.z);
+      glTextureSubImage3D(t, 0, 0, 0, 0, dims_.x, dims_.y, dims_.z, GL_RED, GL_FLOAT,
+                          volume.voxels.data());
+      bytes_ = 4 * n;
+      break;
+  }
+  glTextureParameteri(t, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+  glTextureParameteri(t, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  glTextureParameteri(t, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  glTextureParameteri(t, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+  glTextureParameteri(t, GL_TEXTURE_WRAP_R, GL_CLAMP_TO_EDGE);
+}
+
+}  // namespace lensroom::gl
