@@ -1,0 +1,156 @@
+#include "renderer/core/lens.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace lensroom {
+
+const char* solidShapeName(SolidShape s) {
+  switch (s) {
+    case SolidShape::Box: return "box";
+    case SolidShape::Cylinder: return "cylinder";
+    case SolidShape::Sphere: return "sphere";
+  }
+  return "box";
+}
+
+bool parseSolidShape(const std::string& name, SolidShape* out) {
+  for (SolidShape s : {SolidShape::Box, SolidShape::Cylinder, SolidShape::Sphere}) {
+    if (name == solidShapeName(s)) {
+      *out = s;
+      return true;
+    }
+  }
+  return false;
+}
+
+namespace {
+// The ray in the solid's unit frame: local / (size / 2). Same parameter t.
+Ray unitRay(const Solid& s, const Ray& r) {
+  const Ray local = transformRayAffine(s.pose.localFromWorld(), r);
+  const glm::dvec3 inv = 2.0 / s.size;
+  return {local.origin * inv, local.direction * inv};
+}
+
+// Roots of a t^2 + b t + c <= 0 as an interval (a > 0), numerically stable form.
+Interval quadraticInterval(double a, double b, double c) {
+  if (a <= 0.0) {
+    // Degenerate direction (cannot happen for a unit ray and finite size): inside iff c <= 0.
+    return c <= 0.0 ? Interval::all() : Interval{};
+  }
+  const double disc = b * b - 4.0 * a * c;
+  if (disc < 0.0) return {};
+  const double sq = std::sqrt(disc);
+  const double q = -0.5 * (b + std::copysign(sq, b));
+  double t0 = 0.0, t1 = 0.0;
+  if (q == 0.0) {
+    t0 = t1 = 0.0;  // b == 0 and disc == 0: c == 0, a tangent at t = 0
+  } else {
+    t0 = q / a;
+    t1 = c / q;
+  }
+  if (t0 > t1) std::swap(t0, t1);
+  return {t0, t1};
+}
+}  // namespace
+
+Interval intersectSolid(const Solid& s, const Ray& r) {
+  const Ray u = unitRay(s, r);
+  switch (s.shape) {
+    case SolidShape::Box:
+      return intersectAabb(u, glm::dvec3(-1.0), glm::dvec3(1.0));
+    case SolidShape::Sphere: {
+      const double a = glm::dot(u.direction, u.direction);
+      const double b = 2.0 * glm::dot(u.origin, u.direction);
+      const double c = glm::dot(u.origin, u.origin) - 1.0;
+      return quadraticInterval(a, b, c);
+    }
+    case SolidShape::Cylinder: {
+      const glm::dvec2 o(u.origin.x, u.origin.y), d(u.direction.x, u.direction.y);
+      Interval radial;
+      const double a = glm::dot(d, d);
+      const double c = glm::dot(o, o) - 1.0;
+      if (a == 0.0) {
+        radial = c <= 0.0 ? Interval::all() : Interval{};
+      } else {
+        radial = quadraticInterval(a, 2.0 * glm::dot(o, d), c);
+      }
+      Interval axial = Interval::all();
+      if (u.direction.z == 0.0) {
+        if (u.origin.z < -1.0 || u.origin.z > 1.0) return {};
+      } else {
+        double t0 = (-1.0 - u.origin.z) / u.direction.z, t1 = (1.0 - u.origin.z) / u.direction.z;
+        if (t0 > t1) std::swap(t0, t1);
+        axial = {t0, t1};
+      }
+      return intersect(radial, axial);
+    }
+  }
+  return {};
+}
+
+bool containsPoint(const Solid& s, const glm::dvec3& world) {
+  const glm::dvec3 p = transformPoint(s.pose.localFromWorld(), world) * (2.0 / s.size);
+  switch (s.shape) {
+    case SolidShape::Box:
+      return std::fabs(p.x) <= 1.0 && std::fabs(p.y) <= 1.0 && std::fabs(p.z) <= 1.0;
+    case SolidShape::Sphere:
+      return glm::dot(p, p) <= 1.0;
+    case SolidShape::Cylinder:
+      return p.x * p.x + p.y * p.y <= 1.0 && std::fabs(p.z) <= 1.0;
+  }
+  return false;
+}
+
+double halfExtentAlong(const Solid& s, const glm::dvec3& d) {
+  const glm::dvec3 h = s.size * 0.5;
+  const double dx = glm::dot(d, s.pose.axis(0)), dy = glm::dot(d, s.pose.axis(1)),
+               dz = glm::dot(d, s.pose.axis(2));
+  switch (s.shape) {
+    case SolidShape::Box:
+      return h.x * std::fabs(dx) + h.y * std::fabs(dy) + h.z * std::fabs(dz);
+    case SolidShape::Sphere:
+      return std::sqrt(h.x * h.x * dx * dx + h.y * h.y * dy * dy + h.z * h.z * dz * dz);
+    case SolidShape::Cylinder:
+      return std::sqrt(h.x * h.x * dx * dx + h.y * h.y * dy * dy) + h.z * std::fabs(dz);
+  }
+  return 0.0;
+}
+
+glm::dvec3 pointAtDepth(const Solid& s, double depthFraction) {
+  const double z = (depthFraction - 0.5) * s.size.z;
+  return s.pose.position + z * s.pose.axis(2);
+}
+
+bool DofLocks::any() const {
+  for (int i = 0; i < 3; ++i) {
+    if (translation[static_cast<std::size_t>(i)] || rotation[static_cast<std::size_t>(i)]) return true;
+  }
+  return false;
+}
+
+Pose applyLocks(const Pose& current, const Pose& requested, const DofLocks& locks) {
+  Pose out = requested;
+  for (int i = 0; i < 3; ++i) {
+    if (locks.translation[static_cast<std::size_t>(i)]) out.position[i] = current.position[i];
+  }
+  // Relative rotation in the current lens frame: delta = current^-1 * requested. For each locked
+  // local axis, remove delta's twist about it (swing-twist decomposition), in x, y, z order.
+  glm::dquat delta = glm::inverse(current.orientation) * requested.orientation;
+  for (int i = 0; i < 3; ++i) {
+    if (!locks.rotation[static_cast<std::size_t>(i)]) continue;
+    glm::dvec3 axis(0.0);
+    axis[i] = 1.0;
+    const glm::dvec3 v(delta.x, delta.y, delta.z);
+    const glm::dvec3 proj = glm::dot(v, axis) * axis;
+    glm::dquat twist(delta.w, proj.x, proj.y, proj.z);
+    const double n = glm::length(twist);
+    if (n < 1e-15) continue;  // a 180-degree swing: no twist to remove
+    twist = twist / n;
+    delta = delta * glm::inverse(twist);  // swing = delta * twist^-1
+  }
+  out.orientation = glm::normalize(current.orientation * delta);
+  return out;
+}
+
+}  // namespace lensroom

@@ -1,0 +1,138 @@
+#include "renderer/core/regions.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace lensroom {
+
+const char* regionName(Region r) {
+  switch (r) {
+    case Region::Context: return "context";
+    case Region::Trace: return "trace";
+    case Region::Sculpt: return "sculpt";
+    case Region::Focus: return "focus";
+  }
+  return "context";
+}
+
+bool parseRegion(const std::string& name, Region* out) {
+  for (Region r : {Region::Context, Region::Trace, Region::Sculpt, Region::Focus}) {
+    if (name == regionName(r)) {
+      *out = r;
+      return true;
+    }
+  }
+  return false;
+}
+
+const char* modeName(Mode m) {
+  switch (m) {
+    case Mode::Volume: return "volume";
+    case Mode::Slice: return "slice";
+    case Mode::Subvolume: return "subvolume";
+    case Mode::Hidden: return "hidden";
+  }
+  return "volume";
+}
+
+bool parseMode(const std::string& name, Mode* out) {
+  for (Mode m : {Mode::Volume, Mode::Slice, Mode::Subvolume, Mode::Hidden}) {
+    if (name == modeName(m)) {
+      *out = m;
+      return true;
+    }
+  }
+  return false;
+}
+
+double pointLineDistance(const glm::dvec3& p, const Ray& r) {
+  const glm::dvec3 d = glm::normalize(r.direction);
+  const glm::dvec3 v = p - r.origin;
+  return glm::length(v - glm::dot(v, d) * d);
+}
+
+double traceWeight(const TraceBlend& b, const Ray& ray, const glm::dvec3& lensCentre) {
+  double wDistance = 0.0;
+  if (b.distanceWeight) {
+    wDistance = std::clamp(pointLineDistance(lensCentre, ray) / b.distanceFalloffMm, 0.0, 1.0);
+  }
+  return std::clamp(b.wUser, 0.0, 1.0) * (1.0 - wDistance);
+}
+
+Region classifyPoint(const RegionGeometry& g, const glm::dvec3& p) {
+  if (g.focus && containsPoint(*g.focus, p)) return Region::Focus;
+  for (const auto& s : g.sculpt) {
+    if (containsPoint(s, p)) return Region::Sculpt;
+  }
+  for (const auto& s : g.trace) {
+    if (containsPoint(s, p)) return Region::Trace;
+  }
+  return Region::Context;
+}
+
+namespace {
+struct Event {
+  double t;
+  int delta;  // +1 entry, -1 exit
+  Region region;
+};
+}  // namespace
+
+std::vector<RegionSegment> segmentRay(const RegionGeometry& g, const Ray& r, double tMin,
+                                      double tMax) {
+  std::vector<RegionSegment> out;
+  if (!(tMin < tMax)) return out;
+  std::vector<Event> ev;
+  auto add = [&](const Solid& s, Region region) {
+    const Interval i = intersect(intersectSolid(s, r), Interval{tMin, tMax});
+    if (i.empty() || !(i.t0 < i.t1)) return;  // a tangent touch has no length
+    ev.push_back({i.t0, +1, region});
+    ev.push_back({i.t1, -1, region});
+  };
+  if (g.focus) add(*g.focus, Region::Focus);
+  for (const auto& s : g.sculpt) add(s, Region::Sculpt);
+  for (const auto& s : g.trace) add(s, Region::Trace);
+  // Entries before exits at equal t: touching solids form one region without a gap.
+  std::sort(ev.begin(), ev.end(), [](const Event& a, const Event& b) {
+    if (a.t != b.t) return a.t < b.t;
+    return a.delta > b.delta;
+  });
+
+  int count[4] = {0, 0, 0, 0};
+  const float c = g.sculpt.empty() ? 0.0f : 1.0f / static_cast<float>(g.sculpt.size());
+  float parity = 0.0f;
+  auto current = [&]() {
+    if (count[static_cast<int>(Region::Focus)] > 0) return Region::Focus;
+    const bool inSculpt = g.sculptMethod == SculptMethod::Exact
+                              ? count[static_cast<int>(Region::Sculpt)] > 0
+                              : parity > 0.0f;
+    if (inSculpt) return Region::Sculpt;
+    if (count[static_cast<int>(Region::Trace)] > 0) return Region::Trace;
+    return Region::Context;
+  };
+  auto emit = [&](double t0, double t1, Region region) {
+    if (!(t0 < t1)) return;
+    if (!out.empty() && out.back().region == region && out.back().t1 == t0) {
+      out.back().t1 = t1;
+    } else {
+      out.push_back({t0, t1, region});
+    }
+  };
+  double t = tMin;
+  std::size_t i = 0;
+  while (i < ev.size()) {
+    const double te = ev[i].t;
+    emit(t, te, current());
+    // Apply every event at this t.
+    while (i < ev.size() && ev[i].t == te) {
+      count[static_cast<int>(ev[i].region)] += ev[i].delta;
+      if (ev[i].region == Region::Sculpt) parity += ev[i].delta > 0 ? c : -c;
+      ++i;
+    }
+    t = std::max(t, te);
+  }
+  emit(t, tMax, current());
+  return out;
+}
+
+}  // namespace lensroom

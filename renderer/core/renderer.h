@@ -1,0 +1,88 @@
+#pragma once
+// The one renderer interface. Two implementations: the CPU reference (reference_renderer.h, the
+// ground truth) and the GL raycaster (renderer/gl), held against it pixel by pixel.
+//
+// What a frame means (every implementation follows this; the reference is its executable form):
+//  * Rays: camera.h pixelRay(): pixel centres, row 0 at the top, t in world mm from t = 0.
+//  * Regions along the ray: regions.h segmentRay() (exact intervals, precedence
+//    focus > sculpt > trace > context). The context segments are further limited to the context
+//    dataset's box (voxel extents [-0.5, dims - 0.5]) and the context clip solid; every region
+//    samples its own dataset only inside that dataset's box.
+//  * Step: `RenderSettings::step` is in voxels of the finest dataset of the scene
+//    (Scene::finestSpacingMm()); stepMm = step * finest spacing. Within each piece of ray where
+//    one assignment applies ([a, b] after all clipping), n = max(1, ceil((b - a) / stepMm)) samples
+//    are taken at a + (k + 0.5) (b - a) / n, k = 0..n-1: the actual step s = (b - a) / n <= stepMm,
+//    so every piece is integrated over exactly its length (a constant-density slab of thickness L
+//    gives exactly 1 - (1 - alpha)^(L / ref) at any step).
+//  * Sampling: world -> each dataset's voxel space (inverse of registration * worldFromVoxel);
+//    trilinear over voxel centres with indices clamped to the volume (labels: nearest).
+//  * Classification: TF in the data's units (transfer_function.h). Opacity correction:
+//    alpha' = 1 - (1 - alpha)^(s / Scene::opacityReferenceMm).
+//  * Shading (volume samples with alpha > 0 and Assignment::shading): gradient by central
+//    differences of the trilinear field at +-1 voxel along each voxel axis (g_v), world gradient
+//    g_w = transpose(inverse(M)) g_v with M the 3x3 linear part of world-from-voxel; normal
+//    N = -g_w / |g_w| (unshaded when |g_w| < 1e-9 per mm). Phong, two-sided:
+//    c' = c (ambient + diffuse sum_L |N.L|) + specular sum_L |N.H|^shininess (H = half vector of
+//    L and the direction to the eye, -ray direction), each light's colour multiplying its terms.
+//  * Compositing: front to back, premultiplied: C += (1 - A) a c; A += (1 - A) a. Slice samples are
+//    opaque (a = 1). Trace pieces: context and trace each composited over the piece, then blended
+//    (premultiplied RGBA) with w (regions.h TraceBlend) and composited into the ray.
+//  * Early termination when A >= RenderSettings::earlyTermination.
+//  * Output: opaque RGBA8, rgb = C + (1 - A) background, alpha 255; 8-bit value =
+//    round(clamp(x, 0, 1) * 255). Not gamma encoded (linear values are written as they are).
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "renderer/core/depth_tool.h"
+#include "renderer/core/image.h"
+#include "renderer/core/scene.h"
+
+namespace lensroom {
+
+// An immutable copy of everything a frame needs, taken at a frame boundary.
+struct FrameSnapshot {
+  std::shared_ptr<const Scene> scene;
+  std::string userId;          // whose view (lens, camera, regions)
+  TimeUs timeUs = 0;           // the session time the frame shows
+  Viewport viewport;           // image size before RenderSettings::resolutionScale
+};
+// A snapshot of `scene` for user `userId` at the scene's own clock reading and viewport.
+FrameSnapshot makeSnapshot(const Scene& scene, const std::string& userId);
+
+struct RenderSettings {
+  double step = 0.5;              // voxels of the finest dataset; > 0
+  double resolutionScale = 1.0;   // image = round(viewport * scale), at least 1x1
+  double earlyTermination = 0.999;  // stop a ray when its opacity reaches this (> 1: never)
+  bool shading = true;            // global switch (AND with each assignment's)
+  bool traceBlending = true;      // off: trace drawn with w = 1 (no context in the trace)
+  int threads = 0;                // 0: hardware concurrency
+  int tileSize = 16;              // pixels per tile side (work unit of the threads)
+};
+
+struct RenderStats {
+  std::int64_t samples = 0;       // volume and slice samples taken (gradient taps not counted)
+  double ms = 0.0;                // wall time of render()
+  int width = 0;
+  int height = 0;
+};
+
+struct RenderResult {
+  Image image;
+  RenderStats stats;
+  DepthToolNumbers depth;
+};
+
+class Renderer {
+ public:
+  virtual ~Renderer() = default;
+  virtual std::string name() const = 0;
+  // Throws std::invalid_argument for a snapshot that cannot be rendered (unknown user, missing
+  // dataset), never renders half a frame.
+  virtual RenderResult render(const FrameSnapshot& snapshot, const RenderSettings& settings) = 0;
+};
+
+// The depth-tool numbers for a snapshot (shared by every implementation).
+DepthToolNumbers depthToolFor(const FrameSnapshot& snapshot);
+
+}  // namespace lensroom

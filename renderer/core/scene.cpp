@@ -1,0 +1,109 @@
+#include "renderer/core/scene.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace lensroom {
+
+int Dataset::frameIndexAt(TimeUs t) const {
+  const int n = static_cast<int>(frames.size());
+  if (n <= 1 || t <= startUs) return 0;
+  // Integer arithmetic on the clock: frame k spans [k, k+1) / rate seconds after start.
+  const double f = std::floor(static_cast<double>(t - startUs) * frameRateHz / 1e6);
+  const auto k = static_cast<std::int64_t>(f);
+  if (loop) return static_cast<int>(k % n);
+  return static_cast<int>(std::min<std::int64_t>(k, n - 1));
+}
+
+const Volume& Dataset::frameAt(TimeUs t) const {
+  if (frames.empty()) throw std::invalid_argument("dataset \"" + id + "\" has no volume");
+  return *frames[static_cast<std::size_t>(frameIndexAt(t))];
+}
+
+const Dataset* Scene::findDataset(const std::string& id) const {
+  for (const auto& d : datasets) {
+    if (d.id == id) return &d;
+  }
+  return nullptr;
+}
+
+const TransferFunction* Scene::findTransferFunction(const std::string& id) const {
+  auto it = transferFunctions.find(id);
+  return it == transferFunctions.end() ? nullptr : &it->second;
+}
+
+const User* Scene::findUser(const std::string& id) const {
+  for (const auto& u : users) {
+    if (u.id == id) return &u;
+  }
+  return nullptr;
+}
+
+User* Scene::findUser(const std::string& id) {
+  for (auto& u : users) {
+    if (u.id == id) return &u;
+  }
+  return nullptr;
+}
+
+double Scene::finestSpacingMm() const {
+  double best = kInf;
+  for (const auto& d : datasets) {
+    for (const auto& f : d.frames) {
+      const glm::dmat3 m(d.registration * f->worldFromVoxel);
+      for (int a = 0; a < 3; ++a) best = std::min(best, glm::length(m[a]));
+    }
+  }
+  return std::isfinite(best) && best > 0.0 ? best : 1.0;
+}
+
+std::string Scene::validate() const {
+  if (users.empty()) return "scene has no user";
+  for (const auto& d : datasets) {
+    if (d.frames.empty()) return "dataset \"" + d.id + "\" has no volume";
+  }
+  for (const auto& u : users) {
+    for (Region r : {Region::Context, Region::Trace, Region::Sculpt, Region::Focus}) {
+      const Assignment& a = u.regions[r];
+      if (a.mode == Mode::Hidden) continue;
+      const std::string where = "user \"" + u.id + "\" region " + regionName(r);
+      if (findDataset(a.dataset) == nullptr) return where + ": unknown dataset \"" + a.dataset + "\"";
+      if (findTransferFunction(a.transferFunction) == nullptr) {
+        return where + ": unknown transfer function \"" + a.transferFunction + "\"";
+      }
+    }
+  }
+  return "";
+}
+
+RegionGeometry regionGeometryAt(const Scene& s, const User& u, TimeUs t) {
+  RegionGeometry g;
+  if (u.lens.enabled) g.focus = u.lens.solid;
+  for (const Pose& p : u.lensHistory.tracePoses(t)) {
+    Solid solid = u.lens.solid;
+    solid.pose = p;
+    g.trace.push_back(solid);
+  }
+  g.sculpt = s.sculpt.saved;
+  g.sculptMethod = s.sculpt.method;
+  return g;
+}
+
+RegionSet resolvedRegionsAt(const User& u, TimeUs t) {
+  RegionSet r = u.regions;
+  const auto cur = u.sliceHistory.current(t);
+  const auto sub = u.sliceHistory.subvolume(t);
+  if (!cur || !sub) return r;
+  for (auto& a : r.assignment) {
+    if (!a.subvolumeFromHistory) continue;
+    a.sliceDepth = *cur;
+    a.subvolumeFront = sub->first;
+    a.subvolumeBack = sub->second;
+  }
+  // The context's frame is not the lens: its slice depth stays its own.
+  r[Region::Context] = u.regions[Region::Context];
+  return r;
+}
+
+}  // namespace lensroom

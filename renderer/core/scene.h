@@ -1,0 +1,106 @@
+#pragma once
+// The scene model: datasets, transfer functions, lights, users (lens, camera, regions, time
+// state) and the session's sculpt region. Plain data; copying a Scene is cheap because volumes
+// are shared, immutable (shared_ptr<const Volume>).
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "renderer/core/camera.h"
+#include "renderer/core/lens.h"
+#include "renderer/core/regions.h"
+#include "renderer/core/time.h"
+#include "renderer/core/transfer_function.h"
+#include "renderer/core/volume.h"
+
+namespace lensroom {
+
+// A dataset: one volume, or a time series (4D) that plays on the session clock.
+// Frame shown at time t: floor((t - startUs) * frameRateHz / 1e6), wrapped modulo the frame
+// count when `loop`, else clamped to [0, n-1]; t before startUs shows frame 0.
+struct Dataset {
+  std::string id;
+  std::string path;                 // as written in the scene file (for saving)
+  std::vector<std::shared_ptr<const Volume>> frames;
+  glm::dmat4 registration{1.0};     // applied after the file's worldFromVoxel (world <- file world)
+  double frameRateHz = 1.0;
+  TimeUs startUs = 0;
+  bool loop = true;
+  bool allFrames = false;           // file option: load every frame of a 4D file
+
+  int frameIndexAt(TimeUs t) const;
+  const Volume& frameAt(TimeUs t) const;
+  glm::dmat4 worldFromVoxel(TimeUs t) const { return registration * frameAt(t).worldFromVoxel; }
+};
+
+// Phong lighting; directions in VIEW space pointing towards the light (default: a headlight).
+struct Light {
+  glm::dvec3 directionView{0.0, 0.0, 1.0};
+  glm::dvec3 colour{1.0};
+  bool operator==(const Light&) const = default;
+};
+struct Lighting {
+  double ambient = 0.3;
+  double diffuse = 0.7;
+  double specular = 0.2;
+  double shininess = 16.0;
+  std::vector<Light> lights{Light{}};
+  bool operator==(const Lighting&) const = default;
+};
+
+struct Viewport {
+  int width = 256;
+  int height = 256;
+  bool operator==(const Viewport&) const = default;
+};
+
+struct User {
+  std::string id = "main";
+  std::string role = "radiologist";
+  Lens lens;
+  Camera camera;
+  Viewport viewport;
+  RegionSet regions;
+  SliceHistory sliceHistory;
+  LensHistory lensHistory;
+};
+
+struct SculptState {
+  std::vector<Solid> saved;            // the sculpt region = union of these
+  SculptMethod method = SculptMethod::Exact;
+};
+
+struct Scene {
+  std::vector<Dataset> datasets;
+  std::map<std::string, TransferFunction> transferFunctions;
+  std::vector<User> users;             // at least one
+  SculptState sculpt;
+  Lighting lighting;
+  glm::dvec3 background{0.0};
+  double opacityReferenceMm = 1.0;     // TF opacities are per slab of this thickness
+  TimeUs nowUs = 0;                    // the session clock reading this scene describes
+  std::string presetName;              // the preset it was built from (informational)
+
+  const Dataset* findDataset(const std::string& id) const;
+  const TransferFunction* findTransferFunction(const std::string& id) const;
+  const User* findUser(const std::string& id) const;
+  User* findUser(const std::string& id);
+  // The smallest voxel spacing (mm) over every frame of every dataset: the unit of the step.
+  double finestSpacingMm() const;
+  // Checks references (datasets, TFs, users) and returns "" or the first problem found.
+  std::string validate() const;
+};
+
+// The region geometry a user sees at time t: focus = the lens solid when the lens is enabled (the
+// region exists even when its mode is hidden: that is how carving works), trace = the lens
+// history's poses with the lens's shape and size (none when the history is disabled), sculpt = the
+// session's saved solids.
+RegionGeometry regionGeometryAt(const Scene& s, const User& u, TimeUs t);
+
+// The user's assignments with the slice history applied at time t (sliceDepth and sub-volume
+// planes of every assignment with subvolumeFromHistory, when the history has entries).
+RegionSet resolvedRegionsAt(const User& u, TimeUs t);
+
+}  // namespace lensroom

@@ -1,0 +1,84 @@
+#include "renderer/core/time.h"
+
+#include <algorithm>
+
+namespace lensroom {
+
+bool SessionClock::set(TimeUs t) {
+  if (t < now_) return false;
+  now_ = t;
+  return true;
+}
+
+void SliceHistory::record(TimeUs now, double depth) {
+  entries.push_back({now, depth});
+  expire(now);
+}
+
+void SliceHistory::expire(TimeUs now) {
+  while (entries.size() > 1 && entries.front().t < now - spanUs) entries.pop_front();
+}
+
+std::optional<double> SliceHistory::current(TimeUs /*now*/) const {
+  if (entries.empty()) return std::nullopt;
+  return entries.back().depth;
+}
+
+std::optional<std::pair<double, double>> SliceHistory::subvolume(TimeUs now) const {
+  if (entries.empty()) return std::nullopt;
+  // The oldest entry still inside the span (the newest is always kept).
+  const SliceEntry* oldest = &entries.back();
+  for (const auto& e : entries) {
+    if (e.t >= now - spanUs) {
+      oldest = &e;
+      break;
+    }
+  }
+  const double a = oldest->depth, b = entries.back().depth;
+  return std::make_pair(std::min(a, b), std::max(a, b));
+}
+
+bool LensHistory::record(TimeUs now, const Pose& pose) {
+  if (!enabled || paused) return false;
+  const double rate = rateHz > 0.0 ? rateHz : 1.0;
+  const auto interval = static_cast<TimeUs>(1e6 / rate);
+  if (!entries.empty() && now - entries.back().t < interval) {
+    expire(now);
+    return false;
+  }
+  entries.push_back({now, pose});
+  expire(now);
+  return true;
+}
+
+void LensHistory::expire(TimeUs now) {
+  if (paused) return;
+  while (!entries.empty() && entries.front().t < now - spanUs) entries.pop_front();
+}
+
+void LensHistory::setPaused(bool p, TimeUs now) {
+  if (p && !paused) pausedAt = now;
+  if (!p && paused) {
+    // Resume: shift the frozen trace forward by the pause length, so it fades from where it was.
+    const TimeUs shift = now - pausedAt;
+    for (auto& e : entries) e.t += shift;
+  }
+  paused = p;
+}
+
+void LensHistory::setEnabled(bool e) {
+  enabled = e;
+  if (!e) entries.clear();
+}
+
+std::vector<Pose> LensHistory::tracePoses(TimeUs now) const {
+  std::vector<Pose> out;
+  if (!enabled) return out;
+  const TimeUs ref = paused ? pausedAt : now;
+  for (const auto& e : entries) {
+    if (e.t >= ref - spanUs && e.t <= ref) out.push_back(e.pose);
+  }
+  return out;
+}
+
+}  // namespace lensroom
