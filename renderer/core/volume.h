@@ -38,8 +38,22 @@ struct Volume {
 
   // Length of each voxel axis in world mm (the columns of worldFromVoxel).
   glm::dvec3 spacing() const;
-  // Recomputes minValue/maxValue from voxels.
+  // Recomputes minValue/maxValue from voxels (NaN samples are ignored).
   void updateRange();
+  // Bytes held by the samples (float each).
+  std::size_t bytes() const { return voxelCount() * sizeof(float); }
 };
+
+// Anatomical direction each voxel axis points to, nibabel's aff2axcodes convention: one letter per
+// axis from R/L, A/P, S/I for the world axis with the largest component ("RAS" for identity,
+// "LAS" for the SPM templates). '?' where two axes point the same way (a degenerate matrix).
+std::string orientationCode(const glm::dmat4& worldFromVoxel);
+
+// Axis-aligned world box around the whole grid, voxel edges included (half a voxel beyond the
+// outermost centres along every axis).
+struct WorldBounds {
+  glm::dvec3 lo{0.0}, hi{0.0};
+};
+WorldBounds worldBounds(const Volume& volume);
 
 }  // namespace lensroom

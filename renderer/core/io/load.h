@@ -32,6 +32,9 @@ struct LoadOptions {
   std::optional<glm::dvec3> stackSpacing;
   // A volume that would exceed this many bytes (as float samples) is refused before allocating.
   std::size_t memoryBudgetBytes = std::size_t{4} << 30;
+  // Optional registration (4x4 JSON matrix or ITK affine .tfm/.txt, see transform_io.h): when set,
+  // every frame's worldFromVoxel becomes referenceFromMoving * worldFromVoxel.
+  std::filesystem::path registrationFile;
 };
 
 struct LoadedVolume {
@@ -39,7 +42,14 @@ struct LoadedVolume {
   std::string format;                   // "nifti", "dicom", "nrrd", "stack", "inv3"
   std::vector<std::string> notes;       // what the loader decided ("4D file: loaded volume 0 of 20")
   std::vector<std::string> series;      // DICOM: every series found (uid and description)
+  std::string seriesUid;                // DICOM: the series that was loaded
+  // The registration applied (referenceFromMoving, RAS mm), when options.registrationFile was set.
+  std::optional<glm::dmat4> registration;
 };
+
+// The formats loadVolume recognises, from the path alone (no file is read): "nifti", "nrrd",
+// "inv3", "dicom" (directory, DICOMDIR or .dcm), "stack" (directory of PNG/TIFF), or "" if unknown.
+std::string guessFormat(const std::filesystem::path& path);
 
 LoadedVolume loadVolume(const std::filesystem::path& path, const LoadOptions& options = {});
 

@@ -1,0 +1,41 @@
+#pragma once
+// Shared by the format readers in renderer/core/io: error messages that name the file, the memory
+// budget and file-length checks made before any sample is allocated, and the one typed conversion
+// loop (a switch per file, never a call per voxel).
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+#include "renderer/core/io/load.h"
+
+namespace lensroom::io {
+
+// Throws LoadError("<path>: <what>").
+[[noreturn]] void fail(const std::filesystem::path& path, const std::string& what);
+
+// Size of a regular file, or fail() naming why it cannot be read.
+std::uintmax_t fileSizeOrFail(const std::filesystem::path& path);
+
+// dims must be >= 1 and their product times frames must fit the budget as float samples.
+void checkGrid(const std::filesystem::path& path, std::int64_t nx, std::int64_t ny, std::int64_t nz,
+               std::int64_t frames, const LoadOptions& options);
+
+// Every entry finite, the 3x3 part invertible (|det| well above rounding) and the last row 0 0 0 1.
+void checkWorldFromVoxel(const std::filesystem::path& path, const glm::dmat4& worldFromVoxel,
+                         const char* where);
+
+// Converts n samples of the given stored type to float, applying value * slope + inter when
+// scaled is true. `src` may be unaligned.
+void convertSamples(VoxelType type, const void* src, std::size_t n, float* dst, bool scaled,
+                    double slope, double inter);
+std::size_t bytesPerSample(VoxelType type);
+
+LoadedVolume loadNifti(const std::filesystem::path& path, const LoadOptions& options);
+LoadedVolume loadDicom(const std::filesystem::path& path, const LoadOptions& options);
+LoadedVolume loadNrrd(const std::filesystem::path& path, const LoadOptions& options);
+LoadedVolume loadStack(const std::filesystem::path& path, const LoadOptions& options);
+LoadedVolume loadInv3(const std::filesystem::path& path, const LoadOptions& options);
+
+}  // namespace lensroom::io

@@ -1,0 +1,451 @@
+// DICOM series through GDCM: a file, a directory (searched recursively) or a DICOMDIR. Files are
+// grouped by SeriesInstanceUID, slices ordered along the slice normal (ImageOrientationPatient's
+// row x column) by their ImagePositionPatient, RescaleSlope/Intercept applied per slice (CT in HU),
+// and DICOM's LPS world converted to RAS. GDCM's ImageReader decodes every transfer syntax it
+// supports (JPEG, JPEG-LS, JPEG 2000, RLE, deflate).
+//
+// Geometry checks: mixed orientations, mixed slice sizes, duplicate positions, missing slices and
+// unequal spacing are refused naming the files; a gantry tilt (slices stepping off the normal) is
+// kept exactly, as a sheared worldFromVoxel whose k column is the real slice-to-slice step.
+#include <fmt/core.h>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cstring>
+#include <map>
+#include <mutex>
+#include <sstream>
+
+#include <gdcmDirectory.h>
+#include <gdcmImage.h>
+#include <gdcmImageReader.h>
+#include <gdcmMediaStorage.h>
+#include <gdcmReader.h>
+#include <gdcmScanner.h>
+#include <gdcmSequenceOfItems.h>
+#include <gdcmTrace.h>
+
+#include "renderer/core/io/detail.h"
+
+namespace fs = std::filesystem;
+
+namespace lensroom::io {
+
+namespace {
+const gdcm::Tag kSeriesUid(0x0020, 0x000e), kSeriesDescription(0x0008, 0x103e),
+    kModality(0x0008, 0x0060), kPosition(0x0020, 0x0032), kOrientation(0x0020, 0x0037),
+    kRows(0x0028, 0x0010), kColumns(0x0028, 0x0011), kFrames(0x0028, 0x0008),
+    kMediaStorage(0x0002, 0x0002), kSliceThickness(0x0018, 0x0050),
+    kSpacingBetween(0x0018, 0x0088);
+const glm::dmat4 kRasFromLps(glm::dvec4(-1, 0, 0, 0), glm::dvec4(0, -1, 0, 0),
+                             glm::dvec4(0, 0, 1, 0), glm::dvec4(0, 0, 0, 1));
+
+std::string trim(const char* s) {
+  if (!s) return {};
+  std::string out(s);
+  while (!out.empty() && (out.back() == ' ' || out.back() == '\0')) out.pop_back();
+  std::size_t b = 0;
+  while (b < out.size() && out[b] == ' ') ++b;
+  return out.substr(b);
+}
+
+// "a\b\c" -> doubles; false when a value is missing or not a number.
+bool parseNumbers(const std::string& s, std::vector<double>& out, std::size_t want) {
+  out.clear();
+  std::stringstream ss(s);
+  std::string tok;
+  while (std::getline(ss, tok, '\\')) {
+    char* end = nullptr;
+    const std::string t = trim(tok.c_str());
+    const double v = std::strtod(t.c_str(), &end);
+    if (t.empty() || end == t.c_str() || !std::isfinite(v)) return false;
+    out.push_back(v);
+  }
+  return out.size() == want;
+}
+
+std::vector<std::string> filesOfDicomdir(const fs::path& dicomdir) {
+  gdcm::Reader reader;
+  reader.SetFileName(dicomdir.string().c_str());
+  if (!reader.Read()) fail(dicomdir, "not a readable DICOMDIR");
+  const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+  const gdcm::Tag records(0x0004, 0x1220), fileId(0x0004, 0x1500);
+  if (!ds.FindDataElement(records)) fail(dicomdir, "DICOMDIR without a directory record sequence");
+  gdcm::SmartPointer<gdcm::SequenceOfItems> sq = ds.GetDataElement(records).GetValueAsSQ();
+  std::vector<std::string> files;
+  if (!sq) return files;
+  for (gdcm::SequenceOfItems::SizeType i = 1; i <= sq->GetNumberOfItems(); ++i) {
+    const gdcm::DataSet& item = sq->GetItem(i).GetNestedDataSet();
+    if (!item.FindDataElement(fileId)) continue;
+    const gdcm::ByteValue* bv = item.GetDataElement(fileId).GetByteValue();
+    if (!bv) continue;
+    std::string id(bv->GetPointer(), bv->GetLength());
+    fs::path p = dicomdir.parent_path();
+    std::stringstream ss(id);
+    std::string part;
+    while (std::getline(ss, part, '\\')) {
+      part = trim(part.c_str());
+      if (part.empty() || part == "..") continue;
+      p /= part;
+    }
+    files.push_back(p.string());
+  }
+  return files;
+}
+
+struct Slice {
+  std::string file;
+  glm::dvec3 position{0.0};
+  bool hasPosition = false;
+  double along = 0.0;  // position projected on the slice normal
+};
+
+bool voxelTypeFor(const gdcm::PixelFormat& pf, VoxelType& out) {
+  switch (pf.GetScalarType()) {
+    case gdcm::PixelFormat::UINT8: out = VoxelType::UInt8; return true;
+    case gdcm::PixelFormat::INT8: out = VoxelType::Int8; return true;
+    case gdcm::PixelFormat::UINT12:
+    case gdcm::PixelFormat::UINT16: out = VoxelType::UInt16; return pf.GetBitsAllocated() == 16;
+    case gdcm::PixelFormat::INT12:
+    case gdcm::PixelFormat::INT16: out = VoxelType::Int16; return pf.GetBitsAllocated() == 16;
+    case gdcm::PixelFormat::UINT32: out = VoxelType::UInt32; return true;
+    case gdcm::PixelFormat::INT32: out = VoxelType::Int32; return true;
+    case gdcm::PixelFormat::FLOAT32: out = VoxelType::Float32; return true;
+    case gdcm::PixelFormat::FLOAT64: out = VoxelType::Float64; return true;
+    default: return false;
+  }
+}
+
+// One decoded file: its frames' samples appended to `dst` as float in data units.
+struct Decoded {
+  unsigned cols = 0, rows = 0, frames = 0;
+  glm::dvec3 rowDir{1, 0, 0}, colDir{0, 1, 0}, origin{0.0};
+  glm::dvec3 spacing{1.0};
+  double slope = 1.0, intercept = 0.0;
+  VoxelType type = VoxelType::UInt16;
+};
+
+Decoded decode(const std::string& file, std::vector<float>* dst, std::size_t budget) {
+  gdcm::ImageReader reader;
+  reader.SetFileName(file.c_str());
+  if (!reader.Read()) fail(file, "GDCM cannot read this file as a DICOM image (corrupt, truncated, or no pixel data)");
+  const gdcm::Image& image = reader.GetImage();
+  Decoded d;
+  const gdcm::PixelFormat& pf = image.GetPixelFormat();
+  if (pf.GetSamplesPerPixel() != 1)
+    fail(file, fmt::format("{} samples per pixel (colour image): only scalar images are volumes",
+                           pf.GetSamplesPerPixel()));
+  if (!voxelTypeFor(pf, d.type))
+    fail(file, fmt::format("unsupported pixel format ({} bits allocated, {})", pf.GetBitsAllocated(),
+                           pf.GetScalarTypeAsString()));
+  d.cols = image.GetDimension(0);
+  d.rows = image.GetDimension(1);
+  d.frames = image.GetNumberOfDimensions() > 2 ? image.GetDimension(2) : 1;
+  if (d.cols == 0 || d.rows == 0 || d.frames == 0) fail(file, "image with a zero dimension");
+  const double* dc = image.GetDirectionCosines();
+  const double* org = image.GetOrigin();
+  const double* sp = image.GetSpacing();
+  d.rowDir = {dc[0], dc[1], dc[2]};
+  d.colDir = {dc[3], dc[4], dc[5]};
+  d.origin = {org[0], org[1], org[2]};
+  d.spacing = {sp[0], sp[1], image.GetNumberOfDimensions() > 2 ? sp[2] : 1.0};
+  d.slope = image.GetSlope();
+  d.intercept = image.GetIntercept();
+  if (!std::isfinite(d.slope) || !std::isfinite(d.intercept) || d.slope == 0.0)
+    fail(file, fmt::format("invalid RescaleSlope/RescaleIntercept ({}, {})", d.slope, d.intercept));
+  if (!dst) return d;
+  const std::size_t count = std::size_t{d.cols} * d.rows * d.frames;
+  if (static_cast<double>(dst->size() + count) * sizeof(float) > static_cast<double>(budget))
+    fail(file, "decoded slices exceed the memory budget");
+  const unsigned long length = image.GetBufferLength();
+  if (length != count * bytesPerSample(d.type))
+    fail(file, fmt::format("pixel buffer of {} bytes does not match {}x{}x{} samples", length,
+                           d.cols, d.rows, d.frames));
+  std::vector<char> raw(length);
+  if (!image.GetBuffer(raw.data()))
+    fail(file, "pixel data could not be decoded (truncated or corrupt, or an unsupported codec)");
+  const std::size_t at = dst->size();
+  dst->resize(at + count);
+  const bool scaled = d.slope != 1.0 || d.intercept != 0.0;
+  convertSamples(d.type, raw.data(), count, dst->data() + at, scaled, d.slope, d.intercept);
+  return d;
+}
+
+bool nearlyEqual(const glm::dvec3& a, const glm::dvec3& b, double tol) {
+  return glm::length(a - b) <= tol;
+}
+}  // namespace
+
+LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
+  static std::once_flag quiet;
+  std::call_once(quiet, [] {
+    gdcm::Trace::SetDebug(false);
+    gdcm::Trace::SetWarning(false);
+    gdcm::Trace::SetError(false);
+  });
+  try {
+    // 1. The candidate files.
+    std::vector<std::string> files;
+    std::error_code ec;
+    std::string source = "directory";
+    if (fs::is_directory(path, ec)) {
+      for (auto it = fs::recursive_directory_iterator(path, fs::directory_options::skip_permission_denied, ec);
+           it != fs::recursive_directory_iterator(); it.increment(ec)) {
+        if (ec) break;
+        if (!it->is_regular_file(ec)) continue;
+        const std::string name = it->path().filename().string();
+        if (name == "DICOMDIR" || (!name.empty() && name[0] == '.')) continue;
+        files.push_back(it->path().string());
+      }
+      if (files.empty()) fail(path, "empty directory: no files to read as DICOM");
+    } else {
+      fileSizeOrFail(path);
+      bool isDicomdir = path.filename() == "DICOMDIR";
+      if (!isDicomdir) {
+        gdcm::Reader probe;
+        probe.SetFileName(path.string().c_str());
+        if (probe.ReadUpToTag(gdcm::Tag(0x0008, 0x0016))) {
+          gdcm::MediaStorage ms;
+          ms.SetFromFile(probe.GetFile());
+          isDicomdir = ms == gdcm::MediaStorage::MediaStorageDirectoryStorage;
+        }
+      }
+      if (isDicomdir) {
+        files = filesOfDicomdir(path);
+        source = "DICOMDIR";
+        if (files.empty()) fail(path, "DICOMDIR references no files");
+      } else {
+        files.push_back(path.string());
+        source = "file";
+      }
+    }
+    std::sort(files.begin(), files.end());
+
+    // 2. Headers only, grouped by series.
+    gdcm::Scanner scanner;
+    for (const gdcm::Tag& t : {kSeriesUid, kSeriesDescription, kModality, kPosition, kOrientation,
+                               kRows, kColumns, kFrames, kSliceThickness, kSpacingBetween})
+      scanner.AddTag(t);
+    if (!scanner.Scan(files)) fail(path, "GDCM could not scan the files");
+    std::map<std::string, std::vector<std::string>> bySeries;
+    std::size_t notDicom = 0, notImage = 0;
+    std::string firstSkipped;
+    for (const std::string& f : files) {
+      if (!scanner.IsKey(f.c_str())) {
+        ++notDicom;
+        if (firstSkipped.empty()) firstSkipped = f;
+        continue;
+      }
+      if (trim(scanner.GetValue(f.c_str(), kRows)).empty()) {
+        ++notImage;
+        if (firstSkipped.empty()) firstSkipped = f;
+        continue;
+      }
+      bySeries[trim(scanner.GetValue(f.c_str(), kSeriesUid))].push_back(f);
+    }
+    if (bySeries.empty()) {
+      if (source == "file")
+        fail(path, notImage ? "DICOM file without an image (no Rows/pixel data: a report, plan or "
+                              "other non-image object)"
+                            : "not a DICOM file GDCM can read (corrupt, truncated or another format)");
+      fail(path, fmt::format("no DICOM image among {} file(s) ({} not DICOM, {} non-image DICOM, "
+                             "first: {})", files.size(), notDicom, notImage, firstSkipped));
+    }
+
+    LoadedVolume out;
+    std::vector<std::string> uids;
+    for (const auto& [uid, list] : bySeries) {
+      const std::string& f = list.front();
+      out.series.push_back(fmt::format("{}: {} ({}, \"{}\", {} file(s))", uids.size(),
+                                       uid.empty() ? "(no SeriesInstanceUID)" : uid,
+                                       trim(scanner.GetValue(f.c_str(), kModality)),
+                                       trim(scanner.GetValue(f.c_str(), kSeriesDescription)),
+                                       list.size()));
+      uids.push_back(uid);
+    }
+    std::size_t chosen = 0;
+    if (!options.seriesUid.empty()) {
+      auto it = std::find(uids.begin(), uids.end(), options.seriesUid);
+      if (it == uids.end())
+        fail(path, fmt::format("no series with UID {}; found: {}", options.seriesUid,
+                               fmt::format("{}", fmt::join(out.series, "; "))));
+      chosen = static_cast<std::size_t>(it - uids.begin());
+    } else if (options.seriesIndex) {
+      if (*options.seriesIndex < 0 || static_cast<std::size_t>(*options.seriesIndex) >= uids.size())
+        fail(path, fmt::format("series index {} out of range; found {} series: {}",
+                               *options.seriesIndex, uids.size(),
+                               fmt::format("{}", fmt::join(out.series, "; "))));
+      chosen = static_cast<std::size_t>(*options.seriesIndex);
+    }
+    out.seriesUid = uids[chosen];
+    if (uids.size() > 1)
+      out.notes.push_back(fmt::format("{} series found; loaded series {} ({}); choose another by "
+                                      "UID or index", uids.size(), chosen, uids[chosen]));
+    if (notDicom + notImage > 0)
+      out.notes.push_back(fmt::format("skipped {} non-DICOM and {} non-image file(s)", notDicom, notImage));
+    const std::vector<std::string>& members = bySeries[uids[chosen]];
+
+    // 3. Geometry from the headers, before any pixel is decoded.
+    std::vector<double> v;
+    std::vector<Slice> slices;
+    std::string orientationText;
+    glm::dvec3 rowDir{1, 0, 0}, colDir{0, 1, 0};
+    bool hasOrientation = false;
+    std::int64_t rows = 0, cols = 0, totalFrames = 0;
+    for (const std::string& f : members) {
+      const std::string o = trim(scanner.GetValue(f.c_str(), kOrientation));
+      if (!o.empty()) {
+        if (!parseNumbers(o, v, 6)) fail(f, "ImageOrientationPatient is not 6 numbers: " + o);
+        const glm::dvec3 r(v[0], v[1], v[2]), c(v[3], v[4], v[5]);
+        if (!hasOrientation) {
+          rowDir = r;
+          colDir = c;
+          hasOrientation = true;
+          orientationText = o;
+        } else if (!nearlyEqual(r, rowDir, 1e-4) || !nearlyEqual(c, colDir, 1e-4)) {
+          fail(path, fmt::format("mixed orientations in series {}: {} has "
+                                 "ImageOrientationPatient {} but {} has {}",
+                                 uids[chosen], members.front(), orientationText, f, o));
+        }
+      } else if (members.size() > 1) {
+        fail(f, "no ImageOrientationPatient: the slices of the series cannot be ordered");
+      }
+      std::vector<double> n;
+      const bool okRows = parseNumbers(trim(scanner.GetValue(f.c_str(), kRows)), n, 1);
+      const std::int64_t r = okRows ? static_cast<std::int64_t>(n[0]) : 0;
+      const bool okCols = parseNumbers(trim(scanner.GetValue(f.c_str(), kColumns)), n, 1);
+      const std::int64_t c = okCols ? static_cast<std::int64_t>(n[0]) : 0;
+      if (r <= 0 || c <= 0) fail(f, "Rows/Columns missing or not positive");
+      if (rows == 0) { rows = r; cols = c; }
+      else if (r != rows || c != cols)
+        fail(path, fmt::format("slices of different sizes: {} is {}x{} but {} is {}x{}",
+                               members.front(), cols, rows, f, c, r));
+      std::int64_t frames = 1;
+      const std::string fr = trim(scanner.GetValue(f.c_str(), kFrames));
+      if (!fr.empty() && parseNumbers(fr, n, 1)) frames = static_cast<std::int64_t>(n[0]);
+      if (frames < 1) fail(f, "NumberOfFrames is not positive");
+      if (frames > 1 && members.size() > 1)
+        fail(path, fmt::format("series {} mixes a multi-frame file ({}) with other files",
+                               uids[chosen], f));
+      totalFrames += frames;
+      Slice s;
+      s.file = f;
+      const std::string p = trim(scanner.GetValue(f.c_str(), kPosition));
+      if (!p.empty()) {
+        if (!parseNumbers(p, v, 3)) fail(f, "ImagePositionPatient is not 3 numbers: " + p);
+        s.position = {v[0], v[1], v[2]};
+        s.hasPosition = true;
+      } else if (members.size() > 1) {
+        fail(f, "no ImagePositionPatient: the slices of the series cannot be ordered");
+      }
+      slices.push_back(s);
+    }
+    checkGrid(path, cols, rows, totalFrames, 1, options);
+    const glm::dvec3 normal = glm::cross(rowDir, colDir);
+    if (glm::length(normal) < 0.5 || std::abs(glm::dot(rowDir, colDir)) > 1e-3)
+      fail(path, "ImageOrientationPatient rows and columns are not orthonormal: " + orientationText);
+
+    // 4. Order along the normal and check the steps.
+    glm::dvec3 step(0.0);
+    if (slices.size() > 1) {
+      for (Slice& s : slices) s.along = glm::dot(s.position, normal);
+      std::sort(slices.begin(), slices.end(), [](const Slice& a, const Slice& b) { return a.along < b.along; });
+      std::vector<double> gaps;
+      for (std::size_t i = 1; i < slices.size(); ++i) {
+        const double g = slices[i].along - slices[i - 1].along;
+        if (g < 1e-3)
+          fail(path, fmt::format("two slices at the same position ({:.3f} mm along the normal): "
+                                 "{} and {}", slices[i].along, slices[i - 1].file, slices[i].file));
+        gaps.push_back(g);
+      }
+      std::vector<double> sorted = gaps;
+      std::sort(sorted.begin(), sorted.end());
+      const double typical = sorted[sorted.size() / 2];
+      // Scanners round positions to 0.01 mm or so: 1 % of the step (at least 0.02 mm) absorbs that.
+      const double tol = std::max(0.02, 0.01 * typical);
+      for (std::size_t i = 0; i < gaps.size(); ++i) {
+        if (std::abs(gaps[i] - typical) <= tol) continue;
+        const double ratio = gaps[i] / typical;
+        if (ratio > 1.5 && std::abs(ratio - std::round(ratio)) * typical <= tol)
+          fail(path, fmt::format("missing slice(s): a gap of {:.3f} mm between {} and {} where the "
+                                 "series steps {:.3f} mm ({} slice(s) missing)",
+                                 gaps[i], slices[i].file, slices[i + 1].file, typical,
+                                 static_cast<int>(std::round(ratio)) - 1));
+        fail(path, fmt::format("unequal slice spacing: {:.3f} mm between {} and {} but {:.3f} mm "
+                               "elsewhere", gaps[i], slices[i].file, slices[i + 1].file, typical));
+      }
+      step = (slices.back().position - slices.front().position) /
+             static_cast<double>(slices.size() - 1);
+      const double tilt = glm::degrees(std::acos(std::min(1.0, glm::dot(glm::normalize(step), normal))));
+      if (tilt > 0.01)
+        out.notes.push_back(fmt::format("gantry tilt of {:.2f} degrees: kept as a sheared "
+                                        "worldFromVoxel (slices at their true positions)", tilt));
+    }
+
+    // 5. Decode, slice by slice in order.
+    Volume vol;
+    vol.voxels.reserve(static_cast<std::size_t>(cols * rows * totalFrames));
+    Decoded first;
+    bool anyScaled = false;
+    for (std::size_t i = 0; i < slices.size(); ++i) {
+      Decoded d = decode(slices[i].file, &vol.voxels, options.memoryBudgetBytes);
+      if (d.cols != static_cast<unsigned>(cols) || d.rows != static_cast<unsigned>(rows))
+        fail(slices[i].file, "decoded image size differs from its header");
+      if (i == 0) first = d;
+      else if (d.type != first.type)
+        fail(path, fmt::format("slices of different pixel types: {} is {} but {} is {}",
+                               slices[0].file, voxelTypeName(first.type), slices[i].file,
+                               voxelTypeName(d.type)));
+      else if (!nearlyEqual(glm::dvec3(d.spacing.x, d.spacing.y, 0), glm::dvec3(first.spacing.x, first.spacing.y, 0), 1e-4))
+        fail(path, fmt::format("slices of different pixel spacing: {} and {}", slices[0].file, slices[i].file));
+      anyScaled = anyScaled || d.slope != 1.0 || d.intercept != 0.0;
+    }
+    if (vol.voxels.size() != static_cast<std::size_t>(cols * rows * totalFrames))
+      fail(path, "decoded fewer samples than the headers promise");
+    if (!(first.spacing.x > 0.0) || !(first.spacing.y > 0.0))
+      fail(path, fmt::format("pixel spacing {} x {} is not positive", first.spacing.x, first.spacing.y));
+    if (!hasOrientation) {
+      rowDir = first.rowDir;
+      colDir = first.colDir;
+    }
+    glm::dmat4 lps(1.0);
+    lps[0] = glm::dvec4(rowDir * first.spacing.x, 0.0);
+    lps[1] = glm::dvec4(colDir * first.spacing.y, 0.0);
+    if (slices.size() > 1) {
+      lps[2] = glm::dvec4(step, 0.0);
+      lps[3] = glm::dvec4(slices.front().position, 1.0);
+    } else {
+      double dz = first.spacing.z;
+      if (totalFrames == 1) {
+        std::vector<double> n;
+        const char* f = slices[0].file.c_str();
+        if (parseNumbers(trim(scanner.GetValue(f, kSpacingBetween)), n, 1) && n[0] > 0) dz = n[0];
+        else if (parseNumbers(trim(scanner.GetValue(f, kSliceThickness)), n, 1) && n[0] > 0) dz = n[0];
+        else {
+          dz = 1.0;
+          out.notes.push_back("single slice without SliceThickness: 1 mm assumed along the normal");
+        }
+      }
+      if (!(dz > 0.0) || !std::isfinite(dz)) fail(path, fmt::format("slice spacing {} is not positive", dz));
+      lps[2] = glm::dvec4(normal * dz, 0.0);
+      lps[3] = glm::dvec4(slices[0].hasPosition ? slices[0].position : first.origin, 1.0);
+      if (!slices[0].hasPosition) out.notes.push_back("no ImagePositionPatient: origin taken as GDCM reports it");
+      if (totalFrames > 1)
+        out.notes.push_back(fmt::format("multi-frame file: {} frames, {:.3f} mm apart", totalFrames, dz));
+    }
+    vol.dims = glm::ivec3(static_cast<int>(cols), static_cast<int>(rows), static_cast<int>(totalFrames));
+    vol.worldFromVoxel = kRasFromLps * lps;
+    vol.storedType = first.type;
+    vol.updateRange();
+    out.notes.push_back(fmt::format("DICOM {} ({} slice file(s)), LPS converted to RAS{}", source,
+                                    slices.size(), anyScaled ? ", RescaleSlope/Intercept applied" : ""));
+    out.frames.push_back(std::move(vol));
+    return out;
+  } catch (const LoadError&) {
+    throw;
+  } catch (const std::exception& e) {
+    fail(path, fmt::format("DICOM reader failed: {}", e.what()));
+  }
+}
+
+}  // namespace lensroom::io

@@ -1,0 +1,170 @@
+// NIfTI-1 and NIfTI-2 (.nii, .nii.gz, .hdr/.img) through libnifti2, which reads both versions and
+// either byte order. World space per the NIfTI rules: sform when sform_code > 0, else qform when
+// qform_code > 0, else the ANALYZE fallback diag(pixdim) (all RAS+ mm; voxel indices are centres).
+#include <fmt/core.h>
+
+#include <cstdlib>
+#include <memory>
+#include <mutex>
+
+#include <nifti2_io.h>
+
+#include "renderer/core/io/detail.h"
+
+namespace fs = std::filesystem;
+
+namespace lensroom::io {
+
+namespace {
+struct NiftiDeleter {
+  void operator()(nifti_image* nim) const { nifti_image_free(nim); }
+};
+using NiftiPtr = std::unique_ptr<nifti_image, NiftiDeleter>;
+
+bool voxelTypeFor(int datatype, VoxelType& out) {
+  switch (datatype) {
+    case DT_UINT8: out = VoxelType::UInt8; return true;
+    case DT_INT8: out = VoxelType::Int8; return true;
+    case DT_UINT16: out = VoxelType::UInt16; return true;
+    case DT_INT16: out = VoxelType::Int16; return true;
+    case DT_UINT32: out = VoxelType::UInt32; return true;
+    case DT_INT32: out = VoxelType::Int32; return true;
+    case DT_FLOAT32: out = VoxelType::Float32; return true;
+    case DT_FLOAT64: out = VoxelType::Float64; return true;
+    default: return false;
+  }
+}
+
+glm::dmat4 toGlm(const nifti_dmat44& m) {
+  glm::dmat4 out(1.0);
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) out[c][r] = m.m[r][c];
+  return out;
+}
+
+bool endsWithGz(const std::string& s) {
+  return s.size() >= 3 && (s.compare(s.size() - 3, 3, ".gz") == 0 || s.compare(s.size() - 3, 3, ".GZ") == 0);
+}
+}  // namespace
+
+LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
+  fileSizeOrFail(path);
+  static std::once_flag quiet;
+  // libnifti prints its own diagnostics to stderr; LoadError carries ours instead.
+  std::call_once(quiet, [] { nifti_set_debug_level(0); });
+
+  NiftiPtr nim(nifti_image_read(path.string().c_str(), 0));
+  if (!nim) fail(path, "not a readable NIfTI header (corrupt, truncated or not NIfTI)");
+
+  VoxelType type;
+  if (!voxelTypeFor(nim->datatype, type))
+    fail(path, fmt::format("unsupported NIfTI datatype {} ({}); supported: uint8, int8, int16, "
+                           "uint16, int32, uint32, float32, float64",
+                           nim->datatype, nifti_datatype_string(nim->datatype)));
+  if (nim->nu > 1 || nim->nv > 1 || nim->nw > 1)
+    fail(path, fmt::format("{}-dimensional data (dim 5..7 = {}, {}, {}); at most 4D is supported",
+                           nim->ndim, nim->nu, nim->nv, nim->nw));
+  const std::int64_t nt = nim->nt < 1 ? 1 : nim->nt;
+  if (!options.allFrames && (options.frame < 0 || options.frame >= nt))
+    fail(path, fmt::format("frame {} requested but the file holds {} volume(s)", options.frame, nt));
+  const std::int64_t frames = options.allFrames ? nt : 1;
+  checkGrid(path, nim->nx, nim->ny, nim->nz, frames, options);
+
+  // World space.
+  glm::dmat4 worldFromVoxel(1.0);
+  std::string space;
+  for (int d = 1; d <= 3; ++d)
+    if (std::isnan(nim->pixdim[d])) fail(path, fmt::format("pixdim[{}] (spacing) is NaN", d));
+  if (nim->sform_code > 0) {
+    worldFromVoxel = toGlm(nim->sto_xyz);
+    space = fmt::format("sform (code {})", nim->sform_code);
+    checkWorldFromVoxel(path, worldFromVoxel, "sform");
+  } else {
+    // The qform and the fallback use pixdim, which libnifti silently replaces by 1 when <= 0.
+    for (int d = 1; d <= 3; ++d)
+      if (!(nim->pixdim[d] > 0.0) || !std::isfinite(nim->pixdim[d]))
+        fail(path, fmt::format("pixdim[{}] (spacing) is {}: must be a positive finite length", d,
+                               nim->pixdim[d]));
+    if (nim->qform_code > 0) {
+      worldFromVoxel = toGlm(nim->qto_xyz);
+      space = fmt::format("qform (code {})", nim->qform_code);
+    } else {
+      worldFromVoxel = glm::dmat4(1.0);
+      worldFromVoxel[0][0] = nim->dx;
+      worldFromVoxel[1][1] = nim->dy;
+      worldFromVoxel[2][2] = nim->dz;
+      space = "no sform/qform: diag(pixdim), origin at voxel 0";
+    }
+    checkWorldFromVoxel(path, worldFromVoxel, "qform");
+  }
+
+  // Header lies: the data the header promises must fit in the file.
+  const std::size_t perVoxel = static_cast<std::size_t>(nim->nbyper);
+  const double frameBytes = static_cast<double>(nim->nx) * static_cast<double>(nim->ny) *
+                            static_cast<double>(nim->nz) * static_cast<double>(perVoxel);
+  const double needed = frameBytes * static_cast<double>(nt);
+  if (nim->iname) {
+    const fs::path dataPath(nim->iname);
+    const double dataFile = static_cast<double>(fileSizeOrFail(dataPath));
+    if (endsWithGz(nim->iname)) {
+      // Deflate cannot expand more than 1032:1, so a smaller file cannot hold the data.
+      if (dataFile * 1032.0 < needed)
+        fail(path, fmt::format("header promises {:.0f} bytes of data but the gzip file of {:.0f} "
+                               "bytes cannot hold them", needed, dataFile));
+    } else if (static_cast<double>(nim->iname_offset) + needed > dataFile) {
+      fail(path, fmt::format("header promises {:.0f} bytes of data from offset {} but the file "
+                             "holds {:.0f} bytes (truncated, or dims larger than the data)",
+                             needed, nim->iname_offset, dataFile));
+    }
+  }
+
+  // NIfTI: slope 0 means "not scaled"; slope 1, inter 0 is the identity and costs nothing to skip.
+  const bool scaled = nim->scl_slope != 0.0 && !(nim->scl_slope == 1.0 && nim->scl_inter == 0.0);
+  if (scaled && (!std::isfinite(nim->scl_slope) || !std::isfinite(nim->scl_inter)))
+    fail(path, fmt::format("scl_slope/scl_inter not finite ({}, {})", nim->scl_slope, nim->scl_inter));
+
+  LoadedVolume out;
+  const std::size_t voxelsPerFrame = static_cast<std::size_t>(nim->nx) *
+                                     static_cast<std::size_t>(nim->ny) *
+                                     static_cast<std::size_t>(nim->nz);
+  auto makeFrame = [&](const void* src) {
+    Volume v;
+    v.dims = glm::ivec3(static_cast<int>(nim->nx), static_cast<int>(nim->ny),
+                        static_cast<int>(nim->nz));
+    v.worldFromVoxel = worldFromVoxel;
+    v.storedType = type;
+    v.voxels.resize(voxelsPerFrame);
+    convertSamples(type, src, voxelsPerFrame, v.voxels.data(), scaled, nim->scl_slope,
+                   nim->scl_inter);
+    v.updateRange();
+    return v;
+  };
+  if (options.allFrames || nt == 1) {
+    if (nifti_image_load(nim.get()) != 0 || nim->data == nullptr)
+      fail(path, "image data could not be read (truncated or corrupt)");
+    for (std::int64_t t = 0; t < frames; ++t)
+      out.frames.push_back(makeFrame(static_cast<const char*>(nim->data) +
+                                     static_cast<std::size_t>(t) * voxelsPerFrame * perVoxel));
+  } else {
+    const std::int64_t dims[8] = {0, -1, -1, -1, options.frame, -1, -1, -1};
+    void* data = nullptr;
+    const std::int64_t got = nifti_read_collapsed_image(nim.get(), dims, &data);
+    std::unique_ptr<void, decltype(&std::free)> holder(data, &std::free);
+    if (got < 0 || data == nullptr || static_cast<double>(got) < frameBytes)
+      fail(path, fmt::format("volume {} could not be read (truncated or corrupt)", options.frame));
+    out.frames.push_back(makeFrame(data));
+  }
+  out.notes.push_back(fmt::format("NIfTI-{} ({}), world from {}", nim->nifti_type >= 4 ? 2 : 1,
+                                  nim->byteorder == nifti_short_order() ? "native byte order"
+                                                                        : "byte-swapped",
+                                  space));
+  if (scaled)
+    out.notes.push_back(fmt::format("scaled: value = stored * {} + {}", nim->scl_slope, nim->scl_inter));
+  if (nt > 1)
+    out.notes.push_back(options.allFrames
+                            ? fmt::format("4D file: loaded all {} volumes", nt)
+                            : fmt::format("4D file: loaded volume {} of {}", options.frame, nt));
+  return out;
+}
+
+}  // namespace lensroom::io

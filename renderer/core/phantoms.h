@@ -1,0 +1,52 @@
+#pragma once
+// Deterministic synthetic volumes for tests, benchmarks and the user-study scenes of the
+// dissertation's chapter 5. Every phantom is a 1 mm grid centred on the world origin (axes RAS),
+// so world (0,0,0) is the grid centre. Same name and size -> the same voxels, on every machine
+// (no std:: distributions: their output is implementation-defined).
+//
+//  name          default grid  contents (values)
+//  gap-cubes     128^3   study 1: two pairs of 24^3 cubes stacked along k (the depth axis, world
+//                        +z); pair A (i 20..43) has a 25-voxel gap (k 27..50 and 76..99), pair B
+//                        (i 84..107) touches (k 40..63 and 64..87); all j 52..75; value 200
+//  distractors   128^3   study 2: 3 large cubes (16^3, value 250) and 3 large spheres (radius 8,
+//                        value 200) among 24 small cubes (6^3) and spheres (radius 3) that are
+//                        "red" (value 100) or "blue" (value 150); all centred on the plane k = 64
+//  sculpt        128^3   study 3: a context ellipsoid of tissue (value 80, radii 56/48/52) with a
+//                        skull-like shell (value 160, 4 voxels thick); a small entry cube (6^3, value
+//                        255) on its anterior surface (+j) at i = 64, k = 64; the target cube (16^3,
+//                        value 255) 28 voxels deeper along -j
+//  shepp-logan   128^3   3D modified Shepp-Logan head (Toft's ten ellipsoids), values 0..1, float
+//  slab          64^3    constant density 1 for k in [16, 48) across all i, j; 0 elsewhere
+//  sphere        64^3    value 1 where the voxel centre lies within 24 voxels of the grid centre
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "renderer/core/volume.h"
+
+namespace lensroom::phantoms {
+
+std::vector<std::string> names();
+
+// `size` 0 keeps the default grid (see the table); otherwise a cubic grid of that many voxels per
+// axis with every object scaled by size / default. Throws std::invalid_argument for an unknown
+// name or a size below 8.
+Volume make(const std::string& name, int size = 0);
+
+Volume gapCubes(int size = 128);
+Volume distractors(int size = 128);
+Volume sculpt(int size = 128);
+Volume sheppLogan(int size = 128);
+Volume slab(int size = 64, int kBegin = 16, int kEnd = 48, float density = 1.0f);
+Volume sphere(int size = 64, double radius = 24.0, float value = 1.0f);
+
+}  // namespace lensroom::phantoms
+
+namespace lensroom {
+
+// Writes a volume as NIfTI-1 (.nii or .nii.gz) through libnifti2: uint8 when every sample is an
+// integer in 0..255, int16 when in -32768..32767, else float32; sform and qform both hold
+// worldFromVoxel (code 1, scanner). Throws std::runtime_error naming the file on failure.
+void writeNifti(const Volume& volume, const std::filesystem::path& path);
+
+}  // namespace lensroom
