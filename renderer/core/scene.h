@@ -22,7 +22,10 @@ namespace lensroom {
 // count when `loop`, else clamped to [0, n-1]; t before startUs shows frame 0.
 struct Dataset {
   std::string id;
-  std::string path;                 // as written in the scene file (for saving)
+  std::string path;                 // as written in the scene file (for saving); or
+  std::string phantom;              // a phantom generated in memory (renderer/core/phantoms.h)
+  int phantomSize = 0;              // 0: the phantom's default grid
+  int frame = 0;                    // file option: which frame of a 4D file (without allFrames)
   std::vector<std::shared_ptr<const Volume>> frames;
   glm::dmat4 registration{1.0};     // applied after the file's worldFromVoxel (world <- file world)
   double frameRateHz = 1.0;

@@ -1,0 +1,556 @@
+#include "renderer/core/scene_file.h"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "protocol/json_reader.h"
+#include "renderer/core/phantoms.h"
+#include "renderer/core/presets.h"
+
+namespace lensroom {
+
+using nlohmann::json;
+
+DatasetLoader defaultDatasetLoader() {
+  return [](const std::filesystem::path& path, const LoadOptions& options) {
+    return loadVolume(path, options).frames;
+  };
+}
+
+namespace {
+
+const std::vector<std::string>& shapeNames() {
+  static const std::vector<std::string> n = {"box", "cylinder", "sphere"};
+  return n;
+}
+const std::vector<std::string>& modeNames() {
+  static const std::vector<std::string> n = {"volume", "slice", "subvolume", "hidden"};
+  return n;
+}
+
+std::array<bool, 3> bool3(const JsonReader& r) {
+  auto a = r.array(3, 3);
+  return {a[0].boolean(), a[1].boolean(), a[2].boolean()};
+}
+
+// Every parser merges onto an existing value: members that are present override, absent ones
+// keep what was there (defaults, or what a preset set).
+void parsePose(const JsonReader& r, Pose& p) {
+  if (auto v = r.find("position")) p.position = v->vec3();
+  if (auto v = r.find("orientation")) p.orientation = v->quaternion(kQuaternionTolerance);
+}
+
+void parseSolid(const JsonReader& r, Solid& s) {
+  r.allowOnly({"shape", "position", "orientation", "size"});
+  if (auto v = r.find("shape")) parseSolidShape(v->oneOf(shapeNames(), "shape"), &s.shape);
+  parsePose(r, s.pose);
+  if (auto v = r.find("size")) {
+    s.size = v->vec3(1e-6, 1e7);
+  }
+}
+
+void parseLens(const JsonReader& r, Lens& l) {
+  r.allowOnly({"shape", "position", "orientation", "size", "enabled", "locks"});
+  if (auto v = r.find("shape")) parseSolidShape(v->oneOf(shapeNames(), "shape"), &l.solid.shape);
+  parsePose(r, l.solid.pose);
+  if (auto v = r.find("size")) l.solid.size = v->vec3(1e-6, 1e7);
+  if (auto v = r.find("enabled")) l.enabled = v->boolean();
+  if (auto v = r.find("locks")) {
+    v->allowOnly({"translation", "rotation"});
+    if (auto t = v->find("translation")) l.locks.translation = bool3(*t);
+    if (auto t = v->find("rotation")) l.locks.rotation = bool3(*t);
+  }
+}
+
+void parseCamera(const JsonReader& r, Camera& c) {
+  r.allowOnly({"projection", "eye", "target", "up", "fov_y_deg", "ortho_height_mm"});
+  if (auto v = r.find("projection")) {
+    c.projection = v->oneOf({"perspective", "orthographic"}, "projection") == "perspective"
+                       ? Projection::Perspective
+                       : Projection::Orthographic;
+  }
+  if (auto v = r.find("eye")) c.eye = v->vec3();
+  if (auto v = r.find("target")) c.target = v->vec3();
+  if (auto v = r.find("up")) c.up = v->vec3();
+  if (auto v = r.find("fov_y_deg")) c.fovYDegrees = v->number(0.1, 179.0);
+  if (auto v = r.find("ortho_height_mm")) c.orthoHeightMm = v->number(1e-6, 1e7);
+  if (glm::length(c.target - c.eye) < 1e-9) r.fail("camera eye and target coincide");
+  if (glm::length(glm::cross(c.target - c.eye, c.up)) < 1e-9 * glm::length(c.target - c.eye)) {
+    r.fail("camera up is parallel to the view direction");
+  }
+}
+
+void parseAssignment(const JsonReader& r, Assignment& a, const Scene& scene) {
+  r.allowOnly({"dataset", "transfer_function", "mode", "slice_depth", "subvolume",
+               "subvolume_from_history", "chromadepth", "shading", "slice_uses_tf", "window_level"});
+  if (auto v = r.find("dataset")) {
+    a.dataset = v->string();
+    if (scene.findDataset(a.dataset) == nullptr) v->fail("unknown dataset \"" + a.dataset + "\"");
+  }
+  if (auto v = r.find("transfer_function")) {
+    a.transferFunction = v->string();
+    if (scene.findTransferFunction(a.transferFunction) == nullptr) {
+      v->fail("unknown transfer function \"" + a.transferFunction + "\"");
+    }
+  }
+  if (auto v = r.find("mode")) parseMode(v->oneOf(modeNames(), "mode"), &a.mode);
+  if (auto v = r.find("slice_depth")) a.sliceDepth = v->number(0.0, 1.0);
+  if (auto v = r.find("subvolume")) {
+    auto s = v->array(2, 2);
+    a.subvolumeFront = s[0].number(0.0, 1.0);
+    a.subvolumeBack = s[1].number(0.0, 1.0);
+  }
+  if (auto v = r.find("subvolume_from_history")) a.subvolumeFromHistory = v->boolean();
+  if (auto v = r.find("chromadepth")) a.chromadepth = v->boolean();
+  if (auto v = r.find("shading")) a.shading = v->boolean();
+  if (auto v = r.find("slice_uses_tf")) a.sliceUsesTf = v->boolean();
+  if (auto v = r.find("window_level")) {
+    auto s = v->array(2, 2);
+    a.windowLevel.window = s[0].number(1e-12);
+    a.windowLevel.level = s[1].number();
+  }
+  if (a.mode != Mode::Hidden) {
+    if (scene.findDataset(a.dataset) == nullptr) {
+      r.fail("needs a dataset (mode " + std::string(modeName(a.mode)) + ")");
+    }
+    if (scene.findTransferFunction(a.transferFunction) == nullptr) {
+      r.fail("needs a transfer function (mode " + std::string(modeName(a.mode)) + ")");
+    }
+  }
+}
+
+void parseRegions(const JsonReader& r, RegionSet& set, const Scene& scene) {
+  r.allowOnly({"context", "focus", "trace", "sculpt", "context_clip", "trace_blend"});
+  for (Region reg : {Region::Context, Region::Focus, Region::Trace, Region::Sculpt}) {
+    if (auto v = r.find(regionName(reg))) parseAssignment(*v, set[reg], scene);
+  }
+  if (auto v = r.find("context_clip")) {
+    if (v->raw().is_null()) {
+      set.contextClip.reset();
+    } else {
+      Solid s = set.contextClip.value_or(Solid{});
+      parseSolid(*v, s);
+      set.contextClip = s;
+    }
+  }
+  if (auto v = r.find("trace_blend")) {
+    v->allowOnly({"w_user", "distance_weight", "distance_falloff_mm"});
+    if (auto w = v->find("w_user")) set.traceBlend.wUser = w->number(0.0, 1.0);
+    if (auto w = v->find("distance_weight")) set.traceBlend.distanceWeight = w->boolean();
+    if (auto w = v->find("distance_falloff_mm")) set.traceBlend.distanceFalloffMm = w->number(1e-6);
+  }
+}
+
+void parseHistory(const JsonReader& r, User& u) {
+  r.allowOnly({"slice", "lens"});
+  if (auto s = r.find("slice")) {
+    s->allowOnly({"span_s", "entries"});
+    if (auto v = s->find("span_s")) u.sliceHistory.spanUs = secondsToUs(v->number(0.0, 86400.0));
+    if (auto v = s->find("entries")) {
+      u.sliceHistory.entries.clear();
+      for (const auto& e : v->array()) {
+        auto p = e.array(2, 2);
+        const TimeUs t = p[0].integer();
+        if (!u.sliceHistory.entries.empty() && t < u.sliceHistory.entries.back().t) {
+          p[0].fail("slice history times must not decrease");
+        }
+        u.sliceHistory.entries.push_back({t, p[1].number(0.0, 1.0)});
+      }
+    }
+  }
+  if (auto l = r.find("lens")) {
+    l->allowOnly({"span_s", "rate_hz", "paused", "paused_at_us", "enabled", "entries"});
+    LensHistory& h = u.lensHistory;
+    if (auto v = l->find("span_s")) h.spanUs = secondsToUs(v->number(0.0, 86400.0));
+    if (auto v = l->find("rate_hz")) h.rateHz = v->number(1e-3, 1000.0);
+    if (auto v = l->find("paused")) h.paused = v->boolean();
+    if (auto v = l->find("paused_at_us")) h.pausedAt = v->integer();
+    if (auto v = l->find("enabled")) h.enabled = v->boolean();
+    if (auto v = l->find("entries")) {
+      h.entries.clear();
+      for (const auto& e : v->array()) {
+        e.allowOnly({"t_us", "position", "orientation"});
+        PoseEntry pe;
+        pe.t = e.at("t_us").integer();
+        if (!h.entries.empty() && pe.t < h.entries.back().t) {
+          e.at("t_us").fail("lens history times must not decrease");
+        }
+        pe.pose.position = e.at("position").vec3();
+        pe.pose.orientation = e.at("orientation").quaternion(kQuaternionTolerance);
+        h.entries.push_back(pe);
+      }
+    }
+  }
+}
+
+void parseUser(const JsonReader& r, User& u, Scene& scene, bool topLevel) {
+  if (!topLevel) {
+    r.allowOnly({"id", "role", "preset", "lens", "camera", "viewport", "regions", "history"});
+    u.id = r.at("id").string();
+    if (u.id.empty()) r.at("id").fail("user id must not be empty");
+  }
+  if (auto v = r.find("role")) u.role = v->string();
+  if (auto v = r.find("camera")) parseCamera(*v, u.camera);
+  if (auto v = r.find("viewport")) {
+    v->allowOnly({"width", "height"});
+    if (auto w = v->find("width")) u.viewport.width = static_cast<int>(w->integer(1, 16384));
+    if (auto h = v->find("height")) u.viewport.height = static_cast<int>(h->integer(1, 16384));
+  }
+  scene.users.push_back(u);  // the preset edits it in place
+  User* su = &scene.users.back();
+  if (auto p = r.find("preset")) {
+    p->allowOnly({"name", "context", "context_tf", "focus", "focus_tf"});
+    const std::string name = p->at("name").string();
+    if (findPreset(name) == nullptr) {
+      std::vector<std::string> names;
+      for (const auto& pi : presetList()) names.push_back(pi.name);
+      p->at("name").oneOf(names, "preset");
+    }
+    PresetInputs in;
+    in.contextDataset = p->at("context").string();
+    in.contextTf = p->at("context_tf").string();
+    in.focusDataset = p->find("focus") ? p->at("focus").string() : in.contextDataset;
+    in.focusTf = p->find("focus_tf") ? p->at("focus_tf").string() : in.contextTf;
+    for (const char* k : {"context", "focus"}) {
+      if (auto d = p->find(k); d && scene.findDataset(d->string()) == nullptr) {
+        d->fail("unknown dataset \"" + d->string() + "\"");
+      }
+    }
+    for (const char* k : {"context_tf", "focus_tf"}) {
+      if (auto d = p->find(k); d && scene.findTransferFunction(d->string()) == nullptr) {
+        d->fail("unknown transfer function \"" + d->string() + "\"");
+      }
+    }
+    applyPreset(scene, su->id, name, in);
+  }
+  if (auto v = r.find("lens")) parseLens(*v, su->lens);
+  if (auto v = r.find("regions")) parseRegions(*v, su->regions, scene);
+  if (auto v = r.find("history")) parseHistory(*v, *su);
+}
+
+TransferFunction parseTransferFunction(const JsonReader& r, const Scene& scene) {
+  r.allowOnly({"preset", "range", "dataset", "kind", "colour", "opacity", "labels", "other"});
+  if (auto p = r.find("preset")) {
+    double lo = 0.0, hi = 1.0;
+    if (auto range = r.find("range")) {
+      auto a = range->array(2, 2);
+      lo = a[0].number();
+      hi = a[1].number();
+    } else if (auto d = r.find("dataset")) {
+      const Dataset* ds = scene.findDataset(d->string());
+      if (ds == nullptr) d->fail("unknown dataset \"" + d->string() + "\"");
+      lo = ds->frames.front()->minValue;
+      hi = ds->frames.front()->maxValue;
+    }
+    const std::string name = p->oneOf(transferFunctionPresetNames(), "transfer function preset");
+    return transferFunctionPreset(name, lo, hi);
+  }
+  TransferFunction tf;
+  const std::string kind = r.at("kind").oneOf({"piecewise", "labels"}, "transfer function kind");
+  if (kind == "labels") {
+    tf.kind = TransferFunction::Kind::Labels;
+    for (const auto& e : r.at("labels").array()) {
+      auto a = e.array(5, 5);
+      tf.labels[a[0].integer()] = {a[1].number(0, 1), a[2].number(0, 1), a[3].number(0, 1),
+                                   a[4].number(0, 1)};
+    }
+    if (auto o = r.find("other")) tf.otherLabel = o->vec4(0.0, 1.0);
+    return tf;
+  }
+  for (const auto& e : r.at("colour").array(1)) {
+    auto a = e.array(4, 4);
+    const double v = a[0].number();
+    if (!tf.colour.empty() && v < tf.colour.back().value) a[0].fail("values must not decrease");
+    tf.colour.push_back({v, {a[1].number(0, 1), a[2].number(0, 1), a[3].number(0, 1)}});
+  }
+  for (const auto& e : r.at("opacity").array(1)) {
+    auto a = e.array(2, 2);
+    const double v = a[0].number();
+    if (!tf.opacity.empty() && v < tf.opacity.back().value) a[0].fail("values must not decrease");
+    tf.opacity.push_back({v, a[1].number(0, 1)});
+  }
+  return tf;
+}
+
+Dataset parseDataset(const JsonReader& r, const std::filesystem::path& baseDir,
+                     const DatasetLoader& loader) {
+  r.allowOnly({"id", "path", "phantom", "phantom_size", "registration", "frame", "all_frames",
+               "frame_rate_hz", "start_us", "loop"});
+  Dataset d;
+  d.id = r.at("id").string();
+  if (d.id.empty()) r.at("id").fail("dataset id must not be empty");
+  if (auto v = r.find("registration")) {
+    d.registration = v->mat4RowMajor();
+    if (std::fabs(glm::determinant(d.registration)) < 1e-12) v->fail("registration is singular");
+  }
+  if (auto v = r.find("frame")) d.frame = static_cast<int>(v->integer(0, 1 << 20));
+  if (auto v = r.find("all_frames")) d.allFrames = v->boolean();
+  if (auto v = r.find("frame_rate_hz")) d.frameRateHz = v->number(1e-6, 1e4);
+  if (auto v = r.find("start_us")) d.startUs = v->integer();
+  if (auto v = r.find("loop")) d.loop = v->boolean();
+  const bool hasPath = r.has("path"), hasPhantom = r.has("phantom");
+  if (hasPath == hasPhantom) r.fail("a dataset needs exactly one of \"path\" and \"phantom\"");
+  if (hasPhantom) {
+    d.phantom = r.at("phantom").string();
+    if (auto v = r.find("phantom_size")) d.phantomSize = static_cast<int>(v->integer(8, 1024));
+    try {
+      d.frames.push_back(std::make_shared<const Volume>(phantoms::make(d.phantom, d.phantomSize)));
+    } catch (const std::exception& e) {
+      r.at("phantom").fail(e.what());
+    }
+    return d;
+  }
+  d.path = r.at("path").string();
+  std::filesystem::path p(d.path);
+  if (p.is_relative()) p = baseDir / p;
+  LoadOptions opt;
+  opt.frame = d.frame;
+  opt.allFrames = d.allFrames;
+  std::vector<Volume> frames;
+  try {
+    frames = loader(p, opt);
+  } catch (const std::exception& e) {
+    r.at("path").fail(e.what());
+  }
+  if (frames.empty()) r.at("path").fail("the file holds no volume");
+  for (auto& f : frames) d.frames.push_back(std::make_shared<const Volume>(std::move(f)));
+  return d;
+}
+
+void parseLighting(const JsonReader& r, Lighting& l) {
+  r.allowOnly({"ambient", "diffuse", "specular", "shininess", "lights"});
+  if (auto v = r.find("ambient")) l.ambient = v->number(0, 10);
+  if (auto v = r.find("diffuse")) l.diffuse = v->number(0, 10);
+  if (auto v = r.find("specular")) l.specular = v->number(0, 10);
+  if (auto v = r.find("shininess")) l.shininess = v->number(0, 1e4);
+  if (auto v = r.find("lights")) {
+    l.lights.clear();
+    for (const auto& e : v->array(0, 16)) {
+      e.allowOnly({"direction_view", "colour"});
+      Light light;
+      if (auto d = e.find("direction_view")) {
+        light.directionView = d->vec3();
+        if (glm::length(light.directionView) < 1e-12) d->fail("light direction must not be zero");
+      }
+      if (auto c = e.find("colour")) light.colour = c->vec3(0, 100);
+      l.lights.push_back(light);
+    }
+  }
+}
+
+json solidJson(const Solid& s) {
+  return {{"shape", solidShapeName(s.shape)}, {"position", jsonVec3(s.pose.position)},
+          {"orientation", jsonQuaternion(s.pose.orientation)}, {"size", jsonVec3(s.size)}};
+}
+
+json assignmentJson(const Assignment& a) {
+  return {{"dataset", a.dataset},
+          {"transfer_function", a.transferFunction},
+          {"mode", modeName(a.mode)},
+          {"slice_depth", a.sliceDepth},
+          {"subvolume", {a.subvolumeFront, a.subvolumeBack}},
+          {"subvolume_from_history", a.subvolumeFromHistory},
+          {"chromadepth", a.chromadepth},
+          {"shading", a.shading},
+          {"slice_uses_tf", a.sliceUsesTf},
+          {"window_level", {a.windowLevel.window, a.windowLevel.level}}};
+}
+
+json userJson(const User& u) {
+  json j;
+  j["role"] = u.role;
+  const Camera& c = u.camera;
+  j["camera"] = {{"projection", c.projection == Projection::Perspective ? "perspective" : "orthographic"},
+                 {"eye", jsonVec3(c.eye)}, {"target", jsonVec3(c.target)}, {"up", jsonVec3(c.up)},
+                 {"fov_y_deg", c.fovYDegrees}, {"ortho_height_mm", c.orthoHeightMm}};
+  j["viewport"] = {{"width", u.viewport.width}, {"height", u.viewport.height}};
+  json lens = solidJson(u.lens.solid);
+  lens["enabled"] = u.lens.enabled;
+  lens["locks"] = {{"translation", u.lens.locks.translation}, {"rotation", u.lens.locks.rotation}};
+  j["lens"] = lens;
+  json regions;
+  for (Region r : {Region::Context, Region::Focus, Region::Trace, Region::Sculpt}) {
+    regions[regionName(r)] = assignmentJson(u.regions[r]);
+  }
+  regions["context_clip"] = u.regions.contextClip ? solidJson(*u.regions.contextClip) : json(nullptr);
+  regions["trace_blend"] = {{"w_user", u.regions.traceBlend.wUser},
+                            {"distance_weight", u.regions.traceBlend.distanceWeight},
+                            {"distance_falloff_mm", u.regions.traceBlend.distanceFalloffMm}};
+  j["regions"] = regions;
+  json slice = json::array();
+  for (const auto& e : u.sliceHistory.entries) slice.push_back({e.t, e.depth});
+  json lensEntries = json::array();
+  for (const auto& e : u.lensHistory.entries) {
+    lensEntries.push_back({{"t_us", e.t}, {"position", jsonVec3(e.pose.position)},
+                           {"orientation", jsonQuaternion(e.pose.orientation)}});
+  }
+  const LensHistory& h = u.lensHistory;
+  j["history"] = {
+      {"slice", {{"span_s", static_cast<double>(u.sliceHistory.spanUs) / 1e6}, {"entries", slice}}},
+      {"lens", {{"span_s", static_cast<double>(h.spanUs) / 1e6}, {"rate_hz", h.rateHz},
+                {"paused", h.paused}, {"paused_at_us", h.pausedAt}, {"enabled", h.enabled},
+                {"entries", lensEntries}}}};
+  return j;
+}
+
+json tfJson(const TransferFunction& tf) {
+  if (tf.kind == TransferFunction::Kind::Labels) {
+    json labels = json::array();
+    for (const auto& [id, c] : tf.labels) labels.push_back({id, c.r, c.g, c.b, c.a});
+    return {{"kind", "labels"}, {"labels", labels}, {"other", jsonVec4(tf.otherLabel)}};
+  }
+  json colour = json::array(), opacity = json::array();
+  for (const auto& p : tf.colour) colour.push_back({p.value, p.rgb.r, p.rgb.g, p.rgb.b});
+  for (const auto& p : tf.opacity) opacity.push_back({p.value, p.alpha});
+  return {{"kind", "piecewise"}, {"colour", colour}, {"opacity", opacity}};
+}
+
+}  // namespace
+
+Scene sceneFromJson(const json& doc, const std::filesystem::path& baseDir, const DatasetLoader& loader) {
+  try {
+    JsonReader root(doc);
+    root.allowOnly({"format", "version", "datasets", "transfer_functions", "time", "sculpt",
+                    "lighting", "background", "opacity_reference_mm", "preset_name", "users",
+                    "role", "preset", "lens", "camera", "viewport", "regions", "history"});
+    if (auto v = root.find("format"); v && v->string() != "lensroom-scene") {
+      v->fail("expected \"lensroom-scene\"");
+    }
+    if (auto v = root.find("version")) v->integer(1, 1);
+    Scene scene;
+    for (const auto& d : root.at("datasets").array(1)) {
+      Dataset ds = parseDataset(d, baseDir, loader);
+      if (scene.findDataset(ds.id) != nullptr) d.at("id").fail("duplicate dataset id \"" + ds.id + "\"");
+      scene.datasets.push_back(std::move(ds));
+    }
+    if (auto tfs = root.find("transfer_functions")) {
+      for (const auto& k : tfs->keys()) {
+        scene.transferFunctions[k] = parseTransferFunction(tfs->at(k), scene);
+      }
+    }
+    if (auto v = root.find("time")) {
+      v->allowOnly({"now_us"});
+      if (auto n = v->find("now_us")) scene.nowUs = n->integer();
+    }
+    if (auto v = root.find("lighting")) parseLighting(*v, scene.lighting);
+    if (auto v = root.find("background")) scene.background = v->vec3(0.0, 1.0);
+    if (auto v = root.find("opacity_reference_mm")) scene.opacityReferenceMm = v->number(1e-6, 1e6);
+    if (auto v = root.find("sculpt")) {
+      v->allowOnly({"method", "saved"});
+      if (auto m = v->find("method")) {
+        scene.sculpt.method = m->oneOf({"exact", "parity-float"}, "sculpt method") == "exact"
+                                  ? SculptMethod::Exact
+                                  : SculptMethod::ParityFloat;
+      }
+      if (auto s = v->find("saved")) {
+        for (const auto& e : s->array()) {
+          Solid solid;
+          parseSolid(e, solid);
+          scene.sculpt.saved.push_back(solid);
+        }
+      }
+    }
+    if (auto users = root.find("users")) {
+      for (const char* k : {"role", "preset", "lens", "camera", "viewport", "regions", "history"}) {
+        if (root.has(k)) root.at(k).fail("with \"users\", per-user members go inside each user");
+      }
+      for (const auto& u : users->array(1)) {
+        if (scene.findUser(u.at("id").string()) != nullptr) u.at("id").fail("duplicate user id");
+        User fresh;
+        parseUser(u, fresh, scene, false);
+      }
+    } else {
+      User u;
+      parseUser(root, u, scene, true);
+    }
+    if (auto v = root.find("preset_name")) scene.presetName = v->string();
+    const std::string problem = scene.validate();
+    if (!problem.empty()) throw SceneError("/: " + problem);
+    return scene;
+  } catch (const JsonPathError& e) {
+    throw SceneError(e.what());
+  } catch (const std::invalid_argument& e) {
+    throw SceneError(std::string("/: ") + e.what());
+  }
+}
+
+Scene loadSceneFile(const std::filesystem::path& path, const DatasetLoader& loader) {
+  std::ifstream in(path);
+  if (!in) throw SceneError(path.string() + ": cannot open the scene file");
+  json doc;
+  try {
+    doc = json::parse(in);
+  } catch (const json::parse_error& e) {
+    throw SceneError(path.string() + ": not valid JSON: " + e.what());
+  }
+  try {
+    return sceneFromJson(doc, path.parent_path(), loader);
+  } catch (const SceneError& e) {
+    throw SceneError(path.string() + ": " + e.what());
+  }
+}
+
+json sceneToJson(const Scene& s) {
+  json j;
+  j["format"] = "lensroom-scene";
+  j["version"] = 1;
+  json ds = json::array();
+  for (const auto& d : s.datasets) {
+    json e = {{"id", d.id}};
+    if (!d.phantom.empty()) {
+      e["phantom"] = d.phantom;
+      if (d.phantomSize != 0) e["phantom_size"] = d.phantomSize;
+    } else {
+      e["path"] = d.path;
+    }
+    e["registration"] = jsonMat4RowMajor(d.registration);
+    e["frame"] = d.frame;
+    e["all_frames"] = d.allFrames;
+    e["frame_rate_hz"] = d.frameRateHz;
+    e["start_us"] = d.startUs;
+    e["loop"] = d.loop;
+    ds.push_back(e);
+  }
+  j["datasets"] = ds;
+  json tfs = json::object();
+  for (const auto& [id, tf] : s.transferFunctions) tfs[id] = tfJson(tf);
+  j["transfer_functions"] = tfs;
+  j["time"] = {{"now_us", s.nowUs}};
+  json saved = json::array();
+  for (const auto& so : s.sculpt.saved) saved.push_back(solidJson(so));
+  j["sculpt"] = {{"method", s.sculpt.method == SculptMethod::Exact ? "exact" : "parity-float"},
+                 {"saved", saved}};
+  json lights = json::array();
+  for (const auto& l : s.lighting.lights) {
+    lights.push_back({{"direction_view", jsonVec3(l.directionView)}, {"colour", jsonVec3(l.colour)}});
+  }
+  j["lighting"] = {{"ambient", s.lighting.ambient}, {"diffuse", s.lighting.diffuse},
+                   {"specular", s.lighting.specular}, {"shininess", s.lighting.shininess},
+                   {"lights", lights}};
+  j["background"] = jsonVec3(s.background);
+  j["opacity_reference_mm"] = s.opacityReferenceMm;
+  if (!s.presetName.empty()) j["preset_name"] = s.presetName;
+  if (s.users.size() == 1 && s.users[0].id == "main") {
+    const json uj = userJson(s.users[0]);
+    for (auto it = uj.begin(); it != uj.end(); ++it) j[it.key()] = it.value();
+  } else {
+    json users = json::array();
+    for (const auto& u : s.users) {
+      json uj = userJson(u);
+      uj["id"] = u.id;
+      users.push_back(uj);
+    }
+    j["users"] = users;
+  }
+  return j;
+}
+
+void saveSceneFile(const std::filesystem::path& path, const Scene& scene) {
+  std::ofstream out(path);
+  if (!out) throw SceneError(path.string() + ": cannot write the scene file");
+  out << sceneToJson(scene).dump(2) << "\n";
+  if (!out) throw SceneError(path.string() + ": write failed");
+}
+
+}  // namespace lensroom
