@@ -15,3 +15,23 @@ for f in ch2.nii.gz ch2bet.nii.gz brodmann.nii.gz; do
 done
 [[ -f "$INV3" ]] || { echo "prepare-data: $INV3 missing (is invesalius-examples installed?)" >&2; exit 1; }
 ln -sfn "$INV3" "$OUT/Cranium.inv3"
+
+# Synthetic phantoms (the user-study scenes, Shepp-Logan, slab, sphere) for scene files, tests and
+# benchmarks: data/phantoms/<name>.nii.gz, written by the phantom tool of the newest build. They
+# are deterministic, so a file is rewritten only when the tool is newer than it.
+PHANTOMS="$ROOT/data/phantoms"
+TOOL=""
+for candidate in "$ROOT/build/${LENSROOM_PRESET:-release}/bin/lensroom-phantom" "$ROOT"/build/*/bin/lensroom-phantom; do
+  if [[ -x "$candidate" ]]; then TOOL="$candidate"; break; fi
+done
+if [[ -z "$TOOL" ]]; then
+  echo "prepare-data: no lensroom-phantom built yet: phantoms skipped (./lensroom build, then rerun)" >&2
+  exit 0
+fi
+mkdir -p "$PHANTOMS"
+for name in $("$TOOL" --list); do
+  out="$PHANTOMS/$name.nii.gz"
+  if [[ ! -s "$out" || "$TOOL" -nt "$out" ]]; then
+    "$TOOL" "$name" --out "$out" >/dev/null
+  fi
+done

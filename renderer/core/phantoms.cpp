@@ -169,6 +169,8 @@ Volume sheppLogan(int size) {
       {.1, .0230, .023, .020, 0, -.606, 0, 0, 0, 0},
       {.1, .0230, .046, .020, .06, -.605, 0, 0, 0, 0}};
   const double half = (size - 1) * 0.5;
+  // Sums in double: in float, 1 - 0.8 - 0.2 leaves -1.5e-8 where the answer is 0.
+  std::vector<double> acc(v.voxelCount(), 0.0);
   for (const auto& q : e) {
     const double phi = glm::radians(q[7]), theta = glm::radians(q[8]), psi = glm::radians(q[9]);
     const double cp = std::cos(phi), sp = std::sin(phi), ct = std::cos(theta), st = std::sin(theta),
@@ -184,9 +186,10 @@ Volume sheppLogan(int size) {
           const glm::dvec3 p((i - half) / half, (j - half) / half, (k - half) / half);
           const glm::dvec3 d = glm::dvec3(glm::dot(r0, p), glm::dot(r1, p), glm::dot(r2, p)) - c;
           if (d.x * d.x / a2.x + d.y * d.y / a2.y + d.z * d.z / a2.z <= 1.0)
-            v.voxels[v.index(i, j, k)] += static_cast<float>(q[0]);
+            acc[v.index(i, j, k)] += q[0];
         }
   }
+  for (std::size_t i = 0; i < acc.size(); ++i) v.voxels[i] = static_cast<float>(acc[i]);
   // Grid in mm: the unit cube [-1, 1] spans the grid, 1 mm per voxel.
   v.updateRange();
   return v;

@@ -3,11 +3,15 @@
 // qform_code > 0, else the ANALYZE fallback diag(pixdim) (all RAS+ mm; voxel indices are centres).
 #include <fmt/core.h>
 
+#include <algorithm>
 #include <cstdlib>
+#include <cstring>
 #include <memory>
 #include <mutex>
+#include <vector>
 
 #include <nifti2_io.h>
+#include <zlib.h>
 
 #include "renderer/core/io/detail.h"
 
@@ -45,14 +49,77 @@ glm::dmat4 toGlm(const nifti_dmat44& m) {
 bool endsWithGz(const std::string& s) {
   return s.size() >= 3 && (s.compare(s.size() - 3, 3, ".gz") == 0 || s.compare(s.size() - 3, 3, ".GZ") == 0);
 }
+// libnifti reads only as many bytes as the header asks for, so a damaged gzip tail or a flipped
+// bit would go unnoticed: inflate the whole stream once, which checks every member's CRC-32 and
+// length (about 30 ms for Colin27).
+void checkGzipIntegrity(const fs::path& path) {
+  gzFile f = gzopen(path.string().c_str(), "rb");
+  if (!f) fail(path, "cannot open as gzip");
+  std::vector<char> buffer(1 << 18);
+  int n;
+  while ((n = gzread(f, buffer.data(), static_cast<unsigned>(buffer.size()))) > 0) {
+  }
+  int err = Z_OK;
+  const char* msg = gzerror(f, &err);
+  const std::string what = msg ? msg : "";
+  const int closed = gzclose_r(f);
+  if (n < 0 || (err != Z_OK && err != Z_STREAM_END) || closed != Z_OK)
+    fail(path, "corrupt or truncated gzip stream" + (what.empty() ? std::string() : ": " + what));
+}
+// The header's own pixdim[1..3] and version: libnifti replaces zero or NaN pixdim by 1 when it
+// converts the header, which would hide a broken spacing.
+struct RawHeader {
+  int version = 1;
+  double pixdim[4] = {0, 0, 0, 0};
+};
+
+RawHeader readRawHeader(const fs::path& path) {
+  gzFile f = gzopen(path.string().c_str(), "rb");
+  if (!f) fail(path, "cannot open");
+  unsigned char h[540] = {};
+  const int n = gzread(f, h, sizeof h);
+  gzclose_r(f);
+  if (n < 348) fail(path, fmt::format("file of {} bytes is too short for a NIfTI header", n < 0 ? 0 : n));
+  auto swap = [](unsigned char* p, int size) { std::reverse(p, p + size); };
+  std::int32_t size;
+  std::memcpy(&size, h, 4);
+  bool swapped = false;
+  if (size != 348 && size != 540) {
+    swap(h, 4);
+    std::memcpy(&size, h, 4);
+    swapped = true;
+  }
+  RawHeader r;
+  if (size == 540 && n >= 540) {
+    r.version = 2;
+    for (int d = 1; d <= 3; ++d) {
+      unsigned char* p = h + 104 + 8 * d;
+      if (swapped) swap(p, 8);
+      std::memcpy(&r.pixdim[d], p, 8);
+    }
+  } else if (size == 348) {
+    for (int d = 1; d <= 3; ++d) {
+      unsigned char* p = h + 76 + 4 * d;
+      if (swapped) swap(p, 4);
+      float v;
+      std::memcpy(&v, p, 4);
+      r.pixdim[d] = v;
+    }
+  } else {
+    fail(path, fmt::format("not a NIfTI header (sizeof_hdr {} is neither 348 nor 540)", size));
+  }
+  return r;
+}
 }  // namespace
 
 LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
   fileSizeOrFail(path);
+  if (endsWithGz(path.string())) checkGzipIntegrity(path);
   static std::once_flag quiet;
   // libnifti prints its own diagnostics to stderr; LoadError carries ours instead.
   std::call_once(quiet, [] { nifti_set_debug_level(0); });
 
+  const RawHeader raw = readRawHeader(path);
   NiftiPtr nim(nifti_image_read(path.string().c_str(), 0));
   if (!nim) fail(path, "not a readable NIfTI header (corrupt, truncated or not NIfTI)");
 
@@ -74,7 +141,7 @@ LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
   glm::dmat4 worldFromVoxel(1.0);
   std::string space;
   for (int d = 1; d <= 3; ++d)
-    if (std::isnan(nim->pixdim[d])) fail(path, fmt::format("pixdim[{}] (spacing) is NaN", d));
+    if (std::isnan(raw.pixdim[d])) fail(path, fmt::format("pixdim[{}] (spacing) is NaN", d));
   if (nim->sform_code > 0) {
     worldFromVoxel = toGlm(nim->sto_xyz);
     space = fmt::format("sform (code {})", nim->sform_code);
@@ -82,9 +149,9 @@ LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
   } else {
     // The qform and the fallback use pixdim, which libnifti silently replaces by 1 when <= 0.
     for (int d = 1; d <= 3; ++d)
-      if (!(nim->pixdim[d] > 0.0) || !std::isfinite(nim->pixdim[d]))
+      if (!(raw.pixdim[d] > 0.0) || !std::isfinite(raw.pixdim[d]))
         fail(path, fmt::format("pixdim[{}] (spacing) is {}: must be a positive finite length", d,
-                               nim->pixdim[d]));
+                               raw.pixdim[d]));
     if (nim->qform_code > 0) {
       worldFromVoxel = toGlm(nim->qto_xyz);
       space = fmt::format("qform (code {})", nim->qform_code);
@@ -154,7 +221,7 @@ LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
       fail(path, fmt::format("volume {} could not be read (truncated or corrupt)", options.frame));
     out.frames.push_back(makeFrame(data));
   }
-  out.notes.push_back(fmt::format("NIfTI-{} ({}), world from {}", nim->nifti_type >= 4 ? 2 : 1,
+  out.notes.push_back(fmt::format("NIfTI-{} ({}), world from {}", raw.version,
                                   nim->byteorder == nifti_short_order() ? "native byte order"
                                                                         : "byte-swapped",
                                   space));
