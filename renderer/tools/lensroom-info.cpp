@@ -55,6 +55,8 @@ int main(int argc, char** argv) {
   app.add_option("--frame", frame, "4D files: which volume (default 0)");
   app.add_flag("--all-frames", allFrames, "4D files: load every volume");
   app.add_option("--series", series, "DICOM: series UID or index among those found");
+  bool listSeries = false;
+  app.add_flag("--list-series", listSeries, "DICOM: list the series found and stop");
   app.add_option("--spacing", spacing, "image stacks: spacing X,Y,Z in mm");
   app.add_option("--budget-mib", budgetMiB, "memory budget in MiB (default 4096)");
   app.add_option("--registration", registration, "registration transform (.json, .tfm, .txt)");
@@ -85,12 +87,21 @@ int main(int argc, char** argv) {
   }
   if (budgetMiB > 0) opt.memoryBudgetBytes = static_cast<std::size_t>(budgetMiB * 1024.0 * 1024.0);
   opt.registrationFile = registration;
+  opt.listSeriesOnly = listSeries;
   LoadedVolume lv;
   try {
     lv = loadVolume(path, opt);
   } catch (const LoadError& e) {
     fmt::print(stderr, "lensroom info: {}\n", e.what());
     return 1;
+  }
+  if (lv.frames.empty()) {
+    if (json) {
+      fmt::print("{}\n", nlohmann::json({{"path", path}, {"format", lv.format}, {"series", lv.series}}).dump(2));
+    } else {
+      for (const auto& s : lv.series) fmt::print("{}\n", s);
+    }
+    return 0;
   }
   const Volume& v = lv.frames.front();
   const glm::dvec3 sp = v.spacing();

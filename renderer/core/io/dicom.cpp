@@ -161,6 +161,17 @@ Decoded decode(const std::string& file, std::vector<float>* dst, std::size_t bud
   if (length != count * bytesPerSample(d.type))
     fail(file, fmt::format("pixel buffer of {} bytes does not match {}x{}x{} samples", length,
                            d.cols, d.rows, d.frames));
+  // Uncompressed pixel data shorter than the header promises (GDCM pads it with zeros): refuse.
+  const gdcm::DataElement& pixelData = image.GetDataElement();
+  if (!pixelData.GetSequenceOfFragments()) {
+    const gdcm::ByteValue* bv = pixelData.GetByteValue();
+    const std::size_t stored = std::size_t{d.cols} * d.rows * d.frames * pf.GetPixelSize();
+    const std::size_t have = bv ? static_cast<std::size_t>(bv->GetLength()) : 0;
+    if (have < stored)
+      fail(file, fmt::format("pixel data holds {} bytes but {}x{}x{} samples need {} (truncated, "
+                             "or Rows/Columns larger than the data)",
+                             have, d.cols, d.rows, d.frames, stored));
+  }
   std::vector<char> raw(length);
   if (!image.GetBuffer(raw.data()))
     fail(file, "pixel data could not be decoded (truncated or corrupt, or an unsupported codec)");
@@ -263,6 +274,7 @@ LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
                                        list.size()));
       uids.push_back(uid);
     }
+    if (options.listSeriesOnly) return out;
     std::size_t chosen = 0;
     if (!options.seriesUid.empty()) {
       auto it = std::find(uids.begin(), uids.end(), options.seriesUid);

@@ -28,6 +28,8 @@ struct LoadOptions {
   // DICOM with several series: choose by SeriesInstanceUID or by index in the listing.
   std::string seriesUid;
   std::optional<int> seriesIndex;
+  // DICOM: only list the series (LoadedVolume::series), decode nothing; frames stay empty.
+  bool listSeriesOnly = false;
   // Image stacks carry no spacing: the caller gives it (mm).
   std::optional<glm::dvec3> stackSpacing;
   // A volume that would exceed this many bytes (as float samples) is refused before allocating.

@@ -1,0 +1,218 @@
+// DICOM loading. Facts of Debian's python3-pydicom test files were read with pydicom itself
+// (/usr/bin/python3: dcmread, Rows, Columns, ImagePositionPatient, PixelSpacing, Rescale*, and
+// struct.unpack of PixelData for min/max/sum). Series with known geometry faults are written here
+// byte by byte (explicit VR little endian) by tests/core/io_test_writers.h.
+#include <gtest/gtest.h>
+
+#include "renderer/core/io/load.h"
+#include "tests/core/io_test_writers.h"
+#include "tests/support/test_support.h"
+
+using namespace lensroom;
+namespace fs = std::filesystem;
+
+namespace {
+const fs::path kPydicom = "/usr/lib/python3/dist-packages/pydicom/data/test_files";
+
+bool havePydicom() {
+  if (fs::exists(kPydicom)) return true;
+  if (test::inCi()) ADD_FAILURE() << kPydicom << " missing under CI (python3-pydicom)";
+  return false;
+}
+
+glm::dvec3 world(const Volume& v, double i, double j, double k) {
+  return glm::dvec3(v.worldFromVoxel * glm::dvec4(i, j, k, 1.0));
+}
+
+void expectNear(const glm::dvec3& a, const glm::dvec3& b, double tol) {
+  EXPECT_NEAR(a.x, b.x, tol);
+  EXPECT_NEAR(a.y, b.y, tol);
+  EXPECT_NEAR(a.z, b.z, tol);
+}
+
+std::string errorOf(const fs::path& p, const LoadOptions& o = {}) {
+  try {
+    loadVolume(p, o);
+  } catch (const LoadError& e) {
+    return e.what();
+  }
+  return "(loaded)";
+}
+
+// A series of n slices along z with the given positions; pixel value = 1000 + 10 * slice + index.
+fs::path writeSeries(const fs::path& dir, const std::vector<std::string>& positions,
+                     const std::vector<std::string>& orientations = {}) {
+  fs::create_directories(dir);
+  for (std::size_t s = 0; s < positions.size(); ++s) {
+    test::DicomSlice d;
+    d.position = positions[s];
+    if (!orientations.empty()) d.orientation = orientations[s];
+    for (int p = 0; p < 12; ++p) d.pixels.push_back(static_cast<std::int16_t>(1000 + 10 * s + p));
+    // Files named in reverse order: the loader must order by position, not name.
+    test::writeBytes(dir / ("slice" + std::to_string(positions.size() - s)), test::dicom(d, static_cast<int>(s) + 1));
+  }
+  return dir;
+}
+}  // namespace
+
+TEST(DicomPydicom, CtSeriesOfFiveSlices) {
+  if (!havePydicom()) GTEST_SKIP() << "python3-pydicom not installed";
+  const LoadedVolume lv = loadVolume(kPydicom / "dicomdirtests/98892001/CT5N");
+  const Volume& v = lv.frames[0];
+  EXPECT_EQ(lv.format, "dicom");
+  EXPECT_EQ(v.dims, glm::ivec3(16, 16, 5));
+  EXPECT_EQ(v.storedType, VoxelType::Int16);
+  // pydicom: PixelSpacing 0.488281, IPP z from -1.2375 to 8.7625 in 2.5 mm steps, x -72.199997,
+  // y -143 (LPS), IOP identity; RAS negates x and y. DS strings hold 6 decimals: 1e-6 tolerance.
+  expectNear(v.spacing(), {0.488281, 0.488281, 2.5}, 1e-6);
+  expectNear(world(v, 0, 0, 0), {72.199997, 143.0, -1.2375}, 1e-6);
+  expectNear(world(v, 15, 15, 4), {72.199997 - 15 * 0.488281, 143.0 - 15 * 0.488281, 8.7625}, 1e-5);
+  EXPECT_EQ(orientationCode(v.worldFromVoxel), "LPS");
+  // Stored 136..1109 over the five slices, RescaleSlope 1, RescaleIntercept -1024 -> HU.
+  EXPECT_EQ(v.minValue, 136.0f - 1024.0f);
+  EXPECT_EQ(v.maxValue, 1109.0f - 1024.0f);
+  EXPECT_EQ(lv.series.size(), 1u);
+}
+
+TEST(DicomPydicom, SingleCtSliceInHounsfieldUnits) {
+  if (!havePydicom()) GTEST_SKIP();
+  const Volume v = loadVolume(kPydicom / "CT_small.dcm").frames[0];
+  EXPECT_EQ(v.dims, glm::ivec3(128, 128, 1));
+  // pydicom: stored 128..2191, intercept -1024; PixelSpacing 0.661468; SliceThickness 5;
+  // IPP (-158.135803, -179.035797, -75.699997) LPS.
+  EXPECT_EQ(v.minValue, 128.0f - 1024.0f);
+  EXPECT_EQ(v.maxValue, 2191.0f - 1024.0f);
+  expectNear(v.spacing(), {0.661468, 0.661468, 5.0}, 1e-6);
+  expectNear(world(v, 0, 0, 0), {158.135803, 179.035797, -75.699997}, 1e-6);
+}
+
+TEST(DicomPydicom, EveryLosslessTransferSyntaxDecodesToTheSameVoxels) {
+  if (!havePydicom()) GTEST_SKIP();
+  const Volume ref = loadVolume(kPydicom / "MR_small.dcm").frames[0];
+  // pydicom on the uncompressed file: 64x64, min 127, max 2145, sum 2125338.
+  EXPECT_EQ(ref.dims, glm::ivec3(64, 64, 1));
+  double sum = 0;
+  for (float x : ref.voxels) sum += x;
+  EXPECT_EQ(sum, 2125338.0);
+  EXPECT_EQ(ref.minValue, 127.0f);
+  EXPECT_EQ(ref.maxValue, 2145.0f);
+  for (const char* name : {"MR_small_RLE.dcm", "MR_small_jp2klossless.dcm",
+                           "MR_small_jpeg_ls_lossless.dcm", "MR_small_bigendian.dcm",
+                           "MR_small_implicit.dcm", "MR_small_expb.dcm"}) {
+    SCOPED_TRACE(name);
+    const Volume v = loadVolume(kPydicom / name).frames[0];
+    ASSERT_EQ(v.dims, ref.dims);
+    EXPECT_EQ(v.voxels, ref.voxels);
+    EXPECT_EQ(v.worldFromVoxel, ref.worldFromVoxel);
+  }
+}
+
+TEST(DicomPydicom, LossyAndMultiFrameFiles) {
+  if (!havePydicom()) GTEST_SKIP();
+  // 12-bit JPEG extended (lossy, 1.2.840.10008.1.2.4.51) decodes; pydicom: Rows 1024, Columns 256.
+  EXPECT_EQ(loadVolume(kPydicom / "JPEG-lossy.dcm").frames[0].dims, glm::ivec3(256, 1024, 1));
+  const fs::path gdcmExample = "/usr/share/doc/libgdcm3.0/examples/00191113.dcm";
+  if (fs::exists(gdcmExample)) {
+    const LoadedVolume lv = loadVolume(gdcmExample);
+    EXPECT_EQ(lv.frames[0].dims, glm::ivec3(512, 512, 4));
+  }
+  // Colour and non-image objects are refused by name.
+  EXPECT_NE(errorOf(kPydicom / "SC_rgb_rle.dcm").find("colour"), std::string::npos);
+  EXPECT_NE(errorOf(kPydicom / "rtplan.dcm").find("without an image"), std::string::npos);
+}
+
+TEST(DicomPydicom, DicomdirListsSeriesAndChoosesByIndexOrUid) {
+  if (!havePydicom()) GTEST_SKIP();
+  const fs::path dicomdir = kPydicom / "dicomdirtests/DICOMDIR";
+  LoadOptions list;
+  list.listSeriesOnly = true;
+  const LoadedVolume listed = loadVolume(dicomdir, list);
+  EXPECT_TRUE(listed.frames.empty());
+  ASSERT_GT(listed.series.size(), 1u) << "the DICOMDIR references several series";
+  // The CT5N series' SeriesInstanceUID, read with pydicom from its slices.
+  const std::string ct5n = "1.3.6.1.4.1.5962.1.1.0.0.0.1194734704.16302.0.6";
+  std::size_t index = listed.series.size();
+  for (std::size_t i = 0; i < listed.series.size(); ++i)
+    if (listed.series[i].find(ct5n) != std::string::npos) index = i;
+  ASSERT_LT(index, listed.series.size());
+  LoadOptions byUid;
+  byUid.seriesUid = ct5n;
+  const LoadedVolume a = loadVolume(dicomdir, byUid);
+  EXPECT_EQ(a.frames[0].dims, glm::ivec3(16, 16, 5));
+  LoadOptions byIndex;
+  byIndex.seriesIndex = static_cast<int>(index);
+  const LoadedVolume b = loadVolume(dicomdir, byIndex);
+  EXPECT_EQ(b.seriesUid, ct5n);
+  EXPECT_EQ(b.frames[0].voxels, a.frames[0].voxels);
+  // CT2N (series ...16302.0.2) mixes a localizer orientation with axial slices: refused, named.
+  LoadOptions mixed;
+  mixed.seriesUid = "1.3.6.1.4.1.5962.1.1.0.0.0.1194734704.16302.0.2";
+  EXPECT_NE(errorOf(dicomdir, mixed).find("mixed orientations"), std::string::npos);
+  byUid.seriesUid = "1.2.3.4.5.no.such";
+  EXPECT_NE(errorOf(dicomdir, byUid).find("no series with UID"), std::string::npos);
+  byIndex.seriesIndex = 99;
+  EXPECT_NE(errorOf(dicomdir, byIndex).find("out of range"), std::string::npos);
+}
+
+TEST(DicomWritten, SlicesOrderedByPositionNotName) {
+  const fs::path dir = test::scratchDir("dicom-order");
+  writeSeries(dir / "s", {"10\\20\\-5", "10\\20\\-3", "10\\20\\-1"});
+  const LoadedVolume lv = loadVolume(dir / "s");
+  const Volume& v = lv.frames[0];
+  EXPECT_EQ(v.dims, glm::ivec3(3, 4, 3));
+  // Slice s holds 1000 + 10 s + p; intercept -1024.
+  EXPECT_EQ(v.at(0, 0, 0), 1000.0f - 1024.0f);
+  EXPECT_EQ(v.at(2, 3, 2), 1000.0f + 20 + 11 - 1024.0f);
+  expectNear(world(v, 0, 0, 0), {-10, -20, -5}, 1e-9);
+  expectNear(v.spacing(), {0.5, 0.5, 2.0}, 1e-9);
+  fs::remove_all(dir);
+}
+
+TEST(DicomWritten, GantryTiltKeptAsShear) {
+  const fs::path dir = test::scratchDir("dicom-tilt");
+  // Each slice 2 mm along z and 0.5 mm along y (LPS): a tilt of atan(0.5 / 2) = 14.04 degrees.
+  writeSeries(dir / "s", {"0\\0\\0", "0\\0.5\\2", "0\\1\\4", "0\\1.5\\6"});
+  const LoadedVolume lv = loadVolume(dir / "s");
+  const Volume& v = lv.frames[0];
+  expectNear(world(v, 0, 0, 3), {0, -1.5, 6}, 1e-9);  // the last slice at its true position
+  bool noted = false;
+  for (const auto& n : lv.notes) noted = noted || n.find("gantry tilt of 14.04") != std::string::npos;
+  EXPECT_TRUE(noted);
+  fs::remove_all(dir);
+}
+
+TEST(DicomWritten, GeometryFaultsRefusedSayingWhich) {
+  const fs::path dir = test::scratchDir("dicom-faults");
+  EXPECT_NE(errorOf(writeSeries(dir / "missing", {"0\\0\\0", "0\\0\\2", "0\\0\\6", "0\\0\\8"}))
+                .find("missing slice"), std::string::npos);
+  EXPECT_NE(errorOf(writeSeries(dir / "unequal", {"0\\0\\0", "0\\0\\2", "0\\0\\5", "0\\0\\7"}))
+                .find("unequal slice spacing"), std::string::npos);
+  EXPECT_NE(errorOf(writeSeries(dir / "dup", {"0\\0\\0", "0\\0\\2", "0\\0\\2"})).find("same position"),
+            std::string::npos);
+  EXPECT_NE(errorOf(writeSeries(dir / "mixed", {"0\\0\\0", "0\\0\\2"},
+                                {"1\\0\\0\\0\\1\\0", "1\\0\\0\\0\\0\\-1"}))
+                .find("mixed orientations"), std::string::npos);
+  fs::create_directories(dir / "empty");
+  EXPECT_NE(errorOf(dir / "empty").find("empty directory"), std::string::npos);
+  // A non-image DICOM (an SR-like object without image attributes) and a text file.
+  fs::create_directories(dir / "nonimage");
+  test::DicomSlice sr;
+  sr.image = false;
+  test::writeBytes(dir / "nonimage" / "report", test::dicom(sr, 1));
+  test::writeBytes(dir / "nonimage" / "notes.txt", {'h', 'i'});
+  const std::string e = errorOf(dir / "nonimage");
+  EXPECT_NE(e.find("no DICOM image"), std::string::npos) << e;
+  // Header lie: Rows 400 with 24 bytes of pixels.
+  test::DicomSlice lie;
+  lie.rows = 400;
+  lie.pixels.assign(12, 5);
+  test::writeBytes(dir / "lie.dcm", test::dicom(lie, 1));
+  const std::string l = errorOf(dir / "lie.dcm");
+  EXPECT_NE(l.find((dir / "lie.dcm").string()), std::string::npos) << l;
+  // Budget: 3x4x2 voxels = 96 bytes against 64.
+  LoadOptions small;
+  small.memoryBudgetBytes = 64;
+  EXPECT_NE(errorOf(writeSeries(dir / "budget", {"0\\0\\0", "0\\0\\2"}), small).find("memory budget"),
+            std::string::npos);
+  fs::remove_all(dir);
+}
