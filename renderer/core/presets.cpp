@@ -25,16 +25,16 @@ const std::vector<PresetInfo>& presetList() {
       {"slice-context-with-focus-volume", "3-1", "3D with 2D slice (context one slice; focus volume)",
        "context slice at depth 0.5 of a view-facing box; box lens over the focus dataset behind it, volume"},
       {"focus-context", "3-1", "Focus + context (context volume; focus a smaller 3D geometry)",
-       "context volume; sphere lens of 40 % of the context's smallest extent at its centre, volume"},
+       "context volume; cylinder probe lens (40 % of the smallest extent across, from outside the front to 10 % past the centre), volume"},
       {"focus-context-4d", "3-1", "4D focus + context (the focus dataset changes over time)",
        "as focus-context, the focus dataset being a time series that plays on the clock"},
       {"focus-slice", "3-2", "3D focus (with 2D rendering) and 3D context",
-       "context volume; box lens of 40 %, slice at the slice history's depth"},
+       "context volume; box probe lens (40 %), slice at depth 0.75 or the slice history's depth"},
       {"focus-subvolume", "3-2", "2D+3D focus and 3D context",
-       "context volume; box lens of 40 %, sub-volume between the slice history's oldest and newest "
-       "depths plus the grey back slice"},
+       "context volume; box probe lens (40 %), sub-volume 0.55..0.8 or between the slice history's "
+       "oldest and newest depths, plus the grey back slice"},
       {"focus-driven-context", "3-2", "Focus-driven context (trace of past lens positions)",
-       "context volume; sphere lens, volume; trace volume in the focus dataset, lens history on, "
+       "context volume; cylinder probe lens (30 %), volume; trace volume in the focus dataset, lens history on, "
        "w_user 0.5 with distance weight"},
       {"arbitrary-focus", "3-2", "Arbitrary focus region definition (sculpting)",
        "context volume; cylinder lens, volume; sculpt hidden (carved); when nothing is saved yet, "
@@ -132,10 +132,17 @@ void applyPreset(Scene& scene, const std::string& userId, const std::string& nam
   lh.enabled = false;
   lh.entries.clear();
 
-  auto sphereLens = [&](double fraction) {
-    lens.solid.shape = SolidShape::Sphere;
-    lens.solid.size = glm::dvec3(fraction * cmin);
-    lens.solid.pose.position = cc;
+  // A probe: cross-section `fraction` of the context's smallest extent, reaching from outside the
+  // context's front (as seen from the camera) to 10 % past its centre, so that the context in
+  // front of the target is inside the lens and does not occlude it.
+  const glm::dvec3 fwd = u->camera.forward();
+  const double frontHalf =
+      0.5 * (std::fabs(fwd.x) * cext.x + std::fabs(fwd.y) * cext.y + std::fabs(fwd.z) * cext.z);
+  auto probeLens = [&](SolidShape shape, double fraction) {
+    const double zFront = -frontHalf - 0.05 * cmin, zBack = 0.1 * cmin;
+    lens.solid.shape = shape;
+    lens.solid.size = glm::dvec3(fraction * cmin, fraction * cmin, zBack - zFront);
+    lens.solid.pose.position = cc + 0.5 * (zFront + zBack) * fwd;
   };
   auto boxLens = [&](double fraction) {
     lens.solid.shape = SolidShape::Box;
@@ -185,17 +192,18 @@ void applyPreset(Scene& scene, const std::string& userId, const std::string& nam
     box.pose.position += (0.5 * (frontZ + backZ) - glm::dot(box.pose.position, axis)) * axis;
     lens.solid = box;
   } else if (name == "focus-context" || name == "focus-context-4d") {
-    sphereLens(0.4);
+    probeLens(SolidShape::Cylinder, 0.4);
   } else if (name == "focus-slice") {
-    boxLens(0.4);
+    probeLens(SolidShape::Box, 0.4);
     r[Region::Focus].mode = Mode::Slice;
+    r[Region::Focus].sliceDepth = 0.75;
   } else if (name == "focus-subvolume") {
-    boxLens(0.4);
+    probeLens(SolidShape::Box, 0.4);
     r[Region::Focus].mode = Mode::Subvolume;
-    r[Region::Focus].subvolumeFront = 0.3;
-    r[Region::Focus].subvolumeBack = 0.7;
+    r[Region::Focus].subvolumeFront = 0.55;
+    r[Region::Focus].subvolumeBack = 0.8;
   } else if (name == "focus-driven-context") {
-    sphereLens(0.3);
+    probeLens(SolidShape::Cylinder, 0.3);
     lh.enabled = true;
     lh.paused = false;
     r.traceBlend = TraceBlend{};
@@ -204,17 +212,14 @@ void applyPreset(Scene& scene, const std::string& userId, const std::string& nam
     lens.solid.size = glm::dvec3(0.15 * cmin, 0.15 * cmin, 0.2 * cmin);
     if (scene.sculpt.saved.empty()) {
       // A drilled path from the front of the context towards its centre along the view axis.
-      const glm::dvec3 fwd = u->camera.forward();
-      const double front = -0.5 * (std::fabs(fwd.x) * cext.x + std::fabs(fwd.y) * cext.y +
-                                   std::fabs(fwd.z) * cext.z);
+      const double front = -frontHalf;
       for (int i = 0; i < 6; ++i) {
         Solid s = lens.solid;
         s.pose.position = cc + (front + (0.05 + 0.07 * i) * cmin) * fwd;
         scene.sculpt.saved.push_back(s);
       }
     }
-    lens.solid.pose.position = scene.sculpt.saved.back().pose.position +
-                               0.5 * lens.solid.size.z * u->camera.forward();
+    lens.solid.pose.position = scene.sculpt.saved.back().pose.position + 0.5 * lens.solid.size.z * fwd;
   } else if (name == "inner-exploration") {
     r[Region::Context].mode = Mode::Hidden;
     boxLens(0.4);

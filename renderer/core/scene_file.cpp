@@ -86,11 +86,14 @@ void parseAssignment(const JsonReader& r, Assignment& a, const Scene& scene) {
                "subvolume_from_history", "chromadepth", "shading", "slice_uses_tf", "window_level"});
   if (auto v = r.find("dataset")) {
     a.dataset = v->string();
-    if (scene.findDataset(a.dataset) == nullptr) v->fail("unknown dataset \"" + a.dataset + "\"");
+    // "" means none (a hidden region needs no dataset).
+    if (!a.dataset.empty() && scene.findDataset(a.dataset) == nullptr) {
+      v->fail("unknown dataset \"" + a.dataset + "\"");
+    }
   }
   if (auto v = r.find("transfer_function")) {
     a.transferFunction = v->string();
-    if (scene.findTransferFunction(a.transferFunction) == nullptr) {
+    if (!a.transferFunction.empty() && scene.findTransferFunction(a.transferFunction) == nullptr) {
       v->fail("unknown transfer function \"" + a.transferFunction + "\"");
     }
   }
@@ -177,7 +180,10 @@ void parseHistory(const JsonReader& r, User& u) {
           e.at("t_us").fail("lens history times must not decrease");
         }
         pe.pose.position = e.at("position").vec3();
-        pe.pose.orientation = e.at("orientation").quaternion(kQuaternionTolerance);
+        // Without an orientation the entry keeps the lens's (after any preset).
+        pe.pose.orientation = e.find("orientation")
+                                  ? e.at("orientation").quaternion(kQuaternionTolerance)
+                                  : u.lens.solid.pose.orientation;
         h.entries.push_back(pe);
       }
     }
@@ -227,6 +233,19 @@ void parseUser(const JsonReader& r, User& u, Scene& scene, bool topLevel) {
   if (auto v = r.find("lens")) parseLens(*v, su->lens);
   if (auto v = r.find("regions")) parseRegions(*v, su->regions, scene);
   if (auto v = r.find("history")) parseHistory(*v, *su);
+  // Regions the file did not mention still need what their mode renders.
+  for (Region reg : {Region::Context, Region::Focus, Region::Trace, Region::Sculpt}) {
+    const Assignment& a = su->regions[reg];
+    if (a.mode == Mode::Hidden) continue;
+    const std::string where = r.pointer() + "/regions/" + regionName(reg);
+    if (scene.findDataset(a.dataset) == nullptr) {
+      throw JsonPathError(where, "needs a dataset (mode " + std::string(modeName(a.mode)) +
+                                     "; name one or set mode \"hidden\")");
+    }
+    if (scene.findTransferFunction(a.transferFunction) == nullptr) {
+      throw JsonPathError(where, "needs a transfer function (mode " + std::string(modeName(a.mode)) + ")");
+    }
+  }
 }
 
 TransferFunction parseTransferFunction(const JsonReader& r, const Scene& scene) {
@@ -411,7 +430,7 @@ json tfJson(const TransferFunction& tf) {
 Scene sceneFromJson(const json& doc, const std::filesystem::path& baseDir, const DatasetLoader& loader) {
   try {
     JsonReader root(doc);
-    root.allowOnly({"format", "version", "datasets", "transfer_functions", "time", "sculpt",
+    root.allowOnly({"format", "version", "description", "datasets", "transfer_functions", "time", "sculpt",
                     "lighting", "background", "opacity_reference_mm", "preset_name", "users",
                     "role", "preset", "lens", "camera", "viewport", "regions", "history"});
     if (auto v = root.find("format"); v && v->string() != "lensroom-scene") {
