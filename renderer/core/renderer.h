@@ -24,6 +24,7 @@
 //    N = -g_w / |g_w| (unshaded when |g_w| < 1e-9 per mm). Phong, two-sided:
 //    c' = c (ambient + diffuse sum_L |N.L|) + specular sum_L |N.H|^shininess (H = half vector of
 //    L and the direction to the eye, -ray direction), each light's colour multiplying its terms.
+//    Label maps (TransferFunction::Kind::Labels) are not shaded.
 //  * Compositing: front to back, premultiplied: C += (1 - A) a c; A += (1 - A) a. Slice samples are
 //    opaque (a = 1). Trace pieces: context and trace each composited over the piece, then blended
 //    (premultiplied RGBA) with w (regions.h TraceBlend) and composited into the ray.
