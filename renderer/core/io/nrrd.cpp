@@ -27,10 +27,10 @@ std::string biffMessage() {
   char* err = biffGetDone(NRRD);
   std::string msg = err ? err : "unknown error";
   std::free(err);
-  // Keep the first line: teem's trace lists the call chain.
+  // teem's trace lists the call chain, outermost first; the innermost line says what is wrong.
   while (!msg.empty() && (msg.back() == '\n' || msg.back() == ' ')) msg.pop_back();
-  const auto nl = msg.find('\n');
-  return nl == std::string::npos ? msg : msg.substr(0, nl);
+  const auto nl = msg.find_last_of('\n');
+  return nl == std::string::npos ? msg : msg.substr(nl + 1);
 }
 
 bool voxelTypeFor(int type, VoxelType& out) {
