@@ -110,7 +110,7 @@ Volume distractors(int size) {
     const glm::dvec3 c(uniform(s(8), s(120)), uniform(s(8), s(120)), kc);
     bool clear = true;
     for (std::size_t t = 0; t < taken.size(); ++t) {
-      const double need = t < 6 ? s(17) : s(9);  // large objects: half-diagonal + margin
+      const double need = t < 6 ? s(21) : s(9);  // half-diagonals (13.9 + 5.2) plus a margin
       if (glm::length(c - taken[t]) < need) clear = false;
     }
     if (!clear) continue;
@@ -169,8 +169,9 @@ Volume sheppLogan(int size) {
       {.1, .0230, .023, .020, 0, -.606, 0, 0, 0, 0},
       {.1, .0230, .046, .020, .06, -.605, 0, 0, 0, 0}};
   const double half = (size - 1) * 0.5;
-  // Sums in double: in float, 1 - 0.8 - 0.2 leaves -1.5e-8 where the answer is 0.
-  std::vector<double> acc(v.voxelCount(), 0.0);
+  // Sums in integer tenths (every A is a multiple of 0.1): in floating point, 1 - 0.8 - 0.2
+  // leaves a tiny negative where the answer is 0.
+  std::vector<int> acc(v.voxelCount(), 0);
   for (const auto& q : e) {
     const double phi = glm::radians(q[7]), theta = glm::radians(q[8]), psi = glm::radians(q[9]);
     const double cp = std::cos(phi), sp = std::sin(phi), ct = std::cos(theta), st = std::sin(theta),
@@ -186,10 +187,10 @@ Volume sheppLogan(int size) {
           const glm::dvec3 p((i - half) / half, (j - half) / half, (k - half) / half);
           const glm::dvec3 d = glm::dvec3(glm::dot(r0, p), glm::dot(r1, p), glm::dot(r2, p)) - c;
           if (d.x * d.x / a2.x + d.y * d.y / a2.y + d.z * d.z / a2.z <= 1.0)
-            acc[v.index(i, j, k)] += q[0];
+            acc[v.index(i, j, k)] += static_cast<int>(std::lround(q[0] * 10));
         }
   }
-  for (std::size_t i = 0; i < acc.size(); ++i) v.voxels[i] = static_cast<float>(acc[i]);
+  for (std::size_t i = 0; i < acc.size(); ++i) v.voxels[i] = static_cast<float>(acc[i]) / 10.0f;
   // Grid in mm: the unit cube [-1, 1] spans the grid, 1 mm per voxel.
   v.updateRange();
   return v;

@@ -182,6 +182,135 @@ Decoded decode(const std::string& file, std::vector<float>* dst, std::size_t bud
   return d;
 }
 
+// GDCM (as Debian builds it) aborts on an assertion for some truncated files instead of failing,
+// so every Part-10 file (preamble + "DICM") is walked here first: each element's length must fit
+// in the file, through sequences and encapsulated pixel data. Returns "" when sound, else why not;
+// files without the DICM magic are left to GDCM ("" as well).
+class StructureWalker {
+ public:
+  StructureWalker(const unsigned char* data, std::size_t size) : d_(data), n_(size) {}
+
+  std::string walk() {
+    if (n_ < 132 || std::memcmp(d_ + 128, "DICM", 4) != 0) return {};
+    std::size_t at = 132;
+    std::string ts;
+    // File meta: explicit VR little endian, group 0002.
+    while (at + 8 <= n_ && u16(at, false) == 0x0002) {
+      const std::size_t start = at;
+      std::uint32_t len;
+      if (!header(at, true, false, len)) return error_;
+      if (len == kUndefined) return fmt::format("file meta element at offset {} has undefined length", start);
+      if (len > n_ - at) return truncated(start, len);
+      if (u16(start + 2, false) == 0x0010) ts.assign(reinterpret_cast<const char*>(d_ + at), len);
+      at += len;
+    }
+    while (!ts.empty() && (ts.back() == '\0' || ts.back() == ' ')) ts.pop_back();
+    if (ts == "1.2.840.10008.1.2.1.99") return {};  // deflated: GDCM inflates and checks it
+    explicit_ = ts != "1.2.840.10008.1.2";
+    big_ = ts == "1.2.840.10008.1.2.2";
+    return dataset(at, n_, 0) ? std::string() : error_;
+  }
+
+ private:
+  static constexpr std::uint32_t kUndefined = 0xffffffffu;
+
+  std::uint16_t u16(std::size_t at, bool big) const {
+    return big ? static_cast<std::uint16_t>(d_[at] << 8 | d_[at + 1])
+               : static_cast<std::uint16_t>(d_[at] | d_[at + 1] << 8);
+  }
+  std::uint32_t u32(std::size_t at, bool big) const {
+    return big ? (std::uint32_t{u16(at, true)} << 16 | u16(at + 2, true))
+               : (std::uint32_t{u16(at + 2, false)} << 16 | u16(at, false));
+  }
+  std::string truncated(std::size_t at, std::uint64_t len) const {
+    return fmt::format("truncated or corrupt: the element at offset {} claims {} bytes but the file "
+                       "ends after {}", at, len, n_);
+  }
+  // Reads tag + VR + length at `at`, advancing past them.
+  bool header(std::size_t& at, bool isExplicit, bool big, std::uint32_t& len) {
+    if (at + 8 > n_) return (error_ = truncated(at, 8)), false;
+    const std::uint16_t group = u16(at, big);
+    if (group == 0xfffe) {  // item and delimiters: always tag + 4-byte length
+      len = u32(at + 4, big);
+      at += 8;
+      return true;
+    }
+    if (!isExplicit) {
+      len = u32(at + 4, big);
+      at += 8;
+      return true;
+    }
+    const char vr[3] = {static_cast<char>(d_[at + 4]), static_cast<char>(d_[at + 5]), 0};
+    static const char* kLong[] = {"OB", "OW", "OF", "SQ", "UT", "UN", "OD", "OL", "OV", "UC", "UR", "SV", "UV"};
+    bool isLong = false;
+    for (const char* l : kLong) isLong = isLong || std::strcmp(vr, l) == 0;
+    if (isLong) {
+      if (at + 12 > n_) return (error_ = truncated(at, 12)), false;
+      len = u32(at + 8, big);
+      at += 12;
+    } else {
+      len = u16(at + 6, big);
+      at += 8;
+    }
+    return true;
+  }
+  // Elements from `at` to `end` (or to an item delimiter when `end` is n_ inside undefined items).
+  bool dataset(std::size_t& at, std::size_t end, int depth) {
+    if (depth > 16) return (error_ = "sequences nested more than 16 deep"), false;
+    while (at < end) {
+      const std::size_t start = at;
+      if (at + 8 > end) return (error_ = truncated(at, 8)), false;
+      const std::uint16_t group = u16(at, big_), element = u16(at + 2, big_);
+      std::uint32_t len;
+      if (!header(at, explicit_, big_, len)) return false;
+      if (group == 0xfffe && element == 0xe00d) return true;  // item delimiter
+      if (len == kUndefined) {
+        if (!undefinedSequence(at, depth)) return false;
+        continue;
+      }
+      if (len > end - at) return (error_ = truncated(start, len)), false;
+      at += len;
+    }
+    return true;
+  }
+  // Items until the sequence delimiter; each item is a dataset or (pixel data) raw fragment.
+  bool undefinedSequence(std::size_t& at, int depth) {
+    while (true) {
+      const std::size_t start = at;
+      if (at + 8 > n_) return (error_ = truncated(at, 8)), false;
+      const std::uint16_t group = u16(at, big_), element = u16(at + 2, big_);
+      const std::uint32_t len = u32(at + 4, big_);
+      at += 8;
+      if (group != 0xfffe) return (error_ = fmt::format("corrupt sequence: no item tag at offset {}", start)), false;
+      if (element == 0xe0dd) return true;  // sequence delimiter
+      if (element != 0xe000) return (error_ = fmt::format("corrupt sequence item at offset {}", start)), false;
+      if (len == kUndefined) {
+        if (!dataset(at, n_, depth + 1)) return false;
+        continue;
+      }
+      if (len > n_ - at) return (error_ = truncated(start, len)), false;
+      at += len;
+    }
+  }
+
+  const unsigned char* d_;
+  std::size_t n_;
+  bool explicit_ = true, big_ = false;
+  std::string error_;
+};
+
+void checkStructure(const std::string& file) {
+  std::FILE* f = std::fopen(file.c_str(), "rb");
+  if (!f) fail(file, "cannot open");
+  std::vector<unsigned char> bytes;
+  unsigned char buf[1 << 16];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) bytes.insert(bytes.end(), buf, buf + n);
+  std::fclose(f);
+  const std::string why = StructureWalker(bytes.data(), bytes.size()).walk();
+  if (!why.empty()) fail(file, why);
+}
+
 bool nearlyEqual(const glm::dvec3& a, const glm::dvec3& b, double tol) {
   return glm::length(a - b) <= tol;
 }
@@ -211,6 +340,7 @@ LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
       if (files.empty()) fail(path, "empty directory: no files to read as DICOM");
     } else {
       fileSizeOrFail(path);
+      checkStructure(path.string());
       bool isDicomdir = path.filename() == "DICOMDIR";
       if (!isDicomdir) {
         gdcm::Reader probe;
@@ -231,6 +361,7 @@ LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
       }
     }
     std::sort(files.begin(), files.end());
+    for (const std::string& f : files) checkStructure(f);
 
     // 2. Headers only, grouped by series.
     gdcm::Scanner scanner;
