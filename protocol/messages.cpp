@@ -1,0 +1,361 @@
+#include "protocol/messages.h"
+
+#include <cmath>
+#include <exception>
+
+#include "protocol/json_reader.h"
+
+namespace lensroom::protocol {
+
+const char* errorCodeName(ErrorCode c) {
+  switch (c) {
+    case ErrorCode::BadJson: return "bad_json";
+    case ErrorCode::BadMessage: return "bad_message";
+    case ErrorCode::UnknownType: return "unknown_type";
+    case ErrorCode::BadField: return "bad_field";
+    case ErrorCode::BadQuaternion: return "bad_quaternion";
+    case ErrorCode::TooLarge: return "too_large";
+    case ErrorCode::NotAuthenticated: return "not_authenticated";
+    case ErrorCode::AlreadyAuthenticated: return "already_authenticated";
+    case ErrorCode::BadVersion: return "bad_version";
+    case ErrorCode::BadToken: return "bad_token";
+    case ErrorCode::AuthTimeout: return "auth_timeout";
+    case ErrorCode::RateLimited: return "rate_limited";
+    case ErrorCode::Denied: return "denied";
+    case ErrorCode::DofLocked: return "dof_locked";
+    case ErrorCode::NotInControl: return "not_in_control";
+    case ErrorCode::UnknownTarget: return "unknown_target";
+    case ErrorCode::UnknownView: return "unknown_view";
+    case ErrorCode::UnknownName: return "unknown_name";
+    case ErrorCode::Unavailable: return "unavailable";
+    case ErrorCode::Internal: return "internal";
+  }
+  return "internal";
+}
+
+const std::vector<std::string>& regionNames() {
+  static const std::vector<std::string> n = {"context", "trace", "sculpt", "focus"};
+  return n;
+}
+const std::vector<std::string>& modeNames() {
+  static const std::vector<std::string> n = {"volume", "slice", "subvolume", "hidden"};
+  return n;
+}
+
+bool isContinuous(const Body& b) {
+  return std::holds_alternative<LensPose>(b) || std::holds_alternative<LensNudge>(b) ||
+         std::holds_alternative<CameraSet>(b) || std::holds_alternative<SliceScroll>(b);
+}
+
+namespace {
+
+// A quaternion failure is its own error code; everything else JsonReader refuses is bad_field.
+struct QuaternionError : JsonPathError {
+  using JsonPathError::JsonPathError;
+};
+
+// A required member; when missing, the error names the member itself ("/target: missing").
+JsonReader req(const JsonReader& r, const char* key) {
+  if (!r.has(key)) throw JsonPathError(r.pointer() + "/" + jsonPointerEscape(key), "missing (required)");
+  return r.at(key);
+}
+
+class Fields {
+ public:
+  Fields(const JsonReader& r, const Limits& l) : r_(r), limits_(l) {}
+
+  std::string str(const JsonReader& v) const {
+    std::string s = v.string();
+    if (s.size() > limits_.maxStringBytes) {
+      v.fail("string of " + std::to_string(s.size()) + " bytes (at most " +
+             std::to_string(limits_.maxStringBytes) + ")");
+    }
+    return s;
+  }
+  std::string reqStr(const char* key) const { return str(req(r_, key)); }
+  std::optional<std::string> optStr(const char* key) const {
+    if (auto v = r_.find(key)) return str(*v);
+    return std::nullopt;
+  }
+  // A user id: non-empty.
+  std::string id(const char* key) const {
+    std::string s = reqStr(key);
+    if (s.empty()) req(r_, key).fail("must not be empty");
+    return s;
+  }
+  Target target() const {
+    if (!r_.has("target")) return std::nullopt;
+    std::string s = reqStr("target");
+    if (s.empty()) req(r_, "target").fail("must not be empty");
+    return s;
+  }
+  std::optional<double> optNum(const char* key, double lo, double hi) const {
+    if (auto v = r_.find(key)) return v->number(lo, hi);
+    return std::nullopt;
+  }
+  std::optional<bool> optBool(const char* key) const {
+    if (auto v = r_.find(key)) return v->boolean();
+    return std::nullopt;
+  }
+  std::optional<glm::dvec3> optVec3(const char* key) const {
+    if (auto v = r_.find(key)) return v->vec3(-limits_.maxCoordinateMm, limits_.maxCoordinateMm);
+    return std::nullopt;
+  }
+  glm::dquat quat(const char* key) const {
+    const JsonReader v = req(r_, key);
+    try {
+      return v.quaternion(kQuaternionTolerance);
+    } catch (const JsonPathError& e) {
+      // Element errors (a string in the array) stay bad_field; the norm rule is bad_quaternion.
+      if (e.pointer() == v.pointer() && std::string(e.what()).find("unit length") != std::string::npos) {
+        throw QuaternionError(e.pointer(), std::string(e.what()).substr(e.pointer().size() + 2));
+      }
+      throw;
+    }
+  }
+  std::array<bool, 3> bool3(const char* key) const {
+    std::array<bool, 3> out{false, false, false};
+    if (auto v = r_.find(key)) {
+      const auto a = v->array(3, 3);
+      for (std::size_t i = 0; i < 3; ++i) out[i] = a[i].boolean();
+    }
+    return out;
+  }
+  const Limits& limits() const { return limits_; }
+  const JsonReader& reader() const { return r_; }
+
+ private:
+  const JsonReader& r_;
+  const Limits& limits_;
+};
+
+Body parseBody(const std::string& type, const JsonReader& r, const Limits& limits) {
+  const Fields f(r, limits);
+  if (type == "hello") {
+    r.allowOnly({"type", "seq", "protocol", "token", "name"});
+    Hello h;
+    h.protocol = static_cast<int>(req(r, "protocol").integer(0, 1 << 20));
+    h.token = f.reqStr("token");
+    h.name = f.optStr("name").value_or("");
+    return h;
+  }
+  if (type == "lens_pose") {
+    r.allowOnly({"type", "seq", "target", "position", "orientation", "device_time_us"});
+    LensPose p;
+    p.target = f.target();
+    p.position = req(r, "position").vec3(-limits.maxCoordinateMm, limits.maxCoordinateMm);
+    p.orientation = f.quat("orientation");
+    if (auto v = r.find("device_time_us")) p.deviceTimeUs = v->integer();
+    return p;
+  }
+  if (type == "lens_nudge") {
+    r.allowOnly({"type", "seq", "target", "translate_mm", "rotate_rad"});
+    LensNudge n;
+    n.target = f.target();
+    if (auto v = r.find("translate_mm")) n.translateMm = v->vec3(-1000.0, 1000.0);
+    // A nudge is small: at most half a turn about each axis.
+    if (auto v = r.find("rotate_rad")) n.rotateRad = v->vec3(-M_PI, M_PI);
+    if (!r.has("translate_mm") && !r.has("rotate_rad")) r.fail("needs translate_mm or rotate_rad");
+    return n;
+  }
+  if (type == "slice_scroll") {
+    r.allowOnly({"type", "seq", "target", "delta", "depth"});
+    SliceScroll s;
+    s.target = f.target();
+    s.delta = f.optNum("delta", -1.0, 1.0);
+    s.depth = f.optNum("depth", 0.0, 1.0);
+    if (s.delta.has_value() == s.depth.has_value()) r.fail("needs exactly one of delta and depth");
+    return s;
+  }
+  if (type == "set_assignment") {
+    r.allowOnly({"type", "seq", "target", "region", "mode", "dataset", "transfer_function",
+                 "slice_depth", "subvolume", "subvolume_from_history", "chromadepth", "shading"});
+    SetAssignment a;
+    a.target = f.target();
+    a.region = req(r, "region").oneOf(regionNames(), "region");
+    if (auto v = r.find("mode")) a.mode = v->oneOf(modeNames(), "mode");
+    a.dataset = f.optStr("dataset");
+    a.transferFunction = f.optStr("transfer_function");
+    a.sliceDepth = f.optNum("slice_depth", 0.0, 1.0);
+    if (auto v = r.find("subvolume")) {
+      const auto e = v->array(2, 2);
+      a.subvolume = std::array<double, 2>{e[0].number(0.0, 1.0), e[1].number(0.0, 1.0)};
+    }
+    a.subvolumeFromHistory = f.optBool("subvolume_from_history");
+    a.chromadepth = f.optBool("chromadepth");
+    a.shading = f.optBool("shading");
+    return a;
+  }
+  if (type == "set_preset") {
+    r.allowOnly({"type", "seq", "target", "name", "context", "context_tf", "focus", "focus_tf"});
+    SetPreset p;
+    p.target = f.target();
+    p.name = f.reqStr("name");
+    p.context = f.optStr("context");
+    p.contextTf = f.optStr("context_tf");
+    p.focus = f.optStr("focus");
+    p.focusTf = f.optStr("focus_tf");
+    return p;
+  }
+  if (type == "trace") {
+    r.allowOnly({"type", "seq", "target", "span_s", "paused", "enabled", "w_user",
+                 "distance_weight"});
+    TraceSettings t;
+    t.target = f.target();
+    t.spanS = f.optNum("span_s", 0.0, 3600.0);
+    t.paused = f.optBool("paused");
+    t.enabled = f.optBool("enabled");
+    t.wUser = f.optNum("w_user", 0.0, 1.0);
+    t.distanceWeight = f.optBool("distance_weight");
+    return t;
+  }
+  if (type == "sculpt") {
+    r.allowOnly({"type", "seq", "action"});
+    const std::string a = req(r, "action").oneOf({"save", "undo", "redo", "clear"}, "sculpt action");
+    Sculpt s;
+    s.action = a == "save"   ? Sculpt::Action::Save
+               : a == "undo" ? Sculpt::Action::Undo
+               : a == "redo" ? Sculpt::Action::Redo
+                             : Sculpt::Action::Clear;
+    return s;
+  }
+  if (type == "camera") {
+    r.allowOnly({"type", "seq", "view", "projection", "eye", "target", "up", "fov_y_deg",
+                 "ortho_height_mm"});
+    CameraSet c;
+    c.view = f.optStr("view").value_or("self");
+    if (auto v = r.find("projection")) c.projection = v->oneOf({"perspective", "orthographic"}, "projection");
+    c.eye = f.optVec3("eye");
+    c.target = f.optVec3("target");
+    c.up = f.optVec3("up");
+    if (c.up && glm::length(*c.up) < 1e-9) req(r, "up").fail("up must not be the zero vector");
+    c.fovYDeg = f.optNum("fov_y_deg", 1.0, 170.0);
+    c.orthoHeightMm = f.optNum("ortho_height_mm", 1e-3, limits.maxCoordinateMm);
+    return c;
+  }
+  if (type == "viewport") {
+    r.allowOnly({"type", "seq", "view", "width", "height"});
+    ViewportSet v;
+    v.view = f.optStr("view").value_or("self");
+    v.width = static_cast<int>(req(r, "width").integer(1, limits.maxViewportSide));
+    v.height = static_cast<int>(req(r, "height").integer(1, limits.maxViewportSide));
+    return v;
+  }
+  if (type == "subscribe") {
+    r.allowOnly({"type", "seq", "views"});
+    Subscribe s;
+    for (const auto& v : req(r, "views").array(0, limits.maxViews)) {
+      std::string name = f.str(v);
+      if (name.empty()) v.fail("must not be empty");
+      s.views.push_back(std::move(name));
+    }
+    return s;
+  }
+  if (type == "take_control") {
+    r.allowOnly({"type", "seq", "target"});
+    return TakeControl{f.id("target")};
+  }
+  if (type == "release_control") {
+    r.allowOnly({"type", "seq", "target"});
+    return ReleaseControl{f.id("target")};
+  }
+  if (type == "lock") {
+    r.allowOnly({"type", "seq", "target", "translation", "rotation", "depth_only"});
+    LockDof l;
+    l.target = f.id("target");
+    l.translation = f.bool3("translation");
+    l.rotation = f.bool3("rotation");
+    l.depthOnly = f.optBool("depth_only").value_or(false);
+    if (l.depthOnly && (r.has("translation") || r.has("rotation"))) {
+      req(r, "depth_only").fail("depth_only excludes translation and rotation");
+    }
+    return l;
+  }
+  if (type == "copy_lens") {
+    r.allowOnly({"type", "seq", "target"});
+    return CopyLens{f.id("target")};
+  }
+  req(r, "type").fail("unknown message type \"" + type + "\"");
+}
+
+ProtocolError makeError(ErrorCode c, std::string field, std::string message) {
+  ProtocolError e;
+  e.code = c;
+  e.field = std::move(field);
+  e.message = std::move(message);
+  return e;
+}
+
+}  // namespace
+
+ParseResult parseClientDocument(const nlohmann::json& doc, const Limits& limits) {
+  ParseResult out;
+  if (!doc.is_object()) {
+    out.error = makeError(ErrorCode::BadMessage, "", "a message is a JSON object");
+    return out;
+  }
+  const JsonReader r(doc);
+  try {
+    if (auto s = r.find("seq")) out.seq = s->integer(0);
+  } catch (const JsonPathError& e) {
+    out.error = makeError(ErrorCode::BadField, e.pointer(), e.what());
+    return out;
+  }
+  if (!r.has("type") || !doc["type"].is_string()) {
+    out.error = makeError(ErrorCode::BadMessage, "/type", "/type: every message needs a string \"type\"");
+    return out;
+  }
+  const std::string type = doc["type"].get<std::string>();
+  static const std::vector<std::string> kTypes = {
+      "hello", "lens_pose", "lens_nudge", "slice_scroll", "set_assignment", "set_preset", "trace",
+      "sculpt", "camera", "viewport", "subscribe", "take_control", "release_control", "lock",
+      "copy_lens"};
+  bool known = false;
+  for (const auto& t : kTypes) known = known || t == type;
+  if (!known) {
+    out.error = makeError(ErrorCode::UnknownType, "/type",
+                          "/type: unknown message type \"" + type.substr(0, 64) + "\"");
+    return out;
+  }
+  try {
+    ClientMessage m;
+    m.seq = out.seq;
+    m.type = type;
+    m.body = parseBody(type, r, limits);
+    m.raw = doc;
+    out.message = std::move(m);
+  } catch (const QuaternionError& e) {
+    out.error = makeError(ErrorCode::BadQuaternion, e.pointer(), e.what());
+  } catch (const JsonPathError& e) {
+    out.error = makeError(ErrorCode::BadField, e.pointer(), e.what());
+  } catch (const std::exception& e) {
+    out.error = makeError(ErrorCode::BadField, "", e.what());
+  }
+  return out;
+}
+
+ParseResult parseClientMessage(std::string_view text, const Limits& limits) {
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(text.begin(), text.end());
+  } catch (const std::exception& e) {
+    ParseResult out;
+    out.error = makeError(ErrorCode::BadJson, "", std::string("not JSON: ") + e.what());
+    return out;
+  }
+  return parseClientDocument(doc, limits);
+}
+
+nlohmann::json errorMessage(const ProtocolError& e, std::optional<std::int64_t> seq) {
+  nlohmann::json j = {{"type", "error"},
+                      {"code", errorCodeName(e.code)},
+                      {"field", e.field},
+                      {"message", e.message}};
+  if (!e.rule.empty()) j["rule"] = e.rule;
+  if (seq) j["seq"] = *seq;
+  return j;
+}
+
+nlohmann::json ackMessage(std::int64_t seq) { return {{"type", "ack"}, {"seq", seq}}; }
+
+}  // namespace lensroom::protocol

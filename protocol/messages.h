@@ -1,0 +1,185 @@
+#pragma once
+// Protocol v1 messages (protocol/README.md): every client message parsed and validated into a
+// typed struct before it may touch any state, and the builders of the server's JSON messages.
+// No GL, no sockets, no scene: names (datasets, presets, users) are checked for shape here and
+// for existence by the session.
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <variant>
+#include <vector>
+
+#include <glm/glm.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <nlohmann/json.hpp>
+
+namespace lensroom::protocol {
+
+// Every error a server sends names one of these codes (README.md lists when each is sent).
+enum class ErrorCode {
+  BadJson,               // not JSON text
+  BadMessage,            // not an object, no "type", a binary message
+  UnknownType,           // "type" is not a message of this protocol
+  BadField,              // a member has the wrong type, range or length, or is unknown
+  BadQuaternion,         // a quaternion that is not unit length within the tolerance
+  TooLarge,              // the message exceeds the size cap (the connection is closed, 1009)
+  NotAuthenticated,      // anything but hello before hello (the connection is closed, 1008)
+  AlreadyAuthenticated,  // a second hello
+  BadVersion,            // hello with another protocol version (closed, 1008)
+  BadToken,              // hello with an unknown token (closed, 1008)
+  AuthTimeout,           // no hello within the time limit (closed, 1008)
+  RateLimited,           // messages over the per-connection rate were dropped
+  Denied,                // the authority table refuses the action (the rule is named)
+  DofLocked,             // the action would move a locked degree of freedom
+  NotInControl,          // acting on another user's lens without holding its control
+  UnknownTarget,         // no such user (or the user has no lens)
+  UnknownView,           // no such view
+  UnknownName,           // no such dataset, transfer function or preset
+  Unavailable,           // nothing to undo / redo, control already held by someone else
+  Internal,              // a server bug; the message changed nothing
+};
+const char* errorCodeName(ErrorCode c);
+
+struct ProtocolError {
+  ErrorCode code = ErrorCode::Internal;
+  std::string field;    // JSON pointer of the offending member ("" when the whole message)
+  std::string message;  // human-readable, names the field and what was expected
+  std::string rule;     // the authority rule for Denied / DofLocked / NotInControl
+};
+
+// Validation limits (the server's config sets them; these are the defaults).
+struct Limits {
+  std::size_t maxStringBytes = 256;   // any string member
+  std::size_t maxViews = 16;          // views in one subscribe
+  int maxViewportSide = 4096;         // pixels
+  double maxCoordinateMm = 1e5;       // |position| components, camera points
+  double maxLensSizeMm = 1e4;
+};
+
+// Quaternions must be unit length within this (the same rule as scene files): a badly scaled
+// quaternion is a bug in the sender, not noise.
+inline constexpr double kQuaternionTolerance = 1e-3;
+
+// Region and mode names as the wire spells them (the order of renderer/core's enums).
+const std::vector<std::string>& regionNames();   // context, trace, sculpt, focus
+const std::vector<std::string>& modeNames();     // volume, slice, subvolume, hidden
+inline constexpr const char* kBirdseyeView = "birdseye";
+
+// "target" absent: the sender's own lens / view.
+using Target = std::optional<std::string>;
+
+struct Hello {
+  int protocol = 0;
+  std::string token;
+  std::string name;
+};
+// An absolute pose (a tracker): world mm and a unit quaternion [w, x, y, z].
+struct LensPose {
+  Target target;
+  glm::dvec3 position{0.0};
+  glm::dquat orientation{1.0, 0.0, 0.0, 0.0};
+  std::int64_t deviceTimeUs = 0;  // the tracker's own clock (informational, journalled)
+};
+// A relative move (mouse, keys) in the lens's own frame: x right, y up, z depth (the lens axis).
+struct LensNudge {
+  Target target;
+  glm::dvec3 translateMm{0.0};
+  glm::dvec3 rotateRad{0.0};  // about the lens's local x, y, z, applied in that order
+};
+// The focus slice depth (fraction of the lens depth): relative `delta` or absolute `depth`.
+struct SliceScroll {
+  Target target;
+  std::optional<double> delta;
+  std::optional<double> depth;
+};
+struct SetAssignment {
+  Target target;
+  std::string region;
+  std::optional<std::string> mode;
+  std::optional<std::string> dataset;
+  std::optional<std::string> transferFunction;
+  std::optional<double> sliceDepth;
+  std::optional<std::array<double, 2>> subvolume;
+  std::optional<bool> subvolumeFromHistory;
+  std::optional<bool> chromadepth;
+  std::optional<bool> shading;
+};
+struct SetPreset {
+  Target target;
+  std::string name;
+  std::optional<std::string> context, contextTf, focus, focusTf;
+};
+struct TraceSettings {
+  Target target;
+  std::optional<double> spanS;
+  std::optional<bool> paused;
+  std::optional<bool> enabled;
+  std::optional<double> wUser;
+  std::optional<bool> distanceWeight;
+};
+struct Sculpt {
+  enum class Action { Save, Undo, Redo, Clear };
+  Action action = Action::Save;
+};
+// view: "self" (default), "birdseye" or a user id.
+struct CameraSet {
+  std::string view = "self";
+  std::optional<std::string> projection;
+  std::optional<glm::dvec3> eye, target, up;
+  std::optional<double> fovYDeg, orthoHeightMm;
+};
+struct ViewportSet {
+  std::string view = "self";
+  int width = 0;
+  int height = 0;
+};
+// Replaces the set of views this connection receives frames for.
+struct Subscribe {
+  std::vector<std::string> views;
+};
+struct TakeControl { std::string target; };
+struct ReleaseControl { std::string target; };
+// Sets the target lens's locks (all false: unlocked). depthOnly: only translation along the lens
+// axis stays free (every rotation and the two translations across the axis are locked).
+struct LockDof {
+  std::string target;
+  std::array<bool, 3> translation{false, false, false};  // world x, y, z
+  std::array<bool, 3> rotation{false, false, false};     // about the lens's local x, y, z
+  bool depthOnly = false;
+};
+// "Start where I am": copies the sender's lens pose, shape and size onto the target's lens.
+struct CopyLens { std::string target; };
+
+using Body = std::variant<Hello, LensPose, LensNudge, SliceScroll, SetAssignment, SetPreset,
+                          TraceSettings, Sculpt, CameraSet, ViewportSet, Subscribe, TakeControl,
+                          ReleaseControl, LockDof, CopyLens>;
+
+struct ClientMessage {
+  std::optional<std::int64_t> seq;  // the client's sequence number, echoed in acks and errors
+  std::string type;
+  Body body;
+  nlohmann::json raw;               // the validated document (what a journal records)
+};
+
+// Continuous inputs (poses, nudges, camera drags, slice scrolls) coalesce and are not acknowledged; their progress shows
+// as the last input sequence number in frame headers.
+bool isContinuous(const Body& b);
+
+struct ParseResult {
+  std::optional<ClientMessage> message;
+  ProtocolError error;             // when !message
+  std::optional<std::int64_t> seq; // the seq of a refused message, when it could be read
+};
+
+// Parses and validates one text message. Never throws.
+ParseResult parseClientMessage(std::string_view text, const Limits& limits = {});
+// The same from a parsed document (journal replay).
+ParseResult parseClientDocument(const nlohmann::json& doc, const Limits& limits = {});
+
+// Server messages.
+nlohmann::json errorMessage(const ProtocolError& e, std::optional<std::int64_t> seq);
+nlohmann::json ackMessage(std::int64_t seq);
+
+}  // namespace lensroom::protocol
