@@ -1,0 +1,64 @@
+#pragma once
+// Who may do what to whom: ONE table of (actor role, action, target) -> allow / deny /
+// constrained, looked up in one place (Session::authorize). Every refusal names the rule it came
+// from, e.g. "surgeon.move_lens.radiologist: nobody acts on a radiologist's lens".
+// Pure data and lookups: no threads, no state (the control and lock state lives in the session).
+#include <string>
+#include <vector>
+
+namespace lensroom::server {
+
+enum class Action {
+  MoveLens,        // lens_pose, lens_nudge
+  SetRegions,      // set_assignment, set_preset, slice_scroll, trace
+  SetView,         // camera, viewport
+  WatchView,       // subscribe to the target's view
+  LockDof,         // lock
+  CopyLens,        // copy_lens (the actor's lens onto the target's)
+  TakeControl,
+  ReleaseControl,
+  Sculpt,          // sculpt save / undo / redo / clear (target: the session)
+};
+const char* actionName(Action a);
+
+enum class Effect { Allow, Deny, Constrained };
+const char* effectName(Effect e);
+
+// What "constrained" means for a rule (bits; several may apply).
+enum Constraint : unsigned {
+  kRequiresControl = 1u << 0,  // only while the actor holds control of the target's lens
+  kWithinLocks = 1u << 1,      // only the target lens's unlocked degrees of freedom
+};
+
+// Target keys: "self" (the actor's own lens or view), a role name (another user of that role),
+// "session" (the shared state: sculpt region, bird's-eye view).
+inline constexpr const char* kTargetSelf = "self";
+inline constexpr const char* kTargetSession = "session";
+
+struct Rule {
+  std::string actorRole;
+  Action action = Action::MoveLens;
+  std::string target;
+  Effect effect = Effect::Deny;
+  unsigned constraints = 0;
+  std::string why;  // one line for people: the reason an error carries
+
+  std::string name() const;  // "<actor>.<action>.<target>"
+};
+
+class AuthorityTable {
+ public:
+  // Radiologist over surgeon; nobody over the radiologist; observers only watch (DESIGN.md 2).
+  static AuthorityTable defaults();
+
+  explicit AuthorityTable(std::vector<Rule> rules) : rules_(std::move(rules)) {}
+  // The rule for the triple; a triple the table does not list is denied by the rule named
+  // "<actor>.<action>.<target>" with the reason "not in the authority table".
+  Rule lookup(const std::string& actorRole, Action action, const std::string& target) const;
+  const std::vector<Rule>& rules() const { return rules_; }
+
+ private:
+  std::vector<Rule> rules_;
+};
+
+}  // namespace lensroom::server

@@ -1,0 +1,90 @@
+#include "server/scheduler.h"
+
+#include <algorithm>
+#include <limits>
+
+namespace lensroom::server {
+
+void Scheduler::markDirty(ViewId view, TimeUs t, bool continuous) {
+  ViewState& v = views_[view];
+  if (!v.dirty) v.dirtySinceUs = t;
+  v.dirty = true;
+  v.notBeforeUs = 0;  // input renders as soon as possible; only animation is paced
+  if (continuous) v.lastContinuousUs = t;
+}
+
+std::optional<RenderJob> Scheduler::next(TimeUs now, const std::function<bool(ViewId)>& subscribed,
+                                         TimeUs* wakeAtUs) {
+  *wakeAtUs = std::numeric_limits<TimeUs>::max();
+  ViewId best = 0;
+  TimeUs bestSince = std::numeric_limits<TimeUs>::max();
+  bool found = false;
+  for (auto& [id, v] : views_) {
+    if (v.rendering || !subscribed(id)) continue;
+    const bool moving = v.lastContinuousUs != INT64_MIN && now - v.lastContinuousUs < config_.refineDelayUs;
+    TimeUs due = std::numeric_limits<TimeUs>::max();
+    TimeUs since = 0;
+    if (v.dirty) {
+      due = std::max(v.notBeforeUs, v.dirtySinceUs);
+      since = v.dirtySinceUs;
+    } else if (v.needsRefine) {
+      due = v.lastContinuousUs + config_.refineDelayUs;
+      since = due;
+    } else {
+      continue;
+    }
+    if (v.needsRefine && !v.dirty && moving) {
+      *wakeAtUs = std::min(*wakeAtUs, due);
+      continue;
+    }
+    if (due > now) {
+      *wakeAtUs = std::min(*wakeAtUs, due);
+      continue;
+    }
+    if (since < bestSince) {
+      bestSince = since;
+      best = id;
+      found = true;
+    }
+  }
+  if (!found) return std::nullopt;
+  ViewState& v = views_[best];
+  const bool moving = v.lastContinuousUs != INT64_MIN && now - v.lastContinuousUs < config_.refineDelayUs;
+  RenderJob job;
+  job.view = best;
+  job.fullQuality = !moving;
+  job.timeUs = now;
+  job.frameNumber = ++v.frames;
+  v.dirty = false;
+  v.rendering = true;
+  return job;
+}
+
+void Scheduler::finished(const RenderJob& job, bool stillAnimating) {
+  ViewState& v = views_[job.view];
+  v.rendering = false;
+  v.needsRefine = !job.fullQuality;
+  v.animating = stillAnimating;
+  if (stillAnimating && !v.dirty) {
+    v.dirty = true;
+    v.dirtySinceUs = job.timeUs;
+    v.notBeforeUs = job.timeUs + config_.animationIntervalUs;
+  }
+}
+
+bool Scheduler::dirty(ViewId v) const {
+  auto it = views_.find(v);
+  return it != views_.end() && (it->second.dirty || it->second.needsRefine);
+}
+
+bool Scheduler::busy(ViewId v) const {
+  auto it = views_.find(v);
+  return it != views_.end() && it->second.rendering;
+}
+
+std::uint64_t Scheduler::framesStarted(ViewId v) const {
+  auto it = views_.find(v);
+  return it == views_.end() ? 0 : it->second.frames;
+}
+
+}  // namespace lensroom::server

@@ -1,0 +1,70 @@
+#pragma once
+// Which view to render next, and at which quality. Pure bookkeeping over explicit session times
+// (no clock read here), so that it is tested without threads or a renderer.
+//
+//  * Only dirty views render; a view nobody subscribes to stays dirty until someone does.
+//  * Continuous input (poses, nudges, camera drags, scrolls) renders at interactive quality; once
+//    no continuous input has touched the view for `refineDelayUs`, one full-quality frame follows.
+//  * Inputs between frames coalesce: a dirty view is one pending render whatever the number of
+//    inputs that dirtied it (the snapshot shows the latest state: latest pose wins).
+//  * An animating view (trace fading, sub-volume shrinking, 4D playing) stays dirty until the
+//    session says it has stopped, re-rendering at most every `animationIntervalUs`.
+//  * At most one render per view at a time.
+//
+// Threading: not thread-safe; the server guards it with Shared::mutex (server/server.h).
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <optional>
+
+#include "renderer/core/time.h"
+#include "server/session.h"
+
+namespace lensroom::server {
+
+struct SchedulerConfig {
+  TimeUs refineDelayUs = 150'000;       // full quality this long after the last continuous input
+  TimeUs animationIntervalUs = 33'333;  // animations re-render at most at 30 frames/s
+};
+
+struct RenderJob {
+  ViewId view = 0;
+  bool fullQuality = true;
+  TimeUs timeUs = 0;             // the session time the frame shows
+  std::uint64_t frameNumber = 0; // per view, from 1
+};
+
+class Scheduler {
+ public:
+  explicit Scheduler(SchedulerConfig c = {}) : config_(c) {}
+
+  // An accepted input changed what the view shows. continuous: a pose, nudge, drag or scroll.
+  void markDirty(ViewId view, TimeUs t, bool continuous);
+
+  // The next render among views for which `subscribed(view)` holds, the oldest request first; or
+  // nothing, with *wakeAtUs set to the time something becomes due (INT64_MAX: nothing pending).
+  std::optional<RenderJob> next(TimeUs now, const std::function<bool(ViewId)>& subscribed,
+                                TimeUs* wakeAtUs);
+  // The render of `job` finished; `stillAnimating`: the session's animating(view, job.timeUs).
+  void finished(const RenderJob& job, bool stillAnimating);
+
+  bool dirty(ViewId v) const;
+  bool busy(ViewId v) const;
+  std::uint64_t framesStarted(ViewId v) const;
+
+ private:
+  struct ViewState {
+    bool dirty = false;
+    bool rendering = false;
+    bool needsRefine = false;     // the last frame was interactive
+    bool animating = false;
+    TimeUs dirtySinceUs = 0;
+    TimeUs lastContinuousUs = INT64_MIN;
+    TimeUs notBeforeUs = 0;       // animation pacing
+    std::uint64_t frames = 0;
+  };
+  SchedulerConfig config_;
+  std::map<ViewId, ViewState> views_;
+};
+
+}  // namespace lensroom::server

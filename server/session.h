@@ -1,0 +1,147 @@
+#pragma once
+// A session: the scene (datasets, every user's lens, view and regions, the sculpt region), the
+// users who may log in, the lens control and lock state, and the authority table.
+//
+// State changes only through apply(actor, input, t): a pure function of (state, input, session
+// time): no clock, no randomness, no I/O, so a journal of accepted inputs with their times replays
+// to the same state (issue 8). Every input is validated (protocol/messages) and authorised
+// (authorize(), the one place the authority table is consulted) before it touches anything; a
+// refused input changes nothing.
+//
+// Frames never see a half-applied input: snapshot() copies the state into an immutable
+// FrameSnapshot (DESIGN.md 3, STYLE.md 10).
+//
+// Threading: not thread-safe. The server guards its one Session with Shared::mutex
+// (server/server.h); tests use it from one thread.
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "protocol/messages.h"
+#include "renderer/core/renderer.h"
+#include "renderer/core/scene.h"
+#include "server/authority.h"
+
+namespace lensroom::server {
+
+struct SessionUser {
+  std::string id;
+  std::string name;
+  std::string role;   // radiologist, surgeon, observer
+  std::string token;
+};
+
+// View ids on the wire: 0 is the shared bird's-eye view, then one per lens-holding user in the
+// order of the session's users (observers have no view of their own).
+using ViewId = std::uint32_t;
+inline constexpr ViewId kBirdseyeViewId = 0;
+// The scene user that stands for the bird's-eye camera inside its snapshots.
+inline constexpr const char* kBirdseyeUserId = "__birdseye";
+
+struct ApplyResult {
+  std::optional<protocol::ProtocolError> error;  // set: refused, nothing changed
+  std::vector<ViewId> dirtyViews;                // views whose image may have changed
+  bool stateChanged = false;                     // the state message changed (broadcast it)
+  std::optional<std::vector<ViewId>> subscription;  // subscribe: the views, in order, no repeats
+  bool ok() const { return !error.has_value(); }
+};
+
+// The most saved sculpt poses a session keeps (DESIGN.md 4 stress-tests 10^4).
+inline constexpr std::size_t kMaxSculptPoses = 20000;
+
+class Session {
+ public:
+  // Users not in `scene` get a copy of the scene's first user (lens, camera, regions) under their
+  // id; scene users no login names are dropped; observers get no scene user. Throws
+  // std::invalid_argument for duplicate ids or tokens, an unknown role, or an empty scene.
+  Session(Scene scene, std::vector<SessionUser> users,
+          AuthorityTable table = AuthorityTable::defaults());
+
+  ApplyResult apply(const std::string& actorId, const protocol::Body& input, TimeUs t);
+
+  // Presence (a connection count per user; not journalled state: it does not change frames).
+  void setConnected(const std::string& userId, bool connected);
+
+  FrameSnapshot snapshot(ViewId view, TimeUs t) const;
+  // True while the view's image changes with time alone (a trace fading, a sub-volume shrinking,
+  // a 4D dataset playing): the scheduler keeps such a view dirty until it ends.
+  bool animating(ViewId view, TimeUs t) const;
+
+  nlohmann::json stateJson(TimeUs t) const;
+  nlohmann::json welcomeJson(const std::string& userId, TimeUs t) const;
+
+  const SessionUser* userByToken(const std::string& token) const;
+  const SessionUser* user(const std::string& id) const;
+  const std::vector<SessionUser>& users() const { return users_; }
+  std::vector<ViewId> viewIds() const;
+  std::optional<ViewId> viewOfUser(const std::string& userId) const;
+  std::string viewName(ViewId v) const;  // "birdseye" or the user id
+  const Scene& scene() const { return scene_; }
+  const AuthorityTable& table() const { return table_; }
+  std::optional<std::string> controllerOf(const std::string& userId) const;
+  bool depthOnly(const std::string& userId) const;
+  std::size_t undoDepth() const { return undo_.size(); }
+  std::size_t redoDepth() const { return redo_.size(); }
+
+  // The authority check: the table's rule for (actor role, action, target) plus the control
+  // state it may require. target: a user id, or nullopt for the session. Refusals carry the rule.
+  struct Authorisation {
+    std::optional<protocol::ProtocolError> error;
+    unsigned constraints = 0;
+    std::string rule;
+  };
+  Authorisation authorize(const SessionUser& actor, Action action,
+                          const std::optional<std::string>& targetUserId) const;
+
+ private:
+  struct SculptOp {
+    enum class Kind { Save, Clear } kind = Kind::Save;
+    std::vector<Solid> solids;  // Save: the one solid; Clear: everything cleared
+  };
+  struct LensAuthority {
+    std::optional<std::string> controller;
+    bool depthOnly = false;
+  };
+
+  User* lensUser(const std::string& id);
+  const User* lensUser(const std::string& id) const;
+  std::vector<ViewId> allViews() const;
+  ApplyResult refuse(protocol::ErrorCode code, std::string field, std::string message,
+                     std::string rule = "") const;
+  // Resolves "target" (absent: the actor) to a user with a lens; error when there is none.
+  std::optional<std::string> resolveLensTarget(const SessionUser& actor, const protocol::Target& t,
+                                               ApplyResult* err) const;
+  std::optional<ViewId> resolveView(const SessionUser& actor, const std::string& name) const;
+  void moveLens(User& u, const Pose& p, TimeUs t);
+
+  ApplyResult applyPose(const SessionUser& a, const protocol::LensPose& m, TimeUs t);
+  ApplyResult applyNudge(const SessionUser& a, const protocol::LensNudge& m, TimeUs t);
+  ApplyResult applySlice(const SessionUser& a, const protocol::SliceScroll& m, TimeUs t);
+  ApplyResult applyAssignment(const SessionUser& a, const protocol::SetAssignment& m);
+  ApplyResult applyPresetMsg(const SessionUser& a, const protocol::SetPreset& m);
+  ApplyResult applyTrace(const SessionUser& a, const protocol::TraceSettings& m, TimeUs t);
+  ApplyResult applySculpt(const SessionUser& a, const protocol::Sculpt& m);
+  ApplyResult applyCamera(const SessionUser& a, const protocol::CameraSet& m);
+  ApplyResult applyViewport(const SessionUser& a, const protocol::ViewportSet& m);
+  ApplyResult applySubscribe(const SessionUser& a, const protocol::Subscribe& m) const;
+  ApplyResult applyTake(const SessionUser& a, const protocol::TakeControl& m);
+  ApplyResult applyRelease(const SessionUser& a, const protocol::ReleaseControl& m);
+  ApplyResult applyLock(const SessionUser& a, const protocol::LockDof& m);
+  ApplyResult applyCopy(const SessionUser& a, const protocol::CopyLens& m, TimeUs t);
+
+  Scene scene_;
+  std::vector<SessionUser> users_;
+  AuthorityTable table_;
+  std::map<std::string, LensAuthority> authority_;  // by lens-holding user id
+  std::map<std::string, int> connections_;          // presence
+  Camera birdseyeCamera_;
+  Viewport birdseyeViewport_;
+  RegionSet birdseyeRegions_;
+  std::vector<SculptOp> undo_, redo_;
+};
+
+}  // namespace lensroom::server

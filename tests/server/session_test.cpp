@@ -1,0 +1,305 @@
+// The session (pending state edited by inputs, snapshots at frame boundaries, authority enforced
+// in one place) and the scheduler, with explicit session times and no threads or renderer.
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "protocol/messages.h"
+#include "server/default_scene.h"
+#include "server/scheduler.h"
+#include "server/session.h"
+
+namespace lensroom::server {
+namespace {
+
+using protocol::ErrorCode;
+
+std::vector<SessionUser> threeUsers() {
+  return {{"rad", "Radiologist", "radiologist", "tok-rad-0123456789"},
+          {"sur", "Surgeon", "surgeon", "tok-sur-0123456789"},
+          {"obs", "Observer", "observer", "tok-obs-0123456789"}};
+}
+
+Session makeSession() { return Session(builtinScene(16, 32), threeUsers()); }
+
+protocol::Body parse(const std::string& text) {
+  const auto r = protocol::parseClientMessage(text);
+  if (!r.message) throw std::runtime_error("test message does not parse: " + r.error.message);
+  return r.message->body;
+}
+
+const Pose& lensPose(const Session& s, const std::string& id) { return s.scene().findUser(id)->lens.solid.pose; }
+
+TEST(Session, UsersGetLensesAndViewsObserversOnlyWatch) {
+  const Session s = makeSession();
+  EXPECT_NE(s.scene().findUser("rad"), nullptr);
+  EXPECT_NE(s.scene().findUser("sur"), nullptr);
+  EXPECT_EQ(s.scene().findUser("obs"), nullptr);
+  EXPECT_EQ(s.scene().findUser("main"), nullptr);  // the scene's template user has no login
+  EXPECT_EQ(s.viewIds(), (std::vector<ViewId>{0, 1, 2}));
+  EXPECT_EQ(s.viewName(0), "birdseye");
+  EXPECT_EQ(s.viewName(2), "sur");
+  EXPECT_EQ(s.userByToken("tok-sur-0123456789")->id, "sur");
+  EXPECT_EQ(s.userByToken("nope"), nullptr);
+}
+
+TEST(Session, BadUserListsAreRefused) {
+  auto users = threeUsers();
+  users[1].token = users[0].token;
+  EXPECT_THROW(Session(builtinScene(16, 32), users), std::invalid_argument);
+  users = threeUsers();
+  users[2].role = "janitor";
+  EXPECT_THROW(Session(builtinScene(16, 32), users), std::invalid_argument);
+}
+
+TEST(Session, RadiologistTakesControlLocksDepthOnlyAndMoves) {
+  Session s = makeSession();
+  TimeUs t = 1000;
+  // The surgeon cannot lock its own lens, nor may the radiologist before taking control.
+  auto r = s.apply("sur", parse(R"({"type":"lock","target":"sur","depth_only":true})"), t);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error->code, ErrorCode::Denied);
+  EXPECT_EQ(r.error->rule, "surgeon.lock_dof.self");
+  r = s.apply("rad", parse(R"({"type":"lock","target":"sur","depth_only":true})"), t);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error->code, ErrorCode::NotInControl);
+  EXPECT_EQ(r.error->rule, "radiologist.lock_dof.surgeon");
+
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"take_control","target":"sur"})"), t).ok());
+  EXPECT_EQ(s.controllerOf("sur"), "rad");
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"lock","target":"sur","depth_only":true})"), t).ok());
+  EXPECT_TRUE(s.depthOnly("sur"));
+
+  const Pose before = lensPose(s, "sur");
+  r = s.apply("rad", parse(R"({"type":"lens_nudge","target":"sur","translate_mm":[0,0,5]})"), t += 1000);
+  ASSERT_TRUE(r.ok()) << r.error->message;
+  EXPECT_EQ(r.dirtyViews, (std::vector<ViewId>{2}));
+  const Pose after = lensPose(s, "sur");
+  // 5 mm along the lens axis; the rotation untouched (exactly: nothing rotated it).
+  EXPECT_NEAR(glm::length(after.position - before.position), 5.0, 1e-12);  // rounding of a 5 mm move
+  EXPECT_NEAR(glm::dot(after.position - before.position, before.axis(2)), 5.0, 1e-12);
+  EXPECT_EQ(after.orientation, before.orientation);
+
+  // The surgeon moving across the axis: refused, nothing changes.
+  r = s.apply("sur", parse(R"({"type":"lens_nudge","translate_mm":[3,0,0]})"), t += 1000);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error->code, ErrorCode::DofLocked);
+  EXPECT_EQ(r.error->field, "/translate_mm");
+  EXPECT_EQ(r.error->rule, "surgeon.move_lens.self");
+  EXPECT_EQ(lensPose(s, "sur"), after);
+  // ... along the axis: allowed.
+  ASSERT_TRUE(s.apply("sur", parse(R"({"type":"lens_nudge","translate_mm":[0,0,-2]})"), t += 1000).ok());
+  // A tracker pose is projected onto the free axis.
+  const Pose p0 = lensPose(s, "sur");
+  const glm::dvec3 target = p0.position + glm::dvec3(7.0, 0.0, 0.0) + 4.0 * p0.axis(2);
+  const std::string pose = R"({"type":"lens_pose","target":"sur","position":[)" + std::to_string(target.x) + "," +
+                           std::to_string(target.y) + "," + std::to_string(target.z) + R"(],"orientation":[0,1,0,0]})";
+  ASSERT_TRUE(s.apply("sur", parse(pose), t += 1000).ok());
+  const Pose p1 = lensPose(s, "sur");
+  EXPECT_EQ(p1.orientation, p0.orientation);
+  const glm::dvec3 d = p1.position - p0.position;
+  // Only the axial part of the request moved the lens (std::to_string keeps 6 decimals: 1e-5 mm).
+  EXPECT_NEAR(glm::length(d - glm::dot(d, p0.axis(2)) * p0.axis(2)), 0.0, 1e-5);
+  EXPECT_NEAR(glm::dot(d, p0.axis(2)), 4.0 + glm::dot(glm::dvec3(7, 0, 0), p0.axis(2)), 1e-5);
+
+  // The surgeon never acts on the radiologist's lens.
+  const Pose radBefore = lensPose(s, "rad");
+  r = s.apply("sur", parse(R"({"type":"lens_nudge","target":"rad","translate_mm":[1,0,0]})"), t += 1000);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error->code, ErrorCode::Denied);
+  EXPECT_EQ(r.error->rule, "surgeon.move_lens.radiologist");
+  EXPECT_EQ(lensPose(s, "rad"), radBefore);
+
+  // Release hands the lens back unlocked.
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"release_control","target":"sur"})"), t).ok());
+  EXPECT_FALSE(s.controllerOf("sur"));
+  EXPECT_FALSE(s.depthOnly("sur"));
+  EXPECT_TRUE(s.apply("sur", parse(R"({"type":"lens_nudge","translate_mm":[3,0,0]})"), t += 1000).ok());
+}
+
+TEST(Session, WorldAxisLocksRefuseNudgesThatTouchThem) {
+  Session s = makeSession();
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"take_control","target":"sur"})"), 1).ok());
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"lock","target":"sur","rotation":[false,false,true]})"), 2).ok());
+  auto r = s.apply("sur", parse(R"({"type":"lens_nudge","rotate_rad":[0,0,0.1]})"), 3);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error->field, "/rotate_rad");
+  EXPECT_TRUE(s.apply("sur", parse(R"({"type":"lens_nudge","rotate_rad":[0.1,0,0]})"), 4).ok());
+}
+
+TEST(Session, ObserverChangesNothingButMayWatch) {
+  Session s = makeSession();
+  const auto before = s.stateJson(10);
+  for (const char* m : {R"({"type":"sculpt","action":"save"})", R"({"type":"lens_nudge","target":"sur","translate_mm":[1,0,0]})",
+                        R"({"type":"camera","view":"birdseye","eye":[0,-100,0]})", R"({"type":"take_control","target":"sur"})"}) {
+    const auto r = s.apply("obs", parse(m), 10);
+    ASSERT_FALSE(r.ok()) << m;
+    EXPECT_TRUE(r.error->code == ErrorCode::Denied || r.error->code == ErrorCode::UnknownTarget) << m;
+  }
+  EXPECT_EQ(s.stateJson(10), before);
+  const auto r = s.apply("obs", parse(R"({"type":"subscribe","views":["birdseye","rad","sur","rad"]})"), 10);
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(*r.subscription, (std::vector<ViewId>{0, 1, 2}));
+  const auto self = s.apply("obs", parse(R"({"type":"subscribe","views":["self"]})"), 10);
+  ASSERT_FALSE(self.ok());
+  EXPECT_EQ(self.error->code, ErrorCode::UnknownView);
+  EXPECT_EQ(self.error->field, "/views/0");
+}
+
+TEST(Session, SculptSaveUndoRedoClear) {
+  Session s = makeSession();
+  EXPECT_EQ(s.apply("rad", parse(R"({"type":"sculpt","action":"undo"})"), 1).error->code, ErrorCode::Unavailable);
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"sculpt","action":"save"})"), 2).ok());
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"lens_nudge","translate_mm":[0,0,3]})"), 3).ok());
+  const auto r = s.apply("sur", parse(R"({"type":"sculpt","action":"save"})"), 4);
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r.dirtyViews, (std::vector<ViewId>{0, 1, 2}));  // the sculpt region is in every view
+  EXPECT_EQ(s.scene().sculpt.saved.size(), 2u);
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"sculpt","action":"clear"})"), 5).ok());
+  EXPECT_TRUE(s.scene().sculpt.saved.empty());
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"sculpt","action":"undo"})"), 6).ok());
+  EXPECT_EQ(s.scene().sculpt.saved.size(), 2u);
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"sculpt","action":"undo"})"), 7).ok());
+  EXPECT_EQ(s.scene().sculpt.saved.size(), 1u);
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"sculpt","action":"redo"})"), 8).ok());
+  EXPECT_EQ(s.scene().sculpt.saved.size(), 2u);
+  EXPECT_EQ(s.scene().sculpt.saved[1].pose, lensPose(s, "sur"));
+}
+
+TEST(Session, RefusedInputsChangeNothing) {
+  Session s = makeSession();
+  const auto before = s.stateJson(5);
+  const char* bad[] = {
+      R"({"type":"set_assignment","region":"focus","dataset":"nope"})",
+      R"({"type":"set_assignment","target":"ghost","region":"focus","mode":"slice"})",
+      R"({"type":"set_preset","name":"no-such-preset"})",
+      R"({"type":"camera","eye":[0,0,0],"target":[0,0,0]})",
+      R"({"type":"camera","eye":[0,-100,0],"target":[0,0,0],"up":[0,1,0]})",
+      R"({"type":"copy_lens","target":"sur"})",
+      R"({"type":"subscribe","views":["nobody"]})",
+  };
+  for (const char* m : bad) {
+    const auto r = s.apply("rad", parse(m), 5);
+    EXPECT_FALSE(r.ok()) << m;
+  }
+  EXPECT_EQ(s.stateJson(5), before);
+}
+
+TEST(Session, ReplayOfTheSameInputsGivesTheSameState) {
+  // apply() is a pure function of (state, input, time): the basis of the journal's replay.
+  const std::pair<TimeUs, std::string> inputs[] = {
+      {100, R"({"type":"take_control","target":"sur"})"},
+      {200, R"({"type":"copy_lens","target":"sur"})"},
+      {300, R"({"type":"lens_nudge","target":"sur","translate_mm":[1,2,3],"rotate_rad":[0.1,0,0]})"},
+      {400, R"({"type":"slice_scroll","delta":0.2})"},
+      {500, R"({"type":"sculpt","action":"save"})"},
+      {600, R"({"type":"trace","paused":true})"},
+  };
+  Session a = makeSession(), b = makeSession();
+  for (const auto& [t, m] : inputs) {
+    a.apply("rad", parse(m), t);
+    b.apply("rad", parse(m), t);
+  }
+  EXPECT_EQ(a.stateJson(700), b.stateJson(700));
+  EXPECT_EQ(a.scene().findUser("sur")->lensHistory, b.scene().findUser("sur")->lensHistory);
+}
+
+TEST(Session, SnapshotsAreImmutableCopies) {
+  Session s = makeSession();
+  const FrameSnapshot snap = s.snapshot(1, 1000);
+  const Pose taken = snap.scene->findUser("rad")->lens.solid.pose;
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"lens_nudge","translate_mm":[0,0,9]})"), 1100).ok());
+  EXPECT_EQ(snap.scene->findUser("rad")->lens.solid.pose, taken);  // the frame keeps its state
+  EXPECT_NE(lensPose(s, "rad"), taken);
+  const FrameSnapshot bird = s.snapshot(0, 1200);
+  EXPECT_EQ(bird.userId, kBirdseyeUserId);
+  EXPECT_FALSE(bird.scene->findUser(kBirdseyeUserId)->lens.enabled);
+}
+
+TEST(Session, SliceScrollAnimatesUntilTheSubvolumeShrinks) {
+  Session s = makeSession();
+  EXPECT_FALSE(s.animating(1, 0));
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"trace","enabled":false})"), 0).ok());
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"slice_scroll","depth":0.2})"), 1'000'000).ok());
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"slice_scroll","depth":0.6})"), 1'100'000).ok());
+  EXPECT_TRUE(s.animating(1, 1'200'000));
+  const TimeUs span = s.scene().findUser("rad")->sliceHistory.spanUs;
+  EXPECT_FALSE(s.animating(1, 1'000'000 + span + 1));  // the old entry expired: one slice left
+}
+
+// ---- scheduler ----------------------------------------------------------------------------
+
+const auto kAll = [](ViewId) { return true; };
+
+TEST(Scheduler, StaticSceneCostsNoRenders) {
+  Scheduler sch;
+  TimeUs wake = 0;
+  EXPECT_FALSE(sch.next(0, kAll, &wake));
+  EXPECT_EQ(wake, INT64_MAX);
+  EXPECT_FALSE(sch.next(10'000'000, kAll, &wake));
+}
+
+TEST(Scheduler, InputsCoalesceAndRefineAfterInputStops) {
+  Scheduler sch(SchedulerConfig{150'000, 33'333});
+  TimeUs wake = 0;
+  for (TimeUs t = 0; t < 50; t += 10) sch.markDirty(1, t, true);  // five poses, one frame
+  auto job = sch.next(50, kAll, &wake);
+  ASSERT_TRUE(job);
+  EXPECT_EQ(job->view, 1u);
+  EXPECT_FALSE(job->fullQuality);  // input is moving
+  EXPECT_FALSE(sch.next(60, kAll, &wake));  // one render per view at a time
+  sch.finished(*job, false);
+  EXPECT_FALSE(sch.next(100, kAll, &wake));
+  EXPECT_EQ(wake, 40 + 150'000);  // the refine is due after the last input
+  job = sch.next(40 + 150'000, kAll, &wake);
+  ASSERT_TRUE(job);
+  EXPECT_TRUE(job->fullQuality);
+  sch.finished(*job, false);
+  EXPECT_FALSE(sch.next(10'000'000, kAll, &wake));
+  EXPECT_EQ(sch.framesStarted(1), 2u);
+}
+
+TEST(Scheduler, DiscreteChangesRenderAtFullQualityAtOnce) {
+  Scheduler sch;
+  TimeUs wake = 0;
+  sch.markDirty(2, 5, false);
+  const auto job = sch.next(5, kAll, &wake);
+  ASSERT_TRUE(job);
+  EXPECT_TRUE(job->fullQuality);
+}
+
+TEST(Scheduler, AnimationsStayDirtyUntilTheyEnd) {
+  Scheduler sch(SchedulerConfig{150'000, 33'333});
+  TimeUs wake = 0;
+  sch.markDirty(1, 0, false);
+  auto job = sch.next(0, kAll, &wake);
+  sch.finished(*job, true);  // the session says: still animating
+  EXPECT_FALSE(sch.next(1000, kAll, &wake));
+  EXPECT_EQ(wake, 33'333);  // paced
+  job = sch.next(33'333, kAll, &wake);
+  ASSERT_TRUE(job);
+  sch.finished(*job, false);  // the animation ended with this frame
+  EXPECT_FALSE(sch.next(1'000'000, kAll, &wake));
+  EXPECT_EQ(sch.framesStarted(1), 2u);
+}
+
+TEST(Scheduler, UnsubscribedViewsWaitDirty) {
+  Scheduler sch;
+  TimeUs wake = 0;
+  sch.markDirty(3, 0, false);
+  EXPECT_FALSE(sch.next(1, [](ViewId) { return false; }, &wake));
+  EXPECT_TRUE(sch.dirty(3));
+  EXPECT_TRUE(sch.next(2, kAll, &wake));
+}
+
+TEST(Scheduler, OldestRequestFirst) {
+  Scheduler sch;
+  TimeUs wake = 0;
+  sch.markDirty(2, 10, false);
+  sch.markDirty(1, 20, false);
+  EXPECT_EQ(sch.next(30, kAll, &wake)->view, 2u);
+  EXPECT_EQ(sch.next(30, kAll, &wake)->view, 1u);
+}
+
+}  // namespace
+}  // namespace lensroom::server
