@@ -49,23 +49,6 @@ glm::dmat4 toGlm(const nifti_dmat44& m) {
 bool endsWithGz(const std::string& s) {
   return s.size() >= 3 && (s.compare(s.size() - 3, 3, ".gz") == 0 || s.compare(s.size() - 3, 3, ".GZ") == 0);
 }
-// libnifti reads only as many bytes as the header asks for, so a damaged gzip tail or a flipped
-// bit would go unnoticed: inflate the whole stream once, which checks every member's CRC-32 and
-// length (about 30 ms for Colin27).
-void checkGzipIntegrity(const fs::path& path) {
-  gzFile f = gzopen(path.string().c_str(), "rb");
-  if (!f) fail(path, "cannot open as gzip");
-  std::vector<char> buffer(1 << 18);
-  int n;
-  while ((n = gzread(f, buffer.data(), static_cast<unsigned>(buffer.size()))) > 0) {
-  }
-  int err = Z_OK;
-  const char* msg = gzerror(f, &err);
-  const std::string what = msg ? msg : "";
-  const int closed = gzclose_r(f);
-  if (n < 0 || (err != Z_OK && err != Z_STREAM_END) || closed != Z_OK)
-    fail(path, "corrupt or truncated gzip stream" + (what.empty() ? std::string() : ": " + what));
-}
 // The header's own pixdim[1..3] and version: libnifti replaces zero or NaN pixdim by 1 when it
 // converts the header, which would hide a broken spacing.
 struct RawHeader {
@@ -114,7 +97,6 @@ RawHeader readRawHeader(const fs::path& path) {
 
 LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
   fileSizeOrFail(path);
-  if (endsWithGz(path.string())) checkGzipIntegrity(path);
   static std::once_flag quiet;
   // libnifti prints its own diagnostics to stderr; LoadError carries ours instead.
   std::call_once(quiet, [] { nifti_set_debug_level(0); });
@@ -206,20 +188,58 @@ LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
     v.updateRange();
     return v;
   };
-  if (options.allFrames || nt == 1) {
-    if (nifti_image_load(nim.get()) != 0 || nim->data == nullptr)
-      fail(path, "image data could not be read (truncated or corrupt)");
+  // The samples: libnifti parsed the header; the data is read here in one pass through zlib
+  // (transparent for uncompressed files), which also lets a .gz be inflated to its end so that
+  // its CRC-32 and length are checked: libnifti alone reads only the bytes the header asks for
+  // and would miss a damaged tail. One inflate of Colin27 takes ~40 ms.
+  {
+    const std::int64_t firstFrame = options.allFrames ? 0 : options.frame;
+    const std::size_t frameSize = voxelsPerFrame * perVoxel;
+    const std::size_t begin = static_cast<std::size_t>(nim->iname_offset) +
+                              static_cast<std::size_t>(firstFrame) * frameSize;
+    const std::size_t wanted = static_cast<std::size_t>(frames) * frameSize;
+    const char* dataName = nim->iname ? nim->iname : nim->fname;
+    gzFile f = gzopen(dataName, "rb");
+    if (!f) fail(path, "cannot open the image data");
+    std::vector<unsigned char> bytes(wanted);
+    std::vector<unsigned char> skip(1 << 18);
+    std::size_t pos = 0, got = 0;
+    bool readError = false;
+    while (pos < begin + wanted) {
+      unsigned char* dst;
+      std::size_t room;
+      if (pos < begin) {
+        dst = skip.data();
+        room = std::min(skip.size(), begin - pos);
+      } else {
+        dst = bytes.data() + got;
+        room = std::min<std::size_t>(wanted - got, std::size_t{1} << 30);
+      }
+      const int n = gzread(f, dst, static_cast<unsigned>(room));
+      if (n <= 0) {
+        readError = n < 0;
+        break;
+      }
+      if (pos >= begin) got += static_cast<std::size_t>(n);
+      pos += static_cast<std::size_t>(n);
+    }
+    bool tailOk = true;
+    if (got == wanted && gzdirect(f) == 0) {
+      int n;
+      while ((n = gzread(f, skip.data(), static_cast<unsigned>(skip.size()))) > 0) {
+      }
+      tailOk = n == 0;
+    }
+    int err = Z_OK;
+    const char* msg = gzerror(f, &err);
+    const std::string why = msg && err != Z_OK ? std::string(": ") + msg : std::string();
+    const int closed = gzclose_r(f);
+    if (got != wanted || readError || !tailOk || (err != Z_OK && err != Z_STREAM_END) || closed != Z_OK)
+      fail(path, fmt::format("image data truncated or corrupt ({} of {} bytes read{})", got, wanted, why));
+    if (nim->byteorder != nifti_short_order() && perVoxel > 1)
+      nifti_swap_Nbytes(static_cast<std::int64_t>(wanted / perVoxel), static_cast<int>(perVoxel), bytes.data());
     for (std::int64_t t = 0; t < frames; ++t)
-      out.frames.push_back(makeFrame(static_cast<const char*>(nim->data) +
-                                     static_cast<std::size_t>(t) * voxelsPerFrame * perVoxel));
-  } else {
-    const std::int64_t dims[8] = {0, -1, -1, -1, options.frame, -1, -1, -1};
-    void* data = nullptr;
-    const std::int64_t got = nifti_read_collapsed_image(nim.get(), dims, &data);
-    std::unique_ptr<void, decltype(&std::free)> holder(data, &std::free);
-    if (got < 0 || data == nullptr || static_cast<double>(got) < frameBytes)
-      fail(path, fmt::format("volume {} could not be read (truncated or corrupt)", options.frame));
-    out.frames.push_back(makeFrame(data));
+      out.frames.push_back(makeFrame(bytes.data() + static_cast<std::size_t>(t) * frameSize));
   }
   out.notes.push_back(fmt::format("NIfTI-{} ({}), world from {}", raw.version,
                                   nim->byteorder == nifti_short_order() ? "native byte order"
