@@ -90,6 +90,31 @@ TEST(Stack, SixteenBitPngSlicesInNaturalOrder) {
   EXPECT_EQ(v.spacing(), glm::dvec3(0.5, 0.5, 2.0));
   o.stackSpacing = glm::dvec3(0.5, -1, 2.0);
   EXPECT_NE(errorOf(dir, o).find("positive"), std::string::npos);
+  // 8-bit TIFF slices; a slice of another size is refused naming it.
+  const fs::path tif = dir / "tif";
+  fs::create_directories(tif);
+  for (int k = 0; k < 2; ++k) {
+    std::vector<std::uint8_t> px(12, static_cast<std::uint8_t>(7 + k));
+    auto out = OIIO::ImageOutput::create("tiff");
+    ASSERT_TRUE(out);
+    ASSERT_TRUE(out->open((tif / ("s" + std::to_string(k) + ".tif")).string(),
+                          OIIO::ImageSpec(4, 3, 1, OIIO::TypeDesc::UINT8)));
+    ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, px.data()));
+    out->close();
+  }
+  o.stackSpacing = glm::dvec3(1.0);
+  const Volume t = loadVolume(tif, o).frames[0];
+  EXPECT_EQ(t.dims, glm::ivec3(4, 3, 2));
+  EXPECT_EQ(t.storedType, VoxelType::UInt8);
+  EXPECT_EQ(t.at(3, 2, 1), 8.0f);
+  {
+    std::vector<std::uint8_t> px(20, 1);
+    auto out = OIIO::ImageOutput::create("tiff");
+    ASSERT_TRUE(out->open((tif / "s2.tif").string(), OIIO::ImageSpec(5, 4, 1, OIIO::TypeDesc::UINT8)));
+    ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, px.data()));
+    out->close();
+  }
+  EXPECT_NE(errorOf(tif, o).find("s2.tif"), std::string::npos);
   fs::remove_all(dir);
 }
 

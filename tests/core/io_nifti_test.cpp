@@ -281,3 +281,30 @@ TEST(NiftiBadInput, RefusedWithTheFileNamed) {
   expectError(dir / "missing.nii.gz", "no such file");
   fs::remove_all(dir);
 }
+
+TEST(NiftiShared, MniTemplatesShareOneWorldAcrossModalities) {
+  LENSROOM_SHARED_DATA_OR_SKIP(pet, "mni/PET.nii");
+  // struct: PET (uint8, scl_slope 1/255) and the CT template carry srow (-2 0 0 90) (0 2 0 -126)
+  // (0 0 2 -72): LAS; SPECT (int16 big-endian) carries (2 0 0 -90) (0 2 0 -126) (0 0 2 -72): RAS.
+  // Same 91x109x91 grid and world, i reversed: PET voxel i is SPECT voxel 90 - i.
+  glm::dmat4 las(1.0);
+  las[0][0] = -2;
+  las[1][1] = 2;
+  las[2][2] = 2;
+  las[3] = glm::dvec4(90, -126, -72, 1);
+  glm::dmat4 ras = las;
+  ras[0][0] = 2;
+  ras[3][0] = -90;
+  const Volume p = loadVolume(pet).frames[0];
+  const Volume ct = loadVolume(test::sharedData("mni/scct.nii")).frames[0];
+  const Volume spect = loadVolume(test::sharedData("mni/SPECT.nii")).frames[0];
+  for (const Volume* v : {&p, &ct, &spect}) EXPECT_EQ(v->dims, glm::ivec3(91, 109, 91));
+  EXPECT_EQ(p.worldFromVoxel, las);
+  EXPECT_EQ(ct.worldFromVoxel, las);
+  EXPECT_EQ(spect.worldFromVoxel, ras);
+  EXPECT_EQ(orientationCode(p.worldFromVoxel), "LAS");
+  EXPECT_EQ(orientationCode(spect.worldFromVoxel), "RAS");
+  EXPECT_EQ(p.worldFromVoxel * glm::dvec4(10, 20, 30, 1), spect.worldFromVoxel * glm::dvec4(80, 20, 30, 1));
+  // PET: stored max 255 times scl_slope 0.003921568859368563 (float32 1/255): 1 to float precision.
+  EXPECT_NEAR(p.maxValue, 255 * 0.003921568859368563, 1e-6);
+}
