@@ -6,7 +6,8 @@
 #include <fmt/core.h>
 
 #include <memory>
-#include <regex>
+#include <cctype>
+#include <cstdlib>
 #include <string>
 #include <vector>
 
@@ -26,23 +27,35 @@ std::string baseName(const std::string& entry) {
   return slash == std::string::npos ? entry : entry.substr(slash + 1);
 }
 
-// The text between <tag> and </tag> right after "<key>name</key>" inside `xml`, or "".
+// The text between <tag> and </tag> right after "<key>name</key>" inside `xml`, or "". The
+// values read here (strings, flat arrays, the matrix dict) hold no nested element of their tag.
 std::string plistValue(const std::string& xml, const std::string& key, const std::string& tag) {
-  const std::regex re("<key>" + key + "</key>\\s*<" + tag + ">([\\s\\S]*?)</" + tag + ">");
-  std::smatch m;
-  return std::regex_search(xml, m, re) ? m[1].str() : std::string();
+  const std::string keyText = "<key>" + key + "</key>";
+  const std::size_t k = xml.find(keyText);
+  if (k == std::string::npos) return {};
+  std::size_t at = k + keyText.size();
+  while (at < xml.size() && std::isspace(static_cast<unsigned char>(xml[at]))) ++at;
+  const std::string open = "<" + tag + ">", close = "</" + tag + ">";
+  if (xml.compare(at, open.size(), open) != 0) return {};
+  at += open.size();
+  const std::size_t end = xml.find(close, at);
+  return end == std::string::npos ? std::string() : xml.substr(at, end - at);
 }
 
-std::vector<double> plistNumbers(const std::string& arrayBody, const fs::path& path,
-                                 const char* what) {
+std::vector<double> plistNumbers(const std::string& body, const fs::path& path, const char* what) {
   std::vector<double> out;
-  const std::regex re("<(integer|real)>\\s*([^<]*)</(integer|real)>");
-  for (auto it = std::sregex_iterator(arrayBody.begin(), arrayBody.end(), re);
-       it != std::sregex_iterator(); ++it) {
-    char* end = nullptr;
-    const std::string s = (*it)[2].str();
-    const double v = std::strtod(s.c_str(), &end);
-    if (end == s.c_str()) fail(path, fmt::format("main.plist: {} entry '{}' is not a number", what, s));
+  std::size_t at = 0;
+  while ((at = body.find('<', at)) != std::string::npos) {
+    const std::size_t close = body.find('>', at);
+    if (close == std::string::npos) break;
+    const std::string tag = body.substr(at + 1, close - at - 1);
+    at = close + 1;
+    if (tag != "integer" && tag != "real") continue;
+    const std::size_t end = body.find('<', at);
+    const std::string s = body.substr(at, end == std::string::npos ? std::string::npos : end - at);
+    char* stop = nullptr;
+    const double v = std::strtod(s.c_str(), &stop);
+    if (stop == s.c_str()) fail(path, fmt::format("main.plist: {} entry '{}' is not a number", what, s));
     out.push_back(v);
   }
   return out;
