@@ -1,0 +1,569 @@
+#include "renderer/gl/gl_raycaster.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include <fmt/core.h>
+
+#include "renderer/gl/gpu_timer.h"
+#include "renderer/gl/readback.h"
+
+namespace lensroom::gl {
+namespace {
+
+constexpr int kTfTableSize = 4096;   // piecewise TFs: entries over the span of their points
+constexpr int kMaxLabelTable = 65536;
+constexpr int kMaxLights = 4;
+constexpr int kMaxHitsCap = 64;      // solids one ray may cross in the GL path (sweep arrays)
+
+// Texture units: datasets 0-3, transfer functions 4-7.
+constexpr int kUnitVolume = 0, kUnitTf = 4;
+
+// "name[i]" (fmt: GCC 12 warns falsely on chained std::string operator+ here).
+std::string indexed(const char* name, int i) { return fmt::format("{}[{}]", name, i); }
+
+glm::mat4 toFloat(const glm::dmat4& m) { return glm::mat4(m); }
+
+int modeCode(Mode m) {
+  switch (m) {
+    case Mode::Volume: return 0;
+    case Mode::Slice: return 1;
+    case Mode::Subvolume: return 2;
+    case Mode::Hidden: return 3;
+  }
+  return 3;
+}
+
+int shapeCode(SolidShape s) {
+  switch (s) {
+    case SolidShape::Box: return 0;
+    case SolidShape::Cylinder: return 1;
+    case SolidShape::Sphere: return 2;
+  }
+  return 0;
+}
+
+// World -> the solid's unit frame (local / (size / 2)), as lens.cpp's intersections use it.
+glm::dmat4 unitFromWorld(const Solid& s) {
+  glm::dmat4 scale(1.0);
+  for (int i = 0; i < 3; ++i) scale[i][i] = 2.0 / s.size[i];
+  return scale * s.pose.localFromWorld();
+}
+
+// Depth fraction of a world point as dot(a, p) + b for the frame of a solid (its local z from
+// -size.z/2 at depth 0 to +size.z/2 at depth 1).
+glm::dvec4 depthPlaneOfSolid(const Solid& s) {
+  const glm::dvec3 axis = s.pose.axis(2);
+  return {axis / s.size.z, 0.5 - glm::dot(axis, s.pose.position) / s.size.z};
+}
+
+// The context's grid frame: depth = (k + 0.5) / dims.z with k the voxel coordinate.
+glm::dvec4 depthPlaneOfGrid(const glm::dmat4& voxelFromWorld, int dimsZ) {
+  const glm::dvec4 row(voxelFromWorld[0][2], voxelFromWorld[1][2], voxelFromWorld[2][2],
+                       voxelFromWorld[3][2]);
+  return {glm::dvec3(row) / static_cast<double>(dimsZ), (row.w + 0.5) / dimsZ};
+}
+
+struct SolidGpu {
+  glm::mat4 unitFromWorld;
+  glm::ivec4 shapeRegion;
+};
+static_assert(sizeof(SolidGpu) == 80);
+
+std::string tfKey(const TransferFunction& tf) {
+  std::string k = tf.kind == TransferFunction::Kind::Labels ? "L" : "P";
+  for (const auto& c : tf.colour) k += fmt::format("c{},{},{},{};", c.value, c.rgb.r, c.rgb.g, c.rgb.b);
+  for (const auto& o : tf.opacity) k += fmt::format("o{},{};", o.value, o.alpha);
+  for (const auto& [id, c] : tf.labels) k += fmt::format("l{}:{},{},{},{};", id, c.r, c.g, c.b, c.a);
+  k += fmt::format("x{},{},{},{}", tf.otherLabel.r, tf.otherLabel.g, tf.otherLabel.b, tf.otherLabel.a);
+  return k;
+}
+
+}  // namespace
+
+double maxOpacityOver(const TransferFunction& tf, double lo, double hi) {
+  if (!(lo <= hi)) return 0.0;
+  if (tf.kind == TransferFunction::Kind::Labels) {
+    // Nearest sampling reads voxel values, rounded to ids as evaluate() does.
+    const auto idLo = static_cast<std::int64_t>(std::llround(lo));
+    const auto idHi = static_cast<std::int64_t>(std::llround(hi));
+    double m = 0.0;
+    std::int64_t inTable = 0;
+    for (auto it = tf.labels.lower_bound(idLo); it != tf.labels.end() && it->first <= idHi; ++it) {
+      m = std::max(m, it->second.a);
+      ++inTable;
+    }
+    if (inTable < idHi - idLo + 1) m = std::max(m, tf.otherLabel.a);
+    return m;
+  }
+  // Piecewise linear: the maximum lies at an end of [lo, hi] or at a point inside it.
+  double m = std::max(tf.evaluate(lo).a, tf.evaluate(hi).a);
+  for (const auto& p : tf.opacity) {
+    if (p.value > lo && p.value < hi) m = std::max(m, p.alpha);
+  }
+  return m;
+}
+
+GlRaycaster::GlRaycaster(GlOptions options) : options_(options) {
+  fbo_ = makeFramebuffer();
+  vao_ = makeVertexArray();
+  solids_ = makeBuffer();
+  counters_ = makeBuffer();
+  bricks_ = makeBuffer();
+  glNamedBufferData(counters_.id(), 16, nullptr, GL_DYNAMIC_READ);
+}
+
+std::unique_ptr<GlRaycaster> GlRaycaster::createWithContext(GlOptions options) {
+  auto ctx = EglContext::create();
+  auto r = std::make_unique<GlRaycaster>(options);
+  r->ownedContext_ = std::move(ctx);
+  return r;
+}
+
+GlRaycaster::~GlRaycaster() {
+  // GL objects must go before the context that owns them.
+  programs_.clear();
+  volumes_.clear();
+  tfs_.clear();
+  target_.reset();
+  fbo_.reset();
+  vao_.reset();
+  solids_.reset();
+  counters_.reset();
+  bricks_.reset();
+}
+
+std::string GlRaycaster::glRenderer() const {
+  const auto* s = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
+  return s != nullptr ? s : "?";
+}
+
+GlRaycaster::VolumeEntry& GlRaycaster::volumeEntry(const std::shared_ptr<const Volume>& v) {
+  auto it = volumes_.find(v.get());
+  if (it != volumes_.end() && it->second.volume.lock() == v) {
+    it->second.lastUse = frame_;
+    return it->second;
+  }
+  // New volume (or a new one at a recycled address): upload once.
+  VolumeEntry e;
+  e.volume = v;
+  e.texture = std::make_unique<VolumeTexture>(*v);
+  e.lastUse = frame_;
+  auto& slot = volumes_[v.get()];
+  slot = std::move(e);
+  return slot;
+}
+
+GlRaycaster::TfEntry& GlRaycaster::tfEntry(const TransferFunction& tf) {
+  const std::string key = tfKey(tf);
+  for (TfEntry& e : tfs_) {
+    if (e.key == key) {
+      e.lastUse = frame_;
+      return e;
+    }
+  }
+  TfEntry e;
+  e.tf = tf;
+  e.key = key;
+  e.lastUse = frame_;
+  std::vector<glm::vec4> table;
+  if (tf.kind == TransferFunction::Kind::Labels) {
+    std::int64_t lo = 0, hi = 0;
+    if (!tf.labels.empty()) {
+      lo = tf.labels.begin()->first;
+      hi = std::min(tf.labels.rbegin()->first, lo + kMaxLabelTable - 1);
+    }
+    for (std::int64_t id = lo; id <= hi; ++id) {
+      auto it = tf.labels.find(id);
+      table.push_back(glm::vec4(it != tf.labels.end() ? it->second : tf.otherLabel));
+    }
+    e.domainLo = static_cast<float>(lo);
+    e.domainHi = static_cast<float>(hi);
+  } else {
+    double lo = kInf, hi = -kInf;
+    for (const auto& c : tf.colour) lo = std::min(lo, c.value), hi = std::max(hi, c.value);
+    for (const auto& o : tf.opacity) lo = std::min(lo, o.value), hi = std::max(hi, o.value);
+    if (!std::isfinite(lo)) lo = 0.0, hi = 1.0;
+    if (!(hi > lo)) hi = lo + 1.0;
+    for (int i = 0; i < kTfTableSize; ++i) {
+      const double v = lo + (hi - lo) * i / (kTfTableSize - 1);
+      glm::dvec4 c = tf.evaluate(v);
+      c.a = std::clamp(c.a, 0.0, 1.0);
+      table.push_back(glm::vec4(c));
+    }
+    e.domainLo = static_cast<float>(lo);
+    e.domainHi = static_cast<float>(hi);
+  }
+  e.texture = makeTexture(GL_TEXTURE_1D);
+  const GLuint t = e.texture.id();
+  glTextureStorage1D(t, 1, GL_RGBA32F, static_cast<GLsizei>(table.size()));
+  glTextureSubImage1D(t, 0, 0, static_cast<GLsizei>(table.size()), GL_RGBA, GL_FLOAT, table.data());
+  const GLint filter = tf.kind == TransferFunction::Kind::Labels ? GL_NEAREST : GL_LINEAR;
+  glTextureParameteri(t, GL_TEXTURE_MIN_FILTER, filter);
+  glTextureParameteri(t, GL_TEXTURE_MAG_FILTER, filter);
+  glTextureParameteri(t, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  tfs_.push_back(std::move(e));
+  return tfs_.back();
+}
+
+const std::vector<std::uint8_t>& GlRaycaster::brickMask(VolumeEntry& e, const TransferFunction& tf) {
+  const std::string key = tfKey(tf);
+  auto it = e.masks.find(key);
+  if (it != e.masks.end()) return it->second;
+  const auto vol = e.volume.lock();
+  if (!e.bricks) e.bricks = std::make_unique<BrickGrid>(*vol);
+  return e.masks[key] =
+             e.bricks->classify([&](float lo, float hi) { return maxOpacityOver(tf, lo, hi) > 0.0; });
+}
+
+ShaderProgram& GlRaycaster::program(const std::vector<Define>& defines) {
+  std::string key;
+  for (const Define& d : defines) key += d.name + "=" + d.value + ";";
+  auto it = programs_.find(key);
+  if (it != programs_.end()) return it->second;
+  const bool compute = options_.compute;
+  std::vector<ShaderStage> stages;
+  if (compute) {
+    stages = {{GL_COMPUTE_SHADER, "raycast.glsl"}};
+  } else {
+    stages = {{GL_VERTEX_SHADER, "fullscreen.vert.glsl"}, {GL_FRAGMENT_SHADER, "raycast.glsl"}};
+  }
+  // The vertex stage must not see the ray-casting defines it does not declare; they are harmless
+  // (#defines only), so one list serves both stages.
+  auto [pos, inserted] = programs_.emplace(key, ShaderProgram(stages, defines));
+  return pos->second;
+}
+
+void GlRaycaster::evict() {
+  // Volumes no longer alive, or unused for many frames, give their GPU memory back.
+  for (auto it = volumes_.begin(); it != volumes_.end();) {
+    if (it->second.volume.expired() || frame_ - it->second.lastUse > 64) {
+      it = volumes_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  tfs_.erase(std::remove_if(tfs_.begin(), tfs_.end(),
+                            [&](const TfEntry& e) { return frame_ - e.lastUse > 64; }),
+             tfs_.end());
+}
+
+RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSettings& settings) {
+  const auto start = std::chrono::steady_clock::now();
+  if (!snapshot.scene) throw std::invalid_argument("snapshot has no scene");
+  if (!(settings.step > 0.0) || !std::isfinite(settings.step)) {
+    throw std::invalid_argument("step must be a finite number > 0");
+  }
+  if (!(settings.resolutionScale > 0.0) || !std::isfinite(settings.resolutionScale)) {
+    throw std::invalid_argument("resolution scale must be a finite number > 0");
+  }
+  const Scene& scene = *snapshot.scene;
+  const std::string problem = scene.validate();
+  if (!problem.empty()) throw std::invalid_argument(problem);
+  const User* user = scene.findUser(snapshot.userId);
+  if (user == nullptr) throw std::invalid_argument("unknown user \"" + snapshot.userId + "\"");
+  ++frame_;
+  const TimeUs now = snapshot.timeUs;
+  const RegionGeometry geom = regionGeometryAt(scene, *user, now);
+  const RegionSet regions = resolvedRegionsAt(*user, now);
+  const int W = std::max(1, static_cast<int>(std::lround(snapshot.viewport.width * settings.resolutionScale)));
+  const int H = std::max(1, static_cast<int>(std::lround(snapshot.viewport.height * settings.resolutionScale)));
+
+  const bool present[4] = {true, !geom.trace.empty(), !geom.sculpt.empty(), geom.focus.has_value()};
+
+  // Datasets and TFs the frame samples, in slots.
+  struct DsSlot {
+    std::string id;
+    std::shared_ptr<const Volume> volume;
+    glm::dmat4 worldFromVoxel;
+    VolumeEntry* entry;
+  };
+  std::vector<DsSlot> ds;
+  std::vector<std::size_t> tfSlots;  // indices into tfs_ (stable until evict() at the end)
+  int regionDs[4] = {0, 0, 0, 0}, regionTf[4] = {0, 0, 0, 0};
+  bool active[4] = {false, false, false, false};
+  bool marched[4] = {false, false, false, false};  // regions whose datasets the shader reads
+  for (int r = 0; r < 4; ++r) {
+    const Assignment& a = regions.assignment[static_cast<std::size_t>(r)];
+    active[r] = present[r] && a.mode != Mode::Hidden;
+    // With segment skipping off, hidden pieces are marched too (a measurement baseline).
+    marched[r] = active[r] || (present[r] && !options_.segmentSkipping &&
+                               scene.findDataset(a.dataset) != nullptr &&
+                               scene.findTransferFunction(a.transferFunction) != nullptr);
+    if (!marched[r]) continue;
+    const Dataset* d = scene.findDataset(a.dataset);
+    const TransferFunction* tf = scene.findTransferFunction(a.transferFunction);
+    int slot = -1;
+    for (std::size_t i = 0; i < ds.size(); ++i) {
+      if (ds[i].id == d->id) slot = static_cast<int>(i);
+    }
+    if (slot < 0) {
+      if (ds.size() == 4) throw std::invalid_argument("GL raycaster: more than 4 datasets in one frame");
+      const auto& vol = d->frames[static_cast<std::size_t>(d->frameIndexAt(now))];
+      ds.push_back({d->id, vol, d->worldFromVoxel(now), &volumeEntry(vol)});
+      slot = static_cast<int>(ds.size()) - 1;
+    }
+    regionDs[r] = slot;
+    const auto te = static_cast<std::size_t>(&tfEntry(*tf) - tfs_.data());
+    int tslot = -1;
+    for (std::size_t i = 0; i < tfSlots.size(); ++i) {
+      if (tfSlots[i] == te) tslot = static_cast<int>(i);
+    }
+    if (tslot < 0) {
+      if (tfSlots.size() == 4) {
+        throw std::invalid_argument("GL raycaster: more than 4 transfer functions in one frame");
+      }
+      tfSlots.push_back(te);
+      tslot = static_cast<int>(tfSlots.size()) - 1;
+    }
+    regionTf[r] = tslot;
+  }
+  auto slotTf = [&](int slot) -> const TfEntry& { return tfs_[tfSlots[static_cast<std::size_t>(slot)]]; };
+
+  RenderResult result;
+  result.stats.width = W;
+  result.stats.height = H;
+  result.depth = depthToolFor(snapshot);
+  const glm::dvec3 bg = scene.background;
+  if (ds.empty()) {
+    // Nothing visible anywhere: the background, no pass at all.
+    result.image = Image(W, H);
+    for (int i = 0; i < W * H; ++i) {
+      std::uint8_t* px = &result.image.rgba[static_cast<std::size_t>(i) * 4];
+      for (int c = 0; c < 3; ++c) {
+        px[c] = static_cast<std::uint8_t>(std::lround(std::clamp(bg[c], 0.0, 1.0) * 255.0));
+      }
+      px[3] = 255;
+    }
+    result.stats.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    evict();
+    return result;
+  }
+
+  // Per-region flags and what the variant needs.
+  bool anyShading = false, anySlice = false, anyLabels = false, anyChroma = false, anyBricks = false;
+  int flags[4] = {0, 0, 0, 0};
+  for (int r = 0; r < 4; ++r) {
+    if (!marched[r]) continue;
+    const Assignment& a = regions.assignment[static_cast<std::size_t>(r)];
+    const bool labels = slotTf(regionTf[r]).tf.kind == TransferFunction::Kind::Labels;
+    const bool volumeLike = a.mode == Mode::Volume || a.mode == Mode::Subvolume || a.mode == Mode::Hidden;
+    if (settings.shading && a.shading && !labels && volumeLike) flags[r] |= 1;
+    if (a.mode == Mode::Subvolume && a.chromadepth) flags[r] |= 2;
+    if (a.sliceUsesTf || labels) flags[r] |= 4;
+    if (labels) flags[r] |= 8;
+    anyShading |= (flags[r] & 1) != 0;
+    anyChroma |= (flags[r] & 2) != 0;
+    anyLabels |= labels;
+    anySlice |= a.mode == Mode::Slice || a.mode == Mode::Subvolume;
+    anyBricks |= options_.brickSkipping && volumeLike;
+  }
+
+  std::vector<SolidGpu> solids;
+  auto addSolid = [&](const Solid& s, Region r) {
+    solids.push_back({toFloat(unitFromWorld(s)), glm::ivec4(shapeCode(s.shape), static_cast<int>(r), 0, 0)});
+  };
+  if (geom.focus) addSolid(*geom.focus, Region::Focus);
+  for (const Solid& s : geom.sculpt) addSolid(s, Region::Sculpt);
+  for (const Solid& s : geom.trace) addSolid(s, Region::Trace);
+  int maxHits = 1;
+  while (maxHits < static_cast<int>(solids.size()) && maxHits < kMaxHitsCap) maxHits *= 2;
+
+  const int numLights = std::clamp(static_cast<int>(scene.lighting.lights.size()), 1, kMaxLights);
+  std::vector<Define> defines = {{"NUM_DATASETS", std::to_string(ds.size())},
+                                 {"NUM_TFS", std::to_string(tfSlots.size())},
+                                 {"NUM_LIGHTS", std::to_string(numLights)},
+                                 {"MAX_HITS", std::to_string(maxHits)}};
+  if (options_.compute) defines.push_back({"LR_COMPUTE"});
+  if (present[3]) defines.push_back({"HAS_FOCUS"});
+  if (present[1]) defines.push_back({"HAS_TRACE"});
+  if (present[2]) defines.push_back({"HAS_SCULPT"});
+  if (present[2] && geom.sculptMethod == SculptMethod::ParityFloat) defines.push_back({"SCULPT_PARITY"});
+  if (regions.contextClip && marched[0]) defines.push_back({"HAS_CLIP"});
+  if (anyShading) defines.push_back({"ANY_SHADING"});
+  if (anySlice) defines.push_back({"ANY_SLICE"});
+  if (anyLabels) defines.push_back({"ANY_LABELS"});
+  if (anyChroma) defines.push_back({"ANY_CHROMA"});
+  if (anyBricks) defines.push_back({"SKIP_BRICKS"});
+  if (options_.segmentSkipping) defines.push_back({"SKIP_SEGMENTS"});
+  ShaderProgram& prog = program(defines);
+  const GLuint p = prog.id();
+  auto loc = [&](const std::string& n) { return glGetUniformLocation(p, n.c_str()); };
+  auto set1i = [&](const std::string& n, int v) { glProgramUniform1i(p, loc(n), v); };
+  auto set1f = [&](const std::string& n, double v) { glProgramUniform1f(p, loc(n), static_cast<float>(v)); };
+  auto set3f = [&](const std::string& n, const glm::dvec3& v) {
+    glProgramUniform3f(p, loc(n), static_cast<float>(v.x), static_cast<float>(v.y), static_cast<float>(v.z));
+  };
+
+  // Camera (camera.h pixelRay()).
+  const Camera& cam = user->camera;
+  const glm::dmat4 wv = cam.worldFromView();
+  const glm::dvec3 right(wv[0]), up(wv[1]), eye(wv[3]);
+  const double aspect = static_cast<double>(W) / H;
+  glProgramUniform2i(p, loc("uSize"), W, H);
+  if (cam.projection == Projection::Perspective) {
+    const double th = std::tan(glm::radians(cam.fovYDegrees) * 0.5);
+    set1i("uOrtho", 0);
+    set3f("uEye", cam.eye);
+    set3f("uRight", right * (th * aspect));
+    set3f("uUp", up * th);
+    set3f("uForward", -glm::dvec3(wv[2]));
+  } else {
+    const double hh = cam.orthoHeightMm * 0.5;
+    set1i("uOrtho", 1);
+    set3f("uEye", eye);
+    set3f("uRight", right * (hh * aspect));
+    set3f("uUp", up * hh);
+    set3f("uForward", cam.forward());
+  }
+  set3f("uBackground", bg);
+  set1f("uStepMm", settings.step * scene.finestSpacingMm());
+  set1f("uEarly", settings.earlyTermination);
+  set1f("uOpacityRef", scene.opacityReferenceMm);
+
+  for (std::size_t i = 0; i < ds.size(); ++i) {
+    const auto idx = static_cast<int>(i);
+    const glm::dmat4 voxelFromWorld = glm::inverse(ds[i].worldFromVoxel);
+    const VolumeTexture& tex = *ds[i].entry->texture;
+    glBindTextureUnit(static_cast<GLuint>(kUnitVolume + static_cast<int>(i)), tex.id());
+    set1i(indexed("uVol", idx), kUnitVolume + static_cast<int>(i));
+    const glm::mat4 m = toFloat(voxelFromWorld);
+    glProgramUniformMatrix4fv(p, loc(indexed("uVoxelFromWorld", idx)), 1, GL_FALSE, &m[0][0]);
+    set3f(indexed("uDims", idx), glm::dvec3(tex.dims()));
+    glProgramUniform2f(p, loc(indexed("uEncoding", idx)), tex.encoding().offset, tex.encoding().scale);
+    const glm::mat3 g(glm::transpose(glm::inverse(glm::dmat3(ds[i].worldFromVoxel))));
+    glProgramUniformMatrix3fv(p, loc(indexed("uGradWorldFromVoxel", idx)), 1, GL_FALSE, &g[0][0]);
+  }
+  for (std::size_t i = 0; i < tfSlots.size(); ++i) {
+    const auto idx = static_cast<int>(i);
+    const TfEntry& te = slotTf(static_cast<int>(i));
+    glBindTextureUnit(static_cast<GLuint>(kUnitTf + static_cast<int>(i)), te.texture.id());
+    set1i(indexed("uTf", idx), kUnitTf + static_cast<int>(i));
+    glProgramUniform2f(p, loc(indexed("uTfDomain", idx)), te.domainLo, te.domainHi);
+    const glm::vec4 o(te.tf.otherLabel);
+    glProgramUniform4f(p, loc(indexed("uTfOther", idx)), o.r, o.g, o.b, o.a);
+  }
+
+  // Region assignments and their frames.
+  std::vector<std::uint8_t> brickBytes;
+  const Solid& lens = user->lens.solid;
+  for (int r = 0; r < 4; ++r) {
+    const Assignment& a = regions.assignment[static_cast<std::size_t>(r)];
+    const auto idx = static_cast<int>(r);
+    set1i(indexed("uMode", idx), active[r] ? modeCode(a.mode) : 3);
+    set1i(indexed("uDs", idx), regionDs[r]);
+    set1i(indexed("uTfIndex", idx), regionTf[r]);
+    set1i(indexed("uFlags", idx), flags[r]);
+    glm::dvec4 plane = depthPlaneOfSolid(lens);
+    if (r == 0 && marched[0]) {
+      if (regions.contextClip) {
+        plane = depthPlaneOfSolid(*regions.contextClip);
+      } else {
+        plane = depthPlaneOfGrid(glm::inverse(ds[static_cast<std::size_t>(regionDs[0])].worldFromVoxel),
+                                 ds[static_cast<std::size_t>(regionDs[0])].volume->dims.z);
+      }
+    }
+    glProgramUniform4f(p, loc(indexed("uDepthPlane", idx)), static_cast<float>(plane.x), static_cast<float>(plane.y),
+                       static_cast<float>(plane.z), static_cast<float>(plane.w));
+    glProgramUniform3f(p, loc(indexed("uSliceParams", idx)), static_cast<float>(a.sliceDepth),
+                       static_cast<float>(std::min(a.subvolumeFront, a.subvolumeBack)),
+                       static_cast<float>(std::max(a.subvolumeFront, a.subvolumeBack)));
+    glProgramUniform2f(p, loc(indexed("uWindowLevel", idx)), static_cast<float>(a.windowLevel.window),
+                       static_cast<float>(a.windowLevel.level));
+    if (anyBricks) {
+      const bool volumeLike = a.mode == Mode::Volume || a.mode == Mode::Subvolume || a.mode == Mode::Hidden;
+      if (marched[r] && volumeLike) {
+        const auto& mask = brickMask(*ds[static_cast<std::size_t>(regionDs[r])].entry, slotTf(regionTf[r]).tf);
+        const glm::ivec3 n = ds[static_cast<std::size_t>(regionDs[r])].entry->bricks->bricks();
+        glProgramUniform4i(p, loc(indexed("uBrickInfo", idx)), n.x, n.y, n.z,
+                           static_cast<int>(brickBytes.size()));
+        brickBytes.insert(brickBytes.end(), mask.begin(), mask.end());
+        set1i(indexed("uHasBricks", idx), 1);
+      } else {
+        set1i(indexed("uHasBricks", idx), 0);
+      }
+    }
+  }
+  if (anyBricks) {
+    brickBytes.resize((brickBytes.size() + 3) / 4 * 4 + 4, 0);
+    glNamedBufferData(bricks_.id(), static_cast<GLsizeiptr>(brickBytes.size()), brickBytes.data(), GL_STREAM_DRAW);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, bricks_.id());
+  }
+
+  if (!solids.empty()) {
+    glNamedBufferData(solids_.id(), static_cast<GLsizeiptr>(solids.size() * sizeof(SolidGpu)),
+                      solids.data(), GL_STREAM_DRAW);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, solids_.id());
+    set1i("uNumSolids", static_cast<int>(solids.size()));
+    set1f("uSculptC", geom.sculpt.empty() ? 0.0 : static_cast<double>(1.0f / static_cast<float>(geom.sculpt.size())));
+  }
+  if (regions.contextClip && marched[0]) {
+    const glm::mat4 m = toFloat(unitFromWorld(*regions.contextClip));
+    glProgramUniformMatrix4fv(p, loc("uClipUnitFromWorld"), 1, GL_FALSE, &m[0][0]);
+    set1i("uClipShape", shapeCode(regions.contextClip->shape));
+  }
+  if (present[1]) {
+    const TraceBlend& tb = regions.traceBlend;
+    set1f("uWUser", settings.traceBlending ? std::clamp(tb.wUser, 0.0, 1.0) : 1.0);
+    set1i("uDistanceWeight", settings.traceBlending && tb.distanceWeight ? 1 : 0);
+    set1f("uFalloffMm", tb.distanceFalloffMm);
+    set3f("uLensCentre", lens.pose.position);
+  }
+  if (anyShading) {
+    const Lighting& L = scene.lighting;
+    glProgramUniform4f(p, loc("uPhong"), static_cast<float>(L.ambient), static_cast<float>(L.diffuse),
+                       static_cast<float>(L.specular), static_cast<float>(L.shininess));
+    for (int i = 0; i < numLights; ++i) {
+    const auto idx = static_cast<int>(i);
+      const bool has = i < static_cast<int>(L.lights.size());
+      const glm::dvec3 dir = has ? glm::normalize(transformVector(wv, L.lights[static_cast<std::size_t>(i)].directionView))
+                                 : glm::dvec3(0, 0, 1);
+      set3f(indexed("uLightDir", idx), dir);
+      set3f(indexed("uLightColour", idx), has ? L.lights[static_cast<std::size_t>(i)].colour : glm::dvec3(0.0));
+    }
+  }
+  const GLuint zero[4] = {0, 0, 0, 0};
+  glNamedBufferSubData(counters_.id(), 0, sizeof(zero), zero);
+  glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 2, counters_.id());
+
+  // Target image.
+  if (W != targetW_ || H != targetH_ || !target_) {
+    target_ = makeTexture(GL_TEXTURE_2D);
+    glTextureStorage2D(target_.id(), 1, GL_RGBA8, W, H);
+    glNamedFramebufferTexture(fbo_.id(), GL_COLOR_ATTACHMENT0, target_.id(), 0);
+    targetW_ = W;
+    targetH_ = H;
+  }
+  GpuTimer timer;
+  timer.begin();
+  prog.use();
+  if (options_.compute) {
+    glBindImageTexture(0, target_.id(), 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);
+    glDispatchCompute(static_cast<GLuint>((W + 7) / 8), static_cast<GLuint>((H + 7) / 8), 1);
+    glMemoryBarrier(GL_FRAMEBUFFER_BARRIER_BIT | GL_PIXEL_BUFFER_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
+  } else {
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo_.id());
+    glViewport(0, 0, W, H);
+    glDisable(GL_DEPTH_TEST);
+    glDisable(GL_BLEND);
+    glBindVertexArray(vao_.id());
+    glDrawArrays(GL_TRIANGLES, 0, 3);
+    glMemoryBarrier(GL_BUFFER_UPDATE_BARRIER_BIT);
+  }
+  timer.end();
+  readback_.start(fbo_.id(), W, H);
+  result.image = *readback_.finish();
+  lastGpuMs_ = timer.elapsedMs();
+  GLuint count = 0;
+  glGetNamedBufferSubData(counters_.id(), 0, sizeof(count), &count);
+  result.stats.samples = count;
+  const GLenum err = glGetError();
+  if (err != GL_NO_ERROR) throw std::runtime_error(fmt::format("GL raycaster: GL error 0x{:x}", err));
+  evict();
+  result.stats.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return result;
+}
+
+}  // namespace lensroom::gl

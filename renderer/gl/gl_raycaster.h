@@ -1,0 +1,93 @@
+#pragma once
+// The GL raycaster: the Renderer interface on OpenGL 4.5 (headless EGL), rendering the same
+// snapshots as the CPU reference and held against it in tests/gl.
+//
+// Per frame: datasets are uploaded as 3D textures once per volume (cache keyed by the volume's
+// identity: volumes are immutable and shared); transfer functions become 1D tables once per
+// content; brick masks (8^3 bricks, renderer/core/brick_grid.h) once per (volume, TF) pair. The
+// shader (shaders/raycast.glsl) is compiled per variant: what the scene does not use is compiled
+// out. Lenses, trace poses and sculpt poses go to an SSBO each frame (they are small).
+//
+// Threading: one GlRaycaster per GL context; all calls on the thread where that context is current.
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "renderer/core/brick_grid.h"
+#include "renderer/core/renderer.h"
+#include "renderer/gl/egl_context.h"
+#include "renderer/gl/gl_objects.h"
+#include "renderer/gl/readback.h"
+#include "renderer/gl/shader_program.h"
+#include "renderer/gl/volume_texture.h"
+
+namespace lensroom::gl {
+
+// Switches for measurement (bench/raycast.cpp); the defaults are the fast, exact configuration.
+struct GlOptions {
+  bool brickSkipping = true;   // empty-space skipping over the brick masks
+  bool segmentSkipping = true; // hidden pieces cost nothing (off: marched and discarded)
+  bool compute = false;        // compute shader (true) or fragment shader (false)
+};
+
+// The exact maximum opacity of `tf` over data values [lo, hi]: > 0 where a brick may show.
+double maxOpacityOver(const TransferFunction& tf, double lo, double hi);
+
+class GlRaycaster final : public Renderer {
+ public:
+  // Uses the GL context current on the calling thread.
+  explicit GlRaycaster(GlOptions options = {});
+  // Creates and owns a headless EGL context (for tools and servers).
+  static std::unique_ptr<GlRaycaster> createWithContext(GlOptions options = {});
+  ~GlRaycaster() override;
+
+  std::string name() const override { return "gl"; }
+  RenderResult render(const FrameSnapshot& snapshot, const RenderSettings& settings) override;
+
+  GlOptions& options() { return options_; }
+  // "llvmpipe (LLVM 15.0.6, 256 bits)" and the like.
+  std::string glRenderer() const;
+  // Milliseconds of GPU time of the last frame's ray pass (timer query).
+  double lastGpuMs() const { return lastGpuMs_; }
+
+ private:
+  struct VolumeEntry {
+    std::weak_ptr<const Volume> volume;
+    std::unique_ptr<VolumeTexture> texture;
+    std::unique_ptr<BrickGrid> bricks;
+    std::map<std::string, std::vector<std::uint8_t>> masks;  // brick masks keyed by TF content
+    std::uint64_t lastUse = 0;
+  };
+  struct TfEntry {
+    TransferFunction tf;
+    std::string key;  // the TF's content (its identity for the cache)
+    Texture texture;
+    float domainLo = 0.0f, domainHi = 1.0f;
+    std::uint64_t lastUse = 0;
+  };
+
+  VolumeEntry& volumeEntry(const std::shared_ptr<const Volume>& v);
+  TfEntry& tfEntry(const TransferFunction& tf);
+  const std::vector<std::uint8_t>& brickMask(VolumeEntry& e, const TransferFunction& tf);
+  ShaderProgram& program(const std::vector<Define>& defines);
+  void evict();
+
+  GlOptions options_;
+  std::unique_ptr<EglContext> ownedContext_;
+  std::map<const Volume*, VolumeEntry> volumes_;
+  std::vector<TfEntry> tfs_;
+  std::map<std::string, ShaderProgram> programs_;
+  Texture target_;
+  Framebuffer fbo_;
+  VertexArray vao_;
+  Buffer solids_;
+  Buffer counters_;
+  Buffer bricks_;
+  AsyncReadback readback_{1};
+  int targetW_ = 0, targetH_ = 0;
+  std::uint64_t frame_ = 0;
+  double lastGpuMs_ = 0.0;
+};
+
+}  // namespace lensroom::gl

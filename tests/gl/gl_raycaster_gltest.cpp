@@ -1,0 +1,237 @@
+// The GL raycaster against the CPU reference on constructed scenes: every mode and region, with
+// the skipping switches on and off. Small images (64-96 px) so the suite stays fast on llvmpipe.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "renderer/core/phantoms.h"
+#include "renderer/core/reference_renderer.h"
+#include "renderer/gl/gl_raycaster.h"
+#include "tests/gl/gl_compare.h"
+#include "tests/gl/gl_fixture.h"
+
+namespace lensroom::test {
+namespace {
+
+Assignment assign(const std::string& dataset, const std::string& tf, Mode mode = Mode::Volume) {
+  Assignment a;
+  a.dataset = dataset;
+  a.transferFunction = tf;
+  a.mode = mode;
+  return a;
+}
+
+// Shepp-Logan head (float 0..1, 64^3 at 1 mm: R32F) as context, the same data through a second
+// TF as focus, a cylinder lens facing the camera.
+Scene headScene(int size = 64) {
+  Scene s;
+  Dataset d;
+  d.id = "head";
+  d.frames.push_back(std::make_shared<const Volume>(phantoms::sheppLogan(size)));
+  s.datasets.push_back(d);
+  TransferFunction ctx;
+  ctx.colour = {{0.0, {0.9, 0.7, 0.6}}, {1.0, {1.0, 1.0, 1.0}}};
+  ctx.opacity = {{0.05, 0.0}, {0.25, 0.08}, {1.0, 0.3}};
+  TransferFunction foc;
+  foc.colour = {{0.0, {0.2, 0.4, 1.0}}, {0.4, {1.0, 0.3, 0.2}}};
+  foc.opacity = {{0.15, 0.0}, {0.3, 0.5}};
+  s.transferFunctions["ctx"] = ctx;
+  s.transferFunctions["foc"] = foc;
+  User u;
+  u.camera.eye = {20.0, -160.0, 30.0};
+  u.camera.target = {0.0, 0.0, 0.0};
+  u.camera.fovYDegrees = 30.0;
+  u.viewport = {72, 64};
+  u.lens.solid.shape = SolidShape::Cylinder;
+  u.lens.solid.size = {24.0, 24.0, 40.0};
+  u.lens.solid.pose.position = {4.0, -10.0, 3.0};
+  u.lens.solid.pose.orientation = quaternionLookAlong(glm::dvec3(0, 1, 0), glm::dvec3(0, 0, 1));
+  u.regions[Region::Context] = assign("head", "ctx");
+  u.regions[Region::Focus] = assign("head", "foc");
+  u.regions[Region::Trace] = assign("head", "foc");
+  u.regions[Region::Sculpt] = assign("head", "foc", Mode::Hidden);
+  for (auto& a : u.regions.assignment) {
+    a.windowLevel = {0.8, 0.4};
+    a.subvolumeFromHistory = false;
+  }
+  u.lensHistory.enabled = false;
+  s.users.push_back(u);
+  return s;
+}
+
+class GlRaycasterGlTest : public GlTest {
+ protected:
+  void SetUp() override {
+    GlTest::SetUp();
+    if (IsSkipped() || HasFatalFailure()) return;
+    glr_ = std::make_unique<gl::GlRaycaster>();
+  }
+  void TearDown() override { glr_.reset(); }
+
+  // Floor 40 dB (the aim) for every case: the GL march runs in float with llvmpipe's
+  // texture filtering and a 4096-entry TF table against a double-precision reference and measures
+  // 68-87 dB here (max 1-3 levels), so 40 dB leaves room for other drivers' filtering while still
+  // failing on any real mistake (a wrong region, slice or blend costs 15-30 dB at these sizes).
+  Comparison check(const Scene& s, const std::string& name, double floorDb = 40.0,
+                   RenderSettings settings = {}) {
+    settings.step = settings.step > 0 ? settings.step : 0.5;
+    const FrameSnapshot snap = makeSnapshot(s, "main");
+    return compareWithReference(*glr_, snap, settings, floorDb, name);
+  }
+  std::unique_ptr<gl::GlRaycaster> glr_;
+};
+
+TEST_F(GlRaycasterGlTest, ContextOnlyVolumeMatchesTheReference) {
+  Scene s = headScene();
+  s.users[0].lens.enabled = false;
+  check(s, "gl_context_only");
+}
+
+TEST_F(GlRaycasterGlTest, FocusPlusContextMatchesTheReference) {
+  check(headScene(), "gl_focus_context");
+}
+
+TEST_F(GlRaycasterGlTest, UnshadedAndOrthographicMatch) {
+  Scene s = headScene();
+  s.users[0].camera.projection = Projection::Orthographic;
+  s.users[0].camera.orthoHeightMm = 90.0;
+  RenderSettings r;
+  r.shading = false;
+  check(s, "gl_ortho_unshaded", 40.0, r);
+}
+
+TEST_F(GlRaycasterGlTest, SliceInTheLensAtAnOrientation) {
+  Scene s = headScene();
+  s.users[0].lens.solid.pose.orientation =
+      quaternionLookAlong(glm::normalize(glm::dvec3(0.3, 1.0, -0.4)), glm::dvec3(0, 0, 1));
+  s.users[0].regions[Region::Focus].mode = Mode::Slice;
+  s.users[0].regions[Region::Focus].sliceDepth = 0.4;
+  check(s, "gl_slice");
+}
+
+TEST_F(GlRaycasterGlTest, SubvolumeWithBackSliceAndChromadepth) {
+  Scene s = headScene();
+  Assignment& f = s.users[0].regions[Region::Focus];
+  f.mode = Mode::Subvolume;
+  f.subvolumeFront = 0.3;
+  f.subvolumeBack = 0.7;
+  f.chromadepth = true;
+  check(s, "gl_subvolume");
+}
+
+TEST_F(GlRaycasterGlTest, HiddenContextInnerExplorationWithTheCameraInside) {
+  Scene s = headScene();
+  User& u = s.users[0];
+  u.regions[Region::Context].mode = Mode::Hidden;
+  u.lens.solid.shape = SolidShape::Sphere;
+  u.lens.solid.size = glm::dvec3(40.0);
+  u.lens.solid.pose.position = {0.0, -5.0, 0.0};
+  u.camera.eye = {0.0, -15.0, 2.0};  // inside the head and inside the lens
+  u.camera.target = {0.0, 20.0, 0.0};
+  u.camera.fovYDegrees = 70.0;
+  check(s, "gl_inner");
+}
+
+TEST_F(GlRaycasterGlTest, HiddenFocusCarvesTheContext) {
+  Scene s = headScene();
+  s.users[0].regions[Region::Focus].mode = Mode::Hidden;
+  check(s, "gl_carve");
+}
+
+TEST_F(GlRaycasterGlTest, ContextClipAndGridSlice) {
+  Scene s = headScene();
+  User& u = s.users[0];
+  Solid clip;
+  clip.shape = SolidShape::Box;
+  clip.size = {50.0, 40.0, 45.0};
+  clip.pose.orientation = quaternionFromAxisAngle(glm::dvec3(0, 0, 1), 0.4);
+  u.regions.contextClip = clip;
+  check(s, "gl_clip");
+  u.regions.contextClip.reset();
+  u.regions[Region::Context].mode = Mode::Slice;  // the grid frame: a k slice
+  u.regions[Region::Context].sliceDepth = 0.55;
+  u.camera.eye = {20.0, -40.0, 160.0};
+  check(s, "gl_context_slice");
+}
+
+TEST_F(GlRaycasterGlTest, TraceBlendsOverContext) {
+  Scene s = headScene();
+  User& u = s.users[0];
+  u.lensHistory.enabled = true;
+  for (int i = 0; i < 5; ++i) {
+    Pose p = u.lens.solid.pose;
+    p.position += glm::dvec3(-6.0 * (i + 1), 0.0, 4.0 * (i + 1));
+    u.lensHistory.entries.push_back({i * 100000, p});
+  }
+  s.nowUs = 500000;
+  u.regions.traceBlend.wUser = 0.6;
+  u.regions.traceBlend.distanceFalloffMm = 60.0;
+  check(s, "gl_trace");
+  RenderSettings r;
+  r.traceBlending = false;
+  check(s, "gl_trace_unblended", 40.0, r);
+}
+
+TEST_F(GlRaycasterGlTest, SculptUnionExactAndParity) {
+  Scene s = headScene();
+  for (int i = 0; i < 6; ++i) {
+    Solid sol;
+    sol.shape = i % 2 ? SolidShape::Sphere : SolidShape::Box;
+    sol.size = glm::dvec3(16.0);
+    sol.pose.position = {-15.0 + 6.0 * i, -20.0 + 3.0 * i, -8.0 + 2.5 * i};
+    s.sculpt.saved.push_back(sol);
+  }
+  s.users[0].lens.solid.pose.position = {20.0, -10.0, 10.0};
+  check(s, "gl_sculpt_hidden");
+  s.users[0].regions[Region::Sculpt].mode = Mode::Volume;
+  check(s, "gl_sculpt_volume");
+  s.sculpt.method = SculptMethod::ParityFloat;
+  check(s, "gl_sculpt_parity");
+}
+
+TEST_F(GlRaycasterGlTest, IntegerDataThroughR8AndLabels) {
+  // The sphere phantom is 0/1: stored as R8 (offset 0, scale 255); as labels it is sampled nearest.
+  Scene s = headScene();
+  Dataset d;
+  d.id = "ball";
+  d.frames.push_back(std::make_shared<const Volume>(phantoms::sphere(48, 16.0, 1.0f)));
+  d.registration = glm::dmat4(1.0);
+  s.datasets.push_back(d);
+  TransferFunction lab;
+  lab.kind = TransferFunction::Kind::Labels;
+  lab.labels[1] = {1.0, 0.8, 0.1, 0.4};
+  s.transferFunctions["lab"] = lab;
+  s.users[0].regions[Region::Focus] = assign("ball", "lab");
+  check(s, "gl_labels");
+}
+
+TEST_F(GlRaycasterGlTest, SkippingSwitchesDoNotChangeTheImage) {
+  // Brick skipping only drops samples of zero opacity and segment skipping only drops hidden
+  // pieces, so the images must be identical with the switches off (one 8-bit level allowed where
+  // a skipped sample position is recomputed from a different sample index in float).
+  Scene s = headScene();
+  s.users[0].regions[Region::Focus].mode = Mode::Hidden;
+  const FrameSnapshot snap = makeSnapshot(s, "main");
+  RenderSettings r;
+  const RenderResult fast = glr_->render(snap, r);
+  glr_->options().brickSkipping = false;
+  glr_->options().segmentSkipping = false;
+  const RenderResult slow = glr_->render(snap, r);
+  const ImageMetrics m = compareImages(fast.image, slow.image);
+  EXPECT_LE(m.rgb.maxAbs, 1);
+  EXPECT_LT(fast.stats.samples, slow.stats.samples);
+}
+
+TEST_F(GlRaycasterGlTest, FragmentPathMatchesComputePath) {
+  const FrameSnapshot snap = makeSnapshot(headScene(), "main");
+  const RenderResult c = glr_->render(snap, {});
+  glr_->options().compute = false;
+  const RenderResult f = glr_->render(snap, {});
+  const ImageMetrics m = compareImages(c.image, f.image);
+  // The same shader code on the same rasteriser: identical up to one 8-bit level (fragment and
+  // compute may evaluate derivatives-free float expressions with different fusing).
+  EXPECT_LE(m.rgb.maxAbs, 1);
+}
+
+}  // namespace
+}  // namespace lensroom::test
