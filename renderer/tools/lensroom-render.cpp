@@ -12,6 +12,7 @@
 
 #include "renderer/core/reference_renderer.h"
 #include "renderer/core/scene_file.h"
+#include "renderer/gl/gl_raycaster.h"
 
 using namespace lensroom;
 
@@ -28,6 +29,8 @@ const std::vector<Backend>& backends() {
   static const std::vector<Backend> table = {
       {"cpu", "CPU reference raycaster (double precision, exact regions)",
        [] { return std::make_unique<ReferenceRenderer>(); }},
+      {"gl", "GL raycaster on headless EGL (renderer/gl; llvmpipe where no GPU exists)",
+       []() -> std::unique_ptr<Renderer> { return gl::GlRaycaster::createWithContext(); }},
   };
   return table;
 }
@@ -103,6 +106,9 @@ int main(int argc, char** argv) {
                           {"samples", r.stats.samples},
                           {"step", step},
                           {"time_us", snap.timeUs}};
+      if (const auto* g = dynamic_cast<const gl::GlRaycaster*>(renderer.get())) {
+        j["gl_renderer"] = g->glRenderer();
+      }
       if (r.depth.valid) {
         j["depth_tool"] = {{"context_depth_mm", num(r.depth.contextDepthMm)},
                            {"lens_start", num(r.depth.lensStart)},
