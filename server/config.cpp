@@ -1,0 +1,124 @@
+#include "server/config.h"
+
+#include <fstream>
+#include <ostream>
+#include <random>
+
+#include "protocol/json_reader.h"
+
+namespace lensroom::server {
+
+ServerConfig configFromJson(const nlohmann::json& doc) {
+  ServerConfig c;
+  try {
+    const JsonReader r(doc);
+    r.requireObject();
+    r.allowOnly({"listen", "tls", "allowed_origins", "scene", "users", "renderer", "limits",
+                 "memory_budget_mb", "frames", "journal_dir"});
+    if (auto l = r.find("listen")) {
+      l->allowOnly({"address", "port"});
+      if (auto v = l->find("address")) c.listenAddress = v->string();
+      if (auto v = l->find("port")) c.port = static_cast<int>(v->integer(0, 65535));
+    }
+    if (auto t = r.find("tls")) {
+      t->allowOnly({"cert", "key"});
+      c.tlsCert = t->at("cert").string();
+      c.tlsKey = t->at("key").string();
+    }
+    if (auto o = r.find("allowed_origins")) {
+      for (const auto& e : o->array()) c.allowedOrigins.push_back(e.string());
+    }
+    if (auto v = r.find("scene")) c.scene = v->string();
+    if (auto u = r.find("users")) {
+      for (const auto& e : u->array()) {
+        e.allowOnly({"id", "name", "role", "token"});
+        UserConfig uc;
+        uc.id = e.at("id").string();
+        if (uc.id.empty()) e.at("id").fail("must not be empty");
+        uc.role = e.at("role").oneOf({"radiologist", "surgeon", "observer"}, "role");
+        uc.name = e.find("name") ? e.at("name").string() : uc.id;
+        if (auto tk = e.find("token")) {
+          uc.token = tk->string();
+          if (!uc.token.empty() && uc.token.size() < 16) tk->fail("a token has at least 16 characters");
+        }
+        c.users.push_back(std::move(uc));
+      }
+    }
+    if (auto v = r.find("renderer")) c.renderer = v->oneOf({"gl", "cpu"}, "renderer");
+    if (auto l = r.find("limits")) {
+      l->allowOnly({"max_message_bytes", "rate_messages_per_s", "rate_burst", "auth_timeout_s",
+                    "ping_idle_s", "hangup_idle_s", "max_header_bytes", "max_queued_text_messages",
+                    "max_string_bytes", "max_viewport_side"});
+      if (auto v = l->find("max_message_bytes")) c.maxMessageBytes = static_cast<std::size_t>(v->integer(256, 64 << 20));
+      if (auto v = l->find("rate_messages_per_s")) c.rateMessagesPerS = v->number(1.0, 1e6);
+      if (auto v = l->find("rate_burst")) c.rateBurst = v->number(1.0, 1e6);
+      if (auto v = l->find("auth_timeout_s")) c.authTimeoutS = static_cast<int>(v->integer(1, 3600));
+      if (auto v = l->find("ping_idle_s")) c.pingIdleS = static_cast<int>(v->integer(1, 65535));
+      if (auto v = l->find("hangup_idle_s")) c.hangupIdleS = static_cast<int>(v->integer(1, 65535));
+      if (auto v = l->find("max_header_bytes")) c.maxHeaderBytes = static_cast<int>(v->integer(1024, 65535));
+      if (auto v = l->find("max_queued_text_messages")) c.maxQueuedTextMessages = static_cast<std::size_t>(v->integer(8, 1 << 20));
+      if (auto v = l->find("max_string_bytes")) c.limits.maxStringBytes = static_cast<std::size_t>(v->integer(16, 1 << 20));
+      if (auto v = l->find("max_viewport_side")) c.limits.maxViewportSide = static_cast<int>(v->integer(16, 16384));
+      if (c.hangupIdleS <= c.pingIdleS) l->fail("hangup_idle_s must exceed ping_idle_s");
+    }
+    if (auto v = r.find("memory_budget_mb")) c.memoryBudgetMb = static_cast<std::size_t>(v->integer(16, 1 << 24));
+    if (auto f = r.find("frames")) {
+      f->allowOnly({"jpeg_quality", "jpeg_subsample", "step", "interactive_step_factor",
+                    "interactive_scale", "refine_delay_ms", "animation_fps", "render_threads"});
+      if (auto v = f->find("jpeg_quality")) c.jpegQuality = static_cast<int>(v->integer(1, 100));
+      if (auto v = f->find("jpeg_subsample")) c.jpegSubsample = v->boolean();
+      if (auto v = f->find("step")) c.step = v->number(0.01, 16.0);
+      if (auto v = f->find("interactive_step_factor")) c.interactiveStepFactor = v->number(1.0, 16.0);
+      if (auto v = f->find("interactive_scale")) c.interactiveScale = v->number(0.05, 1.0);
+      if (auto v = f->find("refine_delay_ms")) c.refineDelayMs = static_cast<int>(v->integer(0, 60000));
+      if (auto v = f->find("animation_fps")) c.animationFps = v->number(1.0, 240.0);
+      if (auto v = f->find("render_threads")) c.renderThreads = static_cast<int>(v->integer(0, 256));
+    }
+    if (auto v = r.find("journal_dir")) c.journalDir = v->string();
+  } catch (const JsonPathError& e) {
+    throw ConfigError(e.what());
+  }
+  return c;
+}
+
+ServerConfig loadConfigFile(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError(path.string() + ": cannot open");
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(in);
+  } catch (const std::exception& e) {
+    throw ConfigError(path.string() + ": not JSON: " + e.what());
+  }
+  try {
+    return configFromJson(doc);
+  } catch (const ConfigError& e) {
+    throw ConfigError(path.string() + ": " + e.what());
+  }
+}
+
+std::string generateToken() {
+  std::random_device rd;  // the OS's entropy source
+  static const char* hex = "0123456789abcdef";
+  std::string t;
+  for (int i = 0; i < 8; ++i) {
+    const unsigned v = rd();
+    for (int k = 0; k < 4; ++k) t.push_back(hex[(v >> (4 * k)) & 0xf]);
+  }
+  return t;
+}
+
+void completeUsers(ServerConfig& c, std::ostream& log) {
+  if (c.users.empty()) {
+    c.users = {{"radiologist", "Radiologist", "radiologist", ""},
+               {"surgeon", "Surgeon", "surgeon", ""},
+               {"observer", "Observer", "observer", ""}};
+  }
+  for (auto& u : c.users) {
+    if (!u.token.empty()) continue;
+    u.token = generateToken();
+    log << "token for " << u.id << " (" << u.role << "): " << u.token << "\n";
+  }
+}
+
+}  // namespace lensroom::server

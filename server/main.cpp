@@ -1,0 +1,139 @@
+// lensroom-serve: the render server (`./lensroom serve --help`).
+#include <csignal>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <string>
+#include <unistd.h>
+
+#include "protocol/version.h"
+#include "renderer/core/scene_file.h"
+#include "server/config.h"
+#include "server/default_scene.h"
+#include "server/server.h"
+
+namespace fs = std::filesystem;
+using namespace lensroom;
+
+namespace {
+
+const char* kUsage = R"(Usage: ./lensroom serve [--config FILE] [--port N] [--scene SCENE.json] [--renderer gl|cpu]
+
+Serves one Lensroom session over WebSocket (protocol v1, protocol/README.md).
+
+  --config FILE     server configuration (JSON; deploy/lensroom.example.json documents it).
+                    Without it: 127.0.0.1:8610, users radiologist, surgeon and observer.
+  --port N          listen port (overrides the config; 0 picks a free port)
+  --scene FILE      scene file to serve (overrides the config). Default: scenes/default.json
+                    of the source tree when it exists, else a built-in Shepp-Logan phantom scene.
+  --renderer R      gl (default; falls back to cpu without EGL) or cpu (the reference raycaster)
+  --help            this text
+
+Users without a token in the config get a generated one, printed at start. Stop with Ctrl-C.
+)";
+
+// The source tree: LENSROOM_SOURCE_DIR, else three levels above build/<preset>/bin/.
+fs::path sourceRoot() {
+  if (const char* e = std::getenv("LENSROOM_SOURCE_DIR")) return e;
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) return exe.parent_path().parent_path().parent_path().parent_path();
+  return fs::current_path();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string configPath, scenePath, rendererName;
+  std::optional<int> port;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) {
+        std::cerr << "lensroom-serve: " << a << " needs a value\n" << kUsage;
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (a == "--help" || a == "-h") {
+      std::cout << kUsage;
+      return 0;
+    } else if (a == "--config") {
+      configPath = value();
+    } else if (a == "--port") {
+      const std::string v = value();
+      try {
+        std::size_t used = 0;
+        const int p = std::stoi(v, &used);
+        if (used != v.size() || p < 0 || p > 65535) throw std::out_of_range(v);
+        port = p;
+      } catch (const std::exception&) {
+        std::cerr << "lensroom-serve: --port: not a port number: " << v << "\n";
+        return 2;
+      }
+    } else if (a == "--scene") {
+      scenePath = value();
+    } else if (a == "--renderer") {
+      rendererName = value();
+      if (rendererName != "gl" && rendererName != "cpu") {
+        std::cerr << "lensroom-serve: --renderer: gl or cpu, not " << rendererName << "\n";
+        return 2;
+      }
+    } else {
+      std::cerr << "lensroom-serve: unknown argument " << a << "\n" << kUsage;
+      return 2;
+    }
+  }
+  try {
+    server::ServerConfig config;
+    if (!configPath.empty()) config = server::loadConfigFile(configPath);
+    if (port) config.port = *port;
+    if (!scenePath.empty()) config.scene = scenePath;
+    if (!rendererName.empty()) config.renderer = rendererName;
+    server::completeUsers(config, std::cout);
+
+    Scene scene;
+    fs::path sceneFile = config.scene;
+    if (sceneFile.empty() && fs::exists(sourceRoot() / "scenes/default.json")) {
+      sceneFile = sourceRoot() / "scenes/default.json";
+    }
+    if (sceneFile.empty()) {
+      std::cout << "scene: built-in Shepp-Logan phantom\n";
+      scene = server::builtinScene();
+    } else {
+      std::cout << "scene: " << sceneFile.string() << "\n";
+      scene = loadSceneFile(sceneFile);
+    }
+    std::size_t bytes = 0;
+    for (const auto& d : scene.datasets) {
+      for (const auto& f : d.frames) bytes += f->bytes();
+    }
+    if (bytes > config.memoryBudgetMb * 1024 * 1024) {
+      std::cerr << "lensroom-serve: the scene's volumes take " << bytes / (1024 * 1024)
+                << " MiB, over memory_budget_mb " << config.memoryBudgetMb << "\n";
+      return 1;
+    }
+    // Signals are taken by sigwait below, never by a handler on some other thread.
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGINT);
+    sigaddset(&set, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &set, nullptr);
+    std::signal(SIGPIPE, SIG_IGN);
+
+    server::RenderServer srv(config, std::move(scene), server::rendererFactoryFor(config));
+    srv.start();
+    std::cout << "lensroom-serve " << protocol::projectVersion() << ": protocol "
+              << protocol::kProtocolVersion << ", " << (config.tlsCert.empty() ? "ws" : "wss") << "://"
+              << config.listenAddress << ":" << srv.port() << "/ (renderer " << config.renderer << ")"
+              << std::endl;
+    int sig = 0;
+    sigwait(&set, &sig);
+    std::cout << "stopping (signal " << sig << ")" << std::endl;
+    srv.stop();
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "lensroom-serve: " << e.what() << "\n";
+    return 1;
+  }
+}

@@ -1,0 +1,649 @@
+#include "server/server.h"
+
+#include <algorithm>
+#include <cstring>
+#include <future>
+#include <iostream>
+#include <limits>
+#include <stdexcept>
+
+#include <libwebsockets.h>
+
+#include "protocol/version.h"
+#include "renderer/core/reference_renderer.h"
+#include "renderer/gl/gl_raycaster.h"
+#include "server/jpeg.h"
+
+namespace lensroom::server {
+
+using protocol::ErrorCode;
+using protocol::ProtocolError;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+constexpr const char* kSubprotocol = "lensroom.v1";
+// Housekeeping tick: auth timeouts and coalesced over-rate poses. 20 ms keeps a throttled pose
+// stream at 50 updates/s, above any frame rate the renderer reaches on llvmpipe.
+constexpr lws_usec_t kTickUs = 20'000;
+
+struct TickSul {
+  lws_sorted_usec_list_t sul;
+  RenderServer* server;
+};
+
+struct PerSession {
+  std::uint64_t id;
+};
+
+int callbackThunk(lws* wsi, enum lws_callback_reasons reason, void* user, void* in, size_t len) {
+  lws_context* ctx = lws_get_context(wsi);
+  auto* server = ctx ? static_cast<RenderServer*>(lws_context_user(ctx)) : nullptr;
+  if (server == nullptr) return lws_callback_http_dummy(wsi, reason, user, in, len);
+  return server->onCallback(wsi, static_cast<int>(reason), user, in, len);
+}
+
+void tickThunk(lws_sorted_usec_list_t* sul) {
+  auto* t = lws_container_of(sul, TickSul, sul);
+  t->server->onTick();
+}
+
+const lws_protocols kProtocols[] = {
+    {kSubprotocol, callbackThunk, sizeof(PerSession), 0, 0, nullptr, 0},
+    {nullptr, nullptr, 0, 0, 0, nullptr, 0},  // 4.1 has no LWS_PROTOCOL_LIST_TERM
+};
+
+std::string dumpJson(const nlohmann::json& j) {
+  // Client strings are valid UTF-8 (the parser checks), but a cut error excerpt need not be.
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+}  // namespace
+
+RendererFactory rendererFactoryFor(const ServerConfig& c) {
+  const std::string which = c.renderer;
+  return [which]() -> std::unique_ptr<Renderer> {
+    if (which == "gl") {
+      try {
+        return gl::GlRaycaster::createWithContext();
+      } catch (const std::exception& e) {
+        std::cerr << "lensroom-serve: GL renderer unavailable (" << e.what()
+                  << "); using the CPU reference\n";
+      }
+    }
+    return std::make_unique<ReferenceRenderer>();
+  };
+}
+
+RenderServer::RenderServer(ServerConfig config, Scene scene, RendererFactory factory,
+                           InputObserver observer)
+    : config_(std::move(config)),
+      factory_(std::move(factory)),
+      observer_(std::move(observer)),
+      epoch_(Clock::now()),
+      shared_(
+          [&] {
+            std::vector<SessionUser> users;
+            for (const auto& u : config_.users) users.push_back({u.id, u.name, u.role, u.token});
+            return Session(std::move(scene), std::move(users));
+          }(),
+          SchedulerConfig{static_cast<TimeUs>(config_.refineDelayMs) * 1000,
+                          static_cast<TimeUs>(1e6 / config_.animationFps)}) {}
+
+RenderServer::~RenderServer() { stop(); }
+
+TimeUs RenderServer::sessionNow() const {
+  return std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - epoch_).count();
+}
+
+RenderSettings RenderServer::renderSettings(bool fullQuality) const {
+  RenderSettings s;
+  s.step = fullQuality ? config_.step : config_.step * config_.interactiveStepFactor;
+  s.resolutionScale = fullQuality ? 1.0 : config_.interactiveScale;
+  s.threads = config_.renderThreads;
+  return s;
+}
+
+void RenderServer::start() {
+  if (started_) return;
+  std::promise<int> started;
+  auto fut = started.get_future();
+  serviceThread_ = std::thread([this, &started] { serviceMain(&started); });
+  const int port = fut.get();
+  if (port <= 0) {
+    serviceThread_.join();
+    throw std::runtime_error("cannot listen on " + config_.listenAddress + ":" +
+                             std::to_string(config_.port));
+  }
+  port_ = port;
+  renderThread_ = std::thread([this] { renderMain(); });
+  started_ = true;
+}
+
+void RenderServer::stop() {
+  if (!started_) return;
+  {
+    std::lock_guard<std::mutex> lock(shared_.mutex);
+    shared_.stopRender = true;
+  }
+  shared_.renderWake.notify_all();
+  renderThread_.join();
+  stopService_ = true;
+  wakeService();
+  serviceThread_.join();
+  started_ = false;
+}
+
+void RenderServer::wakeService() {
+  if (lws_context* c = context_.load()) lws_cancel_service(c);
+}
+
+// ---- service thread -----------------------------------------------------------------------
+
+void RenderServer::serviceMain(std::promise<int>* started) {
+  lws_set_log_level(LLL_ERR, nullptr);
+  lws_retry_bo_t retry{};
+  retry.secs_since_valid_ping = static_cast<uint16_t>(config_.pingIdleS);
+  retry.secs_since_valid_hangup = static_cast<uint16_t>(config_.hangupIdleS);
+
+  lws_context_creation_info info{};
+  info.port = config_.port;  // 0: a free port, read back below
+  info.iface = config_.listenAddress.c_str();
+  info.protocols = kProtocols;
+  info.user = this;
+  info.retry_and_idle_policy = &retry;
+  info.max_http_header_data = static_cast<unsigned short>(config_.maxHeaderBytes);
+  info.max_http_header_pool = 16;
+  info.timeout_secs = static_cast<unsigned int>(config_.authTimeoutS + 5);
+  info.options = LWS_SERVER_OPTION_VALIDATE_UTF8 | LWS_SERVER_OPTION_DISABLE_IPV6;
+  info.alpn = "http/1.1";  // never negotiate HTTP/2 over TLS
+  if (!config_.tlsCert.empty()) {
+    info.options |= LWS_SERVER_OPTION_DO_SSL_GLOBAL_INIT;
+    info.ssl_cert_filepath = config_.tlsCert.c_str();
+    info.ssl_private_key_filepath = config_.tlsKey.c_str();
+  }
+  lws_context* ctx = lws_create_context(&info);
+  if (ctx == nullptr) {
+    started->set_value(-1);
+    return;
+  }
+  lws_vhost* vh = lws_get_vhost_by_name(ctx, "default");
+  const int port = vh ? lws_get_vhost_listen_port(vh) : -1;
+  context_ = ctx;
+  auto* tick = new TickSul{};
+  tick->server = this;
+  tickSul_ = tick;
+  lws_sul_schedule(ctx, 0, &tick->sul, tickThunk, kTickUs);
+  started->set_value(port);
+  if (port > 0) {
+    while (!stopService_.load()) lws_service(ctx, 0);
+  }
+  context_ = nullptr;
+  lws_context_destroy(ctx);
+  delete tick;
+  tickSul_ = nullptr;
+  serviceConns_.clear();
+}
+
+void RenderServer::onTick() {
+  lws_context* ctx = context_.load();
+  if (ctx == nullptr) return;
+  try {
+    const auto now = Clock::now();
+    for (auto& [id, sc] : serviceConns_) {
+      if (!sc.authenticated && now - sc.connectedAt > std::chrono::seconds(config_.authTimeoutS)) {
+        bool already = false;
+        {
+          std::lock_guard<std::mutex> lock(shared_.mutex);
+          auto it = shared_.conns.find(id);
+          already = it == shared_.conns.end() || it->second.closing;
+        }
+        if (!already) {
+          queueError(id, {ErrorCode::AuthTimeout, "", "no hello within " +
+                          std::to_string(config_.authTimeoutS) + " s", ""}, std::nullopt, true);
+        }
+      }
+      if (sc.pendingContinuous && refill(sc)) {
+        sc.tokens -= 1.0;
+        protocol::ClientMessage m = std::move(*sc.pendingContinuous);
+        sc.pendingContinuous.reset();
+        std::lock_guard<std::mutex> lock(shared_.mutex);
+        auto it = shared_.conns.find(id);
+        if (it != shared_.conns.end() && !it->second.closing) acceptInput(id, it->second, m);
+      }
+    }
+    for (auto& [id, sc] : serviceConns_) {
+      bool pending = false;
+      {
+        std::lock_guard<std::mutex> lock(shared_.mutex);
+        auto it = shared_.conns.find(id);
+        pending = it != shared_.conns.end() && hasOutput(it->second);
+      }
+      if (pending) lws_callback_on_writable(sc.wsi);
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "lensroom-serve: tick: " << e.what() << "\n";
+  }
+  auto* tick = static_cast<TickSul*>(tickSul_);
+  lws_sul_schedule(ctx, 0, &tick->sul, tickThunk, kTickUs);
+}
+
+bool RenderServer::refill(ServiceConn& sc) {
+  const auto now = Clock::now();
+  const double dt = std::chrono::duration<double>(now - sc.lastRefill).count();
+  sc.lastRefill = now;
+  sc.tokens = std::min(config_.rateBurst, sc.tokens + dt * config_.rateMessagesPerS);
+  return sc.tokens >= 1.0;
+}
+
+int RenderServer::onCallback(lws* wsi, int reasonInt, void* user, void* in, std::size_t len) {
+  const auto reason = static_cast<lws_callback_reasons>(reasonInt);
+  try {
+    switch (reason) {
+      case LWS_CALLBACK_HTTP_CONFIRM_UPGRADE: {
+        // Only a WebSocket upgrade goes on; "h2c" (and anything else) is hung up, keeping lws's
+        // HTTP/2 code out of reach of plain-text clients (TOOLCHAIN.md, the 4.1.6 CVE notes).
+        char up[32] = {0};
+        const int n = lws_hdr_copy(wsi, up, sizeof(up), WSI_TOKEN_UPGRADE);
+        if (n <= 0 || strcasecmp(up, "websocket") != 0) return -1;
+        return 0;
+      }
+      case LWS_CALLBACK_HTTP:
+        // No HTTP content here: this port speaks WebSocket only.
+        if (lws_return_http_status(wsi, HTTP_STATUS_NOT_FOUND, nullptr)) return -1;
+        return -1;
+      case LWS_CALLBACK_FILTER_PROTOCOL_CONNECTION: {
+        if (config_.allowedOrigins.empty()) return 0;
+        char origin[256] = {0};
+        if (lws_hdr_copy(wsi, origin, sizeof(origin), WSI_TOKEN_ORIGIN) <= 0) return 1;
+        for (const auto& o : config_.allowedOrigins) {
+          if (o == origin) return 0;
+        }
+        return 1;
+      }
+      case LWS_CALLBACK_ESTABLISHED: {
+        auto* ps = static_cast<PerSession*>(user);
+        ps->id = nextConnId_++;
+        ServiceConn sc;
+        sc.wsi = wsi;
+        sc.tokens = config_.rateBurst;
+        sc.lastRefill = sc.connectedAt = Clock::now();
+        sc.lastRateError = sc.connectedAt - std::chrono::hours(1);
+        serviceConns_[ps->id] = std::move(sc);
+        std::lock_guard<std::mutex> lock(shared_.mutex);
+        shared_.conns[ps->id] = ConnShared{};
+        shared_.conns[ps->id].stats.id = ps->id;
+        return 0;
+      }
+      case LWS_CALLBACK_RECEIVE: {
+        auto* ps = static_cast<PerSession*>(user);
+        auto it = serviceConns_.find(ps->id);
+        if (it == serviceConns_.end()) return -1;
+        ServiceConn& sc = it->second;
+        if (sc.rx.empty()) sc.rxBinary = lws_frame_is_binary(wsi) != 0;
+        if (sc.rx.size() + len > config_.maxMessageBytes) {
+          const std::string why = "message larger than " + std::to_string(config_.maxMessageBytes) + " bytes";
+          lws_close_reason(wsi, LWS_CLOSE_STATUS_MESSAGE_TOO_LARGE,
+                           reinterpret_cast<unsigned char*>(const_cast<char*>(why.data())), why.size());
+          return -1;
+        }
+        sc.rx.append(static_cast<const char*>(in), len);
+        if (!lws_is_final_fragment(wsi) || lws_remaining_packet_payload(wsi) != 0) return 0;
+        handleMessage(ps->id, sc);
+        sc.rx.clear();
+        return 0;
+      }
+      case LWS_CALLBACK_SERVER_WRITEABLE: {
+        auto* ps = static_cast<PerSession*>(user);
+        return writeOne(ps->id, wsi);
+      }
+      case LWS_CALLBACK_CLOSED: {
+        auto* ps = static_cast<PerSession*>(user);
+        serviceConns_.erase(ps->id);
+        std::lock_guard<std::mutex> lock(shared_.mutex);
+        auto it = shared_.conns.find(ps->id);
+        if (it != shared_.conns.end()) {
+          if (!it->second.userId.empty()) {
+            shared_.session.setConnected(it->second.userId, false);
+            markAllStateDirty();
+          }
+          shared_.conns.erase(it);
+        }
+        return 0;
+      }
+      case LWS_CALLBACK_EVENT_WAIT_CANCELLED: {
+        // A render finished (or stop() was called): ask for WRITEABLE where output waits.
+        std::vector<lws*> ready;
+        {
+          std::lock_guard<std::mutex> lock(shared_.mutex);
+          for (auto& [id, sc] : serviceConns_) {
+            auto c = shared_.conns.find(id);
+            if (c != shared_.conns.end() && hasOutput(c->second)) ready.push_back(sc.wsi);
+          }
+        }
+        for (lws* w : ready) lws_callback_on_writable(w);
+        return 0;
+      }
+      default:
+        return lws_callback_http_dummy(wsi, reason, user, in, len);
+    }
+  } catch (const std::exception& e) {
+    // A bug or an allocation failure: this connection goes, the server and the others stay.
+    std::cerr << "lensroom-serve: callback " << reasonInt << ": " << e.what() << "\n";
+    return -1;
+  } catch (...) {
+    std::cerr << "lensroom-serve: callback " << reasonInt << ": unknown exception\n";
+    return -1;
+  }
+}
+
+void RenderServer::queueError(std::uint64_t id, const ProtocolError& e,
+                              std::optional<std::int64_t> seq, bool close, int closeCode) {
+  std::lock_guard<std::mutex> lock(shared_.mutex);
+  auto it = shared_.conns.find(id);
+  if (it == shared_.conns.end()) return;
+  queueText(it->second, protocol::errorMessage(e, seq));
+  if (close) {
+    it->second.closing = true;
+    it->second.closeCode = closeCode;
+    it->second.closeReason = protocol::errorCodeName(e.code);
+  }
+}
+
+void RenderServer::handleMessage(std::uint64_t id, ServiceConn& sc) {
+  {
+    std::lock_guard<std::mutex> lock(shared_.mutex);
+    auto it = shared_.conns.find(id);
+    if (it == shared_.conns.end() || it->second.closing) return;  // closing: input is ignored
+  }
+  const bool hasToken = refill(sc);
+  if (sc.rxBinary) {
+    if (hasToken) sc.tokens -= 1.0;
+    queueError(id, {ErrorCode::BadMessage, "", "binary messages are not accepted from clients", ""},
+               std::nullopt, !sc.authenticated);
+    return;
+  }
+  protocol::ParseResult parsed = protocol::parseClientMessage(sc.rx, config_.limits);
+  if (!hasToken) {
+    // Over the rate: a pose or drag waits in one slot (latest wins), everything else is dropped;
+    // nothing is queued, and one rate_limited error per second says so.
+    if (sc.authenticated && parsed.message && protocol::isContinuous(parsed.message->body)) {
+      sc.pendingContinuous = std::move(*parsed.message);
+      return;
+    }
+    {
+      std::lock_guard<std::mutex> lock(shared_.mutex);
+      auto it = shared_.conns.find(id);
+      if (it != shared_.conns.end()) ++it->second.stats.inputsDropped;
+    }
+    const auto now = Clock::now();
+    if (now - sc.lastRateError > std::chrono::seconds(1)) {
+      sc.lastRateError = now;
+      queueError(id, {ErrorCode::RateLimited, "", "more than " + std::to_string(static_cast<int>(config_.rateMessagesPerS)) +
+                      " messages/s: messages were dropped", ""}, parsed.seq, false);
+    }
+    return;
+  }
+  sc.tokens -= 1.0;
+  if (!parsed.message) {
+    // Before hello nothing else is accepted: a bad first message closes the connection.
+    queueError(id, parsed.error, parsed.seq, !sc.authenticated);
+    return;
+  }
+  handleParsed(id, sc, std::move(*parsed.message));
+}
+
+void RenderServer::handleParsed(std::uint64_t id, ServiceConn& sc, protocol::ClientMessage msg) {
+  const auto* hello = std::get_if<protocol::Hello>(&msg.body);
+  if (!sc.authenticated) {
+    if (hello == nullptr) {
+      queueError(id, {ErrorCode::NotAuthenticated, "/type", "the first message must be hello", ""}, msg.seq, true);
+      return;
+    }
+    if (hello->protocol != protocol::kProtocolVersion) {
+      queueError(id, {ErrorCode::BadVersion, "/protocol",
+                      "/protocol: this server speaks protocol " + std::to_string(protocol::kProtocolVersion), ""},
+                 msg.seq, true);
+      return;
+    }
+    std::lock_guard<std::mutex> lock(shared_.mutex);
+    auto it = shared_.conns.find(id);
+    if (it == shared_.conns.end()) return;
+    const SessionUser* u = shared_.session.userByToken(hello->token);
+    if (u == nullptr) {
+      queueText(it->second, protocol::errorMessage({ErrorCode::BadToken, "/token", "/token: unknown token", ""}, msg.seq));
+      it->second.closing = true;
+      it->second.closeCode = 1008;
+      it->second.closeReason = "bad_token";
+      return;
+    }
+    sc.authenticated = true;
+    it->second.userId = u->id;
+    it->second.stats.userId = u->id;
+    if (msg.seq) it->second.lastSeq = *msg.seq;
+    shared_.session.setConnected(u->id, true);
+    const TimeUs t = sessionNow();
+    queueText(it->second, shared_.session.welcomeJson(u->id, t));
+    markAllStateDirty();
+    it->second.stateDirty = false;  // the welcome carries the state
+    return;
+  }
+  if (hello != nullptr) {
+    queueError(id, {ErrorCode::AlreadyAuthenticated, "/type", "hello was already accepted", ""}, msg.seq, false);
+    return;
+  }
+  std::lock_guard<std::mutex> lock(shared_.mutex);
+  auto it = shared_.conns.find(id);
+  if (it == shared_.conns.end()) return;
+  acceptInput(id, it->second, msg);
+}
+
+void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs, const protocol::ClientMessage& msg) {
+  const TimeUs t = sessionNow();  // read under the lock: inputs and snapshots stay ordered
+  ApplyResult r = shared_.session.apply(cs.userId, msg.body, t);
+  if (!r.ok()) {
+    queueText(cs, protocol::errorMessage(*r.error, msg.seq));
+    return;
+  }
+  if (observer_) observer_(AcceptedInput{t, cs.userId, id, &msg});
+  if (msg.seq) cs.lastSeq = *msg.seq;
+  const bool continuous = protocol::isContinuous(msg.body);
+  for (ViewId v : r.dirtyViews) shared_.scheduler.markDirty(v, t, continuous);
+  if (r.subscription) {
+    const std::vector<ViewId> old = cs.views;
+    cs.views = *r.subscription;
+    for (auto s = cs.slots.begin(); s != cs.slots.end();) {
+      s = std::find(cs.views.begin(), cs.views.end(), s->first) == cs.views.end() ? cs.slots.erase(s) : std::next(s);
+    }
+    // A new subscriber gets the view's latest frame at once when it is current; otherwise the view
+    // renders (it is dirty already, or it never rendered).
+    for (ViewId v : cs.views) {
+      if (std::find(old.begin(), old.end(), v) != old.end()) continue;
+      auto lf = shared_.lastFrame.find(v);
+      if (lf != shared_.lastFrame.end() && !shared_.scheduler.dirty(v) && !shared_.scheduler.busy(v)) {
+        cs.slots[v] = lf->second;
+      } else if (lf == shared_.lastFrame.end()) {
+        shared_.scheduler.markDirty(v, t, false);
+      }
+    }
+  }
+  if (r.stateChanged) markAllStateDirty();
+  if (msg.seq && !continuous) queueText(cs, protocol::ackMessage(*msg.seq));
+  shared_.renderWake.notify_one();
+}
+
+void RenderServer::queueText(ConnShared& cs, const nlohmann::json& j) {
+  if (cs.text.size() >= config_.maxQueuedTextMessages) {
+    ++cs.stats.textDropped;  // the client is not reading: drop rather than grow
+    return;
+  }
+  cs.text.push_back(dumpJson(j));
+}
+
+void RenderServer::markAllStateDirty() {
+  for (auto& [id, c] : shared_.conns) {
+    if (!c.userId.empty()) c.stateDirty = true;
+  }
+}
+
+bool RenderServer::hasOutput(const ConnShared& cs) const {
+  return !cs.text.empty() || cs.closing || (cs.stateDirty && !cs.userId.empty()) || !cs.slots.empty();
+}
+
+int RenderServer::writeOne(std::uint64_t id, lws* wsi) {
+  std::vector<unsigned char> buf;
+  lws_write_protocol kind = LWS_WRITE_TEXT;
+  bool more = false;
+  {
+    std::lock_guard<std::mutex> lock(shared_.mutex);
+    auto it = shared_.conns.find(id);
+    if (it == shared_.conns.end()) return -1;
+    ConnShared& cs = it->second;
+    auto putText = [&](const std::string& s) {
+      buf.resize(LWS_PRE + s.size());
+      std::memcpy(buf.data() + LWS_PRE, s.data(), s.size());
+    };
+    if (!cs.text.empty()) {
+      putText(cs.text.front());
+      cs.text.pop_front();
+    } else if (cs.closing) {
+      const std::string why = cs.closeReason;
+      lws_close_reason(wsi, static_cast<lws_close_status>(cs.closeCode),
+                       reinterpret_cast<unsigned char*>(const_cast<char*>(why.data())), why.size());
+      return -1;
+    } else if (cs.stateDirty && !cs.userId.empty()) {
+      cs.stateDirty = false;
+      putText(dumpJson(shared_.session.stateJson(sessionNow())));
+    } else if (!cs.slots.empty()) {
+      auto s = cs.slots.lower_bound(cs.nextView);
+      if (s == cs.slots.end()) s = cs.slots.begin();
+      const std::shared_ptr<const OutFrame> f = s->second;
+      cs.nextView = s->first + 1;
+      cs.slots.erase(s);
+      protocol::FrameHeader h = f->header;
+      auto seq = f->seqs.find(id);
+      h.lastInputSeq = seq != f->seqs.end() ? seq->second : cs.lastSeq;
+      h.queueMs = static_cast<float>(std::chrono::duration<double, std::milli>(Clock::now() - f->readyAt).count());
+      std::vector<std::uint8_t> hdr;
+      protocol::encodeFrameHeader(h, hdr);
+      buf.resize(LWS_PRE + hdr.size() + f->payload.size());
+      std::memcpy(buf.data() + LWS_PRE, hdr.data(), hdr.size());
+      std::memcpy(buf.data() + LWS_PRE + hdr.size(), f->payload.data(), f->payload.size());
+      kind = LWS_WRITE_BINARY;
+      ++cs.stats.framesSent;
+    } else {
+      return 0;
+    }
+    more = hasOutput(cs);
+  }
+  const std::size_t n = buf.size() - LWS_PRE;
+  if (lws_write(wsi, buf.data() + LWS_PRE, n, kind) < static_cast<int>(n)) return -1;
+  if (more) lws_callback_on_writable(wsi);
+  return 0;
+}
+
+// ---- render thread ------------------------------------------------------------------------
+
+void RenderServer::renderMain() {
+  std::unique_ptr<Renderer> renderer;
+  try {
+    renderer = factory_();
+  } catch (const std::exception& e) {
+    std::cerr << "lensroom-serve: cannot create the renderer: " << e.what() << "\n";
+  }
+  JpegEncoder encoder;
+  std::unique_lock<std::mutex> lock(shared_.mutex);
+  while (!shared_.stopRender) {
+    const TimeUs now = sessionNow();
+    TimeUs wake = 0;
+    auto subscribed = [&](ViewId v) {
+      for (const auto& [id, c] : shared_.conns) {
+        if (!c.userId.empty() && std::find(c.views.begin(), c.views.end(), v) != c.views.end()) return true;
+      }
+      return false;
+    };
+    const std::optional<RenderJob> job = renderer ? shared_.scheduler.next(now, subscribed, &wake) : std::nullopt;
+    if (!job) {
+      if (wake == std::numeric_limits<TimeUs>::max() || !renderer) {
+        shared_.renderWake.wait(lock);
+      } else {
+        shared_.renderWake.wait_until(lock, epoch_ + std::chrono::microseconds(wake));
+      }
+      continue;
+    }
+    FrameSnapshot snap = shared_.session.snapshot(job->view, job->timeUs);
+    auto frame = std::make_shared<OutFrame>();
+    for (const auto& [id, c] : shared_.conns) frame->seqs[id] = c.lastSeq;
+    lock.unlock();
+
+    bool ok = true;
+    try {
+      const RenderSettings settings = renderSettings(job->fullQuality);
+      const RenderResult result = renderer->render(snap, settings);
+      const auto t0 = Clock::now();
+      frame->payload = encoder.encode(result.image, config_.jpegQuality, config_.jpegSubsample);
+      const double encodeMs = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+      protocol::FrameHeader& h = frame->header;
+      h.viewId = job->view;
+      h.flags = (job->fullQuality ? protocol::kFrameFullQuality : 0u) |
+                (result.depth.valid ? protocol::kFrameDepthValid : 0u);
+      h.frameNumber = job->frameNumber;
+      h.sessionTimeUs = job->timeUs;
+      h.renderMs = static_cast<float>(result.stats.ms);
+      h.encodeMs = static_cast<float>(encodeMs);
+      h.contextDepthMm = static_cast<float>(result.depth.contextDepthMm);
+      h.lensStart = static_cast<float>(result.depth.lensStart);
+      h.lensEnd = static_cast<float>(result.depth.lensEnd);
+      h.lensFraction = static_cast<float>(result.depth.lensFraction);
+      h.subvolumeStart = static_cast<float>(result.depth.subvolumeStart);
+      h.subvolumeEnd = static_cast<float>(result.depth.subvolumeEnd);
+      h.width = static_cast<std::uint16_t>(result.image.width);
+      h.height = static_cast<std::uint16_t>(result.image.height);
+      h.codec = protocol::Codec::Jpeg;
+      h.quality = static_cast<std::uint16_t>(config_.jpegQuality);
+      h.payloadBytes = static_cast<std::uint32_t>(frame->payload.size());
+      frame->readyAt = Clock::now();
+    } catch (const std::exception& e) {
+      ok = false;
+      std::cerr << "lensroom-serve: render of view " << job->view << " failed: " << e.what() << "\n";
+    }
+
+    lock.lock();
+    shared_.scheduler.finished(*job, ok && shared_.session.animating(job->view, job->timeUs));
+    if (!ok) {
+      ++shared_.rendersFailed;
+      continue;
+    }
+    std::shared_ptr<const OutFrame> out = frame;
+    shared_.lastFrame[job->view] = out;
+    for (auto& [id, c] : shared_.conns) {
+      if (c.userId.empty() || std::find(c.views.begin(), c.views.end(), job->view) == c.views.end()) continue;
+      auto& slot = c.slots[job->view];
+      if (slot) ++c.stats.framesReplaced;  // newest wins: the unsent older frame is dropped
+      slot = out;
+    }
+    lock.unlock();
+    wakeService();
+    lock.lock();
+  }
+}
+
+ServerStats RenderServer::stats() const {
+  std::lock_guard<std::mutex> lock(shared_.mutex);
+  ServerStats s;
+  for (ViewId v : shared_.session.viewIds()) {
+    s.rendersStarted[v] = shared_.scheduler.framesStarted(v);
+    if (shared_.scheduler.dirty(v) || shared_.scheduler.busy(v)) s.pendingViews.push_back(v);
+  }
+  s.rendersFailed = shared_.rendersFailed;
+  for (const auto& [id, c] : shared_.conns) {
+    ConnectionStats cs = c.stats;
+    cs.pendingBytes = 0;
+    for (const auto& t : c.text) cs.pendingBytes += t.size();
+    for (const auto& [v, f] : c.slots) cs.pendingBytes += f->payload.size() + protocol::kFrameHeaderBytes;
+    s.connections.push_back(cs);
+  }
+  return s;
+}
+
+}  // namespace lensroom::server

@@ -1,0 +1,183 @@
+#pragma once
+// The render server: one session served over WebSockets (libwebsockets 4.1), frames rendered on a
+// render thread and streamed as JPEG.
+//
+// Threads and what they touch (the contract every member comment below refers to):
+//  * service thread (serviceMain): the ONLY thread that calls libwebsockets, except
+//    lws_cancel_service(). Owns every `lws*`, the per-connection receive buffers and rate
+//    limiters (ServiceConn). Parses and validates input outside any lock; applies accepted input
+//    under Shared::mutex.
+//  * render thread (renderMain): owns the Renderer (and its EGL context, for gl) and the JPEG
+//    encoder. Takes a snapshot under Shared::mutex, renders and encodes WITHOUT the lock, then
+//    publishes the frame into each subscriber's slot under the lock and wakes the service thread
+//    with lws_cancel_service().
+//  * any thread: start(), stop(), stats(), inspect() (they take Shared::mutex).
+// Hand-over is through bounded slots: one frame per (connection, view), newest wins; text output
+// per connection is a bounded queue plus one coalesced "state" flag.
+//
+// Every accepted input passes through acceptInput(), the one place a journal (issue 8) hooks in
+// through InputObserver, with the session time the input was applied at.
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <future>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "protocol/frame_header.h"
+#include "protocol/messages.h"
+#include "renderer/core/renderer.h"
+#include "server/config.h"
+#include "server/scheduler.h"
+#include "server/session.h"
+
+struct lws;
+struct lws_context;
+
+namespace lensroom::server {
+
+// Creates the renderer; called once, ON THE RENDER THREAD (a GL renderer makes its context there).
+using RendererFactory = std::function<std::unique_ptr<Renderer>()>;
+// The renderer named by the config ("gl" or "cpu"); gl falls back to cpu, saying so on `log`,
+// when no EGL context can be made.
+RendererFactory rendererFactoryFor(const ServerConfig& c);
+
+// An input that passed validation and authority and has just been applied.
+struct AcceptedInput {
+  TimeUs timeUs = 0;            // the session time it was applied at
+  std::string userId;
+  std::uint64_t connection = 0;
+  const protocol::ClientMessage* message = nullptr;  // valid during the call only
+};
+// Called on the service thread with Shared::mutex held, after the input changed the session and
+// before its acknowledgement is queued (a journal appends, and fsyncs durable records, here).
+using InputObserver = std::function<void(const AcceptedInput&)>;
+
+struct ConnectionStats {
+  std::uint64_t id = 0;
+  std::string userId;           // "" before hello
+  std::size_t pendingBytes = 0; // queued for this connection and not yet handed to lws
+  std::uint64_t framesSent = 0;
+  std::uint64_t framesReplaced = 0;  // a newer frame took the slot before the old one was sent
+  std::uint64_t textDropped = 0;
+  std::uint64_t inputsDropped = 0;   // over the rate limit
+};
+struct ServerStats {
+  std::map<ViewId, std::uint64_t> rendersStarted;
+  std::vector<ViewId> pendingViews;  // dirty, awaiting refinement, or rendering now
+  std::uint64_t rendersFailed = 0;
+  std::vector<ConnectionStats> connections;
+};
+
+class RenderServer {
+ public:
+  RenderServer(ServerConfig config, Scene scene, RendererFactory factory, InputObserver observer = {});
+  ~RenderServer();
+  RenderServer(const RenderServer&) = delete;
+  RenderServer& operator=(const RenderServer&) = delete;
+
+  // Listens and starts both threads; throws std::runtime_error when it cannot listen.
+  void start();
+  void stop();
+  int port() const { return port_.load(); }
+
+  ServerStats stats() const;
+  TimeUs sessionNow() const;
+  RenderSettings renderSettings(bool fullQuality) const;
+  const ServerConfig& config() const { return config_; }
+  // Runs f(const Session&) under the lock (tests and tools).
+  template <typename F>
+  auto inspect(F&& f) const {
+    std::lock_guard<std::mutex> lock(shared_.mutex);
+    return f(static_cast<const Session&>(shared_.session));
+  }
+
+  // libwebsockets entry points (public for the C callback table only).
+  int onCallback(lws* wsi, int reason, void* user, void* in, std::size_t len);
+  void onTick();
+
+ private:
+  struct OutFrame {
+    protocol::FrameHeader header;     // lastInputSeq and queueMs are filled per receiver
+    std::vector<std::uint8_t> payload;
+    std::map<std::uint64_t, std::int64_t> seqs;  // each connection's last applied seq at snapshot
+    std::chrono::steady_clock::time_point readyAt;
+  };
+  // Per connection, guarded by Shared::mutex (both threads).
+  struct ConnShared {
+    std::string userId;               // set by hello
+    std::vector<ViewId> views;        // subscribed views
+    std::map<ViewId, std::shared_ptr<const OutFrame>> slots;  // at most one frame per view
+    std::deque<std::string> text;     // errors, acks, welcome (bounded)
+    bool stateDirty = false;          // a state message is due (coalesced)
+    std::int64_t lastSeq = -1;
+    bool closing = false;             // close after the queued text is written
+    int closeCode = 1000;
+    std::string closeReason;
+    ViewId nextView = 0;              // round robin over slots
+    ConnectionStats stats;
+  };
+  // Service thread only.
+  struct ServiceConn {
+    lws* wsi = nullptr;
+    std::string rx;                   // reassembly buffer (capped at maxMessageBytes)
+    bool rxBinary = false;
+    double tokens = 0;
+    std::chrono::steady_clock::time_point lastRefill, connectedAt, lastRateError;
+    bool authenticated = false;
+    std::optional<protocol::ClientMessage> pendingContinuous;  // over-rate pose: latest wins
+  };
+  struct Shared {
+    mutable std::mutex mutex;
+    std::condition_variable renderWake;             // render thread waits here
+    Session session;
+    Scheduler scheduler;
+    std::map<std::uint64_t, ConnShared> conns;
+    std::map<ViewId, std::shared_ptr<const OutFrame>> lastFrame;  // for new subscribers
+    std::uint64_t rendersFailed = 0;
+    bool stopRender = false;
+    Shared(Session s, SchedulerConfig c) : session(std::move(s)), scheduler(c) {}
+  };
+
+  void serviceMain(std::promise<int>* started);
+  void renderMain();
+  // Service thread: one complete message from a connection.
+  void handleMessage(std::uint64_t id, ServiceConn& sc);
+  void handleParsed(std::uint64_t id, ServiceConn& sc, protocol::ClientMessage msg);
+  void acceptInput(std::uint64_t id, ConnShared& cs, const protocol::ClientMessage& msg);  // mutex held
+  void queueText(ConnShared& cs, const nlohmann::json& j);                               // mutex held
+  void queueError(std::uint64_t id, const protocol::ProtocolError& e, std::optional<std::int64_t> seq,
+                  bool close, int closeCode = 1008);
+  int writeOne(std::uint64_t id, lws* wsi);
+  bool hasOutput(const ConnShared& cs) const;  // mutex held
+  bool refill(ServiceConn& sc);
+  void markAllStateDirty();                    // mutex held
+  void wakeService();
+
+  const ServerConfig config_;
+  RendererFactory factory_;
+  InputObserver observer_;
+  const std::chrono::steady_clock::time_point epoch_;
+  mutable Shared shared_;
+
+  std::atomic<int> port_{0};
+  std::atomic<bool> stopService_{false};
+  std::atomic<lws_context*> context_{nullptr};  // written by the service thread before start() returns
+  std::thread serviceThread_, renderThread_;
+  bool started_ = false;
+
+  // Service thread only.
+  std::map<std::uint64_t, ServiceConn> serviceConns_;
+  std::uint64_t nextConnId_ = 1;
+  void* tickSul_ = nullptr;  // lws_sorted_usec_list_t, allocated by the service thread
+};
+
+}  // namespace lensroom::server

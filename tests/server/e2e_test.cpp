@@ -1,0 +1,367 @@
+// End to end on loopback: the real server, the CPU reference renderer at 32x32, and test clients
+// that play a radiologist, a surgeon and an observer.
+#include <atomic>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "renderer/core/image.h"
+#include "server/jpeg.h"
+#include "ws_test_util.h"
+
+namespace lensroom::test {
+namespace {
+
+using nlohmann::json;
+
+bool isError(const json& j, const std::string& code, std::int64_t seq) {
+  return j.value("type", "") == "error" && j.value("code", "") == code && j.value("seq", -1) == seq;
+}
+bool isAck(const json& j, std::int64_t seq) { return j.value("type", "") == "ack" && j.value("seq", -1) == seq; }
+
+const json* userIn(const json& state, const std::string& id) {
+  for (const auto& u : state["users"]) {
+    if (u["id"] == id) return &u;
+  }
+  return nullptr;
+}
+
+TEST(ServerE2E, MeetingOfRadiologistSurgeonAndObserver) {
+  auto srv = startServer();
+  TestClient rad(srv->port()), sur(srv->port()), obs(srv->port());
+  ASSERT_TRUE(rad.ok() && sur.ok() && obs.ok());
+  const json w = rad.hello("token-radiologist-0001");
+  EXPECT_EQ(w["protocol"], 1);
+  EXPECT_EQ(w["you"]["role"], "radiologist");
+  EXPECT_EQ(w["views"].size(), 3u);  // birdseye, rad, sur
+  sur.hello("token-surgeon-00000001");
+  obs.hello("token-observer-0000001");
+  // No trace: the views settle as soon as the inputs stop (the trace would animate for seconds).
+  sur.send({{"type", "trace"}, {"enabled", false}});
+  rad.send({{"type", "trace"}, {"enabled", false}});
+
+  rad.send({{"type", "subscribe"}, {"views", {"self", "birdseye"}}, {"seq", 1}});
+  sur.send({{"type", "subscribe"}, {"views", {"self"}}, {"seq", 1}});
+  obs.send({{"type", "subscribe"}, {"views", {"birdseye", "rad", "sur"}}, {"seq", 1}});
+  ASSERT_TRUE(rad.waitText([](const json& j) { return isAck(j, 1); }));
+  ASSERT_TRUE(obs.waitText([](const json& j) { return isAck(j, 1); }));
+
+  // The radiologist takes the surgeon's lens, locks it to depth only and pushes it 4 mm deeper.
+  rad.send({{"type", "take_control"}, {"target", "sur"}, {"seq", 2}});
+  ASSERT_TRUE(rad.waitText([](const json& j) { return isAck(j, 2); }));
+  rad.send({{"type", "lock"}, {"target", "sur"}, {"depth_only", true}, {"seq", 3}});
+  ASSERT_TRUE(rad.waitText([](const json& j) { return isAck(j, 3); }));
+  const json before = srv->inspect([](const server::Session& s) { return s.stateJson(0); });
+  rad.send({{"type", "lens_nudge"}, {"target", "sur"}, {"translate_mm", {0, 0, 4}}, {"seq", 4}});
+  // Every user sees the control and lock state (the observer's overlay draws it).
+  const json oldPosition = (*userIn(before, "sur"))["lens"]["position"];
+  const auto st = obs.waitText([&](const json& j) {
+    if (j.value("type", "") != "state") return false;
+    const json* u = userIn(j, "sur");
+    return u && (*u)["controller"] == "rad" && (*u)["locks"]["depth_only"] == true &&
+           (*u)["lens"]["position"] != oldPosition;
+  });
+  ASSERT_TRUE(st);
+  const json after = srv->inspect([](const server::Session& s) { return s.stateJson(0); });
+  EXPECT_NE((*userIn(after, "sur"))["lens"]["position"], (*userIn(before, "sur"))["lens"]["position"]);
+
+  // The surgeon tries to move the locked DOF, and the radiologist's lens: both refused, named.
+  sur.send({{"type", "lens_nudge"}, {"translate_mm", {5, 0, 0}}, {"seq", 10}});
+  const auto e1 = sur.waitText([](const json& j) { return isError(j, "dof_locked", 10); });
+  ASSERT_TRUE(e1);
+  EXPECT_EQ((*e1)["rule"], "surgeon.move_lens.self");
+  EXPECT_EQ((*e1)["field"], "/translate_mm");
+  sur.send({{"type", "lens_nudge"}, {"target", "rad"}, {"translate_mm", {0, 0, 1}}, {"seq", 11}});
+  const auto e2 = sur.waitText([](const json& j) { return isError(j, "denied", 11); });
+  ASSERT_TRUE(e2);
+  EXPECT_EQ((*e2)["rule"], "surgeon.move_lens.radiologist");
+  // The observer may watch but not act.
+  obs.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 12}});
+  ASSERT_TRUE(obs.waitText([](const json& j) { return isError(j, "denied", 12); }));
+  const json end = srv->inspect([](const server::Session& s) { return s.stateJson(0); });
+  EXPECT_EQ((*userIn(end, "sur"))["lens"], (*userIn(after, "sur"))["lens"]);
+  EXPECT_EQ((*userIn(end, "rad"))["lens"], (*userIn(after, "rad"))["lens"]);
+
+  // Frames for every subscribed view. Once the server is idle (nothing dirty, nothing queued),
+  // the last full-quality frame of each view shows the session's final state at the frame's
+  // session time: it decodes to what the reference renders for that snapshot.
+  for (int k = 0; k < 400; ++k) {
+    const auto s = srv->stats();
+    bool idle = s.pendingViews.empty();
+    for (const auto& c : s.connections) idle = idle && c.pendingBytes == 0;
+    if (idle) break;
+    std::this_thread::sleep_for(50ms);
+  }
+  for (TestClient* c : {&rad, &sur, &obs}) {
+    while (c->pump(300ms)) {
+    }
+  }
+  ReferenceRenderer reference;
+  auto check = [&](TestClient& c, server::ViewId view) {
+    const Frame* f = nullptr;
+    for (const auto& fr : c.frames) {
+      if (fr.header.viewId == view && (fr.header.flags & protocol::kFrameFullQuality)) f = &fr;
+    }
+    ASSERT_NE(f, nullptr) << "no full-quality frame of view " << view;
+    EXPECT_EQ(f->header.codec, protocol::Codec::Jpeg);
+    const Image got = server::decodeJpeg(f->jpeg.data(), f->jpeg.size());
+    ASSERT_EQ(got.width, f->header.width);
+    const FrameSnapshot snap =
+        srv->inspect([&](const server::Session& s) { return s.snapshot(view, f->header.sessionTimeUs); });
+    const Image want = reference.render(snap, srv->renderSettings(true)).image;
+    const ImageMetrics m = compareImages(got, want);
+    // JPEG q95 4:4:4 of a 32x32 volume rendering: measured about 46 dB here; 32 dB leaves room for
+    // the ringing at the lens's hard edges without letting a wrong image (< 20 dB) through.
+    EXPECT_GT(m.rgb.psnr, 32.0) << "view " << view << " rmse " << m.rgb.rmse;
+    RecordProperty("psnr_view_" + std::to_string(view), std::to_string(m.rgb.psnr));
+  };
+  check(rad, 1);
+  check(rad, 0);
+  check(sur, 2);
+  check(obs, 0);
+  check(obs, 1);
+  check(obs, 2);
+  // The surgeon's frame reflects the radiologist's move: its view was re-rendered after seq 4.
+  const Frame* last = nullptr;
+  for (const auto& fr : obs.frames) {
+    if (fr.header.viewId == 2) last = &fr;
+  }
+  ASSERT_NE(last, nullptr);
+  EXPECT_GT(last->header.frameNumber, 1u);
+}
+
+TEST(ServerE2E, SlowReaderNeitherGrowsMemoryNorDelaysOthers) {
+  auto srv = startServer();
+  // A surgeon's client that subscribes and then never reads (a tiny receive buffer fills fast).
+  const int stalled = rawWebSocket(srv->port(), 2048);
+  ASSERT_GE(stalled, 0);
+  rawWrite(stalled, wsTextFrame(R"({"type":"hello","protocol":1,"token":"token-surgeon-00000001"})"));
+  rawWrite(stalled, wsTextFrame(R"({"type":"viewport","width":256,"height":256})"));
+  rawWrite(stalled, wsTextFrame(R"({"type":"subscribe","views":["self","birdseye","rad"]})"));
+  TestClient rad(srv->port());
+  ASSERT_TRUE(rad.ok());
+  rad.hello("token-radiologist-0001");
+  rad.send({{"type", "subscribe"}, {"views", {"self"}}});
+  std::size_t maxPending = 0;
+  for (int i = 0; i < 40; ++i) {
+    rad.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 0.5}}, {"seq", 100 + i}});
+    // Each move reaches the radiologist as a frame carrying its seq, whatever the stalled client.
+    ASSERT_TRUE(rad.waitFrame([&](const Frame& f) { return f.header.viewId == 1 && f.header.lastInputSeq >= 100 + i; }))
+        << "move " << i;
+    for (const auto& c : srv->stats().connections) maxPending = std::max(maxPending, c.pendingBytes);
+  }
+  const auto stats = srv->stats();
+  // Bounded: one slot per subscribed view (3 frames of a 256x256 JPEG, well under 100 KB each)
+  // plus at most max_queued_text_messages small texts.
+  EXPECT_LT(maxPending, 3u * 100'000u + 256u * 4096u);
+  std::uint64_t replaced = 0;
+  for (const auto& c : stats.connections) replaced += c.framesReplaced;
+  ::close(stalled);
+  // The session carries on.
+  rad.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 999}});
+  ASSERT_TRUE(rad.waitText([](const json& j) { return isAck(j, 999); }));
+  RecordProperty("frames_replaced", static_cast<int>(replaced));
+}
+
+TEST(ServerE2E, DisconnectMidFrameLeavesTheSessionIntact) {
+  auto srv = startServer();
+  const int fd = rawWebSocket(srv->port());
+  ASSERT_GE(fd, 0);
+  rawWrite(fd, wsTextFrame(R"({"type":"hello","protocol":1,"token":"token-surgeon-00000001"})"));
+  rawWrite(fd, wsTextFrame(R"({"type":"viewport","width":128,"height":128})"));
+  rawWrite(fd, wsTextFrame(R"({"type":"subscribe","views":["self"]})"));
+  // Read until part of a binary message has arrived, then drop the connection in its middle.
+  std::string got;
+  char buf[512];
+  while (got.find("LRFM") == std::string::npos) {
+    pollfd p{fd, POLLIN, 0};
+    ASSERT_GT(::poll(&p, 1, 20000), 0) << "no frame started";
+    const ssize_t n = ::recv(fd, buf, sizeof(buf), 0);
+    ASSERT_GT(n, 0);
+    got.append(buf, static_cast<std::size_t>(n));
+  }
+  ::close(fd);
+  TestClient sur(srv->port());
+  ASSERT_TRUE(sur.ok());
+  sur.hello("token-surgeon-00000001");
+  sur.send({{"type", "subscribe"}, {"views", {"self"}}});
+  sur.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 1}}, {"seq", 5}});
+  ASSERT_TRUE(sur.waitFrame([](const Frame& f) { return f.header.viewId == 2 && f.header.lastInputSeq == 5; }));
+  const auto vp = srv->inspect([](const server::Session& s) { return s.scene().findUser("sur")->viewport; });
+  EXPECT_EQ(vp.width, 128);  // what the dropped connection set is kept
+}
+
+TEST(ServerE2E, BadInputIsAnsweredAndOthersCarryOn) {
+  auto srv = startServer();
+  TestClient rad(srv->port()), sur(srv->port());
+  rad.hello("token-radiologist-0001");
+  sur.hello("token-surgeon-00000001");
+  rad.sendRaw("{not json");
+  ASSERT_TRUE(rad.waitText([](const json& j) { return j.value("code", "") == "bad_json"; }));
+  rad.sendRaw(R"({"type":"lens_pose","seq":7,"position":[0,0,0],"orientation":[3,0,0,0]})");
+  const auto q = rad.waitText([](const json& j) { return isError(j, "bad_quaternion", 7); });
+  ASSERT_TRUE(q);
+  EXPECT_EQ((*q)["field"], "/orientation");
+  rad.conn().sendBinary({1, 2, 3});
+  ASSERT_TRUE(rad.waitText([](const json& j) { return j.value("code", "") == "bad_message"; }));
+  rad.send({{"type", "hello"}, {"protocol", 1}, {"token", "x"}});
+  ASSERT_TRUE(rad.waitText([](const json& j) { return j.value("code", "") == "already_authenticated"; }));
+  // Still connected and working, and so is the surgeon.
+  rad.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 8}});
+  ASSERT_TRUE(rad.waitText([](const json& j) { return isAck(j, 8); }));
+  sur.send({{"type", "sculpt"}, {"action", "undo"}, {"seq", 9}});
+  ASSERT_TRUE(sur.waitText([](const json& j) { return isAck(j, 9); }));
+}
+
+TEST(ServerE2E, OversizedMessageClosesWith1009) {
+  auto srv = startServer();
+  TestClient c(srv->port());
+  c.hello("token-radiologist-0001");
+  c.sendRaw(std::string(srv->config().maxMessageBytes + 10, ' '));
+  while (c.conn().open()) c.pump(100ms);
+  EXPECT_EQ(c.conn().closeCode(), 1009);
+  TestClient other(srv->port());  // the server is still there
+  other.hello("token-surgeon-00000001");
+}
+
+TEST(ServerE2E, NothingBeforeHelloAndBadTokensAndTimeouts) {
+  auto srv = startServer();
+  {
+    TestClient c(srv->port());
+    c.send({{"type", "sculpt"}, {"action", "save"}});
+    ASSERT_TRUE(c.waitText([](const json& j) { return j.value("code", "") == "not_authenticated"; }));
+    while (c.conn().open()) c.pump(100ms);
+    EXPECT_EQ(c.conn().closeCode(), 1008);
+  }
+  {
+    TestClient c(srv->port());
+    c.send({{"type", "hello"}, {"protocol", 1}, {"token", "wrong-token-0000000000"}});
+    ASSERT_TRUE(c.waitText([](const json& j) { return j.value("code", "") == "bad_token"; }));
+    while (c.conn().open()) c.pump(100ms);
+    EXPECT_EQ(c.conn().closeCode(), 1008);
+  }
+  {
+    TestClient c(srv->port());
+    c.send({{"type", "hello"}, {"protocol", 2}, {"token", "token-radiologist-0001"}});
+    ASSERT_TRUE(c.waitText([](const json& j) { return j.value("code", "") == "bad_version"; }));
+  }
+  {
+    TestClient c(srv->port());  // says nothing: closed after auth_timeout_s (1 s here)
+    ASSERT_TRUE(c.waitText([](const json& j) { return j.value("code", "") == "auth_timeout"; }));
+    while (c.conn().open()) c.pump(100ms);
+    EXPECT_EQ(c.conn().closeCode(), 1008);
+  }
+}
+
+TEST(ServerE2E, FloodsAreThrottledNotQueued) {
+  auto cfg = testConfig();
+  cfg.rateMessagesPerS = 50;
+  cfg.rateBurst = 20;
+  auto srv = startServer(cfg);
+  TestClient c(srv->port());
+  c.hello("token-radiologist-0001");
+  for (int i = 0; i < 400; ++i) c.send({{"type", "set_assignment"}, {"region", "focus"}, {"shading", i % 2 == 0}});
+  ASSERT_TRUE(c.waitText([](const json& j) { return j.value("code", "") == "rate_limited"; }));
+  std::uint64_t dropped = 0;
+  for (const auto& s : srv->stats().connections) dropped += s.inputsDropped;
+  EXPECT_GT(dropped, 0u);
+  // Poses over the rate coalesce: the latest one is applied once tokens return.
+  for (int i = 1; i <= 200; ++i) {
+    c.send({{"type", "lens_pose"}, {"position", {0, 0, static_cast<double>(i) * 0.1}}, {"orientation", {1, 0, 0, 0}}});
+  }
+  bool reached = false;
+  for (int k = 0; k < 200 && !reached; ++k) {
+    std::this_thread::sleep_for(50ms);
+    reached = srv->inspect([](const server::Session& s) { return s.scene().findUser("rad")->lens.solid.pose.position.z; }) ==
+              200 * 0.1;  // exactly the double the client sent (same expression, JSON round-trips doubles)
+  }
+  EXPECT_TRUE(reached);
+  c.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 77}});
+  std::this_thread::sleep_for(500ms);  // let the bucket refill so the save is not itself dropped
+  c.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 78}});
+  ASSERT_TRUE(c.waitText([](const json& j) { return isAck(j, 78); }));
+}
+
+TEST(ServerE2E, HostileHttpLeavesTheServerUp) {
+  auto srv = startServer();
+  auto expectAlive = [&] {
+    TestClient c(srv->port());
+    ASSERT_TRUE(c.ok());
+    c.hello("token-observer-0000001");
+  };
+  {  // h2c: hung up, never 101
+    const int fd = rawConnect(srv->port());
+    rawWrite(fd, upgradeRequest("Upgrade: h2c\r\nHTTP2-Settings: AAMAAABkAARAAAAAAAIAAAAA\r\n"));
+    const std::string r = rawReadAll(fd, 2000ms);
+    EXPECT_EQ(r.find("101"), std::string::npos) << r;
+    ::close(fd);
+  }
+  expectAlive();
+  {  // an invalid Upgrade value
+    const int fd = rawConnect(srv->port());
+    rawWrite(fd, upgradeRequest("Upgrade: \x01\x02garbage, websocket\xff\r\nSec-WebSocket-Version: 13\r\n"));
+    const std::string r = rawReadAll(fd, 2000ms);
+    EXPECT_EQ(r.find("101"), std::string::npos) << r;
+    ::close(fd);
+  }
+  expectAlive();
+  {  // headers far beyond the header buffer
+    const int fd = rawConnect(srv->port());
+    rawWrite(fd, upgradeRequest("Upgrade: websocket\r\nX-Big: " + std::string(64 * 1024, 'a') + "\r\n"));
+    rawReadAll(fd, 2000ms);
+    ::close(fd);
+  }
+  expectAlive();
+  {  // plain HTTP
+    const int fd = rawConnect(srv->port());
+    rawWrite(fd, "GET / HTTP/1.1\r\nHost: x\r\n\r\n");
+    EXPECT_NE(rawReadAll(fd, 2000ms).find("404"), std::string::npos);
+    ::close(fd);
+  }
+  expectAlive();
+}
+
+// A renderer that counts: the scheduling tests need no pixels.
+class CountingRenderer final : public Renderer {
+ public:
+  explicit CountingRenderer(std::atomic<int>* n) : n_(n) {}
+  std::string name() const override { return "counting"; }
+  RenderResult render(const FrameSnapshot& s, const RenderSettings& st) override {
+    ++*n_;
+    RenderResult r;
+    const int w = std::max(1, static_cast<int>(std::lround(s.viewport.width * st.resolutionScale)));
+    const int h = std::max(1, static_cast<int>(std::lround(s.viewport.height * st.resolutionScale)));
+    r.image = Image(w, h);
+    return r;
+  }
+
+ private:
+  std::atomic<int>* n_;
+};
+
+TEST(ServerE2E, StaticSceneCostsNoRendersAndMovesRefine) {
+  std::atomic<int> renders{0};
+  auto srv = startServer(testConfig(), [&] { return std::make_unique<CountingRenderer>(&renders); });
+  TestClient c(srv->port());
+  c.hello("token-radiologist-0001");
+  c.send({{"type", "trace"}, {"enabled", false}, {"seq", 1}});
+  c.send({{"type", "subscribe"}, {"views", {"self"}}, {"seq", 2}});
+  ASSERT_TRUE(c.waitFrame([](const Frame& f) { return f.header.viewId == 1; }));
+  // Nothing changes: no frame arrives however long we wait, and the render count stays.
+  const int settled = renders.load();
+  EXPECT_FALSE(c.waitFrame([](const Frame&) { return true; }, 800ms));
+  EXPECT_EQ(renders.load(), settled);
+  // A move renders at interactive quality (half size), then refines to full quality.
+  c.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 1}}, {"seq", 3}});
+  const auto fast = c.waitFrame([](const Frame& f) { return f.header.lastInputSeq == 3; });
+  ASSERT_TRUE(fast);
+  const auto full = c.waitFrame([](const Frame& f) { return (f.header.flags & protocol::kFrameFullQuality) != 0; });
+  ASSERT_TRUE(full);
+  EXPECT_EQ(full->header.width, 32);
+  if (!(fast->header.flags & protocol::kFrameFullQuality)) {
+    EXPECT_EQ(fast->header.width, 16);
+  }
+}
+
+}  // namespace
+}  // namespace lensroom::test
