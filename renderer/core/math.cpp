@@ -71,12 +71,15 @@ Interval intersectAabb(const Ray& r, const glm::dvec3& lo, const glm::dvec3& hi)
   Interval out = Interval::all();
   for (int a = 0; a < 3; ++a) {
     const double o = r.origin[a], d = r.direction[a];
-    if (d == 0.0) {
+    // A subnormal component's reciprocal overflows: then 0 * inf (origin on a face) is NaN and the
+    // interval could come out empty. Such a ray moves < 1e-290 mm across the slab over any finite
+    // t, so it is treated exactly as a parallel one.
+    const double inv = 1.0 / d;
+    if (d == 0.0 || !std::isfinite(inv)) {
       // Parallel to the slab: inside for all t (face planes included) or never.
       if (o < lo[a] || o > hi[a]) return {};
       continue;
     }
-    const double inv = 1.0 / d;
     double t0 = (lo[a] - o) * inv, t1 = (hi[a] - o) * inv;
     if (t0 > t1) std::swap(t0, t1);
     out.t0 = std::max(out.t0, t0);
