@@ -32,26 +32,22 @@ Ray unitRay(const Solid& s, const Ray& r) {
   return {local.origin * inv, local.direction * inv};
 }
 
-// Roots of a t^2 + b t + c <= 0 as an interval (a > 0), numerically stable form.
-Interval quadraticInterval(double a, double b, double c) {
-  if (a <= 0.0) {
-    // Degenerate direction (cannot happen for a unit ray and finite size): inside iff c <= 0.
-    return c <= 0.0 ? Interval::all() : Interval{};
-  }
-  const double disc = b * b - 4.0 * a * c;
-  if (disc < 0.0) return {};
-  const double sq = std::sqrt(disc);
-  const double q = -0.5 * (b + std::copysign(sq, b));
-  double t0 = 0.0, t1 = 0.0;
-  if (q == 0.0) {
-    t0 = t1 = 0.0;  // b == 0 and disc == 0: c == 0, a tangent at t = 0
-  } else {
-    t0 = q / a;
-    t1 = c / q;
-  }
-  if (t0 > t1) std::swap(t0, t1);
-  return {t0, t1};
+// Where |o + t d| <= 1 (the unit disc or ball; d of any non-zero length), solved about the point
+// of the ray closest to the centre, t_c = -(o.d)/(d.d), p = o + t_c d: t = t_c +- sqrt((1 - |p|^2) / d.d).
+// Not from the raw quadratic: its c = |o|^2 - 1 drops the 1 entirely once |o| > ~1e8 radii (a
+// 1e-6 mm lens seen from 100 mm), and b^2 - 4ac cancels to nothing; |p|^2 keeps it.
+template <typename V>
+Interval unitBallInterval(const V& o, const V& d) {
+  const double a = glm::dot(d, d);
+  if (a <= 0.0) return glm::dot(o, o) <= 1.0 ? Interval::all() : Interval{};
+  const double tc = -glm::dot(o, d) / a;
+  const V p = o + tc * d;
+  const double h2 = 1.0 - glm::dot(p, p);
+  if (h2 < 0.0) return {};
+  const double h = std::sqrt(h2 / a);
+  return {tc - h, tc + h};
 }
+
 }  // namespace
 
 Interval intersectSolid(const Solid& s, const Ray& r) {
@@ -59,22 +55,11 @@ Interval intersectSolid(const Solid& s, const Ray& r) {
   switch (s.shape) {
     case SolidShape::Box:
       return intersectAabb(u, glm::dvec3(-1.0), glm::dvec3(1.0));
-    case SolidShape::Sphere: {
-      const double a = glm::dot(u.direction, u.direction);
-      const double b = 2.0 * glm::dot(u.origin, u.direction);
-      const double c = glm::dot(u.origin, u.origin) - 1.0;
-      return quadraticInterval(a, b, c);
-    }
+    case SolidShape::Sphere:
+      return unitBallInterval(u.origin, u.direction);
     case SolidShape::Cylinder: {
       const glm::dvec2 o(u.origin.x, u.origin.y), d(u.direction.x, u.direction.y);
-      Interval radial;
-      const double a = glm::dot(d, d);
-      const double c = glm::dot(o, o) - 1.0;
-      if (a == 0.0) {
-        radial = c <= 0.0 ? Interval::all() : Interval{};
-      } else {
-        radial = quadraticInterval(a, 2.0 * glm::dot(o, d), c);
-      }
+      const Interval radial = unitBallInterval(o, d);  // along the axis: all or nothing
       Interval axial = Interval::all();
       if (u.direction.z == 0.0) {
         if (u.origin.z < -1.0 || u.origin.z > 1.0) return {};

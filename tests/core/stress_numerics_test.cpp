@@ -171,7 +171,11 @@ TEST(StressNumerics, SlabTestOnFacesEdgesCornersAndSubnormalDirections) {
   // come from one division each, so a few ulps.
   EXPECT_NEAR(d.t0, 32.5 * std::sqrt(3.0), 1e-12);
   EXPECT_NEAR(d.length(), 15.0 * std::sqrt(3.0), 1e-12);
-  // Lens solids: a tangent ray, a cylinder along its axis.
+  // Lens solids: a sphere of 1e-6 mm hit through its centre, a tangent ray, a cylinder along its axis.
+  Solid tiny{SolidShape::Sphere, {}, glm::dvec3(1e-6)};
+  const Interval ti = intersectSolid(tiny, Ray{{0, -100, 0}, {0, 1, 0}});
+  // The chord is the diameter; both ends are t ~ 100, one ulp of which is 1.4e-14.
+  EXPECT_NEAR(ti.length(), 1e-6, 3e-14);
   Solid ball{SolidShape::Sphere, {}, glm::dvec3(10.0)};
   const Interval tangent = intersectSolid(ball, Ray{{5.0, -100, 0}, {0, 1, 0}});
   EXPECT_FALSE(std::isnan(tangent.t0) || std::isnan(tangent.t1));
