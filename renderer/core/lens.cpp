@@ -119,22 +119,36 @@ Pose applyLocks(const Pose& current, const Pose& requested, const DofLocks& lock
   for (int i = 0; i < 3; ++i) {
     if (locks.translation[static_cast<std::size_t>(i)]) out.position[i] = current.position[i];
   }
-  // Relative rotation in the current lens frame: delta = current^-1 * requested. For each locked
-  // local axis, remove delta's twist about it (swing-twist decomposition), in x, y, z order.
-  glm::dquat delta = glm::inverse(current.orientation) * requested.orientation;
+  // Relative rotation in the current lens frame: delta = current^-1 * requested, split into swing
+  // and twist about local axes. One locked axis: drop its twist (delta = swing * twist). Two locked:
+  // keep only the twist about the free axis. Three: keep the current orientation exactly. Removing
+  // twists one after another instead leaves a residual rotation (second order in the angle) that a
+  // fully locked lens would show under a tracker, and that hours of small steps accumulate.
+  const glm::dquat delta = glm::inverse(current.orientation) * requested.orientation;
+  auto twistAbout = [&](int i) {
+    glm::dquat t(delta.w, 0.0, 0.0, 0.0);
+    t[i] = delta[i];  // glm::dquat indexes x, y, z, w
+    const double n = glm::length(t);
+    // A 180-degree swing has no twist about the axis: the twist is the identity.
+    return n < 1e-15 ? glm::dquat(1.0, 0.0, 0.0, 0.0) : t / n;
+  };
+  int lockedCount = 0, freeAxis = -1, lockedAxis = -1;
   for (int i = 0; i < 3; ++i) {
-    if (!locks.rotation[static_cast<std::size_t>(i)]) continue;
-    glm::dvec3 axis(0.0);
-    axis[i] = 1.0;
-    const glm::dvec3 v(delta.x, delta.y, delta.z);
-    const glm::dvec3 proj = glm::dot(v, axis) * axis;
-    glm::dquat twist(delta.w, proj.x, proj.y, proj.z);
-    const double n = glm::length(twist);
-    if (n < 1e-15) continue;  // a 180-degree swing: no twist to remove
-    twist = twist / n;
-    delta = delta * glm::inverse(twist);  // swing = delta * twist^-1
+    if (locks.rotation[static_cast<std::size_t>(i)]) {
+      ++lockedCount;
+      lockedAxis = i;
+    } else {
+      freeAxis = i;
+    }
   }
-  out.orientation = glm::normalize(current.orientation * delta);
+  glm::dquat kept = delta;
+  if (lockedCount == 3) {
+    out.orientation = current.orientation;
+    return out;
+  }
+  if (lockedCount == 2) kept = twistAbout(freeAxis);
+  if (lockedCount == 1) kept = delta * glm::inverse(twistAbout(lockedAxis));
+  out.orientation = glm::normalize(current.orientation * kept);
   return out;
 }
 

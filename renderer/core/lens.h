@@ -55,9 +55,9 @@ struct Lens {
 
 // Applies a requested pose under the locks: locked translations keep the current coordinate;
 // locked rotations keep the current orientation's component about that local axis (the
-// requested orientation is decomposed as swing-twist relative to the current one per axis,
-// which for one locked axis removes exactly the rotation about it; with all three locked the
-// orientation is unchanged).
+// requested rotation relative to the current one is decomposed as swing-twist: one locked axis
+// removes exactly the twist about it; two locked keep only the twist about the free axis; with
+// all three locked the orientation is unchanged, bit for bit).
 Pose applyLocks(const Pose& current, const Pose& requested, const DofLocks& locks);
 
 }  // namespace lensroom

@@ -228,6 +228,59 @@ TEST(StressNumerics, QuaternionsAtToleranceEdgeAndHalfTurns) {
   EXPECT_NEAR(glm::length(swung.axis(2) - glm::dvec3(0, 0, -1)), 0.0, 1e-15);
 }
 
+TEST(StressNumerics, HoursOfSmallRotationsStayUnitAndOnTheClosedForm) {
+  // Three hours at 60 Hz of small tracker steps about one axis: the product must be the rotation by
+  // the summed angle, and unit length, because every step is renormalised (as applyLocks does).
+  const int steps = 3 * 3600 * 60;
+  const glm::dvec3 axis = glm::normalize(glm::dvec3(1.0, -2.0, 0.5));
+  std::mt19937_64 rng(11);
+  Pose p;
+  double total = 0.0;
+  DofLocks none;
+  for (int i = 0; i < steps; ++i) {
+    // Angles in (0, 1e-3] rad, drawn from the raw 64-bit engine (portable; no std distribution).
+    const double a = 1e-3 * static_cast<double>((rng() >> 11) + 1) / 9007199254740992.0;
+    total += a;
+    Pose req = p;
+    req.orientation = p.orientation * quaternionFromAxisAngle(axis, a);
+    p = applyLocks(p, req, none);
+  }
+  EXPECT_NEAR(glm::length(p.orientation), 1.0, 1e-15);
+  const glm::dquat expected = quaternionFromAxisAngle(axis, std::fmod(total, 4.0 * M_PI));
+  // 648000 products, each with a rounding of ~1e-16: a random walk of ~1e-13, bound 1e-10.
+  const double err = std::min(glm::length(p.orientation - expected), glm::length(p.orientation + expected));
+  EXPECT_LT(err, 1e-10) << "after " << total << " rad";
+  // A tracker's absolute pose can ask for any rotation at once: fully locked, the lens stays as it
+  // is; with x and y locked only the twist about the free local z remains.
+  Pose cur;
+  cur.orientation = quaternionFromAxisAngle({0.2, 1, 0}, 0.6);
+  Pose big;
+  big.orientation = cur.orientation * quaternionFromAxisAngle({1, 1, 0}, M_PI / 2) *
+                    quaternionFromAxisAngle({0, 0, 1}, 0.3);
+  DofLocks xyz;
+  xyz.rotation = {true, true, true};
+  EXPECT_EQ(applyLocks(cur, big, xyz).orientation, cur.orientation);
+  DofLocks xy;
+  xy.rotation = {true, true, false};
+  const glm::dquat d = glm::inverse(cur.orientation) * applyLocks(cur, big, xy).orientation;
+  EXPECT_NEAR(d.x, 0.0, 1e-15);  // no rotation about the locked axes is left
+  EXPECT_NEAR(d.y, 0.0, 1e-15);
+  EXPECT_GT(std::fabs(d.z), 1e-3);  // the free axis keeps its twist
+  // With every rotation locked the orientation must not move at all, however long the input runs.
+  DofLocks all;
+  all.rotation = {true, true, true};
+  Pose held;
+  held.orientation = quaternionFromAxisAngle({0, 1, 1}, 0.7);
+  const glm::dquat start = held.orientation;
+  for (int i = 0; i < 100000; ++i) {
+    Pose req = held;
+    req.orientation = held.orientation * quaternionFromAxisAngle({1, 0.3, -0.2}, 1e-3);
+    held = applyLocks(held, req, all);
+  }
+  // Fully locked means the current orientation is kept exactly: not even rounding accumulates.
+  EXPECT_EQ(held.orientation, start);
+}
+
 // Opacity correction 1 - (1 - a)^k for k = step / reference from 1/64 to 8, a from 1e-6 to 1: the
 // double form against long double -expm1(k log1p(-a)); composited over 1/k steps it must give back
 // a (one reference slab). The float form (what a GPU evaluates) stays within 8-bit precision.
