@@ -188,6 +188,16 @@ Plan makePlan(const FrameSnapshot& snap, const RenderSettings& settings) {
   return p;
 }
 
+// Crossings of one ray are computed in different frames (world, each dataset's voxels, each
+// solid's unit frame), so two that coincide exactly differ by a few ulps of the coordinates
+// involved. 1e-12 of that scale is ~4500 ulps, far above the rounding and far below any material
+// length (1e-7 mm at 1e5 mm from the origin).
+constexpr double kRoundingRelative = 1e-12;
+double roundingMm(const Ray& ray, double a, double b) {
+  const glm::dvec3 o = glm::abs(ray.origin);
+  return kRoundingRelative * (1.0 + std::max({o.x, o.y, o.z}) + std::fabs(a) + std::fabs(b));
+}
+
 struct Tracer {
   const Plan& p;
   std::int64_t samples = 0;
@@ -267,6 +277,9 @@ struct Tracer {
     if (rp.a.mode == Mode::Hidden || !(a < b)) return acc;
     const Interval box = rp.sampler.box(ray);
     const double ca = std::max(a, box.t0), cb = std::min(b, box.t1);
+    // A piece no longer than the rounding of its ends is a sliver between coincident faces (a
+    // lens on the volume box): no material, even for an opaque TF that any sample would saturate.
+    if (!(cb - ca > roundingMm(ray, ca, cb))) return acc;
     switch (rp.a.mode) {
       case Mode::Volume:
         march(rp, ray, ca, cb, outerA, acc, false, 0.0, 1.0);

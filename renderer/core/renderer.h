@@ -7,7 +7,9 @@
 //  * Regions along the ray: regions.h segmentRay() (exact intervals, precedence
 //    focus > sculpt > trace > context). The context segments are further limited to the context
 //    dataset's box (voxel extents [-0.5, dims - 0.5]) and the context clip solid; every region
-//    samples its own dataset only inside that dataset's box.
+//    samples its own dataset only inside that dataset's box. A piece [a, b] no longer than the
+//    rounding of its ends, 1e-12 (1 + max|origin_i| + |a| + |b|) mm, is a sliver between
+//    coincident faces and contributes nothing.
 //  * Step: `RenderSettings::step` is in voxels of the finest dataset of the scene
 //    (Scene::finestSpacingMm()); stepMm = step * finest spacing. Within each piece of ray where
 //    one assignment applies ([a, b] after all clipping), n = max(1, ceil((b - a) / stepMm)) samples
