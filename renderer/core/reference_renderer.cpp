@@ -263,11 +263,14 @@ struct Tracer {
     return glm::dvec3(rp.a.windowLevel.grey(v));
   }
 
-  // One opaque slice sample at the plane `depth` if the ray crosses it within [a, b) and the box.
-  void slice(const RegionPlan& rp, const Ray& ray, double a, double b, const Interval& box,
-             double depth, Rgba& acc) {
+  // One opaque slice sample at the plane `depth` if the ray crosses it within [a, b] (the piece
+  // already clipped to the box), closed up to rounding: a slice on the region's own face (depth 0
+  // or 1 of the lens, 0 or 1 of the context grid) is computed in another frame than the face and
+  // lands a few ulps either side of it; it belongs to the region.
+  void slice(const RegionPlan& rp, const Ray& ray, double a, double b, double depth, Rgba& acc) {
     const double t = rp.frame.planeT(ray, depth);
-    if (!(t >= a && t < b && t >= box.t0 && t <= box.t1)) return;
+    const double tol = roundingMm(ray, a, b);
+    if (!(t >= a - tol && t <= b + tol)) return;
     acc.under(sliceColour(rp, ray.at(t)), 1.0);
   }
 
@@ -285,7 +288,7 @@ struct Tracer {
         march(rp, ray, ca, cb, outerA, acc, false, 0.0, 1.0);
         break;
       case Mode::Slice:
-        slice(rp, ray, a, b, box, rp.a.sliceDepth, acc);
+        slice(rp, ray, ca, cb, rp.a.sliceDepth, acc);
         break;
       case Mode::Subvolume: {
         const double front = std::min(rp.a.subvolumeFront, rp.a.subvolumeBack);
@@ -301,7 +304,7 @@ struct Tracer {
         }
         const double s0 = std::max(ca, std::min(tf, tb)), s1 = std::min(cb, std::max(tf, tb));
         march(rp, ray, s0, s1, outerA, acc, rp.a.chromadepth, front, back);
-        if (!done(outerA, acc)) slice(rp, ray, a, b, box, back, acc);
+        if (!done(outerA, acc)) slice(rp, ray, ca, cb, back, acc);
         break;
       }
       case Mode::Hidden:

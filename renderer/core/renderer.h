@@ -27,6 +27,9 @@
 //    c' = c (ambient + diffuse sum_L |N.L|) + specular sum_L |N.H|^shininess (H = half vector of
 //    L and the direction to the eye, -ray direction), each light's colour multiplying its terms.
 //    Label maps (TransferFunction::Kind::Labels) are not shaded.
+//  * Slices: the plane's crossing t counts when it lies in the piece [a, b] (clipped to the box),
+//    closed and widened by the same rounding, so a slice on its region's own face (depth 0 or 1)
+//    is drawn on every pixel, not on the pixels where rounding happens to favour it.
 //  * Compositing: front to back, premultiplied: C += (1 - A) a c; A += (1 - A) a. Slice samples are
 //    opaque (a = 1). Trace pieces: context and trace each composited over the piece, then blended
 //    (premultiplied RGBA) with w (regions.h TraceBlend) and composited into the ray.
