@@ -87,7 +87,7 @@ TEST(Corrupt, GzipNiftiShared) {
 TEST(Corrupt, DicomInThreeTransferSyntaxes) {
   if (!fs::exists(kPydicom)) {
     if (test::inCi()) FAIL() << "python3-pydicom missing under CI";
-    GTEST_SKIP() << "python3-pydicom not installed";
+    LENSROOM_SKIP_OR_FAIL_IN_CI("python3-pydicom not installed");
   }
   for (const char* name : {"CT_small.dcm", "MR_small_RLE.dcm", "MR_small_jp2klossless.dcm"})
     torture(kPydicom / name, ".dcm", Flips::MayLoad);

@@ -56,7 +56,7 @@ fs::path writeSeries(const fs::path& dir, const std::vector<std::string>& positi
 }  // namespace
 
 TEST(DicomPydicom, CtSeriesOfFiveSlices) {
-  if (!havePydicom()) GTEST_SKIP() << "python3-pydicom not installed";
+  if (!havePydicom()) LENSROOM_SKIP_OR_FAIL_IN_CI("python3-pydicom not installed");
   const LoadedVolume lv = loadVolume(kPydicom / "dicomdirtests/98892001/CT5N");
   const Volume& v = lv.frames[0];
   EXPECT_EQ(lv.format, "dicom");
@@ -75,7 +75,7 @@ TEST(DicomPydicom, CtSeriesOfFiveSlices) {
 }
 
 TEST(DicomPydicom, SingleCtSliceInHounsfieldUnits) {
-  if (!havePydicom()) GTEST_SKIP();
+  if (!havePydicom()) LENSROOM_SKIP_OR_FAIL_IN_CI("python3-pydicom not installed");
   const Volume v = loadVolume(kPydicom / "CT_small.dcm").frames[0];
   EXPECT_EQ(v.dims, glm::ivec3(128, 128, 1));
   // pydicom: stored 128..2191, intercept -1024; PixelSpacing 0.661468; SliceThickness 5;
@@ -87,7 +87,7 @@ TEST(DicomPydicom, SingleCtSliceInHounsfieldUnits) {
 }
 
 TEST(DicomPydicom, EveryLosslessTransferSyntaxDecodesToTheSameVoxels) {
-  if (!havePydicom()) GTEST_SKIP();
+  if (!havePydicom()) LENSROOM_SKIP_OR_FAIL_IN_CI("python3-pydicom not installed");
   const Volume ref = loadVolume(kPydicom / "MR_small.dcm").frames[0];
   // pydicom on the uncompressed file: 64x64, min 127, max 2145, sum 2125338.
   EXPECT_EQ(ref.dims, glm::ivec3(64, 64, 1));
@@ -108,7 +108,7 @@ TEST(DicomPydicom, EveryLosslessTransferSyntaxDecodesToTheSameVoxels) {
 }
 
 TEST(DicomPydicom, LossyAndMultiFrameFiles) {
-  if (!havePydicom()) GTEST_SKIP();
+  if (!havePydicom()) LENSROOM_SKIP_OR_FAIL_IN_CI("python3-pydicom not installed");
   // 12-bit JPEG extended (lossy, 1.2.840.10008.1.2.4.51) decodes; pydicom: Rows 1024, Columns 256.
   EXPECT_EQ(loadVolume(kPydicom / "JPEG-lossy.dcm").frames[0].dims, glm::ivec3(256, 1024, 1));
   const fs::path gdcmExample = "/usr/share/doc/libgdcm3.0/examples/00191113.dcm";
@@ -122,7 +122,7 @@ TEST(DicomPydicom, LossyAndMultiFrameFiles) {
 }
 
 TEST(DicomPydicom, DicomdirListsSeriesAndChoosesByIndexOrUid) {
-  if (!havePydicom()) GTEST_SKIP();
+  if (!havePydicom()) LENSROOM_SKIP_OR_FAIL_IN_CI("python3-pydicom not installed");
   const fs::path dicomdir = kPydicom / "dicomdirtests/DICOMDIR";
   LoadOptions list;
   list.listSeriesOnly = true;

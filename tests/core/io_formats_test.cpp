@@ -122,7 +122,7 @@ TEST(Inv3, CraniumMatchesTheIndependentConversion) {
   const fs::path inv3 = "/usr/share/doc/invesalius-examples/examples/Cranium.inv3";
   if (!fs::exists(inv3)) {
     if (test::inCi()) FAIL() << "invesalius-examples missing under CI";
-    GTEST_SKIP() << "invesalius-examples not installed";
+    LENSROOM_SKIP_OR_FAIL_IN_CI("invesalius-examples not installed");
   }
   const LoadedVolume lv = loadVolume(inv3);
   const Volume& v = lv.frames[0];

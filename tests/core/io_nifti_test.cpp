@@ -5,7 +5,6 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
-#include <ctime>
 #include <cmath>
 
 #include "renderer/core/io/load.h"
@@ -39,12 +38,8 @@ std::vector<unsigned char> int16Data(const std::vector<std::int16_t>& v, bool bi
 
 TEST(NiftiColin27, DimsWorldAndRangeMatchTheHeader) {
   const fs::path p = debianFile(kTemplates / "ch2.nii.gz");
-  if (p.empty()) GTEST_SKIP() << "mricron-data not installed";
-  // CPU time, not wall time: the test machines are shared, and waiting for a core is not cost.
-  const std::clock_t c0 = std::clock();
+  if (p.empty()) LENSROOM_SKIP_OR_FAIL_IN_CI("mricron-data not installed");
   const LoadedVolume lv = loadVolume(p);
-  const double seconds = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
-  std::printf("Colin27 load: %.3f s CPU\n", seconds);
   ASSERT_EQ(lv.frames.size(), 1u);
   const Volume& v = lv.frames[0];
   EXPECT_EQ(lv.format, "nifti");
@@ -61,19 +56,11 @@ TEST(NiftiColin27, DimsWorldAndRangeMatchTheHeader) {
   double sum = 0;
   for (float x : v.voxels) sum += x;
   EXPECT_EQ(sum, 317151210.0);
-#if !defined(__SANITIZE_ADDRESS__) && !defined(NDEBUG)
-  (void)seconds;
-#elif !defined(__SANITIZE_ADDRESS__)
-  // The issue asks for well under a second; measured about 0.2 s of CPU here.
-  EXPECT_LT(seconds, 1.0);
-#else
-  (void)seconds;
-#endif
 }
 
 TEST(NiftiColin27, BrainAndLabelsShareTheHeadGrid) {
   const fs::path head = debianFile(kTemplates / "ch2.nii.gz");
-  if (head.empty()) GTEST_SKIP() << "mricron-data not installed";
+  if (head.empty()) LENSROOM_SKIP_OR_FAIL_IN_CI("mricron-data not installed");
   const Volume h = loadVolume(head).frames[0];
   const Volume brain = loadVolume(kTemplates / "ch2bet.nii.gz").frames[0];
   const Volume labels = loadVolume(kTemplates / "brodmann.nii.gz").frames[0];

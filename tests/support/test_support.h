@@ -22,6 +22,13 @@ bool inCi();
 
 }  // namespace lensroom::test
 
+// Skips with `msg`, or fails under CI=true, where every package and file a test needs is there.
+#define LENSROOM_SKIP_OR_FAIL_IN_CI(msg)                                   \
+  do {                                                                      \
+    if (::lensroom::test::inCi()) FAIL() << msg << " (required under CI)"; \
+    GTEST_SKIP() << msg;                                                    \
+  } while (0)
+
 // Skips (or fails under CI) when ../shared/data/<rel> is missing; sets `var` to its path.
 #define LENSROOM_SHARED_DATA_OR_SKIP(var, rel)                                                  \
   const std::filesystem::path var = ::lensroom::test::sharedData(rel);                          \
