@@ -83,8 +83,8 @@ void WsConnection::close() {
     std::lock_guard<std::mutex> lock(mutex_);
     if (!thread_.joinable()) return;
     stop_ = true;
+    lws_cancel_service(context_);  // under the lock: the service thread cannot have exited yet
   }
-  lws_cancel_service(context_);
   thread_.join();
   std::lock_guard<std::mutex> lock(mutex_);
   closed_ = true;
@@ -93,21 +93,19 @@ void WsConnection::close() {
 }
 
 bool WsConnection::sendText(const std::string& text) {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (closed_ || stop_) return false;
-    outbox_.push_back({false, std::vector<std::uint8_t>(text.begin(), text.end())});
-  }
+  // Under the lock: stop_ is still false, so the service thread has not destroyed the context.
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (closed_ || stop_) return false;
+  outbox_.push_back({false, std::vector<std::uint8_t>(text.begin(), text.end())});
   lws_cancel_service(context_);
   return true;
 }
 
 bool WsConnection::sendBinary(const std::vector<std::uint8_t>& data) {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (closed_ || stop_) return false;
-    outbox_.push_back({true, data});
-  }
+  // Under the lock: stop_ is still false, so the service thread has not destroyed the context.
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (closed_ || stop_) return false;
+  outbox_.push_back({true, data});
   lws_cancel_service(context_);
   return true;
 }

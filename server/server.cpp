@@ -135,7 +135,8 @@ void RenderServer::stop() {
 }
 
 void RenderServer::wakeService() {
-  if (lws_context* c = context_.load()) lws_cancel_service(c);
+  std::lock_guard<std::mutex> lock(contextMutex_);
+  if (context_ != nullptr) lws_cancel_service(context_);
 }
 
 // ---- service thread -----------------------------------------------------------------------
@@ -169,7 +170,10 @@ void RenderServer::serviceMain(std::promise<int>* started) {
   }
   lws_vhost* vh = lws_get_vhost_by_name(ctx, "default");
   const int port = vh ? lws_get_vhost_listen_port(vh) : -1;
-  context_ = ctx;
+  {
+    std::lock_guard<std::mutex> lock(contextMutex_);
+    context_ = ctx;
+  }
   auto* tick = new TickSul{};
   tick->server = this;
   tickSul_ = tick;
@@ -178,7 +182,10 @@ void RenderServer::serviceMain(std::promise<int>* started) {
   if (port > 0) {
     while (!stopService_.load()) lws_service(ctx, 0);
   }
-  context_ = nullptr;
+  {
+    std::lock_guard<std::mutex> lock(contextMutex_);
+    context_ = nullptr;
+  }
   lws_context_destroy(ctx);
   delete tick;
   tickSul_ = nullptr;
@@ -186,7 +193,11 @@ void RenderServer::serviceMain(std::promise<int>* started) {
 }
 
 void RenderServer::onTick() {
-  lws_context* ctx = context_.load();
+  lws_context* ctx = nullptr;
+  {
+    std::lock_guard<std::mutex> lock(contextMutex_);
+    ctx = context_;
+  }
   if (ctx == nullptr) return;
   try {
     const auto now = Clock::now();

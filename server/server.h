@@ -170,7 +170,10 @@ class RenderServer {
 
   std::atomic<int> port_{0};
   std::atomic<bool> stopService_{false};
-  std::atomic<lws_context*> context_{nullptr};  // written by the service thread before start() returns
+  // The lws context: created and destroyed by the service thread. Other threads use it only for
+  // lws_cancel_service(), under contextMutex_, so it cannot be destroyed under them.
+  std::mutex contextMutex_;
+  lws_context* context_ = nullptr;  // guarded by contextMutex_
   std::thread serviceThread_, renderThread_;
   bool started_ = false;
 
