@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "protocol/json_reader.h"
@@ -20,6 +21,36 @@ DatasetLoader defaultDatasetLoader() {
 
 namespace {
 
+// Bounds on every number a scene holds, so that NaN, infinities and absurd magnitudes are refused
+// with the field's JSON pointer instead of reaching a renderer (docs/scene-format.md).
+// Coordinates: 10 km, the largest lens size; double keeps ~2e-9 mm there.
+constexpr double kMaxCoordinateMm = 1e7;
+// Data values (TF points, window/level): samples are floats, a point beyond can never be reached.
+constexpr double kMaxDataValue = std::numeric_limits<float>::max();
+// Times: 2^53 us (285 years) is exact as a double, and the difference of two never overflows.
+constexpr std::int64_t kMaxTimeUs = std::int64_t{1} << 53;
+
+glm::dvec3 coordinates(const JsonReader& r) { return r.vec3(-kMaxCoordinateMm, kMaxCoordinateMm); }
+std::int64_t timeUs(const JsonReader& r) { return r.integer(-kMaxTimeUs, kMaxTimeUs); }
+double dataValue(const JsonReader& r) { return r.number(-kMaxDataValue, kMaxDataValue); }
+
+// A registration: 4 rows of 4 bounded numbers, affine (last row 0 0 0 1: the renderers apply it to
+// points with w = 1 and never divide).
+glm::dmat4 registrationMatrix(const JsonReader& r) {
+  auto rows = r.array(4, 4);
+  glm::dmat4 m(1.0);
+  for (int i = 0; i < 4; ++i) {
+    auto cols = rows[static_cast<std::size_t>(i)].array(4, 4);
+    for (int j = 0; j < 4; ++j) {
+      m[j][i] = cols[static_cast<std::size_t>(j)].number(-kMaxCoordinateMm, kMaxCoordinateMm);
+    }
+  }
+  if (m[0][3] != 0.0 || m[1][3] != 0.0 || m[2][3] != 0.0 || m[3][3] != 1.0) {
+    rows[3].fail("registration must be affine (last row 0, 0, 0, 1)");
+  }
+  return m;
+}
+
 const std::vector<std::string>& shapeNames() {
   static const std::vector<std::string> n = {"box", "cylinder", "sphere"};
   return n;
@@ -37,7 +68,7 @@ std::array<bool, 3> bool3(const JsonReader& r) {
 // Every parser merges onto an existing value: members that are present override, absent ones
 // keep what was there (defaults, or what a preset set).
 void parsePose(const JsonReader& r, Pose& p) {
-  if (auto v = r.find("position")) p.position = v->vec3();
+  if (auto v = r.find("position")) p.position = coordinates(*v);
   if (auto v = r.find("orientation")) p.orientation = v->quaternion(kQuaternionTolerance);
 }
 
@@ -70,9 +101,9 @@ void parseCamera(const JsonReader& r, Camera& c) {
                        ? Projection::Perspective
                        : Projection::Orthographic;
   }
-  if (auto v = r.find("eye")) c.eye = v->vec3();
-  if (auto v = r.find("target")) c.target = v->vec3();
-  if (auto v = r.find("up")) c.up = v->vec3();
+  if (auto v = r.find("eye")) c.eye = coordinates(*v);
+  if (auto v = r.find("target")) c.target = coordinates(*v);
+  if (auto v = r.find("up")) c.up = coordinates(*v);
   if (auto v = r.find("fov_y_deg")) c.fovYDegrees = v->number(0.1, 179.0);
   if (auto v = r.find("ortho_height_mm")) c.orthoHeightMm = v->number(1e-6, 1e7);
   if (glm::length(c.target - c.eye) < 1e-9) r.fail("camera eye and target coincide");
@@ -110,8 +141,8 @@ void parseAssignment(const JsonReader& r, Assignment& a, const Scene& scene) {
   if (auto v = r.find("slice_uses_tf")) a.sliceUsesTf = v->boolean();
   if (auto v = r.find("window_level")) {
     auto s = v->array(2, 2);
-    a.windowLevel.window = s[0].number(1e-12);
-    a.windowLevel.level = s[1].number();
+    a.windowLevel.window = s[0].number(1e-12, kMaxDataValue);
+    a.windowLevel.level = dataValue(s[1]);
   }
   if (a.mode != Mode::Hidden) {
     if (scene.findDataset(a.dataset) == nullptr) {
@@ -141,7 +172,7 @@ void parseRegions(const JsonReader& r, RegionSet& set, const Scene& scene) {
     v->allowOnly({"w_user", "distance_weight", "distance_falloff_mm"});
     if (auto w = v->find("w_user")) set.traceBlend.wUser = w->number(0.0, 1.0);
     if (auto w = v->find("distance_weight")) set.traceBlend.distanceWeight = w->boolean();
-    if (auto w = v->find("distance_falloff_mm")) set.traceBlend.distanceFalloffMm = w->number(1e-6);
+    if (auto w = v->find("distance_falloff_mm")) set.traceBlend.distanceFalloffMm = w->number(1e-6, kMaxCoordinateMm);
   }
 }
 
@@ -154,7 +185,7 @@ void parseHistory(const JsonReader& r, User& u) {
       u.sliceHistory.entries.clear();
       for (const auto& e : v->array()) {
         auto p = e.array(2, 2);
-        const TimeUs t = p[0].integer();
+        const TimeUs t = timeUs(p[0]);
         if (!u.sliceHistory.entries.empty() && t < u.sliceHistory.entries.back().t) {
           p[0].fail("slice history times must not decrease");
         }
@@ -168,18 +199,18 @@ void parseHistory(const JsonReader& r, User& u) {
     if (auto v = l->find("span_s")) h.spanUs = secondsToUs(v->number(0.0, 86400.0));
     if (auto v = l->find("rate_hz")) h.rateHz = v->number(1e-3, 1000.0);
     if (auto v = l->find("paused")) h.paused = v->boolean();
-    if (auto v = l->find("paused_at_us")) h.pausedAt = v->integer();
+    if (auto v = l->find("paused_at_us")) h.pausedAt = timeUs(*v);
     if (auto v = l->find("enabled")) h.enabled = v->boolean();
     if (auto v = l->find("entries")) {
       h.entries.clear();
       for (const auto& e : v->array()) {
         e.allowOnly({"t_us", "position", "orientation"});
         PoseEntry pe;
-        pe.t = e.at("t_us").integer();
+        pe.t = timeUs(e.at("t_us"));
         if (!h.entries.empty() && pe.t < h.entries.back().t) {
           e.at("t_us").fail("lens history times must not decrease");
         }
-        pe.pose.position = e.at("position").vec3();
+        pe.pose.position = coordinates(e.at("position"));
         // Without an orientation the entry keeps the lens's (after any preset).
         pe.pose.orientation = e.find("orientation")
                                   ? e.at("orientation").quaternion(kQuaternionTolerance)
@@ -254,8 +285,8 @@ TransferFunction parseTransferFunction(const JsonReader& r, const Scene& scene) 
     double lo = 0.0, hi = 1.0;
     if (auto range = r.find("range")) {
       auto a = range->array(2, 2);
-      lo = a[0].number();
-      hi = a[1].number();
+      lo = dataValue(a[0]);
+      hi = dataValue(a[1]);
     } else if (auto d = r.find("dataset")) {
       const Dataset* ds = scene.findDataset(d->string());
       if (ds == nullptr) d->fail("unknown dataset \"" + d->string() + "\"");
@@ -279,13 +310,13 @@ TransferFunction parseTransferFunction(const JsonReader& r, const Scene& scene) 
   }
   for (const auto& e : r.at("colour").array(1)) {
     auto a = e.array(4, 4);
-    const double v = a[0].number();
+    const double v = dataValue(a[0]);
     if (!tf.colour.empty() && v < tf.colour.back().value) a[0].fail("values must not decrease");
     tf.colour.push_back({v, {a[1].number(0, 1), a[2].number(0, 1), a[3].number(0, 1)}});
   }
   for (const auto& e : r.at("opacity").array(1)) {
     auto a = e.array(2, 2);
-    const double v = a[0].number();
+    const double v = dataValue(a[0]);
     if (!tf.opacity.empty() && v < tf.opacity.back().value) a[0].fail("values must not decrease");
     tf.opacity.push_back({v, a[1].number(0, 1)});
   }
@@ -300,13 +331,13 @@ Dataset parseDataset(const JsonReader& r, const std::filesystem::path& baseDir,
   d.id = r.at("id").string();
   if (d.id.empty()) r.at("id").fail("dataset id must not be empty");
   if (auto v = r.find("registration")) {
-    d.registration = v->mat4RowMajor();
+    d.registration = registrationMatrix(*v);
     if (std::fabs(glm::determinant(d.registration)) < 1e-12) v->fail("registration is singular");
   }
   if (auto v = r.find("frame")) d.frame = static_cast<int>(v->integer(0, 1 << 20));
   if (auto v = r.find("all_frames")) d.allFrames = v->boolean();
   if (auto v = r.find("frame_rate_hz")) d.frameRateHz = v->number(1e-6, 1e4);
-  if (auto v = r.find("start_us")) d.startUs = v->integer();
+  if (auto v = r.find("start_us")) d.startUs = timeUs(*v);
   if (auto v = r.find("loop")) d.loop = v->boolean();
   const bool hasPath = r.has("path"), hasPhantom = r.has("phantom");
   if (hasPath == hasPhantom) r.fail("a dataset needs exactly one of \"path\" and \"phantom\"");
@@ -349,7 +380,7 @@ void parseLighting(const JsonReader& r, Lighting& l) {
       e.allowOnly({"direction_view", "colour"});
       Light light;
       if (auto d = e.find("direction_view")) {
-        light.directionView = d->vec3();
+        light.directionView = coordinates(*d);
         if (glm::length(light.directionView) < 1e-12) d->fail("light direction must not be zero");
       }
       if (auto c = e.find("colour")) light.colour = c->vec3(0, 100);
@@ -450,7 +481,7 @@ Scene sceneFromJson(const json& doc, const std::filesystem::path& baseDir, const
     }
     if (auto v = root.find("time")) {
       v->allowOnly({"now_us"});
-      if (auto n = v->find("now_us")) scene.nowUs = n->integer();
+      if (auto n = v->find("now_us")) scene.nowUs = timeUs(*n);
     }
     if (auto v = root.find("lighting")) parseLighting(*v, scene.lighting);
     if (auto v = root.find("background")) scene.background = v->vec3(0.0, 1.0);
