@@ -17,7 +17,9 @@ using namespace lensroom::test;
 
 namespace {
 
-FrameSnapshot snap(const Scene& s) { return makeSnapshot(s, "main"); }
+FrameSnapshot snap(const Scene& s) {
+  return makeSnapshot(s, "main");
+}
 
 // A box of constant density 1 with the given voxel grid and worldFromVoxel, seen along the
 // camera's forward direction by one orthographic pixel; context only, TF alpha per reference mm.
@@ -55,16 +57,18 @@ Camera orthoAlong(glm::dvec3 dir, glm::dvec3 centre, double height) {
 
 }  // namespace
 
-// Spacing 0.01 mm to 10 mm, anisotropic 0.3 x 0.3 x 5, the flat and the needle grids: a constant box
-// crossed along each axis integrates to exactly 1 - (1 - a)^(L / ref), L = dims * spacing, with
+// Spacing 0.01 mm to 10 mm, anisotropic 0.3 x 0.3 x 5, the flat and the needle grids: a constant
+// box crossed along each axis integrates to exactly 1 - (1 - a)^(L / ref), L = dims * spacing, with
 // ceil(L / stepMm) samples (stepMm = step * finest spacing).
 TEST(StressNumerics, ConstantBoxIsBeerLambertAcrossSpacingsAndShapes) {
   struct Grid {
     glm::ivec3 dims;
     glm::dvec3 spacing;
   };
-  const Grid grids[] = {{{8, 8, 8}, glm::dvec3(0.01)},   {{8, 8, 8}, glm::dvec3(10.0)},
-                        {{8, 8, 8}, {0.3, 0.3, 5.0}},     {{512, 512, 2}, glm::dvec3(1.0)},
+  const Grid grids[] = {{{8, 8, 8}, glm::dvec3(0.01)},
+                        {{8, 8, 8}, glm::dvec3(10.0)},
+                        {{8, 8, 8}, {0.3, 0.3, 5.0}},
+                        {{512, 512, 2}, glm::dvec3(1.0)},
                         {{4, 4, 2000}, glm::dvec3(1.0)}};
   const double alpha = 0.002;
   for (const Grid& g : grids) {
@@ -102,7 +106,8 @@ TEST(StressNumerics, PixelsInvariantUnderSimilarityOfTheWholeScene) {
   u.regions[Region::Context] = assignment("s", "ctx", Mode::Volume);
   u.regions[Region::Focus] = assignment("s", "foc", Mode::Volume);
   u.lens.enabled = true;
-  u.lens.solid = {SolidShape::Cylinder, {{1.0, -1.0, 0.5}, quaternionFromAxisAngle({1, 2, 3}, 0.4)}, {7, 6, 9}};
+  u.lens.solid = {
+      SolidShape::Cylinder, {{1.0, -1.0, 0.5}, quaternionFromAxisAngle({1, 2, 3}, 0.4)}, {7, 6, 9}};
   const stress::RayImage ref = stress::traceAll(snap(base), exactSettings(0.5), n, n);
 
   struct Similarity {
@@ -171,7 +176,8 @@ TEST(StressNumerics, SlabTestOnFacesEdgesCornersAndSubnormalDirections) {
   // come from one division each, so a few ulps.
   EXPECT_NEAR(d.t0, 32.5 * std::sqrt(3.0), 1e-12);
   EXPECT_NEAR(d.length(), 15.0 * std::sqrt(3.0), 1e-12);
-  // Lens solids: a sphere of 1e-6 mm hit through its centre, a tangent ray, a cylinder along its axis.
+  // Lens solids: a sphere of 1e-6 mm hit through its centre, a tangent ray, a cylinder along its
+  // axis.
   Solid tiny{SolidShape::Sphere, {}, glm::dvec3(1e-6)};
   const Interval ti = intersectSolid(tiny, Ray{{0, -100, 0}, {0, 1, 0}});
   // The chord is the diameter; both ends are t ~ 100, one ulp of which is 1.4e-14.
@@ -208,7 +214,8 @@ TEST(StressNumerics, QuaternionsAtToleranceEdgeAndHalfTurns) {
   for (const glm::dvec3& d : dirs) {
     for (const glm::dvec3& up : dirs) {
       const glm::dquat q = quaternionLookAlong(d, up);
-      ASSERT_TRUE(std::isfinite(q.w) && std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.z));
+      ASSERT_TRUE(std::isfinite(q.w) && std::isfinite(q.x) && std::isfinite(q.y) &&
+                  std::isfinite(q.z));
       EXPECT_NEAR(glm::length(q), 1.0, 1e-15);
       // Exact rotation matrices (entries 0, +-1) give the axis to within a few ulps.
       EXPECT_NEAR(glm::length(q * glm::dvec3(0, 0, 1) - d), 0.0, 1e-15);
@@ -222,7 +229,8 @@ TEST(StressNumerics, QuaternionsAtToleranceEdgeAndHalfTurns) {
   lockZ.rotation[2] = true;
   Pose req;
   req.orientation = quaternionFromAxisAngle({0, 0, 1}, M_PI);
-  EXPECT_NEAR(glm::length(applyLocks(start, req, lockZ).orientation - start.orientation), 0.0, 1e-15);
+  EXPECT_NEAR(glm::length(applyLocks(start, req, lockZ).orientation - start.orientation), 0.0,
+              1e-15);
   req.orientation = quaternionFromAxisAngle({1, 0, 0}, M_PI);
   const Pose swung = applyLocks(start, req, lockZ);
   EXPECT_NEAR(glm::length(swung.axis(2) - glm::dvec3(0, 0, -1)), 0.0, 1e-15);
@@ -248,7 +256,8 @@ TEST(StressNumerics, HoursOfSmallRotationsStayUnitAndOnTheClosedForm) {
   EXPECT_NEAR(glm::length(p.orientation), 1.0, 1e-15);
   const glm::dquat expected = quaternionFromAxisAngle(axis, std::fmod(total, 4.0 * M_PI));
   // 648000 products, each with a rounding of ~1e-16: a random walk of ~1e-13, bound 1e-10.
-  const double err = std::min(glm::length(p.orientation - expected), glm::length(p.orientation + expected));
+  const double err =
+      std::min(glm::length(p.orientation - expected), glm::length(p.orientation + expected));
   EXPECT_LT(err, 1e-10) << "after " << total << " rad";
   // A tracker's absolute pose can ask for any rotation at once: fully locked, the lens stays as it
   // is; with x and y locked only the twist about the free local z remains.
@@ -290,9 +299,13 @@ TEST(StressNumerics, OpacityCorrectionStepsFrom1_64To8InFloatAndDouble) {
     const double k = std::ldexp(1.0, e);  // 1/64 .. 8
     for (double a : alphas) {
       const double d = 1.0 - std::pow(1.0 - a, k);
-      const long double exact = a == 1.0 ? 1.0L : -std::expm1(static_cast<long double>(k) * std::log1p(-static_cast<long double>(a)));
+      const long double exact =
+          a == 1.0
+              ? 1.0L
+              : -std::expm1(static_cast<long double>(k) * std::log1p(-static_cast<long double>(a)));
       // The double form loses relative precision only through 1 - a (~1e-16 absolute).
-      EXPECT_NEAR(d, static_cast<double>(exact), 1e-15 * std::max(1.0, k)) << "a " << a << " k " << k;
+      EXPECT_NEAR(d, static_cast<double>(exact), 1e-15 * std::max(1.0, k))
+          << "a " << a << " k " << k;
       const float af = static_cast<float>(a);
       const float f = 1.0f - std::pow(1.0f - af, static_cast<float>(k));
       ASSERT_TRUE(std::isfinite(f) && f >= 0.0f && f <= 1.0f) << a << " " << k;

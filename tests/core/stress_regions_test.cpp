@@ -13,7 +13,9 @@ using namespace lensroom::test;
 
 namespace {
 
-FrameSnapshot snap(const Scene& s) { return makeSnapshot(s, "main"); }
+FrameSnapshot snap(const Scene& s) {
+  return makeSnapshot(s, "main");
+}
 
 }  // namespace
 
@@ -37,14 +39,15 @@ TEST(StressRegions, SlicesOnRegionFacesShowOnEveryPixel) {
         ++inLens;
         // The context slice at the front face is met first, before the lens: opaque.
         EXPECT_EQ(res.alpha, 1.0) << "pixel " << x << "," << y << " (context slice, front face)";
-      } else if (px < boxHalf - 0.1 && py < boxHalf - 0.1 && (px > lensHalf + 0.1 || py > lensHalf + 0.1)) {
+      } else if (px < boxHalf - 0.1 && py < boxHalf - 0.1 &&
+                 (px > lensHalf + 0.1 || py > lensHalf + 0.1)) {
         ++inBox;
         EXPECT_EQ(res.alpha, 1.0) << "pixel " << x << "," << y << " (context slice, front face)";
       }
     }
   }
   EXPECT_GT(inLens, 300);  // (8.8 / 24 * 48)^2 ~ 310 pixels
-  EXPECT_GT(inBox, 500);  // (14.8^2 - 9^2) / 0.5^2 ~ 550 pixels
+  EXPECT_GT(inBox, 500);   // (14.8^2 - 9^2) / 0.5^2 ~ 550 pixels
 
   // The focus's back slice alone (context hidden): every ray through the lens's cross-section ends
   // on the slice at the back face.
@@ -58,7 +61,8 @@ TEST(StressRegions, SlicesOnRegionFacesShowOnEveryPixel) {
       if (!(std::fabs(r.origin.x) < 4.4 && std::fabs(r.origin.y) < 4.4)) continue;
       ++onSlice;
       const RayResult res = traceReferencePixel(snap(f), rs, n, n, x, y);
-      EXPECT_EQ(res.alpha, 1.0) << "pixel " << x << "," << y << " (focus back slice, lens back face)";
+      EXPECT_EQ(res.alpha, 1.0) << "pixel " << x << "," << y
+                                << " (focus back slice, lens back face)";
     }
   }
   EXPECT_GT(onSlice, 300);

@@ -17,9 +17,13 @@ using namespace lensroom;
 
 namespace {
 
-std::filesystem::path volumeDir() { return test::artifactDir("stress-volumes"); }
+std::filesystem::path volumeDir() {
+  return test::artifactDir("stress-volumes");
+}
 
-Scene loadCase(const std::string& name) { return stress::loadCase(name, volumeDir()); }
+Scene loadCase(const std::string& name) {
+  return stress::loadCase(name, volumeDir());
+}
 
 RenderSettings settingsAt(double step) {
   RenderSettings r;
@@ -31,7 +35,9 @@ RenderSettings settingsAt(double step) {
 
 Image toImage(const stress::RayImage& r, glm::dvec3 bg) {
   Image img(r.width, r.height);
-  auto to8 = [](double v) { return static_cast<std::uint8_t>(std::lround(std::clamp(v, 0.0, 1.0) * 255.0)); };
+  auto to8 = [](double v) {
+    return static_cast<std::uint8_t>(std::lround(std::clamp(v, 0.0, 1.0) * 255.0));
+  };
   for (int y = 0; y < r.height; ++y) {
     for (int x = 0; x < r.width; ++x) {
       const glm::dvec3 c = r.at(x, y).rgb + (1.0 - r.at(x, y).alpha) * bg;
@@ -53,14 +59,15 @@ void writeEvidence(const std::string& name, const Image& actual, const Image& re
 
 class StressScene : public ::testing::TestWithParam<std::string> {};
 
-// No NaN, infinity or out-of-range value in any pixel, at the case's own viewport and a normal step,
-// with early termination as the server runs it.
+// No NaN, infinity or out-of-range value in any pixel, at the case's own viewport and a normal
+// step, with early termination as the server runs it.
 TEST_P(StressScene, EveryPixelIsFiniteAndInRange) {
   const Scene s = loadCase(GetParam());
   const FrameSnapshot snap = makeSnapshot(s, "main");
   RenderSettings rs = settingsAt(0.5);
   rs.earlyTermination = 0.999;
-  const stress::RayImage img = stress::traceAll(snap, rs, snap.viewport.width, snap.viewport.height);
+  const stress::RayImage img =
+      stress::traceAll(snap, rs, snap.viewport.width, snap.viewport.height);
   EXPECT_EQ(stress::badPixels(img), 0) << GetParam();
   // render() must agree with the rays it is made of (same plan, threads, tiles).
   const RenderResult r = ReferenceRenderer().render(snap, rs);
@@ -91,7 +98,8 @@ TEST_P(StressScene, ReferenceConvergesAsStepShrinks) {
   // an integrable log singularity of the extinction, and converges slowly (ratio ~0.85). A ratio of
   // 0.9 still rejects any case that stalls or diverges.
   bool ok = true;
-  for (std::size_t i = 1; i < err.size(); ++i) ok = ok && (err[i] <= 0.9 * err[i - 1] || err[i] <= floor8);
+  for (std::size_t i = 1; i < err.size(); ++i)
+    ok = ok && (err[i] <= 0.9 * err[i - 1] || err[i] <= floor8);
   EXPECT_TRUE(ok) << GetParam() << ": RMSE vs step 1/64 (8-bit units):" << table;
   if (!ok) {
     writeEvidence("stress-convergence-" + GetParam(), toImage(last, s.background),
@@ -105,7 +113,8 @@ TEST_P(StressScene, ReferenceConvergesAsStepShrinks) {
 // with classifyPoint (not with segmentRay, which is what is under test).
 enum class Presence { Absent, Present, Unsure };
 
-Presence expectedPresence(const Scene& s, const FrameSnapshot& snap, Region region, const Ray& ray) {
+Presence expectedPresence(const Scene& s, const FrameSnapshot& snap, Region region,
+                          const Ray& ray) {
   const User& u = *s.findUser(snap.userId);
   const RegionGeometry g = regionGeometryAt(s, u, snap.timeUs);
   const RegionSet regs = resolvedRegionsAt(u, snap.timeUs);
@@ -128,8 +137,10 @@ Presence expectedPresence(const Scene& s, const FrameSnapshot& snap, Region regi
   for (std::size_t i = 0; i + 1 < ts.size(); ++i) {
     const glm::dvec3 m = ray.at(0.5 * (ts[i] + ts[i + 1]));
     const glm::dvec3 v = transformPoint(voxelFromWorld, m);
-    const bool inBox = glm::all(glm::greaterThanEqual(v, glm::dvec3(-0.5))) && glm::all(glm::lessThanEqual(v, hi));
-    const bool inClip = region != Region::Context || !regs.contextClip || containsPoint(*regs.contextClip, m);
+    const bool inBox =
+        glm::all(glm::greaterThanEqual(v, glm::dvec3(-0.5))) && glm::all(glm::lessThanEqual(v, hi));
+    const bool inClip =
+        region != Region::Context || !regs.contextClip || containsPoint(*regs.contextClip, m);
     if (inBox && inClip && classifyPoint(g, m) == region) measure += ts[i + 1] - ts[i];
   }
   // Crossings computed in different frames of the same ray differ by rounding: a few ulps of the
@@ -190,8 +201,10 @@ TEST_P(StressScene, RegionMasksEqualTheExactGeometry) {
     EXPECT_EQ(holes, 0) << GetParam() << " region " << regionName(region);
     EXPECT_EQ(speckles, 0) << GetParam() << " region " << regionName(region);
     if (holes + speckles > 0) {
-      writeEvidence(fmt::format("stress-mask-{}-{}", GetParam(), regionName(region)), actual, expected,
-                    fmt::format("{{\"holes\": {}, \"speckles\": {}, \"present\": {}}}", holes, speckles, present));
+      writeEvidence(fmt::format("stress-mask-{}-{}", GetParam(), regionName(region)), actual,
+                    expected,
+                    fmt::format("{{\"holes\": {}, \"speckles\": {}, \"present\": {}}}", holes,
+                                speckles, present));
     }
   }
   EXPECT_GT(checked, 0) << "a case with no visible region checks nothing";
@@ -205,6 +218,7 @@ std::string caseTestName(const ::testing::TestParamInfo<std::string>& info) {
   return n;
 }
 
-INSTANTIATE_TEST_SUITE_P(Cases, StressScene, ::testing::ValuesIn(stress::caseNames()), caseTestName);
+INSTANTIATE_TEST_SUITE_P(Cases, StressScene, ::testing::ValuesIn(stress::caseNames()),
+                         caseTestName);
 
 }  // namespace

@@ -26,7 +26,8 @@ const char* const kMessages[] = {
     R"({"type":"viewport","seq":9,"width":64,"height":48})",
 };
 
-void collectNumbers(const json& j, const json::json_pointer& at, std::vector<json::json_pointer>& out) {
+void collectNumbers(const json& j, const json::json_pointer& at,
+                    std::vector<json::json_pointer>& out) {
   if (j.is_number()) {
     out.push_back(at);
   } else if (j.is_object()) {
@@ -39,8 +40,11 @@ void collectNumbers(const json& j, const json::json_pointer& at, std::vector<jso
 }  // namespace
 
 TEST(StressMessages, EveryNumericFieldRefusesNanInfinityAndHuge) {
-  const double bad[] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(),
-                        -std::numeric_limits<double>::infinity(), 1e300, -1e300,
+  const double bad[] = {std::numeric_limits<double>::quiet_NaN(),
+                        std::numeric_limits<double>::infinity(),
+                        -std::numeric_limits<double>::infinity(),
+                        1e300,
+                        -1e300,
                         std::numeric_limits<double>::max()};
   int fieldsSeen = 0;
   for (const char* text : kMessages) {
@@ -59,7 +63,8 @@ TEST(StressMessages, EveryNumericFieldRefusesNanInfinityAndHuge) {
         EXPECT_TRUE(r.error.code == ErrorCode::BadField || r.error.code == ErrorCode::BadQuaternion)
             << leaf << " = " << v << ": " << errorCodeName(r.error.code);
         // The field itself, or the vector / quaternion holding it (its check is on the whole).
-        EXPECT_TRUE(r.error.field == leaf || (doc[f.parent_pointer()].is_array() && r.error.field == parent))
+        EXPECT_TRUE(r.error.field == leaf ||
+                    (doc[f.parent_pointer()].is_array() && r.error.field == parent))
             << leaf << " = " << v << ": field \"" << r.error.field << "\", " << r.error.message;
         EXPECT_FALSE(r.error.message.empty());
       }
