@@ -11,6 +11,8 @@ bool SessionClock::set(TimeUs t) {
 }
 
 void SliceHistory::record(TimeUs now, double depth) {
+  // Times never decrease: a clock that jumped back records at the newest entry's time.
+  if (!entries.empty()) now = std::max(now, entries.back().t);
   entries.push_back({now, depth});
   expire(now);
 }

@@ -26,8 +26,9 @@ class SessionClock {
 };
 
 // Slice history: FIFO of (time, depth fraction) over `spanUs`. record() appends the user's new
-// depth; expire(now) drops entries older than now - spanUs but always keeps the newest, so when
-// scrolling stops the sub-volume shrinks to the current slice by itself.
+// depth (at the newest entry's time if `now` is earlier: times never decrease); expire(now) drops
+// entries older than now - spanUs but always keeps the newest, so when scrolling stops the
+// sub-volume shrinks to the current slice by itself.
 struct SliceEntry {
   TimeUs t = 0;
   double depth = 0.5;
