@@ -67,3 +67,28 @@ TEST(StressRegions, SlicesOnRegionFacesShowOnEveryPixel) {
   }
   EXPECT_GT(onSlice, 300);
 }
+
+// 10^4 saved sculpt poses (DESIGN.md section 4): overlapping boxes 2 mm wide whose centres step by
+// 0.001 mm along x. Exact integer counts give one sculpt segment from the first entry to the last
+// exit; a ray between two boxes' faces that coincide in a plane stays in the union.
+TEST(StressRegions, TenThousandSculptPosesUniteExactly) {
+  RegionGeometry g;
+  for (int i = 0; i < 10000; ++i) {
+    Solid s{SolidShape::Box, {}, glm::dvec3(2.0)};
+    s.pose.position = {-5.0 + 0.001 * i, 0.0, 0.0};
+    g.sculpt.push_back(s);
+  }
+  const Ray along{{-100.0, 0.0, 0.0}, {1.0, 0.0, 0.0}};
+  const auto segs = segmentRay(g, along, 0.0, kInf);
+  ASSERT_EQ(segs.size(), 3u);  // context, sculpt, context
+  EXPECT_EQ(segs[1].region, Region::Sculpt);
+  // Entry at x = -6, exit at x = -5 + 9.999 + 1 = 5.999: t = 94 and 105.999, a few ulps each.
+  EXPECT_NEAR(segs[1].t0, 94.0, 1e-12);
+  EXPECT_NEAR(segs[1].t1, 105.999, 1e-12);
+  // Across the boxes through their shared top face plane z = 1 (closed solids: inside).
+  const Ray face{{0.0, -100.0, 1.0}, {0.0, 1.0, 0.0}};
+  const auto fs = segmentRay(g, face, 0.0, kInf);
+  ASSERT_EQ(fs.size(), 3u);
+  EXPECT_EQ(fs[1].region, Region::Sculpt);
+  EXPECT_NEAR(fs[1].t1 - fs[1].t0, 2.0, 1e-12);
+}
