@@ -1,7 +1,8 @@
 // lensroom bench raycast [SCENE.json] [--size N] [--frames N]: the GL raycaster's time per frame
 // (median of repeated frames, after one warm-up frame that uploads and compiles) next to its PSNR
-// against the CPU reference at a fine step (0.125 voxels), per step and per skipping switch, for
-// the compute and the fragment path.
+// against the CPU reference at a fine step (0.125 voxels), per step, per skipping switch and per
+// shading source (central differences or the precomputed gradient texel), for the compute and the
+// fragment path.
 #include <fmt/core.h>
 
 #include <algorithm>
@@ -42,21 +43,26 @@ int main(int argc, char** argv) {
     auto glr = gl::GlRaycaster::createWithContext();
     fmt::print("scene {} at {}x{} on {}; PSNR against the CPU reference at step 0.125\n", scenePath,
                size, size, glr->glRenderer());
-    fmt::print("{:<9} {:>5} {:>6} {:>6} {:>6} {:>10} {:>8} {:>12}\n", "path", "step", "bricks",
-               "segs", "early", "ms/frame", "PSNR", "samples");
+    fmt::print("{:<9} {:>8} {:>5} {:>6} {:>6} {:>6} {:>10} {:>8} {:>12}\n", "path", "shading", "step",
+               "bricks", "segs", "early", "ms/frame", "PSNR", "samples");
     struct Row {
       bool compute;
       double step;
       bool bricks, segments, early;
+      gl::ShadingTexel shading = gl::GlOptions{}.shading;
     };
     std::vector<Row> rows;
     for (bool compute : {true, false}) rows.push_back({compute, 0.5, true, true, true});
+    for (gl::ShadingTexel t : {gl::ShadingTexel::Central, gl::ShadingTexel::Texel8, gl::ShadingTexel::Texel16}) {
+      rows.push_back({false, 0.5, true, true, true, t});
+    }
     for (double step : {0.25, 1.0, 2.0}) rows.push_back({false, step, true, true, true});
     rows.push_back({false, 0.5, false, true, true});
     rows.push_back({false, 0.5, true, false, true});
     rows.push_back({false, 0.5, true, true, false});
     rows.push_back({false, 0.5, false, false, false});
     for (const Row& r : rows) {
+      glr->options().shading = r.shading;
       glr->options().compute = r.compute;
       glr->options().brickSkipping = r.bricks;
       glr->options().segmentSkipping = r.segments;
@@ -71,8 +77,8 @@ int main(int argc, char** argv) {
       }
       std::sort(ms.begin(), ms.end());
       const ImageMetrics m = compareImages(last.image, truth);
-      fmt::print("{:<9} {:>5} {:>6} {:>6} {:>6} {:>10.1f} {:>8.1f} {:>12}\n",
-                 r.compute ? "compute" : "fragment", r.step, r.bricks ? "on" : "off",
+      fmt::print("{:<9} {:>8} {:>5} {:>6} {:>6} {:>6} {:>10.1f} {:>8.1f} {:>12}\n",
+                 r.compute ? "compute" : "fragment", gl::shadingTexelName(r.shading), r.step, r.bricks ? "on" : "off",
                  r.segments ? "on" : "off", r.early ? "on" : "off", ms[ms.size() / 2], m.rgb.psnr,
                  last.stats.samples);
     }

@@ -2,15 +2,25 @@
 // reference (renderer/core/renderer.h states the contract; regions.h the segmentation).
 //
 // One source for both stages: LR_COMPUTE selects a compute shader (8x8 work groups writing an
-// rgba8 image), otherwise a fragment shader over a full-screen triangle. Variants (#defines from
-// renderer/gl/gl_raycaster.cpp) compile out what the scene does not use:
-//   NUM_DATASETS, NUM_TFS     distinct datasets / transfer functions sampled (1..4)
-//   HAS_FOCUS, HAS_TRACE, HAS_SCULPT, HAS_CLIP, SCULPT_PARITY
-//   ANY_SHADING, ANY_SLICE (slice or subvolume mode), ANY_LABELS, ANY_CHROMA
-//   SKIP_BRICKS               empty-space skipping through per-region brick masks
-//   SKIP_SEGMENTS             hidden pieces cost nothing (off: they are marched and discarded)
-//   MAX_HITS                  solids a single ray may cross (the CPU sets it from the scene)
-//   NUM_LIGHTS
+// rgba8 image), otherwise a fragment shader over a full-screen triangle.
+//
+// Specialisation. llvmpipe runs 8 lanes in lockstep under execution masks: code inside an `if`
+// that no lane takes can still run (masked), so a per-sample chain of branches over datasets,
+// transfer functions or modes costs as much as executing all of them. Hence nothing per sample is
+// selected at run time: the block between "@region begin" and "@region end" is instantiated by the
+// C++ side (gl_raycaster.cpp expandRegions()) once per region the frame samples, with @R replaced
+// by the region (0 context .. 3 focus), @D by its dataset slot and @T by its transfer-function
+// slot, and every per-region choice is a #define:
+//   R<r>_MODE      0 volume, 1 slice, 2 sub-volume, 3 hidden (marched only for measurement)
+//   R<r>_SHADE, R<r>_LABELS, R<r>_CHROMA, R<r>_SLICE_TF, R<r>_BRICKS   0 or 1
+// Per dataset slot: D<d>_GRADIENT 1 when the slot's texture is the shading texel (voxel gradient
+// in rgb, scalar in a; renderer/gl/volume_texture.h), 0 for the plain scalar texture (shading, if
+// any, by six central-difference fetches: the measurement baseline).
+// Frame-wide variants:
+//   NUM_DATASETS, NUM_TFS, NUM_LIGHTS, HAS_FOCUS, HAS_TRACE, HAS_SCULPT, HAS_CLIP, SCULPT_PARITY,
+//   ANY_SHADING, SKIP_SEGMENTS (hidden pieces cost nothing; off: marched and discarded),
+//   MAX_UNION (pieces of the trace or sculpt union along one ray), MAX_HITS (raw sculpt hits of
+//   the parity baseline), SCULPT_FIELD (the sculpt union from the carved field)
 
 #ifdef LR_COMPUTE
 layout(local_size_x = 8, local_size_y = 8) in;
@@ -20,8 +30,6 @@ out vec4 fragColor;
 #endif
 
 const int CONTEXT = 0, TRACE = 1, SCULPT = 2, FOCUS = 3;
-const int MODE_VOLUME = 0, MODE_SLICE = 1, MODE_SUBVOLUME = 2, MODE_HIDDEN = 3;
-const int FLAG_SHADING = 1, FLAG_CHROMA = 2, FLAG_SLICE_TF = 4, FLAG_LABELS = 8;
 const int SHAPE_BOX = 0, SHAPE_CYLINDER = 1, SHAPE_SPHERE = 2;
 const float BIG = 1e30;
 
@@ -38,33 +46,30 @@ uniform float uEarly;
 uniform float uOpacityRef;
 
 // Datasets: voxel coordinates = voxelFromWorld * world; value = offset + scale * fetched.
+// Arrays are only ever indexed by constants (the instantiated @D).
 uniform sampler3D uVol[NUM_DATASETS];
 uniform mat4 uVoxelFromWorld[NUM_DATASETS];
 uniform vec3 uDims[NUM_DATASETS];
-uniform vec2 uEncoding[NUM_DATASETS];  // (offset, scale)
+uniform vec2 uEncoding[NUM_DATASETS];      // (offset, scale) of the scalar
+uniform vec2 uGradEncoding[NUM_DATASETS];  // voxel gradient = offset + scale * fetched.rgb
+uniform float uGradZero[NUM_DATASETS];     // |voxel gradient| below this is zero (half a quantum)
 
-// Transfer functions: piecewise tables over [domain.x, domain.y] with knots at texel centres;
-// label tables indexed by (id - domain.x), with uTfOther for ids outside.
+// Transfer functions: piecewise tables with knots at texel centres, looked up at
+// clamp(value * map.x + map.y, map.z, map.w); label tables indexed by (id - domain.x), with
+// uTfOther for ids outside.
 uniform sampler1D uTf[NUM_TFS];
+uniform vec4 uTfMap[NUM_TFS];
 uniform vec2 uTfDomain[NUM_TFS];
 uniform vec4 uTfOther[NUM_TFS];
 
-// Region assignments, indexed by region (CONTEXT..FOCUS).
-uniform int uMode[4];
-uniform int uDs[4];
-uniform int uTfIndex[4];
-uniform int uFlags[4];
+// Region parameters, indexed by region (CONTEXT..FOCUS).
 uniform vec4 uDepthPlane[4];   // depth fraction of a world point p: dot(xyz, p) + w
 uniform vec3 uSliceParams[4];  // (slice depth, sub-volume front, sub-volume back), front <= back
 uniform vec2 uWindowLevel[4];
-#ifdef SKIP_BRICKS
 // Brick masks, one byte per 8^3 brick (x fastest), 1 where the region's TF may show something;
-// all regions' masks packed into one buffer (sampler arrays indexed per region misbehaved on
-// llvmpipe's fragment path). uBrickInfo[r] = (bricks x, y, z, byte offset), uHasBricks[r] = 0: none.
+// all regions' masks packed into one buffer. uBrickInfo[r] = (bricks x, y, z, byte offset).
 layout(std430, binding = 3) readonly buffer Bricks { uint brickBytes[]; };
 uniform ivec4 uBrickInfo[4];
-uniform int uHasBricks[4];
-#endif
 
 #if defined(HAS_FOCUS) || defined(HAS_TRACE) || defined(HAS_SCULPT)
 struct SolidGpu {
@@ -143,79 +148,14 @@ vec2 intersectUnit(mat4 unitFromWorld, int shape) {
   return vec2(max(radial.x, axial.x), min(radial.y, axial.y));
 }
 
-// ---- sampling ---------------------------------------------------------------------------------
-
-vec3 toVoxel(int ds, float t) {
-  vec3 p = gOrigin + t * gDir;
-  for (int i = 0; i < NUM_DATASETS; ++i) {
-    if (i == ds) return (uVoxelFromWorld[i] * vec4(p, 1.0)).xyz;
-  }
-  return vec3(0.0);
-}
-
-float fetchRaw(int ds, vec3 voxel) {
-  for (int i = 0; i < NUM_DATASETS; ++i) {
-    if (i == ds) return textureLod(uVol[i], (voxel + 0.5) / uDims[i], 0.0).r;
-  }
-  return 0.0;
-}
-
-float valueAt(int ds, vec3 voxel) {
-  float raw = fetchRaw(ds, voxel);
-  for (int i = 0; i < NUM_DATASETS; ++i) {
-    if (i == ds) return uEncoding[i].x + uEncoding[i].y * raw;
-  }
-  return 0.0;
-}
-
-#ifdef ANY_LABELS
-// Nearest voxel centre, ties rounding up, indices clamped (transfer_function.h, kind Labels).
-float labelAt(int ds, vec3 voxel) {
-  for (int i = 0; i < NUM_DATASETS; ++i) {
-    if (i == ds) {
-      ivec3 n = clamp(ivec3(floor(voxel + 0.5)), ivec3(0), ivec3(uDims[i]) - 1);
-      return uEncoding[i].x + uEncoding[i].y * texelFetch(uVol[i], n, 0).r;
-    }
-  }
-  return 0.0;
-}
-#endif
-
-vec4 classify(int tf, float value, bool labels) {
-  for (int i = 0; i < NUM_TFS; ++i) {
-    if (i == tf) {
-#ifdef ANY_LABELS
-      if (labels) {
-        // llround: half away from zero.
-        float id = value >= 0.0 ? floor(value + 0.5) : -floor(-value + 0.5);
-        int k = int(id - uTfDomain[i].x);
-        int n = textureSize(uTf[i], 0);
-        return (k >= 0 && k < n) ? texelFetch(uTf[i], k, 0) : uTfOther[i];
-      }
-#endif
-      int n = textureSize(uTf[i], 0);
-      float span = uTfDomain[i].y - uTfDomain[i].x;
-      float u = span > 0.0 ? clamp((value - uTfDomain[i].x) / span, 0.0, 1.0) : 0.0;
-      return textureLod(uTf[i], (u * float(n - 1) + 0.5) / float(n), 0.0);
-    }
-  }
-  return vec4(0.0);
+void composite(inout vec4 acc, vec3 rgb, float a) {
+  acc.rgb += (1.0 - acc.a) * a * rgb;
+  acc.a += (1.0 - acc.a) * a;
 }
 
 #ifdef ANY_SHADING
-vec3 shade(int ds, vec3 voxel, vec3 colour) {
-  float s = 0.0;
-  mat3 g = mat3(1.0);
-  for (int i = 0; i < NUM_DATASETS; ++i) {
-    if (i == ds) {
-      s = uEncoding[i].y;
-      g = uGradWorldFromVoxel[i];
-    }
-  }
-  vec3 gv = 0.5 * s * vec3(fetchRaw(ds, voxel + vec3(1, 0, 0)) - fetchRaw(ds, voxel - vec3(1, 0, 0)),
-                           fetchRaw(ds, voxel + vec3(0, 1, 0)) - fetchRaw(ds, voxel - vec3(0, 1, 0)),
-                           fetchRaw(ds, voxel + vec3(0, 0, 1)) - fetchRaw(ds, voxel - vec3(0, 0, 1)));
-  vec3 gw = g * gv;
+// Phong, two-sided, for a world gradient gw (renderer.h); unshaded below 1e-9 per mm.
+vec3 phong(vec3 gw, vec3 colour) {
   float len = length(gw);
   if (len < 1e-9) return colour;
   vec3 n = -gw / len;
@@ -230,11 +170,6 @@ vec3 shade(int ds, vec3 voxel, vec3 colour) {
 }
 #endif
 
-void composite(inout vec4 acc, vec3 rgb, float a) {
-  acc.rgb += (1.0 - acc.a) * a * rgb;
-  acc.a += (1.0 - acc.a) * a;
-}
-
 float depthAt(int reg, float t) {
   return dot(uDepthPlane[reg].xyz, gOrigin + t * gDir) + uDepthPlane[reg].w;
 }
@@ -247,162 +182,168 @@ float planeT(int reg, float depth) {
   return (depth - d0) / dd;
 }
 
-#ifdef ANY_SLICE
-// One opaque sample at t: grey by window/level, the TF colour, or the label colour.
-void sliceSample(int reg, float t, inout vec4 acc) {
-  int ds = uDs[reg];
-  vec3 voxel = toVoxel(ds, t);
-  int flags = uFlags[reg];
-  vec3 rgb;
-#ifdef ANY_LABELS
-  if ((flags & FLAG_LABELS) != 0) {
-    rgb = classify(uTfIndex[reg], labelAt(ds, voxel), true).rgb;
-  } else
+// A slice plane's crossing counts when it lies in the piece [a, b], closed and widened by the
+// rounding of its ends (renderer.h): a slice on the region's own face is computed in another frame
+// than the face and lands a few float ulps either side of it (the reference's 1e-12 relative
+// becomes 4 float ulps here).
+float sliceTolerance(float a, float b) {
+  vec3 o = abs(gOrigin);
+  return 5e-7 * (1.0 + max(o.x, max(o.y, o.z)) + abs(a) + abs(b));
+}
+
+// @region begin
+// ---- region @R: dataset slot @D, transfer function slot @T --------------------------------------
+
+float scalar@R(vec4 texel) {
+#if D@D_GRADIENT
+  return uEncoding[@D].x + uEncoding[@D].y * texel.a;
+#else
+  return uEncoding[@D].x + uEncoding[@D].y * texel.r;
 #endif
-  {
-    float v = valueAt(ds, voxel);
-    if ((flags & FLAG_SLICE_TF) != 0) {
-      rgb = classify(uTfIndex[reg], v, false).rgb;
-    } else {
-      vec2 wl = uWindowLevel[reg];
-      rgb = vec3(clamp((v - (wl.y - 0.5 * wl.x)) / wl.x, 0.0, 1.0));
-    }
-  }
-  ++gSamples;
-  composite(acc, rgb, 1.0);
+}
+
+#if R@R_LABELS
+// Nearest voxel centre, ties rounding up, indices clamped (transfer_function.h, kind Labels); the
+// label table (llround: half away from zero).
+vec4 labelColour@R(vec3 voxel) {
+  ivec3 nv = clamp(ivec3(floor(voxel + 0.5)), ivec3(0), ivec3(uDims[@D]) - 1);
+  float value = scalar@R(texelFetch(uVol[@D], nv, 0));
+  float id = value >= 0.0 ? floor(value + 0.5) : -floor(-value + 0.5);
+  int k = int(id - uTfDomain[@T].x);
+  int n = textureSize(uTf[@T], 0);
+  return (k >= 0 && k < n) ? texelFetch(uTf[@T], k, 0) : uTfOther[@T];
 }
 #endif
 
-bool brickEmpty(int reg, vec3 voxel, int ds, out float tExit) {
-#ifdef SKIP_BRICKS
-  if (uHasBricks[reg] != 0) {
-    {
-      ivec3 nb = uBrickInfo[reg].xyz;
-      ivec3 b = clamp(ivec3(floor(voxel / 8.0)), ivec3(0), nb - 1);
-      int byteIndex = uBrickInfo[reg].w + (b.z * nb.y + b.y) * nb.x + b.x;
-      if (((brickBytes[byteIndex >> 2] >> (8 * (byteIndex & 3))) & 0xffu) != 0u) return false;
-      // Leave the brick's cube [8b, 8b + 8) along the ray (in voxel space, same t).
-      vec3 o = toVoxel(ds, 0.0);
-      vec3 d = toVoxel(ds, 1.0) - o;
-      vec2 span = slab(o, d, vec3(b) * 8.0, vec3(b) * 8.0 + 8.0);
-      tExit = span.y;
-      return true;
-    }
-  }
-#endif
-  tExit = 0.0;
-  return false;
+vec4 classify@R(float value) {
+  vec4 m = uTfMap[@T];
+  return textureLod(uTf[@T], clamp(value * m.x + m.y, m.z, m.w), 0.0);
 }
+
+#if R@R_SHADE
+vec3 shade@R(vec3 voxel, vec4 texel, vec3 colour) {
+#if D@D_GRADIENT
+  vec3 gv = uGradEncoding[@D].x + uGradEncoding[@D].y * texel.rgb;
+  if (dot(gv, gv) < uGradZero[@D] * uGradZero[@D]) return colour;
+#else
+  // Baseline: central differences of the trilinear field at +-1 voxel (six fetches).
+  vec3 id = 1.0 / uDims[@D];
+  vec3 tc = (voxel + 0.5) * id;
+  vec3 gv = 0.5 * uEncoding[@D].y *
+            vec3(textureLod(uVol[@D], tc + vec3(id.x, 0, 0), 0.0).r - textureLod(uVol[@D], tc - vec3(id.x, 0, 0), 0.0).r,
+                 textureLod(uVol[@D], tc + vec3(0, id.y, 0), 0.0).r - textureLod(uVol[@D], tc - vec3(0, id.y, 0), 0.0).r,
+                 textureLod(uVol[@D], tc + vec3(0, 0, id.z), 0.0).r - textureLod(uVol[@D], tc - vec3(0, 0, id.z), 0.0).r);
+#endif
+  return phong(uGradWorldFromVoxel[@D] * gv, colour);
+}
+#endif
 
 // Direct volume rendering over [a, b] with the reference's sample placement:
-// n = max(1, ceil((b - a) / step)) samples at a + (k + 0.5) (b - a) / n.
-// Chromadepth measures u over [chromaLo, chromaHi] of the region's depth.
-void march(int reg, float a, float b, float chromaLo, float chromaHi, inout vec4 acc) {
-  int ds = uDs[reg];
-  int tf = uTfIndex[reg];
-  int flags = uFlags[reg];
-  bool labels = (flags & FLAG_LABELS) != 0;
+// n = max(1, ceil((b - a) / step)) samples at a + (k + 0.5) (b - a) / n, walked in voxel space as
+// v0 + k dv. Chromadepth measures u over [chromaLo, chromaHi] of the region's depth.
+void march@R(float a, float b, float chromaLo, float chromaHi, inout vec4 acc) {
   float len = b - a;
   // The reference computes ceil(len / step - 1e-9) in double; in float a ratio within 1e-4 of an
   // integer is taken as that integer.
   int n = max(1, int(ceil(len / uStepMm - 1e-4)));
   float s = len / float(n);
   float expo = s / uOpacityRef;
+  mat4 vw = uVoxelFromWorld[@D];
+  vec3 v0 = (vw * vec4(gOrigin + (a + 0.5 * s) * gDir, 1.0)).xyz;
+  vec3 dv = mat3(vw) * (s * gDir);
+  vec3 invDims = 1.0 / uDims[@D];
+#if R@R_CHROMA
+  float d0 = depthAt(@R, a + 0.5 * s), dd = dot(uDepthPlane[@R].xyz, gDir) * s;
+#endif
+#if R@R_BRICKS
+  ivec4 bi = uBrickInfo[@R];
+  ivec3 nb1 = bi.xyz - 1;
+#endif
   for (int k = 0; k < n; ++k) {
-    float t = a + (float(k) + 0.5) * s;
-    vec3 voxel = toVoxel(ds, t);
-#ifdef SKIP_BRICKS
-    float tExit;
-    if (brickEmpty(reg, voxel, ds, tExit)) {
-      // Next sample index whose position lies at or past the exit; never backwards. The float is
+    vec3 voxel = v0 + float(k) * dv;
+#if R@R_BRICKS
+    ivec3 b = clamp(ivec3(floor(voxel * 0.125)), ivec3(0), nb1);
+    int byteIndex = bi.w + (b.z * bi.y + b.y) * bi.x + b.x;
+    if (((brickBytes[byteIndex >> 2] >> (8 * (byteIndex & 3))) & 0xffu) == 0u) {
+      // Leave the brick's cube [8b, 8b + 8) along the voxel-space walk (its parameter is the sample
+      // index); the next sample is the first at or past the exit, never backwards. The float is
       // bounded before the int conversion (an exit at BIG, or NaN, would overflow it).
-      float kf = (tExit - a) / s - 0.5;
+      float kf = slab(v0, dv, vec3(b) * 8.0, vec3(b) * 8.0 + 8.0).y;
       int next = kf < float(n) ? int(ceil(max(kf, 0.0))) : n;
       k = max(k, next - 1);
       continue;
     }
 #endif
-    float v;
-#ifdef ANY_LABELS
-    if (labels) v = labelAt(ds, voxel); else
-#endif
-    v = valueAt(ds, voxel);
     ++gSamples;
-    vec4 c = classify(tf, v, labels);
+#if R@R_LABELS
+    vec4 c = labelColour@R(voxel);
+    vec4 texel = vec4(0.0);
+#else
+    vec4 texel = textureLod(uVol[@D], (voxel + 0.5) * invDims, 0.0);
+    vec4 c = classify@R(scalar@R(texel));
+#endif
     if (c.a <= 0.0) continue;
     float alpha = c.a >= 1.0 ? 1.0 : 1.0 - pow(1.0 - c.a, expo);
     vec3 rgb = c.rgb;
-#ifdef ANY_SHADING
-    if ((flags & FLAG_SHADING) != 0) rgb = shade(ds, voxel, rgb);
+#if R@R_SHADE
+    rgb = shade@R(voxel, texel, rgb);
 #endif
-#ifdef ANY_CHROMA
-    if ((flags & FLAG_CHROMA) != 0) {
-      float u = chromaHi > chromaLo ? clamp((depthAt(reg, t) - chromaLo) / (chromaHi - chromaLo), 0.0, 1.0) : 0.0;
-      rgb *= vec3(1.0 - u, 0.0, u);
-    }
+#if R@R_CHROMA
+    float u = chromaHi > chromaLo ? clamp((d0 + float(k) * dd - chromaLo) / (chromaHi - chromaLo), 0.0, 1.0) : 0.0;
+    rgb *= vec3(1.0 - u, 0.0, u);
 #endif
     composite(acc, rgb, alpha);
     if (done(acc)) return;
   }
 }
 
-// Where a region samples: its segment within its dataset's box (and the context clip).
-vec2 pieceRange(int reg, float a, float b) {
-  int ds = uDs[reg];
-  vec3 o = toVoxel(ds, 0.0);
-  vec3 d = toVoxel(ds, 1.0) - o;
-  vec3 dims = vec3(0.0);
-  for (int i = 0; i < NUM_DATASETS; ++i) {
-    if (i == ds) dims = uDims[i];
-  }
-  vec2 box = slab(o, d, vec3(-0.5), dims - 0.5);
+#if R@R_MODE == 1 || R@R_MODE == 2
+// One opaque sample at t: grey by window/level, the TF colour, or the label colour.
+void sliceSample@R(float t, inout vec4 acc) {
+  vec3 voxel = (uVoxelFromWorld[@D] * vec4(gOrigin + t * gDir, 1.0)).xyz;
+  vec3 rgb;
+#if R@R_LABELS
+  rgb = labelColour@R(voxel).rgb;
+#else
+  float v = scalar@R(textureLod(uVol[@D], (voxel + 0.5) / uDims[@D], 0.0));
+#if R@R_SLICE_TF
+  rgb = classify@R(v).rgb;
+#else
+  vec2 wl = uWindowLevel[@R];
+  rgb = vec3(clamp((v - (wl.y - 0.5 * wl.x)) / wl.x, 0.0, 1.0));
+#endif
+#endif
+  ++gSamples;
+  composite(acc, rgb, 1.0);
+}
+#endif
+
+// Region @R over the ray segment [a, b]: its dataset's box (and the context clip), then its mode.
+void piece@R(float a, float b, inout vec4 acc) {
+  vec3 o = (uVoxelFromWorld[@D] * vec4(gOrigin, 1.0)).xyz;
+  vec3 d = mat3(uVoxelFromWorld[@D]) * gDir;
+  vec2 box = slab(o, d, vec3(-0.5), uDims[@D] - 0.5);
   a = max(a, box.x);
   b = min(b, box.y);
-#ifdef HAS_CLIP
-  if (reg == CONTEXT) {
-    vec2 c = intersectUnit(uClipUnitFromWorld, uClipShape);
-    a = max(a, c.x);
-    b = min(b, c.y);
-  }
+#if defined(HAS_CLIP) && @R == 0
+  vec2 c = intersectUnit(uClipUnitFromWorld, uClipShape);
+  a = max(a, c.x);
+  b = min(b, c.y);
 #endif
-  return vec2(a, b);
-}
-
-// Renders region `reg` over the ray segment [a, b] into acc.
-void renderPiece(int reg, float a, float b, inout vec4 acc) {
-  int mode = uMode[reg];
-  if (mode == MODE_HIDDEN) {
-#ifndef SKIP_SEGMENTS
-    // Measurement baseline: march the hidden piece like a visible one and throw the result away.
-    vec2 r = pieceRange(reg, a, b);
-    if (r.y > r.x) {
-      vec4 scratch = vec4(0.0);
-      march(reg, r.x, r.y, 0.0, 1.0, scratch);
-      acc.a += 0.0 * scratch.a;
-    }
-#endif
-    return;
-  }
-  vec2 r = pieceRange(reg, a, b);
-  if (!(r.y > r.x)) return;
-  a = r.x;
-  b = r.y;
-  if (mode == MODE_VOLUME) {
-    march(reg, a, b, 0.0, 1.0, acc);
-    return;
-  }
-#ifdef ANY_SLICE
-  if (mode == MODE_SLICE) {
-    float ts = planeT(reg, uSliceParams[reg].x);
-    if (ts >= a && ts < b) sliceSample(reg, ts, acc);
-    return;
-  }
+  if (!(b > a)) return;
+#if R@R_MODE == 0
+  march@R(a, b, 0.0, 1.0, acc);
+#elif R@R_MODE == 1
+  float ts = planeT(@R, uSliceParams[@R].x);
+  float tol = sliceTolerance(a, b);
+  if (ts >= a - tol && ts <= b + tol) sliceSample@R(ts, acc);
+#elif R@R_MODE == 2
   // Sub-volume: volume between the planes, then the back plane's grey slice.
-  float front = uSliceParams[reg].y, back = uSliceParams[reg].z;
-  float tf = planeT(reg, front), tb = planeT(reg, back);
+  float front = uSliceParams[@R].y, back = uSliceParams[@R].z;
+  float tf = planeT(@R, front), tb = planeT(@R, back);
   float lo, hi;
   if (tf >= BIG || tb >= BIG) {
-    float dep = depthAt(reg, 0.0);
+    float dep = depthAt(@R, 0.0);
     bool inside = dep >= front && dep <= back;
     lo = inside ? a : BIG;
     hi = inside ? b : -BIG;
@@ -410,9 +351,33 @@ void renderPiece(int reg, float a, float b, inout vec4 acc) {
     lo = max(a, min(tf, tb));
     hi = min(b, max(tf, tb));
   }
-  if (hi > lo) march(reg, lo, hi, front, back, acc);
+  if (hi > lo) march@R(lo, hi, front, back, acc);
   if (done(acc)) return;
-  if (tb < BIG && tb >= a && tb < b) sliceSample(reg, tb, acc);
+  float tol = sliceTolerance(a, b);
+  if (tb < BIG && tb >= a - tol && tb <= b + tol) sliceSample@R(tb, acc);
+#else
+  // Hidden, marched only as a measurement baseline (SKIP_SEGMENTS off): the result is thrown away.
+  vec4 scratch = vec4(0.0);
+  march@R(a, b, 0.0, 1.0, scratch);
+  acc.a += 0.0 * scratch.a;
+#endif
+}
+// @region end
+
+// Renders region `reg` over the ray segment [a, b] into acc (regions without an instantiated
+// block contribute nothing: hidden, or absent).
+void renderPiece(int reg, float a, float b, inout vec4 acc) {
+#ifdef R0_MODE
+  if (reg == 0) piece0(a, b, acc);
+#endif
+#ifdef R1_MODE
+  if (reg == 1) piece1(a, b, acc);
+#endif
+#ifdef R2_MODE
+  if (reg == 2) piece2(a, b, acc);
+#endif
+#ifdef R3_MODE
+  if (reg == 3) piece3(a, b, acc);
 #endif
 }
 
@@ -456,56 +421,165 @@ void renderSegment(int reg, float a, float b, inout vec4 acc) {
 #endif
 }
 
+#if defined(HAS_FOCUS) || defined(HAS_TRACE) || defined(HAS_SCULPT)
+// The ray's trace and sculpt unions as sorted, disjoint closed intervals (index 0 trace, 1
+// sculpt). Each solid's interval is merged in as it is found, so any number of solids costs one
+// intersection each and no per-ray list of all hits: exact for any count while a union has at
+// most MAX_UNION pieces along one ray (more sets gUnionOverflow and merges the last two, an error
+// the tests count).
+vec2 gUnion[2][MAX_UNION];
+int gUnionCount[2] = int[2](0, 0);
+bool gUnionOverflow = false;
+
+void unionInsert(int which, vec2 h) {
+  vec2 merged[MAX_UNION + 1];
+  int w = 0;
+  bool placed = false;
+  int n = gUnionCount[which];
+  for (int i = 0; i < n; ++i) {
+    vec2 c = gUnion[which][i];
+    if (c.y < h.x) {
+      merged[w++] = c;
+    } else if (c.x > h.y) {
+      if (!placed) merged[w++] = h;
+      placed = true;
+      merged[w++] = c;
+    } else {
+      // Overlapping or touching (closed intervals: a shared end point joins them).
+      h = vec2(min(h.x, c.x), max(h.y, c.y));
+    }
+  }
+  if (!placed) merged[w++] = h;
+  if (w > MAX_UNION) {
+    gUnionOverflow = true;
+    merged[MAX_UNION - 1] = vec2(merged[MAX_UNION - 1].x, merged[MAX_UNION].y);
+    w = MAX_UNION;
+  }
+  for (int i = 0; i < w; ++i) gUnion[which][i] = merged[i];
+  gUnionCount[which] = w;
+}
+
+bool inUnion(int which, float t) {
+  for (int i = 0; i < gUnionCount[which]; ++i) {
+    if (gUnion[which][i].x <= t && t <= gUnion[which][i].y) return true;
+  }
+  return false;
+}
+#endif
+
+#ifdef SCULPT_FIELD
+// The carved field (renderer/gl/sculpt_field.h): a grid in the context's voxel space holding, per
+// node, min over saved solids of a 1-Lipschitz lower bound of the signed distance in mm (negative
+// inside), clamped to +-uFieldClampMm. Trilinear interpolation of a 1-Lipschitz function is within
+// uFieldMarginMm (h sqrt 3) of it, so stepping by |f| - margin never crosses the surface unseen;
+// closer than that the ray steps by uFieldMinStepMm and a sign change is located by the secant.
+uniform sampler3D uField;
+uniform mat4 uFieldFromWorld;   // world -> field texture coordinates [0, 1]^3 over the grid box
+uniform vec3 uFieldBoxLo, uFieldBoxHi;  // the grid box in texture coordinates (inner half texels)
+uniform float uFieldMarginMm, uFieldMinStepMm;
+
+float fieldAt(vec3 tc0, vec3 dtc, float t) { return textureLod(uField, tc0 + t * dtc, 0.0).r; }
+
+void fieldIntervals() {
+  vec3 tc0 = (uFieldFromWorld * vec4(gOrigin, 1.0)).xyz;
+  vec3 dtc = mat3(uFieldFromWorld) * gDir;
+  vec2 box = slab(tc0, dtc, uFieldBoxLo, uFieldBoxHi);
+  float t = max(box.x, 0.0), tEnd = box.y;
+  if (!(tEnd > t)) return;
+  float f = fieldAt(tc0, dtc, t);
+  bool inside = f <= 0.0;
+  float start = t;
+  for (int guard = 0; guard < 4096 && t < tEnd; ++guard) {
+    float step = max(abs(f) - uFieldMarginMm, uFieldMinStepMm);
+    float tn = min(t + step, tEnd);
+    float fn = fieldAt(tc0, dtc, tn);
+    bool inN = fn <= 0.0;
+    if (inN != inside) {
+      // Secant between the two samples of opposite sign.
+      float tc = t + (tn - t) * (f / (f - fn));
+      if (inside) unionInsert(1, vec2(start, tc)); else start = tc;
+      inside = inN;
+    }
+    t = tn;
+    f = fn;
+  }
+  if (inside) unionInsert(1, vec2(start, tEnd));
+}
+#endif
+
 vec4 traceRay() {
   vec4 acc = vec4(0.0);
 #if defined(HAS_FOCUS) || defined(HAS_TRACE) || defined(HAS_SCULPT)
-  // Every solid the ray crosses (t >= 0), then a walk over the sorted end points: between two
-  // consecutive end points the region is the highest-precedence region containing the midpoint
-  // (exact union: a membership test, no accumulated parity), and equal neighbours merge into the
-  // maximal segments of regions.h segmentRay().
+  // The focus interval, the trace and sculpt unions (t >= 0), then a walk over their sorted end
+  // points: between two consecutive end points the region is the highest-precedence region
+  // containing the midpoint, and equal neighbours merge into the maximal segments of regions.h
+  // segmentRay().
+  vec2 focus = vec2(BIG, -BIG);
+#ifdef SCULPT_PARITY
+  // The dissertation's baseline keeps the raw sculpt hits (at most MAX_HITS per ray).
   vec2 hit[MAX_HITS];
-  int hitRegion[MAX_HITS];
   int nh = 0;
-  for (int i = 0; i < uNumSolids && nh < MAX_HITS; ++i) {
+#endif
+  for (int i = 0; i < uNumSolids; ++i) {
     vec2 h = intersectUnit(solids[i].unitFromWorld, solids[i].shapeRegion.x);
     h.x = max(h.x, 0.0);
-    if (h.y > h.x) {
-      hit[nh] = h;
-      hitRegion[nh] = solids[i].shapeRegion.y;
-      ++nh;
+    if (!(h.y > h.x)) continue;
+    int reg = solids[i].shapeRegion.y;
+    if (reg == FOCUS) {
+      focus = h;
+    } else if (reg == TRACE) {
+      unionInsert(0, h);
+    } else {
+#ifdef SCULPT_PARITY
+      if (nh < MAX_HITS) hit[nh++] = h;
+#else
+      unionInsert(1, h);
+#endif
     }
   }
+#ifdef SCULPT_FIELD
+  fieldIntervals();
+#endif
   float t = 0.0, segStart = 0.0;
   int segRegion = -1;
 #ifdef SCULPT_PARITY
   float parity = 0.0;
 #endif
-  for (int guard = 0; guard <= 2 * MAX_HITS + 1; ++guard) {
+  for (int guard = 0; guard <= 4 * MAX_UNION + 2 * MAX_HITS + 4; ++guard) {
     float next = BIG;
+    if (focus.x > t) next = min(next, focus.x);
+    if (focus.y > t) next = min(next, focus.y);
+    for (int w = 0; w < 2; ++w) {
+      for (int i = 0; i < gUnionCount[w]; ++i) {
+        if (gUnion[w][i].x > t) next = min(next, gUnion[w][i].x);
+        if (gUnion[w][i].y > t) next = min(next, gUnion[w][i].y);
+      }
+    }
+#ifdef SCULPT_PARITY
     for (int i = 0; i < nh; ++i) {
       if (hit[i].x > t) next = min(next, hit[i].x);
       if (hit[i].y > t) next = min(next, hit[i].y);
     }
-#ifdef SCULPT_PARITY
     // The dissertation's parity: +c at each front face, -c at each back face (entries first).
     for (int i = 0; i < nh; ++i) {
-      if (hitRegion[i] == SCULPT && hit[i].x == t) parity += uSculptC;
+      if (hit[i].x == t) parity += uSculptC;
     }
     for (int i = 0; i < nh; ++i) {
-      if (hitRegion[i] == SCULPT && hit[i].y == t) parity -= uSculptC;
+      if (hit[i].y == t) parity -= uSculptC;
     }
 #endif
     float mid = next >= BIG ? t + 1.0 : 0.5 * (t + next);
     int r = CONTEXT;
-    for (int i = 0; i < nh; ++i) {
+    if (focus.x <= mid && mid <= focus.y) {
+      r = FOCUS;
+    } else {
 #ifdef SCULPT_PARITY
-      if (hitRegion[i] == SCULPT) continue;
+      bool inSculpt = parity > 0.0;
+#else
+      bool inSculpt = inUnion(1, mid);
 #endif
-      if (hit[i].x <= mid && mid <= hit[i].y) r = max(r, hitRegion[i]);
+      if (inSculpt) r = SCULPT; else if (inUnion(0, mid)) r = TRACE;
     }
-#ifdef SCULPT_PARITY
-    if (parity > 0.0) r = max(r, SCULPT);
-#endif
     if (r != segRegion) {
       if (segRegion >= 0 && t > segStart) renderSegment(segRegion, segStart, t, acc);
       segRegion = r;

@@ -9,6 +9,7 @@
 
 #include "renderer/gl/gpu_timer.h"
 #include "renderer/gl/readback.h"
+#include "shaders/embedded.h"
 
 namespace lensroom::gl {
 namespace {
@@ -16,7 +17,8 @@ namespace {
 constexpr int kTfTableSize = 4096;   // piecewise TFs: entries over the span of their points
 constexpr int kMaxLabelTable = 65536;
 constexpr int kMaxLights = 4;
-constexpr int kMaxHitsCap = 64;      // solids one ray may cross in the GL path (sweep arrays)
+constexpr int kMaxHitsCap = 64;      // raw sculpt hits one ray keeps in the parity baseline
+constexpr int kMaxUnion = 16;        // disjoint pieces of the trace or sculpt union along a ray
 
 // Texture units: datasets 0-3, transfer functions 4-7.
 constexpr int kUnitVolume = 0, kUnitTf = 4;
@@ -104,6 +106,34 @@ double maxOpacityOver(const TransferFunction& tf, double lo, double hi) {
     if (p.value > lo && p.value < hi) m = std::max(m, p.alpha);
   }
   return m;
+}
+
+std::string expandRegions(const std::string& text, const std::vector<RegionInstance>& regions) {
+  const std::string beginMark = "// @region begin", endMark = "// @region end";
+  const std::size_t b = text.find(beginMark), e = text.find(endMark);
+  if (b == std::string::npos || e == std::string::npos || e < b) return text;
+  const std::size_t bodyStart = text.find('\n', b) + 1;
+  const std::size_t afterEnd = text.find('\n', e) + 1;
+  const auto lineOf = [&](std::size_t pos) {
+    return 1 + static_cast<int>(std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(pos), '\n'));
+  };
+  const std::string body = text.substr(bodyStart, e - bodyStart);
+  std::string out = text.substr(0, bodyStart);
+  for (const RegionInstance& r : regions) {
+    std::string inst = body;
+    const std::pair<const char*, int> subs[] = {{"@R", r.region}, {"@D", r.datasetSlot}, {"@T", r.tfSlot}};
+    for (const auto& [token, value] : subs) {
+      const std::string v = std::to_string(value);
+      for (std::size_t pos = inst.find(token); pos != std::string::npos; pos = inst.find(token, pos + v.size())) {
+        inst.replace(pos, 2, v);
+      }
+    }
+    out += fmt::format("#line {} 1\n", lineOf(bodyStart));
+    out += inst;
+  }
+  out += fmt::format("#line {} 1\n", lineOf(afterEnd));
+  out += text.substr(afterEnd);
+  return out;
 }
 
 GlRaycaster::GlRaycaster(GlOptions options) : options_(options) {
@@ -218,17 +248,28 @@ const std::vector<std::uint8_t>& GlRaycaster::brickMask(VolumeEntry& e, const Tr
              e.bricks->classify([&](float lo, float hi) { return maxOpacityOver(tf, lo, hi) > 0.0; });
 }
 
-ShaderProgram& GlRaycaster::program(const std::vector<Define>& defines) {
+const VolumeTexture& GlRaycaster::shadingTexture(VolumeEntry& e) {
+  if (!e.shadingTexture || e.shadingKind != options_.shading) {
+    e.shadingTexture = std::make_unique<VolumeTexture>(*e.volume.lock(), options_.shading);
+    e.shadingKind = options_.shading;
+  }
+  return *e.shadingTexture;
+}
+
+ShaderProgram& GlRaycaster::program(const std::vector<Define>& defines,
+                                    const std::vector<RegionInstance>& regions) {
   std::string key;
   for (const Define& d : defines) key += d.name + "=" + d.value + ";";
+  for (const RegionInstance& r : regions) key += fmt::format("R{}:{},{};", r.region, r.datasetSlot, r.tfSlot);
   auto it = programs_.find(key);
   if (it != programs_.end()) return it->second;
   const bool compute = options_.compute;
+  std::string text = expandRegions(std::string(shaders::get("raycast.glsl").text), regions);
   std::vector<ShaderStage> stages;
   if (compute) {
-    stages = {{GL_COMPUTE_SHADER, "raycast.glsl"}};
+    stages = {{GL_COMPUTE_SHADER, "raycast.glsl", text}};
   } else {
-    stages = {{GL_VERTEX_SHADER, "fullscreen.vert.glsl"}, {GL_FRAGMENT_SHADER, "raycast.glsl"}};
+    stages = {{GL_VERTEX_SHADER, "fullscreen.vert.glsl", ""}, {GL_FRAGMENT_SHADER, "raycast.glsl", text}};
   }
   // The vertex stage must not see the ray-casting defines it does not declare; they are harmless
   // (#defines only), so one list serves both stages.
@@ -342,23 +383,35 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
     return result;
   }
 
-  // Per-region flags and what the variant needs.
-  bool anyShading = false, anySlice = false, anyLabels = false, anyChroma = false, anyBricks = false;
-  int flags[4] = {0, 0, 0, 0};
+  // Per-region variant choices (#defines of the instantiated region blocks).
+  bool anyShading = false, anyBricks = false;
+  bool shadeRegion[4] = {false, false, false, false}, bricksRegion[4] = {false, false, false, false};
+  bool slotGradient[4] = {false, false, false, false};
+  std::vector<RegionInstance> instances;
+  std::vector<Define> regionDefines;
   for (int r = 0; r < 4; ++r) {
     if (!marched[r]) continue;
     const Assignment& a = regions.assignment[static_cast<std::size_t>(r)];
     const bool labels = slotTf(regionTf[r]).tf.kind == TransferFunction::Kind::Labels;
     const bool volumeLike = a.mode == Mode::Volume || a.mode == Mode::Subvolume || a.mode == Mode::Hidden;
-    if (settings.shading && a.shading && !labels && volumeLike) flags[r] |= 1;
-    if (a.mode == Mode::Subvolume && a.chromadepth) flags[r] |= 2;
-    if (a.sliceUsesTf || labels) flags[r] |= 4;
-    if (labels) flags[r] |= 8;
-    anyShading |= (flags[r] & 1) != 0;
-    anyChroma |= (flags[r] & 2) != 0;
-    anyLabels |= labels;
-    anySlice |= a.mode == Mode::Slice || a.mode == Mode::Subvolume;
-    anyBricks |= options_.brickSkipping && volumeLike;
+    shadeRegion[r] = settings.shading && a.shading && !labels && volumeLike;
+    bricksRegion[r] = options_.brickSkipping && volumeLike;
+    anyShading |= shadeRegion[r];
+    anyBricks |= bricksRegion[r];
+    if (shadeRegion[r] && options_.shading != ShadingTexel::Central) slotGradient[regionDs[r]] = true;
+    instances.push_back({r, regionDs[r], regionTf[r]});
+    const auto def = [&](const char* what, int v) {
+      regionDefines.push_back({fmt::format("R{}_{}", r, what), std::to_string(v)});
+    };
+    def("MODE", active[r] ? modeCode(a.mode) : 3);
+    def("SHADE", shadeRegion[r] ? 1 : 0);
+    def("LABELS", labels ? 1 : 0);
+    def("CHROMA", a.mode == Mode::Subvolume && a.chromadepth ? 1 : 0);
+    def("SLICE_TF", a.sliceUsesTf || labels ? 1 : 0);
+    def("BRICKS", bricksRegion[r] ? 1 : 0);
+  }
+  for (std::size_t i = 0; i < ds.size(); ++i) {
+    regionDefines.push_back({fmt::format("D{}_GRADIENT", i), slotGradient[i] ? "1" : "0"});
   }
 
   std::vector<SolidGpu> solids;
@@ -368,14 +421,16 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
   if (geom.focus) addSolid(*geom.focus, Region::Focus);
   for (const Solid& s : geom.sculpt) addSolid(s, Region::Sculpt);
   for (const Solid& s : geom.trace) addSolid(s, Region::Trace);
+  // The parity baseline keeps raw sculpt hits (capped); the exact unions need no per-solid slot.
   int maxHits = 1;
-  while (maxHits < static_cast<int>(solids.size()) && maxHits < kMaxHitsCap) maxHits *= 2;
+  while (maxHits < static_cast<int>(geom.sculpt.size()) && maxHits < kMaxHitsCap) maxHits *= 2;
 
   const int numLights = std::clamp(static_cast<int>(scene.lighting.lights.size()), 1, kMaxLights);
   std::vector<Define> defines = {{"NUM_DATASETS", std::to_string(ds.size())},
                                  {"NUM_TFS", std::to_string(tfSlots.size())},
                                  {"NUM_LIGHTS", std::to_string(numLights)},
-                                 {"MAX_HITS", std::to_string(maxHits)}};
+                                 {"MAX_HITS", std::to_string(maxHits)},
+                                 {"MAX_UNION", std::to_string(kMaxUnion)}};
   if (options_.compute) defines.push_back({"LR_COMPUTE"});
   if (present[3]) defines.push_back({"HAS_FOCUS"});
   if (present[1]) defines.push_back({"HAS_TRACE"});
@@ -383,12 +438,9 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
   if (present[2] && geom.sculptMethod == SculptMethod::ParityFloat) defines.push_back({"SCULPT_PARITY"});
   if (regions.contextClip && marched[0]) defines.push_back({"HAS_CLIP"});
   if (anyShading) defines.push_back({"ANY_SHADING"});
-  if (anySlice) defines.push_back({"ANY_SLICE"});
-  if (anyLabels) defines.push_back({"ANY_LABELS"});
-  if (anyChroma) defines.push_back({"ANY_CHROMA"});
-  if (anyBricks) defines.push_back({"SKIP_BRICKS"});
   if (options_.segmentSkipping) defines.push_back({"SKIP_SEGMENTS"});
-  ShaderProgram& prog = program(defines);
+  defines.insert(defines.end(), regionDefines.begin(), regionDefines.end());
+  ShaderProgram& prog = program(defines, instances);
   const GLuint p = prog.id();
   auto loc = [&](const std::string& n) { return glGetUniformLocation(p, n.c_str()); };
   auto set1i = [&](const std::string& n, int v) { glProgramUniform1i(p, loc(n), v); };
@@ -426,13 +478,16 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
   for (std::size_t i = 0; i < ds.size(); ++i) {
     const auto idx = static_cast<int>(i);
     const glm::dmat4 voxelFromWorld = glm::inverse(ds[i].worldFromVoxel);
-    const VolumeTexture& tex = *ds[i].entry->texture;
+    const VolumeTexture& tex = slotGradient[i] ? shadingTexture(*ds[i].entry) : *ds[i].entry->texture;
     glBindTextureUnit(static_cast<GLuint>(kUnitVolume + static_cast<int>(i)), tex.id());
     set1i(indexed("uVol", idx), kUnitVolume + static_cast<int>(i));
     const glm::mat4 m = toFloat(voxelFromWorld);
     glProgramUniformMatrix4fv(p, loc(indexed("uVoxelFromWorld", idx)), 1, GL_FALSE, &m[0][0]);
     set3f(indexed("uDims", idx), glm::dvec3(tex.dims()));
     glProgramUniform2f(p, loc(indexed("uEncoding", idx)), tex.encoding().offset, tex.encoding().scale);
+    glProgramUniform2f(p, loc(indexed("uGradEncoding", idx)), tex.gradientEncoding().offset,
+                       tex.gradientEncoding().scale);
+    glProgramUniform1f(p, loc(indexed("uGradZero", idx)), tex.gradientEncoding().zero);
     const glm::mat3 g(glm::transpose(glm::inverse(glm::dmat3(ds[i].worldFromVoxel))));
     glProgramUniformMatrix3fv(p, loc(indexed("uGradWorldFromVoxel", idx)), 1, GL_FALSE, &g[0][0]);
   }
@@ -442,6 +497,14 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
     glBindTextureUnit(static_cast<GLuint>(kUnitTf + static_cast<int>(i)), te.texture.id());
     set1i(indexed("uTf", idx), kUnitTf + static_cast<int>(i));
     glProgramUniform2f(p, loc(indexed("uTfDomain", idx)), te.domainLo, te.domainHi);
+    {
+      // Piecewise lookup: u = clamp((v - lo) / span, 0, 1) at texel coordinate (u (n-1) + 0.5) / n,
+      // folded into clamp(v * x + y, z, w).
+      const double n = kTfTableSize, lo = te.domainLo, span = static_cast<double>(te.domainHi) - te.domainLo;
+      const double x = (n - 1.0) / (n * span), y = 0.5 / n - lo * x;
+      glProgramUniform4f(p, loc(indexed("uTfMap", idx)), static_cast<float>(x), static_cast<float>(y),
+                         static_cast<float>(0.5 / n), static_cast<float>((n - 0.5) / n));
+    }
     const glm::vec4 o(te.tf.otherLabel);
     glProgramUniform4f(p, loc(indexed("uTfOther", idx)), o.r, o.g, o.b, o.a);
   }
@@ -452,10 +515,6 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
   for (int r = 0; r < 4; ++r) {
     const Assignment& a = regions.assignment[static_cast<std::size_t>(r)];
     const auto idx = static_cast<int>(r);
-    set1i(indexed("uMode", idx), active[r] ? modeCode(a.mode) : 3);
-    set1i(indexed("uDs", idx), regionDs[r]);
-    set1i(indexed("uTfIndex", idx), regionTf[r]);
-    set1i(indexed("uFlags", idx), flags[r]);
     glm::dvec4 plane = depthPlaneOfSolid(lens);
     if (r == 0 && marched[0]) {
       if (regions.contextClip) {
@@ -472,18 +531,12 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
                        static_cast<float>(std::max(a.subvolumeFront, a.subvolumeBack)));
     glProgramUniform2f(p, loc(indexed("uWindowLevel", idx)), static_cast<float>(a.windowLevel.window),
                        static_cast<float>(a.windowLevel.level));
-    if (anyBricks) {
-      const bool volumeLike = a.mode == Mode::Volume || a.mode == Mode::Subvolume || a.mode == Mode::Hidden;
-      if (marched[r] && volumeLike) {
-        const auto& mask = brickMask(*ds[static_cast<std::size_t>(regionDs[r])].entry, slotTf(regionTf[r]).tf);
-        const glm::ivec3 n = ds[static_cast<std::size_t>(regionDs[r])].entry->bricks->bricks();
-        glProgramUniform4i(p, loc(indexed("uBrickInfo", idx)), n.x, n.y, n.z,
-                           static_cast<int>(brickBytes.size()));
-        brickBytes.insert(brickBytes.end(), mask.begin(), mask.end());
-        set1i(indexed("uHasBricks", idx), 1);
-      } else {
-        set1i(indexed("uHasBricks", idx), 0);
-      }
+    if (marched[r] && bricksRegion[r]) {
+      const auto& mask = brickMask(*ds[static_cast<std::size_t>(regionDs[r])].entry, slotTf(regionTf[r]).tf);
+      const glm::ivec3 n = ds[static_cast<std::size_t>(regionDs[r])].entry->bricks->bricks();
+      glProgramUniform4i(p, loc(indexed("uBrickInfo", idx)), n.x, n.y, n.z,
+                         static_cast<int>(brickBytes.size()));
+      brickBytes.insert(brickBytes.end(), mask.begin(), mask.end());
     }
   }
   if (anyBricks) {

@@ -29,7 +29,18 @@ struct GlOptions {
   bool brickSkipping = true;   // empty-space skipping over the brick masks
   bool segmentSkipping = true; // hidden pieces cost nothing (off: marched and discarded)
   bool compute = false;        // compute shader (true) or fragment shader (false)
+  // Gradient source of shaded regions (volume_texture.h): Central = six extra fetches per shaded
+  // sample (the baseline); Texel8/Texel16 = one fetch of a precomputed gradient + scalar texel.
+  ShadingTexel shading = ShadingTexel::Texel16;
 };
+
+// Instantiates the "@region begin" .. "@region end" block of `text` once per entry of `regions`
+// ({region, dataset slot, TF slot}: @R, @D, @T replaced), with #line directives so that compile
+// errors keep naming the file's own lines. Text outside the block is kept as it is.
+struct RegionInstance {
+  int region, datasetSlot, tfSlot;
+};
+std::string expandRegions(const std::string& text, const std::vector<RegionInstance>& regions);
 
 // The exact maximum opacity of `tf` over data values [lo, hi]: > 0 where a brick may show.
 double maxOpacityOver(const TransferFunction& tf, double lo, double hi);
@@ -55,6 +66,8 @@ class GlRaycaster final : public Renderer {
   struct VolumeEntry {
     std::weak_ptr<const Volume> volume;
     std::unique_ptr<VolumeTexture> texture;
+    std::unique_ptr<VolumeTexture> shadingTexture;  // built on first use by a shaded region
+    ShadingTexel shadingKind = ShadingTexel::Central;
     std::unique_ptr<BrickGrid> bricks;
     std::map<std::string, std::vector<std::uint8_t>> masks;  // brick masks keyed by TF content
     std::uint64_t lastUse = 0;
@@ -70,7 +83,8 @@ class GlRaycaster final : public Renderer {
   VolumeEntry& volumeEntry(const std::shared_ptr<const Volume>& v);
   TfEntry& tfEntry(const TransferFunction& tf);
   const std::vector<std::uint8_t>& brickMask(VolumeEntry& e, const TransferFunction& tf);
-  ShaderProgram& program(const std::vector<Define>& defines);
+  const VolumeTexture& shadingTexture(VolumeEntry& e);
+  ShaderProgram& program(const std::vector<Define>& defines, const std::vector<RegionInstance>& regions);
   void evict();
 
   GlOptions options_;

@@ -57,7 +57,9 @@ ShaderProgram::ShaderProgram(const std::vector<ShaderStage>& stages,
   std::string files;
   try {
     for (const ShaderStage& st : stages) {
-      shaders.push_back(compileStage(st.type, st.file, shaders::get(st.file).text, defines));
+      shaders.push_back(compileStage(st.type, st.file,
+                                     st.text.empty() ? shaders::get(st.file).text : std::string_view(st.text),
+                                     defines));
       files += (files.empty() ? "" : ", ") + st.file;
     }
   } catch (...) {

@@ -33,6 +33,28 @@ struct VolumeEncoding {
 // The smallest format that holds `volume`'s samples exactly (see above). NaN samples force R32F.
 VolumeEncoding chooseEncoding(const Volume& volume);
 
+// How shaded regions get their gradient (GlOptions::shading):
+//  - Central: the plain scalar texture; the shader takes central differences (six more fetches
+//    per shaded sample): the measurement baseline.
+//  - Texel8 / Texel16: one RGBA texel per voxel holding the voxel-space gradient in rgb and the
+//    scalar in a, so a shaded sample costs one fetch. The central difference of the trilinear field
+//    at +-1 voxel equals the trilinear interpolation of the voxels' own central differences
+//    (trilinear filtering is linear and shift-invariant; they differ only in the outer half voxel,
+//    where the reference clamps the shifted indices), so rgb holds
+//        g[i] = 0.5 (v[clamp(i + 1)] - v[clamp(i - 1)])  per axis,
+//    quantised symmetrically about zero (q = round(h + h g / gMax), h = 127 or 32767; zero exact)
+//    and read back as offset + scale * fetched. Texel8 needs 8-bit integer data (the scalar in a
+//    stays exact); other data falls back to Texel16 (16-bit integer data, exact scalar) or, for
+//    float data, RGBA32F with the gradient unquantised.
+enum class ShadingTexel { Central, Texel8, Texel16 };
+const char* shadingTexelName(ShadingTexel s);
+
+struct GradientEncoding {
+  float offset = 0.0f;  // gradient (data units per voxel) = offset + scale * fetched.rgb
+  float scale = 1.0f;
+  float zero = 0.0f;    // |gradient| below this is zero (half a quantisation step)
+};
+
 class VolumeTexture {
  public:
   VolumeTexture() = default;
@@ -40,6 +62,12 @@ class VolumeTexture {
   // clamp to edge. Needs a current context.
   explicit VolumeTexture(const Volume& volume);
   VolumeTexture(const Volume& volume, const VolumeEncoding& encoding);
+  // The shading texel (see ShadingTexel; `texel` is Texel8 or Texel16): gradient in rgb, scalar
+  // in a, with encoding() describing the scalar in a.
+  VolumeTexture(const Volume& volume, ShadingTexel texel);
+
+  bool hasGradient() const { return hasGradient_; }
+  const GradientEncoding& gradientEncoding() const { return gradient_; }
 
   GLuint id() const { return texture_.id(); }
   const VolumeEncoding& encoding() const { return encoding_; }
@@ -51,6 +79,8 @@ class VolumeTexture {
   VolumeEncoding encoding_;
   glm::ivec3 dims_{0};
   std::size_t bytes_ = 0;
+  bool hasGradient_ = false;
+  GradientEncoding gradient_;
 };
 
 }  // namespace lensroom::gl
