@@ -13,40 +13,13 @@ using namespace lensroom;
 
 namespace {
 
-// Every value of the case times 255: voxels, TF points and window/level, so the image is the same
-// picture (the reference's pixels are unchanged up to rounding) but an integral 0/1 phantom spans
-// the whole byte range.
-// OPEN (docs/stress.md): the GL raycaster stores integral data of a small range in R8 as the bytes
-// themselves (0 and 1 for the sphere phantom), and llvmpipe returns filtered R8 texels quantised to
-// 1/255 of the normalised range, so between bytes 0 and 1 trilinear interpolation degenerates into
-// a step: the cases as written measure 18-48 dB (voxel edges) instead of 63-83 dB. The stress cases
-// attack geometry and numerics, so they are held here on data where the texture path is exact.
-Scene fullByteRange(Scene s) {
-  for (Dataset& d : s.datasets) {
-    for (auto& f : d.frames) {
-      Volume v = *f;
-      for (float& x : v.voxels) x *= 255.0f;
-      v.updateRange();
-      f = std::make_shared<const Volume>(std::move(v));
-    }
-  }
-  for (auto& [id, tf] : s.transferFunctions) {
-    for (auto& c : tf.colour) c.value *= 255.0;
-    for (auto& o : tf.opacity) o.value *= 255.0;
-  }
-  for (User& u : s.users) {
-    for (Assignment& a : u.regions.assignment) {
-      a.windowLevel.window *= 255.0;
-      a.windowLevel.level *= 255.0;
-    }
-  }
-  return s;
-}
-
+// The cases are held on data spanning the byte range (stress::fullByteRange): see the OPEN note
+// there on R8 filtering of small integer ranges.
 class StressGlTest : public test::GlTest, public ::testing::WithParamInterface<std::string> {};
 
 TEST_P(StressGlTest, MatchesTheReferenceWithinTheFloor) {
-  const Scene s = fullByteRange(stress::loadCase(GetParam(), test::artifactDir("stress-volumes")));
+  const Scene s =
+      stress::fullByteRange(stress::loadCase(GetParam(), test::artifactDir("stress-volumes")));
   const FrameSnapshot snap = makeSnapshot(s, "main");
   // The project's GL floor (tests/gl/gl_raycaster_gltest.cpp): the float march on llvmpipe measures
   // 63-83 dB on these cases; a wrong region, slice or blend costs 15-30 dB, and one NaN pixel shown

@@ -89,6 +89,37 @@ inline Scene loadCase(const std::string& name, const std::filesystem::path& work
   return loadSceneFile(caseDir() / (name + ".json"), stressLoader(workDir));
 }
 
+// Every value of the case times 255: voxels, TF points and window/level, so the image is the same
+// picture (the reference's pixels are unchanged up to rounding) but an integral 0/1 phantom spans
+// the whole byte range.
+// Used for the GL raycaster. OPEN (docs/stress.md): the GL raycaster stores integral data of a
+// small range in R8 as the bytes themselves (0 and 1 for the sphere phantom), and llvmpipe returns
+// filtered R8 texels quantised to 1/255 of the normalised range, so between bytes 0 and 1 trilinear
+// interpolation degenerates into a step: the cases as written measure 18-48 dB (voxel edges)
+// instead of 63-83 dB. The stress cases attack geometry and numerics, so tests/gl holds them on
+// data where the texture path is exact.
+inline Scene fullByteRange(Scene s) {
+  for (Dataset& d : s.datasets) {
+    for (auto& f : d.frames) {
+      Volume v = *f;
+      for (float& x : v.voxels) x *= 255.0f;
+      v.updateRange();
+      f = std::make_shared<const Volume>(std::move(v));
+    }
+  }
+  for (auto& [id, tf] : s.transferFunctions) {
+    for (auto& c : tf.colour) c.value *= 255.0;
+    for (auto& o : tf.opacity) o.value *= 255.0;
+  }
+  for (User& u : s.users) {
+    for (Assignment& a : u.regions.assignment) {
+      a.windowLevel.window *= 255.0;
+      a.windowLevel.level *= 255.0;
+    }
+  }
+  return s;
+}
+
 // Every pixel's premultiplied colour and opacity, ray by ray (what render() rounds to 8 bits).
 struct RayImage {
   int width = 0, height = 0;
