@@ -22,7 +22,7 @@ TEST_P(StressGlTest, MatchesTheReferenceWithinTheFloor) {
       stress::fullByteRange(stress::loadCase(GetParam(), test::artifactDir("stress-volumes")));
   const FrameSnapshot snap = makeSnapshot(s, "main");
   // The project's GL floor (tests/gl/gl_raycaster_gltest.cpp): the float march on llvmpipe measures
-  // 63-83 dB on these cases; a wrong region, slice or blend costs 15-30 dB, and one NaN pixel shown
+  // 55-83 dB on these cases; a wrong region, slice or blend costs 15-30 dB, and one NaN pixel shown
   // as 0 or 255 where the reference is not costs ~30 dB on a 32 x 32 image.
   double floorDb = 40.0;
   if (GetParam() == "tf-spike") {

@@ -95,9 +95,9 @@ inline Scene loadCase(const std::string& name, const std::filesystem::path& work
 // Used for the GL raycaster. OPEN (docs/stress.md): the GL raycaster stores integral data of a
 // small range in R8 as the bytes themselves (0 and 1 for the sphere phantom), and llvmpipe returns
 // filtered R8 texels quantised to 1/255 of the normalised range, so between bytes 0 and 1 trilinear
-// interpolation degenerates into a step: the cases as written measure 18-48 dB (voxel edges)
-// instead of 63-83 dB. The stress cases attack geometry and numerics, so tests/gl holds them on
-// data where the texture path is exact.
+// interpolation degenerates into a step: the sphere-phantom cases as written measure 18-66 dB
+// (errors at voxel edges) instead of 55-83 dB. The stress cases attack geometry and numerics, so
+// tests/gl holds them on data where the texture path is exact.
 inline Scene fullByteRange(Scene s) {
   for (Dataset& d : s.datasets) {
     for (auto& f : d.frames) {
