@@ -1,0 +1,111 @@
+#pragma once
+// The client application: command line, the loop that joins session, input, tracker, HUD and
+// window, and the meeting-room layout. main.cpp only calls runClient().
+#include <chrono>
+#include <deque>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "client/input.h"
+#include "client/session.h"
+#include "client/tracker.h"
+#include "client/window.h"
+
+namespace lensroom::client {
+
+struct ClientOptions {
+  std::string url;
+  std::string token;
+  std::string name;
+  std::string view = "own";          // own, birdseye or a user id
+  bool room = false;
+  bool fullscreen = false;
+  bool hud = true;
+  int width = 800, height = 600;
+  // igtl://host:port (an OpenIGTLink server such as PLUS) or a recorded pose file.
+  std::string tracker;
+  std::string calibrationFile;       // 4x4 scene-from-tracker matrix, row major, 16 numbers
+  double trackerTimeoutS = 0.5;      // no pose for this long: tracking lost
+  std::string trackerDevice;         // only OpenIGTLink messages of this device name ("": any)
+};
+
+struct ParsedArgs {
+  std::optional<ClientOptions> options;  // nothing with help or an error
+  bool help = false;
+  std::string error;
+};
+ParsedArgs parseClientArgs(const std::vector<std::string>& args);
+const char* clientUsage();
+
+// Room mode: the bird's-eye view large on the left, one tile per user on the right (a column or
+// a grid), each tile keeping room for its label below the image.
+struct Rect {
+  float x = 0, y = 0, w = 0, h = 0;
+};
+struct RoomLayout {
+  Rect birdseye;
+  std::vector<Rect> tiles;     // image rectangles, one per user
+  float labelHeight = 0;       // below each tile
+};
+RoomLayout roomLayout(std::size_t users, int width, int height);
+
+class ClientApp {
+ public:
+  // The window may be null (a headless client: the session and input still work).
+  ClientApp(ClientOptions options, std::unique_ptr<Window> window);
+  ~ClientApp();
+
+  // One loop iteration: events, network, tracker, input flush, drawing. False once the window
+  // is closing or Esc was pressed.
+  bool step();
+  // Input as the window delivers it (tests call these to play a user).
+  void key(int key, int mods);
+  void mouseButton(int button, bool pressed, int mods);
+  void mouseMove(double x, double y, int mods);
+  void scroll(double dy);
+
+  ClientSession& session() { return *session_; }
+  Window* window() { return window_.get(); }
+  InputMapper& input() { return input_; }
+  InputContext context() const;
+  // The view shown (single-view mode), as a subscription name.
+  const std::string& shownView() const { return shownView_; }
+  // The user ids shown as room tiles (room mode).
+  const std::vector<std::string>& roomUsers() const { return roomUsers_; }
+  std::vector<std::uint8_t> lastPixels() const { return lastPixels_; }
+  // Keep a copy of each drawn frame's pixels (before the HUD) in lastPixels() (tests).
+  void keepPixels(bool on) { keepPixels_ = on; }
+  // The lens poses sent for the tracker so far.
+  std::uint64_t trackerPosesSent() const { return trackerPosesSent_; }
+
+ private:
+  void handle(const InputResult& r);
+  void switchView(const std::string& name);
+  void updateRoomSubscription();
+  void draw();
+  HudInfo hudInfo() const;
+
+  ClientOptions options_;
+  std::unique_ptr<Window> window_;
+  std::unique_ptr<ClientSession> session_;
+  std::unique_ptr<TrackerSource> tracker_;
+  InputMapper input_;
+  std::string shownView_ = "self";
+  std::vector<std::string> roomUsers_;
+  bool showKeyMap_ = false, showHud_ = true, quit_ = false;
+  std::uint64_t lastConnects_ = 0;
+  std::uint64_t trackerPosesSent_ = 0;
+  bool keepPixels_ = false;
+  std::vector<std::uint8_t> lastPixels_;
+  std::deque<Clock::time_point> shown_;  // when frames were drawn (the display fps)
+  std::uint64_t lastShownCount_ = 0;
+  std::string trackerWarned_;
+};
+
+// Runs the client until the window closes; the process exit code.
+int runClient(const ClientOptions& options);
+
+}  // namespace lensroom::client

@@ -1,0 +1,104 @@
+#pragma once
+// The client's input layer: a pure mapping from abstract key, mouse and wheel events to protocol v1
+// messages (protocol/README.md). No window, no socket: the GLFW window feeds it events and sends
+// what it returns; tests feed it synthetic events.
+//
+// Continuous inputs (lens moves, slice scrolls) are accumulated and leave only through flush(),
+// which the window calls once per displayed frame: poses go out at most at the display rate.
+// Discrete actions (modes, presets, sculpt, trace, control) are returned at once.
+// Sequence numbers are added by the connection (ClientSession::send), not here.
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <nlohmann/json.hpp>
+
+namespace lensroom::client {
+
+// Modifier bits (the values of GLFW_MOD_*, so the window passes GLFW's mods through).
+enum Mod : int { kModShift = 0x1, kModControl = 0x2, kModAlt = 0x4 };
+// Keys use GLFW's key codes (GLFW_KEY_*: printable keys are their upper-case ASCII codes).
+// Mouse buttons: 0 left, 1 right, 2 middle (GLFW_MOUSE_BUTTON_*).
+
+// What the mapping needs to know about the session (from welcome and the latest state).
+struct InputContext {
+  std::string selfId;                     // this user's id ("" before welcome)
+  std::string role;                       // this user's role
+  std::vector<std::string> userIds;       // every user with a lens (state order), self included
+  std::vector<std::string> presets;       // welcome "presets"
+  std::vector<std::string> viewNames;     // the views this client can switch between
+  // The acted-on lens (the target's, or one's own) and the shown view's camera.
+  glm::dquat lensOrientation{1.0, 0.0, 0.0, 0.0};
+  glm::dvec3 cameraRight{1, 0, 0}, cameraUp{0, 0, 1};
+  double mmPerPixel = 0.25;               // of the shown view at the window's size
+  std::string focusMode = "volume";       // the acted-on lens's focus region mode
+  std::string contextMode = "volume";
+  bool traceEnabled = true, tracePaused = false;
+  double traceSpanS = 3.0, traceWUser = 0.5;
+  bool controlsTarget = false;            // this user holds control of the target's lens
+};
+
+// Tunables of the mapping (the key map in the README and the F1 overlay states them).
+struct InputTuning {
+  double wheelMmPerStep = 2.0;     // one wheel notch moves the lens this far along its axis
+  double radPerPixel = 0.01;       // Shift-drag (tilt) and Ctrl-drag (twist) rotation
+  double sliceStep = 0.05;         // Up/Down: fraction of the lens depth per key press
+  double spanStepS = 0.5;          // [ and ]: trace span
+  double wUserStep = 0.1;          // - and =: trace weight w_user
+};
+
+// Local UI actions the window handles itself (no message).
+enum class UiAction { None, ToggleKeyMap, ToggleHud, Quit };
+
+struct InputResult {
+  std::vector<nlohmann::json> messages;        // discrete messages to send now
+  UiAction ui = UiAction::None;
+  std::optional<std::string> switchView;       // show (and subscribe to) this view name
+};
+
+class InputMapper {
+ public:
+  explicit InputMapper(InputTuning tuning = {}) : tuning_(tuning) {}
+
+  // Key presses (and repeats); releases are ignored.
+  InputResult key(int key, int mods, const InputContext& ctx);
+  void mouseButton(int button, bool pressed, int mods);
+  // Cursor position in window pixels (y down); drags with the left button move or rotate the lens.
+  void mouseMove(double x, double y, int mods, const InputContext& ctx);
+  // Wheel notches (positive away from the user: deeper).
+  void scroll(double dy, const InputContext& ctx);
+
+  // The accumulated continuous input as at most one lens_nudge and one slice_scroll (in that
+  // order); nothing when nothing moved. Call once per displayed frame.
+  std::vector<nlohmann::json> flush();
+
+  // The lens acted on: "" (one's own) or another user's id, chosen with the number keys.
+  const std::string& target() const { return target_; }
+  const InputTuning& tuning() const { return tuning_; }
+  // The index in InputContext::viewNames of the view shown (V cycles from it).
+  void setViewIndex(int index);
+
+ private:
+  void withTarget(nlohmann::json& j) const;
+
+  InputTuning tuning_;
+  std::string target_;
+  bool leftDown_ = false;
+  std::optional<glm::dvec2> lastCursor_;
+  glm::dvec3 pendingTranslate_{0.0};  // lens frame, mm
+  glm::dvec3 pendingRotate_{0.0};     // lens axes, rad
+  double pendingSlice_ = 0.0;
+  int presetIndex_ = -1;  // the preset last chosen with P (-1: none yet)
+  int viewIndex_ = 0;
+};
+
+// Cycles through `list` from `current` by `step` (wrapping); the first entry when `current` is not
+// in it; "" for an empty list.
+std::string cycle(const std::vector<std::string>& list, const std::string& current, int step);
+
+// The key map as lines "KEYS  what it does" (the F1 overlay and the README print this).
+std::vector<std::string> keyMapLines();
+
+}  // namespace lensroom::client

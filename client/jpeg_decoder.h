@@ -1,0 +1,27 @@
+#pragma once
+// JPEG to RGBA8 through the TurboJPEG API (the client's own: the client links no renderer code).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace lensroom::client {
+
+struct DecodedImage {
+  int width = 0, height = 0;
+  std::vector<std::uint8_t> rgba;  // rows top to bottom, alpha 255
+};
+
+class JpegDecoder {
+ public:
+  JpegDecoder();
+  ~JpegDecoder();
+  JpegDecoder(const JpegDecoder&) = delete;
+  JpegDecoder& operator=(const JpegDecoder&) = delete;
+  // False (and *why) for a stream TurboJPEG cannot decode or of an unreasonable size.
+  bool decode(const std::uint8_t* data, std::size_t size, DecodedImage& out, std::string* why = nullptr);
+
+ private:
+  void* handle_ = nullptr;
+};
+
+}  // namespace lensroom::client

@@ -1,0 +1,322 @@
+#include "client/session.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <iostream>
+
+namespace lensroom::client {
+
+using nlohmann::json;
+
+std::optional<ServerUrl> parseServerUrl(const std::string& url, std::string* why) {
+  auto fail = [&](const std::string& w) -> std::optional<ServerUrl> {
+    if (why) *why = w;
+    return std::nullopt;
+  };
+  ServerUrl u;
+  std::string rest;
+  if (url.rfind("ws://", 0) == 0) {
+    rest = url.substr(5);
+  } else if (url.rfind("wss://", 0) == 0) {
+    u.tls = true;
+    u.port = 443;
+    rest = url.substr(6);
+  } else {
+    return fail("the server URL must start with ws:// or wss:// (" + url + ")");
+  }
+  const auto slash = rest.find('/');
+  std::string hostPort = rest.substr(0, slash);
+  u.path = slash == std::string::npos ? "/" : rest.substr(slash);
+  if (!u.tls) u.port = 8610;
+  const auto colon = hostPort.rfind(':');
+  if (colon != std::string::npos && hostPort.find(']') == std::string::npos) {
+    const std::string p = hostPort.substr(colon + 1);
+    hostPort = hostPort.substr(0, colon);
+    if (p.empty() || p.size() > 5 || p.find_first_not_of("0123456789") != std::string::npos) {
+      return fail("not a port number: " + p);
+    }
+    u.port = std::stoi(p);
+    if (u.port < 1 || u.port > 65535) return fail("not a port number: " + p);
+  }
+  if (hostPort.empty()) return fail("no host in " + url);
+  u.host = hostPort;
+  return u;
+}
+
+ClientSession::ClientSession(SessionOptions options) : options_(std::move(options)) {}
+
+ClientSession::~ClientSession() {
+  if (pending_.valid()) pending_.wait();  // the attempt ends within connectTimeout
+  if (conn_) conn_->close();
+}
+
+void ClientSession::log(const std::string& s) const {
+  if (options_.log) {
+    options_.log(s);
+  } else {
+    std::cerr << "lensroom-client: " << s << "\n";
+  }
+}
+
+void ClientSession::startConnect() {
+  WsOptions o;
+  o.host = options_.url.host;
+  o.port = options_.url.port;
+  o.path = options_.url.path;
+  o.tls = options_.url.tls;
+  auto err = std::make_shared<std::string>();
+  pendingError_ = err;
+  const auto timeout = options_.connectTimeout;
+  pending_ = std::async(std::launch::async, [o, timeout, err] { return WsConnection::connect(o, timeout, err.get()); });
+  link_ = Link::Connecting;
+}
+
+void ClientSession::disconnected(const std::string& why) {
+  if (conn_) conn_->close();
+  conn_.reset();
+  welcome_ = json();
+  if (link_ == Link::Refused) return;
+  const auto delay = std::min(options_.backoffMax, options_.backoffInitial * (1 << std::min(failures_, 16)));
+  ++failures_;
+  nextAttempt_ = Clock::now() + delay;
+  link_ = Link::Waiting;
+  linkWhy_ = why;
+  log("disconnected (" + why + "); next attempt in " + std::to_string(delay.count()) + " ms");
+}
+
+void ClientSession::poll(std::chrono::milliseconds wait) {
+  if (link_ == Link::Waiting && !conn_ && !pending_.valid() && Clock::now() >= nextAttempt_) startConnect();
+  if (pending_.valid() && pending_.wait_for(std::chrono::milliseconds(0)) == std::future_status::ready) {
+    conn_ = pending_.get();
+    if (!conn_) {
+      disconnected("cannot connect to " + options_.url.host + ":" + std::to_string(options_.url.port) + ": " +
+                   *pendingError_);
+    } else {
+      link_ = Link::Authenticating;
+      json hello = {{"type", "hello"}, {"protocol", 1}, {"token", options_.token}};
+      if (!options_.name.empty()) hello["name"] = options_.name;
+      sendRaw(hello);
+    }
+  }
+  if (!conn_) return;
+  auto first = wait;
+  while (auto m = conn_->receive(first)) {
+    first = std::chrono::milliseconds(0);
+    onMessage(*m);
+    if (!conn_) return;
+  }
+  if (!conn_->open()) {
+    // Drain what arrived before the close (an error naming the reason) before giving up.
+    while (auto m = conn_->receive(std::chrono::milliseconds(0))) onMessage(*m);
+    const int code = conn_ ? conn_->closeCode() : 0;
+    disconnected("connection closed, code " + std::to_string(code));
+  }
+}
+
+void ClientSession::sendRaw(const json& j) {
+  if (conn_) conn_->sendText(j.dump());
+}
+
+std::int64_t ClientSession::send(json message) {
+  if (!conn_ || link_ != Link::Connected) return -1;
+  const std::int64_t s = seq_++;
+  message["seq"] = s;
+  sentAt_[s] = Clock::now();
+  while (sentAt_.size() > 1024) sentAt_.erase(sentAt_.begin());
+  sendRaw(message);
+  return s;
+}
+
+void ClientSession::setSubscription(std::vector<std::string> views) {
+  options_.views = std::move(views);
+  if (link_ == Link::Connected) send({{"type", "subscribe"}, {"views", options_.views}});
+}
+
+void ClientSession::setViewport(const std::string& view, int width, int height) {
+  // The protocol's limits: 1..4096 per side.
+  width = std::clamp(width, 1, 4096);
+  height = std::clamp(height, 1, 4096);
+  auto& vp = viewports_[view];
+  if (vp == std::make_pair(width, height)) return;
+  vp = {width, height};
+  if (link_ == Link::Connected) send({{"type", "viewport"}, {"view", view}, {"width", width}, {"height", height}});
+}
+
+std::string ClientSession::linkText() const {
+  switch (link_) {
+    case Link::Connecting: return "connecting to " + options_.url.host + ":" + std::to_string(options_.url.port);
+    case Link::Authenticating: return "authenticating";
+    case Link::Connected: return "connected";
+    case Link::Refused: return "refused: " + linkWhy_;
+    case Link::Waiting: {
+      const double left = std::chrono::duration<double>(nextAttempt_ - Clock::now()).count();
+      char buf[32];
+      std::snprintf(buf, sizeof(buf), "%.1f", std::max(0.0, left));
+      return "disconnected (" + linkWhy_ + "), retry in " + buf + " s";
+    }
+  }
+  return "";
+}
+
+void ClientSession::onMessage(const WsMessage& m) {
+  // Whatever the server sends, the client carries on: a member of the wrong type is logged.
+  try {
+    if (m.binary) {
+      onFrame(m.data);
+    } else {
+      onText(m.text());
+    }
+  } catch (const std::exception& e) {
+    log(std::string("malformed server message ignored: ") + e.what());
+  }
+}
+
+void ClientSession::onText(const std::string& text) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const std::exception& e) {
+    log(std::string("server sent text that is not JSON: ") + e.what());
+    return;
+  }
+  if (!j.is_object() || !j.contains("type") || !j["type"].is_string()) {
+    log("server sent a message without a type: " + text.substr(0, 200));
+    return;
+  }
+  const std::string type = j["type"];
+  if (type == "welcome") {
+    onWelcome(j);
+  } else if (type == "state") {
+    state_ = std::move(j);
+  } else if (type == "error") {
+    ++errorsReceived_;
+    const std::string code = j.value("code", "?");
+    lastError_ = code + ": " + j.value("message", "");
+    lastErrorAt_ = Clock::now();
+    log("server error " + lastError_ + (j.contains("seq") ? " (seq " + j["seq"].dump() + ")" : ""));
+    if (code == "bad_token" || code == "bad_version") {
+      link_ = Link::Refused;
+      linkWhy_ = lastError_;
+    }
+  }
+  // ack: nothing to do (discrete inputs show their effect in the next state).
+}
+
+void ClientSession::onWelcome(const json& w) {
+  try {
+    if (!w.at("you").is_object() || !w.at("views").is_array()) throw std::runtime_error("no you/views");
+    welcome_ = w;
+    state_ = w.value("state", json::object());
+  } catch (const std::exception& e) {
+    log(std::string("malformed welcome: ") + e.what());
+    return;
+  }
+  link_ = Link::Connected;
+  failures_ = 0;
+  ++connects_;
+  frames_.clear();  // view ids belong to this welcome
+  log("connected as " + selfId() + " (" + welcome_["you"].value("role", "") + ")");
+  // Restore what this client had set up: viewports first, so the first frames have the right size.
+  for (const auto& [view, vp] : viewports_) {
+    send({{"type", "viewport"}, {"view", view}, {"width", vp.first}, {"height", vp.second}});
+  }
+  send({{"type", "subscribe"}, {"views", options_.views}});
+}
+
+void ClientSession::onFrame(const std::vector<std::uint8_t>& data) {
+  std::size_t offset = 0;
+  std::string why;
+  const auto h = protocol::decodeFrameHeader(data.data(), data.size(), &offset, &why);
+  if (!h) {
+    ++decodeFailures_;
+    log("frame dropped: " + why);
+    return;
+  }
+  DecodedImage img;
+  if (h->codec != protocol::Codec::Jpeg) {
+    ++decodeFailures_;
+    log("frame dropped: unknown codec " + std::to_string(static_cast<int>(h->codec)));
+    return;
+  }
+  if (!decoder_.decode(data.data() + offset, data.size() - offset, img, &why)) {
+    ++decodeFailures_;
+    log("frame of view " + std::to_string(h->viewId) + " dropped: " + why);
+    return;
+  }
+  if (img.width != h->width || img.height != h->height) {
+    ++decodeFailures_;
+    log("frame dropped: header says " + std::to_string(h->width) + "x" + std::to_string(h->height) + ", JPEG is " +
+        std::to_string(img.width) + "x" + std::to_string(img.height));
+    return;
+  }
+  const auto now = Clock::now();
+  ++framesReceived_;
+  ViewFrame& f = frames_[h->viewId];
+  f.header = *h;
+  f.image = std::move(img);
+  f.received = now;
+  ++f.count;
+  f.recent.push_back(now);
+  while (!f.recent.empty() && now - f.recent.front() > std::chrono::seconds(1)) f.recent.pop_front();
+  // Latency: from sending input `seq` to the first frame that includes it.
+  if (h->lastInputSeq > latencySeq_) {
+    const auto it = sentAt_.find(h->lastInputSeq);
+    if (it != sentAt_.end()) {
+      latencyMs_ = std::chrono::duration<double, std::milli>(now - it->second).count();
+    }
+    latencySeq_ = h->lastInputSeq;
+    sentAt_.erase(sentAt_.begin(), sentAt_.upper_bound(h->lastInputSeq));
+  }
+}
+
+std::string ClientSession::selfId() const {
+  if (welcome_.is_null()) return "";
+  return welcome_["you"].value("id", "");
+}
+
+std::optional<std::uint32_t> ClientSession::viewId(const std::string& name) const {
+  if (welcome_.is_null()) return std::nullopt;
+  if (name == "self") {
+    const json& v = welcome_["you"]["view"];
+    if (v.is_number_unsigned()) return v.get<std::uint32_t>();
+    return std::nullopt;
+  }
+  for (const auto& v : welcome_["views"]) {
+    if (v.value("name", "") == name && v.contains("id") && v["id"].is_number_unsigned()) {
+      return v["id"].get<std::uint32_t>();
+    }
+  }
+  // Views of users who joined after the welcome: their user entry in the state names the view.
+  if (state_.contains("users") && state_["users"].is_array()) {
+    for (const auto& u : state_["users"]) {
+      if (u.value("id", "") == name && u.contains("view") && u["view"].is_number_unsigned()) {
+        return u["view"].get<std::uint32_t>();
+      }
+    }
+  }
+  return std::nullopt;
+}
+
+std::string ClientSession::viewName(std::uint32_t id) const {
+  if (welcome_.is_null()) return "";
+  for (const auto& v : welcome_["views"]) {
+    if (v.contains("id") && v["id"] == id) return v.value("name", "");
+  }
+  return "view " + std::to_string(id);
+}
+
+const ViewFrame* ClientSession::frame(std::uint32_t viewId) const {
+  const auto it = frames_.find(viewId);
+  return it == frames_.end() ? nullptr : &it->second;
+}
+
+double ClientSession::fps(std::uint32_t viewId) const {
+  const ViewFrame* f = frame(viewId);
+  if (!f) return 0.0;
+  const auto now = Clock::now();
+  double n = 0;
+  for (const auto& t : f->recent) n += (now - t <= std::chrono::seconds(1)) ? 1 : 0;
+  return n;
+}
+
+}  // namespace lensroom::client
