@@ -133,7 +133,9 @@ int compare(const fs::path& scenePath, const fs::path& vtkDir, const bench::Comm
     };
     std::vector<Cfg> cfgs;
     for (double s : steps) cfgs.push_back({s, 1.0});
-    cfgs.push_back({1.0, 0.5});
+    for (double st : args.quick ? std::vector<double>{1.0} : std::vector<double>{1.0, 2.0, 4.0}) {
+      cfgs.push_back({st, 0.5});
+    }
     for (const Cfg& c : cfgs) {
       RenderSettings s;
       s.step = c.step;

@@ -119,6 +119,7 @@ struct CommonArgs {
   int frames = 5;
   int warmup = 1;
   int size = 256;
+  bool sizeGiven = false;
   bool quick = false;
   std::string outDir = "out/bench";
   std::vector<std::string> rest;
@@ -140,6 +141,7 @@ inline CommonArgs parseCommon(int argc, char** argv) {
       a.warmup = std::max(0, std::atoi(next()));
     } else if (std::strcmp(argv[i], "--size") == 0) {
       a.size = std::max(8, std::atoi(next()));
+      a.sizeGiven = true;
     } else if (std::strcmp(argv[i], "--out") == 0) {
       a.outDir = next();
     } else if (std::strcmp(argv[i], "--quick") == 0) {

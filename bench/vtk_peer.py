@@ -128,6 +128,10 @@ def main():
     cam_in = scene["camera"]
     runs = []
     gl_renderer = "unknown"
+    # One window for every run: closing and reopening X windows under Xvfb loses the connection.
+    win = vtk.vtkRenderWindow()
+    win.SetOffScreenRendering(1)
+    win.SetMultiSamples(0)
     for mapper_name in opts["mappers"]:
         for size in opts["sizes"]:
             for step in opts["steps"]:
@@ -163,9 +167,6 @@ def main():
                 cam.SetViewAngle(cam_in["fov_y_deg"])
                 ren.ResetCameraClippingRange()
 
-                win = vtk.vtkRenderWindow()
-                win.SetOffScreenRendering(1)
-                win.SetMultiSamples(0)
                 win.SetSize(size, size)
                 win.AddRenderer(ren)
                 for _ in range(opts["warmup"]):
@@ -197,8 +198,9 @@ def main():
                              "max_ms": ms[-1], "frames": n, "png": png})
                 print(f"vtk {mapper.GetClassName()} {size}x{size} step {step_mm:g} mm: "
                       f"median {median:.0f} ms (min {ms[0]:.0f}, max {ms[-1]:.0f})", file=sys.stderr)
-                win.Finalize()
-                del win, ren, volume, mapper
+                mapper.ReleaseGraphicsResources(win)
+                win.RemoveRenderer(ren)
+                del ren, volume, mapper
 
     with open(os.path.join(out_dir, "vtk.json"), "w") as f:
         json.dump({"vtk_version": vtk.vtkVersion.GetVTKVersion(), "gl_renderer": gl_renderer,
