@@ -103,9 +103,9 @@ std::vector<RegionSegment> segmentRay(const RegionGeometry& g, const Ray& r, dou
   float parity = 0.0f;
   auto current = [&]() {
     if (count[static_cast<int>(Region::Focus)] > 0) return Region::Focus;
-    const bool inSculpt = g.sculptMethod == SculptMethod::Exact
-                              ? count[static_cast<int>(Region::Sculpt)] > 0
-                              : parity > 0.0f;
+    const bool inSculpt = g.sculptMethod == SculptMethod::ParityFloat
+                              ? parity > 0.0f
+                              : count[static_cast<int>(Region::Sculpt)] > 0;
     if (inSculpt) return Region::Sculpt;
     if (count[static_cast<int>(Region::Trace)] > 0) return Region::Trace;
     return Region::Context;

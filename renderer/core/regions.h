@@ -75,8 +75,11 @@ struct RegionSet {
 // How the sculpt union is evaluated. Exact (default): integer counts of entries minus exits over
 // sorted endpoints. ParityFloat: the dissertation's section 4.2 method, a float parity adding
 // c = 1/n per front face and subtracting c per back face, inside while parity > 0; kept as the
-// baseline (n additions of 1/n in float need not return to exactly 0).
-enum class SculptMethod { Exact, ParityFloat };
+// baseline (n additions of 1/n in float need not return to exactly 0). Field: the GL renderer
+// reads the union from a carved distance field in volume space (per-frame cost independent of the
+// count, boundary within a stated sub-voxel bound, docs/sculpting.md); the reference renders the
+// exact union for it, the truth the field is measured against.
+enum class SculptMethod { Exact, ParityFloat, Field };
 
 // The geometry of the regions at one instant, in world space.
 struct RegionGeometry {

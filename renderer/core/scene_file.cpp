@@ -489,9 +489,10 @@ Scene sceneFromJson(const json& doc, const std::filesystem::path& baseDir, const
     if (auto v = root.find("sculpt")) {
       v->allowOnly({"method", "saved"});
       if (auto m = v->find("method")) {
-        scene.sculpt.method = m->oneOf({"exact", "parity-float"}, "sculpt method") == "exact"
-                                  ? SculptMethod::Exact
-                                  : SculptMethod::ParityFloat;
+        const std::string name = m->oneOf({"exact", "parity-float", "field"}, "sculpt method");
+        scene.sculpt.method = name == "exact"          ? SculptMethod::Exact
+                              : name == "parity-float" ? SculptMethod::ParityFloat
+                                                       : SculptMethod::Field;
       }
       if (auto s = v->find("saved")) {
         for (const auto& e : s->array()) {
@@ -569,7 +570,9 @@ json sceneToJson(const Scene& s) {
   j["time"] = {{"now_us", s.nowUs}};
   json saved = json::array();
   for (const auto& so : s.sculpt.saved) saved.push_back(solidJson(so));
-  j["sculpt"] = {{"method", s.sculpt.method == SculptMethod::Exact ? "exact" : "parity-float"},
+  j["sculpt"] = {{"method", s.sculpt.method == SculptMethod::Exact         ? "exact"
+                            : s.sculpt.method == SculptMethod::ParityFloat ? "parity-float"
+                                                                           : "field"},
                  {"saved", saved}};
   json lights = json::array();
   for (const auto& l : s.lighting.lights) {

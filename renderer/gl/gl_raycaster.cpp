@@ -20,8 +20,8 @@ constexpr int kMaxLights = 4;
 constexpr int kMaxHitsCap = 64;      // raw sculpt hits one ray keeps in the parity baseline
 constexpr int kMaxUnion = 16;        // disjoint pieces of the trace or sculpt union along a ray
 
-// Texture units: datasets 0-3, transfer functions 4-7.
-constexpr int kUnitVolume = 0, kUnitTf = 4;
+// Texture units: datasets 0-3, transfer functions 4-7, the sculpt field 8.
+constexpr int kUnitVolume = 0, kUnitTf = 4, kUnitField = 8;
 
 // "name[i]" (fmt: GCC 12 warns falsely on chained std::string operator+ here).
 std::string indexed(const char* name, int i) { return fmt::format("{}[{}]", name, i); }
@@ -419,7 +419,12 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
     solids.push_back({toFloat(unitFromWorld(s)), glm::ivec4(shapeCode(s.shape), static_cast<int>(r), 0, 0)});
   };
   if (geom.focus) addSolid(*geom.focus, Region::Focus);
-  for (const Solid& s : geom.sculpt) addSolid(s, Region::Sculpt);
+  // The field method reads the sculpt union from the carved field, not from the solids.
+  const Dataset* contextDs = scene.findDataset(regions[Region::Context].dataset);
+  const bool sculptField = present[2] && geom.sculptMethod == SculptMethod::Field && contextDs != nullptr;
+  if (!sculptField) {
+    for (const Solid& s : geom.sculpt) addSolid(s, Region::Sculpt);
+  }
   for (const Solid& s : geom.trace) addSolid(s, Region::Trace);
   // The parity baseline keeps raw sculpt hits (capped); the exact unions need no per-solid slot.
   int maxHits = 1;
@@ -436,6 +441,7 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
   if (present[1]) defines.push_back({"HAS_TRACE"});
   if (present[2]) defines.push_back({"HAS_SCULPT"});
   if (present[2] && geom.sculptMethod == SculptMethod::ParityFloat) defines.push_back({"SCULPT_PARITY"});
+  if (sculptField) defines.push_back({"SCULPT_FIELD"});
   if (regions.contextClip && marched[0]) defines.push_back({"HAS_CLIP"});
   if (anyShading) defines.push_back({"ANY_SHADING"});
   if (options_.segmentSkipping) defines.push_back({"SKIP_SEGMENTS"});
@@ -552,6 +558,18 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
     set1i("uNumSolids", static_cast<int>(solids.size()));
     set1f("uSculptC", geom.sculpt.empty() ? 0.0 : static_cast<double>(1.0f / static_cast<float>(geom.sculpt.size())));
   }
+  if (sculptField) {
+    sculptField_.update(geom.sculpt, contextDs->frameAt(now), contextDs->worldFromVoxel(now));
+    glBindTextureUnit(kUnitField, sculptField_.texture());
+    set1i("uField", kUnitField);
+    const glm::mat4 m = toFloat(sculptField_.textureFromWorld());
+    glProgramUniformMatrix4fv(p, loc("uFieldFromWorld"), 1, GL_FALSE, &m[0][0]);
+    set3f("uFieldBoxLo", glm::dvec3(0.0));
+    set3f("uFieldBoxHi", glm::dvec3(1.0));
+    set1f("uFieldMarginMm", sculptField_.marginMm());
+    set1f("uFieldMinStepMm", sculptField_.minStepMm());
+  }
+  set1i("uNumSolids", static_cast<int>(solids.size()));
   if (regions.contextClip && marched[0]) {
     const glm::mat4 m = toFloat(unitFromWorld(*regions.contextClip));
     glProgramUniformMatrix4fv(p, loc("uClipUnitFromWorld"), 1, GL_FALSE, &m[0][0]);

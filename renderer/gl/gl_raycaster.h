@@ -19,6 +19,7 @@
 #include "renderer/gl/egl_context.h"
 #include "renderer/gl/gl_objects.h"
 #include "renderer/gl/readback.h"
+#include "renderer/gl/sculpt_field.h"
 #include "renderer/gl/shader_program.h"
 #include "renderer/gl/volume_texture.h"
 
@@ -99,6 +100,7 @@ class GlRaycaster final : public Renderer {
   Buffer counters_;
   Buffer bricks_;
   AsyncReadback readback_{1};
+  SculptField sculptField_;
   int targetW_ = 0, targetH_ = 0;
   std::uint64_t frame_ = 0;
   double lastGpuMs_ = 0.0;

@@ -189,6 +189,97 @@ TEST_F(GlRaycasterGlTest, SculptUnionExactAndParity) {
   check(s, "gl_sculpt_parity");
 }
 
+// Sculpt poses that stress a union: nested, coincident (the same pose twice), touching (boxes
+// sharing a face), overlapping, plus `extra` small solids spread through the head.
+std::vector<Solid> hostilePoses(int extra) {
+  std::vector<Solid> v;
+  Solid big;
+  big.shape = SolidShape::Box;
+  big.size = glm::dvec3(20.0);
+  big.pose.position = {-8.0, 0.0, 0.0};
+  v.push_back(big);
+  Solid nested = big;
+  nested.shape = SolidShape::Sphere;
+  nested.size = glm::dvec3(10.0);
+  v.push_back(nested);
+  v.push_back(big);  // coincident
+  Solid touching = big;
+  touching.pose.position.x += 20.0;  // shares the face x = 2
+  v.push_back(touching);
+  Solid cyl;
+  cyl.shape = SolidShape::Cylinder;
+  cyl.size = {8.0, 8.0, 30.0};
+  cyl.pose.position = {10.0, 0.0, 12.0};
+  v.push_back(cyl);
+  for (int i = 0; i < extra; ++i) {
+    Solid s;
+    s.shape = static_cast<SolidShape>(i % 3);
+    s.size = glm::dvec3(4.0 + (i % 5));
+    // A deterministic scatter through the head's box (+-32 mm).
+    s.pose.position = {-26.0 + std::fmod(i * 7.31, 52.0), -26.0 + std::fmod(i * 3.77, 52.0),
+                       -26.0 + std::fmod(i * 5.13, 52.0)};
+    s.pose.orientation = glm::normalize(glm::dquat(1.0, 0.1 * (i % 7), 0.05 * (i % 3), 0.0));
+    v.push_back(s);
+  }
+  return v;
+}
+
+// Pixels whose "ray meets the sculpt union" differs between two renderings of the mask scene,
+// counted away from a one-pixel band around the reference mask's edges.
+int misclassified(const Image& gl, const Image& ref) {
+  auto on = [](const Image& im, int x, int y) { return im.pixel(x, y)[0] > 127; };
+  int bad = 0;
+  for (int y = 1; y + 1 < ref.height; ++y) {
+    for (int x = 1; x + 1 < ref.width; ++x) {
+      bool edge = false;
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) edge |= on(ref, x + dx, y + dy) != on(ref, x, y);
+      }
+      if (!edge && on(gl, x, y) != on(ref, x, y)) ++bad;
+    }
+  }
+  return bad;
+}
+
+TEST_F(GlRaycasterGlTest, SculptUnionExactAndFieldAtManyPoses) {
+  // Mask scene: context hidden, no lens, the sculpt region opaque red: a pixel is red exactly when
+  // its ray meets the union inside the head's box.
+  Scene s = headScene();
+  TransferFunction red;
+  red.colour = {{0.0, {1.0, 0.0, 0.0}}};
+  red.opacity = {{0.0, 1.0}};
+  s.transferFunctions["red"] = red;
+  User& u = s.users[0];
+  u.lens.enabled = false;
+  u.regions[Region::Context].mode = Mode::Hidden;
+  u.regions[Region::Sculpt] = assign("head", "red");
+  u.regions[Region::Sculpt].shading = false;
+  ReferenceRenderer ref;
+  for (int extra : {0, 35, 195}) {  // 5, 40, 200 poses (1000 also gives 0 and 0, in ~70 s: too slow for the suite)
+    s.sculpt.saved = hostilePoses(extra);
+    const FrameSnapshot snapExact = makeSnapshot(s, "main");
+    RenderSettings settings;
+    const Image truth = ref.render(snapExact, settings).image;
+    for (SculptMethod m : {SculptMethod::Exact, SculptMethod::Field}) {
+      s.sculpt.method = m;
+      const Image img = glr_->render(makeSnapshot(s, "main"), settings).image;
+      const int bad = misclassified(img, truth);
+      std::printf("sculpt %zu poses, method %d: %d misclassified pixels\n", s.sculpt.saved.size(),
+                  static_cast<int>(m), bad);
+      // Exact: none. Field: the boundary moves by at most the cell diagonal / |grad f|
+      // (sculpt_field.h), 1.7-3.5 mm here, while a pixel spans ~0.9 mm at the head: a band of up to
+      // four pixels along silhouettes may flip, so the field is held to 2 % of the image, and the
+      // exact method to zero.
+      if (m == SculptMethod::Exact) {
+        EXPECT_EQ(bad, 0) << s.sculpt.saved.size() << " poses";
+      } else {
+        EXPECT_LE(bad, truth.width * truth.height / 50) << s.sculpt.saved.size() << " poses";
+      }
+    }
+    s.sculpt.method = SculptMethod::Exact;
+  }
+}
+
 TEST_F(GlRaycasterGlTest, IntegerDataThroughR8AndLabels) {
   // The sphere phantom is 0/1: stored as R8 (offset 0, scale 255); as labels it is sampled nearest.
   Scene s = headScene();
