@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Every table of bench/README.md in one run: error_time, vtk, dissertation, raycast.
+# Usage: ./lensroom bench all [--quick]   (output also kept in out/bench/all.txt)
+set -euo pipefail
+: "${LENSROOM_BIN:?run through ./lensroom bench all}"
+quick=()
+[[ "${1:-}" == --quick ]] && quick=(--quick)
+mkdir -p out/bench
+{
+  echo "# lensroom bench all, $(date -u +%Y-%m-%dT%H:%MZ), $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2-), $(nproc) cores"
+  echo "# load average at start: $(cut -d' ' -f1-3 /proc/loadavg)"
+  bash bench/error_time.sh "${quick[@]}"
+  bash bench/vtk.sh "${quick[@]}"
+  "$LENSROOM_BIN/lensroom-bench-dissertation" "${quick[@]}"
+  "$LENSROOM_BIN/lensroom-bench-raycast" --size 256
+  echo "# load average at end: $(cut -d' ' -f1-3 /proc/loadavg)"
+} 2>&1 | tee out/bench/all.txt
