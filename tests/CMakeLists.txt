@@ -20,5 +20,6 @@ if(TARGET lensroom_server)
   lensroom_tests_in(server lensroom_server lensroom_client)
 endif()
 if(TARGET lensroom_client)
-  lensroom_tests_in(client lensroom_client)
+  # The client's end-to-end tests start a real server on loopback.
+  lensroom_tests_in(client lensroom_client lensroom_server)
 endif()

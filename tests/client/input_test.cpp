@@ -1,0 +1,202 @@
+// The input layer as a pure mapping: synthetic events in, protocol messages out.
+#include <cmath>
+
+#include <GLFW/glfw3.h>
+#include <gtest/gtest.h>
+
+#include "client/input.h"
+#include "protocol/messages.h"
+
+namespace lensroom::client {
+namespace {
+
+using nlohmann::json;
+
+InputContext ctx() {
+  InputContext c;
+  c.selfId = "rad";
+  c.role = "radiologist";
+  c.userIds = {"rad", "sur"};
+  c.presets = {"volume-context", "focus-context", "subvolume"};
+  c.viewNames = {"self", "birdseye", "sur"};
+  c.cameraRight = {1, 0, 0};
+  c.cameraUp = {0, 0, 1};
+  c.mmPerPixel = 0.5;
+  return c;
+}
+
+// Every message the mapper emits must be valid protocol v1 (the server's own parser says so).
+void expectValid(const json& j) {
+  const auto r = protocol::parseClientMessage(j.dump());
+  EXPECT_TRUE(r.message) << j.dump() << ": " << r.error.message;
+}
+
+TEST(ClientInput, LeftDragMovesTheLensInTheViewPlaneAtMostOncePerFlush) {
+  InputMapper m;
+  const InputContext c = ctx();
+  m.mouseMove(100, 100, 0, c);
+  EXPECT_TRUE(m.flush().empty()) << "a move without a button does nothing";
+  m.mouseButton(GLFW_MOUSE_BUTTON_LEFT, true, 0);
+  m.mouseMove(100, 100, 0, c);
+  for (int i = 1; i <= 10; ++i) m.mouseMove(100 + i, 100 - i, 0, c);  // 10 px right, 10 px up
+  const auto out = m.flush();
+  ASSERT_EQ(out.size(), 1u) << "ten moves coalesce into one nudge";
+  EXPECT_EQ(out[0]["type"], "lens_nudge");
+  // Identity lens: lens x = world x (screen right), lens y = world y, lens z = world z (screen up).
+  const auto t = out[0]["translate_mm"];
+  EXPECT_DOUBLE_EQ(t[0].get<double>(), 5.0);   // 10 px * 0.5 mm
+  EXPECT_DOUBLE_EQ(t[1].get<double>(), 0.0);
+  EXPECT_DOUBLE_EQ(t[2].get<double>(), 5.0);
+  EXPECT_FALSE(out[0].contains("rotate_rad"));
+  expectValid(out[0]);
+  EXPECT_TRUE(m.flush().empty()) << "nothing moved since";
+}
+
+TEST(ClientInput, ViewPlaneMoveIsExpressedInTheLensFrame) {
+  InputMapper m;
+  InputContext c = ctx();
+  // The lens turned 90 degrees about world z: its x axis points along world y.
+  c.lensOrientation = glm::angleAxis(std::acos(0.0), glm::dvec3(0, 0, 1));
+  m.mouseButton(GLFW_MOUSE_BUTTON_LEFT, true, 0);
+  m.mouseMove(0, 0, 0, c);
+  m.mouseMove(4, 0, 0, c);  // 2 mm along world x (screen right)
+  const auto out = m.flush();
+  ASSERT_EQ(out.size(), 1u);
+  const auto t = out[0]["translate_mm"];
+  // World +x is the lens's -y after that turn. 1e-12: the rounding of cos(pi/2).
+  EXPECT_NEAR(t[0].get<double>(), 0.0, 1e-12);
+  EXPECT_NEAR(t[1].get<double>(), -2.0, 1e-12);
+  EXPECT_NEAR(t[2].get<double>(), 0.0, 1e-12);
+}
+
+TEST(ClientInput, ModifiersRotateAndTheWheelMovesInDepth) {
+  InputMapper m;
+  const InputContext c = ctx();
+  m.mouseButton(GLFW_MOUSE_BUTTON_LEFT, true, 0);
+  m.mouseMove(0, 0, kModControl, c);
+  m.mouseMove(10, 0, kModControl, c);
+  auto out = m.flush();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_FALSE(out[0].contains("translate_mm"));
+  EXPECT_DOUBLE_EQ(out[0]["rotate_rad"][2].get<double>(), 10 * m.tuning().radPerPixel);  // twist
+  m.mouseMove(10, 5, kModShift, c);  // tilt about the screen's right axis (world x)
+  out = m.flush();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_DOUBLE_EQ(out[0]["rotate_rad"][0].get<double>(), 5 * m.tuning().radPerPixel);
+  expectValid(out[0]);
+  m.mouseButton(GLFW_MOUSE_BUTTON_LEFT, false, 0);
+  m.scroll(2, c);
+  m.scroll(1, c);
+  out = m.flush();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_DOUBLE_EQ(out[0]["translate_mm"][2].get<double>(), 3 * m.tuning().wheelMmPerStep);
+}
+
+TEST(ClientInput, KeysScrollTheSliceAndCycleModesAndPresets) {
+  InputMapper m;
+  InputContext c = ctx();
+  EXPECT_TRUE(m.key(GLFW_KEY_DOWN, 0, c).messages.empty()) << "slice scrolls are continuous";
+  m.key(GLFW_KEY_DOWN, 0, c);
+  m.key(GLFW_KEY_UP, 0, c);
+  auto out = m.flush();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0]["type"], "slice_scroll");
+  EXPECT_NEAR(out[0]["delta"].get<double>(), m.tuning().sliceStep, 1e-15);  // 2 down - 1 up
+  expectValid(out[0]);
+
+  c.focusMode = "slice";
+  auto r = m.key(GLFW_KEY_M, 0, c);
+  ASSERT_EQ(r.messages.size(), 1u);
+  EXPECT_EQ(r.messages[0]["mode"], "subvolume");
+  EXPECT_EQ(r.messages[0]["region"], "focus");
+  r = m.key(GLFW_KEY_M, kModShift, c);
+  EXPECT_EQ(r.messages[0]["mode"], "volume");
+  c.focusMode = "hidden";
+  EXPECT_EQ(m.key(GLFW_KEY_M, 0, c).messages[0]["mode"], "volume") << "wraps";
+  expectValid(r.messages[0]);
+
+  EXPECT_EQ(m.key(GLFW_KEY_P, 0, c).messages[0]["name"], "volume-context");
+  EXPECT_EQ(m.key(GLFW_KEY_P, 0, c).messages[0]["name"], "focus-context");
+  EXPECT_EQ(m.key(GLFW_KEY_P, kModShift, c).messages[0]["name"], "volume-context");
+  EXPECT_EQ(m.key(GLFW_KEY_P, kModShift, c).messages[0]["name"], "subvolume");
+}
+
+TEST(ClientInput, SculptTraceAndControlKeys) {
+  InputMapper m;
+  InputContext c = ctx();
+  EXPECT_EQ(m.key(GLFW_KEY_S, 0, c).messages[0]["action"], "save");
+  EXPECT_EQ(m.key(GLFW_KEY_Z, 0, c).messages[0]["action"], "undo");
+  EXPECT_EQ(m.key(GLFW_KEY_Y, 0, c).messages[0]["action"], "redo");
+  EXPECT_TRUE(m.key(GLFW_KEY_X, 0, c).messages.empty()) << "clear needs Shift";
+  EXPECT_EQ(m.key(GLFW_KEY_X, kModShift, c).messages[0]["action"], "clear");
+
+  c.traceEnabled = true;
+  EXPECT_EQ(m.key(GLFW_KEY_T, 0, c).messages[0]["enabled"], false);
+  c.tracePaused = false;
+  EXPECT_EQ(m.key(GLFW_KEY_SPACE, 0, c).messages[0]["paused"], true);
+  c.traceSpanS = 0.2;
+  EXPECT_DOUBLE_EQ(m.key(GLFW_KEY_LEFT_BRACKET, 0, c).messages[0]["span_s"].get<double>(), 0.0) << "clamped at 0";
+  EXPECT_DOUBLE_EQ(m.key(GLFW_KEY_RIGHT_BRACKET, 0, c).messages[0]["span_s"].get<double>(), 0.7);
+  c.traceWUser = 0.95;
+  EXPECT_DOUBLE_EQ(m.key(GLFW_KEY_EQUAL, 0, c).messages[0]["w_user"].get<double>(), 1.0) << "clamped at 1";
+  expectValid(m.key(GLFW_KEY_MINUS, 0, c).messages[0]);
+
+  // No target: control keys do nothing; 1 picks the first other user.
+  EXPECT_TRUE(m.key(GLFW_KEY_C, 0, c).messages.empty());
+  m.key(GLFW_KEY_1, 0, c);
+  EXPECT_EQ(m.target(), "sur");
+  auto take = m.key(GLFW_KEY_C, 0, c).messages;
+  ASSERT_EQ(take.size(), 1u);
+  EXPECT_EQ(take[0]["type"], "take_control");
+  EXPECT_EQ(take[0]["target"], "sur");
+  EXPECT_EQ(m.key(GLFW_KEY_L, 0, c).messages[0]["depth_only"], true);
+  EXPECT_EQ(m.key(GLFW_KEY_C, kModShift, c).messages[0]["type"], "release_control");
+  // Lens input now goes to the target.
+  m.scroll(1, c);
+  EXPECT_EQ(m.flush()[0]["target"], "sur");
+  EXPECT_EQ(m.key(GLFW_KEY_M, 0, c).messages[0]["target"], "sur");
+  m.key(GLFW_KEY_2, 0, c);
+  EXPECT_EQ(m.target(), "sur") << "no second other user: unchanged";
+  m.key(GLFW_KEY_0, 0, c);
+  EXPECT_EQ(m.target(), "");
+  m.scroll(1, c);
+  EXPECT_FALSE(m.flush()[0].contains("target"));
+}
+
+TEST(ClientInput, ViewSwitchAndUiKeys) {
+  InputMapper m;
+  const InputContext c = ctx();
+  EXPECT_EQ(m.key(GLFW_KEY_V, 0, c).switchView, "birdseye");
+  EXPECT_EQ(m.key(GLFW_KEY_V, 0, c).switchView, "sur");
+  EXPECT_EQ(m.key(GLFW_KEY_V, 0, c).switchView, "self");
+  EXPECT_EQ(m.key(GLFW_KEY_V, kModShift, c).switchView, "sur");
+  EXPECT_EQ(m.key(GLFW_KEY_F1, 0, c).ui, UiAction::ToggleKeyMap);
+  EXPECT_EQ(m.key(GLFW_KEY_H, 0, c).ui, UiAction::ToggleHud);
+  EXPECT_EQ(m.key(GLFW_KEY_ESCAPE, 0, c).ui, UiAction::Quit);
+}
+
+TEST(ClientInput, HugeDragsStayInsideTheProtocolRanges) {
+  InputMapper m;
+  InputContext c = ctx();
+  c.mmPerPixel = 100.0;
+  m.mouseButton(GLFW_MOUSE_BUTTON_LEFT, true, 0);
+  m.mouseMove(0, 0, 0, c);
+  m.mouseMove(1e6, 0, 0, c);
+  m.mouseMove(1e6, 0, kModControl, c);
+  m.mouseMove(2e6, 0, kModControl, c);
+  const auto out = m.flush();
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_DOUBLE_EQ(out[0]["translate_mm"][0].get<double>(), 1000.0);
+  expectValid(out[0]);
+}
+
+TEST(ClientInput, CycleAndKeyMap) {
+  EXPECT_EQ(cycle({"a", "b", "c"}, "c", 1), "a");
+  EXPECT_EQ(cycle({"a", "b", "c"}, "a", -1), "c");
+  EXPECT_EQ(cycle({"a", "b"}, "zzz", 1), "a");
+  EXPECT_EQ(cycle({}, "a", 1), "");
+  EXPECT_GE(keyMapLines().size(), 10u);
+}
+
+}  // namespace
+}  // namespace lensroom::client
