@@ -1,14 +1,17 @@
 # server: sessions, users, authority, scheduling, encoding, websockets, journal.
 file(GLOB LENSROOM_SERVER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-list(FILTER LENSROOM_SERVER_SOURCES EXCLUDE REGEX "/main\\.cpp$")
+list(FILTER LENSROOM_SERVER_SOURCES EXCLUDE REGEX "/(main|replay_main)\\.cpp$")
 if(LENSROOM_SERVER_SOURCES)
   add_library(lensroom_server STATIC ${LENSROOM_SERVER_SOURCES})
   target_include_directories(lensroom_server PUBLIC ${PROJECT_SOURCE_DIR})
   target_link_libraries(lensroom_server
     PUBLIC lensroom_gl lensroom_core lensroom_protocol websockets_shared
-           libjpeg-turbo::turbojpeg Threads::Threads
+           libjpeg-turbo::turbojpeg Threads::Threads ZLIB::ZLIB
     PRIVATE lensroom_options fmt::fmt)
 endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
   lensroom_add_tool(serve main.cpp LIBS lensroom_server)
+endif()
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/replay_main.cpp)
+  lensroom_add_tool(replay replay_main.cpp LIBS lensroom_server)
 endif()

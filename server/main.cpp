@@ -10,6 +10,7 @@
 #include "renderer/core/scene_file.h"
 #include "server/config.h"
 #include "server/default_scene.h"
+#include "server/durable.h"
 #include "server/server.h"
 
 namespace fs = std::filesystem;
@@ -121,7 +122,19 @@ int main(int argc, char** argv) {
     pthread_sigmask(SIG_BLOCK, &set, nullptr);
     std::signal(SIGPIPE, SIG_IGN);
 
-    server::RenderServer srv(config, std::move(scene), server::rendererFactoryFor(config));
+    // With a journal directory the session is durable: recovered from it when it holds one
+    // (README "Journal and replay").
+    std::unique_ptr<server::DurableJournal> journal;
+    std::unique_ptr<server::RenderServer> owned;
+    if (!config.journalDir.empty()) {
+      journal = server::DurableJournal::open(
+          config, std::move(scene), sceneFile.empty() ? fs::current_path() : sceneFile.parent_path(), std::cout);
+      owned = std::make_unique<server::RenderServer>(config, journal->takeSession(), journal->resumeTimeUs(),
+                                                      server::rendererFactoryFor(config), journal->observer());
+    } else {
+      owned = std::make_unique<server::RenderServer>(config, std::move(scene), server::rendererFactoryFor(config));
+    }
+    server::RenderServer& srv = *owned;
     srv.start();
     std::cout << "lensroom-serve " << protocol::projectVersion() << ": protocol "
               << protocol::kProtocolVersion << ", " << (config.tlsCert.empty() ? "ws" : "wss") << "://"
@@ -131,6 +144,7 @@ int main(int argc, char** argv) {
     sigwait(&set, &sig);
     std::cout << "stopping (signal " << sig << ")" << std::endl;
     srv.stop();
+    if (journal) srv.inspect([&](const server::Session& s) { journal->writeSnapshot(s); });
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "lensroom-serve: " << e.what() << "\n";

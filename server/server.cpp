@@ -75,25 +75,32 @@ RendererFactory rendererFactoryFor(const ServerConfig& c) {
   };
 }
 
+Session sessionForConfig(const ServerConfig& c, Scene scene) {
+  std::vector<SessionUser> users;
+  for (const auto& u : c.users) users.push_back({u.id, u.name, u.role, u.token});
+  return Session(std::move(scene), std::move(users));
+}
+
 RenderServer::RenderServer(ServerConfig config, Scene scene, RendererFactory factory,
+                           InputObserver observer)
+    : RenderServer(config, sessionForConfig(config, std::move(scene)), 0, std::move(factory),
+                   std::move(observer)) {}
+
+RenderServer::RenderServer(ServerConfig config, Session session, TimeUs startUs, RendererFactory factory,
                            InputObserver observer)
     : config_(std::move(config)),
       factory_(std::move(factory)),
       observer_(std::move(observer)),
       epoch_(Clock::now()),
-      shared_(
-          [&] {
-            std::vector<SessionUser> users;
-            for (const auto& u : config_.users) users.push_back({u.id, u.name, u.role, u.token});
-            return Session(std::move(scene), std::move(users));
-          }(),
-          SchedulerConfig{static_cast<TimeUs>(config_.refineDelayMs) * 1000,
-                          static_cast<TimeUs>(1e6 / config_.animationFps)}) {}
+      startUs_(startUs),
+      shared_(std::move(session),
+              SchedulerConfig{static_cast<TimeUs>(config_.refineDelayMs) * 1000,
+                              static_cast<TimeUs>(1e6 / config_.animationFps)}) {}
 
 RenderServer::~RenderServer() { stop(); }
 
 TimeUs RenderServer::sessionNow() const {
-  return std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - epoch_).count();
+  return startUs_ + std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - epoch_).count();
 }
 
 RenderSettings RenderServer::renderSettings(bool fullQuality) const {
@@ -456,7 +463,8 @@ void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs, const protocol:
     queueText(cs, protocol::errorMessage(*r.error, msg.seq));
     return;
   }
-  if (observer_) observer_(AcceptedInput{t, cs.userId, id, &msg});
+  std::optional<ProtocolError> notDurable;
+  if (observer_) notDurable = observer_(AcceptedInput{t, cs.userId, id, &msg, &shared_.session});
   if (msg.seq) cs.lastSeq = *msg.seq;
   const bool continuous = protocol::isContinuous(msg.body);
   for (ViewId v : r.dirtyViews) shared_.scheduler.markDirty(v, t, continuous);
@@ -479,7 +487,11 @@ void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs, const protocol:
     }
   }
   if (r.stateChanged) markAllStateDirty();
-  if (msg.seq && !continuous) queueText(cs, protocol::ackMessage(*msg.seq));
+  if (notDurable) {
+    queueText(cs, protocol::errorMessage(*notDurable, msg.seq));
+  } else if (msg.seq && !continuous) {
+    queueText(cs, protocol::ackMessage(*msg.seq));
+  }
   shared_.renderWake.notify_one();
 }
 
@@ -578,7 +590,7 @@ void RenderServer::renderMain() {
       if (wake == std::numeric_limits<TimeUs>::max() || !renderer) {
         shared_.renderWake.wait(lock);
       } else {
-        shared_.renderWake.wait_until(lock, epoch_ + std::chrono::microseconds(wake));
+        shared_.renderWake.wait_until(lock, epoch_ + std::chrono::microseconds(wake - startUs_));
       }
       continue;
     }

@@ -56,10 +56,16 @@ struct AcceptedInput {
   std::string userId;
   std::uint64_t connection = 0;
   const protocol::ClientMessage* message = nullptr;  // valid during the call only
+  const Session* session = nullptr;  // the session after the input (valid during the call only)
 };
 // Called on the service thread with Shared::mutex held, after the input changed the session and
 // before its acknowledgement is queued (a journal appends, and fsyncs durable records, here).
-using InputObserver = std::function<void(const AcceptedInput&)>;
+// An error returned is sent instead of the acknowledgement (the input was applied but could not
+// be made durable).
+using InputObserver = std::function<std::optional<protocol::ProtocolError>(const AcceptedInput&)>;
+
+// The session a config describes: its users (with their tokens) in `scene`.
+Session sessionForConfig(const ServerConfig& c, Scene scene);
 
 struct ConnectionStats {
   std::uint64_t id = 0;
@@ -80,6 +86,9 @@ struct ServerStats {
 class RenderServer {
  public:
   RenderServer(ServerConfig config, Scene scene, RendererFactory factory, InputObserver observer = {});
+  // Serves an existing session (recovered from a journal) whose clock resumes at `startUs`.
+  RenderServer(ServerConfig config, Session session, TimeUs startUs, RendererFactory factory,
+               InputObserver observer = {});
   ~RenderServer();
   RenderServer(const RenderServer&) = delete;
   RenderServer& operator=(const RenderServer&) = delete;
@@ -165,7 +174,8 @@ class RenderServer {
   const ServerConfig config_;
   RendererFactory factory_;
   InputObserver observer_;
-  const std::chrono::steady_clock::time_point epoch_;
+  const std::chrono::steady_clock::time_point epoch_;  // the steady clock at session time startUs_
+  const TimeUs startUs_ = 0;
   mutable Shared shared_;
 
   std::atomic<int> port_{0};

@@ -14,6 +14,7 @@
 // Threading: not thread-safe. The server guards its one Session with Shared::mutex
 // (server/server.h); tests use it from one thread.
 #include <cstdint>
+#include <filesystem>
 #include <map>
 #include <optional>
 #include <string>
@@ -96,6 +97,13 @@ class Session {
   };
   Authorisation authorize(const SessionUser& actor, Action action,
                           const std::optional<std::string>& targetUserId) const;
+
+  // Snapshots (server/snapshot.cpp, issue 8): everything apply() changes (the scene's users and
+  // sculpt region, the undo/redo stacks, control and locks, the bird's-eye camera) as one JSON
+  // document, and its inverse. Datasets are reloaded from the scene document relative to
+  // `baseDir`. Throws std::runtime_error for a document that does not fit this session's users.
+  nlohmann::json snapshotJson() const;
+  void restoreSnapshot(const nlohmann::json& doc, const std::filesystem::path& baseDir);
 
  private:
   struct SculptOp {
