@@ -57,28 +57,26 @@ void writeEvidence(const std::string& name, const Image& actual, const Image& re
   std::ofstream(dir / "metrics.json") << metrics << "\n";
 }
 
-class StressScene : public ::testing::TestWithParam<std::string> {};
-
 // No NaN, infinity or out-of-range value in any pixel, at the case's own viewport and a normal
 // step, with early termination as the server runs it.
-TEST_P(StressScene, EveryPixelIsFiniteAndInRange) {
-  const Scene s = loadCase(GetParam());
+void everyPixelIsFiniteAndInRange(const std::string& name) {
+  const Scene s = loadCase(name);
   const FrameSnapshot snap = makeSnapshot(s, "main");
   RenderSettings rs = settingsAt(0.5);
   rs.earlyTermination = 0.999;
   const stress::RayImage img =
       stress::traceAll(snap, rs, snap.viewport.width, snap.viewport.height);
-  EXPECT_EQ(stress::badPixels(img), 0) << GetParam();
+  EXPECT_EQ(stress::badPixels(img), 0) << name;
   // render() must agree with the rays it is made of (same plan, threads, tiles).
   const RenderResult r = ReferenceRenderer().render(snap, rs);
   const ImageMetrics m = compareImages(r.image, toImage(img, s.background));
-  EXPECT_EQ(m.differingPixels, 0u) << GetParam();
+  EXPECT_EQ(m.differingPixels, 0u) << name;
 }
 
 // The reference converges as the step shrinks: against the integral at 1/64 voxel, every halving
 // of the step from 1 to 1/16 voxel must cut the error (or the error is already at rounding level).
-TEST_P(StressScene, ReferenceConvergesAsStepShrinks) {
-  const Scene s = loadCase(GetParam());
+void referenceConvergesAsStepShrinks(const std::string& name) {
+  const Scene s = loadCase(name);
   const FrameSnapshot snap = makeSnapshot(s, "main");
   const int w = snap.viewport.width, h = snap.viewport.height;
   const stress::RayImage truth = stress::traceAll(snap, settingsAt(1.0 / 64.0), w, h);
@@ -90,7 +88,7 @@ TEST_P(StressScene, ReferenceConvergesAsStepShrinks) {
     err.push_back(stress::rmse8(last, truth));
     table += fmt::format(" step {}: {:.4g}", step, err.back());
   }
-  RecordProperty("rmse_by_step", table);
+  ::testing::Test::RecordProperty("rmse_by_step", table);
   // Rounding-level floor, in 8-bit units: 1/50 of a level (the transparent and opaque cases are
   // exact at every step).
   const double floor8 = 0.02;
@@ -100,9 +98,9 @@ TEST_P(StressScene, ReferenceConvergesAsStepShrinks) {
   bool ok = true;
   for (std::size_t i = 1; i < err.size(); ++i)
     ok = ok && (err[i] <= 0.9 * err[i - 1] || err[i] <= floor8);
-  EXPECT_TRUE(ok) << GetParam() << ": RMSE vs step 1/64 (8-bit units):" << table;
+  EXPECT_TRUE(ok) << name << ": RMSE vs step 1/64 (8-bit units):" << table;
   if (!ok) {
-    writeEvidence("stress-convergence-" + GetParam(), toImage(last, s.background),
+    writeEvidence("stress-convergence-" + name, toImage(last, s.background),
                   toImage(truth, s.background), fmt::format("{{\"rmse_by_step\": \"{}\"}}", table));
   }
 }
@@ -154,8 +152,8 @@ Presence expectedPresence(const Scene& s, const FrameSnapshot& snap, Region regi
 
 // Per region: the scene with only that region drawn, in volume mode through an opaque white TF (so
 // any piece of positive length lights its pixel fully), against the exact geometry above.
-TEST_P(StressScene, RegionMasksEqualTheExactGeometry) {
-  const Scene s = loadCase(GetParam());
+void regionMasksEqualTheExactGeometry(const std::string& name) {
+  const Scene s = loadCase(name);
   const User& u0 = *s.findUser("main");
   int checked = 0;
   for (Region region : {Region::Context, Region::Trace, Region::Sculpt, Region::Focus}) {
@@ -198,11 +196,10 @@ TEST_P(StressScene, RegionMasksEqualTheExactGeometry) {
       }
     }
     ++checked;
-    EXPECT_EQ(holes, 0) << GetParam() << " region " << regionName(region);
-    EXPECT_EQ(speckles, 0) << GetParam() << " region " << regionName(region);
+    EXPECT_EQ(holes, 0) << name << " region " << regionName(region);
+    EXPECT_EQ(speckles, 0) << name << " region " << regionName(region);
     if (holes + speckles > 0) {
-      writeEvidence(fmt::format("stress-mask-{}-{}", GetParam(), regionName(region)), actual,
-                    expected,
+      writeEvidence(fmt::format("stress-mask-{}-{}", name, regionName(region)), actual, expected,
                     fmt::format("{{\"holes\": {}, \"speckles\": {}, \"present\": {}}}", holes,
                                 speckles, present));
     }
@@ -216,6 +213,24 @@ std::string caseTestName(const ::testing::TestParamInfo<std::string>& info) {
     if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
   }
   return n;
+}
+
+// One test per case (each ctest entry is a process; three per case cost more to start than to run).
+class StressScene : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(StressScene, FiniteConvergentAndRegionMasksExact) {
+  {
+    SCOPED_TRACE("finite pixels");
+    everyPixelIsFiniteAndInRange(GetParam());
+  }
+  {
+    SCOPED_TRACE("convergence");
+    referenceConvergesAsStepShrinks(GetParam());
+  }
+  {
+    SCOPED_TRACE("region masks");
+    regionMasksEqualTheExactGeometry(GetParam());
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Cases, StressScene, ::testing::ValuesIn(stress::caseNames()),
