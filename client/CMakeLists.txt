@@ -9,12 +9,13 @@ find_path(STB_INCLUDE_DIR stb/stb_easy_font.h REQUIRED)
 if(LENSROOM_CLIENT_SOURCES)
   add_library(lensroom_client STATIC ${LENSROOM_CLIENT_SOURCES})
   target_include_directories(lensroom_client PUBLIC ${PROJECT_SOURCE_DIR})
-  target_include_directories(lensroom_client SYSTEM PRIVATE ${OPENIGTLINK_INCLUDE_DIR} ${STB_INCLUDE_DIR})
+  target_include_directories(lensroom_client SYSTEM PUBLIC ${OPENIGTLINK_INCLUDE_DIR} ${STB_INCLUDE_DIR})
   target_compile_definitions(lensroom_client PUBLIC GL_GLEXT_PROTOTYPES)
   target_link_libraries(lensroom_client
     PUBLIC lensroom_protocol glfw OpenGL::OpenGL websockets_shared libjpeg-turbo::turbojpeg
            Threads::Threads
-    PRIVATE ${OPENIGTLINK_LIBRARY} lensroom_options)
+           ${OPENIGTLINK_LIBRARY}
+    PRIVATE lensroom_options)
 endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
   lensroom_add_tool(client main.cpp LIBS lensroom_client)

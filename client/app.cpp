@@ -336,7 +336,7 @@ bool ClientApp::step() {
   session_->poll();
   const bool welcomed = session_->connects() != lastConnects_;
   if (session_->link() == Link::Connected) {
-    if (welcomed && shownView_ == "self" && !session_->viewId("self")) {
+    if (welcomed && !options_.room && shownView_ == "self" && !session_->viewId("self")) {
       std::cerr << "lensroom-client: this user has no own view (an observer): showing the bird's-eye view\n";
       shownView_ = "birdseye";
       session_->setSubscription({shownView_});
@@ -368,6 +368,8 @@ bool ClientApp::step() {
   if (window_) draw();
   return !quit_ && !(window_ && window_->shouldClose());
 }
+
+std::string ClientApp::trackerStatus() const { return tracker_ ? tracker_->status(TrackerClock::now()) : ""; }
 
 HudInfo ClientApp::hudInfo() const {
   HudInfo h;

@@ -80,6 +80,8 @@ class ClientApp {
   void keepPixels(bool on) { keepPixels_ = on; }
   // The lens poses sent for the tracker so far.
   std::uint64_t trackerPosesSent() const { return trackerPosesSent_; }
+  // The tracker's state as the HUD shows it ("" without a tracker).
+  std::string trackerStatus() const;
 
  private:
   void handle(const InputResult& r);
