@@ -1,10 +1,13 @@
 // HUD geometry: the depth pie of Figure 3-6, text and the room layout, without a window.
 #include <cmath>
+#include <fstream>
+#include <sstream>
 
 #include <gtest/gtest.h>
 
 #include "client/app.h"
 #include "client/hud.h"
+#include "tests/support/test_support.h"
 
 namespace lensroom::client {
 namespace {
@@ -139,6 +142,28 @@ TEST(ClientArgs, ParsesTheCommandLineAndRefusesMistakes) {
                         "--calibration", "--tracker-timeout", "--tracker-device", "--help"}) {
     EXPECT_NE(help.find(o), std::string::npos) << o;
   }
+}
+
+}  // namespace
+}  // namespace lensroom::client
+
+namespace lensroom::client {
+namespace {
+
+TEST(ClientDocs, ReadmeKeyMapIsTheClientsKeyMap) {
+  std::ifstream f(test::sourceDir() / "README.md");
+  ASSERT_TRUE(f) << "README.md";
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string readme = ss.str();
+  const auto at = readme.find("Keys (also `F1` in the window):");
+  ASSERT_NE(at, std::string::npos) << "README has no Client key map";
+  std::string block = readme.substr(at);
+  block = block.substr(block.find("```\n") + 4);
+  block = block.substr(0, block.find("```"));
+  std::string want;
+  for (const auto& l : keyMapLines()) want += l + "\n";
+  EXPECT_EQ(block, want) << "README's key map differs from keyMapLines() in client/input.cpp";
 }
 
 }  // namespace
