@@ -1,6 +1,6 @@
 #include "renderer/gl/shader_program.h"
 
-#include <regex>
+#include <cstdio>
 #include <sstream>
 
 #include "shaders/embedded.h"
@@ -10,17 +10,20 @@ namespace lensroom::gl {
 std::string annotateInfoLog(std::string_view log, std::string_view file) {
   // "#line 1" precedes the file's text, so driver line numbers are the file's own. (Mesa ignores
   // the source-string number of "#line 1 1" in its messages, so it is not used to tell them apart.)
-  static const std::regex mesa(R"(^\s*(\d+):(\d+)\((\d+)\):\s*(.*)$)");
-  static const std::regex nvidia(R"(^\s*(\d+)\((\d+)\)\s*:\s*(.*)$)");
+  // Parsed with sscanf rather than std::regex, whose GCC 12 code trips -Wmaybe-uninitialized
+  // under the sanitizer presets.
   std::ostringstream out;
   std::istringstream in{std::string(log)};
   std::string line;
   while (std::getline(in, line)) {
-    std::smatch m;
-    if (std::regex_match(line, m, mesa)) {
-      out << "shaders/" << file << ":" << m[2] << ":" << m[3] << ": " << m[4] << "\n";
-    } else if (std::regex_match(line, m, nvidia)) {
-      out << "shaders/" << file << ":" << m[2] << ": " << m[3] << "\n";
+    int source = 0, lineNo = 0, column = 0, rest = -1;
+    if (std::sscanf(line.c_str(), " %d:%d(%d): %n", &source, &lineNo, &column, &rest) == 3 &&
+        rest >= 0) {  // Mesa: "0:12(3): error: ..."
+      out << "shaders/" << file << ":" << lineNo << ":" << column << ": " << line.substr(rest)
+          << "\n";
+    } else if (rest = -1; std::sscanf(line.c_str(), " %d(%d) : %n", &source, &lineNo, &rest) == 2 &&
+                          rest >= 0) {  // NVIDIA: "0(12) : error C0000: ..."
+      out << "shaders/" << file << ":" << lineNo << ": " << line.substr(rest) << "\n";
     } else if (!line.empty()) {
       out << "shaders/" << file << ": " << line << "\n";
     }
