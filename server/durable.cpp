@@ -25,7 +25,7 @@ nlohmann::json journalHeaderJson(const Scene& scene, const fs::path& sceneDir,
           {"protocol", protocol::kProtocolVersion},
           {"server", std::string(protocol::projectVersion())},
           {"scene", sceneToJson(scene)},
-          {"scene_dir", fs::absolute(sceneDir).lexically_normal().string()},
+          {"scene_dir", sceneDir.lexically_normal().string()},  // the server passes an absolute one
           {"users", std::move(u)},
           {"render",
            {{"step", c.step},

@@ -128,7 +128,7 @@ int main(int argc, char** argv) {
     std::unique_ptr<server::RenderServer> owned;
     if (!config.journalDir.empty()) {
       journal = server::DurableJournal::open(
-          config, std::move(scene), sceneFile.empty() ? fs::current_path() : sceneFile.parent_path(), std::cout);
+          config, std::move(scene), fs::absolute(sceneFile.empty() ? fs::current_path() : sceneFile.parent_path()), std::cout);
       owned = std::make_unique<server::RenderServer>(config, journal->takeSession(), journal->resumeTimeUs(),
                                                       server::rendererFactoryFor(config), journal->observer());
     } else {
