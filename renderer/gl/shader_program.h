@@ -25,7 +25,7 @@ struct Define {
 struct ShaderStage {
   GLenum type;            // GL_VERTEX_SHADER, GL_FRAGMENT_SHADER, GL_COMPUTE_SHADER
   std::string file;       // embedded file name, e.g. "solid.frag.glsl"
-  std::string text;       // the source when not empty (e.g. the file after instantiation; it
+  std::string text = {};  // the source when not empty (e.g. the file after instantiation; it
                           // keeps the file's line numbers through #line), else the embedded file
 };
 
