@@ -5,3 +5,8 @@ foreach(src IN LISTS LENSROOM_BENCH_SOURCES)
   get_filename_component(name ${src} NAME_WE)
   lensroom_add_tool(bench-${name} ${src} LIBS lensroom_gl lensroom_core fmt::fmt)
 endforeach()
+# The server under load drives a real lensroom-serve through the client's own connection.
+if(TARGET lensroom-bench-server_load)
+  target_link_libraries(lensroom-bench-server_load PRIVATE lensroom_server lensroom_client)
+  add_dependencies(lensroom-bench-server_load lensroom-serve)
+endif()
