@@ -60,6 +60,8 @@ URL is ws://host[:port][/path] or wss://... (TLS); the port defaults to 8610 (44
 
   --token T             this user's token (from the server's config or its start-up output)
   --name N              display name sent in hello
+  --ca FILE             wss: trust the CA or self-signed certificate in FILE (PEM) instead of
+                        the system's store (the certificate must name the URL's host)
   --view V              own (default), birdseye, or a user id: the view shown first
                         (an observer, who has no own view, starts on birdseye)
   --room                meeting-room screen: the bird's-eye view large and a tile per user,
@@ -112,6 +114,8 @@ ParsedArgs parseClientArgs(const std::vector<std::string>& args) {
       if (!value(o.token)) return fail("--token needs a value");
     } else if (a == "--name") {
       if (!value(o.name)) return fail("--name needs a value");
+    } else if (a == "--ca") {
+      if (!value(o.caFile) || o.caFile.empty()) return fail("--ca needs a PEM file");
     } else if (a == "--view") {
       if (!value(o.view) || o.view.empty()) return fail("--view needs a value (own, birdseye or a user id)");
     } else if (a == "--room") {
@@ -188,6 +192,7 @@ ClientApp::ClientApp(ClientOptions options, std::unique_ptr<Window> window)
   so.url = parseServerUrl(options_.url, &why).value_or(ServerUrl{});
   so.token = options_.token;
   so.name = options_.name;
+  so.caFile = options_.caFile;
   shownView_ = options_.view == "own" ? "self" : options_.view;
   so.views = options_.room ? std::vector<std::string>{"birdseye"} : std::vector<std::string>{shownView_};
   session_ = std::make_unique<ClientSession>(so);

@@ -20,6 +20,7 @@ struct ClientOptions {
   std::string url;
   std::string token;
   std::string name;
+  std::string caFile;                // wss: trust this CA or self-signed certificate (PEM)
   std::string view = "own";          // own, birdseye or a user id
   bool room = false;
   bool fullscreen = false;

@@ -64,6 +64,7 @@ void ClientSession::startConnect() {
   o.port = options_.url.port;
   o.path = options_.url.path;
   o.tls = options_.url.tls;
+  o.caFile = options_.caFile;
   auto err = std::make_shared<std::string>();
   pendingError_ = err;
   const auto timeout = options_.connectTimeout;

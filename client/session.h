@@ -42,6 +42,7 @@ struct SessionOptions {
   ServerUrl url;
   std::string token;
   std::string name;                          // optional display name sent in hello
+  std::string caFile;                        // wss: trust this CA/certificate (PEM); "": system store
   std::vector<std::string> views{"self"};    // the subscription ("self", "birdseye", user ids)
   std::chrono::milliseconds connectTimeout{5000};
   std::chrono::milliseconds backoffInitial{250};  // doubles after each failed attempt ...

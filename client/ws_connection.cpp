@@ -1,5 +1,6 @@
 #include "client/ws_connection.h"
 
+#include <cstdio>
 #include <cstring>
 
 #include <libwebsockets.h>
@@ -32,6 +33,16 @@ std::unique_ptr<WsConnection> WsConnection::connect(const WsOptions& options,
   info.protocols = kProtocols;
   info.user = c.get();
   info.options = c->options_.tls ? LWS_SERVER_OPTION_DO_SSL_GLOBAL_INIT : 0;
+  if (c->options_.tls && !c->options_.caFile.empty()) {
+    // lws would only log an unreadable CA file and then fail every handshake: say it here.
+    if (FILE* f = std::fopen(c->options_.caFile.c_str(), "rb")) {
+      std::fclose(f);
+    } else {
+      if (error) *error = "TLS: cannot read the CA file " + c->options_.caFile;
+      return nullptr;
+    }
+    info.client_ssl_ca_filepath = c->options_.caFile.c_str();
+  }
   c->context_ = lws_create_context(&info);
   if (c->context_ == nullptr) {
     if (error) *error = "lws_create_context failed";
@@ -46,6 +57,7 @@ std::unique_ptr<WsConnection> WsConnection::connect(const WsOptions& options,
   ci.origin = c->options_.host.c_str();
   ci.protocol = c->options_.subprotocol.empty() ? nullptr : c->options_.subprotocol.c_str();
   ci.ssl_connection = c->options_.tls ? LCCSCF_USE_SSL : 0;
+  ci.alpn = c->options_.tls ? "http/1.1" : nullptr;  // WebSocket over HTTP/1.1, never h2
   ci.pwsi = &c->wsi_;
   if (lws_client_connect_via_info(&ci) == nullptr) {
     lws_context_destroy(c->context_);
@@ -143,9 +155,20 @@ int WsConnection::onCallback(lws* wsi, int reasonInt, void* in, std::size_t len)
       cv_.notify_all();
       return 0;
     }
+    case LWS_CALLBACK_OPENSSL_PERFORM_SERVER_CERT_VERIFICATION:
+      // len is OpenSSL's preverify_ok: 0 when the server's certificate is not trusted. lws's own
+      // verdict stands (return 0); this only remembers why the handshake is about to fail.
+      if (len == 0) certRejected_ = true;
+      return 0;
     case LWS_CALLBACK_CLIENT_CONNECTION_ERROR: {
       std::lock_guard<std::mutex> lock(mutex_);
       connectError_ = in ? std::string(static_cast<const char*>(in), len) : "connection error";
+      if (certRejected_) {
+        connectError_ = "TLS: the server's certificate is not trusted for " + options_.host +
+                        (options_.caFile.empty() ? std::string(" by the system's CA store")
+                                                 : " by the CA file " + options_.caFile) +
+                        " (give its CA, or the server's own certificate, with --ca FILE): " + connectError_;
+      }
       closed_ = true;
       closeCode_ = 1006;
       wsi_ = nullptr;

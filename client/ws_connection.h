@@ -33,6 +33,9 @@ struct WsOptions {
   std::string path = "/";
   std::string subprotocol = "lensroom.v1";
   bool tls = false;
+  // With tls: trust the CA or self-signed certificate in this PEM file instead of the system's
+  // store (the server's certificate must also name `host`). Empty: the system's store.
+  std::string caFile;
   std::size_t maxMessageBytes = 64 << 20;   // larger incoming messages close the connection
   std::size_t maxInbox = 4096;              // received and not yet taken; oldest dropped beyond
 };
@@ -82,6 +85,7 @@ class WsConnection {
   std::uint64_t dropped_ = 0;       // guarded by mutex_
   std::vector<std::uint8_t> rx_;    // service thread only
   bool rxBinary_ = false;           // service thread only
+  bool certRejected_ = false;       // service thread only: TLS verification failed
 };
 
 }  // namespace lensroom::client

@@ -1,4 +1,6 @@
 # server: sessions, users, authority, scheduling, encoding, websockets, journal.
+# OpenSSL: the TLS certificate and key are checked before lws sees them (server/tls.cpp).
+find_package(OpenSSL REQUIRED)
 file(GLOB LENSROOM_SERVER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 list(FILTER LENSROOM_SERVER_SOURCES EXCLUDE REGEX "/(main|replay_main)\\.cpp$")
 if(LENSROOM_SERVER_SOURCES)
@@ -6,7 +8,7 @@ if(LENSROOM_SERVER_SOURCES)
   target_include_directories(lensroom_server PUBLIC ${PROJECT_SOURCE_DIR})
   target_link_libraries(lensroom_server
     PUBLIC lensroom_gl lensroom_core lensroom_protocol websockets_shared
-           libjpeg-turbo::turbojpeg Threads::Threads ZLIB::ZLIB
+           libjpeg-turbo::turbojpeg Threads::Threads ZLIB::ZLIB OpenSSL::Crypto
     PRIVATE lensroom_options fmt::fmt)
 endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)

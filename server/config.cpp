@@ -22,8 +22,16 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
     }
     if (auto t = r.find("tls")) {
       t->allowOnly({"cert", "key"});
+      for (const char* m : {"cert", "key"}) {
+        if (!t->has(m)) {
+          throw JsonPathError(t->pointer() + "/" + m, "missing: tls needs a certificate (cert) and its private key (key)");
+        }
+      }
+      // Both or neither; whether the files hold a matching pair is checked at start (server/tls.h).
       c.tlsCert = t->at("cert").string();
+      if (c.tlsCert.empty()) t->at("cert").fail("must name a PEM certificate file");
       c.tlsKey = t->at("key").string();
+      if (c.tlsKey.empty()) t->at("key").fail("must name a PEM private key file");
     }
     if (auto o = r.find("allowed_origins")) {
       for (const auto& e : o->array()) c.allowedOrigins.push_back(e.string());

@@ -13,6 +13,7 @@
 #include "renderer/core/reference_renderer.h"
 #include "renderer/gl/gl_raycaster.h"
 #include "server/jpeg.h"
+#include "server/tls.h"
 
 namespace lensroom::server {
 
@@ -113,6 +114,7 @@ RenderSettings RenderServer::renderSettings(bool fullQuality) const {
 
 void RenderServer::start() {
   if (started_) return;
+  checkTlsFiles(config_);  // a ConfigError naming /tls/cert or /tls/key, before lws sees them
   std::promise<int> started;
   auto fut = started.get_future();
   serviceThread_ = std::thread([this, &started] { serviceMain(&started); });

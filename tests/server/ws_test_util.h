@@ -59,9 +59,12 @@ struct Frame {
 // One user's connection: sends JSON, and sorts what arrives into text messages and frames.
 class TestClient {
  public:
-  TestClient(int port) {
+  explicit TestClient(int port) : TestClient([port] {
     client::WsOptions o;
     o.port = port;
+    return o;
+  }()) {}
+  explicit TestClient(const client::WsOptions& o) {
     std::string err;
     conn_ = client::WsConnection::connect(o, kWait, &err);
     EXPECT_TRUE(conn_) << err;
