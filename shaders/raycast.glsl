@@ -423,15 +423,18 @@ void renderSegment(int reg, float a, float b, inout vec4 acc) {
 
 #if defined(HAS_FOCUS) || defined(HAS_TRACE) || defined(HAS_SCULPT)
 // The ray's trace and sculpt unions as sorted, disjoint closed intervals (index 0 trace, 1
-// sculpt). Each solid's interval is merged in as it is found, so any number of solids costs one
-// intersection each and no per-ray list of all hits: exact for any count while a union has at
-// most MAX_UNION pieces along one ray (more sets gUnionOverflow and merges the last two, an error
-// the tests count).
+// sculpt), each exact over [pass start, gFrontier[which]). Each solid's interval is merged in as
+// it is found: one intersection per solid and no per-ray list of all hits. A union that would hold
+// more than MAX_UNION pieces drops its farthest piece and moves its frontier to that piece's start
+// (what lies before the frontier stays exact; later intervals past it are ignored); traceRay()
+// walks up to the frontier and then runs another pass over the solids from there. So a ray may
+// cross any number of pieces, each MAX_UNION more costing one more pass (docs/sculpting.md).
 vec2 gUnion[2][MAX_UNION];
 int gUnionCount[2] = int[2](0, 0);
-bool gUnionOverflow = false;
+float gFrontier[2] = float[2](BIG, BIG);
 
 void unionInsert(int which, vec2 h) {
+  if (h.x >= gFrontier[which]) return;
   vec2 merged[MAX_UNION + 1];
   int w = 0;
   bool placed = false;
@@ -451,8 +454,7 @@ void unionInsert(int which, vec2 h) {
   }
   if (!placed) merged[w++] = h;
   if (w > MAX_UNION) {
-    gUnionOverflow = true;
-    merged[MAX_UNION - 1] = vec2(merged[MAX_UNION - 1].x, merged[MAX_UNION].y);
+    gFrontier[which] = merged[MAX_UNION].x;
     w = MAX_UNION;
   }
   for (int i = 0; i < w; ++i) gUnion[which][i] = merged[i];
@@ -470,9 +472,10 @@ bool inUnion(int which, float t) {
 #ifdef SCULPT_FIELD
 // The carved field (renderer/gl/sculpt_field.h): a grid in the context's voxel space holding, per
 // node, min over saved solids of a 1-Lipschitz lower bound of the signed distance in mm (negative
-// inside), clamped to +-uFieldClampMm. Trilinear interpolation of a 1-Lipschitz function is within
-// uFieldMarginMm (h sqrt 3) of it, so stepping by |f| - margin never crosses the surface unseen;
-// closer than that the ray steps by uFieldMinStepMm and a sign change is located by the secant.
+// inside), clamped. Its trilinear interpolant is within uFieldMarginMm (half the cell diagonal,
+// plus the filter weights' rounding) of it, so stepping by |f| - margin never crosses the surface
+// unseen; closer than that the ray steps by uFieldMinStepMm, and a sign change is bracketed down
+// to uFieldMinStepMm / 8 by bisection, then placed by the secant (bound: sculpt_field.h).
 uniform sampler3D uField;
 uniform mat4 uFieldFromWorld;   // world -> field texture coordinates [0, 1]^3 over the grid box
 uniform vec3 uFieldBoxLo, uFieldBoxHi;  // the grid box in texture coordinates (inner half texels)
@@ -480,23 +483,36 @@ uniform float uFieldMarginMm, uFieldMinStepMm;
 
 float fieldAt(vec3 tc0, vec3 dtc, float t) { return textureLod(uField, tc0 + t * dtc, 0.0).r; }
 
-void fieldIntervals() {
+// The sculpt union's pieces from tFrom on (a pass of traceRay()), up to the union's frontier.
+void fieldIntervals(float tFrom) {
   vec3 tc0 = (uFieldFromWorld * vec4(gOrigin, 1.0)).xyz;
   vec3 dtc = mat3(uFieldFromWorld) * gDir;
   vec2 box = slab(tc0, dtc, uFieldBoxLo, uFieldBoxHi);
-  float t = max(box.x, 0.0), tEnd = box.y;
+  float t = max(box.x, tFrom), tEnd = box.y;
   if (!(tEnd > t)) return;
   float f = fieldAt(tc0, dtc, t);
   bool inside = f <= 0.0;
   float start = t;
-  for (int guard = 0; guard < 4096 && t < tEnd; ++guard) {
+  for (int guard = 0; guard < 65536 && t < tEnd && t < gFrontier[1]; ++guard) {
     float step = max(abs(f) - uFieldMarginMm, uFieldMinStepMm);
     float tn = min(t + step, tEnd);
     float fn = fieldAt(tc0, dtc, tn);
     bool inN = fn <= 0.0;
     if (inN != inside) {
-      // Secant between the two samples of opposite sign.
-      float tc = t + (tn - t) * (f / (f - fn));
+      // Bisection of [t, tn] while wider than minStep / 8 (at most 8 halvings), then the secant.
+      float a = t, fa = f, b = tn, fb = fn;
+      for (int it = 0; it < 8 && b - a > 0.125 * uFieldMinStepMm; ++it) {
+        float m = 0.5 * (a + b);
+        float fm = fieldAt(tc0, dtc, m);
+        if ((fm <= 0.0) == inside) {
+          a = m;
+          fa = fm;
+        } else {
+          b = m;
+          fb = fm;
+        }
+      }
+      float tc = a + (b - a) * clamp(fa / (fa - fb), 0.0, 1.0);
       if (inside) unionInsert(1, vec2(start, tc)); else start = tc;
       inside = inN;
     }
@@ -509,20 +525,46 @@ void fieldIntervals() {
 
 vec4 traceRay() {
   vec4 acc = vec4(0.0);
-#if defined(HAS_FOCUS) || defined(HAS_TRACE) || defined(HAS_SCULPT)
+#if defined(HAS_FOCUS) && !defined(HAS_TRACE) && !defined(HAS_SCULPT)
+  // Focus only: the maximal segments are context, focus, context. A loop of three constant passes
+  // (unrolled: each call site knows its region) instead of the general walk, whose union code
+  // llvmpipe would run masked even with no union (it cost ~13x this ray's setup).
+  vec2 focus = intersectUnit(solids[0].unitFromWorld, solids[0].shapeRegion.x);
+  focus.x = max(focus.x, 0.0);
+  bool hasFocus = focus.y > focus.x;
+  for (int s = 0; s < 3; ++s) {
+    float a = s == 0 ? 0.0 : (s == 1 ? focus.x : focus.y);
+    float b = s == 0 ? focus.x : (s == 1 ? focus.y : BIG);
+    if (!hasFocus) {
+      a = s == 0 ? 0.0 : BIG;
+      b = s == 0 ? BIG : -BIG;
+    }
+    if (b > a) renderSegment(s == 1 ? FOCUS : CONTEXT, a, b, acc);
+    if (done(acc)) break;
+  }
+#elif defined(HAS_FOCUS) || defined(HAS_TRACE) || defined(HAS_SCULPT)
   // The focus interval, the trace and sculpt unions (t >= 0), then a walk over their sorted end
   // points: between two consecutive end points the region is the highest-precedence region
   // containing the midpoint, and equal neighbours merge into the maximal segments of regions.h
   // segmentRay().
   vec2 focus = vec2(BIG, -BIG);
+  float t = 0.0, segStart = 0.0;
+  int segRegion = -1;
 #ifdef SCULPT_PARITY
   // The dissertation's baseline keeps the raw sculpt hits (at most MAX_HITS per ray).
   vec2 hit[MAX_HITS];
   int nh = 0;
+  float parity = 0.0;
 #endif
+  // Passes (unionInsert()): each gathers the unions from t on and walks them up to the nearer
+  // frontier; the open segment carries over, so a pass boundary never splits a segment.
+  for (int pass = 0; ; ++pass) {
+  float tStart = t;
+  gUnionCount = int[2](0, 0);
+  gFrontier = float[2](BIG, BIG);
   for (int i = 0; i < uNumSolids; ++i) {
     vec2 h = intersectUnit(solids[i].unitFromWorld, solids[i].shapeRegion.x);
-    h.x = max(h.x, 0.0);
+    h.x = max(h.x, tStart);
     if (!(h.y > h.x)) continue;
     int reg = solids[i].shapeRegion.y;
     if (reg == FOCUS) {
@@ -531,22 +573,18 @@ vec4 traceRay() {
       unionInsert(0, h);
     } else {
 #ifdef SCULPT_PARITY
-      if (nh < MAX_HITS) hit[nh++] = h;
+      if (pass == 0 && nh < MAX_HITS) hit[nh++] = h;
 #else
       unionInsert(1, h);
 #endif
     }
   }
 #ifdef SCULPT_FIELD
-  fieldIntervals();
+  fieldIntervals(tStart);
 #endif
-  float t = 0.0, segStart = 0.0;
-  int segRegion = -1;
-#ifdef SCULPT_PARITY
-  float parity = 0.0;
-#endif
+  float frontier = min(gFrontier[0], gFrontier[1]);
   for (int guard = 0; guard <= 4 * MAX_UNION + 2 * MAX_HITS + 4; ++guard) {
-    float next = BIG;
+    float next = frontier;
     if (focus.x > t) next = min(next, focus.x);
     if (focus.y > t) next = min(next, focus.y);
     for (int w = 0; w < 2; ++w) {
@@ -587,6 +625,9 @@ vec4 traceRay() {
     }
     if (next >= BIG || done(acc)) break;
     t = next;
+    if (t >= frontier) break;
+  }
+  if (!(t >= frontier) || done(acc)) break;
   }
   if (!done(acc)) renderSegment(segRegion, segStart, BIG, acc);
 #else

@@ -18,7 +18,9 @@ constexpr int kTfTableSize = 4096;   // piecewise TFs: entries over the span of 
 constexpr int kMaxLabelTable = 65536;
 constexpr int kMaxLights = 4;
 constexpr int kMaxHitsCap = 64;      // raw sculpt hits one ray keeps in the parity baseline
-constexpr int kMaxUnion = 16;        // disjoint pieces of the trace or sculpt union along a ray
+// Disjoint pieces of the trace or sculpt union one pass of a ray holds; a ray crossing more runs
+// another pass over the solids per kMaxUnion pieces (shaders/raycast.glsl unionInsert()), exact.
+constexpr int kMaxUnion = 16;
 
 // Texture units: datasets 0-3, transfer functions 4-7, the sculpt field 8.
 constexpr int kUnitVolume = 0, kUnitTf = 4, kUnitField = 8;

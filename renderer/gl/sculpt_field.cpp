@@ -16,11 +16,28 @@ double solidDistanceBound(const Solid& s, const glm::dvec3& p) {
     case SolidShape::Sphere:
       return (glm::length(l / r) - 1.0) * std::min({r.x, r.y, r.z});
     case SolidShape::Cylinder: {
+      // The cylinder is (cross section) x (axial interval) in orthogonal coordinates: outside,
+      // its distance is the length of the two distances; inside, the nearer face.
       const double radial = (glm::length(glm::dvec2(l.x / r.x, l.y / r.y)) - 1.0) * std::min(r.x, r.y);
-      return std::max(radial, std::fabs(l.z) - r.z);
+      const double axial = std::fabs(l.z) - r.z;
+      return glm::length(glm::max(glm::dvec2(radial, axial), glm::dvec2(0.0))) + std::min(std::max(radial, axial), 0.0);
     }
   }
   return 0.0;
+}
+
+double SculptField::marginMmFor(const glm::dvec3& spacing) {
+  // Half the cell diagonal, plus the filter's 8-bit weights: a sample position off by up to 1/256
+  // of a cell per axis, times the interpolant's slope (at most 1 per axis).
+  return glm::length(spacing) * (0.5 + std::sqrt(3.0) / 256.0);
+}
+
+double SculptField::minStepMmFor(const glm::dvec3& spacing) {
+  return std::min({spacing.x, spacing.y, spacing.z}) / 6.0;
+}
+
+double SculptField::boundMm(const glm::dvec3& spacing, double g) {
+  return (marginMmFor(spacing) + 0.625 * minStepMmFor(spacing)) / g;
 }
 
 void SculptField::update(const std::vector<Solid>& saved, const Volume& context,
@@ -36,9 +53,9 @@ void SculptField::update(const std::vector<Solid>& saved, const Volume& context,
     voxelFromWorld_ = glm::inverse(worldFromVoxel);
     dims_ = context.dims;
     const glm::dvec3 spacing = context.spacing();
-    marginMm_ = glm::length(spacing);
-    minStepMm_ = 0.5 * std::min({spacing.x, spacing.y, spacing.z});
-    clampMm_ = 4.0 * marginMm_;
+    marginMm_ = marginMmFor(spacing);
+    minStepMm_ = minStepMmFor(spacing);
+    clampMm_ = 4.0 * glm::length(spacing);
     glm::dmat4 texFromVoxel(1.0);
     for (int a = 0; a < 3; ++a) {
       texFromVoxel[a][a] = 1.0 / dims_[a];
@@ -83,7 +100,8 @@ void SculptField::apply(const Solid& s) {
     for (int j = i0.y; j <= i1.y; ++j) {
       for (int i = i0.x; i <= i1.x; ++i) {
         const glm::dvec3 w = transformPoint(worldFromVoxel_, glm::dvec3(i, j, k));
-        const double d = std::clamp(solidDistanceBound(s, w), -clampMm_, clampMm_);
+        double d = std::clamp(solidDistanceBound(s, w), -clampMm_, clampMm_);
+        if (std::fabs(d) < 1e-9) d = 0.0;  // a face through the node: rounding must not open it
         float& n = nodes_[volume_->index(i, j, k)];
         n = std::min(n, std::min(static_cast<float>(d), clampF));
         ++lastTouched_;

@@ -4,15 +4,30 @@
 // with the number of saved poses.
 //
 // Node value = min over saved solids of a 1-Lipschitz lower bound of the solid's signed distance
-// in mm (negative inside), clamped to +-clampMm: the exact distance for a box; (|local / r| - 1)
-// min(r) for an ellipsoid (r = half sizes: the map local -> local / r is (1 / min r)-Lipschitz);
-// the larger of the radial and the axial bound for a cylinder. A min of such bounds bounds the
-// union's distance on both sides. The shader (SCULPT_FIELD in shaders/raycast.glsl) interpolates
-// trilinearly, which is within marginMm (the cell diagonal) of the function, sphere-traces by
-// |f| - marginMm (never past a surface), steps by minStepMm close to one and places each crossing
-// by the secant. Error bound: a boundary moves by at most marginMm / |grad f| (|grad f| = 1 for
-// boxes, >= min r / max r for ellipsoids and cylinders); features thinner than minStepMm may be
-// missed; the union is only known inside the context dataset's box.
+// in mm (negative inside), clamped to +-clampMm: the exact distance for a box and for a round
+// cylinder (the radial and axial distances combined as for any product of two sets); for an
+// ellipsoid (|local / r| - 1) min(r) (r = half sizes: local -> local / r is (1 / min r)-Lipschitz),
+// for an elliptic cylinder the same radial bound in the product. The union's field is the min.
+//
+// The shader (SCULPT_FIELD in shaders/raycast.glsl) interpolates trilinearly. Trilinear weights
+// average the nodes of a cell, each within its distance of a 1-Lipschitz function, so the
+// interpolant is within half the cell diagonal of the function (plus |spacing| sqrt(3) / 256 for
+// 8-bit filter weights): marginMm. The ray steps by max(|f| - marginMm, minStepMm), minStepMm =
+// a sixth of a voxel. A step longer than minStepMm stays on one side of the true union (outside,
+// |f| - margin is at most the distance to it; inside, at most the depth), and one that ends
+// across a sign change is taken again as a minStepMm step, so every sign change is bracketed
+// within minStepMm and then bisected to minStepMm / 8 and placed by the secant.
+//
+// Bound (boundMm()): with g = the smallest |grad| of the solids' bounds (1 for boxes, balls and
+// round cylinders; min r / max r for ellipsoids and elliptic cylinders), the interpolant is
+// negative on more than minStepMm of a ray around any point deeper than
+// delta = (marginMm + minStepMm / 2 + minStepMm / 8) / g inside a saved solid, and positive around
+// any point farther than delta from every saved solid, so such points are classified correctly:
+// delta = 0.98 voxels at isotropic spacing with g = 1 (sub-voxel). Nearer the boundary, and in
+// gaps between solids or features thinner than 2 delta, it may go either way; a point deep in the
+// union but within delta of the faces of every solid holding it (a face shared by touching solids)
+// is not covered, though node values within 1e-9 mm of 0 are stored as 0 so that a shared face
+// through nodes stays inside. The union is only known inside the context dataset's box.
 //
 // Updated when the saved list changes: a list that extends the one applied adds only the new
 // solids (each touches the nodes of its bounding box grown by clampMm); any other change rebuilds.
@@ -39,6 +54,10 @@ class SculptField {
   // World -> texture coordinates (node (i, j, k) at ((i, j, k) + 0.5) / dims).
   const glm::dmat4& textureFromWorld() const { return textureFromWorld_; }
   double marginMm() const { return marginMm_; }
+  // The stated bound above for a grid of this voxel spacing and gradient ratio g (<= 1).
+  static double boundMm(const glm::dvec3& spacing, double g = 1.0);
+  static double marginMmFor(const glm::dvec3& spacing);
+  static double minStepMmFor(const glm::dvec3& spacing);
   double minStepMm() const { return minStepMm_; }
   std::size_t solidsApplied() const { return applied_.size(); }
   // Nodes written by the last update() (its cost).

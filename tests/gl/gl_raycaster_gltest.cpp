@@ -266,10 +266,10 @@ TEST_F(GlRaycasterGlTest, SculptUnionExactAndFieldAtManyPoses) {
       const int bad = misclassified(img, truth);
       std::printf("sculpt %zu poses, method %d: %d misclassified pixels\n", s.sculpt.saved.size(),
                   static_cast<int>(m), bad);
-      // Exact: none. Field: the boundary moves by at most the cell diagonal / |grad f|
-      // (sculpt_field.h), 1.7-3.5 mm here, while a pixel spans ~0.9 mm at the head: a band of up to
-      // four pixels along silhouettes may flip, so the field is held to 2 % of the image, and the
-      // exact method to zero.
+      // Exact: none. Field: the boundary moves by at most SculptField::boundMm / |grad f|
+      // (sculpt_field.h), 1-2 mm here, while a pixel spans ~0.9 mm at the head: a band of up to
+      // two pixels along silhouettes may flip, so the field is held to 2 % of the image, and the
+      // exact method to zero (tests/gl/sculpt_gltest.cpp holds it to the bound itself).
       if (m == SculptMethod::Exact) {
         EXPECT_EQ(bad, 0) << s.sculpt.saved.size() << " poses";
       } else {
