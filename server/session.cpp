@@ -194,6 +194,42 @@ std::optional<ViewId> Session::resolveView(const SessionUser& actor, const std::
   return viewOfUser(name == "self" ? actor.id : name);
 }
 
+std::optional<Session::LensAct> Session::actOnLens(const SessionUser& actor, const protocol::Target& t,
+                                                   Action action, ApplyResult* refused) {
+  const auto id = resolveLensTarget(actor, t, refused);
+  if (!id) return std::nullopt;
+  const auto auth = authorize(actor, action, *id);
+  if (auth.error) {
+    *refused = refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
+    return std::nullopt;
+  }
+  return LensAct{*id, lensUser(*id), auth.constraints, auth.rule};
+}
+
+std::optional<ViewId> Session::actOnView(const SessionUser& actor, const std::string& name, Action action,
+                                         const std::string& field, ApplyResult* refused) const {
+  const auto view = resolveView(actor, name);
+  if (!view) {
+    *refused = refuse(ErrorCode::UnknownView, field, field + ": no view \"" + name + "\"");
+    return std::nullopt;
+  }
+  const std::optional<std::string> target =
+      *view == kBirdseyeViewId ? std::nullopt : std::optional<std::string>(viewName(*view));
+  const auto auth = authorize(actor, action, target);
+  if (auth.error) {
+    *refused = refuse(auth.error->code, field, auth.error->message, auth.rule);
+    return std::nullopt;
+  }
+  return view;
+}
+
+ApplyResult Session::lensChanged(const std::string& id) const {
+  ApplyResult r;
+  r.dirtyViews.push_back(*viewOfUser(id));
+  r.stateChanged = true;
+  return r;
+}
+
 // ---- apply --------------------------------------------------------------------------------
 
 ApplyResult Session::apply(const std::string& actorId, const protocol::Body& input, TimeUs t) {
@@ -247,17 +283,16 @@ void Session::moveLens(User& u, const Pose& p, TimeUs t) {
 
 ApplyResult Session::applyPose(const SessionUser& a, const protocol::LensPose& m, TimeUs t) {
   ApplyResult r;
-  const auto id = resolveLensTarget(a, m.target, &r);
-  if (!id) return r;
-  const auto auth = authorize(a, Action::MoveLens, *id);
-  if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
-  User& u = *lensUser(*id);
+  const auto lens = actOnLens(a, m.target, Action::MoveLens, &r);
+  if (!lens) return r;
+  const std::string& id = lens->id;
+  User& u = *lens->user;
   const Pose current = u.lens.solid.pose;
   Pose requested{m.position, m.orientation};
   // A tracker cannot move along one axis only: its pose is projected onto the free degrees of
   // freedom (the locked part is dropped), where a nudge that touches a locked one is refused.
-  if ((auth.constraints & kWithinLocks) != 0) {
-    if (depthOnly(*id)) {
+  if ((lens->constraints & kWithinLocks) != 0) {
+    if (depthOnly(id)) {
       const glm::dvec3 axis = current.axis(2);
       requested.position = current.position + axis * glm::dot(m.position - current.position, axis);
       requested.orientation = current.orientation;
@@ -266,42 +301,39 @@ ApplyResult Session::applyPose(const SessionUser& a, const protocol::LensPose& m
     }
   }
   moveLens(u, requested, t);
-  r.dirtyViews.push_back(*viewOfUser(*id));
-  r.stateChanged = true;
-  return r;
+  return lensChanged(id);
 }
 
 ApplyResult Session::applyNudge(const SessionUser& a, const protocol::LensNudge& m, TimeUs t) {
   ApplyResult r;
-  const auto id = resolveLensTarget(a, m.target, &r);
-  if (!id) return r;
-  const auto auth = authorize(a, Action::MoveLens, *id);
-  if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
-  User& u = *lensUser(*id);
+  const auto lens = actOnLens(a, m.target, Action::MoveLens, &r);
+  if (!lens) return r;
+  const std::string& id = lens->id;
+  User& u = *lens->user;
   const Pose current = u.lens.solid.pose;
   const glm::dvec3 worldMove = current.orientation * m.translateMm;
-  if ((auth.constraints & kWithinLocks) != 0) {
-    const std::string lockRule = auth.rule + ": the lens of \"" + *id + "\" is locked";
-    if (depthOnly(*id)) {
+  if ((lens->constraints & kWithinLocks) != 0) {
+    const std::string lockRule = lens->rule + ": the lens of \"" + id + "\" is locked";
+    if (depthOnly(id)) {
       if (std::fabs(m.translateMm.x) > kLockEpsilon || std::fabs(m.translateMm.y) > kLockEpsilon) {
         return refuse(ErrorCode::DofLocked, "/translate_mm",
-                      lockRule + " to depth only (translate along local z)", auth.rule);
+                      lockRule + " to depth only (translate along local z)", lens->rule);
       }
       for (int i = 0; i < 3; ++i) {
         if (std::fabs(m.rotateRad[i]) > kLockEpsilon) {
           return refuse(ErrorCode::DofLocked, "/rotate_rad", lockRule + " to depth only (no rotation)",
-                        auth.rule);
+                        lens->rule);
         }
       }
     } else {
       for (int i = 0; i < 3; ++i) {
         if (u.lens.locks.translation[static_cast<std::size_t>(i)] && std::fabs(worldMove[i]) > kLockEpsilon) {
           return refuse(ErrorCode::DofLocked, "/translate_mm",
-                        lockRule + " in world " + "xyz"[i] + " translation", auth.rule);
+                        lockRule + " in world " + "xyz"[i] + " translation", lens->rule);
         }
         if (u.lens.locks.rotation[static_cast<std::size_t>(i)] && std::fabs(m.rotateRad[i]) > kLockEpsilon) {
           return refuse(ErrorCode::DofLocked, "/rotate_rad",
-                        lockRule + " in rotation about local " + "xyz"[i], auth.rule);
+                        lockRule + " in rotation about local " + "xyz"[i], lens->rule);
         }
       }
     }
@@ -317,37 +349,31 @@ ApplyResult Session::applyNudge(const SessionUser& a, const protocol::LensNudge&
   }
   p.orientation = glm::normalize(q);
   moveLens(u, p, t);
-  r.dirtyViews.push_back(*viewOfUser(*id));
-  r.stateChanged = true;
-  return r;
+  return lensChanged(id);
 }
 
 ApplyResult Session::applySlice(const SessionUser& a, const protocol::SliceScroll& m, TimeUs t) {
   ApplyResult r;
-  const auto id = resolveLensTarget(a, m.target, &r);
-  if (!id) return r;
-  const auto auth = authorize(a, Action::SetRegions, *id);
-  if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
-  User& u = *lensUser(*id);
+  const auto lens = actOnLens(a, m.target, Action::SetRegions, &r);
+  if (!lens) return r;
+  const std::string& id = lens->id;
+  User& u = *lens->user;
   const double cur = u.sliceHistory.current(t).value_or(u.regions[Region::Focus].sliceDepth);
   const double depth = m.depth ? *m.depth : std::clamp(cur + *m.delta, 0.0, 1.0);
   u.sliceHistory.record(t, depth);
   u.sliceHistory.expire(t);
   u.regions[Region::Focus].sliceDepth = depth;
-  r.dirtyViews.push_back(*viewOfUser(*id));
-  r.stateChanged = true;
-  return r;
+  return lensChanged(id);
 }
 
 ApplyResult Session::applyAssignment(const SessionUser& a, const protocol::SetAssignment& m) {
   ApplyResult r;
-  const auto id = resolveLensTarget(a, m.target, &r);
-  if (!id) return r;
-  const auto auth = authorize(a, Action::SetRegions, *id);
-  if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
+  const auto lens = actOnLens(a, m.target, Action::SetRegions, &r);
+  if (!lens) return r;
+  const std::string& id = lens->id;
   Region region = Region::Focus;
   parseRegion(m.region, &region);
-  User& u = *lensUser(*id);
+  User& u = *lens->user;
   Assignment as = u.regions[region];
   if (m.mode) parseMode(*m.mode, &as.mode);
   if (m.dataset) {
@@ -377,21 +403,18 @@ ApplyResult Session::applyAssignment(const SessionUser& a, const protocol::SetAs
   if (m.chromadepth) as.chromadepth = *m.chromadepth;
   if (m.shading) as.shading = *m.shading;
   u.regions[region] = as;
-  r.dirtyViews.push_back(*viewOfUser(*id));
-  r.stateChanged = true;
-  return r;
+  return lensChanged(id);
 }
 
 ApplyResult Session::applyPresetMsg(const SessionUser& a, const protocol::SetPreset& m) {
   ApplyResult r;
-  const auto id = resolveLensTarget(a, m.target, &r);
-  if (!id) return r;
-  const auto auth = authorize(a, Action::SetRegions, *id);
-  if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
+  const auto lens = actOnLens(a, m.target, Action::SetRegions, &r);
+  if (!lens) return r;
+  const std::string& id = lens->id;
   if (findPreset(m.name) == nullptr) {
     return refuse(ErrorCode::UnknownName, "/name", "/name: no preset \"" + m.name + "\"");
   }
-  const User& u = *lensUser(*id);
+  const User& u = *lens->user;
   const Assignment& ctx = u.regions[Region::Context];
   const Assignment& foc = u.regions[Region::Focus];
   const std::string firstDataset = scene_.datasets.empty() ? "" : scene_.datasets.front().id;
@@ -419,7 +442,7 @@ ApplyResult Session::applyPresetMsg(const SessionUser& a, const protocol::SetPre
   // A preset may also set the shared sculpt region: apply it to a copy, keep it only when whole.
   Scene next = scene_;
   try {
-    applyPreset(next, *id, m.name, in);
+    applyPreset(next, id, m.name, in);
   } catch (const std::exception& e) {
     return refuse(ErrorCode::UnknownName, "/name", e.what());
   }
@@ -430,7 +453,7 @@ ApplyResult Session::applyPresetMsg(const SessionUser& a, const protocol::SetPre
     redo_.clear();
     r.dirtyViews = allViews();
   } else {
-    r.dirtyViews.push_back(*viewOfUser(*id));
+    r.dirtyViews.push_back(*viewOfUser(id));
   }
   r.stateChanged = true;
   return r;
@@ -438,19 +461,16 @@ ApplyResult Session::applyPresetMsg(const SessionUser& a, const protocol::SetPre
 
 ApplyResult Session::applyTrace(const SessionUser& a, const protocol::TraceSettings& m, TimeUs t) {
   ApplyResult r;
-  const auto id = resolveLensTarget(a, m.target, &r);
-  if (!id) return r;
-  const auto auth = authorize(a, Action::SetRegions, *id);
-  if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
-  User& u = *lensUser(*id);
+  const auto lens = actOnLens(a, m.target, Action::SetRegions, &r);
+  if (!lens) return r;
+  const std::string& id = lens->id;
+  User& u = *lens->user;
   if (m.spanS) u.lensHistory.spanUs = secondsToUs(*m.spanS);
   if (m.enabled) u.lensHistory.setEnabled(*m.enabled);
   if (m.paused) u.lensHistory.setPaused(*m.paused, t);
   if (m.wUser) u.regions.traceBlend.wUser = *m.wUser;
   if (m.distanceWeight) u.regions.traceBlend.distanceWeight = *m.distanceWeight;
-  r.dirtyViews.push_back(*viewOfUser(*id));
-  r.stateChanged = true;
-  return r;
+  return lensChanged(id);
 }
 
 ApplyResult Session::applySculpt(const SessionUser& a, const protocol::Sculpt& m) {
@@ -510,12 +530,11 @@ ApplyResult Session::applySculpt(const SessionUser& a, const protocol::Sculpt& m
 }
 
 ApplyResult Session::applyCamera(const SessionUser& a, const protocol::CameraSet& m) {
-  const auto view = resolveView(a, m.view);
-  if (!view) return refuse(ErrorCode::UnknownView, "/view", "/view: no view \"" + m.view + "\"");
+  ApplyResult refused;
+  const auto view = actOnView(a, m.view, Action::SetView, "/view", &refused);
+  if (!view) return refused;
   const std::optional<std::string> target =
       *view == kBirdseyeViewId ? std::nullopt : std::optional<std::string>(viewName(*view));
-  const auto auth = authorize(a, Action::SetView, target);
-  if (auth.error) return refuse(auth.error->code, "/view", auth.error->message, auth.rule);
   Camera c = *view == kBirdseyeViewId ? birdseyeCamera_ : lensUser(*target)->camera;
   if (m.projection) c.projection = *m.projection == "perspective" ? Projection::Perspective : Projection::Orthographic;
   if (m.eye) c.eye = *m.eye;
@@ -541,12 +560,11 @@ ApplyResult Session::applyCamera(const SessionUser& a, const protocol::CameraSet
 }
 
 ApplyResult Session::applyViewport(const SessionUser& a, const protocol::ViewportSet& m) {
-  const auto view = resolveView(a, m.view);
-  if (!view) return refuse(ErrorCode::UnknownView, "/view", "/view: no view \"" + m.view + "\"");
+  ApplyResult refused;
+  const auto view = actOnView(a, m.view, Action::SetView, "/view", &refused);
+  if (!view) return refused;
   const std::optional<std::string> target =
       *view == kBirdseyeViewId ? std::nullopt : std::optional<std::string>(viewName(*view));
-  const auto auth = authorize(a, Action::SetView, target);
-  if (auth.error) return refuse(auth.error->code, "/view", auth.error->message, auth.rule);
   const Viewport vp{m.width, m.height};
   if (*view == kBirdseyeViewId) {
     birdseyeViewport_ = vp;
@@ -563,12 +581,9 @@ ApplyResult Session::applySubscribe(const SessionUser& a, const protocol::Subscr
   std::vector<ViewId> views;
   for (std::size_t i = 0; i < m.views.size(); ++i) {
     const std::string field = "/views/" + std::to_string(i);
-    const auto view = resolveView(a, m.views[i]);
-    if (!view) return refuse(ErrorCode::UnknownView, field, field + ": no view \"" + m.views[i] + "\"");
-    const std::optional<std::string> target =
-        *view == kBirdseyeViewId ? std::nullopt : std::optional<std::string>(viewName(*view));
-    const auto auth = authorize(a, Action::WatchView, target);
-    if (auth.error) return refuse(auth.error->code, field, auth.error->message, auth.rule);
+    ApplyResult refused;
+    const auto view = actOnView(a, m.views[i], Action::WatchView, field, &refused);
+    if (!view) return refused;
     if (std::find(views.begin(), views.end(), *view) == views.end()) views.push_back(*view);
   }
   ApplyResult r;
@@ -578,14 +593,13 @@ ApplyResult Session::applySubscribe(const SessionUser& a, const protocol::Subscr
 
 ApplyResult Session::applyTake(const SessionUser& a, const protocol::TakeControl& m) {
   ApplyResult r;
-  const auto id = resolveLensTarget(a, m.target, &r);
-  if (!id) return r;
-  const auto auth = authorize(a, Action::TakeControl, *id);
-  if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
-  auto& la = authority_[*id];
+  const auto lens = actOnLens(a, m.target, Action::TakeControl, &r);
+  if (!lens) return r;
+  const std::string& id = lens->id;
+  auto& la = authority_[id];
   if (la.controller && *la.controller != a.id) {
     return refuse(ErrorCode::Unavailable, "/target",
-                  "the lens of \"" + *id + "\" is controlled by \"" + *la.controller + "\"", auth.rule);
+                  "the lens of \"" + id + "\" is controlled by \"" + *la.controller + "\"", lens->rule);
   }
   la.controller = a.id;
   r.stateChanged = true;
@@ -594,28 +608,26 @@ ApplyResult Session::applyTake(const SessionUser& a, const protocol::TakeControl
 
 ApplyResult Session::applyRelease(const SessionUser& a, const protocol::ReleaseControl& m) {
   ApplyResult r;
-  const auto id = resolveLensTarget(a, m.target, &r);
-  if (!id) return r;
-  const auto auth = authorize(a, Action::ReleaseControl, *id);
-  if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
+  const auto lens = actOnLens(a, m.target, Action::ReleaseControl, &r);
+  if (!lens) return r;
+  const std::string& id = lens->id;
   // Releasing hands the lens back whole: the locks the controller set go with it (the owner may
   // not be allowed to lift them itself).
-  auto& la = authority_[*id];
+  auto& la = authority_[id];
   la.controller.reset();
   la.depthOnly = false;
-  lensUser(*id)->lens.locks = DofLocks{};
+  lensUser(id)->lens.locks = DofLocks{};
   r.stateChanged = true;
   return r;
 }
 
 ApplyResult Session::applyLock(const SessionUser& a, const protocol::LockDof& m) {
   ApplyResult r;
-  const auto id = resolveLensTarget(a, m.target, &r);
-  if (!id) return r;
-  const auto auth = authorize(a, Action::LockDof, *id);
-  if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
-  User& u = *lensUser(*id);
-  auto& la = authority_[*id];
+  const auto lens = actOnLens(a, m.target, Action::LockDof, &r);
+  if (!lens) return r;
+  const std::string& id = lens->id;
+  User& u = *lens->user;
+  auto& la = authority_[id];
   la.depthOnly = m.depthOnly;
   if (m.depthOnly) {
     // The lens's own locks record rotation; translation across the axis is the depth-only rule.

@@ -124,6 +124,22 @@ class Session {
   std::optional<std::string> resolveLensTarget(const SessionUser& actor, const protocol::Target& t,
                                                ApplyResult* err) const;
   std::optional<ViewId> resolveView(const SessionUser& actor, const std::string& name) const;
+  // Every input on a lens opens with this: `target` resolved (absent: the actor's own lens) and
+  // `action` on it authorised, or nothing with the refusal in *refused.
+  struct LensAct {
+    std::string id;
+    User* user = nullptr;
+    unsigned constraints = 0;  // of the rule (Constraint bits)
+    std::string rule;
+  };
+  std::optional<LensAct> actOnLens(const SessionUser& actor, const protocol::Target& target, Action action,
+                                   ApplyResult* refused);
+  // What an input that changed user `id`'s lens or regions answers: its view is dirty, and the
+  // state message changed.
+  ApplyResult lensChanged(const std::string& id) const;
+  // The same for an input on a view (camera, viewport, subscribe); refusals name `field`.
+  std::optional<ViewId> actOnView(const SessionUser& actor, const std::string& name, Action action,
+                                  const std::string& field, ApplyResult* refused) const;
   void moveLens(User& u, const Pose& p, TimeUs t);
 
   ApplyResult applyPose(const SessionUser& a, const protocol::LensPose& m, TimeUs t);
