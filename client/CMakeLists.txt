@@ -20,3 +20,11 @@ endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
   lensroom_add_tool(client main.cpp LIBS lensroom_client)
 endif()
+# lensroom-meeting: the headless demo's scripted meeting (client/meeting/); the contact sheet is
+# drawn with OpenImageIO, linked here only (the client library stays protocol + GLFW + TurboJPEG).
+file(GLOB LENSROOM_MEETING_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/meeting/*.cpp)
+list(FILTER LENSROOM_MEETING_SOURCES EXCLUDE REGEX "/main\\.cpp$")
+if(TARGET lensroom_client AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/meeting/main.cpp)
+  lensroom_add_tool(meeting meeting/main.cpp LIBS lensroom_client PkgConfig::OIIO)
+  target_sources(lensroom-meeting PRIVATE ${LENSROOM_MEETING_SOURCES})
+endif()
