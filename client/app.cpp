@@ -66,6 +66,7 @@ URL is ws://host[:port][/path] or wss://... (TLS); the port defaults to 8610 (44
                         (an observer, who has no own view, starts on birdseye)
   --room                meeting-room screen: the bird's-eye view large and a tile per user,
                         with name and role, following users joining and leaving
+  --windowed            room mode in a window of --size instead of fullscreen
   --fullscreen          fullscreen on the primary monitor
   --size WxH            window size (default 800x600)
   --no-hud              no HUD over the frame (F1 still shows the key map)
@@ -120,6 +121,8 @@ ParsedArgs parseClientArgs(const std::vector<std::string>& args) {
       if (!value(o.view) || o.view.empty()) return fail("--view needs a value (own, birdseye or a user id)");
     } else if (a == "--room") {
       o.room = true;
+    } else if (a == "--windowed") {
+      o.windowed = true;
     } else if (a == "--fullscreen") {
       o.fullscreen = true;
     } else if (a == "--no-hud") {
@@ -352,7 +355,8 @@ bool ClientApp::step() {
     // other users' views keep the size their owners set).
     if (window_ && !options_.room && (shownView_ == "self" || shownView_ == "birdseye")) {
       session_->setViewport(shownView_, window_->width(), window_->height());
-    } else if (window_ && options_.room) {
+    } else if (window_ && options_.room && str(member(session_->welcome(), "you"), "role") != "observer") {
+      // (An observer may only watch: asking would be refused; the client scales what it gets.)
       const RoomLayout l = roomLayout(roomUsers_.size(), window_->width(), window_->height());
       session_->setViewport("birdseye", static_cast<int>(l.birdseye.w), static_cast<int>(l.birdseye.h));
     }
@@ -493,7 +497,7 @@ int runClient(const ClientOptions& options) {
   WindowOptions wo;
   wo.width = options.width;
   wo.height = options.height;
-  wo.fullscreen = options.fullscreen || options.room;
+  wo.fullscreen = options.fullscreen || (options.room && !options.windowed);
   wo.title = options.room ? "Lensroom: meeting room" : "Lensroom: " + (options.name.empty() ? options.view : options.name);
   auto window = Window::open(wo, &why);
   if (!window) {

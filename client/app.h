@@ -23,6 +23,7 @@ struct ClientOptions {
   std::string caFile;                // wss: trust this CA or self-signed certificate (PEM)
   std::string view = "own";          // own, birdseye or a user id
   bool room = false;
+  bool windowed = false;             // room mode in a window of width x height, not fullscreen
   bool fullscreen = false;
   bool hud = true;
   int width = 800, height = 600;

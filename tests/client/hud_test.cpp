@@ -125,6 +125,8 @@ TEST(ClientArgs, ParsesTheCommandLineAndRefusesMistakes) {
   EXPECT_EQ(p.options->view, "birdseye");
   EXPECT_TRUE(p.options->room);
   EXPECT_EQ(p.options->width, 320);
+  EXPECT_FALSE(p.options->windowed) << "room mode is fullscreen unless --windowed";
+  EXPECT_TRUE(parseClientArgs({"ws://h", "--token", "T", "--room", "--windowed"}).options->windowed);
   EXPECT_TRUE(parseClientArgs({"--help"}).help);
   EXPECT_FALSE(parseClientArgs({"ws://h"}).options) << "no token";
   EXPECT_FALSE(parseClientArgs({"http://h", "--token", "T"}).options);
@@ -138,7 +140,7 @@ TEST(ClientArgs, ParsesTheCommandLineAndRefusesMistakes) {
   EXPECT_EQ(u->path, "/lensroom");
   // Every option the parser knows is in --help.
   const std::string help = clientUsage();
-  for (const char* o : {"--token", "--name", "--view", "--room", "--fullscreen", "--size", "--no-hud", "--tracker",
+  for (const char* o : {"--token", "--name", "--view", "--room", "--windowed", "--fullscreen", "--size", "--no-hud", "--tracker",
                         "--calibration", "--tracker-timeout", "--tracker-device", "--help"}) {
     EXPECT_NE(help.find(o), std::string::npos) << o;
   }
