@@ -341,7 +341,12 @@ class CountingRenderer final : public Renderer {
 
 TEST(ServerE2E, StaticSceneCostsNoRendersAndMovesRefine) {
   std::atomic<int> renders{0};
-  auto srv = startServer(testConfig(), [&] { return std::make_unique<CountingRenderer>(&renders); });
+  // A render thread that picks a job up later than the refine delay after the input renders it at
+  // full quality at once (nothing is moving any more): 1 s keeps a loaded or sanitized run from
+  // skipping the interactive frame this test is about.
+  auto cfg = testConfig();
+  cfg.refineDelayMs = 1000;
+  auto srv = startServer(cfg, [&] { return std::make_unique<CountingRenderer>(&renders); });
   TestClient c(srv->port());
   c.hello("token-radiologist-0001");
   c.send({{"type", "trace"}, {"enabled", false}, {"seq", 1}});
@@ -355,12 +360,16 @@ TEST(ServerE2E, StaticSceneCostsNoRendersAndMovesRefine) {
   c.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 1}}, {"seq", 3}});
   const auto fast = c.waitFrame([](const Frame& f) { return f.header.lastInputSeq == 3; });
   ASSERT_TRUE(fast);
+  EXPECT_EQ(fast->header.flags & protocol::kFrameFullQuality, 0u);
+  EXPECT_EQ(fast->header.width, 16);
   const auto full = c.waitFrame([](const Frame& f) { return (f.header.flags & protocol::kFrameFullQuality) != 0; });
   ASSERT_TRUE(full);
   EXPECT_EQ(full->header.width, 32);
-  if (!(fast->header.flags & protocol::kFrameFullQuality)) {
-    EXPECT_EQ(fast->header.width, 16);
-  }
+  EXPECT_EQ(full->header.lastInputSeq, 3);
+  // Refined once; then nothing more renders.
+  const int refined = renders.load();
+  EXPECT_FALSE(c.waitFrame([](const Frame&) { return true; }, 500ms));
+  EXPECT_EQ(renders.load(), refined);
 }
 
 }  // namespace
