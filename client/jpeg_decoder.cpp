@@ -23,7 +23,7 @@ bool JpegDecoder::decode(const std::uint8_t* data, std::size_t size, DecodedImag
     return fail(std::string("JPEG header: ") + tjGetErrorStr2(h));
   }
   // The protocol's viewport limit is 4096 per side.
-  if (w <= 0 || hgt <= 0 || w > 4096 || hgt > 4096) return fail("JPEG of " + std::to_string(w) + "x" + std::to_string(hgt));
+  if (w <= 0 || hgt <= 0 || w > 4096 || hgt > 4096) return fail("JPEG of " + std::to_string(w) + "x" + std::to_string(hgt) + " pixels (1..4096 per side)");
   std::vector<std::uint8_t> pixels(static_cast<std::size_t>(w) * static_cast<std::size_t>(hgt) * 4);
   if (tjDecompress2(h, data, static_cast<unsigned long>(size), pixels.data(), w, 0, hgt, TJPF_RGBA, TJFLAG_ACCURATEDCT) != 0) {
     return fail(std::string("JPEG data: ") + tjGetErrorStr2(h));
