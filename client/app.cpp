@@ -486,9 +486,16 @@ void ClientApp::draw() {
   }
   while (!shown_.empty() && Clock::now() - shown_.front() > std::chrono::seconds(1)) shown_.pop_front();
   if (keepPixels_) lastPixels_ = w.readPixels();
+  if (showHud_) {
+    const std::vector<HudVertex> hud = buildHud(hudInfo(), W, H);
+    overlay.insert(overlay.end(), hud.begin(), hud.end());
+  }
+  if (showKeyMap_) {
+    const std::vector<HudVertex> keys = buildKeyMap(keyMapLines(), W, H);
+    overlay.insert(overlay.end(), keys.begin(), keys.end());
+  }
   w.drawTriangles(overlay);
-  if (showHud_) w.drawTriangles(buildHud(hudInfo(), W, H));
-  if (showKeyMap_) w.drawTriangles(buildKeyMap(keyMapLines(), W, H));
+  if (keepPixels_) lastOverlay_ = std::move(overlay);
   w.endFrame();
 }
 

@@ -78,8 +78,10 @@ class ClientApp {
   // The user ids shown as room tiles (room mode).
   const std::vector<std::string>& roomUsers() const { return roomUsers_; }
   std::vector<std::uint8_t> lastPixels() const { return lastPixels_; }
-  // Keep a copy of each drawn frame's pixels (before the HUD) in lastPixels() (tests).
+  // Keep a copy of each drawn frame's pixels (before the HUD) in lastPixels(), and the triangles
+  // drawn over them (room labels, HUD, key map) in lastOverlay() (tests).
   void keepPixels(bool on) { keepPixels_ = on; }
+  const std::vector<HudVertex>& lastOverlay() const { return lastOverlay_; }
   // The lens poses sent for the tracker so far.
   std::uint64_t trackerPosesSent() const { return trackerPosesSent_; }
   // The tracker's state as the HUD shows it ("" without a tracker).
@@ -104,6 +106,7 @@ class ClientApp {
   std::uint64_t trackerPosesSent_ = 0;
   bool keepPixels_ = false;
   std::vector<std::uint8_t> lastPixels_;
+  std::vector<HudVertex> lastOverlay_;
   std::deque<Clock::time_point> shown_;  // when frames were drawn (the display fps)
   std::uint64_t lastShownCount_ = 0;
   std::string trackerWarned_;

@@ -20,6 +20,8 @@ if(TARGET lensroom_server)
   lensroom_tests_in(server lensroom_server lensroom_client)
 endif()
 if(TARGET lensroom_client)
-  # The client's end-to-end tests start a real server on loopback.
-  lensroom_tests_in(client lensroom_client lensroom_server)
+  # The client's end-to-end tests start a real server on loopback; the screenshot check reads
+  # the X root window through Xlib.
+  find_package(X11 REQUIRED)
+  lensroom_tests_in(client lensroom_client lensroom_server X11::X11)
 endif()

@@ -1,7 +1,9 @@
 // The client end to end under Xvfb: the real server on loopback (CPU reference renderer), a GLFW
 // window of the client's own, and test code that plays a radiologist through the client's input
 // layer (and a surgeon through a plain test connection for the room screen).
+#include <algorithm>
 #include <cmath>
+#include <iostream>
 #include <thread>
 
 #include <GLFW/glfw3.h>
@@ -13,6 +15,13 @@
 #include "tests/client/xvfb_util.h"
 #include "tests/server/ws_test_util.h"
 #include "tests/support/test_support.h"
+
+// Xlib last: its macros (None, Bool, Status, ...) would break the headers above.
+#include <X11/Xlib.h>
+#include <X11/Xutil.h>
+#undef None
+#undef Bool
+#undef Status
 
 namespace lensroom::test {
 namespace {
@@ -145,6 +154,129 @@ TEST(ClientWindowE2E, WindowShowsTheServersFrameAndADragMovesTheLens) {
   EXPECT_GT(maxAbsDiff(next, shown), 40);
   EXPECT_GE(app.session().latencyMs(), 0.0) << "the echoed seq gave a latency";
   EXPECT_EQ(app.session().decodeFailures(), 0u);
+}
+
+// The screen itself, as anybody looking at it sees it: the X root window's pixels in the window's
+// rectangle (RGBA rows from the top), read with XGetImage after XSync.
+std::vector<std::uint8_t> rootScreenshot(int x, int y, int w, int h, std::string* why) {
+  Display* d = XOpenDisplay(nullptr);
+  if (!d) {
+    *why = "XOpenDisplay failed";
+    return {};
+  }
+  XSync(d, 0);
+  XImage* im = XGetImage(d, DefaultRootWindow(d), x, y, static_cast<unsigned>(w), static_cast<unsigned>(h), AllPlanes, ZPixmap);
+  std::vector<std::uint8_t> out;
+  if (im) {
+    // Channel positions from the visual's masks (Xvfb -screen 0 WxHx24: 8 bits each).
+    auto shiftOf = [](unsigned long m) {
+      int s = 0;
+      while (m && !(m & 1)) m >>= 1, ++s;
+      return s;
+    };
+    const int rs = shiftOf(im->red_mask), gs = shiftOf(im->green_mask), bs = shiftOf(im->blue_mask);
+    out.resize(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4);
+    for (int j = 0; j < h; ++j) {
+      for (int i = 0; i < w; ++i) {
+        const unsigned long p = XGetPixel(im, i, j);
+        std::uint8_t* o = &out[(static_cast<std::size_t>(j) * static_cast<std::size_t>(w) + static_cast<std::size_t>(i)) * 4];
+        o[0] = static_cast<std::uint8_t>((p & im->red_mask) >> rs);
+        o[1] = static_cast<std::uint8_t>((p & im->green_mask) >> gs);
+        o[2] = static_cast<std::uint8_t>((p & im->blue_mask) >> bs);
+        o[3] = 255;
+      }
+    }
+    XDestroyImage(im);
+  } else {
+    *why = "XGetImage of the root window failed";
+  }
+  XCloseDisplay(d);
+  return out;
+}
+
+// Pixels under anything the client drew over the frame: each triangle's bounding box grown by one
+// pixel (rasterisation of the HUD's edges and its text quads).
+std::vector<bool> overlayMask(const std::vector<client::HudVertex>& tris, int w, int h) {
+  std::vector<bool> mask(static_cast<std::size_t>(w) * static_cast<std::size_t>(h), false);
+  for (std::size_t t = 0; t + 2 < tris.size(); t += 3) {
+    float x0 = tris[t].x, x1 = x0, y0 = tris[t].y, y1 = y0;
+    for (std::size_t k = 1; k < 3; ++k) {
+      x0 = std::min(x0, tris[t + k].x), x1 = std::max(x1, tris[t + k].x);
+      y0 = std::min(y0, tris[t + k].y), y1 = std::max(y1, tris[t + k].y);
+    }
+    const int i0 = std::max(0, static_cast<int>(std::floor(x0)) - 1), i1 = std::min(w - 1, static_cast<int>(std::ceil(x1)) + 1);
+    const int j0 = std::max(0, static_cast<int>(std::floor(y0)) - 1), j1 = std::min(h - 1, static_cast<int>(std::ceil(y1)) + 1);
+    for (int j = j0; j <= j1; ++j) {
+      for (int i = i0; i <= i1; ++i) mask[static_cast<std::size_t>(j) * static_cast<std::size_t>(w) + static_cast<std::size_t>(i)] = true;
+    }
+  }
+  return mask;
+}
+
+TEST(ClientWindowE2E, TheXScreenShowsTheServersFrameOutsideTheHud) {
+  // The window as a user sees it, HUD on: the X root window's pixels are the decoded frame the
+  // server sent wherever the HUD is not, and the server's rendering within JPEG loss.
+  constexpr int kW = 160, kH = 120;
+  std::string why;
+  auto window = openWindow(kW, kH, &why);
+  if (!window) LENSROOM_SKIP_OR_FAIL_IN_CI("no X display for the client window: " + why);
+  GLFWwindow* handle = window->handle();
+  auto srv = startServer();
+  ClientOptions o = optionsFor(srv->port(), "token-radiologist-0001");
+  o.hud = true;
+  ClientApp app(o, std::move(window));
+  app.keepPixels(true);
+  ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() == client::Link::Connected; })) << app.session().linkText();
+  const std::int64_t seq = app.session().send({{"type", "trace"}, {"enabled", false}});
+  ASSERT_TRUE(stepUntil(app, [&] {
+    const client::ViewFrame* f = ownFrame(app);
+    return f && f->header.lastInputSeq >= seq && (f->header.flags & protocol::kFrameFullQuality) && f->image.width == kW &&
+           f->image.height == kH;
+  })) << "no full-quality frame of the window's size";
+  // Two draws: the second swap leaves the frame on screen whichever buffer was shown before.
+  app.step();
+  app.step();
+  const client::ViewFrame frame = *ownFrame(app);
+  int wx = 0, wy = 0;
+  glfwGetWindowPos(handle, &wx, &wy);  // +0+0 without a window manager
+  const std::vector<std::uint8_t> screen = rootScreenshot(wx, wy, kW, kH, &why);
+  ASSERT_EQ(screen.size(), frame.image.rgba.size()) << why;
+  const std::vector<bool> mask = overlayMask(app.lastOverlay(), kW, kH);
+  const std::size_t masked = static_cast<std::size_t>(std::count(mask.begin(), mask.end(), true));
+  // The HUD covers text lines and the pie, not the picture: most pixels are compared.
+  ASSERT_LT(masked, mask.size() * 6 / 10) << "the HUD mask leaves too little to compare";
+  ASSERT_GT(masked, 0u) << "no HUD drawn";
+
+  ReferenceRenderer reference;
+  const FrameSnapshot snap =
+      srv->inspect([&](const server::Session& s) { return s.snapshot(frame.header.viewId, frame.header.sessionTimeUs); });
+  const Image want = reference.render(snap, srv->renderSettings(true)).image;
+  int maxToFrame = 0, hudDiffers = 0;
+  double sq = 0;
+  for (std::size_t p = 0; p < mask.size(); ++p) {
+    for (std::size_t c = 0; c < 3; ++c) {
+      const int s = screen[p * 4 + c], f = frame.image.rgba[p * 4 + c], r = want.rgba[p * 4 + c];
+      if (mask[p]) {
+        hudDiffers += s != f;
+        continue;
+      }
+      maxToFrame = std::max(maxToFrame, std::abs(s - f));
+      sq += double(s - r) * double(s - r);
+    }
+  }
+  // 1: the 8-bit texture -> float -> 8-bit framebuffer round trip of a 1:1 nearest-filtered draw.
+  EXPECT_LE(maxToFrame, 1) << "the screen is not the decoded frame outside the HUD";
+  // JPEG q95 4:4:4 against the reference: about 46 dB in the server's own test; 32 dB lets the
+  // lens edges ring, a wrong image is under 20 dB.
+  const double mse = sq / (3.0 * double(mask.size() - masked));
+  const double psnr = mse > 0 ? 10.0 * std::log10(255.0 * 255.0 / mse) : 99.0;
+  EXPECT_GT(psnr, 32.0);
+  RecordProperty("screen_psnr_db", std::to_string(psnr));
+  std::cout << "X root screenshot " << kW << "x" << kH << " at +" << wx << "+" << wy << ": HUD mask " << masked
+            << " px; outside it max |screen - decoded frame| " << maxToFrame << ", PSNR to the reference " << psnr
+            << " dB; " << hudDiffers << " HUD channel values differ from the frame under the mask" << std::endl;
+  // And the screenshot is the screen, HUD included: under the mask the HUD's pixels show.
+  EXPECT_GT(hudDiffers, 50) << "the HUD is not on the screen";
 }
 
 TEST(ClientWindowE2E, ServerErrorsAreShownNotFatalAndReconnectRestoresTheSubscription) {
