@@ -279,6 +279,56 @@ TEST(ClientWindowE2E, TheXScreenShowsTheServersFrameOutsideTheHud) {
   EXPECT_GT(hudDiffers, 50) << "the HUD is not on the screen";
 }
 
+json userOf(server::RenderServer& srv, const std::string& id) {
+  const json st = srv.inspect([](const server::Session& s) { return s.stateJson(0); });
+  for (const auto& u : st["users"]) {
+    if (u["id"] == id) return u;
+  }
+  return json();
+}
+
+TEST(ClientWindowE2E, AKeyChangesTheFocusModeAndResizingTheWindowResizesTheViewport) {
+  std::string why;
+  auto window = openWindow(64, 48, &why);
+  if (!window) LENSROOM_SKIP_OR_FAIL_IN_CI("no X display for the client window: " + why);
+  GLFWwindow* handle = window->handle();
+  auto srv = startServer();
+  ClientApp app(optionsFor(srv->port(), "token-radiologist-0001"), std::move(window));
+  app.keepPixels(true);
+  ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() == client::Link::Connected; })) << app.session().linkText();
+  const std::int64_t traceSeq = app.session().send({{"type", "trace"}, {"enabled", false}});
+  auto settledAt = [&](std::int64_t seq, int w, int h) {
+    const client::ViewFrame* f = ownFrame(app);
+    return f && f->header.lastInputSeq >= seq && (f->header.flags & protocol::kFrameFullQuality) && f->image.width == w &&
+           f->image.height == h;
+  };
+  ASSERT_TRUE(stepUntil(app, [&] { return settledAt(traceSeq, 64, 48); }));
+  // The state that the key acts on must have reached the client (the key maps the current mode).
+  ASSERT_TRUE(stepUntil(app, [&] { return app.context().focusMode == "volume"; }));
+  const std::vector<std::uint8_t> before = ownFrame(app)->image.rgba;
+  const std::string modeBefore = userOf(*srv, "rad")["regions"]["focus"]["mode"];
+
+  // A user presses M (next focus mode) through the client's input layer.
+  app.key(GLFW_KEY_M, 0);
+  const std::int64_t keySeq = app.session().lastSeqSent();
+  ASSERT_GT(keySeq, traceSeq) << "the key sent nothing";
+  ASSERT_TRUE(stepUntil(app, [&] { return settledAt(keySeq, 64, 48); })) << "no frame includes the key";
+  EXPECT_EQ(modeBefore, "volume");
+  EXPECT_EQ(userOf(*srv, "rad")["regions"]["focus"]["mode"], "slice") << "m: the next focus mode";
+  EXPECT_GT(maxAbsDiff(ownFrame(app)->image.rgba, before), 40) << "the frame after the key shows the slice";
+
+  // The window is resized (no window manager: the size applies at once): the client asks for
+  // the new viewport and the frames come at the window's new size.
+  glfwSetWindowSize(handle, 96, 72);
+  ASSERT_TRUE(stepUntil(app, [&] { return app.window()->width() == 96 && app.window()->height() == 72; }))
+      << "the window did not resize";
+  ASSERT_TRUE(stepUntil(app, [&] {
+    const client::ViewFrame* f = ownFrame(app);
+    return f && (f->header.flags & protocol::kFrameFullQuality) && f->image.width == 96 && f->image.height == 72;
+  })) << "no frame at the new window size";
+  EXPECT_EQ(userOf(*srv, "rad")["viewport"], json({{"width", 96}, {"height", 72}}));
+}
+
 TEST(ClientWindowE2E, ServerErrorsAreShownNotFatalAndReconnectRestoresTheSubscription) {
   std::string why;
   auto window = openWindow(48, 48, &why);
