@@ -155,16 +155,17 @@ void composite(inout vec4 acc, vec3 rgb, float a) {
 
 #ifdef ANY_SHADING
 // Phong, two-sided, for a world gradient gw (renderer.h); unshaded below 1e-9 per mm.
+// The half vectors depend on the ray only (gHalf, set in main()); the sign of the normal does not
+// matter (two-sided), so n = gw / |gw|.
+vec3 gHalf[NUM_LIGHTS];
 vec3 phong(vec3 gw, vec3 colour) {
-  float len = length(gw);
-  if (len < 1e-9) return colour;
-  vec3 n = -gw / len;
-  vec3 v = -gDir;
+  float len2 = dot(gw, gw);
+  if (len2 < 1e-18) return colour;
+  vec3 n = gw * inversesqrt(len2);
   vec3 diffuse = vec3(0.0), specular = vec3(0.0);
   for (int l = 0; l < NUM_LIGHTS; ++l) {
-    vec3 h = normalize(uLightDir[l] + v);
     diffuse += uLightColour[l] * abs(dot(n, uLightDir[l]));
-    specular += uLightColour[l] * pow(abs(dot(n, h)), uPhong.w);
+    specular += uLightColour[l] * pow(abs(dot(n, gHalf[l])), uPhong.w);
   }
   return colour * (uPhong.x + uPhong.y * diffuse) + uPhong.z * specular;
 }
@@ -258,6 +259,10 @@ void march@R(float a, float b, float chromaLo, float chromaHi, inout vec4 acc) {
 #if R@R_BRICKS
   ivec4 bi = uBrickInfo[@R];
   ivec3 nb1 = bi.xyz - 1;
+  // The exit of a brick's cube along the walk, per axis (bound - v0) / dv with the bound on the
+  // side the walk moves to; an axis the walk does not move along never limits it (BIG).
+  vec3 invDv = vec3(dv.x != 0.0 ? 1.0 / dv.x : BIG, dv.y != 0.0 ? 1.0 / dv.y : BIG, dv.z != 0.0 ? 1.0 / dv.z : BIG);
+  vec3 exitSide = vec3(greaterThanEqual(dv, vec3(0.0))) * 8.0;
 #endif
   for (int k = 0; k < n; ++k) {
     vec3 voxel = v0 + float(k) * dv;
@@ -268,7 +273,8 @@ void march@R(float a, float b, float chromaLo, float chromaHi, inout vec4 acc) {
       // Leave the brick's cube [8b, 8b + 8) along the voxel-space walk (its parameter is the sample
       // index); the next sample is the first at or past the exit, never backwards. The float is
       // bounded before the int conversion (an exit at BIG, or NaN, would overflow it).
-      float kf = slab(v0, dv, vec3(b) * 8.0, vec3(b) * 8.0 + 8.0).y;
+      vec3 e = (vec3(b) * 8.0 + exitSide - v0) * invDv;
+      float kf = min(e.x, min(e.y, e.z));
       int next = kf < float(n) ? int(ceil(max(kf, 0.0))) : n;
       k = max(k, next - 1);
       continue;
@@ -529,6 +535,7 @@ vec4 traceRay() {
   // Focus only: the maximal segments are context, focus, context. A loop of three constant passes
   // (unrolled: each call site knows its region) instead of the general walk, whose union code
   // llvmpipe would run masked even with no union (it cost ~13x this ray's setup).
+  // The focus is solids[0] (gl_raycaster.cpp adds it first).
   vec2 focus = intersectUnit(solids[0].unitFromWorld, solids[0].shapeRegion.x);
   focus.x = max(focus.x, 0.0);
   bool hasFocus = focus.y > focus.x;
@@ -638,7 +645,11 @@ vec4 traceRay() {
 
 void main() {
 #ifdef LR_COMPUTE
-  ivec2 px = ivec2(gl_GlobalInvocationID.xy);
+  // llvmpipe runs 8 consecutive invocations of a row in lockstep: remap them to a compact 4x2
+  // pixel block (neighbouring rays skip and terminate together).
+  uint li = gl_LocalInvocationIndex;
+  ivec2 px = ivec2(gl_WorkGroupID.xy) * 8 +
+             ivec2(int((li & 3u) | (((li >> 3) & 1u) << 2)), int(((li >> 2) & 1u) | ((li >> 4) << 1)));
   if (px.x >= uSize.x || px.y >= uSize.y) return;
 #else
   ivec2 px = ivec2(gl_FragCoord.xy);
@@ -653,6 +664,9 @@ void main() {
     gOrigin = uEye;
     gDir = normalize(u * uRight + v * uUp + uForward);
   }
+#ifdef ANY_SHADING
+  for (int l = 0; l < NUM_LIGHTS; ++l) gHalf[l] = normalize(uLightDir[l] - gDir);
+#endif
   vec4 acc = traceRay();
   atomicAdd(sampleCount, gSamples);
   vec4 outColour = vec4(acc.rgb + (1.0 - acc.a) * uBackground, 1.0);
