@@ -86,13 +86,14 @@ class ClientApp {
   std::uint64_t trackerPosesSent() const { return trackerPosesSent_; }
   // The tracker's state as the HUD shows it ("" without a tracker).
   std::string trackerStatus() const;
+  // What the HUD shows now (from the welcome, the newest state and frame, the session's counters).
+  HudInfo hudInfo() const;
 
  private:
   void handle(const InputResult& r);
   void switchView(const std::string& name);
   void updateRoomSubscription();
   void draw();
-  HudInfo hudInfo() const;
 
   ClientOptions options_;
   std::unique_ptr<Window> window_;

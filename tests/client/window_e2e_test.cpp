@@ -345,6 +345,20 @@ TEST(ClientWindowE2E, ServerErrorsAreShownNotFatalAndReconnectRestoresTheSubscri
   ASSERT_TRUE(stepUntil(app, [&] { return app.session().errorsReceived() > 0; }));
   EXPECT_NE(app.session().lastError().find("denied"), std::string::npos) << app.session().lastError();
   ASSERT_TRUE(stepUntil(app, [&] { return ownFrame(app) != nullptr; }));
+  EXPECT_NE(app.hudInfo().error.find("denied"), std::string::npos) << "the HUD shows the error";
+  // The radiologist takes control of the surgeon's lens and locks it to depth only: the surgeon's
+  // HUD says who controls it and what is locked.
+  {
+    TestClient rad(port);
+    rad.hello("token-radiologist-0001");
+    rad.send({{"type", "take_control"}, {"target", "sur"}, {"seq", 1}});
+    rad.send({{"type", "lock"}, {"target", "sur"}, {"depth_only", true}, {"seq", 2}});
+    ASSERT_TRUE(rad.waitText(
+        [](const json& j) { return j.value("type", "") == "ack" && j.contains("seq") && j["seq"] == json(2); }));
+    const std::vector<std::string> want{"rad controls sur (locked: depth only)"};
+    EXPECT_TRUE(stepUntil(app, [&] { return app.hudInfo().control == want; }))
+        << (app.hudInfo().control.empty() ? std::string("no control line") : app.hudInfo().control.front());
+  }
   // The server goes away and comes back on the same port: the client reconnects by itself and its
   // subscription (its own view) brings frames again.
   srv->stop();
