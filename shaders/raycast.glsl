@@ -78,6 +78,10 @@ struct SolidGpu {
 };
 layout(std430, binding = 1) readonly buffer Solids { SolidGpu solids[]; };
 uniform int uNumSolids;
+// Screen tiles -> solids that may cover them (renderer/gl/solid_tiles.h): tileData[2 t], [2 t + 1]
+// = offset and count of tile t's solid indices in tileData. uTiles = (tile size, tiles in x).
+layout(std430, binding = 4) readonly buffer SolidTiles { uint tileData[]; };
+uniform ivec2 uTiles;
 #endif
 #ifdef HAS_SCULPT
 uniform float uSculptC;  // parity step 1/n (SCULPT_PARITY only)
@@ -102,6 +106,7 @@ uniform mat3 uGradWorldFromVoxel[NUM_DATASETS];  // transpose(inverse(M)), M = w
 layout(std430, binding = 2) buffer Counters { uint sampleCount; };
 
 vec3 gOrigin, gDir;
+ivec2 gPixel;  // GL pixel coordinates of the ray (y up)
 uint gSamples = 0u;
 float gOuterA = 0.0;  // opacity in front of a piece composited on its own (trace blending)
 
@@ -480,8 +485,8 @@ bool inUnion(int which, float t) {
 // node, min over saved solids of a 1-Lipschitz lower bound of the signed distance in mm (negative
 // inside), clamped. Its trilinear interpolant is within uFieldMarginMm (half the cell diagonal,
 // plus the filter weights' rounding) of it, so stepping by |f| - margin never crosses the surface
-// unseen; closer than that the ray steps by uFieldMinStepMm, and a sign change is bracketed down
-// to uFieldMinStepMm / 8 by bisection, then placed by the secant (bound: sculpt_field.h).
+// unseen; closer than that the ray steps by uFieldMinStepMm; a sign change is bracketed within
+// uFieldMinStepMm, bisected to an eighth of it and placed by the secant (bound: sculpt_field.h).
 uniform sampler3D uField;
 uniform mat4 uFieldFromWorld;   // world -> field texture coordinates [0, 1]^3 over the grid box
 uniform vec3 uFieldBoxLo, uFieldBoxHi;  // the grid box in texture coordinates (inner half texels)
@@ -499,31 +504,51 @@ void fieldIntervals(float tFrom) {
   float f = fieldAt(tc0, dtc, t);
   bool inside = f <= 0.0;
   float start = t;
-  for (int guard = 0; guard < 65536 && t < tEnd && t < gFrontier[1]; ++guard) {
-    float step = max(abs(f) - uFieldMarginMm, uFieldMinStepMm);
-    float tn = min(t + step, tEnd);
+  // One fetch per iteration (each texture fetch site costs llvmpipe much compile time): a step
+  // from t, a short retake of a long step that ended across a sign change, or a bisection of the
+  // bracket [a, b] of a sign change (active while b > a; a on the side of `inside`).
+  bool retake = false;
+  float a = 0.0, b = -1.0, fa = 0.0, fb = 0.0;
+  for (int guard = 0; guard < 65536; ++guard) {
+    bool bisecting = b > a;
+    if (!bisecting && !(t < tEnd && t < gFrontier[1])) break;
+    float step = retake ? uFieldMinStepMm : max(abs(f) - uFieldMarginMm, uFieldMinStepMm);
+    float tn = bisecting ? 0.5 * (a + b) : min(t + step, tEnd);
     float fn = fieldAt(tc0, dtc, tn);
     bool inN = fn <= 0.0;
-    if (inN != inside) {
-      // Bisection of [t, tn] while wider than minStep / 8 (at most 8 halvings), then the secant.
-      float a = t, fa = f, b = tn, fb = fn;
-      for (int it = 0; it < 8 && b - a > 0.125 * uFieldMinStepMm; ++it) {
-        float m = 0.5 * (a + b);
-        float fm = fieldAt(tc0, dtc, m);
-        if ((fm <= 0.0) == inside) {
-          a = m;
-          fa = fm;
-        } else {
-          b = m;
-          fb = fm;
-        }
+    if (bisecting) {
+      if (inN == inside) {
+        a = tn;
+        fa = fn;
+      } else {
+        b = tn;
+        fb = fn;
       }
+    } else if (inN != inside && step > uFieldMinStepMm) {
+      retake = true;  // sculpt_field.h: a long step stays on one side of the true union
+      continue;
+    } else {
+      retake = false;
+      if (inN != inside) {
+        a = t;
+        fa = f;
+        b = tn;
+        fb = fn;
+      } else {
+        t = tn;
+        f = fn;
+      }
+    }
+    if (b > a && b - a <= 0.125 * uFieldMinStepMm) {
+      // The crossing: the secant inside the bracket; the walk goes on from the bracket's far end.
       float tc = a + (b - a) * clamp(fa / (fa - fb), 0.0, 1.0);
       if (inside) unionInsert(1, vec2(start, tc)); else start = tc;
-      inside = inN;
+      inside = !inside;
+      t = b;
+      f = fb;
+      a = 0.0;
+      b = -1.0;
     }
-    t = tn;
-    f = fn;
   }
   if (inside) unionInsert(1, vec2(start, tEnd));
 }
@@ -563,13 +588,18 @@ vec4 traceRay() {
   int nh = 0;
   float parity = 0.0;
 #endif
+  // This pixel's tile: only its solids can meet the ray.
+  ivec2 tilePx = gPixel / uTiles.x;
+  int tile = tilePx.y * uTiles.y + tilePx.x;
+  uint tileOffset = tileData[2 * tile], tileCount = tileData[2 * tile + 1];
   // Passes (unionInsert()): each gathers the unions from t on and walks them up to the nearer
   // frontier; the open segment carries over, so a pass boundary never splits a segment.
   for (int pass = 0; ; ++pass) {
   float tStart = t;
   gUnionCount = int[2](0, 0);
   gFrontier = float[2](BIG, BIG);
-  for (int i = 0; i < uNumSolids; ++i) {
+  for (uint k = 0u; k < tileCount; ++k) {
+    int i = int(tileData[tileOffset + k]);
     vec2 h = intersectUnit(solids[i].unitFromWorld, solids[i].shapeRegion.x);
     h.x = max(h.x, tStart);
     if (!(h.y > h.x)) continue;
@@ -654,6 +684,7 @@ void main() {
 #else
   ivec2 px = ivec2(gl_FragCoord.xy);
 #endif
+  gPixel = px;
   // Image row 0 is the top row; GL row 0 is the bottom one.
   float x = float(px.x) + 0.5, y = float(uSize.y - 1 - px.y) + 0.5;
   float u = 2.0 * x / float(uSize.x) - 1.0, v = 1.0 - 2.0 * y / float(uSize.y);

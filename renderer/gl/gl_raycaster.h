@@ -99,6 +99,7 @@ class GlRaycaster final : public Renderer {
   Buffer solids_;
   Buffer counters_;
   Buffer bricks_;
+  Buffer solidTiles_;  // screen tiles -> solids (solid_tiles.h)
   AsyncReadback readback_{1};
   SculptField sculptField_;
   int targetW_ = 0, targetH_ = 0;

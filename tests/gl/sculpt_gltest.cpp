@@ -6,8 +6,8 @@
 // measures the length of its ray inside the union, so a wrongly classified stretch shows.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cstdio>
-#include <cstdlib>
 
 #include "renderer/core/reference_renderer.h"
 #include "renderer/gl/gl_raycaster.h"
@@ -47,23 +47,23 @@ class SculptGlTest : public GlTest {
   // stated bound (the reference's unions of the solids shrunk and grown by SculptField::boundMm:
   // the poses are cubes, balls and round cylinders, whose offsets are exact).
   void checkMethods(const Scene& mask, const std::string& what) {
+    const auto t0 = std::chrono::steady_clock::now();
     const std::vector<Solid>& saved = mask.sculpt.saved;
     const Image truth = renderRef(mask, saved);
+    const auto t1 = std::chrono::steady_clock::now();
     const int exact = sc::misclassified(renderGl(mask, SculptMethod::Exact), truth, truth);
     EXPECT_EQ(exact, 0) << what << ": exact method";
     const double bound = gl::SculptField::boundMm(mask.datasets[0].frames[0]->spacing());
+    const auto t2 = std::chrono::steady_clock::now();
     const Image field = renderGl(mask, SculptMethod::Field);
+    const auto t3 = std::chrono::steady_clock::now();
     const int fieldBad = sc::misclassified(field, truth, truth);
     const int fieldOut = sc::misclassified(field, renderRef(mask, sc::offsetSolids(saved, -bound)),
                                            renderRef(mask, sc::offsetSolids(saved, bound)));
     EXPECT_EQ(fieldOut, 0) << what << ": field method beyond " << bound << " mm";
-    if (std::getenv("SCULPT_DUMP")) {
-      writeImage("/tmp/sd_truth.png", truth);
-      writeImage("/tmp/sd_field.png", field);
-      writeImage("/tmp/sd_exact.png", renderGl(mask, SculptMethod::Exact));
-    }
-    std::printf("%s: exact %d misclassified; field %d misclassified, %d beyond %.2f mm\n", what.c_str(),
-                exact, fieldBad, fieldOut, bound);
+    const auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+    std::printf("%s: exact %d misclassified; field %d misclassified, %d beyond %.2f mm (ms: ref %.0f, exact %.0f, field %.0f)\n",
+                what.c_str(), exact, fieldBad, fieldOut, bound, ms(t0, t1), ms(t1, t2), ms(t2, t3));
   }
 
   std::unique_ptr<gl::GlRaycaster> glr_;
