@@ -1,5 +1,4 @@
 #include "renderer/gl/gl_raycaster.h"
-#include "renderer/gl/solid_tiles.h"
 
 #include <algorithm>
 #include <chrono>
@@ -145,8 +144,11 @@ GlRaycaster::GlRaycaster(GlOptions options) : options_(options) {
   solids_ = makeBuffer();
   counters_ = makeBuffer();
   bricks_ = makeBuffer();
-  solidTiles_ = makeBuffer();
   glNamedBufferData(counters_.id(), 16, nullptr, GL_DYNAMIC_READ);
+  for (Buffer& b : sampleCounts_) {
+    b = makeBuffer();
+    glNamedBufferData(b.id(), 16, nullptr, GL_STREAM_READ);
+  }
 }
 
 std::unique_ptr<GlRaycaster> GlRaycaster::createWithContext(GlOptions options) {
@@ -166,8 +168,9 @@ GlRaycaster::~GlRaycaster() {
   vao_.reset();
   solids_.reset();
   counters_.reset();
+  pending_.clear();
+  for (Buffer& b : sampleCounts_) b.reset();
   bricks_.reset();
-  solidTiles_.reset();
 }
 
 std::string GlRaycaster::glRenderer() const {
@@ -297,6 +300,34 @@ void GlRaycaster::evict() {
 }
 
 RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSettings& settings) {
+  if (!pending_.empty()) throw std::logic_error("GlRaycaster::render() with split frames pending: collect() them first");
+  submit(snapshot, settings);
+  return collect();
+}
+
+RenderResult GlRaycaster::collect() {
+  if (pending_.empty()) throw std::logic_error("GlRaycaster::collect() with no frame submitted");
+  const auto start = std::chrono::steady_clock::now();
+  Pending f = std::move(pending_.front());
+  pending_.pop_front();
+  RenderResult result = std::move(f.result);
+  if (f.readback) {
+    result.image = *readback_.finish();
+    lastGpuMs_ = f.timer->elapsedMs();
+    GLuint count = 0;
+    glGetNamedBufferSubData(sampleCounts_[f.counterSlot].id(), 0, sizeof(count), &count);
+    result.stats.samples = count;
+    const GLenum err = glGetError();
+    if (err != GL_NO_ERROR) throw std::runtime_error(fmt::format("GL raycaster: GL error 0x{:x}", err));
+  }
+  result.stats.ms = f.submitMs + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return result;
+}
+
+void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& settings) {
+  if (pending_.size() >= static_cast<std::size_t>(kMaxInFlight)) {
+    throw std::logic_error("GlRaycaster::submit(): kMaxInFlight frames pending, collect() first");
+  }
   const auto start = std::chrono::steady_clock::now();
   if (!snapshot.scene) throw std::invalid_argument("snapshot has no scene");
   if (!(settings.step > 0.0) || !std::isfinite(settings.step)) {
@@ -383,9 +414,12 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
       }
       px[3] = 255;
     }
-    result.stats.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     evict();
-    return result;
+    Pending done;
+    done.result = std::move(result);
+    done.submitMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    pending_.push_back(std::move(done));
+    return;
   }
 
   // Per-region variant choices (#defines of the instantiated region blocks).
@@ -420,10 +454,8 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
   }
 
   std::vector<SolidGpu> solids;
-  std::vector<Solid> solidList;  // the same, for binning into screen tiles
   auto addSolid = [&](const Solid& s, Region r) {
     solids.push_back({toFloat(unitFromWorld(s)), glm::ivec4(shapeCode(s.shape), static_cast<int>(r), 0, 0)});
-    solidList.push_back(s);
   };
   if (geom.focus) addSolid(*geom.focus, Region::Focus);
   // The field method reads the sculpt union from the carved field, not from the solids.
@@ -434,12 +466,8 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
   }
   for (const Solid& s : geom.trace) addSolid(s, Region::Trace);
   // The parity baseline keeps raw sculpt hits (capped); the exact unions need no per-solid slot.
-  // Other methods keep MAX_HITS at 1, so that their variant does not change with the count.
   int maxHits = 1;
-  while (geom.sculptMethod == SculptMethod::ParityFloat && maxHits < static_cast<int>(geom.sculpt.size()) &&
-         maxHits < kMaxHitsCap) {
-    maxHits *= 2;
-  }
+  while (maxHits < static_cast<int>(geom.sculpt.size()) && maxHits < kMaxHitsCap) maxHits *= 2;
 
   const int numLights = std::clamp(static_cast<int>(scene.lighting.lights.size()), 1, kMaxLights);
   std::vector<Define> defines = {{"NUM_DATASETS", std::to_string(ds.size())},
@@ -569,14 +597,6 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
     set1i("uNumSolids", static_cast<int>(solids.size()));
     set1f("uSculptC", geom.sculpt.empty() ? 0.0 : static_cast<double>(1.0f / static_cast<float>(geom.sculpt.size())));
   }
-  if (present[1] || present[2] || present[3]) {
-    // Each pixel intersects only the solids binned to its tile (solid_tiles.h).
-    const SolidTiles tiles = binSolids(solidList, user->camera, W, H);
-    glNamedBufferData(solidTiles_.id(), static_cast<GLsizeiptr>(tiles.data.size() * sizeof(std::uint32_t)),
-                      tiles.data.data(), GL_STREAM_DRAW);
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, solidTiles_.id());
-    glProgramUniform2i(p, loc("uTiles"), tiles.tileSize, tiles.tilesX);
-  }
   if (sculptField) {
     sculptField_.update(geom.sculpt, contextDs->frameAt(now), contextDs->worldFromVoxel(now));
     glBindTextureUnit(kUnitField, sculptField_.texture());
@@ -626,8 +646,8 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
     targetW_ = W;
     targetH_ = H;
   }
-  GpuTimer timer;
-  timer.begin();
+  auto timer = std::make_unique<GpuTimer>();
+  timer->begin();
   prog.use();
   if (options_.compute) {
     glBindImageTexture(0, target_.id(), 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);
@@ -642,18 +662,23 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
     glDrawArrays(GL_TRIANGLES, 0, 3);
     glMemoryBarrier(GL_BUFFER_UPDATE_BARRIER_BIT);
   }
-  timer.end();
-  readback_.start(fbo_.id(), W, H);
-  result.image = *readback_.finish();
-  lastGpuMs_ = timer.elapsedMs();
-  GLuint count = 0;
-  glGetNamedBufferSubData(counters_.id(), 0, sizeof(count), &count);
-  result.stats.samples = count;
+  timer->end();
+  // The frame's sample count and pixels are copied out on the GPU's timeline, so the next
+  // submit() may reset the counter and redraw the target before this frame is collected.
+  Pending f;
+  f.counterSlot = nextCounter_;
+  nextCounter_ = (nextCounter_ + 1) % kMaxInFlight;
+  glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
+  glCopyNamedBufferSubData(counters_.id(), sampleCounts_[f.counterSlot].id(), 0, 0, sizeof(GLuint));
   const GLenum err = glGetError();
   if (err != GL_NO_ERROR) throw std::runtime_error(fmt::format("GL raycaster: GL error 0x{:x}", err));
+  readback_.start(fbo_.id(), W, H);
   evict();
-  result.stats.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  return result;
+  f.result = std::move(result);
+  f.readback = true;
+  f.timer = std::move(timer);
+  f.submitMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  pending_.push_back(std::move(f));
 }
 
 }  // namespace lensroom::gl

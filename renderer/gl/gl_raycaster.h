@@ -9,6 +9,8 @@
 // out. Lenses, trace poses and sculpt poses go to an SSBO each frame (they are small).
 //
 // Threading: one GlRaycaster per GL context; all calls on the thread where that context is current.
+#include <chrono>
+#include <deque>
 #include <map>
 #include <memory>
 #include <string>
@@ -17,6 +19,7 @@
 #include "renderer/core/brick_grid.h"
 #include "renderer/core/renderer.h"
 #include "renderer/gl/egl_context.h"
+#include "renderer/gl/gpu_timer.h"
 #include "renderer/gl/gl_objects.h"
 #include "renderer/gl/readback.h"
 #include "renderer/gl/sculpt_field.h"
@@ -55,7 +58,20 @@ class GlRaycaster final : public Renderer {
   ~GlRaycaster() override;
 
   std::string name() const override { return "gl"; }
+  // Synchronous: submit() then collect(). Needs no split frame pending (logic_error otherwise).
   RenderResult render(const FrameSnapshot& snapshot, const RenderSettings& settings) override;
+
+  // Split rendering for a pipelined caller (a server rendering frame N+1 while it encodes frame
+  // N): submit() validates the snapshot, uploads what changed, queues the ray pass and the copy of
+  // its pixels into a pixel buffer object, and returns without waiting for the GPU; collect()
+  // returns the oldest submitted frame, waiting only for that frame's copy. The images equal
+  // render()'s. At most kMaxInFlight frames may be pending (submit() throws logic_error past it);
+  // stats.ms of a collected frame is the time spent inside its submit() and collect() calls.
+  // Bad input throws from submit() (std::invalid_argument) and leaves nothing pending.
+  static constexpr int kMaxInFlight = 2;
+  void submit(const FrameSnapshot& snapshot, const RenderSettings& settings);
+  RenderResult collect();
+  std::size_t pending() const { return pending_.size(); }
 
   GlOptions& options() { return options_; }
   // "llvmpipe (LLVM 15.0.6, 256 bits)" and the like.
@@ -99,8 +115,19 @@ class GlRaycaster final : public Renderer {
   Buffer solids_;
   Buffer counters_;
   Buffer bricks_;
-  Buffer solidTiles_;  // screen tiles -> solids (solid_tiles.h)
-  AsyncReadback readback_{1};
+  // Frames submitted and not yet collected, oldest first. A frame with no GL pass (nothing
+  // visible) carries its image and skips the readback ring.
+  struct Pending {
+    RenderResult result;
+    double submitMs = 0.0;
+    bool readback = false;
+    std::size_t counterSlot = 0;
+    std::unique_ptr<GpuTimer> timer;
+  };
+  std::deque<Pending> pending_;
+  Buffer sampleCounts_[kMaxInFlight];  // each pending frame's copy of the sample counter
+  std::size_t nextCounter_ = 0;
+  AsyncReadback readback_{kMaxInFlight};
   SculptField sculptField_;
   int targetW_ = 0, targetH_ = 0;
   std::uint64_t frame_ = 0;

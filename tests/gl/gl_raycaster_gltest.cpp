@@ -313,6 +313,39 @@ TEST_F(GlRaycasterGlTest, SkippingSwitchesDoNotChangeTheImage) {
   EXPECT_LT(fast.stats.samples, slow.stats.samples);
 }
 
+TEST_F(GlRaycasterGlTest, SplitSubmitCollectGivesRenderImagesInOrder) {
+  // Two different frames (the lens moved) through render(), then both submitted before either is
+  // collected: the second frame's draw and counter reset must not reach the first one's pixels or
+  // sample count. Identical bytes, not a PSNR: the same shader on the same data.
+  Scene s = headScene();
+  const FrameSnapshot a = makeSnapshot(s, "main");
+  s.users[0].lens.solid.pose.position += glm::dvec3(8.0, 0.0, -6.0);
+  const FrameSnapshot b = makeSnapshot(s, "main");
+  for (bool compute : {false, true}) {
+    glr_->options().compute = compute;
+    const RenderResult ra = glr_->render(a, {});
+    const RenderResult rb = glr_->render(b, {});
+    ASSERT_NE(ra.image.rgba, rb.image.rgba) << "the two frames must differ for the test to mean anything";
+    glr_->submit(a, {});
+    glr_->submit(b, {});
+    EXPECT_EQ(glr_->pending(), 2u);
+    EXPECT_THROW(glr_->submit(a, {}), std::logic_error);  // past kMaxInFlight
+    EXPECT_THROW(glr_->render(a, {}), std::logic_error);  // render() needs none pending
+    const RenderResult sa = glr_->collect();
+    const RenderResult sb = glr_->collect();
+    EXPECT_EQ(sa.image.rgba, ra.image.rgba) << "compute " << compute;
+    EXPECT_EQ(sb.image.rgba, rb.image.rgba) << "compute " << compute;
+    EXPECT_EQ(sa.stats.samples, ra.stats.samples);
+    EXPECT_EQ(sb.stats.samples, rb.stats.samples);
+    EXPECT_THROW(glr_->collect(), std::logic_error);
+  }
+  // Bad input throws from submit() and leaves nothing pending.
+  FrameSnapshot bad = a;
+  bad.userId = "nobody";
+  EXPECT_THROW(glr_->submit(bad, {}), std::invalid_argument);
+  EXPECT_EQ(glr_->pending(), 0u);
+}
+
 TEST_F(GlRaycasterGlTest, FragmentPathMatchesComputePath) {
   const FrameSnapshot snap = makeSnapshot(headScene(), "main");
   const RenderResult c = glr_->render(snap, {});
