@@ -1,4 +1,5 @@
 #include "renderer/gl/gl_raycaster.h"
+#include "renderer/gl/solid_tiles.h"
 
 #include <algorithm>
 #include <chrono>
@@ -144,6 +145,7 @@ GlRaycaster::GlRaycaster(GlOptions options) : options_(options) {
   solids_ = makeBuffer();
   counters_ = makeBuffer();
   bricks_ = makeBuffer();
+  solidTiles_ = makeBuffer();
   glNamedBufferData(counters_.id(), 16, nullptr, GL_DYNAMIC_READ);
   for (Buffer& b : sampleCounts_) {
     b = makeBuffer();
@@ -171,6 +173,7 @@ GlRaycaster::~GlRaycaster() {
   pending_.clear();
   for (Buffer& b : sampleCounts_) b.reset();
   bricks_.reset();
+  solidTiles_.reset();
 }
 
 std::string GlRaycaster::glRenderer() const {
@@ -454,8 +457,10 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   }
 
   std::vector<SolidGpu> solids;
+  std::vector<Solid> solidList;  // the same, for binning into screen tiles
   auto addSolid = [&](const Solid& s, Region r) {
     solids.push_back({toFloat(unitFromWorld(s)), glm::ivec4(shapeCode(s.shape), static_cast<int>(r), 0, 0)});
+    solidList.push_back(s);
   };
   if (geom.focus) addSolid(*geom.focus, Region::Focus);
   // The field method reads the sculpt union from the carved field, not from the solids.
@@ -466,8 +471,12 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   }
   for (const Solid& s : geom.trace) addSolid(s, Region::Trace);
   // The parity baseline keeps raw sculpt hits (capped); the exact unions need no per-solid slot.
+  // Other methods keep MAX_HITS at 1, so that their variant does not change with the count.
   int maxHits = 1;
-  while (maxHits < static_cast<int>(geom.sculpt.size()) && maxHits < kMaxHitsCap) maxHits *= 2;
+  while (geom.sculptMethod == SculptMethod::ParityFloat && maxHits < static_cast<int>(geom.sculpt.size()) &&
+         maxHits < kMaxHitsCap) {
+    maxHits *= 2;
+  }
 
   const int numLights = std::clamp(static_cast<int>(scene.lighting.lights.size()), 1, kMaxLights);
   std::vector<Define> defines = {{"NUM_DATASETS", std::to_string(ds.size())},
@@ -596,6 +605,14 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, solids_.id());
     set1i("uNumSolids", static_cast<int>(solids.size()));
     set1f("uSculptC", geom.sculpt.empty() ? 0.0 : static_cast<double>(1.0f / static_cast<float>(geom.sculpt.size())));
+  }
+  if (present[1] || present[2] || present[3]) {
+    // Each pixel intersects only the solids binned to its tile (solid_tiles.h).
+    const SolidTiles tiles = binSolids(solidList, user->camera, W, H);
+    glNamedBufferData(solidTiles_.id(), static_cast<GLsizeiptr>(tiles.data.size() * sizeof(std::uint32_t)),
+                      tiles.data.data(), GL_STREAM_DRAW);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, solidTiles_.id());
+    glProgramUniform2i(p, loc("uTiles"), tiles.tileSize, tiles.tilesX);
   }
   if (sculptField) {
     sculptField_.update(geom.sculpt, contextDs->frameAt(now), contextDs->worldFromVoxel(now));

@@ -115,6 +115,7 @@ class GlRaycaster final : public Renderer {
   Buffer solids_;
   Buffer counters_;
   Buffer bricks_;
+  Buffer solidTiles_;  // screen tiles -> solids (solid_tiles.h)
   // Frames submitted and not yet collected, oldest first. A frame with no GL pass (nothing
   // visible) carries its image and skips the readback ring.
   struct Pending {
