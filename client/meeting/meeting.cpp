@@ -309,10 +309,9 @@ class Meeting {
     say("joined: " + rad_->id() + ", " + sur_->id() + " and the meeting-room screen (" + screen_->id() + ")");
 
     for (auto& s : script()) {
-      if (gInterrupted) break;
+      if (gInterrupted || lost_) break;
       runStep(s);
     }
-    for (Participant* p : {rad_.get(), sur_.get(), screen_.get()}) p->pump(milliseconds(0));
     serve_.stop();
     if (gInterrupted) say("interrupted");
     return finish(dir);
@@ -425,7 +424,8 @@ class Meeting {
       return;
     }
     if (h->flags & protocol::kFrameFullQuality) who.newestFull[h->viewId] = *h;
-    if (&who != screen_.get()) return;  // the screen records; the users' copies are the same frames
+    // The screen records, within steps; the users' copies are the same frames.
+    if (&who != screen_.get() || current_ == nullptr) return;
     const auto name = viewNames_.find(h->viewId);
     if (name == viewNames_.end()) {
       problem("a frame of unknown view " + std::to_string(h->viewId));
@@ -493,8 +493,13 @@ class Meeting {
       }
       return msSince(std::max(lastFrameAt_, start)) >= o_.quietMs;
     };
-    while (!gInterrupted && Clock::now() < deadline && !settled()) pumpAll(milliseconds(2));
+    auto connected = [&] { return rad_->open() && sur_->open() && screen_->open(); };
+    while (!gInterrupted && connected() && Clock::now() < deadline && !settled()) pumpAll(milliseconds(2));
     rec.settled = settled();
+    if (!connected()) {
+      rec.problems.push_back("the server closed a connection (server.log says why)");
+      lost_ = true;
+    }
     rec.ms = msSince(start);
     for (std::size_t i = firstSent; i < sent_.size(); ++i) {
       const Sent& m = sent_[i];
@@ -515,8 +520,10 @@ class Meeting {
         rec.problems.push_back(m.who->id() + "'s " + m.type + " got no error, but the script expects a refusal");
       }
     }
-    if (!rec.settled) {
-      rec.problems.push_back(gInterrupted ? "interrupted" : "did not settle within " + std::to_string(o_.stepTimeoutS) + " s");
+    if (!rec.settled && !lost_) {
+      std::ostringstream t;
+      t << "did not settle within " << o_.stepTimeoutS << " s (--step-timeout)";
+      rec.problems.push_back(gInterrupted ? "interrupted" : t.str());
     }
     for (const auto& v : s.changes) {
       if (!rec.frames.count(v)) rec.problems.push_back("no new frame of " + v);
@@ -652,6 +659,7 @@ class Meeting {
   std::map<std::string, ReceivedFrame> latest_;
   std::map<std::string, int> totalFrames_;
   Clock::time_point lastFrameAt_{};
+  bool lost_ = false;  // a connection closed: the rest of the script cannot run
 };
 
 const char* kUsage = R"(Usage: lensroom-meeting [options]
