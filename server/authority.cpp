@@ -1,5 +1,9 @@
 #include "server/authority.h"
 
+#include <map>
+
+#include "protocol/json_reader.h"
+
 namespace lensroom::server {
 
 const char* actionName(Action a) {
@@ -15,6 +19,14 @@ const char* actionName(Action a) {
     case Action::Sculpt: return "sculpt";
   }
   return "unknown";
+}
+
+std::optional<Action> actionFromName(const std::string& name) {
+  for (Action a : {Action::MoveLens, Action::SetRegions, Action::SetView, Action::WatchView, Action::LockDof,
+                   Action::CopyLens, Action::TakeControl, Action::ReleaseControl, Action::Sculpt}) {
+    if (name == actionName(a)) return a;
+  }
+  return std::nullopt;
 }
 
 const char* effectName(Effect e) {
@@ -92,6 +104,91 @@ Rule AuthorityTable::lookup(const std::string& actorRole, Action action,
   deny.effect = Effect::Deny;
   deny.why = actorRole == "observer" ? "observers only watch" : "not in the authority table";
   return deny;
+}
+
+AuthorityTable AuthorityTable::withOverrides(const std::vector<Rule>& overrides) {
+  std::vector<Rule> rules = defaults().rules();
+  for (const Rule& o : overrides) {
+    bool replaced = false;
+    for (Rule& r : rules) {
+      if (r.name() == o.name()) {
+        r = o;
+        replaced = true;
+      }
+    }
+    if (!replaced) rules.push_back(o);
+  }
+  return AuthorityTable(std::move(rules));
+}
+
+std::vector<Rule> authorityRulesFromJson(const JsonReader& array) {
+  std::vector<Rule> out;
+  std::map<std::string, std::string> seen;  // rule name -> the entry's pointer
+  const std::vector<std::string> roles = {"radiologist", "surgeon", "observer"};
+  for (const JsonReader& e : array.array(0, 1000)) {
+    e.requireObject();
+    e.allowOnly({"actor", "action", "target", "effect", "constraints", "why"});
+    Rule r;
+    r.actorRole = e.at("actor").oneOf(roles, "role");
+    const std::string action = e.at("action").string();
+    const auto a = actionFromName(action);
+    if (!a) {
+      e.at("action").fail("unknown action \"" + action + "\" (move_lens, set_regions, set_view, watch_view, "
+                          "lock_dof, copy_lens, take_control, release_control, sculpt)");
+    }
+    r.action = *a;
+    r.target = e.at("target").oneOf({kTargetSelf, kTargetSession, "radiologist", "surgeon", "observer"}, "target");
+    // A rule for a triple no input can ask about would never apply: refuse it rather than let an
+    // operator believe it does.
+    if (r.target == "observer") e.at("target").fail("observers have no lens and no view to act on");
+    const bool sessionAction = r.action == Action::Sculpt;
+    const bool either = r.action == Action::SetView || r.action == Action::WatchView;
+    if (sessionAction && r.target != kTargetSession) e.at("target").fail("sculpt acts on the session only");
+    if (!sessionAction && !either && r.target == kTargetSession) {
+      e.at("target").fail(std::string(actionName(r.action)) + " acts on a lens: self or a role, not the session");
+    }
+    r.effect = [&] {
+      const std::string v = e.at("effect").oneOf({"allow", "deny", "constrained"}, "effect");
+      return v == "allow" ? Effect::Allow : v == "deny" ? Effect::Deny : Effect::Constrained;
+    }();
+    if (auto cs = e.find("constraints")) {
+      if (r.effect != Effect::Constrained) cs->fail("constraints go with effect \"constrained\" only");
+      for (const JsonReader& c : cs->array(1, 2)) {
+        const std::string v = c.oneOf({"requires_control", "within_locks"}, "constraint");
+        const unsigned bit = v == "requires_control" ? kRequiresControl : kWithinLocks;
+        if ((r.constraints & bit) != 0) c.fail("\"" + v + "\" listed twice");
+        if (bit == kWithinLocks && r.action != Action::MoveLens) c.fail("within_locks applies to move_lens only");
+        if (bit == kRequiresControl && (r.target == kTargetSelf || r.target == kTargetSession)) {
+          c.fail("requires_control needs another user's lens as target, not " + r.target);
+        }
+        r.constraints |= bit;
+      }
+    } else if (r.effect == Effect::Constrained) {
+      e.fail("effect \"constrained\" needs \"constraints\": requires_control and/or within_locks");
+    }
+    r.why = e.find("why") ? e.at("why").string() : std::string("set in the server's config");
+    if (r.why.empty() || r.why.size() > 200) e.at("why").fail("1 to 200 characters");
+    const auto [it, fresh] = seen.emplace(r.name(), e.pointer());
+    if (!fresh) e.fail("the rule " + r.name() + " is already given at " + it->second);
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
+nlohmann::json authorityRulesToJson(const std::vector<Rule>& rules) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const Rule& r : rules) {
+    nlohmann::json j = {{"actor", r.actorRole}, {"action", actionName(r.action)}, {"target", r.target},
+                        {"effect", effectName(r.effect)}, {"why", r.why}};
+    if (r.effect == Effect::Constrained) {
+      nlohmann::json cs = nlohmann::json::array();
+      if ((r.constraints & kRequiresControl) != 0) cs.push_back("requires_control");
+      if ((r.constraints & kWithinLocks) != 0) cs.push_back("within_locks");
+      j["constraints"] = std::move(cs);
+    }
+    out.push_back(std::move(j));
+  }
+  return out;
 }
 
 }  // namespace lensroom::server

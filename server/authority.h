@@ -3,8 +3,15 @@
 // constrained, looked up in one place (Session::authorize). Every refusal names the rule it came
 // from, e.g. "surgeon.move_lens.radiologist: nobody acts on a radiologist's lens".
 // Pure data and lookups: no threads, no state (the control and lock state lives in the session).
+#include <optional>
 #include <string>
 #include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace lensroom {
+class JsonReader;
+}
 
 namespace lensroom::server {
 
@@ -20,6 +27,7 @@ enum class Action {
   Sculpt,          // sculpt save / undo / redo / clear (target: the session)
 };
 const char* actionName(Action a);
+std::optional<Action> actionFromName(const std::string& name);
 
 enum class Effect { Allow, Deny, Constrained };
 const char* effectName(Effect e);
@@ -52,6 +60,9 @@ class AuthorityTable {
   static AuthorityTable defaults();
 
   explicit AuthorityTable(std::vector<Rule> rules) : rules_(std::move(rules)) {}
+  // The defaults with `overrides` applied: a rule of the same triple is replaced in place, a new
+  // triple is added (a config's "authority" array, README "Server").
+  static AuthorityTable withOverrides(const std::vector<Rule>& overrides);
   // The rule for the triple; a triple the table does not list is denied by the rule named
   // "<actor>.<action>.<target>" with the reason "not in the authority table".
   Rule lookup(const std::string& actorRole, Action action, const std::string& target) const;
@@ -60,5 +71,12 @@ class AuthorityTable {
  private:
   std::vector<Rule> rules_;
 };
+
+// A config's "authority" array: entries {"actor", "action", "target", "effect", "constraints"?,
+// "why"?}. Every entry is validated (known role, action and target; constraints exactly when the
+// effect is constrained, and only where they can hold; no triple twice) and a mistake throws
+// JsonPathError naming the entry's member, e.g. "/authority/2/action: unknown action \"fly\"".
+std::vector<Rule> authorityRulesFromJson(const JsonReader& array);
+nlohmann::json authorityRulesToJson(const std::vector<Rule>& rules);  // the inverse (journal header)
 
 }  // namespace lensroom::server

@@ -13,7 +13,7 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
   try {
     const JsonReader r(doc);
     r.requireObject();
-    r.allowOnly({"listen", "tls", "allowed_origins", "scene", "users", "renderer", "limits",
+    r.allowOnly({"listen", "tls", "allowed_origins", "scene", "users", "renderer", "authority", "limits",
                  "memory_budget_mb", "frames", "journal_dir"});
     if (auto l = r.find("listen")) {
       l->allowOnly({"address", "port"});
@@ -53,6 +53,7 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
       }
     }
     if (auto v = r.find("renderer")) c.renderer = v->oneOf({"gl", "cpu"}, "renderer");
+    if (auto a = r.find("authority")) c.authorityRules = authorityRulesFromJson(*a);
     if (auto l = r.find("limits")) {
       l->allowOnly({"max_message_bytes", "rate_messages_per_s", "rate_burst", "auth_timeout_s",
                     "ping_idle_s", "hangup_idle_s", "max_header_bytes", "max_queued_text_messages",

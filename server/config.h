@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "protocol/messages.h"
+#include "server/authority.h"
 
 namespace lensroom::server {
 
@@ -36,6 +37,9 @@ struct ServerConfig {
   std::string scene;                     // scene file; "" = scenes/default.json or built-in
   std::vector<UserConfig> users;         // empty: radiologist, surgeon, observer, tokens generated
   std::string renderer = "gl";           // gl | cpu (gl falls back to cpu when EGL fails)
+  // "authority": rules replacing the default rule of the same (actor, action, target) or added
+  // to the table (AuthorityTable::withOverrides).
+  std::vector<Rule> authorityRules;
   // limits
   std::size_t maxMessageBytes = 64 * 1024;   // larger messages close the connection with 1009
   double rateMessagesPerS = 200.0;           // per connection, token bucket

@@ -4,6 +4,7 @@
 #include <ostream>
 #include <sstream>
 
+#include "protocol/json_reader.h"
 #include "protocol/version.h"
 #include "renderer/core/scene_file.h"
 
@@ -21,17 +22,20 @@ nlohmann::json journalHeaderJson(const Scene& scene, const fs::path& sceneDir,
                                  const std::vector<SessionUser>& users, const ServerConfig& c) {
   nlohmann::json u = nlohmann::json::array();
   for (const auto& su : users) u.push_back({{"id", su.id}, {"name", su.name}, {"role", su.role}});
-  return {{"type", "lensroom-journal"},
-          {"protocol", protocol::kProtocolVersion},
-          {"server", std::string(protocol::projectVersion())},
-          {"scene", sceneToJson(scene)},
-          {"scene_dir", sceneDir.lexically_normal().string()},  // the server passes an absolute one
-          {"users", std::move(u)},
-          {"render",
-           {{"step", c.step},
-            {"jpeg_quality", c.jpegQuality},
-            {"jpeg_subsample", c.jpegSubsample},
-            {"renderer", c.renderer}}}};
+  nlohmann::json h = {{"type", "lensroom-journal"},
+                      {"protocol", protocol::kProtocolVersion},
+                      {"server", std::string(protocol::projectVersion())},
+                      {"scene", sceneToJson(scene)},
+                      {"scene_dir", sceneDir.lexically_normal().string()},  // the server passes an absolute one
+                      {"users", std::move(u)},
+                      {"render",
+                       {{"step", c.step},
+                        {"jpeg_quality", c.jpegQuality},
+                        {"jpeg_subsample", c.jpegSubsample},
+                        {"renderer", c.renderer}}}};
+  // Only when configured, so that a journal of the default table reads as before.
+  if (!c.authorityRules.empty()) h["authority"] = authorityRulesToJson(c.authorityRules);
+  return h;
 }
 
 JournalHeader parseJournalHeader(const JournalRecord& r) {
@@ -55,6 +59,11 @@ JournalHeader parseJournalHeader(const JournalRecord& r) {
                          u.at("role").get<std::string>(), ""});
     }
     h.render = doc.at("render");
+    if (doc.contains("authority")) {
+      h.authority = authorityRulesFromJson(JsonReader(doc["authority"], "/authority"));
+    }
+  } catch (const JsonPathError& e) {
+    throw JournalError(rec(0) + "bad session header: " + e.what());
   } catch (const nlohmann::json::exception& e) {
     throw JournalError(rec(0) + "bad session header: " + e.what());
   }
@@ -113,7 +122,7 @@ Session sessionFromHeader(const JournalHeader& h, std::vector<SessionUser> users
     for (auto& u : users) u.token = "replay-" + u.id;  // replays authenticate nobody
   }
   try {
-    return Session(sceneFromJson(h.scene, h.sceneDir), std::move(users));
+    return Session(sceneFromJson(h.scene, h.sceneDir), std::move(users), AuthorityTable::withOverrides(h.authority));
   } catch (const std::exception& e) {
     throw JournalError(rec(0) + "cannot rebuild the session: " + e.what());
   }
@@ -132,7 +141,7 @@ std::unique_ptr<DurableJournal> DurableJournal::open(const ServerConfig& config,
   const fs::path spath = d->dir_ / kSnapshotFileName;
   if (!fs::exists(jpath)) {
     const nlohmann::json header = journalHeaderJson(scene, sceneDir, users, config);
-    d->session_.emplace(std::move(scene), users);
+    d->session_.emplace(std::move(scene), users, AuthorityTable::withOverrides(config.authorityRules));
     d->writer_.emplace(JournalWriter::create(jpath, 0, header));
     d->recoveryReport = "journal: new session in " + jpath.string();
     log << d->recoveryReport << "\n";
@@ -156,6 +165,14 @@ std::unique_ptr<DurableJournal> DurableJournal::open(const ServerConfig& config,
     for (const auto& u : h.users) list += (list.empty() ? "" : ", ") + u.id + " (" + u.role + ")";
     throw JournalError(jpath.string() + " is a session of the users " + list +
                        ", not of the configured ones; configure those users or move the journal away");
+  }
+  // Its authority rules too: the recorded inputs were accepted under them, and the same session
+  // under other rules is another session.
+  if (authorityRulesToJson(h.authority) != authorityRulesToJson(config.authorityRules)) {
+    throw JournalError(jpath.string() + " was recorded under the authority rules " +
+                       authorityRulesToJson(h.authority).dump() + ", not the configured ones " +
+                       authorityRulesToJson(config.authorityRules).dump() +
+                       "; configure those rules or move the journal away");
   }
   std::ostringstream report;
   report << "journal: " << jpath.string() << ": " << j.records.size() << " records";

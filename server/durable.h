@@ -40,6 +40,7 @@ struct JournalHeader {
   std::filesystem::path sceneDir;       // resolves its relative dataset paths
   std::vector<SessionUser> users;       // tokens empty
   nlohmann::json render;                // step, jpeg_quality, jpeg_subsample, renderer
+  std::vector<Rule> authority;          // the config's authority rules (over the defaults)
 };
 nlohmann::json journalHeaderJson(const Scene& scene, const std::filesystem::path& sceneDir,
                                  const std::vector<SessionUser>& users, const ServerConfig& config);

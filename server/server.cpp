@@ -79,7 +79,7 @@ RendererFactory rendererFactoryFor(const ServerConfig& c) {
 Session sessionForConfig(const ServerConfig& c, Scene scene) {
   std::vector<SessionUser> users;
   for (const auto& u : c.users) users.push_back({u.id, u.name, u.role, u.token});
-  return Session(std::move(scene), std::move(users));
+  return Session(std::move(scene), std::move(users), AuthorityTable::withOverrides(c.authorityRules));
 }
 
 RenderServer::RenderServer(ServerConfig config, Scene scene, RendererFactory factory,

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include "protocol/json_reader.h"
 #include "renderer/core/image.h"
 #include "server/jpeg.h"
 #include "ws_test_util.h"
@@ -319,6 +320,27 @@ TEST(ServerE2E, HostileHttpLeavesTheServerUp) {
     ::close(fd);
   }
   expectAlive();
+}
+
+TEST(ServerE2E, ConfiguredAuthorityRuleIsEnforcedAndAnnounced) {
+  auto cfg = testConfig();
+  cfg.authorityRules = server::authorityRulesFromJson(JsonReader(json::parse(R"([
+    {"actor":"radiologist","action":"take_control","target":"surgeon","effect":"deny",
+     "why":"in this theatre the surgeon keeps the lens"}])"), "/authority"));
+  auto srv = startServer(cfg);
+  TestClient rad(srv->port());
+  const json w = rad.hello("token-radiologist-0001");
+  bool announced = false;
+  for (const auto& r : w["authority"]) {
+    announced = announced || (r["rule"] == "radiologist.take_control.surgeon" && r["effect"] == "deny");
+  }
+  EXPECT_TRUE(announced) << w["authority"].dump();
+  rad.send({{"type", "take_control"}, {"target", "sur"}, {"seq", 1}});
+  const auto e = rad.waitText([](const json& j) { return isError(j, "denied", 1); });
+  ASSERT_TRUE(e);
+  EXPECT_EQ((*e)["rule"], "radiologist.take_control.surgeon");
+  EXPECT_NE((*e)["message"].get<std::string>().find("surgeon keeps the lens"), std::string::npos);
+  EXPECT_FALSE(srv->inspect([](const server::Session& s) { return s.controllerOf("sur"); }));
 }
 
 // A renderer that counts: the scheduling tests need no pixels.

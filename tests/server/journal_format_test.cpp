@@ -1,8 +1,12 @@
 // The journal file format and bad journals: truncated, bit-flipped, edited, newer format or
 // protocol. Each gives a clear error naming the record, never a crash or a silently different
 // session.
+#include <sstream>
+
 #include <gtest/gtest.h>
 
+#include "protocol/json_reader.h"
+#include "server/durable.h"
 #include "server/replay.h"
 #include "tests/server/journal_util.h"
 
@@ -174,6 +178,37 @@ TEST(JournalFormat, SnapshotRoundTripKeepsTheState) {
   doc["scene"]["users"][0]["id"] = "someone";
   EXPECT_THROW(copy.restoreSnapshot(doc, "."), std::exception);
   EXPECT_EQ(copy.stateJson(900'000), s.stateJson(900'000));
+}
+
+// A journal keeps the configured authority rules its inputs were accepted under: reopened under
+// the same rules it resumes (and replays them), under other rules it is refused, naming both.
+TEST(JournalAuthority, ConfiguredRulesAreRecordedAndMustMatchOnRestart) {
+  const auto dir = tempDir("jauth");
+  server::ServerConfig c = journalConfig();
+  c.journalDir = (dir / "j").string();
+  c.authorityRules = server::authorityRulesFromJson(JsonReader(nlohmann::json::parse(R"([
+    {"actor":"observer","action":"sculpt","target":"session","effect":"allow","why":"the screen may undo"}])"),
+                                                               "/authority"));
+  std::ostringstream log;
+  {
+    auto d = server::DurableJournal::open(c, journalScene(), ".", log);
+    server::Session s = d->takeSession();
+    EXPECT_EQ(s.table().lookup("observer", server::Action::Sculpt, "session").effect, server::Effect::Allow);
+  }
+  {
+    auto d = server::DurableJournal::open(c, journalScene(), ".", log);  // same rules: resumes
+    EXPECT_EQ(d->takeSession().table().lookup("observer", server::Action::Sculpt, "session").why,
+              "the screen may undo");
+  }
+  server::ServerConfig other = c;
+  other.authorityRules.clear();
+  try {
+    server::DurableJournal::open(other, journalScene(), ".", log);
+    ADD_FAILURE() << "a journal of other authority rules was accepted";
+  } catch (const JournalError& e) {
+    EXPECT_NE(std::string(e.what()).find("authority rules"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("the screen may undo"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace
