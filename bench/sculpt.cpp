@@ -1,5 +1,5 @@
 // lensroom-bench-sculpt [--size N] [--frames N] [--counts 1,10,...] [--methods paper,exact,field]
-//                       [--out DIR]
+//                       [--quick] [--out DIR]
 // Sculpting at 1 .. 10^4 saved poses (docs/sculpting.md): for every count and method (paper =
 // SculptMethod::ParityFloat, the dissertation's float parity; exact; field) on the GL raycaster,
 //  - misclassified pixels of the mask scene (tests/gl/sculpt_cases.h: each pixel measures the
@@ -88,11 +88,15 @@ int main(int argc, char** argv) {
           return 2;
         }
       }
+    } else if (a == "--quick") {  // a short smoke run: 64 px, one frame, 1, 40 and 1000 poses
+      size = 64;
+      frames = 1;
+      counts = {1, 40, 1000};
     } else if (a == "--out") {
       outDir = next();
     } else if (a == "--help" || a == "-h") {
       fmt::print("lensroom-bench-sculpt [--size N] [--frames N] [--counts 1,10,...] "
-                 "[--methods paper,exact,field] [--out DIR]\n");
+                 "[--methods paper,exact,field] [--quick] [--out DIR]\n");
       return 0;
     } else {
       fmt::print(stderr, "unknown argument {}\n", a);
