@@ -197,6 +197,13 @@ float sliceTolerance(float a, float b) {
   return 5e-7 * (1.0 + max(o.x, max(o.y, o.z)) + abs(a) + abs(b));
 }
 
+// The reference's sliver rule (renderer.h): a piece no longer than the rounding of its ends lies
+// between coincident faces (a lens on the volume box) and contributes nothing, even where an
+// opaque TF would saturate on its one sample. The ends come from different frames (the solid's
+// unit frame, the dataset's voxels) in float, so the reference's 1e-12 relative becomes the
+// slice tolerance above: 5e-7 relative, about 4 float ulps of the largest coordinate involved.
+bool sliver(float a, float b) { return !(b - a > sliceTolerance(a, b)); }
+
 // @region begin
 // ---- region @R: dataset slot @D, transfer function slot @T --------------------------------------
 
@@ -341,7 +348,7 @@ void piece@R(float a, float b, inout vec4 acc) {
   a = max(a, c.x);
   b = min(b, c.y);
 #endif
-  if (!(b > a)) return;
+  if (sliver(a, b)) return;
 #if R@R_MODE == 0
   march@R(a, b, 0.0, 1.0, acc);
 #elif R@R_MODE == 1

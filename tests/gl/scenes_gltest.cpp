@@ -47,15 +47,11 @@ TEST_F(ScenesGlTest, EverySceneMatchesTheReference) {
     // Floor 40 dB: the constructed scenes of gl_raycaster_gltest measure 68-87 dB; real data adds
     // more texture-filter rounding of llvmpipe (8-bit weights on R8 data) at sharp edges, still
     // far above 40 dB, while a wrong region or mode costs 15-30 dB.
-    double floorDb = 40.0;
-    if (f.stem() == "colin-inner-exploration") {
-      // OPEN (docs/gl-raycaster.md): 32.7 dB measured, scattered single-pixel speckle over the
-      // whole brain (max 45 levels), not at region edges; the constructed inner-exploration case
-      // in gl_raycaster_gltest (camera inside the lens, context hidden) matches at 82 dB, so the
-      // difference is specific to this scene's data/TF and is not yet explained. Floor 30 dB keeps
-      // the scene guarded against regressions until it is.
-      floorDb = 30.0;
-    }
+    // colin-inner-exploration was at 32.7 dB (speckle over the brain) until the shader took the
+    // reference's sliver rule: slivers between the lens and coincident faces were each sampled
+    // once; it now measures 78.6 dB. OPEN: fmri-focus-context-4d is the lowest, 40.1 dB (max 23
+    // levels), just at the floor; not yet explained (docs/gl-raycaster.md).
+    const double floorDb = 40.0;
     compareWithReference(glr, snap, settings, floorDb, "scene_" + f.stem().string());
     ++rendered;
   }

@@ -18,19 +18,13 @@ namespace {
 // NaN pixel shown as 0 or 255 where the reference is not costs ~30 dB on a 32 x 32 image.
 double floorDbFor(const std::string& name) {
   if (name == "tf-spike") {
-    // OPEN (docs/stress.md): 35.9 dB measured. Most likely cause: the TF table (4096 entries over
-    // the span of the points) does not hold the spike's peak at 0.5 on an entry, so the GL's peak
-    // opacity is ~0.9998 instead of 1; near alpha 1 the extinction -ln(1 - a) is steep and the thin
-    // shell comes out thinner. Floor 30 dB keeps every other mistake in view.
+    // OPEN (docs/stress.md): 35.9 dB measured (max 50 levels, on the thin shell). Not the TF table's
+    // sampling of the peak: moving the table's span so that the peak at 0.5 lies on an entry left
+    // the PSNR unchanged. The shell is where the trilinear field crosses 0.5 with opacity 1, and
+    // the extinction near alpha 1 amplifies any float difference of the sampled value (float
+    // march and texture filter against the double reference). Floor 30 dB: 5.9 dB below the
+    // measurement, and a wrong region or blend costs more.
     return 30.0;
-  }
-  if (name == "lens-coincident-box-opaque") {
-    // OPEN (docs/stress.md): 15.9 dB measured. The shader has no sliver rule (renderer.h: a piece
-    // no longer than the rounding of its ends contributes nothing), so float slivers between the
-    // lens faces and the coincident box faces paint opaque context speckles over the focus. Floor
-    // 12 dB until the GL mirrors the rule; the reference side is held exactly in
-    // stress_scenes_test.
-    return 12.0;
   }
   return 40.0;
 }
