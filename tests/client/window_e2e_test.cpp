@@ -287,7 +287,7 @@ json userOf(server::RenderServer& srv, const std::string& id) {
   return json();
 }
 
-TEST(ClientWindowE2E, AKeyChangesTheFocusModeAndResizingTheWindowResizesTheViewport) {
+TEST(ClientWindowE2E, AKeyAndTheWheelReachTheServerAndAResizeResizesTheViewport) {
   std::string why;
   auto window = openWindow(64, 48, &why);
   if (!window) LENSROOM_SKIP_OR_FAIL_IN_CI("no X display for the client window: " + why);
@@ -316,6 +316,22 @@ TEST(ClientWindowE2E, AKeyChangesTheFocusModeAndResizingTheWindowResizesTheViewp
   EXPECT_EQ(modeBefore, "volume");
   EXPECT_EQ(userOf(*srv, "rad")["regions"]["focus"]["mode"], "slice") << "m: the next focus mode";
   EXPECT_GT(maxAbsDiff(ownFrame(app)->image.rgba, before), 40) << "the frame after the key shows the slice";
+
+  // Three wheel notches through the input layer move the lens 3 x 2 mm along its own axis.
+  const json lensBefore = lensOf(*srv, "rad");
+  app.scroll(3.0);
+  app.step();  // flushes the nudge
+  const std::int64_t wheelSeq = app.session().lastSeqSent();
+  ASSERT_GT(wheelSeq, keySeq) << "the wheel sent nothing";
+  ASSERT_TRUE(stepUntil(app, [&] { return settledAt(wheelSeq, 64, 48); })) << "no frame includes the wheel";
+  const json lensAfter = lensOf(*srv, "rad");
+  const auto& q = lensBefore["orientation"];
+  const glm::dquat orientation(q[0].get<double>(), q[1].get<double>(), q[2].get<double>(), q[3].get<double>());
+  const glm::dvec3 axis = orientation * glm::dvec3(0, 0, 1);
+  for (int i = 0; i < 3; ++i) {
+    // 1e-6 mm: the server's float round trip of the pose.
+    EXPECT_NEAR(lensAfter["position"][i].get<double>() - lensBefore["position"][i].get<double>(), 6.0 * axis[i], 1e-6) << i;
+  }
 
   // The window is resized (no window manager: the size applies at once): the client asks for
   // the new viewport and the frames come at the window's new size.
