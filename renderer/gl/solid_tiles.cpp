@@ -62,6 +62,13 @@ SolidTiles binSolids(const std::vector<Solid>& solids, const Camera& camera, int
       for (int tx = r.x; tx <= r.y; ++tx) ++count[static_cast<std::size_t>(ty * out.tilesX + tx)];
     }
   }
+  // Many solids over many tiles (a camera inside thousands of saved poses): the lists would cost
+  // more memory than the culling saves, so one tile covers the image instead.
+  std::size_t entries = 0;
+  for (std::uint32_t c : count) entries += c;
+  if (entries > kMaxTileEntries && numTiles > 1) {
+    return binSolids(solids, camera, width, height, std::max(width, height));
+  }
   out.data.assign(static_cast<std::size_t>(2 * numTiles), 0);
   std::uint32_t offset = static_cast<std::uint32_t>(2 * numTiles);
   for (int t = 0; t < numTiles; ++t) {

@@ -6,6 +6,7 @@
 // one pixel, misses the tile; a solid with a corner at or behind the eye plane (perspective) is in
 // every tile. Order within a tile is the solids' order, so a per-ray result that depends on order
 // (the parity baseline's float sum and hit cap) is the one all solids would give.
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -23,7 +24,9 @@ struct SolidTiles {
 };
 
 // Bins `solids` for a width x height image of `camera` (camera.h pixelRay(); GL row 0 is the
-// bottom image row).
+// bottom image row). When the lists would hold more than kMaxTileEntries indices (16 MiB), one
+// tile covers the whole image (every solid in it, in order).
+inline constexpr std::size_t kMaxTileEntries = std::size_t{4} << 20;
 SolidTiles binSolids(const std::vector<Solid>& solids, const Camera& camera, int width, int height,
                      int tileSize = 16);
 

@@ -85,5 +85,18 @@ TEST(SolidTiles, OrderIsKeptAndOffScreenSolidsAreInNoTile) {
   }
 }
 
+TEST(SolidTiles, TooManyEntriesFallBackToOneTile) {
+  // 70000 solids around an eye inside all of them: every one is in every tile of a 256 px image
+  // (256 tiles), over kMaxTileEntries, so one tile holds them all.
+  std::vector<Solid> solids(70000);
+  for (Solid& s : solids) s.size = glm::dvec3(100.0);
+  Camera cam;
+  cam.eye = {0.0, -10.0, 0.0};
+  const gl::SolidTiles tiles = gl::binSolids(solids, cam, 256, 256, 16);
+  EXPECT_EQ(tiles.tilesX * tiles.tilesY, 1);
+  EXPECT_EQ(tiles.data[1], solids.size());
+  EXPECT_LE(tiles.data.size(), 2 + solids.size());
+}
+
 }  // namespace
 }  // namespace lensroom::test
