@@ -8,7 +8,9 @@
 //    camera inside the carved region; for the field also against its stated bound (the reference's
 //    unions of the solids shrunk and grown by SculptField::boundMm());
 //  - time per frame (median over --frames, 1 frame at 10^4 poses) of the carving scene (head
-//    context, lens, the sculpt region hidden) from outside, with the reference's own time.
+//    context, lens, the sculpt region hidden) from outside, with the reference's own time;
+//  - then 100 thin discs along the grazing rays: more pieces per ray than one pass of the exact
+//    method holds (16) and than the paper method keeps (64 hits).
 // The first frame of each configuration is not timed (shader compilation, the field's update).
 // Prints the table, writes DIR/sculpt.csv and DIR/sculpt.json.
 #include <fmt/core.h>
@@ -182,6 +184,43 @@ int main(int argc, char** argv) {
     }
   }
 
+  // More pieces along a ray than one shader pass holds and than the paper method's 64-hit cap:
+  // 100 discs 0.25 mm thick, 0.55 mm apart, along the grazing view's rays.
+  fmt::print("\n100 discs along the grazing rays (100 disjoint pieces per ray through them)\n");
+  fmt::print("{:>6} {:>14} {:>20} {:>10}\n", "method", "misclassified", "field out-of-bound", "GL ms");
+  json discs = json::array();
+  {
+    Scene s = sc::maskScene(base);
+    sc::setView(s, sc::View::Grazing);
+    for (int i = 0; i < 100; ++i) {
+      Solid d;
+      d.shape = SolidShape::Cylinder;
+      d.size = {16.0, 16.0, 0.25};
+      d.pose.position = {3.0, -27.5 + 0.55 * i, -2.0};
+      d.pose.orientation = quaternionLookAlong(glm::dvec3(0, 1, 0), glm::dvec3(0, 0, 1));
+      s.sculpt.saved.push_back(d);
+    }
+    const Image truth = ref.render(makeSnapshot(s, "main"), maskSet).image;
+    Scene lo = s, hi = s;
+    lo.sculpt.saved = sc::offsetSolids(s.sculpt.saved, -boundMm);
+    hi.sculpt.saved = sc::offsetSolids(s.sculpt.saved, boundMm);
+    Image shrunk(size, size);
+    for (std::size_t i = 3; i < shrunk.rgba.size(); i += 4) shrunk.rgba[i] = 255;
+    if (!lo.sculpt.saved.empty()) shrunk = ref.render(makeSnapshot(lo, "main"), maskSet).image;
+    const Image grown = ref.render(makeSnapshot(hi, "main"), maskSet).image;
+    for (SculptMethod m : methods) {
+      s.sculpt.method = m;
+      const FrameSnapshot snap = makeSnapshot(s, "main");
+      glr->render(snap, maskSet);
+      const RenderResult r = glr->render(snap, maskSet);
+      const int bad = sc::misclassified(r.image, truth, truth);
+      const int oob = m == SculptMethod::Field ? sc::misclassified(r.image, shrunk, grown) : -1;
+      fmt::print("{:>6} {:>14} {:>20} {:>10.1f}\n", methodName(m), bad, m == SculptMethod::Field ? std::to_string(oob) : "-",
+                 r.stats.ms);
+      discs.push_back({{"method", methodName(m)}, {"misclassified", bad}, {"field_out_of_bound", oob}, {"gl_ms", r.stats.ms}});
+    }
+  }
+
   std::ofstream csv(outDir + "/sculpt.csv");
   csv << "poses,method,bad_outside,bad_grazing,bad_inside,field_out_of_bound_outside,"
          "field_out_of_bound_grazing,field_out_of_bound_inside,gl_ms_median,frames,ref_ms\n";
@@ -198,6 +237,7 @@ int main(int argc, char** argv) {
                          {"frames", r.frames},
                          {"ref_ms", r.refMs}});
   }
+  j["discs_100"] = discs;
   std::ofstream(outDir + "/sculpt.json") << j.dump(2) << "\n";
   fmt::print("\nwrote {0}/sculpt.csv and {0}/sculpt.json\n", outDir);
   return 0;
