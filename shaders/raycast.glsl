@@ -413,7 +413,16 @@ float traceWeight() {
 
 // One call site of renderPiece: with a second one (for the context piece of trace segments)
 // Mesa 22.3 llvmpipe rendered rays that never met a trace solid without their context colour.
+#ifdef REGION_MASK
+// Debug output (GlOptions::regionMask): bit r set for every segment of region r the walk meets,
+// nothing rendered (so no early termination cuts the walk short); renderer/core/region_mask.h.
+uint gRegionMask = 0u;
+#endif
 void renderSegment(int reg, float a, float b, inout vec4 acc) {
+#ifdef REGION_MASK
+  gRegionMask |= 1u << uint(reg);
+  return;
+#endif
 #ifdef HAS_TRACE
   // A trace segment: context and trace each over the piece on their own, then eq. 4.1 / 4.2.
   bool trace = reg == TRACE;
@@ -708,6 +717,9 @@ void main() {
   vec4 acc = traceRay();
   atomicAdd(sampleCount, gSamples);
   vec4 outColour = vec4(acc.rgb + (1.0 - acc.a) * uBackground, 1.0);
+#ifdef REGION_MASK
+  outColour = vec4(float(gRegionMask) / 255.0, 0.0, 0.0, 1.0);
+#endif
 #ifdef LR_COMPUTE
   imageStore(uOut, px, outColour);
 #else

@@ -493,6 +493,7 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   if (regions.contextClip && marched[0]) defines.push_back({"HAS_CLIP"});
   if (anyShading) defines.push_back({"ANY_SHADING"});
   if (options_.segmentSkipping) defines.push_back({"SKIP_SEGMENTS"});
+  if (options_.regionMask) defines.push_back({"REGION_MASK"});
   defines.insert(defines.end(), regionDefines.begin(), regionDefines.end());
   ShaderProgram& prog = program(defines, instances);
   const GLuint p = prog.id();

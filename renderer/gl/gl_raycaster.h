@@ -33,6 +33,10 @@ struct GlOptions {
   bool brickSkipping = true;   // empty-space skipping over the brick masks
   bool segmentSkipping = true; // hidden pieces cost nothing (off: marched and discarded)
   bool compute = false;        // compute shader (true) or fragment shader (false)
+  // Debug output instead of the image: red = the bits of the regions each pixel's ray meets
+  // (renderer/core/region_mask.h), for holding the shader's segmentation against segmentRay().
+  // A frame with no dataset to sample renders no pass and gives the background.
+  bool regionMask = false;
   // Gradient source of shaded regions (volume_texture.h): Central = six extra fetches per shaded
   // sample (the baseline); Texel8/Texel16 = one fetch of a precomputed gradient + scalar texel.
   ShadingTexel shading = ShadingTexel::Texel16;
