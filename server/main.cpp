@@ -105,15 +105,7 @@ int main(int argc, char** argv) {
       std::cout << "scene: " << sceneFile.string() << "\n";
       scene = loadSceneFile(sceneFile);
     }
-    std::size_t bytes = 0;
-    for (const auto& d : scene.datasets) {
-      for (const auto& f : d.frames) bytes += f->bytes();
-    }
-    if (bytes > config.memoryBudgetMb * 1024 * 1024) {
-      std::cerr << "lensroom-serve: the scene's volumes take " << bytes / (1024 * 1024)
-                << " MiB, over memory_budget_mb " << config.memoryBudgetMb << "\n";
-      return 1;
-    }
+    server::checkMemoryBudget(config, scene);  // before a journal is opened for it
     // Signals are taken by sigwait below, never by a handler on some other thread.
     sigset_t set;
     sigemptyset(&set);

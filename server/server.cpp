@@ -76,6 +76,17 @@ RendererFactory rendererFactoryFor(const ServerConfig& c) {
   };
 }
 
+void checkMemoryBudget(const ServerConfig& c, const Scene& scene) {
+  std::size_t bytes = 0;
+  for (const auto& d : scene.datasets) {
+    for (const auto& f : d.frames) bytes += f->bytes();
+  }
+  if (bytes > c.memoryBudgetMb * 1024 * 1024) {
+    throw ConfigError("/memory_budget_mb: the scene's volumes take " + std::to_string((bytes + (1 << 20) - 1) >> 20) +
+                      " MiB, over memory_budget_mb " + std::to_string(c.memoryBudgetMb));
+  }
+}
+
 Session sessionForConfig(const ServerConfig& c, Scene scene) {
   std::vector<SessionUser> users;
   for (const auto& u : c.users) users.push_back({u.id, u.name, u.role, u.token});
@@ -115,6 +126,7 @@ RenderSettings RenderServer::renderSettings(bool fullQuality) const {
 void RenderServer::start() {
   if (started_) return;
   checkTlsFiles(config_);  // a ConfigError naming /tls/cert or /tls/key, before lws sees them
+  checkMemoryBudget(config_, shared_.session.scene());  // no other thread runs yet: no lock needed
   std::promise<int> started;
   auto fut = started.get_future();
   serviceThread_ = std::thread([this, &started] { serviceMain(&started); });

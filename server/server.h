@@ -64,6 +64,10 @@ struct AcceptedInput {
 // be made durable).
 using InputObserver = std::function<std::optional<protocol::ProtocolError>(const AcceptedInput&)>;
 
+// The scene's volumes must fit in memory_budget_mb: throws ConfigError "/memory_budget_mb: ..."
+// naming both sizes otherwise. RenderServer::start() checks it before it listens.
+void checkMemoryBudget(const ServerConfig& c, const Scene& scene);
+
 // The session a config describes: its users (with their tokens) in `scene`.
 Session sessionForConfig(const ServerConfig& c, Scene scene);
 

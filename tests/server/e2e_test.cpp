@@ -1,6 +1,7 @@
 // End to end on loopback: the real server, the CPU reference renderer at 32x32, and test clients
 // that play a radiologist, a surgeon and an observer.
 #include <atomic>
+#include <fstream>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -162,6 +163,25 @@ TEST(ServerE2E, SlowReaderNeitherGrowsMemoryNorDelaysOthers) {
   rad.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 999}});
   ASSERT_TRUE(rad.waitText([](const json& j) { return isAck(j, 999); }));
   RecordProperty("frames_replaced", static_cast<int>(replaced));
+}
+
+TEST(ServerE2E, MemoryBudgetIsCheckedBeforeListening) {
+  auto cfg = testConfig();
+  cfg.memoryBudgetMb = 16;
+  // 170^3 float samples: 18.7 MiB, over the budget.
+  server::RenderServer big(cfg, server::builtinScene(170, 32), [] { return std::make_unique<ReferenceRenderer>(); });
+  try {
+    big.start();
+    ADD_FAILURE() << "a scene over memory_budget_mb was served";
+  } catch (const server::ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()), "/memory_budget_mb: the scene's volumes take 19 MiB, over memory_budget_mb 16");
+  }
+  EXPECT_EQ(big.port(), 0);
+  // Within the budget it serves.
+  cfg.memoryBudgetMb = 20;
+  server::RenderServer fits(cfg, server::builtinScene(170, 32), [] { return std::make_unique<ReferenceRenderer>(); });
+  fits.start();
+  EXPECT_GT(fits.port(), 0);
 }
 
 TEST(ServerE2E, DisconnectMidFrameLeavesTheSessionIntact) {
@@ -360,6 +380,99 @@ class CountingRenderer final : public Renderer {
  private:
   std::atomic<int>* n_;
 };
+
+// Resident memory of this process (server, its threads and the test clients), from /proc.
+std::size_t residentBytes() {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("VmRSS:", 0) == 0) return static_cast<std::size_t>(std::stoull(line.substr(6))) * 1024;
+  }
+  return 0;
+}
+
+// Frames of seeded noise: JPEG cannot compress them (about 100 KB at 192x192), so a queue of
+// them would show in resident memory at once, and they cost no raycasting.
+class NoiseRenderer final : public Renderer {
+ public:
+  std::string name() const override { return "noise"; }
+  RenderResult render(const FrameSnapshot& s, const RenderSettings& st) override {
+    RenderResult r;
+    const int w = std::max(1, static_cast<int>(std::lround(s.viewport.width * st.resolutionScale)));
+    const int h = std::max(1, static_cast<int>(std::lround(s.viewport.height * st.resolutionScale)));
+    r.image = Image(w, h);
+    for (auto& b : r.image.rgba) {
+      state_ = state_ * 6364136223846793005ull + 1442695040888963407ull;  // Knuth's LCG, fixed seed
+      b = static_cast<std::uint8_t>(state_ >> 56);
+    }
+    return r;
+  }
+
+ private:
+  std::uint64_t state_ = 12345;
+};
+
+TEST(ServerE2E, SlowReaderKeepsResidentMemoryFlatWhileOthersMove) {
+  auto cfg = testConfig();
+  cfg.interactiveScale = 1.0;  // every frame full size
+  auto srv = startServer(cfg, [] { return std::make_unique<NoiseRenderer>(); });
+  // A surgeon's client that subscribes to three views and never reads.
+  const int stalled = rawWebSocket(srv->port(), 2048);
+  ASSERT_GE(stalled, 0);
+  rawWrite(stalled, wsTextFrame(R"({"type":"hello","protocol":1,"token":"token-surgeon-00000001"})"));
+  rawWrite(stalled, wsTextFrame(R"({"type":"subscribe","views":["self","birdseye","rad"]})"));
+  TestClient rad(srv->port()), obs(srv->port());
+  rad.hello("token-radiologist-0001");
+  obs.hello("token-observer-0000001");
+  rad.send({{"type", "trace"}, {"enabled", false}});
+  rad.send({{"type", "viewport"}, {"width", 192}, {"height", 192}});
+  rad.send({{"type", "subscribe"}, {"views", {"self"}}});
+  obs.send({{"type", "subscribe"}, {"views", {"rad"}}});
+  // The radiologist moves back and forth; both others get every move as a frame carrying its seq.
+  int seq = 100;
+  auto moves = [&](int n) {
+    for (int i = 0; i < n; ++i, ++seq) {
+      rad.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, (seq % 2 == 0) ? 0.5 : -0.5}}, {"seq", seq}});
+      const int want = seq;
+      ASSERT_TRUE(rad.waitFrame([&](const Frame& f) { return f.header.viewId == 1 && f.header.lastInputSeq >= want; }))
+          << "move " << seq;
+      rad.frames.clear();
+      rad.texts.clear();
+    }
+    // The observer watches the radiologist's view move on.
+    ASSERT_TRUE(obs.waitFrame([](const Frame& f) { return f.header.viewId == 1; }));
+    // Take everything it was sent (the test's own client must not be what grows).
+    while (obs.pump(std::chrono::milliseconds(0))) {
+    }
+    obs.frames.clear();
+    obs.texts.clear();
+  };
+  moves(60);  // warm-up: allocator pools, lws buffers, the stalled socket's buffers fill
+  const std::size_t base = residentBytes();
+  std::size_t peak = base;
+  for (int round = 0; round < 8; ++round) {
+    moves(40);
+    peak = std::max(peak, residentBytes());
+  }
+  const auto stats = srv->stats();
+  std::uint64_t replaced = 0;
+  for (const auto& c : stats.connections) replaced += c.framesReplaced;
+  ::close(stalled);
+  RecordProperty("rss_base_kib", static_cast<int>(base / 1024));
+  RecordProperty("rss_growth_kib", static_cast<int>((peak - base) / 1024));
+  // The stalled client's frames were replaced in its slots, not queued.
+  EXPECT_GT(replaced, 0u) << "the stalled client's slots were never replaced";
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  // Sanitizers keep freed memory in quarantine (ASan) or shadow it (TSan): RSS grows with every
+  // allocation there, leak or not, so only the release build holds the bound.
+  (void)peak;
+#else
+  // 320 frames of about 100 KB later: a queue of the stalled client's frames would hold 30 MB
+  // (measured: the test's own observer, when it left its inbox unread, grew it by 29.5 MB); the
+  // slots (three frames) and malloc's per-thread arenas stay under 12 MiB (measured 0-1 MiB).
+  EXPECT_LT(peak - base, 12u << 20) << "resident memory grew from " << base / 1024 << " KiB to " << peak / 1024 << " KiB";
+#endif
+}
 
 TEST(ServerE2E, StaticSceneCostsNoRendersAndMovesRefine) {
   std::atomic<int> renders{0};
