@@ -422,6 +422,13 @@ void RenderServer::handleMessage(std::uint64_t id, ServiceConn& sc) {
     queueError(id, parsed.error, parsed.seq, !sc.authenticated);
     return;
   }
+  if (sc.pendingContinuous) {
+    // A coalesced over-rate input is older than this one: it goes first, or the tick would apply
+    // it after, and an older pose would win over the newest.
+    protocol::ClientMessage older = std::move(*sc.pendingContinuous);
+    sc.pendingContinuous.reset();
+    handleParsed(id, sc, std::move(older));
+  }
   handleParsed(id, sc, std::move(*parsed.message));
 }
 
