@@ -342,6 +342,30 @@ TEST(ServerE2E, HostileHttpLeavesTheServerUp) {
   expectAlive();
 }
 
+TEST(ServerE2E, OriginAllowListRefusesOtherOrigins) {
+  auto cfg = testConfig();
+  cfg.allowedOrigins = {"https://theatre.example"};
+  auto srv = startServer(cfg);
+  auto handshake = [&](const std::string& originHeader) {
+    const int fd = rawConnect(srv->port());
+    rawWrite(fd, upgradeRequest("Upgrade: websocket\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+                                "Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: lensroom.v1\r\n" +
+                                originHeader));
+    const std::string r = rawReadAll(fd, 1000ms);
+    ::close(fd);
+    return r.substr(0, r.find("\r\n"));
+  };
+  EXPECT_NE(handshake("Origin: https://theatre.example\r\n").find(" 101 "), std::string::npos);
+  EXPECT_EQ(handshake("Origin: https://elsewhere.example\r\n").find(" 101 "), std::string::npos);
+  EXPECT_EQ(handshake("").find(" 101 "), std::string::npos);  // no Origin at all
+  // The real client sends its host as Origin: refused here too, and the server stays up.
+  std::string err;
+  client::WsOptions o;
+  o.port = srv->port();
+  EXPECT_FALSE(client::WsConnection::connect(o, kWait, &err));
+  EXPECT_NE(handshake("Origin: https://theatre.example\r\n").find(" 101 "), std::string::npos);
+}
+
 TEST(ServerE2E, ConfiguredAuthorityRuleIsEnforcedAndAnnounced) {
   auto cfg = testConfig();
   cfg.authorityRules = server::authorityRulesFromJson(JsonReader(json::parse(R"([
