@@ -32,7 +32,9 @@ namespace lensroom::gl {
 struct GlOptions {
   bool brickSkipping = true;   // empty-space skipping over the brick masks
   bool segmentSkipping = true; // hidden pieces cost nothing (off: marched and discarded)
-  bool compute = false;        // compute shader (true) or fragment shader (false)
+  // Compute shader (8x8 groups, lanes as 4x2 pixel blocks) or fragment shader: compute measured
+  // 10-17 % faster on llvmpipe (docs/gl-raycaster.md), identical images.
+  bool compute = true;
   // Debug output instead of the image: red = the bits of the regions each pixel's ray meets
   // (renderer/core/region_mask.h), for holding the shader's segmentation against segmentRay().
   // A frame with no dataset to sample renders no pass and gives the background.
