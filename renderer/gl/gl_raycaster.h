@@ -32,8 +32,8 @@ namespace lensroom::gl {
 struct GlOptions {
   bool brickSkipping = true;   // empty-space skipping over the brick masks
   bool segmentSkipping = true; // hidden pieces cost nothing (off: marched and discarded)
-  // Compute shader (8x8 groups, lanes as 4x2 pixel blocks) or fragment shader: compute measured
-  // 10-17 % faster on llvmpipe (docs/gl-raycaster.md), identical images.
+  // Compute shader (8x8 groups, lanes as 4x2 pixel blocks) or fragment shader: on llvmpipe compute
+  // never cost more CPU per frame in four runs (docs/gl-raycaster.md); identical images.
   bool compute = true;
   // Debug output instead of the image: red = the bits of the regions each pixel's ray meets
   // (renderer/core/region_mask.h), for holding the shader's segmentation against segmentRay().
