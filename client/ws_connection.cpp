@@ -42,6 +42,7 @@ std::unique_ptr<WsConnection> WsConnection::connect(const WsOptions& options,
       return nullptr;
     }
     info.client_ssl_ca_filepath = c->options_.caFile.c_str();
+    info.options |= LWS_SERVER_OPTION_DISABLE_OS_CA_CERTS;  // that file only, as --ca says
   }
   c->context_ = lws_create_context(&info);
   if (c->context_ == nullptr) {

@@ -180,7 +180,8 @@ void RenderServer::serviceMain(std::promise<int>* started) {
   info.options = LWS_SERVER_OPTION_VALIDATE_UTF8 | LWS_SERVER_OPTION_DISABLE_IPV6;
   info.alpn = "http/1.1";  // never negotiate HTTP/2 over TLS
   if (!config_.tlsCert.empty()) {
-    info.options |= LWS_SERVER_OPTION_DO_SSL_GLOBAL_INIT;
+    // The server makes no client connections: the OS CA store is not loaded for nothing.
+    info.options |= LWS_SERVER_OPTION_DO_SSL_GLOBAL_INIT | LWS_SERVER_OPTION_DISABLE_OS_CA_CERTS;
     info.ssl_cert_filepath = config_.tlsCert.c_str();
     info.ssl_private_key_filepath = config_.tlsKey.c_str();
   }
