@@ -116,6 +116,7 @@ struct Plan {
   RegionGeometry geometry;
   RegionSet regions;
   RegionPlan region[4];
+  std::vector<RegionPlan> shown;  // the shown lenses, as RegionGeometry::lenses orders them
   bool hasContext = false;
   std::optional<Solid> contextClip;
   Camera camera;
@@ -177,6 +178,17 @@ Plan makePlan(const FrameSnapshot& snap, const RenderSettings& settings) {
         rp.frame = {rp.sampler.voxelFromWorld, -0.5, v.dims.z - 0.5};
       }
     }
+  }
+  // Another user's lens renders as that user's focus: its assignment, its lens as the frame.
+  for (const ShownLens& l : shownLensesAt(scene, *p.user, snap.timeUs)) {
+    RegionPlan rp;
+    rp.a = l.assignment;
+    rp.frame = frameOfSolid(l.solid);
+    if (rp.a.mode != Mode::Hidden) {
+      rp.tf = scene.findTransferFunction(rp.a.transferFunction);
+      rp.sampler = makeSampler(*scene.findDataset(rp.a.dataset), snap.timeUs, *rp.tf);
+    }
+    p.shown.push_back(rp);
   }
   // The context region's extent comes from the context dataset even when it is hidden.
   p.hasContext = p.regions[Region::Context].mode != Mode::Hidden;
@@ -329,7 +341,8 @@ struct Tracer {
     double w = -1.0;  // trace weight, computed once per pixel when needed
     for (const RegionSegment& seg : segs) {
       if (done(0.0, acc)) break;
-      const RegionPlan& rp = p.region[static_cast<int>(seg.region)];
+      const RegionPlan& rp = seg.shownLens >= 0 ? p.shown[static_cast<std::size_t>(seg.shownLens)]
+                                                : p.region[static_cast<int>(seg.region)];
       if (seg.region == Region::Context) {
         acc.under(integrate(rp, ray, std::max(seg.t0, ctx.t0), std::min(seg.t1, ctx.t1), acc.a));
         continue;

@@ -84,26 +84,32 @@ enum class SculptMethod { Exact, ParityFloat, Field };
 // The geometry of the regions at one instant, in world space.
 struct RegionGeometry {
   std::optional<Solid> focus;   // the current lens (absent: no focus region)
+  // Other users' lenses shown in this view (User::showsLensesOf, the bird's-eye view): each is a
+  // focus region of its own with its owner's assignment, in precedence order (index 0 first).
+  std::vector<Solid> lenses;
   std::vector<Solid> trace;     // past lens poses in the trace span
   std::vector<Solid> sculpt;    // saved lens poses
   SculptMethod sculptMethod = SculptMethod::Exact;
 };
 
-// Region at a world point: Focus if inside the lens; else Sculpt if inside any saved solid; else
+// Region at a world point: Focus if inside the lens; else Focus if inside a shown lens (the first
+// containing it; *shownLens = its index, else -1); else Sculpt if inside any saved solid; else
 // Trace if inside any trace solid; else Context. (Closed solids: a point on a face is inside.)
-Region classifyPoint(const RegionGeometry& g, const glm::dvec3& world);
+Region classifyPoint(const RegionGeometry& g, const glm::dvec3& world, int* shownLens = nullptr);
 
 struct RegionSegment {
   double t0 = 0.0;
   double t1 = 0.0;
   Region region = Region::Context;
+  int shownLens = -1;  // region Focus inside a shown lens: its index in RegionGeometry::lenses
 };
 
 // The ray [tMin, tMax] cut into maximal segments of constant region, in order, covering the
 // whole range (context included). Exact: each solid contributes its analytic interval; a sweep
 // over the sorted endpoints keeps an integer count per region (entries before exits at equal t),
 // so unions of any number of overlapping solids are exact, and a segment's region is the
-// highest-precedence region with a positive count. Zero-length pieces are dropped.
+// highest-precedence region with a positive count: the own lens, then the shown lenses in their
+// order, then sculpt, trace, context. Zero-length pieces are dropped.
 std::vector<RegionSegment> segmentRay(const RegionGeometry& g, const Ray& r, double tMin,
                                       double tMax);
 

@@ -5,7 +5,10 @@
 // What a frame means (every implementation follows this; the reference is its executable form):
 //  * Rays: camera.h pixelRay(): pixel centres, row 0 at the top, t in world mm from t = 0.
 //  * Regions along the ray: regions.h segmentRay() (exact intervals, precedence
-//    focus > sculpt > trace > context). The context segments are further limited to the context
+//    focus > shown lenses > sculpt > trace > context). A shown lens (another user's, User::
+//    showsLensesOf: the bird's-eye view) is rendered exactly as its owner's focus region: the
+//    owner's focus assignment with the owner's slice history at the frame's time, the owner's lens
+//    as the frame of its slice and sub-volume planes. The context segments are further limited to the context
 //    dataset's box (voxel extents [-0.5, dims - 0.5]) and the context clip solid; every region
 //    samples its own dataset only inside that dataset's box. A piece [a, b] no longer than the
 //    rounding of its ends, 1e-12 (1 + max|origin_i| + |a| + |b|) mm, is a sliver between
@@ -88,7 +91,8 @@ class Renderer {
   virtual RenderResult render(const FrameSnapshot& snapshot, const RenderSettings& settings) = 0;
 };
 
-// The depth-tool numbers for a snapshot (shared by every implementation).
+// The depth-tool numbers for a snapshot (shared by every implementation): the view user's own
+// lens only (shown lenses do not enter), so a bird's-eye view, whose own lens is off, has none.
 DepthToolNumbers depthToolFor(const FrameSnapshot& snapshot);
 
 }  // namespace lensroom

@@ -73,13 +73,36 @@ std::string Scene::validate() const {
         return where + ": unknown transfer function \"" + a.transferFunction + "\"";
       }
     }
+    for (std::size_t i = 0; i < u.showsLensesOf.size(); ++i) {
+      const std::string& id = u.showsLensesOf[i];
+      const std::string where = "user \"" + u.id + "\" shows the lens of";
+      if (id == u.id) return where + " itself (its own lens is its focus)";
+      if (findUser(id) == nullptr) return where + " unknown user \"" + id + "\"";
+      for (std::size_t j = 0; j < i; ++j) {
+        if (u.showsLensesOf[j] == id) return where + " \"" + id + "\" twice";
+      }
+    }
   }
   return "";
+}
+
+std::vector<ShownLens> shownLensesAt(const Scene& s, const User& u, TimeUs t) {
+  std::vector<ShownLens> out;
+  for (const std::string& id : u.showsLensesOf) {
+    const User* owner = s.findUser(id);
+    if (owner == nullptr) {
+      throw std::invalid_argument("user \"" + u.id + "\" shows the lens of unknown user \"" + id + "\"");
+    }
+    if (!owner->lens.enabled) continue;
+    out.push_back({owner->id, owner->lens.solid, resolvedRegionsAt(*owner, t)[Region::Focus]});
+  }
+  return out;
 }
 
 RegionGeometry regionGeometryAt(const Scene& s, const User& u, TimeUs t) {
   RegionGeometry g;
   if (u.lens.enabled) g.focus = u.lens.solid;
+  for (const ShownLens& l : shownLensesAt(s, u, t)) g.lenses.push_back(l.solid);
   for (const Pose& p : u.lensHistory.tracePoses(t)) {
     Solid solid = u.lens.solid;
     solid.pose = p;

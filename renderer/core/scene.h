@@ -68,6 +68,11 @@ struct User {
   RegionSet regions;
   SliceHistory sliceHistory;
   LensHistory lensHistory;
+  // Other users whose lenses this view shows, each with its owner's focus assignment (the
+  // bird's-eye view of a meeting room shows every lens this way). Order = precedence where they
+  // overlap (the first listed wins); all of them rank below this user's own lens and above its
+  // sculpt, trace and context. A listed user whose lens is disabled shows nothing.
+  std::vector<std::string> showsLensesOf;
 };
 
 struct SculptState {
@@ -97,10 +102,23 @@ struct Scene {
 };
 
 // The region geometry a user sees at time t: focus = the lens solid when the lens is enabled (the
-// region exists even when its mode is hidden: that is how carving works), trace = the lens
-// history's poses with the lens's shape and size (none when the history is disabled), sculpt = the
-// session's saved solids.
+// region exists even when its mode is hidden: that is how carving works), lenses = the shown
+// lenses (shownLensesAt), trace = the lens history's poses with the lens's shape and size (none
+// when the history is disabled), sculpt = the session's saved solids.
 RegionGeometry regionGeometryAt(const Scene& s, const User& u, TimeUs t);
+
+// Another user's lens as a view shows it: the owner's lens solid (also the frame of its slice and
+// sub-volume planes) and the owner's focus assignment at time t with the owner's slice history
+// applied, rendered exactly as that owner's focus region would be.
+struct ShownLens {
+  std::string owner;
+  Solid solid;
+  Assignment assignment;
+};
+// The lenses `u` shows at time t (User::showsLensesOf, in its order), skipping disabled lenses.
+// Throws std::invalid_argument for a listed user that is not in the scene (Scene::validate()
+// reports it first).
+std::vector<ShownLens> shownLensesAt(const Scene& s, const User& u, TimeUs t);
 
 // The user's assignments with the slice history applied at time t (sliceDepth and sub-volume
 // planes of every assignment with subvolumeFromHistory, when the history has entries).

@@ -1,5 +1,6 @@
 #include "renderer/core/scene_file.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <limits>
@@ -223,7 +224,8 @@ void parseHistory(const JsonReader& r, User& u) {
 
 void parseUser(const JsonReader& r, User& u, Scene& scene, bool topLevel) {
   if (!topLevel) {
-    r.allowOnly({"id", "role", "preset", "lens", "camera", "viewport", "regions", "history"});
+    r.allowOnly({"id", "role", "preset", "lens", "camera", "viewport", "regions", "history",
+                 "shows_lenses_of"});
     u.id = r.at("id").string();
     if (u.id.empty()) r.at("id").fail("user id must not be empty");
   }
@@ -276,6 +278,29 @@ void parseUser(const JsonReader& r, User& u, Scene& scene, bool topLevel) {
     if (scene.findTransferFunction(a.transferFunction) == nullptr) {
       throw JsonPathError(where, "needs a transfer function (mode " + std::string(modeName(a.mode)) + ")");
     }
+  }
+}
+
+// "shows_lenses_of": "all" (every other user, in file order) or an array of other users' ids.
+// Read after every user exists, since a user may name one listed after it.
+void parseShownLenses(const JsonReader& r, User& u, const Scene& scene) {
+  u.showsLensesOf.clear();
+  if (r.raw().is_string()) {
+    if (r.string() != "all") r.fail("expected \"all\" or an array of user ids");
+    for (const User& other : scene.users) {
+      if (other.id != u.id) u.showsLensesOf.push_back(other.id);
+    }
+    return;
+  }
+  if (!r.raw().is_array()) r.fail("expected \"all\" or an array of user ids");
+  for (const auto& e : r.array()) {
+    const std::string id = e.string();
+    if (id == u.id) e.fail("a user does not list itself (its own lens is its focus)");
+    if (scene.findUser(id) == nullptr) e.fail("unknown user \"" + id + "\"");
+    if (std::find(u.showsLensesOf.begin(), u.showsLensesOf.end(), id) != u.showsLensesOf.end()) {
+      e.fail("user \"" + id + "\" listed twice");
+    }
+    u.showsLensesOf.push_back(id);
   }
 }
 
@@ -436,6 +461,7 @@ json userJson(const User& u) {
                            {"orientation", jsonQuaternion(e.pose.orientation)}});
   }
   const LensHistory& h = u.lensHistory;
+  if (!u.showsLensesOf.empty()) j["shows_lenses_of"] = u.showsLensesOf;
   j["history"] = {
       {"slice", {{"span_s", static_cast<double>(u.sliceHistory.spanUs) / 1e6}, {"entries", slice}}},
       {"lens", {{"span_s", static_cast<double>(h.spanUs) / 1e6}, {"rate_hz", h.rateHz},
@@ -506,10 +532,14 @@ Scene sceneFromJson(const json& doc, const std::filesystem::path& baseDir, const
       for (const char* k : {"role", "preset", "lens", "camera", "viewport", "regions", "history"}) {
         if (root.has(k)) root.at(k).fail("with \"users\", per-user members go inside each user");
       }
-      for (const auto& u : users->array(1)) {
+      const auto list = users->array(1);
+      for (const auto& u : list) {
         if (scene.findUser(u.at("id").string()) != nullptr) u.at("id").fail("duplicate user id");
         User fresh;
         parseUser(u, fresh, scene, false);
+      }
+      for (std::size_t i = 0; i < list.size(); ++i) {
+        if (auto v = list[i].find("shows_lenses_of")) parseShownLenses(*v, scene.users[i], scene);
       }
     } else {
       User u;
