@@ -46,6 +46,19 @@ bool usesAnimatedDataset(const Scene& s, const RegionSet& r) {
   return false;
 }
 
+// True while what `owner`'s lens shows changes with time alone: a 4D focus dataset playing, or
+// the sub-volume shrinking until its oldest and newest entries meet.
+bool lensAnimates(const Scene& s, const User& owner, TimeUs t) {
+  if (!owner.lens.enabled) return false;
+  const Assignment& f = owner.regions[Region::Focus];
+  if (f.mode != Mode::Hidden) {
+    const Dataset* d = s.findDataset(f.dataset);
+    if (d != nullptr && d->frames.size() > 1) return true;
+  }
+  const auto sub = owner.sliceHistory.subvolume(t);
+  return sub && sub->first != sub->second;
+}
+
 }  // namespace
 
 Session::Session(Scene scene, std::vector<SessionUser> users, AuthorityTable table)
@@ -74,6 +87,12 @@ Session::Session(Scene scene, std::vector<SessionUser> users, AuthorityTable tab
     u.role = su.role;
     lensUsers.push_back(std::move(u));
     authority_[su.id] = {};
+  }
+  // A scene user may show other users' lenses; only lens users remain to be shown.
+  for (User& u : lensUsers) {
+    std::erase_if(u.showsLensesOf, [&](const std::string& id) {
+      return std::none_of(lensUsers.begin(), lensUsers.end(), [&](const User& o) { return o.id == id; });
+    });
   }
   scene.users = std::move(lensUsers);
   scene_ = std::move(scene);
@@ -225,7 +244,7 @@ std::optional<ViewId> Session::actOnView(const SessionUser& actor, const std::st
 
 ApplyResult Session::lensChanged(const std::string& id) const {
   ApplyResult r;
-  r.dirtyViews.push_back(*viewOfUser(id));
+  dirtyLens(id, &r);
   r.stateChanged = true;
   return r;
 }
@@ -273,6 +292,17 @@ ApplyResult Session::apply(const std::string& actorId, const protocol::Body& inp
         }
       },
       input);
+}
+
+void Session::dirtyLens(const std::string& id, ApplyResult* r) const {
+  // The owner's view, the bird's-eye view (it shows every lens) and any view that shows this lens.
+  r->dirtyViews.push_back(*viewOfUser(id));
+  r->dirtyViews.push_back(kBirdseyeViewId);
+  for (const User& u : scene_.users) {
+    if (std::find(u.showsLensesOf.begin(), u.showsLensesOf.end(), id) != u.showsLensesOf.end()) {
+      r->dirtyViews.push_back(*viewOfUser(u.id));
+    }
+  }
 }
 
 void Session::moveLens(User& u, const Pose& p, TimeUs t) {
@@ -453,7 +483,7 @@ ApplyResult Session::applyPresetMsg(const SessionUser& a, const protocol::SetPre
     redo_.clear();
     r.dirtyViews = allViews();
   } else {
-    r.dirtyViews.push_back(*viewOfUser(id));
+    dirtyLens(id, &r);
   }
   r.stateChanged = true;
   return r;
@@ -470,7 +500,10 @@ ApplyResult Session::applyTrace(const SessionUser& a, const protocol::TraceSetti
   if (m.paused) u.lensHistory.setPaused(*m.paused, t);
   if (m.wUser) u.regions.traceBlend.wUser = *m.wUser;
   if (m.distanceWeight) u.regions.traceBlend.distanceWeight = *m.distanceWeight;
-  return lensChanged(id);
+  // The trace shows in the owner's view only (other views show a lens without its trace).
+  r.dirtyViews.push_back(*viewOfUser(id));
+  r.stateChanged = true;
+  return r;
 }
 
 ApplyResult Session::applySculpt(const SessionUser& a, const protocol::Sculpt& m) {
@@ -654,7 +687,7 @@ ApplyResult Session::applyCopy(const SessionUser& a, const protocol::CopyLens& m
   u.lens.solid.shape = src.shape;
   u.lens.solid.size = src.size;
   moveLens(u, src.pose, t);
-  r.dirtyViews.push_back(*viewOfUser(*id));
+  dirtyLens(*id, &r);
   r.stateChanged = true;
   return r;
 }
@@ -667,8 +700,9 @@ FrameSnapshot Session::snapshot(ViewId view, TimeUs t) const {
   FrameSnapshot s;
   s.timeUs = t;
   if (view == kBirdseyeViewId) {
-    // The shared view: the context and the sculpt region of the session; every lens is drawn by
-    // the clients as an overlay from the state message.
+    // The shared view: the context and the sculpt region of the session, and every lens user's
+    // lens with its owner's focus assignment inside (in the order of the session's users); the
+    // clients draw each lens's outline, owner and control state from the state message.
     User b;
     b.id = kBirdseyeUserId;
     b.role = "observer";
@@ -679,6 +713,7 @@ FrameSnapshot Session::snapshot(ViewId view, TimeUs t) const {
     b.lensHistory.enabled = false;
     b.lensHistory.entries.clear();
     b.sliceHistory.entries.clear();
+    for (const User& u : scene_.users) b.showsLensesOf.push_back(u.id);
     scene->users.push_back(std::move(b));
     s.userId = kBirdseyeUserId;
     s.viewport = birdseyeViewport_;
@@ -693,10 +728,17 @@ FrameSnapshot Session::snapshot(ViewId view, TimeUs t) const {
 }
 
 bool Session::animating(ViewId view, TimeUs t) const {
-  if (view == kBirdseyeViewId) return usesAnimatedDataset(scene_, birdseyeRegions_);
+  if (view == kBirdseyeViewId) {
+    if (usesAnimatedDataset(scene_, birdseyeRegions_)) return true;
+    return std::any_of(scene_.users.begin(), scene_.users.end(),
+                       [&](const User& u) { return lensAnimates(scene_, u, t); });
+  }
   if (view == 0 || view > scene_.users.size()) return false;
   const User& u = scene_.users[view - 1];
   if (usesAnimatedDataset(scene_, u.regions)) return true;
+  for (const std::string& id : u.showsLensesOf) {
+    if (lensAnimates(scene_, *lensUser(id), t)) return true;
+  }
   // The trace fades while it has poses and is not frozen.
   if (u.lensHistory.enabled && !u.lensHistory.paused && !u.lensHistory.tracePoses(t).empty()) {
     return true;

@@ -134,13 +134,16 @@ class Session {
   };
   std::optional<LensAct> actOnLens(const SessionUser& actor, const protocol::Target& target, Action action,
                                    ApplyResult* refused);
-  // What an input that changed user `id`'s lens or regions answers: its view is dirty, and the
-  // state message changed.
+  // What an input that changed user `id`'s lens or regions answers: every view that shows the
+  // lens is dirty (dirtyLens: the owner's, the bird's-eye view, any that lists it), and the state
+  // message changed.
   ApplyResult lensChanged(const std::string& id) const;
   // The same for an input on a view (camera, viewport, subscribe); refusals name `field`.
   std::optional<ViewId> actOnView(const SessionUser& actor, const std::string& name, Action action,
                                   const std::string& field, ApplyResult* refused) const;
   void moveLens(User& u, const Pose& p, TimeUs t);
+  // Marks every view that shows the lens of `id` dirty (what the lens shows changed).
+  void dirtyLens(const std::string& id, ApplyResult* r) const;
 
   ApplyResult applyPose(const SessionUser& a, const protocol::LensPose& m, TimeUs t);
   ApplyResult applyNudge(const SessionUser& a, const protocol::LensNudge& m, TimeUs t);

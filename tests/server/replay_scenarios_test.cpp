@@ -139,7 +139,6 @@ TEST(ReplayScenarios, TraceFollowsTheLensAndFadesOut) {
 
 TEST(ReplayScenarios, SculptThenReveal) {
   server::ReplayOptions o;
-  o.at = {250'000, 350'000};
   const auto r = server::replayJournal(journalOf("sculpt"), o);
   const auto& s = *r.session;
   // The preset seeds 6 example solids into an empty sculpt region; then two saves, an undo and
@@ -165,8 +164,17 @@ TEST(ReplayScenarios, SculptThenReveal) {
   EXPECT_NE(carved.rgba, revealed.rgba);
   u.regions = replayed.regions;  // the revealed assignment
   EXPECT_EQ(revealed.rgba, referenceOf(hand, "rad", 900'000).rgba);
-  // The bird's-eye view shows the carving too (the sculpt region is the session's).
-  EXPECT_NE(frameAt(r, "birdseye", 350'000).image.rgba, frameAt(r, "birdseye", 250'000).image.rgba);
+  // The bird's-eye view shows the carving too (the sculpt region is the session's) once the lens,
+  // which it shows as well and which ranks above the sculpt region, has left the carved place.
+  const FrameSnapshot bird = s.snapshot(server::kBirdseyeViewId, 900'000);
+  FrameSnapshot uncarved = bird;
+  auto plain = std::make_shared<Scene>(*bird.scene);
+  plain->sculpt.saved.clear();
+  uncarved.scene = plain;
+  RenderSettings rs;
+  rs.step = journalConfig().step;
+  EXPECT_NE(ReferenceRenderer().render(bird, rs).image.rgba,
+            ReferenceRenderer().render(uncarved, rs).image.rgba);
 }
 
 TEST(ReplayScenarios, InnerExplorationCameraInsideTheVolume) {

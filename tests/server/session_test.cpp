@@ -1,10 +1,12 @@
 // The session (pending state edited by inputs, snapshots at frame boundaries, authority enforced
 // in one place) and the scheduler, with explicit session times and no threads or renderer.
+#include <algorithm>
 #include <cmath>
 
 #include <gtest/gtest.h>
 
 #include "protocol/messages.h"
+#include "renderer/core/reference_renderer.h"
 #include "server/default_scene.h"
 #include "server/scheduler.h"
 #include "server/session.h"
@@ -73,7 +75,7 @@ TEST(Session, RadiologistTakesControlLocksDepthOnlyAndMoves) {
   const Pose before = lensPose(s, "sur");
   r = s.apply("rad", parse(R"({"type":"lens_nudge","target":"sur","translate_mm":[0,0,5]})"), t += 1000);
   ASSERT_TRUE(r.ok()) << r.error->message;
-  EXPECT_EQ(r.dirtyViews, (std::vector<ViewId>{2}));
+  EXPECT_EQ(r.dirtyViews, (std::vector<ViewId>{2, kBirdseyeViewId}));  // the bird's-eye view shows it
   const Pose after = lensPose(s, "sur");
   // 5 mm along the lens axis; the rotation untouched (exactly: nothing rotated it).
   EXPECT_NEAR(glm::length(after.position - before.position), 5.0, 1e-12);  // rounding of a 5 mm move
@@ -214,6 +216,45 @@ TEST(Session, SnapshotsAreImmutableCopies) {
   const FrameSnapshot bird = s.snapshot(0, 1200);
   EXPECT_EQ(bird.userId, kBirdseyeUserId);
   EXPECT_FALSE(bird.scene->findUser(kBirdseyeUserId)->lens.enabled);
+}
+
+// The bird's-eye view shows every lens user's lens with its interior (observers have none), so a
+// move of the surgeon's lens makes it dirty, and its frame changes only where the surgeon's lens
+// was or is now.
+TEST(Session, BirdseyeViewShowsEveryLensAndChangesOnlyInsideTheMovedOne) {
+  Session s = makeSession();
+  const FrameSnapshot before = s.snapshot(kBirdseyeViewId, 1000);
+  EXPECT_EQ(before.scene->findUser(kBirdseyeUserId)->showsLensesOf, (std::vector<std::string>{"rad", "sur"}));
+  // Both lenses start where the template put them; rad is listed first and covers sur's there.
+  const Solid oldLens = s.scene().findUser("sur")->lens.solid;
+  ASSERT_EQ(oldLens, s.scene().findUser("rad")->lens.solid);
+  const auto r = s.apply("sur", parse(R"({"type":"lens_nudge","translate_mm":[4,0,0]})"), 1100);
+  ASSERT_TRUE(r.ok());
+  EXPECT_NE(std::find(r.dirtyViews.begin(), r.dirtyViews.end(), kBirdseyeViewId), r.dirtyViews.end());
+  const Solid newLens = s.scene().findUser("sur")->lens.solid;
+  const FrameSnapshot after = s.snapshot(kBirdseyeViewId, 1200);
+
+  RenderSettings settings;
+  settings.step = 1.0;
+  settings.resolutionScale = 48.0 / before.viewport.width;  // 48 px: seconds on the reference
+  ReferenceRenderer ref;
+  const Image a = ref.render(before, settings).image, b = ref.render(after, settings).image;
+  ASSERT_EQ(a.width, 48);
+  const Camera& cam = before.scene->findUser(kBirdseyeUserId)->camera;
+  int changed = 0, changedOutside = 0;
+  for (int y = 0; y < a.height; ++y) {
+    for (int x = 0; x < a.width; ++x) {
+      if (std::equal(a.pixel(x, y), a.pixel(x, y) + 3, b.pixel(x, y))) continue;
+      ++changed;
+      const Ray ray = pixelRay(cam, a.width, a.height, x, y);
+      if (intersectSolid(oldLens, ray).empty() && intersectSolid(newLens, ray).empty()) ++changedOutside;
+    }
+  }
+  EXPECT_GT(changed, 20) << "the moved lens shows in the bird's-eye frame";
+  EXPECT_EQ(changedOutside, 0) << "pixels whose rays meet neither the old nor the new lens";
+  // A view that shows no lens of the surgeon (the radiologist's own) does not change.
+  EXPECT_EQ(ref.render(s.snapshot(1, 1200), settings).image.rgba,
+            ref.render(s.snapshot(1, 1000), settings).image.rgba);
 }
 
 TEST(Session, SliceScrollAnimatesUntilTheSubvolumeShrinks) {
