@@ -9,15 +9,18 @@
 // transfer functions or modes costs as much as executing all of them. Hence nothing per sample is
 // selected at run time: the block between "@region begin" and "@region end" is instantiated by the
 // C++ side (gl_raycaster.cpp expandRegions()) once per region the frame samples, with @R replaced
-// by the region (0 context .. 3 focus), @D by its dataset slot and @T by its transfer-function
-// slot, and every per-region choice is a #define:
+// by the region (0 context .. 3 focus, 4.. the shown lenses: other users' lenses, each with its
+// owner's focus assignment), @D by its dataset slot and @T by its transfer-function slot, and every
+// per-region choice is a #define:
 //   R<r>_MODE      0 volume, 1 slice, 2 sub-volume, 3 hidden (marched only for measurement)
 //   R<r>_SHADE, R<r>_LABELS, R<r>_CHROMA, R<r>_SLICE_TF, R<r>_BRICKS   0 or 1
 // Per dataset slot: D<d>_GRADIENT 1 when the slot's texture is the shading texel (voxel gradient
 // in rgb, scalar in a; renderer/gl/volume_texture.h), 0 for the plain scalar texture (shading, if
 // any, by six central-difference fetches: the measurement baseline).
 // Frame-wide variants:
-//   NUM_DATASETS, NUM_TFS, NUM_LIGHTS, HAS_FOCUS, HAS_TRACE, HAS_SCULPT, HAS_CLIP, SCULPT_PARITY,
+//   NUM_DATASETS, NUM_TFS, NUM_LIGHTS, NUM_REGIONS (4 + shown lenses), NUM_SHOWN (shown lenses,
+//   regions 4 .. 3 + NUM_SHOWN, at most 8; HAS_FOCUS is defined with them), HAS_FOCUS, HAS_TRACE,
+//   HAS_SCULPT, HAS_CLIP, SCULPT_PARITY,
 //   ANY_SHADING, SKIP_SEGMENTS (hidden pieces cost nothing; off: marched and discarded),
 //   MAX_UNION (pieces of the trace or sculpt union along one ray), MAX_HITS (raw sculpt hits of
 //   the parity baseline), SCULPT_FIELD (the sculpt union from the carved field)
@@ -62,14 +65,14 @@ uniform vec4 uTfMap[NUM_TFS];
 uniform vec2 uTfDomain[NUM_TFS];
 uniform vec4 uTfOther[NUM_TFS];
 
-// Region parameters, indexed by region (CONTEXT..FOCUS).
-uniform vec4 uDepthPlane[4];   // depth fraction of a world point p: dot(xyz, p) + w
-uniform vec3 uSliceParams[4];  // (slice depth, sub-volume front, sub-volume back), front <= back
-uniform vec2 uWindowLevel[4];
+// Region parameters, indexed by region (CONTEXT..FOCUS, then the shown lenses).
+uniform vec4 uDepthPlane[NUM_REGIONS];   // depth fraction of a world point p: dot(xyz, p) + w
+uniform vec3 uSliceParams[NUM_REGIONS];  // (slice depth, sub-volume front, sub-volume back), front <= back
+uniform vec2 uWindowLevel[NUM_REGIONS];
 // Brick masks, one byte per 8^3 brick (x fastest), 1 where the region's TF may show something;
 // all regions' masks packed into one buffer. uBrickInfo[r] = (bricks x, y, z, byte offset).
 layout(std430, binding = 3) readonly buffer Bricks { uint brickBytes[]; };
-uniform ivec4 uBrickInfo[4];
+uniform ivec4 uBrickInfo[NUM_REGIONS];
 
 #if defined(HAS_FOCUS) || defined(HAS_TRACE) || defined(HAS_SCULPT)
 struct SolidGpu {
@@ -397,6 +400,30 @@ void renderPiece(int reg, float a, float b, inout vec4 acc) {
 #ifdef R3_MODE
   if (reg == 3) piece3(a, b, acc);
 #endif
+#ifdef R4_MODE
+  if (reg == 4) piece4(a, b, acc);
+#endif
+#ifdef R5_MODE
+  if (reg == 5) piece5(a, b, acc);
+#endif
+#ifdef R6_MODE
+  if (reg == 6) piece6(a, b, acc);
+#endif
+#ifdef R7_MODE
+  if (reg == 7) piece7(a, b, acc);
+#endif
+#ifdef R8_MODE
+  if (reg == 8) piece8(a, b, acc);
+#endif
+#ifdef R9_MODE
+  if (reg == 9) piece9(a, b, acc);
+#endif
+#ifdef R10_MODE
+  if (reg == 10) piece10(a, b, acc);
+#endif
+#ifdef R11_MODE
+  if (reg == 11) piece11(a, b, acc);
+#endif
 }
 
 #ifdef HAS_TRACE
@@ -420,7 +447,8 @@ uint gRegionMask = 0u;
 #endif
 void renderSegment(int reg, float a, float b, inout vec4 acc) {
 #ifdef REGION_MASK
-  gRegionMask |= 1u << uint(reg);
+  // A shown lens is a focus region (regions.h segmentRay()): its regions 4.. set the focus bit.
+  gRegionMask |= 1u << uint(min(reg, FOCUS));
   return;
 #endif
 #ifdef HAS_TRACE
@@ -493,6 +521,28 @@ bool inUnion(int which, float t) {
     if (gUnion[which][i].x <= t && t <= gUnion[which][i].y) return true;
   }
   return false;
+}
+#endif
+
+#ifdef NUM_SHOWN
+// The shown lenses' intervals along the ray (empty: missed), in precedence order.
+vec2 gShown[NUM_SHOWN];
+
+// The nearest shown-lens end point after t, or `next` when that is nearer.
+float shownNext(float t, float next) {
+  for (int k = 0; k < NUM_SHOWN; ++k) {
+    if (gShown[k].x > t) next = min(next, gShown[k].x);
+    if (gShown[k].y > t) next = min(next, gShown[k].y);
+  }
+  return next;
+}
+
+// The region of the first shown lens containing t (FOCUS + 1 + its index), or -1.
+int shownAt(float t) {
+  for (int k = 0; k < NUM_SHOWN; ++k) {
+    if (gShown[k].x <= t && t <= gShown[k].y) return FOCUS + 1 + k;
+  }
+  return -1;
 }
 #endif
 
@@ -572,7 +622,7 @@ void fieldIntervals(float tFrom) {
 
 vec4 traceRay() {
   vec4 acc = vec4(0.0);
-#if defined(HAS_FOCUS) && !defined(HAS_TRACE) && !defined(HAS_SCULPT)
+#if defined(HAS_FOCUS) && !defined(HAS_TRACE) && !defined(HAS_SCULPT) && !defined(NUM_SHOWN)
   // Focus only: the maximal segments are context, focus, context. A loop of three constant passes
   // (unrolled: each call site knows its region) instead of the general walk, whose union code
   // llvmpipe would run masked even with no union (it cost ~13x this ray's setup).
@@ -598,6 +648,9 @@ vec4 traceRay() {
   vec2 focus = vec2(BIG, -BIG);
   float t = 0.0, segStart = 0.0;
   int segRegion = -1;
+#ifdef NUM_SHOWN
+  for (int k = 0; k < NUM_SHOWN; ++k) gShown[k] = vec2(BIG, -BIG);
+#endif
 #ifdef SCULPT_PARITY
   // The dissertation's baseline keeps the raw sculpt hits (at most MAX_HITS per ray).
   vec2 hit[MAX_HITS];
@@ -620,6 +673,12 @@ vec4 traceRay() {
     h.x = max(h.x, tStart);
     if (!(h.y > h.x)) continue;
     int reg = solids[i].shapeRegion.y;
+#ifdef NUM_SHOWN
+    if (reg > FOCUS) {
+      gShown[reg - FOCUS - 1] = h;
+      continue;
+    }
+#endif
     if (reg == FOCUS) {
       focus = h;
     } else if (reg == TRACE) {
@@ -636,10 +695,13 @@ vec4 traceRay() {
   fieldIntervals(tStart);
 #endif
   float frontier = min(gFrontier[0], gFrontier[1]);
-  for (int guard = 0; guard <= 4 * MAX_UNION + 2 * MAX_HITS + 4; ++guard) {
+  for (int guard = 0; guard <= 4 * MAX_UNION + 2 * MAX_HITS + 2 * (NUM_REGIONS - 4) + 4; ++guard) {
     float next = frontier;
     if (focus.x > t) next = min(next, focus.x);
     if (focus.y > t) next = min(next, focus.y);
+#ifdef NUM_SHOWN
+    next = shownNext(t, next);
+#endif
     for (int w = 0; w < 2; ++w) {
       for (int i = 0; i < gUnionCount[w]; ++i) {
         if (gUnion[w][i].x > t) next = min(next, gUnion[w][i].x);
@@ -671,6 +733,11 @@ vec4 traceRay() {
 #endif
       if (inSculpt) r = SCULPT; else if (inUnion(0, mid)) r = TRACE;
     }
+#ifdef NUM_SHOWN
+    // Shown lenses rank below the own lens, above sculpt and trace (regions.h segmentRay()).
+    int shown = r == FOCUS ? -1 : shownAt(mid);
+    if (shown >= 0) r = shown;
+#endif
     if (r != segRegion) {
       if (segRegion >= 0 && t > segStart) renderSegment(segRegion, segStart, t, acc);
       segRegion = r;

@@ -22,6 +22,9 @@ constexpr int kMaxHitsCap = 64;      // raw sculpt hits one ray keeps in the par
 // Disjoint pieces of the trace or sculpt union one pass of a ray holds; a ray crossing more runs
 // another pass over the solids per kMaxUnion pieces (shaders/raycast.glsl unionInsert()), exact.
 constexpr int kMaxUnion = 16;
+// Other users' lenses one frame shows (the bird's-eye view): shader regions 4 .. 3 + this.
+constexpr int kMaxShownLenses = 8;
+constexpr int kMaxRegions = 4 + kMaxShownLenses;
 
 // Texture units: datasets 0-3, transfer functions 4-7, the sculpt field 8.
 constexpr int kUnitVolume = 0, kUnitTf = 4, kUnitField = 8;
@@ -348,10 +351,22 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   const TimeUs now = snapshot.timeUs;
   const RegionGeometry geom = regionGeometryAt(scene, *user, now);
   const RegionSet regions = resolvedRegionsAt(*user, now);
+  const std::vector<ShownLens> shown = shownLensesAt(scene, *user, now);
+  if (shown.size() > static_cast<std::size_t>(kMaxShownLenses)) {
+    throw std::invalid_argument(fmt::format("GL raycaster: {} other users' lenses in one frame, at most {}",
+                                            shown.size(), kMaxShownLenses));
+  }
+  // Regions 0-3 are the user's own (context .. focus), 4.. the shown lenses with their owners' focus.
+  const int nRegions = 4 + static_cast<int>(shown.size());
+  auto assignmentOf = [&](int r) -> const Assignment& {
+    return r < 4 ? regions.assignment[static_cast<std::size_t>(r)]
+                 : shown[static_cast<std::size_t>(r - 4)].assignment;
+  };
   const int W = std::max(1, static_cast<int>(std::lround(snapshot.viewport.width * settings.resolutionScale)));
   const int H = std::max(1, static_cast<int>(std::lround(snapshot.viewport.height * settings.resolutionScale)));
 
-  const bool present[4] = {true, !geom.trace.empty(), !geom.sculpt.empty(), geom.focus.has_value()};
+  bool present[kMaxRegions] = {true, !geom.trace.empty(), !geom.sculpt.empty(), geom.focus.has_value()};
+  for (int r = 4; r < nRegions; ++r) present[r] = true;
 
   // Datasets and TFs the frame samples, in slots.
   struct DsSlot {
@@ -362,11 +377,11 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   };
   std::vector<DsSlot> ds;
   std::vector<std::size_t> tfSlots;  // indices into tfs_ (stable until evict() at the end)
-  int regionDs[4] = {0, 0, 0, 0}, regionTf[4] = {0, 0, 0, 0};
-  bool active[4] = {false, false, false, false};
-  bool marched[4] = {false, false, false, false};  // regions whose datasets the shader reads
-  for (int r = 0; r < 4; ++r) {
-    const Assignment& a = regions.assignment[static_cast<std::size_t>(r)];
+  int regionDs[kMaxRegions] = {}, regionTf[kMaxRegions] = {};
+  bool active[kMaxRegions] = {};
+  bool marched[kMaxRegions] = {};  // regions whose datasets the shader reads
+  for (int r = 0; r < nRegions; ++r) {
+    const Assignment& a = assignmentOf(r);
     active[r] = present[r] && a.mode != Mode::Hidden;
     // With segment skipping off, hidden pieces are marched too (a measurement baseline).
     marched[r] = active[r] || (present[r] && !options_.segmentSkipping &&
@@ -427,13 +442,13 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
 
   // Per-region variant choices (#defines of the instantiated region blocks).
   bool anyShading = false, anyBricks = false;
-  bool shadeRegion[4] = {false, false, false, false}, bricksRegion[4] = {false, false, false, false};
+  bool shadeRegion[kMaxRegions] = {}, bricksRegion[kMaxRegions] = {};
   bool slotGradient[4] = {false, false, false, false};
   std::vector<RegionInstance> instances;
   std::vector<Define> regionDefines;
-  for (int r = 0; r < 4; ++r) {
+  for (int r = 0; r < nRegions; ++r) {
     if (!marched[r]) continue;
-    const Assignment& a = regions.assignment[static_cast<std::size_t>(r)];
+    const Assignment& a = assignmentOf(r);
     const bool labels = slotTf(regionTf[r]).tf.kind == TransferFunction::Kind::Labels;
     const bool volumeLike = a.mode == Mode::Volume || a.mode == Mode::Subvolume || a.mode == Mode::Hidden;
     shadeRegion[r] = settings.shading && a.shading && !labels && volumeLike;
@@ -458,18 +473,19 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
 
   std::vector<SolidGpu> solids;
   std::vector<Solid> solidList;  // the same, for binning into screen tiles
-  auto addSolid = [&](const Solid& s, Region r) {
-    solids.push_back({toFloat(unitFromWorld(s)), glm::ivec4(shapeCode(s.shape), static_cast<int>(r), 0, 0)});
+  auto addSolid = [&](const Solid& s, int region) {
+    solids.push_back({toFloat(unitFromWorld(s)), glm::ivec4(shapeCode(s.shape), region, 0, 0)});
     solidList.push_back(s);
   };
-  if (geom.focus) addSolid(*geom.focus, Region::Focus);
+  if (geom.focus) addSolid(*geom.focus, static_cast<int>(Region::Focus));
+  for (std::size_t k = 0; k < shown.size(); ++k) addSolid(shown[k].solid, 4 + static_cast<int>(k));
   // The field method reads the sculpt union from the carved field, not from the solids.
   const Dataset* contextDs = scene.findDataset(regions[Region::Context].dataset);
   const bool sculptField = present[2] && geom.sculptMethod == SculptMethod::Field && contextDs != nullptr;
   if (!sculptField) {
-    for (const Solid& s : geom.sculpt) addSolid(s, Region::Sculpt);
+    for (const Solid& s : geom.sculpt) addSolid(s, static_cast<int>(Region::Sculpt));
   }
-  for (const Solid& s : geom.trace) addSolid(s, Region::Trace);
+  for (const Solid& s : geom.trace) addSolid(s, static_cast<int>(Region::Trace));
   // The parity baseline keeps raw sculpt hits (capped); the exact unions need no per-solid slot.
   // Other methods keep MAX_HITS at 1, so that their variant does not change with the count.
   int maxHits = 1;
@@ -483,9 +499,11 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
                                  {"NUM_TFS", std::to_string(tfSlots.size())},
                                  {"NUM_LIGHTS", std::to_string(numLights)},
                                  {"MAX_HITS", std::to_string(maxHits)},
-                                 {"MAX_UNION", std::to_string(kMaxUnion)}};
+                                 {"MAX_UNION", std::to_string(kMaxUnion)},
+                                 {"NUM_REGIONS", std::to_string(nRegions)}};
   if (options_.compute) defines.push_back({"LR_COMPUTE"});
-  if (present[3]) defines.push_back({"HAS_FOCUS"});
+  if (present[3] || !shown.empty()) defines.push_back({"HAS_FOCUS"});
+  if (!shown.empty()) defines.push_back({"NUM_SHOWN", std::to_string(shown.size())});
   if (present[1]) defines.push_back({"HAS_TRACE"});
   if (present[2]) defines.push_back({"HAS_SCULPT"});
   if (present[2] && geom.sculptMethod == SculptMethod::ParityFloat) defines.push_back({"SCULPT_PARITY"});
@@ -567,10 +585,11 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   // Region assignments and their frames.
   std::vector<std::uint8_t> brickBytes;
   const Solid& lens = user->lens.solid;
-  for (int r = 0; r < 4; ++r) {
-    const Assignment& a = regions.assignment[static_cast<std::size_t>(r)];
+  for (int r = 0; r < nRegions; ++r) {
+    const Assignment& a = assignmentOf(r);
     const auto idx = static_cast<int>(r);
-    glm::dvec4 plane = depthPlaneOfSolid(lens);
+    // A shown lens's slice and sub-volume planes are measured along its owner's lens.
+    glm::dvec4 plane = depthPlaneOfSolid(r < 4 ? lens : shown[static_cast<std::size_t>(r - 4)].solid);
     if (r == 0 && marched[0]) {
       if (regions.contextClip) {
         plane = depthPlaneOfSolid(*regions.contextClip);
@@ -607,7 +626,7 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
     set1i("uNumSolids", static_cast<int>(solids.size()));
     set1f("uSculptC", geom.sculpt.empty() ? 0.0 : static_cast<double>(1.0f / static_cast<float>(geom.sculpt.size())));
   }
-  if (present[1] || present[2] || present[3]) {
+  if (present[1] || present[2] || present[3] || !shown.empty()) {
     // Each pixel intersects only the solids binned to its tile (solid_tiles.h).
     const SolidTiles tiles = binSolids(solidList, user->camera, W, H);
     glNamedBufferData(solidTiles_.id(), static_cast<GLsizeiptr>(tiles.data.size() * sizeof(std::uint32_t)),

@@ -138,6 +138,46 @@ TEST_F(GlRaycasterGlTest, HiddenFocusCarvesTheContext) {
   check(s, "gl_carve");
 }
 
+// Other users' lenses in one frame (the bird's-eye view): each renders in its owner's focus
+// assignment and frame, below the own lens and in list order among themselves.
+TEST_F(GlRaycasterGlTest, OtherUsersLensesInOneFrame) {
+  Scene s = headScene();
+  const User main = s.users[0];
+  auto other = [&](const std::string& id, SolidShape shape, glm::dvec3 size, glm::dvec3 position, Mode mode) {
+    User u = main;
+    u.id = id;
+    u.lens.solid.shape = shape;
+    u.lens.solid.size = size;
+    u.lens.solid.pose.position = position;
+    u.regions[Region::Focus].mode = mode;
+    return u;
+  };
+  User a = other("a", SolidShape::Box, {20, 20, 30}, {-18, -5, 0}, Mode::Slice);
+  a.lens.solid.pose.orientation =
+      quaternionLookAlong(glm::normalize(glm::dvec3(0.3, 1.0, -0.4)), glm::dvec3(0, 0, 1));
+  a.regions[Region::Focus].sliceDepth = 0.3;
+  // b overlaps main's lens; c lies around a's slice.
+  User b = other("b", SolidShape::Sphere, glm::dvec3(26), {14, 0, -12}, Mode::Subvolume);
+  b.regions[Region::Focus].subvolumeFront = 0.2;
+  b.regions[Region::Focus].subvolumeBack = 0.8;
+  b.regions[Region::Focus].chromadepth = true;
+  User c = other("c", SolidShape::Box, glm::dvec3(12), {-20, -10, 2}, Mode::Hidden);
+  User d = other("d", SolidShape::Box, glm::dvec3(30), {0, 0, 0}, Mode::Volume);
+  d.lens.enabled = false;  // shows nothing
+  s.users = {main, a, b, c, d};
+  s.users[0].showsLensesOf = {"a", "b", "c", "d"};
+  const Comparison listed = check(s, "gl_shown_lenses");
+  s.users[0].showsLensesOf = {"c", "b", "a"};  // c now wins where it overlaps a
+  const Comparison reordered = check(s, "gl_shown_lenses_order");
+  EXPECT_NE(listed.reference.image.rgba, reordered.reference.image.rgba) << "the order shows";
+  // More than the shader's 8 shown-lens regions: refused, not drawn in part.
+  for (int i = 0; i < 9; ++i) {
+    s.users.push_back(other("x" + std::to_string(i), SolidShape::Box, glm::dvec3(4), {0, 0, 0}, Mode::Volume));
+    s.users[0].showsLensesOf.push_back(s.users.back().id);
+  }
+  EXPECT_THROW(glr_->render(makeSnapshot(s, "main"), RenderSettings{}), std::invalid_argument);
+}
+
 TEST_F(GlRaycasterGlTest, ContextClipAndGridSlice) {
   Scene s = headScene();
   User& u = s.users[0];
