@@ -130,6 +130,30 @@ TEST(ServerE2E, MeetingOfRadiologistSurgeonAndObserver) {
   }
   ASSERT_NE(last, nullptr);
   EXPECT_GT(last->header.frameNumber, 1u);
+
+  // The observer's bird's-eye frame shows both lenses with their interiors: it is nearer the
+  // reference with them than the same snapshot without them (the context alone). Measured 46 dB
+  // and 38 dB (the lenses cover a small part of the 32x32 frame); 4 dB apart is the floor.
+  const Frame* bird = nullptr;
+  for (const auto& fr : obs.frames) {
+    if (fr.header.viewId == 0 && (fr.header.flags & protocol::kFrameFullQuality)) bird = &fr;
+  }
+  ASSERT_NE(bird, nullptr);
+  const Image got = server::decodeJpeg(bird->jpeg.data(), bird->jpeg.size());
+  const FrameSnapshot withLenses =
+      srv->inspect([&](const server::Session& s) { return s.snapshot(0, bird->header.sessionTimeUs); });
+  EXPECT_EQ(withLenses.scene->findUser(server::kBirdseyeUserId)->showsLensesOf,
+            (std::vector<std::string>{"rad", "sur"}));
+  auto bare = std::make_shared<Scene>(*withLenses.scene);
+  bare->findUser(server::kBirdseyeUserId)->showsLensesOf.clear();
+  FrameSnapshot withoutLenses = withLenses;
+  withoutLenses.scene = bare;
+  const RenderSettings rs = srv->renderSettings(true);
+  const double near = compareImages(got, reference.render(withLenses, rs).image).rgb.psnr;
+  const double far = compareImages(got, reference.render(withoutLenses, rs).image).rgb.psnr;
+  EXPECT_GT(near, far + 4.0) << "bird's-eye frame: " << near << " dB to the lensed reference, " << far
+                             << " dB to the context alone";
+  RecordProperty("birdseye_psnr_without_lenses", std::to_string(far));
 }
 
 TEST(ServerE2E, SlowReaderNeitherGrowsMemoryNorDelaysOthers) {
