@@ -371,9 +371,10 @@ class Meeting {
            pause(milliseconds(120));
            send(*sur_, {{"type", "trace"}, {"paused", true}});
          }},
-        // The radiologist's own view hides a save at its lens (the focus wins over the sculpt region),
-        // so the save shows in the bird's-eye view and the surgeon's.
-        {"radiologist: saves the lens pose (sculpt)", rad, {"birdseye", S},
+        // The radiologist's own view and the bird's-eye view (which shows every lens with its
+        // interior) hide a save at the radiologist's lens, since the lens wins over the sculpt
+        // region; the save shows in the surgeon's view, and in the others once the lens moves on.
+        {"radiologist: saves the lens pose (sculpt)", rad, {S},
          [this] { send(*rad_, {{"type", "sculpt"}, {"action", "save"}}); }},
         {"radiologist: moves the lens, saves again", rad, {"birdseye", R, S},
          [this] {
@@ -381,7 +382,7 @@ class Meeting {
            pause(milliseconds(100));
            send(*rad_, {{"type", "sculpt"}, {"action", "save"}});
          }},
-        {"radiologist: undoes the last save", rad, {"birdseye", S},
+        {"radiologist: undoes the last save", rad, {S},
          [this] { send(*rad_, {{"type", "sculpt"}, {"action", "undo"}}); }},
         {"radiologist: controls the surgeon's lens, depth only, 30 mm in", rad, {S},
          [this, S] {
