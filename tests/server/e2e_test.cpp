@@ -366,6 +366,70 @@ TEST(ServerE2E, HostileHttpLeavesTheServerUp) {
   expectAlive();
 }
 
+// The idle policy (ping_idle_s, hangup_idle_s): a peer that authenticates and then answers no
+// PING is hung up; a client that answers them (lws answers PINGs with PONGs) stays.
+TEST(ServerE2E, SilentPeerIsPingedThenHungUpWhileAnAnsweringClientStays) {
+  auto cfg = testConfig();
+  cfg.pingIdleS = 1;
+  cfg.hangupIdleS = 3;
+  auto srv = startServer(cfg);
+  TestClient polite(srv->port());
+  ASSERT_TRUE(polite.ok());
+  polite.hello("token-observer-0000001");
+
+  const int fd = rawWebSocket(srv->port());
+  ASSERT_GE(fd, 0);
+  rawWrite(fd, wsTextFrame(json{{"type", "hello"}, {"protocol", 1}, {"token", "token-surgeon-00000001"}}.dump()));
+  // Server frames are unmasked: opcode in the low bits of byte 0, 7-bit length (126: 16-bit,
+  // 127: 64-bit extended length) in byte 1.
+  std::string stream;
+  bool welcomed = false, pinged = false, hungUp = false;
+  std::size_t at = 0;
+  const auto start = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - start < kWait) {
+    pollfd p{fd, POLLIN, 0};
+    if (::poll(&p, 1, 200) > 0) {
+      char buf[4096];
+      const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+      if (n <= 0) {
+        hungUp = true;
+        break;
+      }
+      stream.append(buf, static_cast<std::size_t>(n));
+    }
+    for (;;) {  // every complete frame received so far
+      if (stream.size() < at + 2) break;
+      const auto b = [&](std::size_t i) { return static_cast<unsigned char>(stream[at + i]); };
+      std::size_t len = b(1) & 0x7f, head = 2;
+      if (len == 126) {
+        if (stream.size() < at + 4) break;
+        len = (std::size_t(b(2)) << 8) | b(3);
+        head = 4;
+      } else if (len == 127) {
+        if (stream.size() < at + 10) break;
+        len = 0;
+        for (int i = 0; i < 8; ++i) len = (len << 8) | b(2 + static_cast<std::size_t>(i));
+        head = 10;
+      }
+      if (stream.size() < at + head + len) break;
+      const int opcode = b(0) & 0x0f;
+      if (opcode == 0x1 && stream.substr(at + head, len).find("\"type\":\"welcome\"") != std::string::npos) {
+        welcomed = true;
+      }
+      if (opcode == 0x9) pinged = true;
+      at += head + len;
+    }
+  }
+  ::close(fd);
+  EXPECT_TRUE(welcomed) << "the silent peer authenticated before going quiet";
+  EXPECT_TRUE(pinged) << "no PING after ping_idle_s";
+  EXPECT_TRUE(hungUp) << "a peer that answers no PING was not hung up";
+  // The answering client outlived the silent one's hang-up and is still served.
+  EXPECT_TRUE(polite.conn().open());
+  polite.send({{"type", "subscribe"}, {"views", {"birdseye"}}, {"seq", 9}});
+  EXPECT_TRUE(polite.waitText([](const json& j) { return j.value("type", "") == "ack" && j.value("seq", -1) == 9; }));
+}
+
 TEST(ServerE2E, OriginAllowListRefusesOtherOrigins) {
   auto cfg = testConfig();
   cfg.allowedOrigins = {"https://theatre.example"};
