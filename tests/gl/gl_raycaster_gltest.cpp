@@ -295,7 +295,7 @@ TEST_F(GlRaycasterGlTest, SculptUnionExactAndFieldAtManyPoses) {
   u.regions[Region::Sculpt] = assign("head", "red");
   u.regions[Region::Sculpt].shading = false;
   ReferenceRenderer ref;
-  for (int extra : {0, 35, 195}) {  // 5, 40, 200 poses (1000 also gives 0 and 0, in ~70 s: too slow for the suite)
+  for (int extra : {0, 35, 195}) {  // 5, 40, 200 poses (1000 and more: sculpt_gltest.cpp)
     s.sculpt.saved = hostilePoses(extra);
     const FrameSnapshot snapExact = makeSnapshot(s, "main");
     RenderSettings settings;
