@@ -565,6 +565,7 @@ int RenderServer::writeOne(std::uint64_t id, lws* wsi) {
       const std::shared_ptr<const OutFrame> f = s->second;
       cs.nextView = s->first + 1;
       cs.slots.erase(s);
+      shared_.renderWake.notify_one();  // the view may render again (see renderMain's subscribed)
       protocol::FrameHeader h = f->header;
       auto seq = f->seqs.find(id);
       h.lastInputSeq = seq != f->seqs.end() ? seq->second : cs.lastSeq;
@@ -601,9 +602,16 @@ void RenderServer::renderMain() {
   while (!shared_.stopRender) {
     const TimeUs now = sessionNow();
     TimeUs wake = 0;
+    // A view renders only while some subscriber can take a new frame of it. A connection whose
+    // slot for the view still holds an unsent frame (a slow or stalled reader) does not make the
+    // view render again: the view stays dirty and renders, with the newest state, once a slot is
+    // free (the service thread wakes this thread whenever it hands a frame to the socket).
     auto subscribed = [&](ViewId v) {
       for (const auto& [id, c] : shared_.conns) {
-        if (!c.userId.empty() && std::find(c.views.begin(), c.views.end(), v) != c.views.end()) return true;
+        if (!c.userId.empty() && std::find(c.views.begin(), c.views.end(), v) != c.views.end() &&
+            c.slots.find(v) == c.slots.end()) {
+          return true;
+        }
       }
       return false;
     };
