@@ -168,14 +168,24 @@ void composite(inout vec4 acc, vec3 rgb, float a) {
 vec3 gHalf[NUM_LIGHTS];
 vec3 phong(vec3 gw, vec3 colour) {
   float len2 = dot(gw, gw);
-  if (len2 < 1e-18) return colour;
-  vec3 n = gw * inversesqrt(len2);
+  vec3 n = gw * inversesqrt(max(len2, 1e-30));
   vec3 diffuse = vec3(0.0), specular = vec3(0.0);
   for (int l = 0; l < NUM_LIGHTS; ++l) {
     diffuse += uLightColour[l] * abs(dot(n, uLightDir[l]));
+#ifdef SHININESS_INT
+    // An integer exponent (the scene's shininess, compiled in): repeated squaring, unrolled.
+    float base = abs(dot(n, gHalf[l])), spec = 1.0;
+    for (int e = SHININESS_INT; e > 0; e >>= 1) {
+      if ((e & 1) != 0) spec *= base;
+      base *= base;
+    }
+    specular += uLightColour[l] * spec;
+#else
     specular += uLightColour[l] * pow(abs(dot(n, gHalf[l])), uPhong.w);
+#endif
   }
-  return colour * (uPhong.x + uPhong.y * diffuse) + uPhong.z * specular;
+  // Unshaded below 1e-9 per mm, as a select (an early return costs the masked branch every sample).
+  return len2 < 1e-18 ? colour : colour * (uPhong.x + uPhong.y * diffuse) + uPhong.z * specular;
 }
 #endif
 
@@ -240,7 +250,7 @@ vec4 classify@R(float value) {
 vec3 shade@R(vec3 voxel, vec4 texel, vec3 colour) {
 #if D@D_GRADIENT
   vec3 gv = uGradEncoding[@D].x + uGradEncoding[@D].y * texel.rgb;
-  if (dot(gv, gv) < uGradZero[@D] * uGradZero[@D]) return colour;
+  if (dot(gv, gv) < uGradZero[@D] * uGradZero[@D]) gv = vec3(0.0);
 #else
   // Baseline: central differences of the trilinear field at +-1 voxel (six fetches).
   vec3 id = 1.0 / uDims[@D];
@@ -271,30 +281,39 @@ void march@R(float a, float b, float chromaLo, float chromaHi, inout vec4 acc) {
 #if R@R_CHROMA
   float d0 = depthAt(@R, a + 0.5 * s), dd = dot(uDepthPlane[@R].xyz, gDir) * s;
 #endif
+  int kBegin = 0, kEnd = n;
 #if R@R_BRICKS
-  ivec4 bi = uBrickInfo[@R];
-  ivec3 nb1 = bi.xyz - 1;
-  // The exit of a brick's cube along the walk, per axis (bound - v0) / dv with the bound on the
-  // side the walk moves to; an axis the walk does not move along never limits it (BIG).
-  vec3 invDv = vec3(dv.x != 0.0 ? 1.0 / dv.x : BIG, dv.y != 0.0 ? 1.0 / dv.y : BIG, dv.z != 0.0 ? 1.0 / dv.z : BIG);
-  vec3 exitSide = vec3(greaterThanEqual(dv, vec3(0.0))) * 8.0;
-#endif
-  for (int k = 0; k < n; ++k) {
-    vec3 voxel = v0 + float(k) * dv;
-#if R@R_BRICKS
-    ivec3 b = clamp(ivec3(floor(voxel * 0.125)), ivec3(0), nb1);
-    int byteIndex = bi.w + (b.z * bi.y + b.y) * bi.x + b.x;
-    if (((brickBytes[byteIndex >> 2] >> (8 * (byteIndex & 3))) & 0xffu) == 0u) {
-      // Leave the brick's cube [8b, 8b + 8) along the voxel-space walk (its parameter is the sample
-      // index); the next sample is the first at or past the exit, never backwards. The float is
-      // bounded before the int conversion (an exit at BIG, or NaN, would overflow it).
+  {
+    ivec4 bi = uBrickInfo[@R];
+    ivec3 nb1 = bi.xyz - 1;
+    // Empty space at either end of the walk is skipped before marching, so the sample loop has no
+    // brick test: the first sample index whose brick is non-empty (leaving each empty brick's cube
+    // [8b, 8b + 8) at its exit along the walk) and, from the back, the last one (entering each
+    // empty brick's cube backwards). Sample positions stay the reference's.
+    vec3 invDv = vec3(dv.x != 0.0 ? 1.0 / dv.x : BIG, dv.y != 0.0 ? 1.0 / dv.y : BIG, dv.z != 0.0 ? 1.0 / dv.z : BIG);
+    vec3 exitSide = vec3(greaterThanEqual(dv, vec3(0.0))) * 8.0;
+    while (kBegin < n) {
+      ivec3 b = clamp(ivec3(floor((v0 + float(kBegin) * dv) * 0.125)), ivec3(0), nb1);
+      int byteIndex = bi.w + (b.z * bi.y + b.y) * bi.x + b.x;
+      if (((brickBytes[byteIndex >> 2] >> (8 * (byteIndex & 3))) & 0xffu) != 0u) break;
       vec3 e = (vec3(b) * 8.0 + exitSide - v0) * invDv;
       float kf = min(e.x, min(e.y, e.z));
-      int next = kf < float(n) ? int(ceil(max(kf, 0.0))) : n;
-      k = max(k, next - 1);
-      continue;
+      kBegin = max(kBegin + 1, kf < float(n) ? int(ceil(max(kf, 0.0))) : n);
     }
+    while (kEnd > kBegin) {
+      ivec3 b = clamp(ivec3(floor((v0 + float(kEnd - 1) * dv) * 0.125)), ivec3(0), nb1);
+      int byteIndex = bi.w + (b.z * bi.y + b.y) * bi.x + b.x;
+      if (((brickBytes[byteIndex >> 2] >> (8 * (byteIndex & 3))) & 0xffu) != 0u) break;
+      // Entering the cube backwards: the walk is inside it from max over axes of the entry.
+      vec3 e = (vec3(b) * 8.0 + (8.0 - exitSide) - v0) * invDv;
+      e = mix(e, vec3(-BIG), equal(dv, vec3(0.0)));
+      float kf = max(e.x, max(e.y, e.z));
+      kEnd = min(kEnd - 1, kf > 0.0 ? int(ceil(min(kf, float(n)))) : 0);
+    }
+  }
 #endif
+  for (int k = kBegin; k < kEnd; ++k) {
+    vec3 voxel = v0 + float(k) * dv;
     ++gSamples;
 #if R@R_LABELS
     vec4 c = labelColour@R(voxel);
@@ -303,8 +322,8 @@ void march@R(float a, float b, float chromaLo, float chromaHi, inout vec4 acc) {
     vec4 texel = textureLod(uVol[@D], (voxel + 0.5) * invDims, 0.0);
     vec4 c = classify@R(scalar@R(texel));
 #endif
-    if (c.a <= 0.0) continue;
-    float alpha = c.a >= 1.0 ? 1.0 : 1.0 - pow(1.0 - c.a, expo);
+    // Selects, not branches: llvmpipe runs a branch's body for all 8 lanes whenever one takes it.
+    float alpha = c.a >= 1.0 ? 1.0 : (c.a > 0.0 ? 1.0 - pow(1.0 - c.a, expo) : 0.0);
     vec3 rgb = c.rgb;
 #if R@R_SHADE
     rgb = shade@R(voxel, texel, rgb);

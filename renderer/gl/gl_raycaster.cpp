@@ -509,7 +509,13 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   if (present[2] && geom.sculptMethod == SculptMethod::ParityFloat) defines.push_back({"SCULPT_PARITY"});
   if (sculptField) defines.push_back({"SCULPT_FIELD"});
   if (regions.contextClip && marched[0]) defines.push_back({"HAS_CLIP"});
-  if (anyShading) defines.push_back({"ANY_SHADING"});
+  if (anyShading) {
+    defines.push_back({"ANY_SHADING"});
+    const double sh = scene.lighting.shininess;
+    if (sh >= 0.0 && sh <= 256.0 && sh == std::floor(sh)) {
+      defines.push_back({"SHININESS_INT", std::to_string(static_cast<int>(sh))});
+    }
+  }
   if (options_.segmentSkipping) defines.push_back({"SKIP_SEGMENTS"});
   if (options_.regionMask) defines.push_back({"REGION_MASK"});
   defines.insert(defines.end(), regionDefines.begin(), regionDefines.end());

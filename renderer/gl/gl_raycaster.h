@@ -32,9 +32,10 @@ namespace lensroom::gl {
 struct GlOptions {
   bool brickSkipping = true;   // empty-space skipping over the brick masks
   bool segmentSkipping = true; // hidden pieces cost nothing (off: marched and discarded)
-  // Compute shader (8x8 groups, lanes as 4x2 pixel blocks) or fragment shader: on llvmpipe compute
-  // never cost more CPU per frame in four runs (docs/gl-raycaster.md); identical images.
-  bool compute = true;
+  // Compute shader (8x8 groups, lanes as 4x2 pixel blocks) or fragment shader (the default): on
+  // llvmpipe the fragment path is 20-30 % faster in wall time at 256x256 and 512x512, interleaved
+  // runs in docs/gl-raycaster.md; identical images up to one 8-bit level.
+  bool compute = false;
   // Debug output instead of the image: red = the bits of the regions each pixel's ray meets
   // (renderer/core/region_mask.h), for holding the shader's segmentation against segmentRay().
   // A frame with no dataset to sample renders no pass and gives the background.

@@ -388,9 +388,11 @@ TEST_F(GlRaycasterGlTest, SplitSubmitCollectGivesRenderImagesInOrder) {
 
 TEST_F(GlRaycasterGlTest, FragmentPathMatchesComputePath) {
   const FrameSnapshot snap = makeSnapshot(headScene(), "main");
+  glr_->options().compute = true;
   const RenderResult c = glr_->render(snap, {});
   glr_->options().compute = false;
   const RenderResult f = glr_->render(snap, {});
+  ASSERT_GT(c.stats.samples, 0u);
   const ImageMetrics m = compareImages(c.image, f.image);
   // The same shader code on the same rasteriser: identical up to one 8-bit level (fragment and
   // compute may evaluate derivatives-free float expressions with different fusing).
