@@ -251,6 +251,10 @@ vec3 shade@R(vec3 voxel, vec4 texel, vec3 colour) {
 #if D@D_GRADIENT
   vec3 gv = uGradEncoding[@D].x + uGradEncoding[@D].y * texel.rgb;
   if (dot(gv, gv) < uGradZero[@D] * uGradZero[@D]) gv = vec3(0.0);
+  // In the outer half voxel of an axis (past its first or last voxel centre by t <= 0.5) the
+  // reference's central difference of the clamped trilinear field is (1 - t) times the clamped
+  // texel's: exact everywhere then, which matters for thin volumes (3 slices: a third of them).
+  gv *= 1.0 - clamp(max(-voxel, voxel - (uDims[@D] - 1.0)), 0.0, 1.0);
 #else
   // Baseline: central differences of the trilinear field at +-1 voxel (six fetches).
   vec3 id = 1.0 / uDims[@D];

@@ -39,8 +39,9 @@ VolumeEncoding chooseEncoding(const Volume& volume);
 //  - Texel8 / Texel16: one RGBA texel per voxel holding the voxel-space gradient in rgb and the
 //    scalar in a, so a shaded sample costs one fetch. The central difference of the trilinear field
 //    at +-1 voxel equals the trilinear interpolation of the voxels' own central differences
-//    (trilinear filtering is linear and shift-invariant; they differ only in the outer half voxel,
-//    where the reference clamps the shifted indices), so rgb holds
+//    (trilinear filtering is linear and shift-invariant; they differ only in the outer half voxel
+//    of an axis, t <= 0.5 past its first or last centre, where the reference's value is (1 - t)
+//    times the clamped texel's: the shader applies that factor), so rgb holds
 //        g[i] = 0.5 (v[clamp(i + 1)] - v[clamp(i - 1)])  per axis,
 //    quantised symmetrically about zero (q = round(h + h g / gMax), h = 127 or 32767; zero exact)
 //    and read back as offset + scale * fetched. Texel8 needs 8-bit integer data (the scalar in a

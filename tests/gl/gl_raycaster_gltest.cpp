@@ -100,6 +100,42 @@ TEST_F(GlRaycasterGlTest, UnshadedAndOrthographicMatch) {
   check(s, "gl_ortho_unshaded", 40.0, r);
 }
 
+TEST_F(GlRaycasterGlTest, ShadingIsExactInTheOuterHalfVoxel) {
+  // A volume of 3 slices seen along its thin axis: a third of every ray lies within half a voxel
+  // of a face, where the shading texel's clamped gradient is (1 - t) times off unless corrected
+  // (fmri-focus-context-4d measured 39.4 dB against 54.8 for central differences without it).
+  Scene s = headScene();
+  Volume v;
+  v.dims = {24, 20, 3};
+  v.voxels.resize(v.voxelCount());
+  for (int k = 0; k < 3; ++k) {
+    for (int j = 0; j < 20; ++j) {
+      for (int i = 0; i < 24; ++i) {
+        v.voxels[v.index(i, j, k)] = static_cast<float>(0.5 + 0.3 * std::sin(0.4 * i + 0.9 * k) * std::cos(0.3 * j));
+      }
+    }
+  }
+  v.worldFromVoxel = glm::dmat4(glm::dvec4(3, 0, 0, 0), glm::dvec4(0, 3, 0, 0), glm::dvec4(0, 0, 8, 0),
+                                glm::dvec4(-34.5, -28.5, -8, 1));
+  s.datasets[0].frames = {std::make_shared<const Volume>(std::move(v))};
+  s.transferFunctions["ctx"].opacity = {{0.2, 0.1}, {0.8, 0.6}};
+  User& u = s.users[0];
+  u.lens.enabled = false;
+  u.camera.projection = Projection::Orthographic;
+  u.camera.orthoHeightMm = 70.0;
+  u.camera.eye = {0.0, 0.0, 100.0};
+  u.camera.target = {0.0, 0.0, 0.0};
+  u.camera.up = {0.0, 1.0, 0.0};
+  u.regions[Region::Context].shading = true;
+  const Comparison c = check(s, "gl_thin_volume_shading", 60.0);
+  // The case means something only if shading shapes the image.
+  RenderSettings flat;
+  flat.step = 0.5;
+  flat.shading = false;
+  const Image unshaded = ReferenceRenderer().render(makeSnapshot(s, "main"), flat).image;
+  EXPECT_LT(compareImages(unshaded, c.reference.image).rgb.psnr, 35.0);
+}
+
 TEST_F(GlRaycasterGlTest, SliceInTheLensAtAnOrientation) {
   Scene s = headScene();
   s.users[0].lens.solid.pose.orientation =

@@ -79,8 +79,9 @@ TEST_F(ScenesGlTest, EverySceneMatchesTheReference) {
     // far above 40 dB, while a wrong region or mode costs 15-30 dB.
     // colin-inner-exploration was at 32.7 dB (speckle over the brain) until the shader took the
     // reference's sliver rule: slivers between the lens and coincident faces were each sampled
-    // once; it now measures 78.6 dB. OPEN: fmri-focus-context-4d is the lowest, 40.1 dB (max 23
-    // levels), just at the floor; not yet explained (docs/gl-raycaster.md).
+    // once; it now measures 78.6 dB. fmri-focus-context-4d was at 40.1 dB (3 slices: a third of
+    // each ray in the outer half voxel, where the shading texel's gradient was off) until the
+    // shader corrected it; it now matches exactly at this size.
     const double floorDb = 40.0;
     compareWithReference(glr, snap, settings, floorDb, "scene_" + f.stem().string());
     const int lensPixels = expectRegionMasksAgree(glr, snap);
