@@ -5,12 +5,12 @@
 // fragment path. Last, the default configuration's frame rate through render() (synchronous) and
 // through submit()/collect() with one frame in flight (frame N+1 queued before frame N's pixels are
 // read), as a server loop would call it.
+#include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
-#include <cstring>
 #include <ctime>
 #include <string>
 #include <vector>
@@ -36,17 +36,12 @@ int main(int argc, char** argv) {
   std::string scenePath = "scenes/default.json";
   int size = 256, frames = 5;
   bool quick = false;  // only the compute and fragment rows of the default configuration
-  for (int i = 1; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--size") == 0 && i + 1 < argc) {
-      size = std::atoi(argv[++i]);
-    } else if (std::strcmp(argv[i], "--quick") == 0) {
-      quick = true;
-    } else if (std::strcmp(argv[i], "--frames") == 0 && i + 1 < argc) {
-      frames = std::atoi(argv[++i]);
-    } else {
-      scenePath = argv[i];
-    }
-  }
+  CLI::App app{"The GL raycaster's time per frame next to its PSNR against the CPU reference"};
+  app.add_option("scene", scenePath, "scene file (default: scenes/default.json)");
+  app.add_option("--size", size, "image side in pixels")->check(CLI::Range(8, 4096));
+  app.add_option("--frames", frames, "timed frames per row (median)")->check(CLI::Range(1, 1000));
+  app.add_flag("--quick", quick, "only the compute and fragment rows of the default configuration");
+  CLI11_PARSE(app, argc, argv);
   try {
     const Scene scene = loadSceneFile(scenePath);
     FrameSnapshot snap = makeSnapshot(scene, scene.users.front().id);

@@ -13,6 +13,7 @@
 //    method holds (16) and than the paper method keeps (64 hits).
 // The first frame of each configuration is not timed (shader compilation, the field's update).
 // Prints the table, writes DIR/sculpt.csv and DIR/sculpt.json.
+#include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
 #include <algorithm>
@@ -21,7 +22,6 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -61,48 +61,27 @@ int main(int argc, char** argv) {
   std::vector<int> counts = {1, 10, 40, 100, 1000, 10000};
   std::vector<SculptMethod> methods = {SculptMethod::ParityFloat, SculptMethod::Exact, SculptMethod::Field};
   std::string outDir = "out/bench";
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= argc) {
-        fmt::print(stderr, "{} needs a value\n", a);
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    if (a == "--size") {
-      size = std::stoi(next());
-    } else if (a == "--frames") {
-      frames = std::max(1, std::stoi(next()));
-    } else if (a == "--counts") {
-      counts.clear();
-      std::stringstream ss(next());
-      for (std::string c; std::getline(ss, c, ',');) counts.push_back(std::stoi(c));
-    } else if (a == "--methods") {
-      methods.clear();
-      std::stringstream ss(next());
-      for (std::string m; std::getline(ss, m, ',');) {
-        if (m == "paper") methods.push_back(SculptMethod::ParityFloat);
-        else if (m == "exact") methods.push_back(SculptMethod::Exact);
-        else if (m == "field") methods.push_back(SculptMethod::Field);
-        else {
-          fmt::print(stderr, "unknown method {} (paper, exact, field)\n", m);
-          return 2;
-        }
-      }
-    } else if (a == "--quick") {  // a short smoke run: 64 px, one frame, 1, 40 and 1000 poses
-      size = 64;
-      frames = 1;
-      counts = {1, 40, 1000};
-    } else if (a == "--out") {
-      outDir = next();
-    } else if (a == "--help" || a == "-h") {
-      fmt::print("lensroom-bench-sculpt [--size N] [--frames N] [--counts 1,10,...] "
-                 "[--methods paper,exact,field] [--quick] [--out DIR]\n");
-      return 0;
-    } else {
-      fmt::print(stderr, "unknown argument {}\n", a);
-      return 2;
+  std::vector<std::string> methodNames;
+  bool quick = false;
+  CLI::App app{"Sculpting at 1 .. 10^4 saved poses: misclassified pixels and time per method"};
+  app.add_option("--size", size, "image side in pixels")->check(CLI::Range(8, 4096));
+  app.add_option("--frames", frames, "timed frames per row (median)")->check(CLI::Range(1, 1000));
+  app.add_option("--counts", counts, "saved pose counts")->delimiter(',')->check(CLI::Range(0, 1000000));
+  app.add_option("--methods", methodNames, "methods: paper, exact, field")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"paper", "exact", "field"}));
+  app.add_flag("--quick", quick, "a short smoke run: 64 px, one frame, 1, 40 and 1000 poses");
+  app.add_option("--out", outDir, "directory for sculpt.csv and sculpt.json");
+  CLI11_PARSE(app, argc, argv);
+  if (quick) {
+    if (app.count("--size") == 0) size = 64;
+    if (app.count("--frames") == 0) frames = 1;
+    if (app.count("--counts") == 0) counts = {1, 40, 1000};
+  }
+  if (!methodNames.empty()) {
+    methods.clear();
+    for (const std::string& m : methodNames) {
+      methods.push_back(m == "paper" ? SculptMethod::ParityFloat : m == "exact" ? SculptMethod::Exact : SculptMethod::Field);
     }
   }
   std::filesystem::create_directories(outDir);

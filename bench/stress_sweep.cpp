@@ -9,6 +9,7 @@
 // path shows, not only its speed. --byte-range scales every value by 255 first
 // (stress::fullByteRange, as tests/gl/stress_gltest.cpp does). Each backend renders each case once
 // before it is timed (shader compilation, uploads). Prints a table, writes DIR/stress_sweep.csv.
+#include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
 #include <cmath>
@@ -60,34 +61,16 @@ int main(int argc, char** argv) {
   double truthStep = 1.0 / 32.0;
   bool useGl = true, byteRange = false;
   fs::path out = "out/bench";
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= argc) {
-        fmt::print(stderr, "{} needs a value\n", a);
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    if (a == "--size") {
-      size = std::stoi(next());
-    } else if (a == "--truth-step") {
-      truthStep = std::stod(next());
-    } else if (a == "--no-gl") {
-      useGl = false;
-    } else if (a == "--byte-range") {
-      byteRange = true;
-    } else if (a == "--out") {
-      out = next();
-    } else if (a == "-h" || a == "--help") {
-      fmt::print(
-          "usage: lensroom-bench-stress_sweep [CASE ...] [--size N] [--truth-step S] [--no-gl] "
-          "[--byte-range] [--out DIR]\n");
-      return 0;
-    } else {
-      cases.push_back(a);
-    }
-  }
+  bool noGl = false;
+  CLI::App app{"Error against step and resolution for the stress cases (docs/stress.md)"};
+  app.add_option("cases", cases, "stress cases (default: all of tests/stress)");
+  app.add_option("--size", size, "image side in pixels")->check(CLI::Range(8, 4096));
+  app.add_option("--truth-step", truthStep, "the truth's step in voxels")->check(CLI::PositiveNumber);
+  app.add_flag("--no-gl", noGl, "the CPU reference only");
+  app.add_flag("--byte-range", byteRange, "scale every value by 255 first (stress::fullByteRange)");
+  app.add_option("--out", out, "directory for stress_sweep.csv");
+  CLI11_PARSE(app, argc, argv);
+  useGl = !noGl;
   if (cases.empty()) cases = stress::caseNames();
   fs::create_directories(out);
   const fs::path volumes = out / "stress-volumes";
