@@ -3,54 +3,33 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <vector>
+
+#define IMATH_HALF_NO_LOOKUP_TABLE
+#include <Imath/half.h>
 
 namespace lensroom::gl {
 namespace {
 
-// IEEE half round trip (round to nearest even), enough to decide exactness.
-std::uint16_t floatToHalf(float f) {
-  std::uint32_t x;
-  std::memcpy(&x, &f, 4);
-  const std::uint32_t sign = (x >> 16) & 0x8000u;
-  const int exp = static_cast<int>((x >> 23) & 0xffu) - 127 + 15;
-  std::uint32_t mant = x & 0x7fffffu;
-  if (((x >> 23) & 0xffu) == 0xffu) return static_cast<std::uint16_t>(sign | 0x7c00u | (mant ? 0x200u : 0u));
-  if (exp >= 31) return static_cast<std::uint16_t>(sign | 0x7c00u);
-  if (exp <= 0) {
-    if (exp < -10) return static_cast<std::uint16_t>(sign);
-    mant |= 0x800000u;
-    const int shift = 14 - exp;
-    std::uint32_t h = mant >> shift;
-    const std::uint32_t rem = mant & ((1u << shift) - 1u);
-    const std::uint32_t half = 1u << (shift - 1);
-    if (rem > half || (rem == half && (h & 1u))) ++h;
-    return static_cast<std::uint16_t>(sign | h);
-  }
-  std::uint32_t h = (static_cast<std::uint32_t>(exp) << 10) | (mant >> 13);
-  const std::uint32_t rem = mant & 0x1fffu;
-  if (rem > 0x1000u || (rem == 0x1000u && (h & 1u))) ++h;
-  return static_cast<std::uint16_t>(sign | h);
-}
+// Imath's IEEE half conversions (round to nearest even), header-only without its lookup table.
+std::uint16_t floatToHalf(float f) { return imath_float_to_half(f); }
+float halfToFloat(std::uint16_t h) { return imath_half_to_float(h); }
 
-float halfToFloat(std::uint16_t h) {
-  const std::uint32_t sign = (h & 0x8000u) << 16;
-  const std::uint32_t exp = (h >> 10) & 0x1fu;
-  const std::uint32_t mant = h & 0x3ffu;
-  float f;
-  if (exp == 0) {
-    f = std::ldexp(static_cast<float>(mant), -24);
-  } else if (exp == 31) {
-    f = mant ? NAN : INFINITY;
-  } else {
-    f = std::ldexp(static_cast<float>(mant | 0x400u), static_cast<int>(exp) - 25);
+// The shading texel for integer data: the voxel gradients in rgb, quantised symmetrically about
+// zero (q = round(h + h g / gMax), h = 127 or 32767: zero is exact), the scalar minus `offset` (an
+// integer that fits T) in a.
+template <typename T>
+std::vector<T> packGradientTexel(const Volume& volume, const std::vector<float>& grad, float gMax, float offset) {
+  constexpr float h = static_cast<float>(std::numeric_limits<T>::max() / 2);
+  const std::size_t n = volume.voxelCount();
+  std::vector<T> buf(4 * n);
+  for (std::size_t v = 0; v < n; ++v) {
+    for (int c = 0; c < 3; ++c) buf[4 * v + c] = static_cast<T>(std::lround(h + h * grad[3 * v + c] / gMax));
+    buf[4 * v + 3] = static_cast<T>(std::lround(volume.voxels[v] - offset));
   }
-  std::uint32_t bits;
-  std::memcpy(&bits, &f, 4);
-  bits |= sign;
-  std::memcpy(&f, &bits, 4);
-  return f;
+  return buf;
 }
 
 }  // namespace
@@ -125,26 +104,14 @@ VolumeTexture::VolumeTexture(const Volume& volume, ShadingTexel texel)
   const bool int8 = scalar.format == VolumeFormat::R8;
   const bool int16 = scalar.format == VolumeFormat::R16;
   if (texel == ShadingTexel::Texel8 && int8) {
-    std::vector<std::uint8_t> buf(4 * n);
-    for (std::size_t v = 0; v < n; ++v) {
-      for (int c = 0; c < 3; ++c) {
-        buf[4 * v + c] = static_cast<std::uint8_t>(std::lround(127.0f + 127.0f * grad[3 * v + c] / gMax));
-      }
-      buf[4 * v + 3] = static_cast<std::uint8_t>(std::lround(volume.voxels[v] - scalar.offset));
-    }
+    const std::vector<std::uint8_t> buf = packGradientTexel<std::uint8_t>(volume, grad, gMax, scalar.offset);
     glTextureStorage3D(t, 1, GL_RGBA8, nx, ny, nz);
     glTextureSubImage3D(t, 0, 0, 0, 0, nx, ny, nz, GL_RGBA, GL_UNSIGNED_BYTE, buf.data());
     encoding_ = {VolumeFormat::R8, scalar.offset, 255.0f};
     gradient_ = {-gMax, 255.0f * gMax / 127.0f, 0.5f * gMax / 127.0f};
     bytes_ = 4 * n;
   } else if (int8 || int16) {
-    std::vector<std::uint16_t> buf(4 * n);
-    for (std::size_t v = 0; v < n; ++v) {
-      for (int c = 0; c < 3; ++c) {
-        buf[4 * v + c] = static_cast<std::uint16_t>(std::lround(32767.0f + 32767.0f * grad[3 * v + c] / gMax));
-      }
-      buf[4 * v + 3] = static_cast<std::uint16_t>(std::lround(volume.voxels[v] - scalar.offset));
-    }
+    const std::vector<std::uint16_t> buf = packGradientTexel<std::uint16_t>(volume, grad, gMax, scalar.offset);
     glTextureStorage3D(t, 1, GL_RGBA16, nx, ny, nz);
     glTextureSubImage3D(t, 0, 0, 0, 0, nx, ny, nz, GL_RGBA, GL_UNSIGNED_SHORT, buf.data());
     encoding_ = {VolumeFormat::R16, scalar.offset, 65535.0f};
