@@ -59,7 +59,9 @@ VolumeEncoding chooseEncoding(const Volume& volume) {
   }
   if (!finite || volume.voxels.empty()) return {VolumeFormat::R32F, 0.0f, 1.0f};
   const double range = static_cast<double>(hi) - lo;
-  if (integral && range <= 255.0) return {VolumeFormat::R8, lo, 255.0f};
+  // Integer data goes to R16 even when it would fit R8: llvmpipe returns filtered R8 texels
+  // quantised to 8 bits, so between two adjacent byte values trilinear interpolation degenerates
+  // into steps (a 0/1 sphere as R8 measured 18-66 dB against the reference in the stress cases).
   if (integral && range <= 65535.0) return {VolumeFormat::R16, lo, 65535.0f};
   if (halfExact) return {VolumeFormat::R16F, 0.0f, 1.0f};
   return {VolumeFormat::R32F, 0.0f, 1.0f};
@@ -101,8 +103,9 @@ VolumeTexture::VolumeTexture(const Volume& volume, ShadingTexel texel)
   texture_ = makeTexture(GL_TEXTURE_3D);
   const GLuint t = texture_.id();
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-  const bool int8 = scalar.format == VolumeFormat::R8;
   const bool int16 = scalar.format == VolumeFormat::R16;
+  // Texel8 holds the scalar in 8 bits: integer data of a range up to 255.
+  const bool int8 = int16 && *std::max_element(volume.voxels.begin(), volume.voxels.end()) - scalar.offset <= 255.0f;
   if (texel == ShadingTexel::Texel8 && int8) {
     const std::vector<std::uint8_t> buf = packGradientTexel<std::uint8_t>(volume, grad, gMax, scalar.offset);
     glTextureStorage3D(t, 1, GL_RGBA8, nx, ny, nz);
@@ -110,7 +113,7 @@ VolumeTexture::VolumeTexture(const Volume& volume, ShadingTexel texel)
     encoding_ = {VolumeFormat::R8, scalar.offset, 255.0f};
     gradient_ = {-gMax, 255.0f * gMax / 127.0f, 0.5f * gMax / 127.0f};
     bytes_ = 4 * n;
-  } else if (int8 || int16) {
+  } else if (int16) {
     const std::vector<std::uint16_t> buf = packGradientTexel<std::uint16_t>(volume, grad, gMax, scalar.offset);
     glTextureStorage3D(t, 1, GL_RGBA16, nx, ny, nz);
     glTextureSubImage3D(t, 0, 0, 0, 0, nx, ny, nz, GL_RGBA, GL_UNSIGNED_SHORT, buf.data());

@@ -4,9 +4,11 @@
 // Normalisation: the shader reads `fetched` (what texture() returns: [0,1] for UNORM formats, the
 // stored float for float formats) and gets data units back as
 //     value = offset + scale * fetched
-// (uniforms of the dataset). Integer data whose range (max - min) fits 8 or 16 bits is stored as
-// (value - min) in R8/R16 with offset = min, scale = 255 or 65535, so every voxel centre returns
-// exactly the reference's float value (up to float rounding of n/65535*65535, below 1e-7 relative).
+// (uniforms of the dataset). Integer data whose range (max - min) fits 16 bits is stored as
+// (value - min) in R16 with offset = min, scale = 65535, so every voxel centre returns exactly the
+// reference's float value (up to float rounding of n/65535*65535, below 1e-7 relative). Not R8 even
+// for a range within 255: llvmpipe filters R8 to 8-bit results, steps between adjacent bytes
+// (R8 remains for an explicit encoding).
 // Non-integer data is stored as R16F when every sample survives the round trip through half
 // exactly, otherwise R32F (offset 0, scale 1). Trilinear filtering happens on the stored values,
 // which is the same as filtering data units because the mapping is affine.

@@ -356,8 +356,9 @@ TEST_F(GlRaycasterGlTest, SculptUnionExactAndFieldAtManyPoses) {
   }
 }
 
-TEST_F(GlRaycasterGlTest, IntegerDataThroughR8AndLabels) {
-  // The sphere phantom is 0/1: stored as R8 (offset 0, scale 255); as labels it is sampled nearest.
+TEST_F(GlRaycasterGlTest, SmallIntegerDataThroughR16AndLabels) {
+  // The sphere phantom is 0/1: stored as R16 (offset 0, scale 65535), never R8, whose 8-bit
+  // filtering on llvmpipe makes steps between 0 and 1; as labels it is sampled nearest.
   Scene s = headScene();
   Dataset d;
   d.id = "ball";

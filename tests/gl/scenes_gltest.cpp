@@ -75,8 +75,8 @@ TEST_F(ScenesGlTest, EverySceneMatchesTheReference) {
     snap.viewport = {64, 64};
     RenderSettings settings;  // the default step (0.5 voxels of the finest dataset)
     // Floor 40 dB: the constructed scenes of gl_raycaster_gltest measure 68-87 dB; real data adds
-    // more texture-filter rounding of llvmpipe (8-bit weights on R8 data) at sharp edges, still
-    // far above 40 dB, while a wrong region or mode costs 15-30 dB.
+    // more texture-filter rounding of llvmpipe at sharp edges, still far above 40 dB, while a
+    // wrong region or mode costs 15-30 dB.
     // colin-inner-exploration was at 32.7 dB (speckle over the brain) until the shader took the
     // reference's sliver rule: slivers between the lens and coincident faces were each sampled
     // once; it now measures 78.6 dB. fmri-focus-context-4d was at 40.1 dB (3 slices: a third of

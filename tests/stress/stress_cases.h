@@ -91,13 +91,9 @@ inline Scene loadCase(const std::string& name, const std::filesystem::path& work
 
 // Every value of the case times 255: voxels, TF points and window/level, so the image is the same
 // picture (the reference's pixels are unchanged up to rounding) but an integral 0/1 phantom spans
-// the whole byte range.
-// Used for the GL raycaster. OPEN (docs/stress.md): the GL raycaster stores integral data of a
-// small range in R8 as the bytes themselves (0 and 1 for the sphere phantom), and llvmpipe returns
-// filtered R8 texels quantised to 1/255 of the normalised range, so between bytes 0 and 1 trilinear
-// interpolation degenerates into a step: the sphere-phantom cases as written measure 18-66 dB
-// (errors at voxel edges) instead of 55-83 dB. The stress cases attack geometry and numerics, so
-// tests/gl holds them on data where the texture path is exact.
+// the whole byte range (bench stress_sweep --byte-range). The GL raycaster once stored integral data of a small range
+// in R8, which llvmpipe filters to 8-bit results, so these cases had to be held on byte-range data;
+// it now uses R16 and tests/gl holds the cases as written (docs/stress.md).
 inline Scene fullByteRange(Scene s) {
   for (Dataset& d : s.datasets) {
     for (auto& f : d.frames) {
