@@ -378,12 +378,65 @@ class StalledClient {
   int fd_ = -1;
 };
 
+// The stalled client's healthy twin: subscribes to its view and the bird's-eye view like it, but
+// reads every frame (a meeting-room screen), so the two cases separate what the bird's-eye view
+// costs from what a client that stops reading costs.
+class BirdseyeWatcher {
+ public:
+  BirdseyeWatcher(int port, const std::string& token, int size) {
+    client::WsOptions o;
+    o.port = port;
+    std::string err;
+    conn_ = client::WsConnection::connect(o, 20s, &err);
+    if (!conn_) throw std::runtime_error("watcher could not connect: " + err);
+    send({{"type", "hello"}, {"protocol", 1}, {"token", token}, {"name", "watcher"}});
+    send({{"type", "viewport"}, {"view", "self"}, {"width", size}, {"height", size}});
+    send({{"type", "subscribe"}, {"views", {"self", "birdseye"}}});
+    reader_ = std::thread([this] {
+      std::int64_t birdseyeId = -1;  // from welcome "views"
+      while (running_) {
+        auto m = conn_->receive(100ms);
+        if (!m) continue;
+        if (!m->binary) {
+          const auto j = nlohmann::json::parse(m->text(), nullptr, false);
+          if (j.is_object() && j.value("type", "") == "welcome" && j.contains("views")) {
+            for (const auto& v : j["views"]) {
+              if (v.value("name", "") == "birdseye") birdseyeId = v.value("id", -1);
+            }
+          }
+          continue;
+        }
+        std::size_t off = 0;
+        auto h = protocol::decodeFrameHeader(m->data.data(), m->data.size(), &off);
+        if (h && static_cast<std::int64_t>(h->viewId) == birdseyeId) ++birdseyeFrames_;
+      }
+    });
+  }
+  ~BirdseyeWatcher() {
+    running_ = false;
+    reader_.join();
+  }
+  int birdseyeFrames() const { return birdseyeFrames_; }
+
+ private:
+  void send(const nlohmann::json& j) { conn_->sendText(j.dump()); }
+  std::unique_ptr<client::WsConnection> conn_;
+  std::atomic<bool> running_{true};
+  std::atomic<int> birdseyeFrames_{0};
+  std::thread reader_;
+};
+
 // ---- one case ------------------------------------------------------------------------------------
+
+// A fifth client beside the moving ones: none, one that never reads, or one that reads.
+enum class Extra { None, Stalled, Watcher };
 
 struct CaseResult {
   std::string name;
   int clients = 0;
   bool stalled = false;
+  bool watcher = false;
+  double birdseyeFps = 0;        // bird's-eye frames the watcher received per second of moving
   double fpsMean = 0, fpsMin = 0;
   double latP50 = NAN, latP95 = NAN, latP99 = NAN;
   double bytesPerFrame = 0;
@@ -398,9 +451,10 @@ struct CaseResult {
   double staticCpuPercent = 0;
 };
 
-CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& path, int n, bool stalled,
+CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& path, int n, Extra extra,
                    const fs::path& work) {
-  const int users = n + (stalled ? 1 : 0);
+  const bool stalled = extra == Extra::Stalled, watching = extra == Extra::Watcher;
+  const int users = n + (extra != Extra::None ? 1 : 0);
   nlohmann::json cfg;
   cfg["listen"] = {{"address", "127.0.0.1"}, {"port", 0}};
   cfg["users"] = nlohmann::json::array();
@@ -412,7 +466,7 @@ CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& pa
                             {"token", tokens.back()}});
   }
   cfg["limits"] = {{"rate_messages_per_s", 400}, {"rate_burst", 200}};
-  const fs::path dir = work / fmt::format("case-{}{}", n, stalled ? "-stalled" : "");
+  const fs::path dir = work / fmt::format("case-{}{}", n, stalled ? "-stalled" : watching ? "-watcher" : "");
   fs::create_directories(dir);
   const fs::path config = dir / "config.json";
   std::ofstream(config) << cfg.dump(2);
@@ -423,11 +477,16 @@ CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& pa
   for (int i = 0; i < n; ++i) clients.push_back(std::make_unique<LoadClient>(port, tokens[static_cast<std::size_t>(i)], o.size));
   std::unique_ptr<StalledClient> slow;
   if (stalled) slow = std::make_unique<StalledClient>(port, tokens.back(), o.size);
+  std::unique_ptr<BirdseyeWatcher> watcher;
+  if (watching) watcher = std::make_unique<BirdseyeWatcher>(port, tokens.back(), o.size);
 
   CaseResult r;
-  r.name = fmt::format("{} client{}{}", n, n == 1 ? "" : "s", stalled ? " + 1 stalled" : "");
+  r.name = fmt::format("{} client{}{}", n, n == 1 ? "" : "s",
+                       stalled ? " + 1 stalled" : watching ? " + 1 bird's-eye watcher" : "");
   r.clients = n;
   r.stalled = stalled;
+  r.watcher = watching;
+  const int birdseye0 = watcher ? watcher->birdseyeFrames() : 0;
   const ProcSample s0 = server.sample();
   r.rssStartMb = r.rssMaxMb = s0.rssMb;
   std::atomic<bool> sampling{true};
@@ -461,6 +520,7 @@ CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& pa
   }
   sync.arrive_and_wait();
   const ProcSample sMoved = server.sample();
+  if (watcher) r.birdseyeFps = (watcher->birdseyeFrames() - birdseye0) / o.seconds;
   const auto tSettle = Clock::now();
   sync.arrive_and_wait();
   r.settleS = std::chrono::duration<double>(Clock::now() - tSettle).count();
@@ -566,7 +626,8 @@ and JPEG encode time and size at the server's quality levels.
   --size N           viewport side of every client (default 128)
   --renderer R       gl (default) or cpu
   --scene FILE       served scene (default scenes/default.json)
-  --no-stalled       skip the stalled-client case
+  --no-stalled       skip the stalled-client case and its healthy twin (a client that
+                     subscribes to the bird's-eye view too, and reads)
   --no-jpeg          skip the JPEG table
   --quick            clients 1,4; 4 s per case
 Writes out/bench/server_load.csv and .json.
@@ -625,10 +686,11 @@ int main(int argc, char** argv) {
     const fs::path work = fs::temp_directory_path() / fmt::format("lensroom-load-{}", ::getpid());
     fs::create_directories(work);
     std::vector<CaseResult> results;
-    for (int n : o.clients) results.push_back(runCase(o, *path, n, false, work));
+    for (int n : o.clients) results.push_back(runCase(o, *path, n, Extra::None, work));
     if (o.slow) {
       const int n = std::min(4, *std::max_element(o.clients.begin(), o.clients.end()));
-      results.push_back(runCase(o, *path, n, true, work));
+      results.push_back(runCase(o, *path, n, Extra::Watcher, work));
+      results.push_back(runCase(o, *path, n, Extra::Stalled, work));
     }
     std::printf("# server_load: %s renderer, scene %s, %dx%d per client, poses at %.0f Hz, %.0f s moving + %.0f s static per case\n",
                 o.renderer.c_str(), o.scene.c_str(), o.size, o.size, o.poseHz, o.seconds, o.staticSeconds);
@@ -640,6 +702,9 @@ int main(int argc, char** argv) {
                   r.renderMs, r.encodeMs, r.queueMs, r.fullShare, r.cpuPercent, r.rssStartMb, r.rssMaxMb,
                   r.rssEndMb, r.settleS, r.unrefined > 0 ? fmt::format(" ({} never)", r.unrefined).c_str() : "",
                   r.staticFrames, r.staticCpuPercent);
+    }
+    for (const auto& r : results) {
+      if (r.watcher) std::printf("bird's-eye frames to the watcher (%s): %.1f per second\n", r.name.c_str(), r.birdseyeFps);
     }
     std::vector<JpegRow> jrows;
     if (o.jpeg) {
@@ -655,15 +720,18 @@ int main(int argc, char** argv) {
     fs::create_directories("out/bench");
     std::ofstream csv("out/bench/server_load.csv");
     csv << "case,clients,stalled,fps_mean,fps_min,lat_p50_ms,lat_p95_ms,lat_p99_ms,bytes_per_frame,render_ms,"
-           "encode_ms,queue_ms,full_share,cpu_percent,rss_start_mb,rss_max_mb,rss_end_mb,settle_s,unrefined,static_frames,static_cpu_percent\n";
+           "encode_ms,queue_ms,full_share,cpu_percent,rss_start_mb,rss_max_mb,rss_end_mb,settle_s,unrefined,static_frames,static_cpu_percent,"
+           "watcher,birdseye_fps\n";
     nlohmann::json js;
     js["options"] = {{"renderer", o.renderer}, {"scene", o.scene}, {"size", o.size}, {"seconds", o.seconds}};
     for (const auto& r : results) {
-      csv << fmt::format("{},{},{},{:.3f},{:.3f},{:.2f},{:.2f},{:.2f},{:.0f},{:.2f},{:.3f},{:.2f},{:.3f},{:.1f},{:.1f},{:.1f},{:.1f},{:.2f},{},{},{:.2f}\n",
+      csv << fmt::format("{},{},{},{:.3f},{:.3f},{:.2f},{:.2f},{:.2f},{:.0f},{:.2f},{:.3f},{:.2f},{:.3f},{:.1f},{:.1f},{:.1f},{:.1f},{:.2f},{},{},{:.2f},{},{:.2f}\n",
                          r.name, r.clients, r.stalled, r.fpsMean, r.fpsMin, r.latP50, r.latP95, r.latP99,
                          r.bytesPerFrame, r.renderMs, r.encodeMs, r.queueMs, r.fullShare, r.cpuPercent,
-                         r.rssStartMb, r.rssMaxMb, r.rssEndMb, r.settleS, r.unrefined, r.staticFrames, r.staticCpuPercent);
-      js["cases"].push_back({{"case", r.name}, {"clients", r.clients}, {"stalled", r.stalled}, {"fps_mean", r.fpsMean},
+                         r.rssStartMb, r.rssMaxMb, r.rssEndMb, r.settleS, r.unrefined, r.staticFrames, r.staticCpuPercent,
+                         r.watcher, r.birdseyeFps);
+      js["cases"].push_back({{"case", r.name}, {"clients", r.clients}, {"stalled", r.stalled}, {"watcher", r.watcher},
+                             {"birdseye_fps", r.birdseyeFps}, {"fps_mean", r.fpsMean},
                              {"fps_min", r.fpsMin}, {"latency_ms", {r.latP50, r.latP95, r.latP99}},
                              {"bytes_per_frame", r.bytesPerFrame}, {"cpu_percent", r.cpuPercent},
                              {"rss_mb", {r.rssStartMb, r.rssMaxMb, r.rssEndMb}}, {"settle_s", r.settleS}, {"unrefined", r.unrefined},
