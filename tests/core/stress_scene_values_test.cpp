@@ -9,6 +9,7 @@
 
 #include "renderer/core/scene_file.h"
 #include "tests/stress/stress_cases.h"
+#include "tests/support/json_numbers.h"
 #include "tests/support/test_support.h"
 
 using namespace lensroom;
@@ -35,17 +36,6 @@ Scene richScene() {
   return s;
 }
 
-void collectNumbers(const json& j, const json::json_pointer& at,
-                    std::vector<json::json_pointer>& out) {
-  if (j.is_number()) {
-    out.push_back(at);
-  } else if (j.is_object()) {
-    for (auto it = j.begin(); it != j.end(); ++it) collectNumbers(it.value(), at / it.key(), out);
-  } else if (j.is_array()) {
-    for (std::size_t i = 0; i < j.size(); ++i) collectNumbers(j[i], at / i, out);
-  }
-}
-
 }  // namespace
 
 TEST(StressSceneValues, EveryNumericFieldRefusesNanInfinityAndHugeNamingItsPointer) {
@@ -54,8 +44,7 @@ TEST(StressSceneValues, EveryNumericFieldRefusesNanInfinityAndHugeNamingItsPoint
   const auto loader = stress::stressLoader(test::artifactDir("stress-volumes"));
   // The unmodified document loads (so each refusal below is caused by the one value changed).
   ASSERT_NO_THROW(sceneFromJson(doc, base, loader));
-  std::vector<json::json_pointer> fields;
-  collectNumbers(doc, json::json_pointer(), fields);
+  const std::vector<json::json_pointer> fields = test::numericFields(doc);
   // The saved scene has ~150 numbers; far fewer would mean the walk lost a section.
   ASSERT_GT(fields.size(), 120u);
   const double nan = std::numeric_limits<double>::quiet_NaN();

@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "protocol/messages.h"
+#include "tests/support/json_numbers.h"
 
 using namespace lensroom::protocol;
 using nlohmann::json;
@@ -26,17 +27,6 @@ const char* const kMessages[] = {
     R"({"type":"viewport","seq":9,"width":64,"height":48})",
 };
 
-void collectNumbers(const json& j, const json::json_pointer& at,
-                    std::vector<json::json_pointer>& out) {
-  if (j.is_number()) {
-    out.push_back(at);
-  } else if (j.is_object()) {
-    for (auto it = j.begin(); it != j.end(); ++it) collectNumbers(it.value(), at / it.key(), out);
-  } else if (j.is_array()) {
-    for (std::size_t i = 0; i < j.size(); ++i) collectNumbers(j[i], at / i, out);
-  }
-}
-
 }  // namespace
 
 TEST(StressMessages, EveryNumericFieldRefusesNanInfinityAndHuge) {
@@ -50,8 +40,7 @@ TEST(StressMessages, EveryNumericFieldRefusesNanInfinityAndHuge) {
   for (const char* text : kMessages) {
     const json doc = json::parse(text);
     ASSERT_TRUE(parseClientDocument(doc).message) << text;  // valid as written
-    std::vector<json::json_pointer> fields;
-    collectNumbers(doc, json::json_pointer(), fields);
+    const std::vector<json::json_pointer> fields = lensroom::test::numericFields(doc);
     for (const auto& f : fields) {
       ++fieldsSeen;
       const std::string leaf = f.to_string(), parent = f.parent_pointer().to_string();
