@@ -59,20 +59,25 @@ int main(int argc, char** argv) {
     struct Row {
       bool compute;
       double step;
-      bool bricks, segments, early;
+      bool bricks, segments;
+      double early;  // early-termination threshold; > 1: off
       gl::ShadingTexel shading = gl::GlOptions{}.shading;
     };
     std::vector<Row> rows;
-    for (bool compute : {true, false}) rows.push_back({compute, 0.5, true, true, true});
+    const double on = RenderSettings{}.earlyTermination, off = 2.0;
+    for (bool compute : {true, false}) rows.push_back({compute, 0.5, true, true, on});
     if (!quick) {
       for (gl::ShadingTexel t : {gl::ShadingTexel::Central, gl::ShadingTexel::Texel8, gl::ShadingTexel::Texel16}) {
-        rows.push_back({false, 0.5, true, true, true, t});
+        rows.push_back({false, 0.5, true, true, on, t});
       }
-      for (double step : {0.25, 1.0, 2.0}) rows.push_back({false, step, true, true, true});
-      rows.push_back({false, 0.5, false, true, true});
-      rows.push_back({false, 0.5, true, false, true});
-      rows.push_back({false, 0.5, true, true, false});
-      rows.push_back({false, 0.5, false, false, false});
+      for (double step : {0.25, 1.0, 2.0}) rows.push_back({false, step, true, true, on});
+      rows.push_back({false, 0.5, false, true, on});
+      rows.push_back({false, 0.5, true, false, on});
+      rows.push_back({false, 0.5, true, true, off});
+      rows.push_back({false, 0.5, false, false, off});
+      // TOOLCHAIN.md's prototype stopped rays at 0.99: what that threshold buys and costs here.
+      rows.push_back({false, 0.5, true, true, 0.99});
+      rows.push_back({false, 1.0, true, true, 0.99});
     }
     for (const Row& r : rows) {
       glr->options().shading = r.shading;
@@ -81,7 +86,7 @@ int main(int argc, char** argv) {
       glr->options().segmentSkipping = r.segments;
       RenderSettings s;
       s.step = r.step;
-      s.earlyTermination = r.early ? 0.999 : 2.0;
+      s.earlyTermination = r.early;
       RenderResult last = glr->render(snap, s);  // warm-up: compile, upload
       std::vector<double> ms, cpu;
       for (int f = 0; f < frames; ++f) {
@@ -95,7 +100,8 @@ int main(int argc, char** argv) {
       const ImageMetrics m = compareImages(last.image, truth);
       fmt::print("{:<9} {:>8} {:>5} {:>6} {:>6} {:>6} {:>10.1f} {:>8.1f} {:>8.1f} {:>12}\n",
                  r.compute ? "compute" : "fragment", gl::shadingTexelName(r.shading), r.step, r.bricks ? "on" : "off",
-                 r.segments ? "on" : "off", r.early ? "on" : "off", ms[ms.size() / 2], cpu[cpu.size() / 2], m.rgb.psnr,
+                 r.segments ? "on" : "off", r.early > 1.0 ? "off" : fmt::format("{:g}", r.early), ms[ms.size() / 2],
+                 cpu[cpu.size() / 2], m.rgb.psnr,
                  last.stats.samples);
     }
     {
