@@ -7,7 +7,7 @@
 // the viewport, as a client shows them), and reports RMSE, PSNR and max error of each against the
 // truth (image.h compareImages) next to the time and sample count. So the stability of every fast
 // path shows, not only its speed. --byte-range scales every value by 255 first
-// (stress::fullByteRange, as tests/gl/stress_gltest.cpp does). Each backend renders each case once
+// (stress::fullByteRange; tests/gl/stress_gltest.cpp once needed it for R8 data). Each backend renders each case once
 // before it is timed (shader compilation, uploads). Prints a table, writes DIR/stress_sweep.csv.
 #include <CLI/CLI.hpp>
 #include <fmt/core.h>
