@@ -183,15 +183,21 @@ struct ClientStats {
   int staticFrames = 0;
 };
 
+// Connects to the server on loopback and says hello with `token` under `name`.
+std::unique_ptr<client::WsConnection> connectAs(int port, const std::string& token, const std::string& name) {
+  client::WsOptions o;
+  o.port = port;
+  std::string err;
+  auto conn = client::WsConnection::connect(o, 20s, &err);
+  if (!conn) throw std::runtime_error(name + " client could not connect: " + err);
+  conn->sendText(nlohmann::json{{"type", "hello"}, {"protocol", 1}, {"token", token}, {"name", name}}.dump());
+  return conn;
+}
+
 class LoadClient {
  public:
   LoadClient(int port, const std::string& token, int size) {
-    client::WsOptions o;
-    o.port = port;
-    std::string err;
-    conn_ = client::WsConnection::connect(o, 20s, &err);
-    if (!conn_) throw std::runtime_error("client could not connect: " + err);
-    send({{"type", "hello"}, {"protocol", 1}, {"token", token}, {"name", "load"}});
+    conn_ = connectAs(port, token, "load");
     const auto w = waitType("welcome");
     if (!w) throw std::runtime_error("no welcome for token " + token);
     id_ = (*w)["you"]["id"].get<std::string>();
@@ -384,12 +390,7 @@ class StalledClient {
 class BirdseyeWatcher {
  public:
   BirdseyeWatcher(int port, const std::string& token, int size) {
-    client::WsOptions o;
-    o.port = port;
-    std::string err;
-    conn_ = client::WsConnection::connect(o, 20s, &err);
-    if (!conn_) throw std::runtime_error("watcher could not connect: " + err);
-    send({{"type", "hello"}, {"protocol", 1}, {"token", token}, {"name", "watcher"}});
+    conn_ = connectAs(port, token, "watcher");
     send({{"type", "viewport"}, {"view", "self"}, {"width", size}, {"height", size}});
     send({{"type", "subscribe"}, {"views", {"self", "birdseye"}}});
     reader_ = std::thread([this] {
