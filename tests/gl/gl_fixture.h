@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "renderer/gl/egl_context.h"
+#include "renderer/gl/gl_raycaster.h"
 #include "tests/support/test_support.h"
 
 namespace lensroom::test {
@@ -21,6 +22,18 @@ class GlTest : public ::testing::Test {
     }
   }
   std::unique_ptr<gl::EglContext> context_;
+};
+
+// GlTest with a GlRaycaster on its context (destroyed before the context).
+class GlRaycasterTest : public GlTest {
+ protected:
+  void SetUp() override {
+    GlTest::SetUp();
+    if (IsSkipped() || HasFatalFailure()) return;
+    glr_ = std::make_unique<gl::GlRaycaster>();
+  }
+  void TearDown() override { glr_.reset(); }
+  std::unique_ptr<gl::GlRaycaster> glr_;
 };
 
 }  // namespace lensroom::test

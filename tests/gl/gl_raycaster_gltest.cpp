@@ -59,15 +59,8 @@ Scene headScene(int size = 64) {
   return s;
 }
 
-class GlRaycasterGlTest : public GlTest {
+class GlRaycasterGlTest : public GlRaycasterTest {
  protected:
-  void SetUp() override {
-    GlTest::SetUp();
-    if (IsSkipped() || HasFatalFailure()) return;
-    glr_ = std::make_unique<gl::GlRaycaster>();
-  }
-  void TearDown() override { glr_.reset(); }
-
   // Floor 40 dB (the aim) for every case: the GL march runs in float with llvmpipe's
   // texture filtering and a 4096-entry TF table against a double-precision reference and measures
   // 68-87 dB here (max 1-3 levels), so 40 dB leaves room for other drivers' filtering while still
@@ -78,7 +71,6 @@ class GlRaycasterGlTest : public GlTest {
     const FrameSnapshot snap = makeSnapshot(s, "main");
     return compareWithReference(*glr_, snap, settings, floorDb, name);
   }
-  std::unique_ptr<gl::GlRaycaster> glr_;
 };
 
 TEST_F(GlRaycasterGlTest, ContextOnlyVolumeMatchesTheReference) {

@@ -20,15 +20,8 @@ namespace {
 namespace sc = sculpt_cases;
 constexpr int kSize = 64;
 
-class SculptGlTest : public GlTest {
+class SculptGlTest : public GlRaycasterTest {
  protected:
-  void SetUp() override {
-    GlTest::SetUp();
-    if (IsSkipped() || HasFatalFailure()) return;
-    glr_ = std::make_unique<gl::GlRaycaster>();
-  }
-  void TearDown() override { glr_.reset(); }
-
   Image renderGl(Scene s, SculptMethod m) {
     s.sculpt.method = m;
     return glr_->render(makeSnapshot(s, "main"), sc::maskSettings()).image;
@@ -66,7 +59,6 @@ class SculptGlTest : public GlTest {
                 what.c_str(), exact, fieldBad, fieldOut, bound, ms(t0, t1), ms(t1, t2), ms(t2, t3));
   }
 
-  std::unique_ptr<gl::GlRaycaster> glr_;
   ReferenceRenderer ref_;
 };
 
