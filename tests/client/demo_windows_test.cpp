@@ -24,15 +24,6 @@ namespace {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary | std::ios::ate);
-  if (!f) return "";
-  std::string s(static_cast<std::size_t>(f.tellg()), '\0');
-  f.seekg(0);
-  f.read(s.data(), static_cast<std::streamsize>(s.size()));
-  return s;
-}
-
 std::size_t count(const std::string& s, const std::string& what) {
   std::size_t n = 0;
   for (auto at = s.find(what); at != std::string::npos; at = s.find(what, at + 1)) ++n;
@@ -84,7 +75,7 @@ TEST(DemoWindows, ServerRoomAndAWindowPerRoleStartAndCtrlCStopsThemAll) {
   std::string out;
   for (int i = 0; i < 600 && count(out, "lensroom-client: connected as ") < 3; ++i) {
     std::this_thread::sleep_for(100ms);
-    out = slurp(log);
+    out = readFile(log);
     if (::waitpid(pid, nullptr, WNOHANG) == pid) break;
   }
   std::smatch m;
@@ -112,13 +103,13 @@ TEST(DemoWindows, ServerRoomAndAWindowPerRoleStartAndCtrlCStopsThemAll) {
     ::kill(-pid, SIGKILL);
     ::waitpid(pid, &status, 0);
   }
-  EXPECT_TRUE(exited) << "Ctrl-C did not stop the demo:\n" << slurp(log);
-  EXPECT_NE(slurp(log).find("demo: stopped"), std::string::npos) << slurp(log);
+  EXPECT_TRUE(exited) << "Ctrl-C did not stop the demo:\n" << readFile(log);
+  EXPECT_NE(readFile(log).find("demo: stopped"), std::string::npos) << readFile(log);
   // Nothing is left: no window with the demo's URL, and the server stopped on the signal.
   if (!url.empty()) {
     EXPECT_EQ(processesMentioning(url.substr(0, url.size() - 1)), 0) << "a window outlived Ctrl-C";
   }
-  EXPECT_NE(slurp(sourceDir() / "out/demo-server.log").find("stopping (signal"), std::string::npos)
+  EXPECT_NE(readFile(sourceDir() / "out/demo-server.log").find("stopping (signal"), std::string::npos)
       << "the server did not stop on the signal";
   fs::remove(log);
 }

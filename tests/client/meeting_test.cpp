@@ -56,18 +56,8 @@ int run(const std::vector<std::string>& args, const fs::path& log) {
   return WEXITSTATUS(status);
 }
 
-// (std::istreambuf_iterator trips GCC 12's -Wnull-dereference at -O3.)
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary | std::ios::ate);
-  if (!f) return "";
-  std::string s(static_cast<std::size_t>(f.tellg()), '\0');
-  f.seekg(0);
-  f.read(s.data(), static_cast<std::streamsize>(s.size()));
-  return s;
-}
-
 client::DecodedImage decode(const fs::path& p) {
-  const std::string bytes = slurp(p);
+  const std::string bytes = readFile(p);
   client::JpegDecoder d;
   client::DecodedImage img;
   std::string why;
@@ -85,11 +75,11 @@ TEST(Meeting, HeadlessDemoRecordsEveryViewEveryChangeAndTheRefusal) {
   const int rc = run({meetingBinary().string(), "--out", dir.string(), "--size", "64x64", "--thumb", std::to_string(kThumb),
                       "--renderer", "cpu", "--scene", (sourceDir() / "scenes/default.json").string()},
                      dir / "stdout.txt");
-  const std::string out = slurp(dir / "stdout.txt");
+  const std::string out = readFile(dir / "stdout.txt");
   ASSERT_EQ(rc, 0) << out;
   EXPECT_NE(out.find(dir.string()), std::string::npos) << "it says where the files are:\n" << out;
 
-  const json summary = json::parse(slurp(dir / "summary.json"));
+  const json summary = json::parse(readFile(dir / "summary.json"));
   const std::vector<std::string> views = summary["views"];
   ASSERT_EQ(views, (std::vector<std::string>{"birdseye", "radiologist", "surgeon"}));
   for (const auto& v : views) EXPECT_GT(summary["frames"][v].get<int>(), 0) << "no frame of " << v;
@@ -150,7 +140,7 @@ TEST(Meeting, HeadlessDemoRecordsEveryViewEveryChangeAndTheRefusal) {
     }
   }
   EXPECT_EQ(refusals, 1);
-  EXPECT_NE(slurp(dir / "meeting.log").find("refused by the server: dof_locked"), std::string::npos);
+  EXPECT_NE(readFile(dir / "meeting.log").find("refused by the server: dof_locked"), std::string::npos);
 
   // The contact sheet: a row per step, a column per view, at the size of its layout.
   client::meeting::SheetLayout layout;
@@ -171,9 +161,9 @@ TEST(Meeting, BadArgumentsAreNamed) {
   ASSERT_TRUE(fs::exists(meetingBinary())) << meetingBinary();
   const fs::path dir = freshDir("meeting-args");
   EXPECT_EQ(run({meetingBinary().string(), "--size", "12"}, dir / "out.txt"), 2);
-  EXPECT_NE(slurp(dir / "out.txt").find("--size"), std::string::npos) << slurp(dir / "out.txt");
+  EXPECT_NE(readFile(dir / "out.txt").find("--size"), std::string::npos) << readFile(dir / "out.txt");
   EXPECT_EQ(run({meetingBinary().string(), "--serve", "/nonexistent/lensroom-serve"}, dir / "out.txt"), 2);
-  EXPECT_NE(slurp(dir / "out.txt").find("/nonexistent/lensroom-serve"), std::string::npos) << slurp(dir / "out.txt");
+  EXPECT_NE(readFile(dir / "out.txt").find("/nonexistent/lensroom-serve"), std::string::npos) << readFile(dir / "out.txt");
   fs::remove_all(dir);
 }
 

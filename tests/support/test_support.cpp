@@ -2,6 +2,7 @@
 
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 
 namespace lensroom::test {
 
@@ -28,6 +29,16 @@ std::filesystem::path artifactDir(const std::string& testName) {
 bool inCi() {
   const char* ci = std::getenv("CI");
   return ci != nullptr && std::strcmp(ci, "true") == 0;
+}
+
+// (std::istreambuf_iterator trips GCC 12's -Wnull-dereference at -O3.)
+std::string readFile(const std::filesystem::path& p) {
+  std::ifstream f(p, std::ios::binary | std::ios::ate);
+  if (!f) return "";
+  std::string s(static_cast<std::size_t>(f.tellg()), '\0');
+  f.seekg(0);
+  f.read(s.data(), static_cast<std::streamsize>(s.size()));
+  return s;
 }
 
 }  // namespace lensroom::test

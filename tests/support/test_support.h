@@ -20,6 +20,9 @@ std::filesystem::path artifactDir(const std::string& testName);
 // True under CI=true: missing data or EGL must then fail, not skip.
 bool inCi();
 
+// The whole file as bytes; empty when it cannot be read.
+std::string readFile(const std::filesystem::path& p);
+
 }  // namespace lensroom::test
 
 // Skips with `msg`, or fails under CI=true, where every package and file a test needs is there.
