@@ -8,6 +8,15 @@ namespace {
 const char* typeName(const nlohmann::json& v) {
   return v.type_name();
 }
+// A key or string from the document, cut short for an error message (a client may send a name
+// of 60,000 characters; its error quotes a prefix only).
+std::string clip(const std::string& s) {
+  constexpr std::size_t kMax = 40;
+  if (s.size() <= kMax) return s;
+  std::size_t n = kMax;
+  while (n > 0 && (static_cast<unsigned char>(s[n]) & 0xC0u) == 0x80u) --n;
+  return s.substr(0, n) + "...";
+}
 std::string shortValue(const nlohmann::json& v) {
   std::string s = v.dump();
   if (s.size() > 40) s = s.substr(0, 37) + "...";
@@ -66,7 +75,7 @@ void JsonReader::allowOnly(std::initializer_list<const char*> keys) const {
     bool known = false;
     for (const char* k : keys) known = known || it.key() == k;
     if (!known) {
-      JsonReader(*it, pointer_ + "/" + jsonPointerEscape(it.key())).fail("unknown member");
+      JsonReader(*it, pointer_ + "/" + jsonPointerEscape(clip(it.key()))).fail("unknown member");
     }
   }
 }
@@ -185,7 +194,7 @@ std::string JsonReader::oneOf(const std::vector<std::string>& names, const std::
   }
   std::string list;
   for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
-  fail("unknown " + what + " \"" + s + "\" (expected one of: " + list + ")");
+  fail("unknown " + what + " \"" + clip(s) + "\" (expected one of: " + list + ")");
 }
 
 nlohmann::json jsonVec3(const glm::dvec3& v) { return nlohmann::json::array({v.x, v.y, v.z}); }

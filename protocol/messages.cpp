@@ -1,6 +1,8 @@
 #include "protocol/messages.h"
 
+#include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <exception>
 
 #include "protocol/json_reader.h"
@@ -28,9 +30,41 @@ const char* errorCodeName(ErrorCode c) {
     case ErrorCode::UnknownView: return "unknown_view";
     case ErrorCode::UnknownName: return "unknown_name";
     case ErrorCode::Unavailable: return "unavailable";
+    case ErrorCode::Replaced: return "replaced";
     case ErrorCode::Internal: return "internal";
   }
   return "internal";
+}
+
+const char* messageTypeName(const Body& b) {
+  // The variant's order (protocol/messages.h).
+  static const char* const kNames[] = {"hello", "lens_pose", "lens_nudge", "slice_scroll", "set_assignment",
+                                       "set_preset", "trace", "sculpt", "camera", "viewport", "subscribe",
+                                       "take_control", "release_control", "lock", "copy_lens"};
+  static_assert(std::size(kNames) == std::variant_size_v<Body>);
+  return kNames[b.index()];
+}
+
+bool isValidUserId(std::string_view id) {
+  if (id.empty() || id.size() > kMaxUserIdBytes) return false;
+  for (const char c : id) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '-';
+    if (!ok) return false;
+  }
+  return true;
+}
+
+std::string quoteClient(std::string_view s, std::size_t maxBytes) {
+  std::size_t n = std::min(s.size(), maxBytes);
+  // Never cut inside a UTF-8 sequence: back up over continuation bytes (10xxxxxx).
+  while (n < s.size() && n > 0 && (static_cast<unsigned char>(s[n]) & 0xC0u) == 0x80u) --n;
+  std::string out;
+  out.reserve(n + 32);
+  out.push_back('"');
+  out.append(s.data(), n);
+  out.push_back('"');
+  if (n < s.size()) out.append("... (" + std::to_string(s.size()) + " bytes)");
+  return out;
 }
 
 const std::vector<std::string>& regionNames() {
@@ -275,7 +309,7 @@ Body parseBody(const std::string& type, const JsonReader& r, const Limits& limit
     r.allowOnly({"type", "seq", "target"});
     return CopyLens{f.id("target")};
   }
-  req(r, "type").fail("unknown message type \"" + type + "\"");
+  req(r, "type").fail("unknown message type " + quoteClient(type));
 }
 
 ProtocolError makeError(ErrorCode c, std::string field, std::string message) {
@@ -347,10 +381,17 @@ ParseResult parseClientMessage(std::string_view text, const Limits& limits) {
 }
 
 nlohmann::json errorMessage(const ProtocolError& e, std::optional<std::int64_t> seq) {
+  // The last guard against an error that echoes its input: whatever built it, an error stays small.
+  auto cut = [](const std::string& s, std::size_t n) {
+    if (s.size() <= n) return s;
+    std::size_t k = n;
+    while (k > 0 && (static_cast<unsigned char>(s[k]) & 0xC0u) == 0x80u) --k;
+    return s.substr(0, k) + "...";
+  };
   nlohmann::json j = {{"type", "error"},
                       {"code", errorCodeName(e.code)},
-                      {"field", e.field},
-                      {"message", e.message}};
+                      {"field", cut(e.field, kMaxErrorFieldBytes)},
+                      {"message", cut(e.message, kMaxErrorMessageBytes)}};
   if (!e.rule.empty()) j["rule"] = e.rule;
   if (seq) j["seq"] = *seq;
   return j;

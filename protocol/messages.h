@@ -38,9 +38,14 @@ enum class ErrorCode {
   UnknownView,           // no such view
   UnknownName,           // no such dataset, transfer function or preset
   Unavailable,           // nothing to undo / redo, control already held by someone else
+  Replaced,              // another connection of the same user authenticated (then closed, 4001)
   Internal,              // a server bug; the message changed nothing
 };
 const char* errorCodeName(ErrorCode c);
+
+// The close code of a connection replaced by a newer one of the same user (4000-4999 are the
+// application's own codes).
+inline constexpr int kCloseReplaced = 4001;
 
 struct ProtocolError {
   ErrorCode code = ErrorCode::Internal;
@@ -69,6 +74,20 @@ inline constexpr const char* kBirdseyeView = "birdseye";
 
 // "target" absent: the sender's own lens / view.
 using Target = std::optional<std::string>;
+
+// User ids: 1 to 32 characters of a-z, 0-9, '_' and '-'. They name files and folders (replay
+// writes one per user), so the config, the journal and the checkpoint all hold them to it.
+inline constexpr std::size_t kMaxUserIdBytes = 32;
+inline constexpr const char* kUserIdRule = "1 to 32 characters of a-z, 0-9, _ and -";
+bool isValidUserId(std::string_view id);
+
+// A client's string quoted in an error message: at most `maxBytes` bytes (whole UTF-8
+// sequences), with "..." when it was cut, so that an error never echoes a large input back.
+inline constexpr std::size_t kMaxQuotedBytes = 40;
+// An error's field and message are cut to these many bytes.
+inline constexpr std::size_t kMaxErrorFieldBytes = 128;
+inline constexpr std::size_t kMaxErrorMessageBytes = 400;
+std::string quoteClient(std::string_view s, std::size_t maxBytes = kMaxQuotedBytes);
 
 struct Hello {
   int protocol = 0;
@@ -155,6 +174,8 @@ struct CopyLens { std::string target; };
 using Body = std::variant<Hello, LensPose, LensNudge, SliceScroll, SetAssignment, SetPreset,
                           TraceSettings, Sculpt, CameraSet, ViewportSet, Subscribe, TakeControl,
                           ReleaseControl, LockDof, CopyLens>;
+// The wire "type" of a message body ("lens_pose", ...).
+const char* messageTypeName(const Body& b);
 
 struct ClientMessage {
   std::optional<std::int64_t> seq;  // the client's sequence number, echoed in acks and errors

@@ -43,13 +43,17 @@ std::optional<std::pair<double, double>> SliceHistory::subvolume(TimeUs now) con
 bool LensHistory::record(TimeUs now, const Pose& pose) {
   if (!enabled || paused) return false;
   const double rate = rateHz > 0.0 ? rateHz : 1.0;
-  const auto interval = static_cast<TimeUs>(1e6 / rate);
+  auto interval = static_cast<TimeUs>(1e6 / rate);
+  // A long span samples more sparsely so that the whole span fits in maxEntries poses: the trace
+  // keeps its length, and its cost (one solid per pose in every frame) stays bounded.
+  if (maxEntries > 0) interval = std::max(interval, spanUs / static_cast<TimeUs>(maxEntries));
   if (!entries.empty() && now - entries.back().t < interval) {
     expire(now);
     return false;
   }
   entries.push_back({now, pose});
   expire(now);
+  while (maxEntries > 0 && entries.size() > maxEntries) entries.pop_front();
   return true;
 }
 
@@ -71,6 +75,14 @@ void LensHistory::setPaused(bool p, TimeUs now) {
 void LensHistory::setEnabled(bool e) {
   enabled = e;
   if (!e) entries.clear();
+}
+
+std::size_t LensHistory::traceCount(TimeUs now) const {
+  if (!enabled) return 0;
+  const TimeUs ref = paused ? pausedAt : now;
+  return static_cast<std::size_t>(std::count_if(entries.begin(), entries.end(), [&](const PoseEntry& e) {
+    return e.t >= ref - spanUs && e.t <= ref;
+  }));
 }
 
 std::vector<Pose> LensHistory::tracePoses(TimeUs now) const {

@@ -61,6 +61,9 @@ struct LensHistory {
   bool paused = false;
   bool enabled = true;
   TimeUs pausedAt = 0;             // the clock reading when pause began (trace frozen at it)
+  // At most this many entries (0: no cap): a span longer than maxEntries / rateHz is sampled
+  // every spanUs / maxEntries instead, and the oldest entry goes when the cap is reached.
+  std::size_t maxEntries = 0;
   std::deque<PoseEntry> entries;   // oldest first
 
   // Returns true if the pose was recorded.
@@ -71,6 +74,7 @@ struct LensHistory {
   // Poses that make up the trace at `now`: entries with t >= now - span (or, paused, relative to
   // pausedAt), oldest first. Empty when disabled.
   std::vector<Pose> tracePoses(TimeUs now) const;
+  std::size_t traceCount(TimeUs now) const;  // tracePoses(now).size(), without the copy
   bool operator==(const LensHistory&) const = default;
 };
 
