@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -53,12 +54,15 @@ const json& member(const json& j, const char* k) {
   return j.is_object() && j.contains(k) ? j[k] : kEmpty;
 }
 
-const char* kUsage = R"(Usage: ./lensroom client URL --token T [options]
+const char* kUsage = R"(Usage: ./lensroom client URL [--token-file FILE | --token T] [options]
 
 Shows one view of a Lensroom session in a window and sends this user's input (protocol v1).
 URL is ws://host[:port][/path] or wss://... (TLS); the port defaults to 8610 (443 for wss).
 
-  --token T             this user's token (from the server's config or its start-up output)
+  --token-file FILE     read this user's token from FILE (its first line; keep it 0600)
+  --token T             the token on the command line (other users of this machine can read
+                        it in the process list: prefer --token-file or LENSROOM_TOKEN)
+                        Without either, the token is taken from the environment, LENSROOM_TOKEN.
   --name N              display name sent in hello
   --ca FILE             wss: trust the CA or self-signed certificate in FILE (PEM) instead of
                         the system's store (the certificate must name the URL's host)
@@ -113,6 +117,13 @@ ParsedArgs parseClientArgs(const std::vector<std::string>& args) {
       return r;
     } else if (a == "--token") {
       if (!value(o.token)) return fail("--token needs a value");
+    } else if (a == "--token-file") {
+      if (!value(v) || v.empty()) return fail("--token-file needs a file");
+      std::ifstream in(v);
+      if (!in) return fail("--token-file: cannot read " + v);
+      std::getline(in, o.token);
+      while (!o.token.empty() && (o.token.back() == '\r' || o.token.back() == ' ')) o.token.pop_back();
+      if (o.token.empty()) return fail("--token-file: " + v + " holds no token on its first line");
     } else if (a == "--name") {
       if (!value(o.name)) return fail("--name needs a value");
     } else if (a == "--ca") {
@@ -160,7 +171,10 @@ ParsedArgs parseClientArgs(const std::vector<std::string>& args) {
   if (o.url.empty()) return fail("no server URL");
   std::string why;
   if (!parseServerUrl(o.url, &why)) return fail(why);
-  if (o.token.empty()) return fail("--token is required");
+  if (o.token.empty()) {
+    if (const char* env = std::getenv("LENSROOM_TOKEN")) o.token = env;
+  }
+  if (o.token.empty()) return fail("no token: give --token-file FILE, LENSROOM_TOKEN or --token");
   r.options = o;
   return r;
 }

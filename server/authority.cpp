@@ -3,6 +3,7 @@
 #include <map>
 
 #include "protocol/json_reader.h"
+#include "protocol/messages.h"
 
 namespace lensroom::server {
 
@@ -11,6 +12,7 @@ const char* actionName(Action a) {
     case Action::MoveLens: return "move_lens";
     case Action::SetRegions: return "set_regions";
     case Action::SetView: return "set_view";
+    case Action::SetBirdseye: return "set_birdseye";
     case Action::WatchView: return "watch_view";
     case Action::LockDof: return "lock_dof";
     case Action::CopyLens: return "copy_lens";
@@ -22,7 +24,8 @@ const char* actionName(Action a) {
 }
 
 std::optional<Action> actionFromName(const std::string& name) {
-  for (Action a : {Action::MoveLens, Action::SetRegions, Action::SetView, Action::WatchView, Action::LockDof,
+  for (Action a : {Action::MoveLens, Action::SetRegions, Action::SetView, Action::SetBirdseye, Action::WatchView,
+                   Action::LockDof,
                    Action::CopyLens, Action::TakeControl, Action::ReleaseControl, Action::Sculpt}) {
     if (name == actionName(a)) return a;
   }
@@ -64,7 +67,7 @@ AuthorityTable AuthorityTable::defaults() {
       {"radiologist", A::MoveLens, "radiologist", N, 0, "nobody acts on a radiologist's lens"},
       {"radiologist", A::TakeControl, "radiologist", N, 0, "nobody acts on a radiologist's lens"},
       {"radiologist", A::Sculpt, "session", Y, 0, "shared sculpt region"},
-      {"radiologist", A::SetView, "session", Y, 0, "bird's-eye camera"},
+      {"radiologist", A::SetBirdseye, "session", Y, 0, "bird's-eye camera and viewport"},
       {"radiologist", A::WatchView, "session", Y, 0, "bird's-eye view"},
       // Surgeon: own lens within the locks its controller set; watches others; never acts on them.
       {"surgeon", A::MoveLens, "self", C, lk, "moves within the locks set by its controller"},
@@ -80,14 +83,14 @@ AuthorityTable AuthorityTable::defaults() {
       {"surgeon", A::WatchView, "radiologist", Y, 0, "views may be watched"},
       {"surgeon", A::WatchView, "surgeon", Y, 0, "views may be watched"},
       {"surgeon", A::Sculpt, "session", Y, 0, "shared sculpt region"},
-      {"surgeon", A::SetView, "session", Y, 0, "bird's-eye camera"},
+      {"surgeon", A::SetBirdseye, "session", Y, 0, "bird's-eye camera and viewport"},
       {"surgeon", A::WatchView, "session", Y, 0, "bird's-eye view"},
       // Observer: watches every view, changes nothing.
       {"observer", A::WatchView, "radiologist", Y, 0, "observers watch"},
       {"observer", A::WatchView, "surgeon", Y, 0, "observers watch"},
       {"observer", A::WatchView, "session", Y, 0, "observers watch"},
       {"observer", A::Sculpt, "session", N, 0, "observers only watch"},
-      {"observer", A::SetView, "session", N, 0, "observers only watch"},
+      {"observer", A::SetBirdseye, "session", N, 0, "observers only watch"},
   };
   return AuthorityTable(std::move(r));
 }
@@ -133,17 +136,23 @@ std::vector<Rule> authorityRulesFromJson(const JsonReader& array) {
     const std::string action = e.at("action").string();
     const auto a = actionFromName(action);
     if (!a) {
-      e.at("action").fail("unknown action \"" + action + "\" (move_lens, set_regions, set_view, watch_view, "
-                          "lock_dof, copy_lens, take_control, release_control, sculpt)");
+      e.at("action").fail("unknown action " + protocol::quoteClient(action) +
+                          " (move_lens, set_regions, set_view, set_birdseye, watch_view, lock_dof, copy_lens, "
+                          "take_control, release_control, sculpt)");
     }
     r.action = *a;
     r.target = e.at("target").oneOf({kTargetSelf, kTargetSession, "radiologist", "surgeon", "observer"}, "target");
     // A rule for a triple no input can ask about would never apply: refuse it rather than let an
     // operator believe it does.
     if (r.target == "observer") e.at("target").fail("observers have no lens and no view to act on");
-    const bool sessionAction = r.action == Action::Sculpt;
-    const bool either = r.action == Action::SetView || r.action == Action::WatchView;
-    if (sessionAction && r.target != kTargetSession) e.at("target").fail("sculpt acts on the session only");
+    const bool sessionAction = r.action == Action::Sculpt || r.action == Action::SetBirdseye;
+    const bool either = r.action == Action::WatchView;
+    if (sessionAction && r.target != kTargetSession) {
+      e.at("target").fail(std::string(actionName(r.action)) + " acts on the session only");
+    }
+    if (r.action == Action::SetView && r.target == kTargetSession) {
+      e.at("target").fail("the bird's-eye camera and viewport are set_birdseye");
+    }
     if (!sessionAction && !either && r.target == kTargetSession) {
       e.at("target").fail(std::string(actionName(r.action)) + " acts on a lens: self or a role, not the session");
     }

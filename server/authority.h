@@ -16,9 +16,12 @@ class JsonReader;
 namespace lensroom::server {
 
 enum class Action {
-  MoveLens,        // lens_pose, lens_nudge
+  // Each input is authorised for its own action AND for every effect it has (Session::gate): a
+  // preset that moves a lens also needs move_lens on it, one that saves sculpt poses sculpt.
+  MoveLens,        // lens_pose, lens_nudge; any change of a lens's pose, shape or size
   SetRegions,      // set_assignment, set_preset, slice_scroll, trace
-  SetView,         // camera, viewport
+  SetView,         // camera, viewport of a user's view
+  SetBirdseye,     // camera, viewport of the shared bird's-eye view (target: the session)
   WatchView,       // subscribe to the target's view
   LockDof,         // lock
   CopyLens,        // copy_lens (the actor's lens onto the target's)
@@ -56,7 +59,7 @@ struct Rule {
 
 class AuthorityTable {
  public:
-  // Radiologist over surgeon; nobody over the radiologist; observers only watch (DESIGN.md 2).
+  // Radiologist over surgeon; nobody over the radiologist; observers only watch.
   static AuthorityTable defaults();
 
   explicit AuthorityTable(std::vector<Rule> rules) : rules_(std::move(rules)) {}

@@ -2,9 +2,9 @@
 
 #include <fstream>
 #include <ostream>
-#include <random>
 
 #include "protocol/json_reader.h"
+#include "server/token.h"
 
 namespace lensroom::server {
 
@@ -14,7 +14,7 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
     const JsonReader r(doc);
     r.requireObject();
     r.allowOnly({"listen", "tls", "allowed_origins", "scene", "users", "renderer", "authority", "limits",
-                 "memory_budget_mb", "frames", "journal_dir"});
+                 "memory_budget_mb", "frames", "journal_dir", "journal_retain_segments"});
     if (auto l = r.find("listen")) {
       l->allowOnly({"address", "port"});
       if (auto v = l->find("address")) c.listenAddress = v->string();
@@ -39,15 +39,21 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
     if (auto v = r.find("scene")) c.scene = v->string();
     if (auto u = r.find("users")) {
       for (const auto& e : u->array()) {
-        e.allowOnly({"id", "name", "role", "token"});
+        e.allowOnly({"id", "name", "role", "token", "token_sha256"});
         UserConfig uc;
         uc.id = e.at("id").string();
-        if (uc.id.empty()) e.at("id").fail("must not be empty");
+        if (!protocol::isValidUserId(uc.id)) e.at("id").fail(protocol::quoteClient(uc.id) + ": " + protocol::kUserIdRule);
         uc.role = e.at("role").oneOf({"radiologist", "surgeon", "observer"}, "role");
         uc.name = e.find("name") ? e.at("name").string() : uc.id;
         if (auto tk = e.find("token")) {
           uc.token = tk->string();
           if (!uc.token.empty() && uc.token.size() < 16) tk->fail("a token has at least 16 characters");
+        }
+        if (auto th = e.find("token_sha256")) {
+          if (e.has("token")) th->fail("give token or token_sha256, not both");
+          const auto raw = fromHex64(th->string());
+          if (!raw) th->fail("64 hex digits: the SHA-256 of the token (printf %s TOKEN | sha256sum)");
+          uc.tokenSha256 = toHex(*raw);
         }
         c.users.push_back(std::move(uc));
       }
@@ -57,7 +63,9 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
     if (auto l = r.find("limits")) {
       l->allowOnly({"max_message_bytes", "rate_messages_per_s", "rate_burst", "auth_timeout_s",
                     "ping_idle_s", "hangup_idle_s", "max_header_bytes", "max_queued_text_messages",
-                    "max_string_bytes", "max_viewport_side"});
+                    "max_string_bytes", "max_viewport_side", "max_viewport_pixels", "max_trace_poses",
+                    "max_sculpt_undo", "control_grace_s", "max_unauthenticated",
+                    "max_unauthenticated_per_address"});
       if (auto v = l->find("max_message_bytes")) c.maxMessageBytes = static_cast<std::size_t>(v->integer(256, 64 << 20));
       if (auto v = l->find("rate_messages_per_s")) c.rateMessagesPerS = v->number(1.0, 1e6);
       if (auto v = l->find("rate_burst")) c.rateBurst = v->number(1.0, 1e6);
@@ -68,6 +76,15 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
       if (auto v = l->find("max_queued_text_messages")) c.maxQueuedTextMessages = static_cast<std::size_t>(v->integer(8, 1 << 20));
       if (auto v = l->find("max_string_bytes")) c.limits.maxStringBytes = static_cast<std::size_t>(v->integer(16, 1 << 20));
       if (auto v = l->find("max_viewport_side")) c.limits.maxViewportSide = static_cast<int>(v->integer(16, 16384));
+      SessionLimits& sl = c.sessionLimits;
+      if (auto v = l->find("max_viewport_pixels")) sl.maxViewportPixels = v->integer(256, std::int64_t{16384} * 16384);
+      if (auto v = l->find("max_trace_poses")) sl.maxTracePoses = static_cast<std::size_t>(v->integer(1, 100000));
+      if (auto v = l->find("max_sculpt_undo")) sl.maxSculptUndo = static_cast<std::size_t>(v->integer(0, 100000));
+      if (auto v = l->find("control_grace_s")) sl.controlGraceUs = secondsToUs(v->number(0.0, 86400.0));
+      if (auto v = l->find("max_unauthenticated")) c.maxUnauthenticated = static_cast<std::size_t>(v->integer(1, 100000));
+      if (auto v = l->find("max_unauthenticated_per_address")) {
+        c.maxUnauthenticatedPerAddress = static_cast<std::size_t>(v->integer(1, 100000));
+      }
       if (c.hangupIdleS <= c.pingIdleS) l->fail("hangup_idle_s must exceed ping_idle_s");
     }
     if (auto v = r.find("memory_budget_mb")) c.memoryBudgetMb = static_cast<std::size_t>(v->integer(16, 1 << 24));
@@ -84,6 +101,7 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
       if (auto v = f->find("render_threads")) c.renderThreads = static_cast<int>(v->integer(0, 256));
     }
     if (auto v = r.find("journal_dir")) c.journalDir = v->string();
+    if (auto v = r.find("journal_retain_segments")) c.journalRetainSegments = static_cast<int>(v->integer(1, 1000));
   } catch (const JsonPathError& e) {
     throw ConfigError(e.what());
   }
@@ -106,15 +124,12 @@ ServerConfig loadConfigFile(const std::filesystem::path& path) {
   }
 }
 
-std::string generateToken() {
-  std::random_device rd;  // the OS's entropy source
-  static const char* hex = "0123456789abcdef";
-  std::string t;
-  for (int i = 0; i < 8; ++i) {
-    const unsigned v = rd();
-    for (int k = 0; k < 4; ++k) t.push_back(hex[(v >> (4 * k)) & 0xf]);
+std::vector<SessionUser> sessionUsers(const ServerConfig& c) {
+  std::vector<SessionUser> users;
+  for (const auto& u : c.users) {
+    users.push_back({u.id, u.name, u.role, u.token, u.tokenSha256.empty() ? "" : *fromHex64(u.tokenSha256)});
   }
-  return t;
+  return users;
 }
 
 void completeUsers(ServerConfig& c, std::ostream& log) {
@@ -124,7 +139,7 @@ void completeUsers(ServerConfig& c, std::ostream& log) {
                {"observer", "Observer", "observer", ""}};
   }
   for (auto& u : c.users) {
-    if (!u.token.empty()) continue;
+    if (!u.token.empty() || !u.tokenSha256.empty()) continue;
     u.token = generateToken();
     log << "token for " << u.id << " (" << u.role << "): " << u.token << "\n";
   }

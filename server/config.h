@@ -12,6 +12,7 @@
 
 #include "protocol/messages.h"
 #include "server/authority.h"
+#include "server/session.h"
 
 namespace lensroom::server {
 
@@ -24,7 +25,8 @@ struct UserConfig {
   std::string id;
   std::string name;
   std::string role;
-  std::string token;  // empty: generated at start and printed
+  std::string token;        // empty (and no tokenSha256): generated at start and printed
+  std::string tokenSha256 = {};  // "token_sha256": lowercase hex SHA-256 of the token, instead of it
 };
 
 struct ServerConfig {
@@ -50,6 +52,9 @@ struct ServerConfig {
   int maxHeaderBytes = 4096;                 // HTTP header buffer per connection
   std::size_t maxQueuedTextMessages = 256;   // per connection: beyond it errors/acks are dropped
   protocol::Limits limits;
+  SessionLimits sessionLimits;               // per-user costs and the control grace
+  std::size_t maxUnauthenticated = 32;       // connections that have not sent hello yet, in all
+  std::size_t maxUnauthenticatedPerAddress = 8;  // ... from one peer address
   std::size_t memoryBudgetMb = 4096;         // the scene's volumes must fit in it
   // frames
   int jpegQuality = 85;
@@ -60,17 +65,20 @@ struct ServerConfig {
   int refineDelayMs = 150;
   double animationFps = 30.0;
   int renderThreads = 0;                     // CPU renderer threads (0: all cores)
-  // journal (issue 8)
+  // journal (docs/journal-format.md)
   std::string journalDir;
+  int journalRetainSegments = 2;             // journal segments kept after a snapshot (>= 1)
 };
 
 // Parses a config document; throws ConfigError "<json pointer>: <message>".
 ServerConfig configFromJson(const nlohmann::json& doc);
 ServerConfig loadConfigFile(const std::filesystem::path& path);
 
-// Default users when none are configured, and a random token (128 bits, hex) for every user
-// without one; each generated token is printed on `log` (the operator hands them out).
+// Default users when none are configured, and a generated token (server/token.h) for every user
+// without a token or a token hash; each generated token is printed on `log` (the operator hands
+// them out). Configured tokens are never printed.
 void completeUsers(ServerConfig& c, std::ostream& log);
-std::string generateToken();
+// The session's users for a completed config (token or token digest each).
+std::vector<SessionUser> sessionUsers(const ServerConfig& c);
 
 }  // namespace lensroom::server

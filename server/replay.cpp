@@ -10,6 +10,8 @@ namespace lensroom::server {
 
 namespace {
 
+std::string rec(std::uint64_t n) { return "record " + std::to_string(n) + ": "; }
+
 struct Prepared {
   JournalHeader header;
   std::unique_ptr<Session> session;
@@ -24,6 +26,18 @@ Prepared prepare(const JournalReadResult& j) {
   p.header = parseJournalHeader(j.records.front());
   p.session = std::make_unique<Session>(sessionFromHeader(p.header));
   p.trips = scanRestores(j.records);
+  if (j.records.front().number > 0) {
+    // A continuation segment: the session starts as its checkpoint (the earlier records are gone).
+    if (j.records.size() < 2) throw JournalError(rec(j.records.front().number + 1) + "no checkpoint");
+    try {
+      p.session->restoreSnapshot(parseCheckpoint(j.records[1]), p.header.sceneDir);
+    } catch (const JournalError&) {
+      throw;
+    } catch (const std::exception& e) {
+      throw JournalError(rec(j.records[1].number) + "bad checkpoint: " + e.what());
+    }
+    std::erase_if(p.trips, [&](std::uint64_t t) { return t < j.records.front().number; });
+  }
   return p;
 }
 
@@ -37,7 +51,7 @@ std::unique_ptr<Session> sessionAt(const JournalReadResult& j, TimeUs t) {
 }
 
 ReplayResult replayJournal(const std::filesystem::path& path, const ReplayOptions& options) {
-  return replayRecords(readJournal(path), options);
+  return replayRecords(readJournalChain(path), options);
 }
 
 ReplayResult replayRecords(const JournalReadResult& j, const ReplayOptions& options) {
@@ -91,6 +105,9 @@ ReplayResult replayRecords(const JournalReadResult& j, const ReplayOptions& opti
     // Frames asked for before this record's time show the state before it.
     while (atIt != at.end() && *atIt < r.timeUs) render(views, *atIt++);
     for (ViewId v : applier.apply(r)) dirty.insert(v);
+    if (i == 1 && j.records.front().number > 0) {
+      for (ViewId v : session.viewIds()) dirty.insert(v);  // the checkpoint it starts from
+    }
     lastApplied = r.number;
     if (r.kind == RecordKind::Input) ++out.records;
     out.endUs = r.timeUs;

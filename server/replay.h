@@ -1,5 +1,5 @@
 #pragma once
-// Journal replay (`./lensroom replay`, issue 8): re-runs a journal on its own session clock and
+// Journal replay (`./lensroom replay`): re-runs a journal on its own session clock and
 // renders the frames each view would show. No wall clock is read: the frames are a function of
 // the journal and the options, so two replays give identical images.
 //
@@ -53,7 +53,9 @@ struct ReplayResult {
   std::optional<std::string> tailError;
 };
 
-// Replays `path`. Throws JournalError (record number and reason) for a journal that cannot be
+// Replays `path`: a segment file, or a journal directory (its retained segments in order). A
+// journal whose first retained segment is not journal.lrj starts from that segment's checkpoint.
+// Throws JournalError (record number and reason) for a journal that cannot be
 // read at all, is of a newer format or protocol, or holds a record that does not apply.
 ReplayResult replayJournal(const std::filesystem::path& path, const ReplayOptions& options = {});
 ReplayResult replayRecords(const JournalReadResult& journal, const ReplayOptions& options = {});

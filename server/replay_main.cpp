@@ -7,6 +7,7 @@
 #include <sstream>
 #include <string>
 
+#include "protocol/messages.h"
 #include "renderer/core/image.h"
 #include "renderer/gl/gl_raycaster.h"
 #include "server/replay.h"
@@ -23,7 +24,9 @@ Re-runs a session journal (docs/journal-format.md) on its own session clock and 
 the full-quality frames it would show: one after every record that changed the view, one at
 every --at time, and one every --every-ms of session time. Two replays give identical images.
 
-  JOURNAL             a journal.lrj (the server's journal_dir holds one per session)
+  JOURNAL             a journal segment (journal.lrj, journal.N.lrj) or a journal_dir: its
+                      retained segments in order; without journal.lrj the replay starts from
+                      the first retained segment's checkpoint
   --out DIR           where to write VIEW-NNNNN.png, frames.json (view, time, record, file) and
                       state.json (the session's state message after the last record)
   --views V,...       birdseye and/or user ids (default: every view)
@@ -97,18 +100,30 @@ int main(int argc, char** argv) {
   try {
     const server::ReplayResult r = server::replayJournal(journal, opt);
     fs::create_directories(outDir);
+    // Names come from the journal (view names are user ids): whatever it says, nothing is written
+    // outside the out directory.
+    const fs::path out = fs::canonical(outDir);
+    auto inside = [&](const std::string& file) {
+      const fs::path p = fs::weakly_canonical(out / file);
+      if (file.empty() || file.find('/') != std::string::npos || file == "." || file == ".." ||
+          p.parent_path() != out) {
+        throw std::runtime_error("the journal names an output file " + protocol::quoteClient(file) +
+                                 " outside " + out.string() + "; nothing written there");
+      }
+      return p;
+    };
     nlohmann::json index = nlohmann::json::array();
     std::map<std::string, int> counts;
     for (const auto& f : r.frames) {
       char name[64];
       std::snprintf(name, sizeof name, "-%05d.png", counts[f.viewName]++);
       const std::string file = f.viewName + name;
-      writeImage(fs::path(outDir) / file, f.image);
+      writeImage(inside(file), f.image);
       index.push_back({{"view", f.viewName}, {"view_id", f.view}, {"time_us", f.timeUs},
                        {"after_record", f.afterRecord}, {"file", file}});
     }
-    std::ofstream(fs::path(outDir) / "frames.json") << index.dump(1) << "\n";
-    std::ofstream(fs::path(outDir) / "state.json") << r.session->stateJson(r.endUs).dump(1) << "\n";
+    std::ofstream(inside("frames.json")) << index.dump(1) << "\n";
+    std::ofstream(inside("state.json")) << r.session->stateJson(r.endUs).dump(1) << "\n";
     std::cout << "replayed " << r.records << " inputs (" << r.header.users.size() << " users, session time "
               << r.endUs << " us): " << r.frames.size() << " frames in " << outDir << "\n";
     if (r.tailError) {

@@ -12,8 +12,10 @@
 #include "protocol/version.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/gl/gl_raycaster.h"
+#include "server/audit.h"
 #include "server/jpeg.h"
 #include "server/tls.h"
+#include "server/token.h"
 
 namespace lensroom::server {
 
@@ -54,6 +56,27 @@ const lws_protocols kProtocols[] = {
     {nullptr, nullptr, 0, 0, 0, nullptr, 0},  // 4.1 has no LWS_PROTOCOL_LIST_TERM
 };
 
+// The audit line of an applied or refused input: refusals, and every change of control or locks.
+void auditInput(const std::string& user, std::uint64_t conn, const protocol::Body& body, const ApplyResult& r) {
+  const std::string c = std::to_string(conn);
+  if (!r.ok()) {
+    audit("refused", {{"user", user}, {"conn", c}, {"type", protocol::messageTypeName(body)},
+                      {"code", protocol::errorCodeName(r.error->code)}, {"rule", r.error->rule}});
+    return;
+  }
+  if (const auto* take = std::get_if<protocol::TakeControl>(&body)) {
+    audit("take_control", {{"user", user}, {"conn", c}, {"target", take->target}});
+  } else if (const auto* rel = std::get_if<protocol::ReleaseControl>(&body)) {
+    audit("release_control", {{"user", user}, {"conn", c}, {"target", rel->target}});
+  } else if (const auto* m = std::get_if<protocol::LockDof>(&body)) {
+    auto bits = [](const std::array<bool, 3>& b) {
+      return std::string{b[0] ? '1' : '0', b[1] ? '1' : '0', b[2] ? '1' : '0'};
+    };
+    audit("lock", {{"user", user}, {"conn", c}, {"target", m->target}, {"depth_only", m->depthOnly ? "1" : "0"},
+                   {"translation", bits(m->translation)}, {"rotation", bits(m->rotation)}});
+  }
+}
+
 std::string dumpJson(const nlohmann::json& j) {
   // Client strings are valid UTF-8 (the parser checks), but a cut error excerpt need not be.
   return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
@@ -88,9 +111,8 @@ void checkMemoryBudget(const ServerConfig& c, const Scene& scene) {
 }
 
 Session sessionForConfig(const ServerConfig& c, Scene scene) {
-  std::vector<SessionUser> users;
-  for (const auto& u : c.users) users.push_back({u.id, u.name, u.role, u.token});
-  return Session(std::move(scene), std::move(users), AuthorityTable::withOverrides(c.authorityRules));
+  return Session(std::move(scene), sessionUsers(c), AuthorityTable::withOverrides(c.authorityRules),
+                 c.sessionLimits);
 }
 
 RenderServer::RenderServer(ServerConfig config, Scene scene, RendererFactory factory,
@@ -107,7 +129,9 @@ RenderServer::RenderServer(ServerConfig config, Session session, TimeUs startUs,
       startUs_(startUs),
       shared_(std::move(session),
               SchedulerConfig{static_cast<TimeUs>(config_.refineDelayMs) * 1000,
-                              static_cast<TimeUs>(1e6 / config_.animationFps)}) {}
+                              static_cast<TimeUs>(1e6 / config_.animationFps)}) {
+  shared_.session.resetPresence(startUs_);
+}
 
 RenderServer::~RenderServer() { stop(); }
 
@@ -137,6 +161,7 @@ void RenderServer::start() {
                              std::to_string(config_.port));
   }
   port_ = port;
+  if (observer_.listen) observer_.listen([this](const SyncReport& r) { onJournalSynced(r); });
   renderThread_ = std::thread([this] { renderMain(); });
   started_ = true;
 }
@@ -152,6 +177,7 @@ void RenderServer::stop() {
   stopService_ = true;
   wakeService();
   serviceThread_.join();
+  if (observer_.listen) observer_.listen(nullptr);  // no report reaches a stopped server
   started_ = false;
 }
 
@@ -236,15 +262,12 @@ void RenderServer::onTick() {
                           std::to_string(config_.authTimeoutS) + " s", ""}, std::nullopt, true);
         }
       }
-      if (sc.pendingContinuous && refill(sc)) {
+      if (sc.overRate && refill(sc)) {
         sc.tokens -= 1.0;
-        protocol::ClientMessage m = std::move(*sc.pendingContinuous);
-        sc.pendingContinuous.reset();
-        std::lock_guard<std::mutex> lock(shared_.mutex);
-        auto it = shared_.conns.find(id);
-        if (it != shared_.conns.end() && !it->second.closing) acceptInput(id, it->second, m);
+        takeOverRate(id, sc);
       }
     }
+    expireControls();
     for (auto& [id, sc] : serviceConns_) {
       bool pending = false;
       {
@@ -261,6 +284,54 @@ void RenderServer::onTick() {
   lws_sul_schedule(ctx, 0, &tick->sul, tickThunk, kTickUs);
 }
 
+void RenderServer::takeOverRate(std::uint64_t id, ServiceConn& sc) {
+  const std::string text = std::move(*sc.overRate);
+  sc.overRate.reset();
+  countParse(id);
+  protocol::ParseResult parsed = protocol::parseClientMessage(text, config_.limits);
+  if (!parsed.message || !protocol::isContinuous(parsed.message->body)) {
+    // Only a continuous input (the newest pose wins anyway) is worth applying late; anything else
+    // over the rate is dropped, and one rate_limited error per second says so.
+    {
+      std::lock_guard<std::mutex> lock(shared_.mutex);
+      auto it = shared_.conns.find(id);
+      if (it != shared_.conns.end()) ++it->second.stats.inputsDropped;
+    }
+    const auto now = Clock::now();
+    if (now - sc.lastRateError > std::chrono::seconds(1)) {
+      sc.lastRateError = now;
+      queueError(id, {ErrorCode::RateLimited, "", "more than " + std::to_string(static_cast<int>(config_.rateMessagesPerS)) +
+                      " messages/s: messages were dropped", ""}, parsed.seq, false);
+    }
+    return;
+  }
+  std::lock_guard<std::mutex> lock(shared_.mutex);
+  auto it = shared_.conns.find(id);
+  if (it != shared_.conns.end() && !it->second.closing) acceptInput(id, it->second, *parsed.message);
+}
+
+void RenderServer::countParse(std::uint64_t id) {
+  std::lock_guard<std::mutex> lock(shared_.mutex);
+  auto it = shared_.conns.find(id);
+  if (it != shared_.conns.end()) ++it->second.stats.inputsParsed;
+}
+
+void RenderServer::expireControls() {
+  std::lock_guard<std::mutex> lock(shared_.mutex);
+  const TimeUs t = sessionNow();
+  for (const auto& [owner, holder] : shared_.session.expiredControls(t)) {
+    // The holder's release, applied for it and journalled like any input, so a replay ends the
+    // control at the same session time.
+    protocol::ClientMessage msg;
+    msg.body = protocol::ReleaseControl{owner};
+    ConnShared none;
+    none.userId = holder;
+    audit("control_expired", {{"lens", owner}, {"holder", holder},
+                              {"grace_s", std::to_string(shared_.session.limits().controlGraceUs / 1'000'000)}});
+    acceptInput(0, none, msg);
+  }
+}
+
 bool RenderServer::refill(ServiceConn& sc) {
   const auto now = Clock::now();
   const double dt = std::chrono::duration<double>(now - sc.lastRefill).count();
@@ -275,7 +346,7 @@ int RenderServer::onCallback(lws* wsi, int reasonInt, void* user, void* in, std:
     switch (reason) {
       case LWS_CALLBACK_HTTP_CONFIRM_UPGRADE: {
         // Only a WebSocket upgrade goes on; "h2c" (and anything else) is hung up, keeping lws's
-        // HTTP/2 code out of reach of plain-text clients (TOOLCHAIN.md, the 4.1.6 CVE notes).
+        // HTTP/2 code out of reach of plain-text clients (docs/security.md: lws 4.1.6).
         char up[32] = {0};
         const int n = lws_hdr_copy(wsi, up, sizeof(up), WSI_TOKEN_UPGRADE);
         if (n <= 0 || strcasecmp(up, "websocket") != 0) return -1;
@@ -299,6 +370,29 @@ int RenderServer::onCallback(lws* wsi, int reasonInt, void* user, void* in, std:
         ps->id = nextConnId_++;
         ServiceConn sc;
         sc.wsi = wsi;
+        char peer[128] = {0};
+        lws_get_peer_simple(wsi, peer, sizeof(peer));
+        sc.peer = peer;
+        // Connections that have not authenticated yet cost memory and a timer each: cap them, in
+        // all and per peer address, before anything else is done for this one.
+        std::size_t pending = 0, fromPeer = 0;
+        for (const auto& [oid, o] : serviceConns_) {
+          if (o.authenticated) continue;
+          ++pending;
+          if (o.peer == sc.peer) ++fromPeer;
+        }
+        if (pending >= config_.maxUnauthenticated || fromPeer >= config_.maxUnauthenticatedPerAddress) {
+          const bool perPeer = fromPeer >= config_.maxUnauthenticatedPerAddress;
+          audit("refused_connection", {{"peer", sc.peer},
+                                       {"why", perPeer ? "max_unauthenticated_per_address" : "max_unauthenticated"}});
+          const std::string why = perPeer ? "too many unauthenticated connections from this address"
+                                          : "too many unauthenticated connections";
+          lws_close_reason(wsi, static_cast<lws_close_status>(1013),
+                           reinterpret_cast<unsigned char*>(const_cast<char*>(why.data())), why.size());
+          ps->id = 0;
+          return -1;
+        }
+        audit("connect", {{"peer", sc.peer}, {"conn", std::to_string(ps->id)}});
         sc.tokens = config_.rateBurst;
         sc.lastRefill = sc.connectedAt = Clock::now();
         sc.lastRateError = sc.connectedAt - std::chrono::hours(1);
@@ -332,15 +426,23 @@ int RenderServer::onCallback(lws* wsi, int reasonInt, void* user, void* in, std:
       }
       case LWS_CALLBACK_CLOSED: {
         auto* ps = static_cast<PerSession*>(user);
+        if (ps->id == 0) return 0;  // refused at ESTABLISHED
+        std::string peer;
+        if (auto sc = serviceConns_.find(ps->id); sc != serviceConns_.end()) peer = sc->second.peer;
         serviceConns_.erase(ps->id);
         std::lock_guard<std::mutex> lock(shared_.mutex);
         auto it = shared_.conns.find(ps->id);
         if (it != shared_.conns.end()) {
-          if (!it->second.userId.empty()) {
-            shared_.session.setConnected(it->second.userId, false);
+          const std::string userId = it->second.userId;
+          audit("disconnect", {{"peer", peer}, {"conn", std::to_string(ps->id)}, {"user", userId}});
+          shared_.conns.erase(it);
+          // A connection replaced by a newer one of the same user leaves the user connected.
+          const bool still = std::any_of(shared_.conns.begin(), shared_.conns.end(),
+                                         [&](const auto& c) { return c.second.userId == userId; });
+          if (!userId.empty() && !still) {
+            shared_.session.setConnected(userId, false, sessionNow());
             markAllStateDirty();
           }
-          shared_.conns.erase(it);
         }
         return 0;
       }
@@ -396,39 +498,27 @@ void RenderServer::handleMessage(std::uint64_t id, ServiceConn& sc) {
                std::nullopt, !sc.authenticated);
     return;
   }
-  protocol::ParseResult parsed = protocol::parseClientMessage(sc.rx, config_.limits);
   if (!hasToken) {
-    // Over the rate: a pose or drag waits in one slot (latest wins), everything else is dropped;
-    // nothing is queued, and one rate_limited error per second says so.
-    if (sc.authenticated && parsed.message && protocol::isContinuous(parsed.message->body)) {
-      sc.pendingContinuous = std::move(*parsed.message);
-      return;
-    }
+    // Over the rate nothing is parsed: the message waits, unparsed, in one slot (the newest
+    // replaces an older one), and is applied when the rate allows only if it is continuous.
     {
       std::lock_guard<std::mutex> lock(shared_.mutex);
       auto it = shared_.conns.find(id);
-      if (it != shared_.conns.end()) ++it->second.stats.inputsDropped;
+      if (it != shared_.conns.end() && (sc.overRate || !sc.authenticated)) ++it->second.stats.inputsDropped;
     }
-    const auto now = Clock::now();
-    if (now - sc.lastRateError > std::chrono::seconds(1)) {
-      sc.lastRateError = now;
-      queueError(id, {ErrorCode::RateLimited, "", "more than " + std::to_string(static_cast<int>(config_.rateMessagesPerS)) +
-                      " messages/s: messages were dropped", ""}, parsed.seq, false);
-    }
+    if (sc.authenticated) sc.overRate = std::move(sc.rx);
     return;
   }
   sc.tokens -= 1.0;
+  // A held over-rate input is older than this one: it goes first, or the tick would apply it
+  // after, and an older pose would win over the newest.
+  if (sc.overRate) takeOverRate(id, sc);
+  countParse(id);
+  protocol::ParseResult parsed = protocol::parseClientMessage(sc.rx, config_.limits);
   if (!parsed.message) {
     // Before hello nothing else is accepted: a bad first message closes the connection.
     queueError(id, parsed.error, parsed.seq, !sc.authenticated);
     return;
-  }
-  if (sc.pendingContinuous) {
-    // A coalesced over-rate input is older than this one: it goes first, or the tick would apply
-    // it after, and an older pose would win over the newest.
-    protocol::ClientMessage older = std::move(*sc.pendingContinuous);
-    sc.pendingContinuous.reset();
-    handleParsed(id, sc, std::move(older));
   }
   handleParsed(id, sc, std::move(*parsed.message));
 }
@@ -451,18 +541,31 @@ void RenderServer::handleParsed(std::uint64_t id, ServiceConn& sc, protocol::Cli
     if (it == shared_.conns.end()) return;
     const SessionUser* u = shared_.session.userByToken(hello->token);
     if (u == nullptr) {
+      audit("auth_failed", {{"peer", sc.peer}, {"conn", std::to_string(id)}});
       queueText(it->second, protocol::errorMessage({ErrorCode::BadToken, "/token", "/token: unknown token", ""}, msg.seq));
       it->second.closing = true;
       it->second.closeCode = 1008;
       it->second.closeReason = "bad_token";
       return;
     }
+    // One connection per user: the newest wins (a client that reconnects before its old socket
+    // timed out takes over at once); the older is told why and closed.
+    for (auto& [oid, other] : shared_.conns) {
+      if (oid == id || other.userId != u->id || other.closing) continue;
+      queueText(other, protocol::errorMessage({ErrorCode::Replaced, "", "another connection of \"" + u->id +
+                                               "\" authenticated; this one is closed", ""}, std::nullopt));
+      other.closing = true;
+      other.closeCode = protocol::kCloseReplaced;
+      other.closeReason = "replaced";
+      audit("replaced", {{"user", u->id}, {"conn", std::to_string(oid)}, {"by_conn", std::to_string(id)}});
+    }
     sc.authenticated = true;
     it->second.userId = u->id;
     it->second.stats.userId = u->id;
     if (msg.seq) it->second.lastSeq = *msg.seq;
-    shared_.session.setConnected(u->id, true);
     const TimeUs t = sessionNow();
+    shared_.session.setConnected(u->id, true, t);
+    audit("auth", {{"peer", sc.peer}, {"conn", std::to_string(id)}, {"user", u->id}, {"role", u->role}});
     queueText(it->second, shared_.session.welcomeJson(u->id, t));
     markAllStateDirty();
     it->second.stateDirty = false;  // the welcome carries the state
@@ -481,12 +584,14 @@ void RenderServer::handleParsed(std::uint64_t id, ServiceConn& sc, protocol::Cli
 void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs, const protocol::ClientMessage& msg) {
   const TimeUs t = sessionNow();  // read under the lock: inputs and snapshots stay ordered
   ApplyResult r = shared_.session.apply(cs.userId, msg.body, t);
+  auditInput(cs.userId, id, msg.body, r);
   if (!r.ok()) {
     queueText(cs, protocol::errorMessage(*r.error, msg.seq));
     return;
   }
-  std::optional<ProtocolError> notDurable;
-  if (observer_) notDurable = observer_(AcceptedInput{t, cs.userId, id, &msg, &shared_.session});
+  // The journal appends here and syncs on its own thread: nothing under this lock waits for the disk.
+  InputDisposition disposition;
+  if (observer_) disposition = observer_.accept(AcceptedInput{t, cs.userId, id, &msg, &shared_.session});
   if (msg.seq) cs.lastSeq = *msg.seq;
   const bool continuous = protocol::isContinuous(msg.body);
   for (ViewId v : r.dirtyViews) shared_.scheduler.markDirty(v, t, continuous);
@@ -509,17 +614,47 @@ void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs, const protocol:
     }
   }
   if (r.stateChanged) markAllStateDirty();
-  if (notDurable) {
-    queueText(cs, protocol::errorMessage(*notDurable, msg.seq));
+  if (disposition.error) {
+    queueText(cs, protocol::errorMessage(*disposition.error, msg.seq));
+  } else if (msg.seq && !continuous && disposition.waitForRecord) {
+    // Held until onJournalSynced() says the record is on disk.
+    cs.held.push_back({disposition.waitForRecord, msg.seq, dumpJson(protocol::ackMessage(*msg.seq))});
   } else if (msg.seq && !continuous) {
     queueText(cs, protocol::ackMessage(*msg.seq));
   }
   shared_.renderWake.notify_one();
 }
 
+void RenderServer::onJournalSynced(const SyncReport& r) {
+  {
+    std::lock_guard<std::mutex> lock(shared_.mutex);
+    for (auto& [id, cs] : shared_.conns) {
+      while (!cs.held.empty()) {
+        ConnShared::HeldText& h = cs.held.front();
+        if (h.record && *h.record > r.upTo) {
+          if (!r.error) break;  // later entries wait behind this one
+          h.text = dumpJson(protocol::errorMessage(
+              {ErrorCode::Internal, "", "applied but not durable: " + *r.error, ""}, h.seq));
+        }
+        if (cs.text.size() < config_.maxQueuedTextMessages) {
+          cs.text.push_back(std::move(h.text));
+        } else {
+          ++cs.stats.textDropped;
+        }
+        cs.held.pop_front();
+      }
+    }
+  }
+  wakeService();
+}
+
 void RenderServer::queueText(ConnShared& cs, const nlohmann::json& j) {
-  if (cs.text.size() >= config_.maxQueuedTextMessages) {
+  if (cs.text.size() + cs.held.size() >= config_.maxQueuedTextMessages) {
     ++cs.stats.textDropped;  // the client is not reading: drop rather than grow
+    return;
+  }
+  if (!cs.held.empty()) {
+    cs.held.push_back({std::nullopt, std::nullopt, dumpJson(j)});  // never before a held ack
     return;
   }
   cs.text.push_back(dumpJson(j));
@@ -532,7 +667,7 @@ void RenderServer::markAllStateDirty() {
 }
 
 bool RenderServer::hasOutput(const ConnShared& cs) const {
-  return !cs.text.empty() || cs.closing || (cs.stateDirty && !cs.userId.empty()) || !cs.slots.empty();
+  return !cs.text.empty() || (cs.closing && cs.held.empty()) || (cs.stateDirty && !cs.userId.empty()) || !cs.slots.empty();
 }
 
 int RenderServer::writeOne(std::uint64_t id, lws* wsi) {
@@ -551,7 +686,7 @@ int RenderServer::writeOne(std::uint64_t id, lws* wsi) {
     if (!cs.text.empty()) {
       putText(cs.text.front());
       cs.text.pop_front();
-    } else if (cs.closing) {
+    } else if (cs.closing && cs.held.empty()) {  // held acks and errors go before the close
       const std::string why = cs.closeReason;
       lws_close_reason(wsi, static_cast<lws_close_status>(cs.closeCode),
                        reinterpret_cast<unsigned char*>(const_cast<char*>(why.data())), why.size());

@@ -15,7 +15,7 @@
 // Hand-over is through bounded slots: one frame per (connection, view), newest wins; text output
 // per connection is a bounded queue plus one coalesced "state" flag.
 //
-// Every accepted input passes through acceptInput(), the one place a journal (issue 8) hooks in
+// Every accepted input passes through acceptInput(), the one place a journal hooks in
 // through InputObserver, with the session time the input was applied at.
 #include <atomic>
 #include <chrono>
@@ -58,11 +58,30 @@ struct AcceptedInput {
   const protocol::ClientMessage* message = nullptr;  // valid during the call only
   const Session* session = nullptr;  // the session after the input (valid during the call only)
 };
-// Called on the service thread with Shared::mutex held, after the input changed the session and
-// before its acknowledgement is queued (a journal appends, and fsyncs durable records, here).
-// An error returned is sent instead of the acknowledgement (the input was applied but could not
-// be made durable).
-using InputObserver = std::function<std::optional<protocol::ProtocolError>(const AcceptedInput&)>;
+// What the observer made of an accepted input: an error to send instead of the acknowledgement
+// (the input was applied but could not be made durable), or the record that must be durable
+// before the acknowledgement may go (none: it may go at once).
+struct InputDisposition {
+  std::optional<protocol::ProtocolError> error;
+  std::optional<std::uint64_t> waitForRecord;
+};
+// From the observer's sync thread, with no server lock held: every record up to `upTo` is
+// durable; with `error` set, a sync failed and no later record will be.
+struct SyncReport {
+  std::uint64_t upTo = 0;
+  std::optional<std::string> error;
+};
+using SyncListener = std::function<void(const SyncReport&)>;
+struct InputObserver {
+  // Called on the service thread with Shared::mutex held, after the input changed the session and
+  // before its acknowledgement is queued. It must not wait for the disk: a journal only appends
+  // here and syncs on its own thread (group commit), then reports through the listener.
+  std::function<InputDisposition(const AcceptedInput&)> accept;
+  // The server registers its listener here at start and clears it (nullptr) at stop; clearing
+  // returns once no report is running.
+  std::function<void(SyncListener)> listen;
+  explicit operator bool() const { return static_cast<bool>(accept); }
+};
 
 // The scene's volumes must fit in memory_budget_mb: throws ConfigError "/memory_budget_mb: ..."
 // naming both sizes otherwise. RenderServer::start() checks it before it listens.
@@ -79,6 +98,7 @@ struct ConnectionStats {
   std::uint64_t framesReplaced = 0;  // a newer frame took the slot before the old one was sent
   std::uint64_t textDropped = 0;
   std::uint64_t inputsDropped = 0;   // over the rate limit
+  std::uint64_t inputsParsed = 0;    // messages parsed (over the rate, most are not)
 };
 struct ServerStats {
   std::map<ViewId, std::uint64_t> rendersStarted;
@@ -130,6 +150,14 @@ class RenderServer {
     std::vector<ViewId> views;        // subscribed views
     std::map<ViewId, std::shared_ptr<const OutFrame>> slots;  // at most one frame per view
     std::deque<std::string> text;     // errors, acks, welcome (bounded)
+    // Acks waiting for their record to be durable, and the acks and errors queued after them
+    // (record unset): they go to `text` in order, so nothing overtakes a held ack.
+    struct HeldText {
+      std::optional<std::uint64_t> record;
+      std::optional<std::int64_t> seq;
+      std::string text;
+    };
+    std::deque<HeldText> held;
     bool stateDirty = false;          // a state message is due (coalesced)
     std::int64_t lastSeq = -1;
     bool closing = false;             // close after the queued text is written
@@ -146,7 +174,10 @@ class RenderServer {
     double tokens = 0;
     std::chrono::steady_clock::time_point lastRefill, connectedAt, lastRateError;
     bool authenticated = false;
-    std::optional<protocol::ClientMessage> pendingContinuous;  // over-rate pose: latest wins
+    std::string peer;                 // the peer's address (audit lines, per-address caps)
+    // The newest message that came over the rate, unparsed (latest wins): a flood costs no parse.
+    // When the rate allows, it is parsed and applied if it is continuous, else dropped.
+    std::optional<std::string> overRate;
   };
   struct Shared {
     mutable std::mutex mutex;
@@ -173,7 +204,13 @@ class RenderServer {
   bool hasOutput(const ConnShared& cs) const;  // mutex held
   bool refill(ServiceConn& sc);
   void markAllStateDirty();                    // mutex held
+  void expireControls();                       // service thread: controls past their grace
+  // Service thread: an over-rate message held in sc.overRate, once a token is available.
+  void takeOverRate(std::uint64_t id, ServiceConn& sc);
+  void countParse(std::uint64_t id);
   void wakeService();
+  // The observer's report (any thread, no lock held): releases the held acks it covers.
+  void onJournalSynced(const SyncReport& r);
 
   const ServerConfig config_;
   RendererFactory factory_;

@@ -8,6 +8,7 @@
 #include "protocol/json_reader.h"
 #include "protocol/version.h"
 #include "renderer/core/presets.h"
+#include "server/token.h"
 
 namespace lensroom::server {
 
@@ -16,9 +17,9 @@ using protocol::ProtocolError;
 
 namespace {
 
-// A nudge component below this counts as zero when checking locks: a micron (or a microradian)
-// is far below any tracker's or mouse's resolution, and far above the 1e-16 rounding left when a
-// local axis is rotated into world coordinates.
+// A nudge component on a locked degree of freedom up to this is rounding (a local axis rotated
+// into world coordinates leaves about 1e-16) and is set to zero; above it the nudge is refused.
+// A micron (or a microradian) is far below any tracker's or mouse's resolution.
 constexpr double kLockEpsilon = 1e-6;
 
 nlohmann::json solidJson(const Solid& s) {
@@ -33,6 +34,12 @@ nlohmann::json cameraJson(const Camera& c) {
           {"up", jsonVec3(c.up)},
           {"fov_y_deg", c.fovYDegrees},
           {"ortho_height_mm", c.orthoHeightMm}};
+}
+
+// The same refusal, reported at `field` (the member that named the view).
+ApplyResult refuseAt(ApplyResult r, const std::string& field) {
+  if (r.error && r.error->code != ErrorCode::Internal) r.error->field = field;
+  return r;
 }
 
 nlohmann::json bool3(const std::array<bool, 3>& b) { return {b[0], b[1], b[2]}; }
@@ -61,17 +68,25 @@ bool lensAnimates(const Scene& s, const User& owner, TimeUs t) {
 
 }  // namespace
 
-Session::Session(Scene scene, std::vector<SessionUser> users, AuthorityTable table)
-    : users_(std::move(users)), table_(std::move(table)) {
+Session::Session(Scene scene, std::vector<SessionUser> users, AuthorityTable table, SessionLimits limits)
+    : users_(std::move(users)), table_(std::move(table)), limits_(limits) {
   if (scene.users.empty()) throw std::invalid_argument("the scene has no user to copy");
   std::set<std::string> ids, tokens;
-  for (const auto& u : users_) {
-    if (u.id.empty() || u.id == protocol::kBirdseyeView || u.id == "self" || u.id == kBirdseyeUserId) {
-      throw std::invalid_argument("user id \"" + u.id + "\" is reserved or empty");
+  for (auto& u : users_) {
+    if (!protocol::isValidUserId(u.id)) {
+      throw std::invalid_argument("user id " + protocol::quoteClient(u.id) + ": " + protocol::kUserIdRule);
+    }
+    if (u.id == protocol::kBirdseyeView || u.id == "self" || u.id == kBirdseyeUserId) {
+      throw std::invalid_argument("user id \"" + u.id + "\" is reserved");
     }
     if (!ids.insert(u.id).second) throw std::invalid_argument("duplicate user id \"" + u.id + "\"");
-    if (u.token.empty() || !tokens.insert(u.token).second) {
-      throw std::invalid_argument("user \"" + u.id + "\": empty or duplicate token");
+    if (u.tokenSha256.empty()) {
+      if (u.token.empty()) throw std::invalid_argument("user \"" + u.id + "\": no token");
+      u.tokenSha256 = tokenDigest(u.token);
+    }
+    u.token.clear();  // only the digest stays in memory
+    if (!tokens.insert(u.tokenSha256).second) {
+      throw std::invalid_argument("user \"" + u.id + "\": duplicate token");
     }
     if (u.role != "radiologist" && u.role != "surgeon" && u.role != "observer") {
       throw std::invalid_argument("user \"" + u.id + "\": unknown role \"" + u.role + "\"");
@@ -85,6 +100,7 @@ Session::Session(Scene scene, std::vector<SessionUser> users, AuthorityTable tab
     User u = existing ? *existing : templ;
     u.id = su.id;
     u.role = su.role;
+    u.lensHistory.maxEntries = limits_.maxTracePoses;
     lensUsers.push_back(std::move(u));
     authority_[su.id] = {};
   }
@@ -104,10 +120,12 @@ Session::Session(Scene scene, std::vector<SessionUser> users, AuthorityTable tab
 // ---- lookups ------------------------------------------------------------------------------
 
 const SessionUser* Session::userByToken(const std::string& token) const {
+  const std::string digest = tokenDigest(token);
+  const SessionUser* found = nullptr;
   for (const auto& u : users_) {
-    if (u.token == token) return &u;
+    if (sameDigest(u.tokenSha256, digest)) found = &u;
   }
-  return nullptr;
+  return found;
 }
 
 const SessionUser* Session::user(const std::string& id) const {
@@ -151,9 +169,36 @@ bool Session::depthOnly(const std::string& userId) const {
   return it != authority_.end() && it->second.depthOnly;
 }
 
-void Session::setConnected(const std::string& userId, bool connected) {
-  int& n = connections_[userId];
-  n = std::max(0, n + (connected ? 1 : -1));
+void Session::resetPresence(TimeUs t) {
+  connected_.clear();
+  absentSince_.clear();
+  startUs_ = t;
+}
+
+void Session::setConnected(const std::string& userId, bool connected, TimeUs t) {
+  connected_[userId] = connected;
+  if (connected) {
+    absentSince_.erase(userId);
+  } else {
+    absentSince_.emplace(userId, t);  // keeps the earlier time when already absent
+  }
+}
+
+bool Session::connected(const std::string& userId) const {
+  auto it = connected_.find(userId);
+  return it != connected_.end() && it->second;
+}
+
+std::vector<std::pair<std::string, std::string>> Session::expiredControls(TimeUs t) const {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& [id, la] : authority_) {
+    if (!la.controller || connected(*la.controller)) continue;
+    const auto since = absentSince_.find(*la.controller);
+    // A holder never seen since this session (re)started counts as absent from its start.
+    const TimeUs from = since != absentSince_.end() ? since->second : startUs_;
+    if (t - from >= limits_.controlGraceUs) out.emplace_back(id, *la.controller);
+  }
+  return out;
 }
 
 // ---- authority ----------------------------------------------------------------------------
@@ -166,7 +211,7 @@ Session::Authorisation Session::authorize(const SessionUser& actor, Action actio
     const SessionUser* target = user(*targetUserId);
     if (target == nullptr) {
       out.error = ProtocolError{ErrorCode::UnknownTarget, "/target",
-                                "no user \"" + *targetUserId + "\"", ""};
+                                "no user " + protocol::quoteClient(*targetUserId), ""};
       return out;
     }
     key = target->id == actor.id ? std::string(kTargetSelf) : target->role;
@@ -202,7 +247,7 @@ std::optional<std::string> Session::resolveLensTarget(const SessionUser& actor,
   if (lensUser(id) == nullptr) {
     *err = refuse(ErrorCode::UnknownTarget, t ? "/target" : "",
                   user(id) ? "user \"" + id + "\" has no lens (observers only watch)"
-                           : "no user \"" + id + "\"");
+                           : "no user " + protocol::quoteClient(id));
     return std::nullopt;
   }
   return id;
@@ -229,7 +274,7 @@ std::optional<ViewId> Session::actOnView(const SessionUser& actor, const std::st
                                          const std::string& field, ApplyResult* refused) const {
   const auto view = resolveView(actor, name);
   if (!view) {
-    *refused = refuse(ErrorCode::UnknownView, field, field + ": no view \"" + name + "\"");
+    *refused = refuse(ErrorCode::UnknownView, field, field + ": no view " + protocol::quoteClient(name));
     return std::nullopt;
   }
   const std::optional<std::string> target =
@@ -267,17 +312,17 @@ ApplyResult Session::apply(const std::string& actorId, const protocol::Body& inp
         } else if constexpr (std::is_same_v<M, protocol::SliceScroll>) {
           return applySlice(*actor, m, t);
         } else if constexpr (std::is_same_v<M, protocol::SetAssignment>) {
-          return applyAssignment(*actor, m);
+          return applyAssignment(*actor, m, t);
         } else if constexpr (std::is_same_v<M, protocol::SetPreset>) {
-          return applyPresetMsg(*actor, m);
+          return applyPresetMsg(*actor, m, t);
         } else if constexpr (std::is_same_v<M, protocol::TraceSettings>) {
           return applyTrace(*actor, m, t);
         } else if constexpr (std::is_same_v<M, protocol::Sculpt>) {
           return applySculpt(*actor, m);
         } else if constexpr (std::is_same_v<M, protocol::CameraSet>) {
-          return applyCamera(*actor, m);
+          return applyCamera(*actor, m, t);
         } else if constexpr (std::is_same_v<M, protocol::ViewportSet>) {
-          return applyViewport(*actor, m);
+          return applyViewport(*actor, m, t);
         } else if constexpr (std::is_same_v<M, protocol::Subscribe>) {
           return applySubscribe(*actor, m);
         } else if constexpr (std::is_same_v<M, protocol::TakeControl>) {
@@ -285,7 +330,7 @@ ApplyResult Session::apply(const std::string& actorId, const protocol::Body& inp
         } else if constexpr (std::is_same_v<M, protocol::ReleaseControl>) {
           return applyRelease(*actor, m);
         } else if constexpr (std::is_same_v<M, protocol::LockDof>) {
-          return applyLock(*actor, m);
+          return applyLock(*actor, m, t);
         } else {
           static_assert(std::is_same_v<M, protocol::CopyLens>);
           return applyCopy(*actor, m, t);
@@ -305,33 +350,132 @@ void Session::dirtyLens(const std::string& id, ApplyResult* r) const {
   }
 }
 
-void Session::moveLens(User& u, const Pose& p, TimeUs t) {
-  u.lens.solid.pose = p;
-  u.lensHistory.record(t, p);
-  u.lensHistory.expire(t);
+// ---- the gate -----------------------------------------------------------------------------
+
+User& Session::Proposal::lens(const Session& s, const std::string& id) {
+  auto it = lenses.find(id);
+  if (it == lenses.end()) it = lenses.emplace(id, *s.lensUser(id)).first;
+  return it->second;
 }
+
+Pose Session::constrainToLocks(const std::string& id, const User& current, const Pose& requested) const {
+  const auto la = authority_.find(id);
+  if (la != authority_.end() && la->second.depthOnly) {
+    // Only translation along the lens axis is free: project onto the axis through the anchor,
+    // computed from the anchor every time, so that nothing accumulates off the axis.
+    const Pose anchor = la->second.depthAnchor.value_or(current.lens.solid.pose);
+    const glm::dvec3 axis = anchor.axis(2);
+    return {anchor.position + axis * glm::dot(requested.position - anchor.position, axis), anchor.orientation};
+  }
+  if (current.lens.locks.any()) return applyLocks(current.lens.solid.pose, requested, current.lens.locks);
+  return requested;
+}
+
+std::optional<ApplyResult> Session::gate(const SessionUser& actor, Proposal& p) const {
+  auto check = [&](Action action, const std::optional<std::string>& target) -> std::optional<ApplyResult> {
+    const auto auth = authorize(actor, action, target);
+    if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
+    return std::nullopt;
+  };
+  for (auto& [id, next] : p.lenses) {
+    const User& cur = *lensUser(id);
+    if (next.id != cur.id || next.role != cur.role) {
+      return refuse(ErrorCode::Internal, "", "an input tried to change the identity of \"" + id + "\"");
+    }
+    Solid& solid = next.lens.solid;
+    if (solid != cur.lens.solid) {
+      const auto auth = authorize(actor, Action::MoveLens, id);
+      if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
+      if ((auth.constraints & kWithinLocks) != 0 && (depthOnly(id) || cur.lens.locks.any())) {
+        // A locked lens keeps its shape and size; its pose keeps every locked degree of freedom.
+        solid.shape = cur.lens.solid.shape;
+        solid.size = cur.lens.solid.size;
+        solid.pose = constrainToLocks(id, cur, solid.pose);
+      }
+    }
+    if (next.lens.locks != cur.lens.locks || p.depthOnly.count(id) != 0) {
+      if (auto r = check(Action::LockDof, id)) return r;
+    }
+    const LensHistory& nh = next.lensHistory;
+    const LensHistory& ch = cur.lensHistory;
+    const bool traceSettings = nh.spanUs != ch.spanUs || nh.rateHz != ch.rateHz || nh.paused != ch.paused ||
+                               nh.enabled != ch.enabled || nh.pausedAt != ch.pausedAt;
+    if (next.regions != cur.regions || next.sliceHistory != cur.sliceHistory || traceSettings ||
+        next.lens.enabled != cur.lens.enabled || next.showsLensesOf != cur.showsLensesOf) {
+      if (auto r = check(Action::SetRegions, id)) return r;
+    }
+    if (next.camera != cur.camera || next.viewport != cur.viewport) {
+      if (auto r = check(Action::SetView, id)) return r;
+    }
+  }
+  if (p.sculpt) {
+    if (auto r = check(Action::Sculpt, std::nullopt)) return r;
+  }
+  if (p.birdseye) {
+    if (auto r = check(Action::SetBirdseye, std::nullopt)) return r;
+  }
+  return std::nullopt;
+}
+
+ApplyResult Session::commit(Proposal p, TimeUs t) {
+  ApplyResult r;
+  for (auto& [id, next] : p.lenses) {
+    User& u = *lensUser(id);
+    const bool moved = next.lens.solid.pose != u.lens.solid.pose;
+    RegionSet shownRegions = next.regions;
+    shownRegions.traceBlend = u.regions.traceBlend;  // the trace shows in the owner's view only
+    const bool shown = moved || next.lens != u.lens || shownRegions != u.regions ||
+                       next.sliceHistory != u.sliceHistory || next.showsLensesOf != u.showsLensesOf;
+    u = std::move(next);
+    if (moved) {
+      u.lensHistory.maxEntries = limits_.maxTracePoses;
+      u.lensHistory.record(t, u.lens.solid.pose);
+      u.lensHistory.expire(t);
+    }
+    // A change of what the lens shows reaches every view that shows it; the trace and the camera
+    // show in the owner's view only. The owner's view renders even for an input that changed
+    // nothing, so that a frame carries its seq (frame headers' last_input_seq).
+    if (shown) {
+      dirtyLens(id, &r);
+    } else {
+      r.dirtyViews.push_back(*viewOfUser(id));
+    }
+  }
+  for (const auto& [id, on] : p.depthOnly) {
+    auto& la = authority_[id];
+    la.depthOnly = on;
+    la.depthAnchor = on ? std::optional<Pose>(lensUser(id)->lens.solid.pose) : std::nullopt;
+  }
+  if (p.sculpt) r.dirtyViews = allViews();
+  if (p.birdseye) r.dirtyViews.push_back(kBirdseyeViewId);
+  r.stateChanged = true;
+  return r;
+}
+
+void Session::trimUndo() {
+  // A Clear step holds every solid it cleared: bound the steps and the solids they hold.
+  std::size_t solids = 0;
+  for (const auto& op : undo_) solids += op.solids.size();
+  std::size_t drop = 0;
+  while (drop < undo_.size() && (undo_.size() - drop > limits_.maxSculptUndo || solids > 2 * kMaxSculptPoses)) {
+    solids -= undo_[drop].solids.size();
+    ++drop;
+  }
+  undo_.erase(undo_.begin(), undo_.begin() + static_cast<std::ptrdiff_t>(drop));
+}
+
+// ---- inputs -------------------------------------------------------------------------------
 
 ApplyResult Session::applyPose(const SessionUser& a, const protocol::LensPose& m, TimeUs t) {
   ApplyResult r;
   const auto lens = actOnLens(a, m.target, Action::MoveLens, &r);
   if (!lens) return r;
-  const std::string& id = lens->id;
-  User& u = *lens->user;
-  const Pose current = u.lens.solid.pose;
-  Pose requested{m.position, m.orientation};
-  // A tracker cannot move along one axis only: its pose is projected onto the free degrees of
-  // freedom (the locked part is dropped), where a nudge that touches a locked one is refused.
-  if ((lens->constraints & kWithinLocks) != 0) {
-    if (depthOnly(id)) {
-      const glm::dvec3 axis = current.axis(2);
-      requested.position = current.position + axis * glm::dot(m.position - current.position, axis);
-      requested.orientation = current.orientation;
-    } else if (u.lens.locks.any()) {
-      requested = applyLocks(current, requested, u.lens.locks);
-    }
-  }
-  moveLens(u, requested, t);
-  return lensChanged(id);
+  // A tracker cannot move along one axis only: the gate projects its pose onto the free degrees
+  // of freedom, where a nudge that touches a locked one is refused.
+  Proposal p;
+  p.lens(*this, lens->id).lens.solid.pose = Pose{m.position, m.orientation};
+  if (auto refused = gate(a, p)) return *refused;
+  return commit(std::move(p), t);
 }
 
 ApplyResult Session::applyNudge(const SessionUser& a, const protocol::LensNudge& m, TimeUs t) {
@@ -339,83 +483,100 @@ ApplyResult Session::applyNudge(const SessionUser& a, const protocol::LensNudge&
   const auto lens = actOnLens(a, m.target, Action::MoveLens, &r);
   if (!lens) return r;
   const std::string& id = lens->id;
-  User& u = *lens->user;
+  const User& u = *lens->user;
   const Pose current = u.lens.solid.pose;
-  const glm::dvec3 worldMove = current.orientation * m.translateMm;
+  glm::dvec3 translate = m.translateMm;
+  glm::dvec3 rotate = m.rotateRad;
+  glm::dvec3 worldMove = current.orientation * translate;
   if ((lens->constraints & kWithinLocks) != 0) {
+    // A nudge that clearly moves a locked degree of freedom is refused; what is left below the
+    // tolerance (rounding of a rotated axis) is set to zero, never applied.
     const std::string lockRule = lens->rule + ": the lens of \"" + id + "\" is locked";
     if (depthOnly(id)) {
-      if (std::fabs(m.translateMm.x) > kLockEpsilon || std::fabs(m.translateMm.y) > kLockEpsilon) {
+      if (std::fabs(translate.x) > kLockEpsilon || std::fabs(translate.y) > kLockEpsilon) {
         return refuse(ErrorCode::DofLocked, "/translate_mm",
                       lockRule + " to depth only (translate along local z)", lens->rule);
       }
       for (int i = 0; i < 3; ++i) {
-        if (std::fabs(m.rotateRad[i]) > kLockEpsilon) {
+        if (std::fabs(rotate[i]) > kLockEpsilon) {
           return refuse(ErrorCode::DofLocked, "/rotate_rad", lockRule + " to depth only (no rotation)",
                         lens->rule);
         }
       }
+      translate.x = translate.y = 0.0;
+      rotate = glm::dvec3(0.0);
+      worldMove = current.orientation * translate;
     } else {
       for (int i = 0; i < 3; ++i) {
-        if (u.lens.locks.translation[static_cast<std::size_t>(i)] && std::fabs(worldMove[i]) > kLockEpsilon) {
-          return refuse(ErrorCode::DofLocked, "/translate_mm",
-                        lockRule + " in world " + "xyz"[i] + " translation", lens->rule);
+        const auto k = static_cast<std::size_t>(i);
+        if (u.lens.locks.translation[k]) {
+          if (std::fabs(worldMove[i]) > kLockEpsilon) {
+            return refuse(ErrorCode::DofLocked, "/translate_mm",
+                          lockRule + " in world " + "xyz"[i] + " translation", lens->rule);
+          }
+          worldMove[i] = 0.0;
         }
-        if (u.lens.locks.rotation[static_cast<std::size_t>(i)] && std::fabs(m.rotateRad[i]) > kLockEpsilon) {
-          return refuse(ErrorCode::DofLocked, "/rotate_rad",
-                        lockRule + " in rotation about local " + "xyz"[i], lens->rule);
+        if (u.lens.locks.rotation[k]) {
+          if (std::fabs(rotate[i]) > kLockEpsilon) {
+            return refuse(ErrorCode::DofLocked, "/rotate_rad",
+                          lockRule + " in rotation about local " + "xyz"[i], lens->rule);
+          }
+          rotate[i] = 0.0;
         }
       }
     }
   }
-  Pose p = current;
-  p.position += worldMove;
+  Pose next = current;
+  next.position += worldMove;
   glm::dquat q = current.orientation;
+  bool turned = false;
   for (int i = 0; i < 3; ++i) {
-    if (m.rotateRad[i] == 0.0) continue;
+    if (rotate[i] == 0.0) continue;
     glm::dvec3 axis(0.0);
     axis[i] = 1.0;
-    q = q * quaternionFromAxisAngle(axis, m.rotateRad[i]);  // local axes: right-multiply
+    q = q * quaternionFromAxisAngle(axis, rotate[i]);  // local axes: right-multiply
+    turned = true;
   }
-  p.orientation = glm::normalize(q);
-  moveLens(u, p, t);
-  return lensChanged(id);
+  if (turned) next.orientation = glm::normalize(q);
+  Proposal p;
+  p.lens(*this, id).lens.solid.pose = next;
+  if (auto refused = gate(a, p)) return *refused;
+  return commit(std::move(p), t);
 }
 
 ApplyResult Session::applySlice(const SessionUser& a, const protocol::SliceScroll& m, TimeUs t) {
   ApplyResult r;
   const auto lens = actOnLens(a, m.target, Action::SetRegions, &r);
   if (!lens) return r;
-  const std::string& id = lens->id;
-  User& u = *lens->user;
+  Proposal p;
+  User& u = p.lens(*this, lens->id);
   const double cur = u.sliceHistory.current(t).value_or(u.regions[Region::Focus].sliceDepth);
   const double depth = m.depth ? *m.depth : std::clamp(cur + *m.delta, 0.0, 1.0);
   u.sliceHistory.record(t, depth);
   u.sliceHistory.expire(t);
   u.regions[Region::Focus].sliceDepth = depth;
-  return lensChanged(id);
+  if (auto refused = gate(a, p)) return *refused;
+  return commit(std::move(p), t);
 }
 
-ApplyResult Session::applyAssignment(const SessionUser& a, const protocol::SetAssignment& m) {
+ApplyResult Session::applyAssignment(const SessionUser& a, const protocol::SetAssignment& m, TimeUs t) {
   ApplyResult r;
   const auto lens = actOnLens(a, m.target, Action::SetRegions, &r);
   if (!lens) return r;
-  const std::string& id = lens->id;
   Region region = Region::Focus;
   parseRegion(m.region, &region);
-  User& u = *lens->user;
-  Assignment as = u.regions[region];
+  Assignment as = lens->user->regions[region];
   if (m.mode) parseMode(*m.mode, &as.mode);
   if (m.dataset) {
     if (scene_.findDataset(*m.dataset) == nullptr) {
-      return refuse(ErrorCode::UnknownName, "/dataset", "/dataset: no dataset \"" + *m.dataset + "\"");
+      return refuse(ErrorCode::UnknownName, "/dataset", "/dataset: no dataset " + protocol::quoteClient(*m.dataset));
     }
     as.dataset = *m.dataset;
   }
   if (m.transferFunction) {
     if (scene_.findTransferFunction(*m.transferFunction) == nullptr) {
       return refuse(ErrorCode::UnknownName, "/transfer_function",
-                    "/transfer_function: no transfer function \"" + *m.transferFunction + "\"");
+                    "/transfer_function: no transfer function " + protocol::quoteClient(*m.transferFunction));
     }
     as.transferFunction = *m.transferFunction;
   }
@@ -432,17 +593,19 @@ ApplyResult Session::applyAssignment(const SessionUser& a, const protocol::SetAs
   if (m.subvolumeFromHistory) as.subvolumeFromHistory = *m.subvolumeFromHistory;
   if (m.chromadepth) as.chromadepth = *m.chromadepth;
   if (m.shading) as.shading = *m.shading;
-  u.regions[region] = as;
-  return lensChanged(id);
+  Proposal p;
+  p.lens(*this, lens->id).regions[region] = as;
+  if (auto refused = gate(a, p)) return *refused;
+  return commit(std::move(p), t);
 }
 
-ApplyResult Session::applyPresetMsg(const SessionUser& a, const protocol::SetPreset& m) {
+ApplyResult Session::applyPresetMsg(const SessionUser& a, const protocol::SetPreset& m, TimeUs t) {
   ApplyResult r;
   const auto lens = actOnLens(a, m.target, Action::SetRegions, &r);
   if (!lens) return r;
   const std::string& id = lens->id;
   if (findPreset(m.name) == nullptr) {
-    return refuse(ErrorCode::UnknownName, "/name", "/name: no preset \"" + m.name + "\"");
+    return refuse(ErrorCode::UnknownName, "/name", "/name: no preset " + protocol::quoteClient(m.name));
   }
   const User& u = *lens->user;
   const Assignment& ctx = u.regions[Region::Context];
@@ -458,7 +621,7 @@ ApplyResult Session::applyPresetMsg(const SessionUser& a, const protocol::SetPre
       {"/context", &in.contextDataset}, {"/focus", &in.focusDataset}};
   for (const auto& [field, name] : names) {
     if (scene_.findDataset(*name) == nullptr) {
-      return refuse(ErrorCode::UnknownName, field, std::string(field) + ": no dataset \"" + *name + "\"");
+      return refuse(ErrorCode::UnknownName, field, std::string(field) + ": no dataset " + protocol::quoteClient(*name));
     }
   }
   const std::pair<const char*, const std::string*> tfs[] = {
@@ -466,49 +629,51 @@ ApplyResult Session::applyPresetMsg(const SessionUser& a, const protocol::SetPre
   for (const auto& [field, name] : tfs) {
     if (scene_.findTransferFunction(*name) == nullptr) {
       return refuse(ErrorCode::UnknownName, field,
-                    std::string(field) + ": no transfer function \"" + *name + "\"");
+                    std::string(field) + ": no transfer function " + protocol::quoteClient(*name));
     }
   }
-  // A preset may also set the shared sculpt region: apply it to a copy, keep it only when whole.
+  // The preset runs on a copy; what it changed becomes a proposal like any other input's, so that
+  // each of its effects (a moved lens, seeded sculpt poses) passes the gate.
   Scene next = scene_;
   try {
     applyPreset(next, id, m.name, in);
   } catch (const std::exception& e) {
     return refuse(ErrorCode::UnknownName, "/name", e.what());
   }
-  const bool sculptChanged = next.sculpt.saved != scene_.sculpt.saved;
-  scene_ = std::move(next);
-  if (sculptChanged) {
+  Proposal p;
+  p.lens(*this, id) = *next.findUser(id);
+  p.sculpt = next.sculpt.saved != scene_.sculpt.saved;
+  if (auto refused = gate(a, p)) return *refused;
+  if (p.sculpt) {
     undo_.clear();
     redo_.clear();
-    r.dirtyViews = allViews();
-  } else {
-    dirtyLens(id, &r);
+    scene_.sculpt.saved = std::move(next.sculpt.saved);
   }
-  r.stateChanged = true;
-  return r;
+  return commit(std::move(p), t);
 }
 
 ApplyResult Session::applyTrace(const SessionUser& a, const protocol::TraceSettings& m, TimeUs t) {
   ApplyResult r;
   const auto lens = actOnLens(a, m.target, Action::SetRegions, &r);
   if (!lens) return r;
-  const std::string& id = lens->id;
-  User& u = *lens->user;
+  Proposal p;
+  User& u = p.lens(*this, lens->id);
   if (m.spanS) u.lensHistory.spanUs = secondsToUs(*m.spanS);
   if (m.enabled) u.lensHistory.setEnabled(*m.enabled);
   if (m.paused) u.lensHistory.setPaused(*m.paused, t);
   if (m.wUser) u.regions.traceBlend.wUser = *m.wUser;
   if (m.distanceWeight) u.regions.traceBlend.distanceWeight = *m.distanceWeight;
-  // The trace shows in the owner's view only (other views show a lens without its trace).
-  r.dirtyViews.push_back(*viewOfUser(id));
-  r.stateChanged = true;
-  return r;
+  u.lensHistory.maxEntries = limits_.maxTracePoses;
+  u.lensHistory.expire(t);
+  while (u.lensHistory.entries.size() > limits_.maxTracePoses) u.lensHistory.entries.pop_front();
+  if (auto refused = gate(a, p)) return *refused;
+  return commit(std::move(p), t);
 }
 
 ApplyResult Session::applySculpt(const SessionUser& a, const protocol::Sculpt& m) {
-  const auto auth = authorize(a, Action::Sculpt, std::nullopt);
-  if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
+  Proposal p;
+  p.sculpt = true;
+  if (auto refused = gate(a, p)) return *refused;
   auto& saved = scene_.sculpt.saved;
   using Act = protocol::Sculpt::Action;
   switch (m.action) {
@@ -556,58 +721,66 @@ ApplyResult Session::applySculpt(const SessionUser& a, const protocol::Sculpt& m
       break;
     }
   }
+  trimUndo();
   ApplyResult r;
   r.dirtyViews = allViews();
   r.stateChanged = true;
   return r;
 }
 
-ApplyResult Session::applyCamera(const SessionUser& a, const protocol::CameraSet& m) {
+std::optional<ApplyResult> Session::checkViewport(const Viewport& vp) const {
+  if (static_cast<std::int64_t>(vp.width) * vp.height > limits_.maxViewportPixels) {
+    return refuse(ErrorCode::BadField, "/width",
+                  "/width: " + std::to_string(vp.width) + " x " + std::to_string(vp.height) +
+                      " is over max_viewport_pixels " + std::to_string(limits_.maxViewportPixels));
+  }
+  return std::nullopt;
+}
+
+ApplyResult Session::applyCamera(const SessionUser& a, const protocol::CameraSet& m, TimeUs t) {
   ApplyResult refused;
-  const auto view = actOnView(a, m.view, Action::SetView, "/view", &refused);
-  if (!view) return refused;
-  const std::optional<std::string> target =
-      *view == kBirdseyeViewId ? std::nullopt : std::optional<std::string>(viewName(*view));
-  Camera c = *view == kBirdseyeViewId ? birdseyeCamera_ : lensUser(*target)->camera;
+  const auto view = resolveView(a, m.view);
+  if (!view) return refuse(ErrorCode::UnknownView, "/view", "/view: no view " + protocol::quoteClient(m.view));
+  const bool birdseye = *view == kBirdseyeViewId;
+  Proposal p;
+  Camera c = birdseye ? birdseyeCamera_ : lensUser(viewName(*view))->camera;
   if (m.projection) c.projection = *m.projection == "perspective" ? Projection::Perspective : Projection::Orthographic;
   if (m.eye) c.eye = *m.eye;
   if (m.target) c.target = *m.target;
   if (m.up) c.up = *m.up;
   if (m.fovYDeg) c.fovYDegrees = *m.fovYDeg;
   if (m.orthoHeightMm) c.orthoHeightMm = *m.orthoHeightMm;
+  if (birdseye) {
+    p.birdseye = true;
+  } else {
+    p.lens(*this, viewName(*view)).camera = c;
+  }
+  if (auto r = gate(a, p)) return refuseAt(std::move(*r), "/view");
   const glm::dvec3 fwd = c.target - c.eye;
   if (glm::length(fwd) < 1e-6) return refuse(ErrorCode::BadField, "/eye", "/eye: eye and target coincide");
   // The up vector must not be parallel to the view direction (the view would have no roll).
   if (glm::length(glm::cross(glm::normalize(fwd), glm::normalize(c.up))) < 1e-6) {
     return refuse(ErrorCode::BadField, "/up", "/up: up is parallel to the view direction");
   }
-  if (*view == kBirdseyeViewId) {
-    birdseyeCamera_ = c;
-  } else {
-    lensUser(*target)->camera = c;
-  }
-  ApplyResult r;
-  r.dirtyViews.push_back(*view);
-  r.stateChanged = true;
-  return r;
+  if (birdseye) birdseyeCamera_ = c;
+  return commit(std::move(p), t);
 }
 
-ApplyResult Session::applyViewport(const SessionUser& a, const protocol::ViewportSet& m) {
-  ApplyResult refused;
-  const auto view = actOnView(a, m.view, Action::SetView, "/view", &refused);
-  if (!view) return refused;
-  const std::optional<std::string> target =
-      *view == kBirdseyeViewId ? std::nullopt : std::optional<std::string>(viewName(*view));
+ApplyResult Session::applyViewport(const SessionUser& a, const protocol::ViewportSet& m, TimeUs t) {
+  const auto view = resolveView(a, m.view);
+  if (!view) return refuse(ErrorCode::UnknownView, "/view", "/view: no view " + protocol::quoteClient(m.view));
+  const bool birdseye = *view == kBirdseyeViewId;
   const Viewport vp{m.width, m.height};
-  if (*view == kBirdseyeViewId) {
-    birdseyeViewport_ = vp;
+  Proposal p;
+  if (birdseye) {
+    p.birdseye = true;
   } else {
-    lensUser(*target)->viewport = vp;
+    p.lens(*this, viewName(*view)).viewport = vp;
   }
-  ApplyResult r;
-  r.dirtyViews.push_back(*view);
-  r.stateChanged = true;
-  return r;
+  if (auto r = gate(a, p)) return refuseAt(std::move(*r), "/view");
+  if (auto r = checkViewport(vp)) return *r;
+  if (birdseye) birdseyeViewport_ = vp;
+  return commit(std::move(p), t);
 }
 
 ApplyResult Session::applySubscribe(const SessionUser& a, const protocol::Subscribe& m) const {
@@ -639,29 +812,38 @@ ApplyResult Session::applyTake(const SessionUser& a, const protocol::TakeControl
   return r;
 }
 
-ApplyResult Session::applyRelease(const SessionUser& a, const protocol::ReleaseControl& m) {
-  ApplyResult r;
-  const auto lens = actOnLens(a, m.target, Action::ReleaseControl, &r);
-  if (!lens) return r;
-  const std::string& id = lens->id;
+ApplyResult Session::releaseControl(const std::string& id) {
   // Releasing hands the lens back whole: the locks the controller set go with it (the owner may
   // not be allowed to lift them itself).
   auto& la = authority_[id];
-  la.controller.reset();
-  la.depthOnly = false;
+  la = LensAuthority{};
   lensUser(id)->lens.locks = DofLocks{};
+  ApplyResult r;
   r.stateChanged = true;
   return r;
 }
 
-ApplyResult Session::applyLock(const SessionUser& a, const protocol::LockDof& m) {
+ApplyResult Session::applyRelease(const SessionUser& a, const protocol::ReleaseControl& m) {
+  ApplyResult r;
+  const auto id = resolveLensTarget(a, m.target, &r);
+  if (!id) return r;
+  // Whoever holds the control may always give it back (the server does so for a holder whose
+  // connection is gone); releasing another's control is the table's to allow.
+  if (controllerOf(*id) != a.id) {
+    const auto lens = actOnLens(a, m.target, Action::ReleaseControl, &r);
+    if (!lens) return r;
+  }
+  return releaseControl(*id);
+}
+
+ApplyResult Session::applyLock(const SessionUser& a, const protocol::LockDof& m, TimeUs t) {
   ApplyResult r;
   const auto lens = actOnLens(a, m.target, Action::LockDof, &r);
   if (!lens) return r;
   const std::string& id = lens->id;
-  User& u = *lens->user;
-  auto& la = authority_[id];
-  la.depthOnly = m.depthOnly;
+  Proposal p;
+  User& u = p.lens(*this, id);
+  p.depthOnly[id] = m.depthOnly;
   if (m.depthOnly) {
     // The lens's own locks record rotation; translation across the axis is the depth-only rule.
     u.lens.locks.translation = {false, false, false};
@@ -670,26 +852,22 @@ ApplyResult Session::applyLock(const SessionUser& a, const protocol::LockDof& m)
     u.lens.locks.translation = m.translation;
     u.lens.locks.rotation = m.rotation;
   }
-  r.stateChanged = true;
-  return r;
+  if (auto refused = gate(a, p)) return *refused;
+  return commit(std::move(p), t);
 }
 
 ApplyResult Session::applyCopy(const SessionUser& a, const protocol::CopyLens& m, TimeUs t) {
   ApplyResult r;
   const User* mine = lensUser(a.id);
   if (mine == nullptr) return refuse(ErrorCode::UnknownTarget, "", "\"" + a.id + "\" has no lens to copy");
-  const auto id = resolveLensTarget(a, m.target, &r);
-  if (!id) return r;
-  const auto auth = authorize(a, Action::CopyLens, *id);
-  if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
-  User& u = *lensUser(*id);
-  const Solid src = mine->lens.solid;
-  u.lens.solid.shape = src.shape;
-  u.lens.solid.size = src.size;
-  moveLens(u, src.pose, t);
-  dirtyLens(*id, &r);
-  r.stateChanged = true;
-  return r;
+  const auto lens = actOnLens(a, m.target, Action::CopyLens, &r);
+  if (!lens) return r;
+  // The copy is a move (and a resize) of the target's lens: the gate holds it to the move rule
+  // and the target's locks like any other move.
+  Proposal p;
+  p.lens(*this, lens->id).lens.solid = mine->lens.solid;
+  if (auto refused = gate(a, p)) return *refused;
+  return commit(std::move(p), t);
 }
 
 // ---- frames -------------------------------------------------------------------------------
@@ -753,11 +931,7 @@ bool Session::animating(ViewId view, TimeUs t) const {
 nlohmann::json Session::stateJson(TimeUs t) const {
   nlohmann::json users = nlohmann::json::array();
   for (const auto& su : users_) {
-    auto c = connections_.find(su.id);
-    nlohmann::json j = {{"id", su.id},
-                        {"name", su.name},
-                        {"role", su.role},
-                        {"connected", c != connections_.end() && c->second > 0}};
+    nlohmann::json j = {{"id", su.id}, {"name", su.name}, {"role", su.role}, {"connected", connected(su.id)}};
     const User* u = lensUser(su.id);
     if (u == nullptr) {
       j["view"] = nullptr;
@@ -791,7 +965,7 @@ nlohmann::json Session::stateJson(TimeUs t) const {
                   {"enabled", u->lensHistory.enabled},
                   {"w_user", u->regions.traceBlend.wUser},
                   {"distance_weight", u->regions.traceBlend.distanceWeight},
-                  {"poses", u->lensHistory.tracePoses(t).size()}};
+                  {"poses", u->lensHistory.traceCount(t)}};
     j["camera"] = cameraJson(u->camera);
     j["viewport"] = {{"width", u->viewport.width}, {"height", u->viewport.height}};
     users.push_back(std::move(j));

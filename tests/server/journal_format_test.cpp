@@ -113,13 +113,13 @@ TEST(JournalFormat, NewerFormatOrProtocolIsRefusedClearly) {
   const auto dir = tempDir("jnewer");
   const auto p = writeSculptJournal(dir);
   std::string b = readBytes(p);
-  b[8] = 2;  // format version 2
-  writeBytes(dir / "v2.lrj", b);
+  b[8] = 3;  // format version 3 (2 adds continuation segments)
+  writeBytes(dir / "v3.lrj", b);
   try {
-    readJournal(dir / "v2.lrj");
-    FAIL() << "a format-2 journal was read";
+    readJournal(dir / "v3.lrj");
+    FAIL() << "a format-3 journal was read";
   } catch (const JournalError& e) {
-    EXPECT_NE(std::string(e.what()).find("format version 2"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("format version 3"), std::string::npos) << e.what();
   }
   // A header of protocol 2, correctly framed (written by a newer server).
   {

@@ -74,11 +74,19 @@ TEST(ReplayScenarios, MeetingRadiologistDrivesTheSurgeonsLens) {
   EXPECT_TRUE(s.depthOnly("sur"));
   const auto state = s.stateJson(r.endUs);
   EXPECT_EQ(state["users"][1]["regions"]["focus"]["mode"], "slice");
-  // copy_lens ("start where I am") put the radiologist's lens, moved to x = -2, onto the surgeon's.
+  // copy_lens ("start where I am") of the radiologist's lens, moved to x = -2, onto the surgeon's
+  // lens, which the radiologist locked to depth only: the copy is a move like any other, so the
+  // surgeon's lens slides along its own axis to the radiologist's depth, and nowhere else.
   const Solid& sur = s.scene().findUser("sur")->lens.solid;
   const Solid& rad = s.scene().findUser("rad")->lens.solid;
   EXPECT_EQ(rad.pose.position, glm::dvec3(-2, 0, 0));
-  EXPECT_EQ(sur.pose.position, rad.pose.position);
+  const auto locked = server::sessionAt(server::readJournal(journalOf("meeting")), 700'000);  // before the copy
+  const Pose& surLocked = locked->scene().findUser("sur")->lens.solid.pose;
+  const glm::dvec3 surAxis = surLocked.axis(2);
+  const glm::dvec3 moved = sur.pose.position - surLocked.position;
+  EXPECT_NEAR(glm::length(moved - glm::dot(moved, surAxis) * surAxis), 0.0, 1e-12);  // along the axis only
+  EXPECT_NEAR(glm::dot(sur.pose.position - rad.pose.position, surAxis), 0.0, 1e-12);  // at the radiologist's depth
+  EXPECT_EQ(sur.pose.orientation, surLocked.orientation);
 
   // Before the copy, the depth-only nudge moved the surgeon's lens 3 mm along its axis (world z
   // for the identity orientation) and nothing else: the frame then is the reference rendering
