@@ -875,6 +875,11 @@ ApplyResult Session::applyCopy(const SessionUser& a, const protocol::CopyLens& m
 FrameSnapshot Session::snapshot(ViewId view, TimeUs t) const {
   auto scene = std::make_shared<Scene>(scene_);
   scene->nowUs = t;
+  // A trace shows in its owner's view only: the frame keeps no other user's lens history.
+  const std::string viewUser = view == kBirdseyeViewId ? std::string() : viewName(view);
+  for (User& u : scene->users) {
+    if (u.id != viewUser) u.lensHistory.entries.clear();
+  }
   FrameSnapshot s;
   s.timeUs = t;
   if (view == kBirdseyeViewId) {

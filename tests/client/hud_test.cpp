@@ -1,5 +1,7 @@
 // HUD geometry: the depth pie of Figure 3-6, text and the room layout, without a window.
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 
@@ -119,6 +121,27 @@ TEST(ClientHud, RoomLayoutGivesEveryUserATileBesideTheBirdseyeView) {
   }
 }
 
+TEST(ClientArgs, TheTokenComesFromAFileOrTheEnvironmentRatherThanTheCommandLine) {
+  const std::string path = ::testing::TempDir() + "/lensroom-token-test";
+  {
+    std::ofstream f(path);
+    f << "token-from-a-file-0001\n";
+  }
+  ::unsetenv("LENSROOM_TOKEN");
+  auto p = parseClientArgs({"ws://h", "--token-file", path});
+  ASSERT_TRUE(p.options) << p.error;
+  EXPECT_EQ(p.options->token, "token-from-a-file-0001");  // the first line, without its newline
+  EXPECT_FALSE(parseClientArgs({"ws://h", "--token-file", path + ".missing"}).options);
+  ::setenv("LENSROOM_TOKEN", "token-from-the-env-01", 1);
+  p = parseClientArgs({"ws://h"});
+  ASSERT_TRUE(p.options) << p.error;
+  EXPECT_EQ(p.options->token, "token-from-the-env-01");
+  // An explicit token wins over the environment.
+  EXPECT_EQ(parseClientArgs({"ws://h", "--token", "T"}).options->token, "T");
+  ::unsetenv("LENSROOM_TOKEN");
+  std::remove(path.c_str());
+}
+
 TEST(ClientArgs, ParsesTheCommandLineAndRefusesMistakes) {
   auto p = parseClientArgs({"ws://127.0.0.1:9000", "--token", "T", "--view", "birdseye", "--room", "--size", "320x200"});
   ASSERT_TRUE(p.options) << p.error;
@@ -140,7 +163,7 @@ TEST(ClientArgs, ParsesTheCommandLineAndRefusesMistakes) {
   EXPECT_EQ(u->path, "/lensroom");
   // Every option the parser knows is in --help.
   const std::string help = clientUsage();
-  for (const char* o : {"--token", "--name", "--view", "--room", "--windowed", "--fullscreen", "--size", "--no-hud", "--tracker",
+  for (const char* o : {"--token", "--token-file", "LENSROOM_TOKEN", "--name", "--view", "--room", "--windowed", "--fullscreen", "--size", "--no-hud", "--tracker",
                         "--calibration", "--tracker-timeout", "--tracker-device", "--help"}) {
     EXPECT_NE(help.find(o), std::string::npos) << o;
   }
