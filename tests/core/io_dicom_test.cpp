@@ -216,3 +216,43 @@ TEST(DicomWritten, GeometryFaultsRefusedSayingWhich) {
             std::string::npos);
   fs::remove_all(dir);
 }
+
+// pydicom's DICOMDIR copied with one ReferencedFileID (77654033\CR1\6154, 18 bytes) rewritten in
+// place to an ID of the same padded length: an absolute path, "..", a link out and a folder must
+// each be refused naming the entry, before any of them is read.
+TEST(DicomPydicom, DicomdirEntriesMustStayInsideItsFolder) {
+  if (!havePydicom()) LENSROOM_SKIP_OR_FAIL_IN_CI("python3-pydicom not installed");
+  const fs::path root = test::scratchDir("dicomdir-escape");
+  const fs::path dd = root / "dd";
+  fs::copy(kPydicom / "dicomdirtests", dd, fs::copy_options::recursive);
+  fs::copy_file(kPydicom / "CT_small.dcm", root / "outside.dcm");
+  fs::create_symlink(root / "outside.dcm", dd / "LINK");
+  const std::vector<unsigned char> original = test::readBytes(dd / "DICOMDIR");
+  const std::string entry = "77654033\\CR1\\6154 ";
+  const std::string text(original.begin(), original.end());
+  const std::size_t at = text.find(entry);
+  ASSERT_NE(at, std::string::npos);
+  LoadOptions ct5n;
+  ct5n.seriesUid = "1.3.6.1.4.1.5962.1.1.0.0.0.1194734704.16302.0.6";
+  // The unchanged copy loads: the check accepts every real entry.
+  EXPECT_EQ(loadVolume(dd / "DICOMDIR", ct5n).frames.at(0).dims, glm::ivec3(16, 16, 5));
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"/dev/zero", "is an absolute path"},
+      {"..\\outside.dcm", "outside the DICOMDIR's folder"},
+      {"../outside.dcm", "outside the DICOMDIR's folder"},
+      {"LINK", "outside the DICOMDIR's folder"},
+      {"77654033\\CR1", "not a regular file"},
+  };
+  for (const auto& [id, why] : cases) {
+    SCOPED_TRACE(id);
+    std::vector<unsigned char> bytes = original;
+    std::string padded = id;
+    padded.resize(entry.size(), ' ');
+    std::copy(padded.begin(), padded.end(), bytes.begin() + static_cast<std::ptrdiff_t>(at));
+    test::writeBytes(dd / "DICOMDIR", bytes);
+    const std::string e = errorOf(dd / "DICOMDIR", ct5n);
+    EXPECT_NE(e.find("ReferencedFileID '" + id + "' "), std::string::npos) << e;
+    EXPECT_NE(e.find(why), std::string::npos) << e;
+  }
+  fs::remove_all(root);
+}

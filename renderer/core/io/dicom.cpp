@@ -37,6 +37,13 @@ const gdcm::Tag kSeriesUid(0x0020, 0x000e), kSeriesDescription(0x0008, 0x103e),
     kRows(0x0028, 0x0010), kColumns(0x0028, 0x0011), kFrames(0x0028, 0x0008),
     kMediaStorage(0x0002, 0x0002), kSliceThickness(0x0018, 0x0050),
     kSpacingBetween(0x0018, 0x0088);
+// The most one DICOM file may hold (it is read whole, then decoded): 2 GiB, or the memory budget
+// when that is smaller.
+constexpr std::uintmax_t kMaxDicomFileBytes = std::uintmax_t{2} << 30;
+std::string overFileLimit(std::uintmax_t size, std::uintmax_t limit) {
+  return fmt::format("{} bytes, over the limit of {} bytes per DICOM file (2 GiB, or the memory "
+                     "budget when smaller)", size, limit);
+}
 const glm::dmat4 kRasFromLps(glm::dvec4(-1, 0, 0, 0), glm::dvec4(0, -1, 0, 0),
                              glm::dvec4(0, 0, 1, 0), glm::dvec4(0, 0, 0, 1));
 
@@ -64,7 +71,10 @@ bool parseNumbers(const std::string& s, std::vector<double>& out, std::size_t wa
   return out.size() == want;
 }
 
-std::vector<std::string> filesOfDicomdir(const fs::path& dicomdir) {
+// A DICOMDIR names its files by ReferencedFileID, relative to its own folder. Every entry must
+// resolve (symlinks followed) to a regular file inside that folder: an absolute ID, "..", or a
+// link pointing elsewhere would let a DICOMDIR make the server read any file (/dev/zero: forever).
+std::vector<std::string> filesOfDicomdir(const fs::path& dicomdir, std::uintmax_t maxFileBytes) {
   gdcm::Reader reader;
   reader.SetFileName(dicomdir.string().c_str());
   if (!reader.Read()) fail(dicomdir, "not a readable DICOMDIR");
@@ -74,21 +84,38 @@ std::vector<std::string> filesOfDicomdir(const fs::path& dicomdir) {
   gdcm::SmartPointer<gdcm::SequenceOfItems> sq = ds.GetDataElement(records).GetValueAsSQ();
   std::vector<std::string> files;
   if (!sq) return files;
+  std::error_code ec;
+  const fs::path folder = fs::canonical(fs::absolute(dicomdir, ec).parent_path(), ec);
+  if (ec) fail(dicomdir, "cannot resolve the DICOMDIR's folder: " + ec.message());
   for (gdcm::SequenceOfItems::SizeType i = 1; i <= sq->GetNumberOfItems(); ++i) {
     const gdcm::DataSet& item = sq->GetItem(i).GetNestedDataSet();
     if (!item.FindDataElement(fileId)) continue;
     const gdcm::ByteValue* bv = item.GetDataElement(fileId).GetByteValue();
     if (!bv) continue;
-    std::string id(bv->GetPointer(), bv->GetLength());
-    fs::path p = dicomdir.parent_path();
+    const std::string id = trim(std::string(bv->GetPointer(), bv->GetLength()).c_str());
+    auto refuse = [&](const std::string& why) {
+      fail(dicomdir, fmt::format("directory record {}: ReferencedFileID '{}' {}", i, id, why));
+    };
+    fs::path p = folder;
     std::stringstream ss(id);
     std::string part;
     while (std::getline(ss, part, '\\')) {
       part = trim(part.c_str());
-      if (part.empty() || part == "..") continue;
+      if (part.empty()) continue;
+      if (fs::path(part).has_root_path()) refuse("is an absolute path; it must be relative to the DICOMDIR's folder");
       p /= part;
     }
-    files.push_back(p.string());
+    const fs::path real = fs::canonical(p, ec);
+    if (ec) refuse(fmt::format("names {}, which cannot be opened: {}", p.string(), ec.message()));
+    const fs::path rel = real.lexically_relative(folder);
+    if (rel.empty() || *rel.begin() == "..")
+      refuse(fmt::format("resolves to {}, outside the DICOMDIR's folder {}", real.string(), folder.string()));
+    const auto status = fs::status(real, ec);
+    if (ec || !fs::is_regular_file(status)) refuse(fmt::format("resolves to {}, which is not a regular file", real.string()));
+    const auto size = fs::file_size(real, ec);
+    if (ec || size > maxFileBytes)
+      refuse(fmt::format("resolves to {} of {}", real.string(), overFileLimit(size, maxFileBytes)));
+    files.push_back(real.string());
   }
   return files;
 }
@@ -299,13 +326,24 @@ class StructureWalker {
   std::string error_;
 };
 
-void checkStructure(const std::string& file) {
+// Reads at most maxBytes: a file that grows while it is read (or a device behind a link) cannot
+// make it read forever.
+void checkStructure(const std::string& file, std::uintmax_t maxBytes) {
+  const std::uintmax_t size = fileSizeOrFail(file);
+  if (size > maxBytes)
+    fail(file, "file of " + overFileLimit(size, maxBytes));
   std::FILE* f = std::fopen(file.c_str(), "rb");
   if (!f) fail(file, "cannot open");
   std::vector<unsigned char> bytes;
   unsigned char buf[1 << 16];
   std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) bytes.insert(bytes.end(), buf, buf + n);
+  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) {
+    if (bytes.size() + n > maxBytes) {
+      std::fclose(f);
+      fail(file, "file grew while it was read: " + overFileLimit(bytes.size() + n, maxBytes));
+    }
+    bytes.insert(bytes.end(), buf, buf + n);
+  }
   std::fclose(f);
   const std::string why = StructureWalker(bytes.data(), bytes.size()).walk();
   if (!why.empty()) fail(file, why);
@@ -328,6 +366,7 @@ LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
     std::vector<std::string> files;
     std::error_code ec;
     std::string source = "directory";
+    const std::uintmax_t maxFileBytes = std::min<std::uintmax_t>(kMaxDicomFileBytes, options.memoryBudgetBytes);
     if (fs::is_directory(path, ec)) {
       for (auto it = fs::recursive_directory_iterator(path, fs::directory_options::skip_permission_denied, ec);
            it != fs::recursive_directory_iterator(); it.increment(ec)) {
@@ -339,8 +378,7 @@ LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
       }
       if (files.empty()) fail(path, "empty directory: no files to read as DICOM");
     } else {
-      fileSizeOrFail(path);
-      checkStructure(path.string());
+      checkStructure(path.string(), maxFileBytes);
       bool isDicomdir = path.filename() == "DICOMDIR";
       if (!isDicomdir) {
         gdcm::Reader probe;
@@ -352,7 +390,7 @@ LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
         }
       }
       if (isDicomdir) {
-        files = filesOfDicomdir(path);
+        files = filesOfDicomdir(path, maxFileBytes);
         source = "DICOMDIR";
         if (files.empty()) fail(path, "DICOMDIR references no files");
       } else {
@@ -361,7 +399,7 @@ LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
       }
     }
     std::sort(files.begin(), files.end());
-    for (const std::string& f : files) checkStructure(f);
+    for (const std::string& f : files) checkStructure(f, maxFileBytes);
 
     // 2. Headers only, grouped by series.
     gdcm::Scanner scanner;
