@@ -5,9 +5,14 @@
 #include <archive_entry.h>
 #include <fmt/core.h>
 
-#include <memory>
+#include <algorithm>
 #include <cctype>
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -60,97 +65,167 @@ std::vector<double> plistNumbers(const std::string& body, const fs::path& path, 
   }
   return out;
 }
-}  // namespace
 
-LoadedVolume loadInv3(const fs::path& path, const LoadOptions& options) {
-  fileSizeOrFail(path);
-  std::unique_ptr<archive, ArchiveDeleter> a(archive_read_new());
-  archive_read_support_filter_all(a.get());
-  archive_read_support_format_tar(a.get());
-  if (archive_read_open_filename(a.get(), path.string().c_str(), 1 << 16) != ARCHIVE_OK)
-    fail(path, fmt::format("not a readable InVesalius project (tar.gz): {}",
-                           archive_error_string(a.get()) ? archive_error_string(a.get()) : "?"));
-  std::string plist;
-  std::vector<char> matrix;
-  std::string matrixEntry;
-  archive_entry* entry = nullptr;
-  int r;
-  while ((r = archive_read_next_header(a.get(), &entry)) == ARCHIVE_OK) {
-    const char* name = archive_entry_pathname(entry);
-    const std::string base = baseName(name ? name : "");
-    const la_int64_t size = archive_entry_size(entry);
-    std::vector<char>* sink = nullptr;
-    std::vector<char> text;
-    if (base == "main.plist") {
-      if (size < 0 || size > (1 << 20)) fail(path, "main.plist is missing a size or over 1 MiB");
-      sink = &text;
-    } else if (base == "matrix.dat") {
-      if (size < 0 || static_cast<double>(size) > static_cast<double>(options.memoryBudgetBytes))
-        fail(path, fmt::format("matrix.dat of {} bytes exceeds the memory budget", size));
-      sink = &matrix;
-      matrixEntry = name;
-    } else {
-      continue;  // masks, surfaces, measurements
-    }
-    sink->resize(static_cast<std::size_t>(size));
-    std::size_t got = 0;
-    while (got < sink->size()) {
-      const la_ssize_t n = archive_read_data(a.get(), sink->data() + got, sink->size() - got);
-      if (n < 0) fail(path, fmt::format("{}: {}", base, archive_error_string(a.get())));
-      if (n == 0) break;
-      got += static_cast<std::size_t>(n);
-    }
-    if (got != sink->size())
-      fail(path, fmt::format("{} is truncated: {} of {} bytes", base, got, sink->size()));
-    if (sink == &text) plist.assign(text.begin(), text.end());
-  }
-  if (r != ARCHIVE_EOF)
-    fail(path, fmt::format("corrupt archive: {}",
-                           archive_error_string(a.get()) ? archive_error_string(a.get()) : "?"));
-  if (plist.empty()) fail(path, "no main.plist in the project");
+// What main.plist says about matrix.dat, checked before a byte of it is allocated.
+struct MatrixPlan {
+  VoxelType type = VoxelType::UInt8;
+  std::string dtype;
+  std::int64_t nx = 0, ny = 0, nz = 0;
+  std::size_t count = 0, bytes = 0;
+  glm::dvec3 spacing{1.0};
+};
 
+MatrixPlan planFromPlist(const fs::path& path, const std::string& plist, const LoadOptions& options) {
   const std::string matrixDict = plistValue(plist, "matrix", "dict");
   if (matrixDict.empty()) fail(path, "main.plist has no matrix entry");
-  const std::string dtype = plistValue(matrixDict, "dtype", "string");
+  MatrixPlan m;
+  m.dtype = plistValue(matrixDict, "dtype", "string");
   const std::string fileName = plistValue(matrixDict, "filename", "string");
   const auto shape = plistNumbers(plistValue(matrixDict, "shape", "array"), path, "shape");
   const auto spacing = plistNumbers(plistValue(plist, "spacing", "array"), path, "spacing");
   if (fileName != "matrix.dat")
     fail(path, fmt::format("main.plist names volume file '{}'; matrix.dat expected", fileName));
-  if (matrix.empty() && matrixEntry.empty()) fail(path, "no matrix.dat in the project");
   if (shape.size() != 3) fail(path, fmt::format("matrix shape has {} entries, 3 expected", shape.size()));
   if (spacing.size() != 3) fail(path, fmt::format("spacing has {} entries, 3 expected", spacing.size()));
   for (int d = 0; d < 3; ++d)
     if (!(spacing[static_cast<std::size_t>(d)] > 0.0) || !std::isfinite(spacing[static_cast<std::size_t>(d)]))
       fail(path, fmt::format("spacing[{}] is {}: must be a positive finite length", d, spacing[static_cast<std::size_t>(d)]));
-  VoxelType type;
-  if (dtype == "uint8") type = VoxelType::UInt8;
-  else if (dtype == "int8") type = VoxelType::Int8;
-  else if (dtype == "int16") type = VoxelType::Int16;
-  else if (dtype == "uint16") type = VoxelType::UInt16;
-  else if (dtype == "int32") type = VoxelType::Int32;
-  else if (dtype == "float32") type = VoxelType::Float32;
-  else if (dtype == "float64") type = VoxelType::Float64;
-  else fail(path, "unsupported matrix dtype '" + dtype + "'");
+  for (double n : shape)
+    if (!(n >= 1.0 && n <= 2147483647.0) || n != std::floor(n))
+      fail(path, fmt::format("matrix shape entry {} is not a positive whole number", n));
+  if (m.dtype == "uint8") m.type = VoxelType::UInt8;
+  else if (m.dtype == "int8") m.type = VoxelType::Int8;
+  else if (m.dtype == "int16") m.type = VoxelType::Int16;
+  else if (m.dtype == "uint16") m.type = VoxelType::UInt16;
+  else if (m.dtype == "int32") m.type = VoxelType::Int32;
+  else if (m.dtype == "float32") m.type = VoxelType::Float32;
+  else if (m.dtype == "float64") m.type = VoxelType::Float64;
+  else fail(path, "unsupported matrix dtype '" + m.dtype + "'");
+  m.nz = static_cast<std::int64_t>(shape[0]);
+  m.ny = static_cast<std::int64_t>(shape[1]);
+  m.nx = static_cast<std::int64_t>(shape[2]);
+  checkGrid(path, m.nx, m.ny, m.nz, 1, options);
+  m.count = static_cast<std::size_t>(m.nx) * static_cast<std::size_t>(m.ny) * static_cast<std::size_t>(m.nz);
+  m.bytes = m.count * bytesPerSample(m.type);
+  m.spacing = {spacing[0], spacing[1], spacing[2]};
+  return m;
+}
 
-  const auto nz = static_cast<std::int64_t>(shape[0]), ny = static_cast<std::int64_t>(shape[1]),
-             nx = static_cast<std::int64_t>(shape[2]);
-  checkGrid(path, nx, ny, nz, 1, options);
-  const std::size_t count = static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny) *
-                            static_cast<std::size_t>(nz);
-  if (matrix.size() != count * bytesPerSample(type))
-    fail(path, fmt::format("matrix.dat holds {} bytes; shape {}x{}x{} of {} needs {}", matrix.size(),
-                           nz, ny, nx, dtype, count * bytesPerSample(type)));
+// Only gzip (in-process zlib) and the tar format: libarchive's other filters include ones that
+// run external programs, and nothing else is an InVesalius project.
+std::unique_ptr<archive, ArchiveDeleter> openProject(const fs::path& path) {
+  std::unique_ptr<archive, ArchiveDeleter> a(archive_read_new());
+  archive_read_support_filter_gzip(a.get());
+  archive_read_support_format_tar(a.get());
+  if (archive_read_open_filename(a.get(), path.string().c_str(), 1 << 16) != ARCHIVE_OK)
+    fail(path, fmt::format("not a readable InVesalius project (a gzip-compressed tar): {}",
+                           archive_error_string(a.get()) ? archive_error_string(a.get()) : "?"));
+  return a;
+}
 
+std::string archiveError(archive* a) {
+  return archive_error_string(a) ? archive_error_string(a) : "?";
+}
+
+// matrix.dat straight into float samples, 1 MiB at a time: its claimed size must be what the
+// plist's shape needs, so a lying tar header cannot choose the allocation.
+Volume readMatrix(const fs::path& path, archive* a, archive_entry* entry, const MatrixPlan& m) {
+  const la_int64_t claimed = archive_entry_size_is_set(entry) ? archive_entry_size(entry) : -1;
+  if (claimed < 0 || static_cast<std::uint64_t>(claimed) != m.bytes)
+    fail(path, fmt::format("matrix.dat claims {} bytes but main.plist's shape {}x{}x{} of {} needs {}",
+                           claimed, m.nz, m.ny, m.nx, m.dtype, m.bytes));
   Volume v;
-  v.dims = glm::ivec3(static_cast<int>(nx), static_cast<int>(ny), static_cast<int>(nz));
-  v.storedType = type;
-  v.voxels.resize(count);
-  convertSamples(type, matrix.data(), count, v.voxels.data(), false, 1.0, 0.0);
+  v.dims = glm::ivec3(static_cast<int>(m.nx), static_cast<int>(m.ny), static_cast<int>(m.nz));
+  v.storedType = m.type;
+  v.voxels.resize(m.count);
+  const std::size_t sample = bytesPerSample(m.type);
+  std::vector<char> chunk(std::size_t{1} << 20);  // a multiple of every sample size
+  std::size_t done = 0;  // bytes converted
+  while (done < m.bytes) {
+    const std::size_t want = std::min(chunk.size(), m.bytes - done);
+    std::size_t got = 0;
+    while (got < want) {
+      const la_ssize_t n = archive_read_data(a, chunk.data() + got, want - got);
+      if (n < 0) fail(path, "matrix.dat: " + archiveError(a));
+      if (n == 0) break;
+      got += static_cast<std::size_t>(n);
+    }
+    if (got != want)
+      fail(path, fmt::format("matrix.dat is truncated: {} of {} bytes", done + got, m.bytes));
+    convertSamples(m.type, chunk.data(), want / sample, v.voxels.data() + done / sample, false, 1.0, 0.0);
+    done += want;
+  }
   v.updateRange();
+  return v;
+}
+}  // namespace
+
+LoadedVolume loadInv3(const fs::path& path, const LoadOptions& options) {
+  fileSizeOrFail(path);
+  {
+    // A clear refusal for the other compressions (xz, bzip2, zstd...), which openProject cannot read.
+    std::FILE* f = std::fopen(path.string().c_str(), "rb");
+    unsigned char head[512] = {};
+    const std::size_t n = f ? std::fread(head, 1, sizeof head, f) : 0;
+    if (f) std::fclose(f);
+    const bool gzip = n >= 2 && head[0] == 0x1f && head[1] == 0x8b;
+    const bool tar = n >= 262 && std::memcmp(head + 257, "ustar", 5) == 0;
+    if (!gzip && !tar)
+      fail(path, fmt::format("not a gzip-compressed tar (starts with {:02x} {:02x} {:02x} {:02x}): "
+                             "InVesalius projects are .tar.gz, and no other compression is read",
+                             head[0], head[1], head[2], head[3]));
+  }
+  std::optional<MatrixPlan> plan;
+  std::optional<Volume> volume;
+  std::string plist;
+  bool matrixSeen = false;
+  // Usually main.plist comes first and one pass does; a matrix.dat before it is skipped (nothing
+  // allocated) and read in a second pass once its shape is known.
+  for (int pass = 0; pass < 2 && !volume; ++pass) {
+    if (pass == 1 && !matrixSeen) break;
+    auto a = openProject(path);
+    archive_entry* entry = nullptr;
+    int r;
+    while ((r = archive_read_next_header(a.get(), &entry)) == ARCHIVE_OK) {
+      const char* name = archive_entry_pathname(entry);
+      const std::string base = baseName(name ? name : "");
+      if (base == "main.plist" && pass == 0) {
+        const la_int64_t size = archive_entry_size(entry);
+        if (size < 0 || size > (1 << 20)) fail(path, "main.plist is missing a size or over 1 MiB");
+        std::string text(static_cast<std::size_t>(size), '\0');
+        std::size_t got = 0;
+        while (got < text.size()) {
+          const la_ssize_t n = archive_read_data(a.get(), text.data() + got, text.size() - got);
+          if (n < 0) fail(path, "main.plist: " + archiveError(a.get()));
+          if (n == 0) break;
+          got += static_cast<std::size_t>(n);
+        }
+        if (got != text.size())
+          fail(path, fmt::format("main.plist is truncated: {} of {} bytes", got, text.size()));
+        plist = std::move(text);
+        plan = planFromPlist(path, plist, options);
+      } else if (base == "matrix.dat") {
+        matrixSeen = true;
+        if (plan) {
+          volume = readMatrix(path, a.get(), entry, *plan);
+          if (pass == 1) break;
+        }
+      }
+      // Anything else (masks, surfaces, measurements) is skipped by the next header read.
+    }
+    if (!volume || pass == 0) {
+      if (r != ARCHIVE_EOF && r != ARCHIVE_OK)
+        fail(path, "corrupt archive: " + archiveError(a.get()));
+    }
+  }
+  if (plist.empty()) fail(path, "no main.plist in the project");
+  if (!matrixSeen) fail(path, "no matrix.dat in the project");
+  if (!volume) fail(path, "matrix.dat could not be read");
+
+  Volume v = std::move(*volume);
   // InVesalius keeps no patient position: the grid is centred on the world origin, with i towards
   // the left and j, k towards anterior, superior (LAS), as in the shared converted CT.
-  const glm::dvec3 s(spacing[0], spacing[1], spacing[2]);
+  const glm::dvec3 s = plan->spacing;
   v.worldFromVoxel = glm::dmat4(1.0);
   v.worldFromVoxel[0][0] = -s.x;
   v.worldFromVoxel[1][1] = s.y;
