@@ -14,6 +14,10 @@
 #include <igtlMessageHeader.h>
 #include <igtlPositionMessage.h>
 #include <igtlTransformMessage.h>
+#include <igtl_position.h>
+#include <igtl_transform.h>
+
+#include "protocol/messages.h"
 
 namespace lensroom::client {
 namespace {
@@ -33,6 +37,14 @@ std::string seconds(double s) {
   char buf[32];
   std::snprintf(buf, sizeof(buf), "%.1f", s);
   return buf;
+}
+
+// The body sizes OpenIGTLink (version 1 headers) gives these types: TRANSFORM 12 float32;
+// POSITION 3 float32 of position, then none, 3 (ox, oy, oz; w implied) or 4 of quaternion.
+bool bodySizeAllowed(const std::string& type, std::size_t size) {
+  if (type == "TRANSFORM") return size == IGTL_TRANSFORM_SIZE;
+  return size == IGTL_POSITION_MESSAGE_POSITON_ONLY_SIZE || size == IGTL_POSITION_MESSAGE_WITH_QUATERNION3_SIZE ||
+         size == IGTL_POSITION_MESSAGE_DEFAULT_SIZE;
 }
 
 }  // namespace
@@ -189,8 +201,19 @@ void IgtlTracker::run() {
       header->GetTimeStamp(&sec, &frac);
       const std::int64_t deviceUs =
           static_cast<std::int64_t>(sec) * 1000000 + static_cast<std::int64_t>(static_cast<double>(frac) / 4294967296.0 * 1e6);
-      std::optional<TrackerPose> pose;
-      if ((type == "TRANSFORM" || type == "POSITION") && (device_.empty() || device_ == name)) {
+      const bool wanted = (type == "TRANSFORM" || type == "POSITION") && (device_.empty() || device_ == name);
+      // libOpenIGTLink unpacks as many bytes as the type implies, whatever the header says: any
+      // other body size reads and writes past its buffer, so such a message is skipped unread.
+      if (wanted && !bodySizeAllowed(type, bodySize)) {
+        std::vector<std::uint8_t> skip(bodySize);
+        if (!readSome(fd, skip.data(), skip.size())) break;
+        drop(type + " with a body of " + std::to_string(bodySize) + " bytes (the specification allows " +
+             (type == "TRANSFORM" ? "48" : "12, 24 or 28") + ")");
+        continue;
+      }
+      if (wanted) {
+        std::optional<TrackerPose> pose;
+        std::string why = "CRC mismatch";
         if (type == "TRANSFORM") {
           igtl::TransformMessage::Pointer t = igtl::TransformMessage::New();
           t->SetMessageHeader(header);
@@ -200,10 +223,22 @@ void IgtlTracker::run() {
             igtl::Matrix4x4 m;
             t->GetMatrix(m);
             glm::dmat4 g(1.0);
+            bool finite = true;
             for (int r = 0; r < 3; ++r) {
-              for (int c = 0; c < 4; ++c) g[c][r] = m[r][c];
+              for (int c = 0; c < 4; ++c) {
+                g[c][r] = m[r][c];
+                finite = finite && std::isfinite(m[r][c]);
+              }
             }
-            pose = poseFromMatrix(g);
+            // poseFromMatrix() gives a degenerate rotation the identity: that is no tracked pose.
+            const double x = glm::length(glm::dvec3(g[0])), y = glm::length(glm::dvec3(g[1]));
+            if (!finite) {
+              why = "TRANSFORM with a non-finite number";
+            } else if (!(x > 1e-6 && y > 1e-6 && glm::length(glm::cross(glm::dvec3(g[0]), glm::dvec3(g[1]))) > 1e-6 * x * y)) {
+              why = "TRANSFORM whose rotation is degenerate";
+            } else {
+              pose = poseFromMatrix(g);
+            }
           }
         } else {
           igtl::PositionMessage::Pointer p = igtl::PositionMessage::New();
@@ -218,19 +253,26 @@ void IgtlTracker::run() {
             tp.position = glm::dvec3(pos[0], pos[1], pos[2]);
             const glm::dquat qq(q[3], q[0], q[1], q[2]);
             const double len = glm::length(qq);
-            // POSITION_ONLY messages carry no rotation (zeros): keep the identity.
-            tp.orientation = len > 0.5 ? qq / len : glm::dquat(1, 0, 0, 0);
-            pose = tp;
+            if (!std::isfinite(len) || !std::isfinite(tp.position.x) || !std::isfinite(tp.position.y) ||
+                !std::isfinite(tp.position.z)) {
+              why = "POSITION with a non-finite number";
+            } else if (bodySize == IGTL_POSITION_MESSAGE_DEFAULT_SIZE && std::abs(len - 1.0) > protocol::kQuaternionTolerance) {
+              why = "POSITION whose quaternion is not unit length";
+            } else {
+              // Position-only messages (12 bytes) unpack to the identity; 24 bytes imply w.
+              tp.orientation = qq / len;
+              pose = tp;
+            }
           }
         }
-        if (pose && std::isfinite(pose->position.x) && std::isfinite(pose->position.y) && std::isfinite(pose->position.z)) {
+        if (pose) {
           pose->deviceTimeUs = deviceUs;
           ++received_;
           std::lock_guard<std::mutex> lock(mutex_);
           newest_ = calibration_.apply(*pose);
           watch_.last = TrackerClock::now();
         } else {
-          ++rejected_;  // CRC mismatch or non-finite numbers
+          drop(why);
         }
       } else {
         std::vector<std::uint8_t> skip(bodySize);
@@ -243,6 +285,24 @@ void IgtlTracker::run() {
   }
 }
 
+void IgtlTracker::drop(const std::string& why) {
+  const std::uint64_t n = ++rejected_;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    lastDrop_ = why;
+  }
+  // A broken sender repeats itself at its frame rate: the first few drops, then every 1000th.
+  if (n <= 10 || n % 1000 == 0) {
+    std::fprintf(stderr, "lensroom-client: tracker message dropped (%llu so far): %s\n",
+                 static_cast<unsigned long long>(n), why.c_str());
+  }
+}
+
+std::string IgtlTracker::lastDrop() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return lastDrop_;
+}
+
 std::optional<TrackerPose> IgtlTracker::poll(TrackerClock::time_point) {
   std::lock_guard<std::mutex> lock(mutex_);
   auto p = newest_;
@@ -253,8 +313,10 @@ std::optional<TrackerPose> IgtlTracker::poll(TrackerClock::time_point) {
 std::string IgtlTracker::status(TrackerClock::time_point now) const {
   std::lock_guard<std::mutex> lock(mutex_);
   const std::string src = "igtl " + host_ + ":" + std::to_string(port_);
-  if (!connected_) return src + ": TRACKING LOST (not connected)";
-  return src + ": " + watch_.describe(now);
+  const std::uint64_t dropped = rejected_.load();
+  const std::string drops = dropped ? " (" + std::to_string(dropped) + " bad messages dropped)" : "";
+  if (!connected_) return src + ": TRACKING LOST (not connected)" + drops;
+  return src + ": " + watch_.describe(now) + drops;
 }
 
 bool IgtlTracker::lost(TrackerClock::time_point now) const {

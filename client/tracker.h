@@ -70,11 +70,16 @@ class IgtlTracker : public TrackerSource {
   std::string status(TrackerClock::time_point now) const override;
   bool lost(TrackerClock::time_point now) const override;
   std::uint64_t messagesReceived() const { return received_.load(); }
+  // TRANSFORM and POSITION messages dropped: a body size the specification does not allow, a CRC
+  // mismatch, or numbers that are no pose (non-finite, a degenerate rotation). status() counts
+  // them, lastDrop() says why the newest was dropped.
   std::uint64_t messagesRejected() const { return rejected_.load(); }
+  std::string lastDrop() const;
 
  private:
   void run();
   bool readSome(int fd, void* data, std::size_t n);
+  void drop(const std::string& why);
 
   std::string host_;
   int port_;
@@ -86,6 +91,7 @@ class IgtlTracker : public TrackerSource {
   std::optional<TrackerPose> newest_;  // guarded by mutex_
   TrackingWatch watch_;                // guarded by mutex_
   bool connected_ = false;             // guarded by mutex_
+  std::string lastDrop_;               // guarded by mutex_
   std::thread thread_;
 };
 

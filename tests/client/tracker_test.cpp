@@ -1,12 +1,21 @@
 // Tracker input: calibration, pose files, lost tracking, and an OpenIGTLink sender in the test
 // (playing a navigation system such as PLUS) driving a radiologist's lens on a real server.
+//
+// The malformed-message test checks memory safety too: run it under valgrind after a change to
+// the tracker's reader (no invalid read or write may show in the tracker thread):
+//   valgrind --error-exitcode=1 build/release/tests/tracker_test --gtest_filter='*Malformed*'
+// valgrind 3.19 stops at the RDTSCP that libhwy (OpenImageIO -> libjxl) runs when it is loaded;
+// nothing here calls libhwy, so for that run LD_LIBRARY_PATH may point at a stand-in
+// libhwy.so.1 that defines its symbols (version HWY_0) as empty functions.
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <cmath>
+#include <cstring>
 #include <fstream>
+#include <limits>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -14,6 +23,8 @@
 #include <igtlPositionMessage.h>
 #include <igtlServerSocket.h>
 #include <igtlTransformMessage.h>
+#include <igtl_header.h>
+#include <igtl_util.h>
 
 #include "client/app.h"
 #include "client/tracker.h"
@@ -110,6 +121,131 @@ int freePort() {
   ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
   ::close(fd);
   return ntohs(a.sin_port);
+}
+
+// A raw OpenIGTLink message as a sender puts it on the wire: the 58-byte header, whose body size
+// and CRC (crc64 over the body, as libOpenIGTLink computes it) are whatever the test says, then
+// the body.
+std::vector<std::uint8_t> igtlMessage(const char* type, const std::vector<std::uint8_t>& body,
+                                      std::size_t claimedBodySize) {
+  igtl_header h{};
+  h.version = IGTL_HEADER_VERSION;
+  std::memcpy(h.name, type, std::strlen(type));  // names are NUL-padded, not terminated
+  std::memcpy(h.device_name, "Stylus", 6);
+  h.body_size = claimedBodySize;
+  h.crc = crc64(const_cast<unsigned char*>(body.data()), body.size(), 0);
+  igtl_header_convert_byte_order(&h);
+  const auto* bytes = reinterpret_cast<const std::uint8_t*>(&h);
+  std::vector<std::uint8_t> m(bytes, bytes + IGTL_HEADER_SIZE);
+  for (std::uint8_t b : body) m.push_back(b);
+  return m;
+}
+std::vector<std::uint8_t> igtlMessage(const char* type, const std::vector<std::uint8_t>& body) {
+  return igtlMessage(type, body, body.size());
+}
+
+// Big-endian float32s (OpenIGTLink's byte order).
+std::vector<std::uint8_t> beFloats(std::initializer_list<float> v) {
+  std::vector<std::uint8_t> out;
+  for (float f : v) {
+    std::uint32_t u;
+    std::memcpy(&u, &f, 4);
+    for (int s = 24; s >= 0; s -= 8) out.push_back(static_cast<std::uint8_t>(u >> s));
+  }
+  return out;
+}
+
+// TRANSFORM's body: the 3x4 upper part of the matrix, column by column.
+std::vector<std::uint8_t> transformBody(float x, float y, float z, float r00 = 1) {
+  return beFloats({r00, 0, 0, 0, 1, 0, 0, 0, 1, x, y, z});
+}
+
+// A loopback TCP listener that plays the OpenIGTLink server: one accepted connection.
+class RawIgtlSender {
+ public:
+  RawIgtlSender() {
+    listen_ = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof(a);
+    if (::bind(listen_, reinterpret_cast<sockaddr*>(&a), sizeof(a)) == 0 && ::listen(listen_, 1) == 0 &&
+        ::getsockname(listen_, reinterpret_cast<sockaddr*>(&a), &len) == 0) {
+      port_ = ntohs(a.sin_port);
+    }
+  }
+  ~RawIgtlSender() {
+    if (conn_ >= 0) ::close(conn_);
+    ::close(listen_);
+  }
+  int port() const { return port_; }
+  bool accept() {
+    conn_ = ::accept(listen_, nullptr, nullptr);
+    return conn_ >= 0;
+  }
+  bool send(const std::vector<std::uint8_t>& m) {
+    return ::send(conn_, m.data(), m.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(m.size());
+  }
+
+ private:
+  int listen_ = -1, conn_ = -1, port_ = 0;
+};
+
+TEST(ClientTracker, MalformedOpenIgtLinkMessagesAreDroppedAndCountedAndNoPoseComesOfThem) {
+  RawIgtlSender sender;
+  ASSERT_GT(sender.port(), 0);
+  IgtlTracker tracker("127.0.0.1", sender.port(), Calibration{}, 0.5);
+  ASSERT_TRUE(sender.accept());
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  const std::vector<std::vector<std::uint8_t>> bad = {
+      // Body sizes the specification does not allow (with CRCs that match what was sent).
+      igtlMessage("TRANSFORM", beFloats({7, 7})),
+      igtlMessage("POSITION", beFloats({7})),
+      igtlMessage("POSITION", beFloats({7, 7, 7, 7})),
+      igtlMessage("TRANSFORM", beFloats({7, 7, 7, 7, 7, 7, 7, 7, 7, 7, 7, 7, 7})),
+      // The right sizes, numbers that are no pose.
+      igtlMessage("TRANSFORM", transformBody(nan, 0, 0)),
+      igtlMessage("TRANSFORM", transformBody(0, 0, 0, inf)),
+      igtlMessage("TRANSFORM", transformBody(0, 0, 0, 0)),  // a rotation with a zero column
+      igtlMessage("POSITION", beFloats({inf, 0, 0})),
+      igtlMessage("POSITION", beFloats({1, 2, 3, 0, 0, 0, nan})),
+      igtlMessage("POSITION", beFloats({1, 2, 3, 0, 0, 0, 0})),  // a zero quaternion
+      // A CRC that does not match the body.
+      [] {
+        auto m = igtlMessage("TRANSFORM", transformBody(7, 7, 7));
+        m.back() ^= 1;
+        return m;
+      }(),
+  };
+  for (const auto& m : bad) ASSERT_TRUE(sender.send(m));
+  // Other types are skipped whole, whatever their size (an image or a status).
+  ASSERT_TRUE(sender.send(igtlMessage("STATUS", std::vector<std::uint8_t>(30, 0))));
+  ASSERT_TRUE(sender.send(igtlMessage("TRANSFORM", transformBody(4, 5, 6))));
+
+  std::optional<TrackerPose> pose;
+  const auto end = std::chrono::steady_clock::now() + test::kWait;
+  while (!pose && std::chrono::steady_clock::now() < end) {
+    pose = tracker.poll(TrackerClock::now());
+    std::this_thread::sleep_for(5ms);
+  }
+  ASSERT_TRUE(pose) << "the valid TRANSFORM after the malformed ones did not arrive";
+  EXPECT_EQ(pose->position, glm::dvec3(4, 5, 6)) << "the newest pose is the valid one";
+  EXPECT_EQ(tracker.messagesReceived(), 1u) << "no pose from a malformed message";
+  EXPECT_EQ(tracker.messagesRejected(), bad.size()) << "each malformed message counted";
+  EXPECT_NE(tracker.status(TrackerClock::now()).find(std::to_string(bad.size()) + " bad messages dropped"),
+            std::string::npos)
+      << tracker.status(TrackerClock::now());
+
+  // The stream stays in step: a POSITION after all that still arrives.
+  ASSERT_TRUE(sender.send(igtlMessage("POSITION", beFloats({1, 2, 3}))));
+  pose.reset();
+  while (!pose && std::chrono::steady_clock::now() < end) {
+    pose = tracker.poll(TrackerClock::now());
+    std::this_thread::sleep_for(5ms);
+  }
+  ASSERT_TRUE(pose);
+  EXPECT_EQ(pose->position, glm::dvec3(1, 2, 3));
+  EXPECT_EQ(tracker.messagesReceived(), 2u);
 }
 
 TEST(ClientTrackerE2E, AnOpenIgtLinkSenderDrivesTheLens) {
