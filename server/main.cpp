@@ -30,7 +30,9 @@ Serves one Lensroom session over WebSocket (protocol v1, protocol/README.md).
   --renderer R      gl (default; falls back to cpu without EGL) or cpu (the reference raycaster)
   --help            this text
 
-Users without a token in the config get a generated one, printed at start. Stop with Ctrl-C.
+Users without a token (or token_sha256) in the config get a generated one, printed at start;
+configured tokens are never printed. Audit lines (connects, authentication, refusals, control and
+lock changes) go to stderr. Stop with Ctrl-C (or SIGTERM).
 )";
 
 // The source tree: LENSROOM_SOURCE_DIR, else three levels above build/<preset>/bin/.
@@ -103,7 +105,7 @@ int main(int argc, char** argv) {
       scene = server::builtinScene();
     } else {
       std::cout << "scene: " << sceneFile.string() << "\n";
-      scene = loadSceneFile(sceneFile);
+      scene = loadSceneFile(sceneFile, server::budgetedDatasetLoader(config));
     }
     server::checkMemoryBudget(config, scene);  // before a journal is opened for it
     // Signals are taken by sigwait below, never by a handler on some other thread.

@@ -5,6 +5,7 @@
 #include <future>
 #include <iostream>
 #include <limits>
+#include <set>
 #include <stdexcept>
 
 #include <libwebsockets.h>
@@ -100,14 +101,25 @@ RendererFactory rendererFactoryFor(const ServerConfig& c) {
 }
 
 void checkMemoryBudget(const ServerConfig& c, const Scene& scene) {
+  // Every buffer a frame holds, each frame once (datasets may share one).
   std::size_t bytes = 0;
+  std::set<const Volume*> counted;
   for (const auto& d : scene.datasets) {
-    for (const auto& f : d.frames) bytes += f->bytes();
+    for (const auto& f : d.frames)
+      if (counted.insert(f.get()).second) bytes += heldBytes(*f);
   }
   if (bytes > c.memoryBudgetMb * 1024 * 1024) {
     throw ConfigError("/memory_budget_mb: the scene's volumes take " + std::to_string((bytes + (1 << 20) - 1) >> 20) +
                       " MiB, over memory_budget_mb " + std::to_string(c.memoryBudgetMb));
   }
+}
+
+DatasetLoader budgetedDatasetLoader(const ServerConfig& c) {
+  auto budget = std::make_shared<MemoryBudget>(c.memoryBudgetMb * 1024 * 1024,
+                                               "memory_budget_mb " + std::to_string(c.memoryBudgetMb));
+  return [budget](const std::filesystem::path& path, const LoadOptions& options) {
+    return budget->load(path, options).frames;
+  };
 }
 
 Session sessionForConfig(const ServerConfig& c, Scene scene) {

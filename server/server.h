@@ -35,6 +35,7 @@
 #include "protocol/frame_header.h"
 #include "protocol/messages.h"
 #include "renderer/core/renderer.h"
+#include "renderer/core/scene_file.h"
 #include "server/config.h"
 #include "server/scheduler.h"
 #include "server/session.h"
@@ -86,6 +87,10 @@ struct InputObserver {
 // The scene's volumes must fit in memory_budget_mb: throws ConfigError "/memory_budget_mb: ..."
 // naming both sizes otherwise. RenderServer::start() checks it before it listens.
 void checkMemoryBudget(const ServerConfig& c, const Scene& scene);
+
+// A scene-file loader whose datasets share memory_budget_mb: each is refused from its header,
+// before its data is read, when what it needs to load and what the earlier ones hold exceed it.
+DatasetLoader budgetedDatasetLoader(const ServerConfig& c);
 
 // The session a config describes: its users (with their tokens) in `scene`.
 Session sessionForConfig(const ServerConfig& c, Scene scene);

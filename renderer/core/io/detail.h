@@ -18,9 +18,12 @@ namespace lensroom::io {
 // Size of a regular file, or fail() naming why it cannot be read.
 std::uintmax_t fileSizeOrFail(const std::filesystem::path& path);
 
-// dims must be >= 1 and their product times frames must fit the budget as float samples.
-void checkGrid(const std::filesystem::path& path, std::int64_t nx, std::int64_t ny, std::int64_t nz,
-               std::int64_t frames, const LoadOptions& options);
+// dims must be >= 1 and their product times frames must fit the budget as float samples plus
+// rawBytesPerSample more per sample (a raw copy of the file's samples held while converting).
+// Returns the bytes checked (the load's peak); throws BudgetError when over.
+std::size_t checkGrid(const std::filesystem::path& path, std::int64_t nx, std::int64_t ny,
+                      std::int64_t nz, std::int64_t frames, const LoadOptions& options,
+                      std::size_t rawBytesPerSample = 0);
 
 // Every entry finite, the 3x3 part invertible (|det| well above rounding) and the last row 0 0 0 1.
 void checkWorldFromVoxel(const std::filesystem::path& path, const glm::dmat4& worldFromVoxel,

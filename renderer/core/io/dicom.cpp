@@ -521,7 +521,7 @@ LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
       }
       slices.push_back(s);
     }
-    checkGrid(path, cols, rows, totalFrames, 1, options);
+    const std::size_t peak = checkGrid(path, cols, rows, totalFrames, 1, options);
     const glm::dvec3 normal = glm::cross(rowDir, colDir);
     if (glm::length(normal) < 0.5 || std::abs(glm::dot(rowDir, colDir)) > 1e-3)
       fail(path, "ImageOrientationPatient rows and columns are not orthonormal: " + orientationText);
@@ -621,6 +621,7 @@ LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
     out.notes.push_back(fmt::format("DICOM {} ({} slice file(s)), LPS converted to RAS{}", source,
                                     slices.size(), anyScaled ? ", RescaleSlope/Intercept applied" : ""));
     out.frames.push_back(std::move(vol));
+    out.peakBytes = peak;
     return out;
   } catch (const LoadError&) {
     throw;

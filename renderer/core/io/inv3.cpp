@@ -71,7 +71,7 @@ struct MatrixPlan {
   VoxelType type = VoxelType::UInt8;
   std::string dtype;
   std::int64_t nx = 0, ny = 0, nz = 0;
-  std::size_t count = 0, bytes = 0;
+  std::size_t count = 0, bytes = 0, peak = 0;
   glm::dvec3 spacing{1.0};
 };
 
@@ -104,7 +104,7 @@ MatrixPlan planFromPlist(const fs::path& path, const std::string& plist, const L
   m.nz = static_cast<std::int64_t>(shape[0]);
   m.ny = static_cast<std::int64_t>(shape[1]);
   m.nx = static_cast<std::int64_t>(shape[2]);
-  checkGrid(path, m.nx, m.ny, m.nz, 1, options);
+  m.peak = checkGrid(path, m.nx, m.ny, m.nz, 1, options);
   m.count = static_cast<std::size_t>(m.nx) * static_cast<std::size_t>(m.ny) * static_cast<std::size_t>(m.nz);
   m.bytes = m.count * bytesPerSample(m.type);
   m.spacing = {spacing[0], spacing[1], spacing[2]};
@@ -234,6 +234,7 @@ LoadedVolume loadInv3(const fs::path& path, const LoadOptions& options) {
   v.worldFromVoxel[3] = glm::dvec4(half.x * s.x, -half.y * s.y, -half.z * s.z, 1.0);
   LoadedVolume out;
   out.frames.push_back(std::move(v));
+  out.peakBytes = plan->peak;
   out.notes.push_back(fmt::format("InVesalius project, modality {}: no patient position stored, "
                                   "grid centred on the origin (LAS)",
                                   plistValue(plist, "modality", "string")));

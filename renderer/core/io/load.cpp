@@ -16,6 +16,10 @@ namespace fs = std::filesystem;
 namespace lensroom {
 namespace io {
 
+namespace {
+constexpr double kMiB = 1024.0 * 1024.0;
+}
+
 void fail(const fs::path& path, const std::string& what) {
   throw LoadError(fmt::format("{}: {}", path.string(), what));
 }
@@ -30,8 +34,8 @@ std::uintmax_t fileSizeOrFail(const fs::path& path) {
   return size;
 }
 
-void checkGrid(const fs::path& path, std::int64_t nx, std::int64_t ny, std::int64_t nz,
-               std::int64_t frames, const LoadOptions& options) {
+std::size_t checkGrid(const fs::path& path, std::int64_t nx, std::int64_t ny, std::int64_t nz,
+                      std::int64_t frames, const LoadOptions& options, std::size_t rawBytesPerSample) {
   constexpr std::int64_t kMaxAxis = std::numeric_limits<int>::max();
   if (nx < 1 || ny < 1 || nz < 1 || frames < 1)
     fail(path, fmt::format("invalid dimensions {}x{}x{} ({} frames): every size must be >= 1", nx,
@@ -39,13 +43,24 @@ void checkGrid(const fs::path& path, std::int64_t nx, std::int64_t ny, std::int6
   if (nx > kMaxAxis || ny > kMaxAxis || nz > kMaxAxis)
     fail(path, fmt::format("dimensions {}x{}x{} are too large", nx, ny, nz));
   // Product in double first: int64 could overflow for lying headers.
-  const double bytes = static_cast<double>(nx) * static_cast<double>(ny) *
-                       static_cast<double>(nz) * static_cast<double>(frames) * sizeof(float);
-  if (bytes > static_cast<double>(options.memoryBudgetBytes))
-    fail(path, fmt::format("{}x{}x{} voxels x {} frame(s) need {:.1f} MiB as float, over the "
-                           "memory budget of {:.1f} MiB",
-                           nx, ny, nz, frames, bytes / (1024.0 * 1024.0),
-                           static_cast<double>(options.memoryBudgetBytes) / (1024.0 * 1024.0)));
+  const double samples = static_cast<double>(nx) * static_cast<double>(ny) *
+                         static_cast<double>(nz) * static_cast<double>(frames);
+  const double floats = samples * sizeof(float);
+  const double bytes = floats + samples * static_cast<double>(rawBytesPerSample);
+  const double budget = static_cast<double>(options.memoryBudgetBytes);
+  if (bytes > budget) {
+    const std::string raw = rawBytesPerSample
+        ? fmt::format(" + {:.1f} MiB of the file's samples while converting",
+                      samples * static_cast<double>(rawBytesPerSample) / kMiB)
+        : std::string();
+    throw BudgetError(
+        fmt::format("{}: {}x{}x{} voxels x {} frame(s) need {:.1f} MiB to load ({:.1f} MiB as "
+                    "float{}), over the memory budget of {:.1f} MiB",
+                    path.string(), nx, ny, nz, frames, bytes / kMiB, floats / kMiB, raw, budget / kMiB),
+        bytes >= 1.8e19 ? std::numeric_limits<std::size_t>::max() : static_cast<std::size_t>(bytes),
+        options.memoryBudgetBytes);
+  }
+  return static_cast<std::size_t>(bytes);
 }
 
 void checkWorldFromVoxel(const fs::path& path, const glm::dmat4& m, const char* where) {
@@ -190,6 +205,42 @@ LoadedVolume loadVolume(const fs::path& path, const LoadOptions& options) {
     out.notes.push_back("registration applied from " + options.registrationFile.string());
   }
   return out;
+}
+
+std::size_t heldBytes(const Volume& v) { return sizeof(Volume) + v.voxels.capacity() * sizeof(float); }
+
+std::size_t LoadedVolume::bytes() const {
+  std::size_t n = 0;
+  for (const Volume& v : frames) n += heldBytes(v);
+  return n;
+}
+
+MemoryBudget::MemoryBudget(std::size_t bytes, std::string name) : total_(bytes), name_(std::move(name)) {}
+
+namespace {
+std::string mib(std::size_t bytes) { return fmt::format("{:.1f} MiB", static_cast<double>(bytes) / (1024.0 * 1024.0)); }
+}  // namespace
+
+LoadedVolume MemoryBudget::load(const fs::path& path, LoadOptions options) {
+  const std::size_t left = total_ - used_;
+  options.memoryBudgetBytes = std::min(options.memoryBudgetBytes, left);
+  LoadedVolume out;
+  try {
+    out = loadVolume(path, options);
+  } catch (const BudgetError& e) {
+    throw LoadError(fmt::format("{}: needs {} to load, but earlier datasets hold {} of {} ({}); "
+                                "refused before its data was read",
+                                path.string(), mib(e.needed), mib(used_), name_, mib(total_)));
+  }
+  add(path.string(), out.bytes());
+  return out;
+}
+
+void MemoryBudget::add(const std::string& what, std::size_t bytes) {
+  if (bytes > total_ - used_)
+    throw LoadError(fmt::format("{}: holds {}, but earlier datasets hold {} of {} ({})", what,
+                                mib(bytes), mib(used_), name_, mib(total_)));
+  used_ += bytes;
 }
 
 }  // namespace lensroom

@@ -21,6 +21,14 @@ class LoadError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// A load refused from its header because it would hold more than LoadOptions::memoryBudgetBytes.
+class BudgetError : public LoadError {
+ public:
+  BudgetError(const std::string& what, std::size_t neededBytes, std::size_t budgetBytes)
+      : LoadError(what), needed(neededBytes), budget(budgetBytes) {}
+  std::size_t needed, budget;
+};
+
 struct LoadOptions {
   // 4D files: which volume to load (default the first), or all of them.
   int frame = 0;
@@ -32,7 +40,8 @@ struct LoadOptions {
   bool listSeriesOnly = false;
   // Image stacks carry no spacing: the caller gives it (mm).
   std::optional<glm::dvec3> stackSpacing;
-  // A volume that would exceed this many bytes (as float samples) is refused before allocating.
+  // A load that would hold more than this many bytes at once (the float samples, plus the file's
+  // raw samples while they are converted) is refused from the header, before allocating.
   std::size_t memoryBudgetBytes = std::size_t{4} << 30;
   // Optional registration (4x4 JSON matrix or ITK affine .tfm/.txt, see transform_io.h): when set,
   // every frame's worldFromVoxel becomes referenceFromMoving * worldFromVoxel.
@@ -47,6 +56,32 @@ struct LoadedVolume {
   std::string seriesUid;                // DICOM: the series that was loaded
   // The registration applied (referenceFromMoving, RAS mm), when options.registrationFile was set.
   std::optional<glm::dmat4> registration;
+  // The most bytes of samples the load held at once (raw and float), as checked against the budget.
+  std::size_t peakBytes = 0;
+  // What the frames hold now (heldBytes of each).
+  std::size_t bytes() const;
+};
+
+// Bytes a volume holds in memory: the sample buffer as allocated (its capacity) and the struct.
+std::size_t heldBytes(const Volume& v);
+
+// One memory budget shared by several loads (the datasets of a scene): each load may use what the
+// earlier ones left, checked from its header before its data is read, and what it keeps is counted
+// after it. `name` says in errors what set the budget (e.g. "memory_budget_mb 4096").
+class MemoryBudget {
+ public:
+  explicit MemoryBudget(std::size_t bytes, std::string name = "the memory budget");
+  // loadVolume with options.memoryBudgetBytes set to what is left. A load over it throws
+  // LoadError "<path>: needs N MiB to load, but earlier datasets hold M MiB of <name> (K MiB)".
+  LoadedVolume load(const std::filesystem::path& path, LoadOptions options);
+  // Counts bytes held outside load() (e.g. volumes made in memory); throws like load() when over.
+  void add(const std::string& what, std::size_t bytes);
+  std::size_t used() const { return used_; }
+  std::size_t total() const { return total_; }
+
+ private:
+  std::size_t total_, used_ = 0;
+  std::string name_;
 };
 
 // The formats loadVolume recognises, from the path alone (no file is read): "nifti", "nrrd",

@@ -117,7 +117,9 @@ LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
   if (!options.allFrames && (options.frame < 0 || options.frame >= nt))
     fail(path, fmt::format("frame {} requested but the file holds {} volume(s)", options.frame, nt));
   const std::int64_t frames = options.allFrames ? nt : 1;
-  checkGrid(path, nim->nx, nim->ny, nim->nz, frames, options);
+  // The file's samples are read whole, then converted: both are held at once.
+  const std::size_t peak = checkGrid(path, nim->nx, nim->ny, nim->nz, frames, options,
+                                     static_cast<std::size_t>(nim->nbyper));
 
   // World space.
   glm::dmat4 worldFromVoxel(1.0);
@@ -241,6 +243,7 @@ LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
     for (std::int64_t t = 0; t < frames; ++t)
       out.frames.push_back(makeFrame(bytes.data() + static_cast<std::size_t>(t) * frameSize));
   }
+  out.peakBytes = peak;
   out.notes.push_back(fmt::format("NIfTI-{} ({}), world from {}", raw.version,
                                   nim->byteorder == nifti_short_order() ? "native byte order"
                                                                         : "byte-swapped",

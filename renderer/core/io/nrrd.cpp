@@ -69,7 +69,8 @@ LoadedVolume loadNrrd(const fs::path& path, const LoadOptions& options) {
   const std::int64_t n[3] = {static_cast<std::int64_t>(h->axis[0].size),
                              static_cast<std::int64_t>(h->axis[1].size),
                              static_cast<std::int64_t>(h->axis[2].size)};
-  checkGrid(path, n[0], n[1], n[2], 1, options);
+  // teem holds the file's samples while they are converted to float.
+  const std::size_t peak = checkGrid(path, n[0], n[1], n[2], 1, options, nrrdTypeSize[h->type]);
 
   glm::dmat4 worldFromVoxel(1.0);
   std::string space;
@@ -130,6 +131,7 @@ LoadedVolume loadNrrd(const fs::path& path, const LoadOptions& options) {
   v.updateRange();
   LoadedVolume out;
   out.frames.push_back(std::move(v));
+  out.peakBytes = peak;
   out.notes.push_back("NRRD, world from " + space);
   return out;
 }

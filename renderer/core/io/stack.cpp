@@ -59,6 +59,7 @@ LoadedVolume loadStack(const fs::path& path, const LoadOptions& options) {
 
   Volume v;
   int width = 0, height = 0;
+  std::size_t peak = 0;
   OIIO::TypeDesc format;
   for (std::size_t k = 0; k < files.size(); ++k) {
     const fs::path file = path / files[k];
@@ -75,7 +76,7 @@ LoadedVolume loadStack(const fs::path& path, const LoadOptions& options) {
       width = spec.width;
       height = spec.height;
       format = spec.format;
-      checkGrid(path, width, height, static_cast<std::int64_t>(files.size()), 1, options);
+      peak = checkGrid(path, width, height, static_cast<std::int64_t>(files.size()), 1, options);
       v.voxels.resize(static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * files.size());
     } else if (spec.width != width || spec.height != height || spec.format != format) {
       fail(file, fmt::format("{}x{} {} differs from the first slice {} ({}x{} {})", spec.width,
@@ -99,6 +100,7 @@ LoadedVolume loadStack(const fs::path& path, const LoadOptions& options) {
   v.updateRange();
   LoadedVolume out;
   out.frames.push_back(std::move(v));
+  out.peakBytes = peak;
   out.notes.push_back(fmt::format("image stack of {} slices, spacing {} x {} x {} mm given by the "
                                   "caller, no orientation (axes taken as RAS, origin 0)",
                                   files.size(), s.x, s.y, s.z));
