@@ -3,10 +3,77 @@
 #include <algorithm>
 #include <cstdio>
 #include <iostream>
+#include <limits>
+
+#include "protocol/json_reader.h"
 
 namespace lensroom::client {
 
 using nlohmann::json;
+
+namespace {
+
+// Server JSON nested deeper than this is refused while it is parsed, before a deep document
+// exists anywhere: copying, dumping or destroying one recurses once per level. The protocol's
+// messages nest 6 levels.
+constexpr int kMaxServerJsonDepth = 64;
+
+json parseServerJson(const std::string& text) {
+  return json::parse(text, [](int depth, json::parse_event_t, json&) {
+    if (depth > kMaxServerJsonDepth) {  // 0 at the top level
+      throw std::runtime_error("JSON nested deeper than " + std::to_string(kMaxServerJsonDepth) + " levels");
+    }
+    return true;
+  });
+}
+
+// The checks below cover every member the client reads, with the type it reads it as, so that
+// nothing kept from a server can throw or misbehave later (JsonPathError names the bad member).
+template <typename Check>
+void optional(const JsonReader& r, const char* key, Check check) {
+  if (auto m = r.find(key); m && !m->raw().is_null()) check(*m);
+}
+void isString(const JsonReader& r) { r.string(); }
+void isObject(const JsonReader& r) { r.requireObject(); }
+void isViewId(const JsonReader& r) { r.integer(0, std::numeric_limits<std::uint32_t>::max()); }
+
+void checkState(const JsonReader& s) {
+  s.requireObject();
+  for (const JsonReader& u : s.at("users").array()) {
+    u.requireObject();
+    u.at("id").string();
+    for (const char* k : {"name", "role", "controller"}) optional(u, k, isString);
+    optional(u, "connected", [](const JsonReader& b) { b.boolean(); });
+    optional(u, "view", isViewId);  // null: a user without a view (an observer)
+    for (const char* k : {"lens", "locks", "regions", "trace", "camera", "viewport"}) optional(u, k, isObject);
+  }
+  optional(s, "birdseye", isObject);
+}
+
+void checkWelcome(const JsonReader& w) {
+  const JsonReader you = w.at("you");
+  you.at("id").string();
+  you.at("role").string();
+  optional(you, "name", isString);
+  const JsonReader view = you.at("view");  // present, null for a user without a view
+  if (!view.raw().is_null()) isViewId(view);
+  for (const JsonReader& v : w.at("views").array()) {
+    isViewId(v.at("id"));
+    v.at("name").string();
+  }
+  optional(w, "presets", [](const JsonReader& a) {
+    for (const JsonReader& p : a.array()) p.string();
+  });
+  optional(w, "state", checkState);
+}
+
+void checkError(const JsonReader& e) {
+  e.at("code").string();
+  optional(e, "message", isString);
+  optional(e, "seq", [](const JsonReader& n) { n.integer(); });
+}
+
+}  // namespace
 
 std::optional<ServerUrl> parseServerUrl(const std::string& url, std::string* why) {
   auto fail = [&](const std::string& w) -> std::optional<ServerUrl> {
@@ -172,26 +239,39 @@ void ClientSession::onMessage(const WsMessage& m) {
   }
 }
 
+void ClientSession::badMessage(const std::string& why) {
+  ++badMessages_;
+  lastError_ = "bad server message: " + why;
+  lastErrorAt_ = Clock::now();
+  log(lastError_ + " (ignored)");
+}
+
 void ClientSession::onText(const std::string& text) {
   json j;
   try {
-    j = json::parse(text);
+    j = parseServerJson(text);
   } catch (const std::exception& e) {
-    log(std::string("server sent text that is not JSON: ") + e.what());
+    badMessage(std::string("not JSON: ") + e.what());
     return;
   }
-  if (!j.is_object() || !j.contains("type") || !j["type"].is_string()) {
-    log("server sent a message without a type: " + text.substr(0, 200));
+  std::string type;
+  try {
+    const JsonReader r(j);
+    type = r.at("type").string();
+    if (type == "welcome") checkWelcome(r);
+    if (type == "state") checkState(r);
+    if (type == "error") checkError(r);
+  } catch (const std::exception& e) {
+    badMessage((type.empty() ? std::string() : type + " ") + e.what());
     return;
   }
-  const std::string type = j["type"];
   if (type == "welcome") {
     onWelcome(j);
   } else if (type == "state") {
     state_ = std::move(j);
   } else if (type == "error") {
     ++errorsReceived_;
-    const std::string code = j.value("code", "?");
+    const std::string code = j["code"].get<std::string>();
     lastError_ = code + ": " + j.value("message", "");
     lastErrorAt_ = Clock::now();
     log("server error " + lastError_ + (j.contains("seq") ? " (seq " + j["seq"].dump() + ")" : ""));
@@ -204,19 +284,14 @@ void ClientSession::onText(const std::string& text) {
 }
 
 void ClientSession::onWelcome(const json& w) {
-  try {
-    if (!w.at("you").is_object() || !w.at("views").is_array()) throw std::runtime_error("no you/views");
-    welcome_ = w;
-    state_ = w.value("state", json::object());
-  } catch (const std::exception& e) {
-    log(std::string("malformed welcome: ") + e.what());
-    return;
-  }
+  // Checked by checkWelcome(): "you" and "views" are there with the types read below.
+  welcome_ = w;
+  state_ = w.contains("state") && w["state"].is_object() ? w["state"] : json::object();
   link_ = Link::Connected;
   failures_ = 0;
   ++connects_;
   frames_.clear();  // view ids belong to this welcome
-  log("connected as " + selfId() + " (" + welcome_["you"].value("role", "") + ")");
+  log("connected as " + selfId() + " (" + welcome_["you"]["role"].get<std::string>() + ")");
   // Restore what this client had set up: viewports first, so the first frames have the right size.
   for (const auto& [view, vp] : viewports_) {
     send({{"type", "viewport"}, {"view", view}, {"width", vp.first}, {"height", vp.second}});
@@ -270,29 +345,51 @@ void ClientSession::onFrame(const std::vector<std::uint8_t>& data) {
   }
 }
 
+// The accessors read through find(): operator[] on a const json with a missing key is undefined.
+namespace {
+const json* memberOf(const json& j, const char* key) {
+  if (!j.is_object()) return nullptr;
+  const auto it = j.find(key);
+  return it == j.end() ? nullptr : &*it;
+}
+std::string stringOf(const json& j, const char* key) {
+  const json* m = memberOf(j, key);
+  return m && m->is_string() ? m->get<std::string>() : "";
+}
+std::optional<std::uint32_t> viewIdOf(const json& j, const char* key) {
+  const json* m = memberOf(j, key);
+  if (m && m->is_number_unsigned() && m->get<std::uint64_t>() <= std::numeric_limits<std::uint32_t>::max()) {
+    return m->get<std::uint32_t>();
+  }
+  return std::nullopt;
+}
+const json& arrayOf(const json& j, const char* key) {
+  static const json kNone = json::array();
+  const json* m = memberOf(j, key);
+  return m && m->is_array() ? *m : kNone;
+}
+}  // namespace
+
 std::string ClientSession::selfId() const {
-  if (welcome_.is_null()) return "";
-  return welcome_["you"].value("id", "");
+  const json* you = memberOf(welcome_, "you");
+  return you ? stringOf(*you, "id") : "";
 }
 
 std::optional<std::uint32_t> ClientSession::viewId(const std::string& name) const {
   if (welcome_.is_null()) return std::nullopt;
   if (name == "self") {
-    const json& v = welcome_["you"]["view"];
-    if (v.is_number_unsigned()) return v.get<std::uint32_t>();
-    return std::nullopt;
+    const json* you = memberOf(welcome_, "you");
+    return you ? viewIdOf(*you, "view") : std::nullopt;
   }
-  for (const auto& v : welcome_["views"]) {
-    if (v.value("name", "") == name && v.contains("id") && v["id"].is_number_unsigned()) {
-      return v["id"].get<std::uint32_t>();
+  for (const auto& v : arrayOf(welcome_, "views")) {
+    if (stringOf(v, "name") == name) {
+      if (auto id = viewIdOf(v, "id")) return id;
     }
   }
   // Views of users who joined after the welcome: their user entry in the state names the view.
-  if (state_.contains("users") && state_["users"].is_array()) {
-    for (const auto& u : state_["users"]) {
-      if (u.value("id", "") == name && u.contains("view") && u["view"].is_number_unsigned()) {
-        return u["view"].get<std::uint32_t>();
-      }
+  for (const auto& u : arrayOf(state_, "users")) {
+    if (stringOf(u, "id") == name) {
+      if (auto id = viewIdOf(u, "view")) return id;
     }
   }
   return std::nullopt;
@@ -300,8 +397,8 @@ std::optional<std::uint32_t> ClientSession::viewId(const std::string& name) cons
 
 std::string ClientSession::viewName(std::uint32_t id) const {
   if (welcome_.is_null()) return "";
-  for (const auto& v : welcome_["views"]) {
-    if (v.contains("id") && v["id"] == id) return v.value("name", "");
+  for (const auto& v : arrayOf(welcome_, "views")) {
+    if (viewIdOf(v, "id") == id) return stringOf(v, "name");
   }
   return "view " + std::to_string(id);
 }

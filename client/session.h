@@ -6,8 +6,9 @@
 //
 // Threading: one thread (the window's) calls everything; only the connection attempt runs on a
 // helper thread (std::async), so a slow or refused connect never freezes the window.
-// Bad server input never throws: an error message is kept and logged, a frame that fails to parse
-// or decode is dropped and counted.
+// Bad server input never throws: a text message is checked whole before any of it is kept (its
+// nesting while parsing, then the type of every member the client reads); a bad one is logged,
+// shown as the last error and counted. A frame that fails to parse or decode is dropped and counted.
 #include <chrono>
 #include <cstdint>
 #include <deque>
@@ -108,6 +109,9 @@ class ClientSession {
   const std::string& lastError() const { return lastError_; }
   Clock::time_point lastErrorAt() const { return lastErrorAt_; }
   std::uint64_t errorsReceived() const { return errorsReceived_; }
+  // Server messages ignored because they failed the client's checks (not JSON, nested too deep,
+  // a member missing or of the wrong type); each is logged and shown as the last error.
+  std::uint64_t badMessages() const { return badMessages_; }
 
  private:
   void startConnect();
@@ -115,6 +119,7 @@ class ClientSession {
   void onText(const std::string& text);
   void onFrame(const std::vector<std::uint8_t>& data);
   void onWelcome(const nlohmann::json& w);
+  void badMessage(const std::string& why);
   void disconnected(const std::string& why);
   void sendRaw(const nlohmann::json& j);
   void log(const std::string& s) const;
@@ -136,7 +141,7 @@ class ClientSession {
   std::map<std::int64_t, Clock::time_point> sentAt_;  // seq -> when sent (bounded)
   std::int64_t latencySeq_ = -1;
   double latencyMs_ = -1;
-  std::uint64_t framesReceived_ = 0, decodeFailures_ = 0, connects_ = 0, errorsReceived_ = 0;
+  std::uint64_t framesReceived_ = 0, decodeFailures_ = 0, connects_ = 0, errorsReceived_ = 0, badMessages_ = 0;
   std::string lastError_;
   Clock::time_point lastErrorAt_{};
 };
