@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "protocol/json_reader.h"
+#include "protocol/messages.h"
 
 namespace lensroom::client {
 
@@ -201,9 +202,10 @@ void ClientSession::setSubscription(std::vector<std::string> views) {
 }
 
 void ClientSession::setViewport(const std::string& view, int width, int height) {
-  // The protocol's limits: 1..4096 per side.
-  width = std::clamp(width, 1, 4096);
-  height = std::clamp(height, 1, 4096);
+  // What a server allows by default (its config may allow up to protocol::kMaxFrameSide).
+  const int side = protocol::Limits{}.maxViewportSide;
+  width = std::clamp(width, 1, side);
+  height = std::clamp(height, 1, side);
   auto& vp = viewports_[view];
   if (vp == std::make_pair(width, height)) return;
   vp = {width, height};
@@ -314,15 +316,16 @@ void ClientSession::onFrame(const std::vector<std::uint8_t>& data) {
     log("frame dropped: unknown codec " + std::to_string(static_cast<int>(h->codec)));
     return;
   }
-  if (!decoder_.decode(data.data() + offset, data.size() - offset, img, &why)) {
+  if (h->width < 1 || h->height < 1 || h->width > protocol::kMaxFrameSide || h->height > protocol::kMaxFrameSide) {
     ++decodeFailures_;
-    log("frame of view " + std::to_string(h->viewId) + " dropped: " + why);
+    log("frame dropped: " + std::to_string(h->width) + "x" + std::to_string(h->height) + " pixels (1.." +
+        std::to_string(protocol::kMaxFrameSide) + " per side)");
     return;
   }
-  if (img.width != h->width || img.height != h->height) {
+  // The decoder checks the JPEG's own size against the header's before it allocates anything.
+  if (!decoder_.decode(data.data() + offset, data.size() - offset, img, &why, h->width, h->height)) {
     ++decodeFailures_;
-    log("frame dropped: header says " + std::to_string(h->width) + "x" + std::to_string(h->height) + ", JPEG is " +
-        std::to_string(img.width) + "x" + std::to_string(img.height));
+    log("frame of view " + std::to_string(h->viewId) + " dropped: " + why);
     return;
   }
   const auto now = Clock::now();

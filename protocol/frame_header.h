@@ -12,6 +12,9 @@ namespace lensroom::protocol {
 inline constexpr std::uint32_t kFrameMagic = 0x4d46524c;  // "LRFM" in little-endian byte order
 inline constexpr std::uint16_t kFrameHeaderVersion = 1;
 inline constexpr std::size_t kFrameHeaderBytes = 96;     // v1 size
+// The largest frame side (pixels) either end allows: a server's max_viewport_side is at most this,
+// and a client refuses a frame beyond it before decoding (the header's u16 could say 65535).
+inline constexpr int kMaxFrameSide = 16384;
 
 enum class Codec : std::uint16_t { Jpeg = 1 };
 

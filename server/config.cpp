@@ -3,6 +3,7 @@
 #include <fstream>
 #include <ostream>
 
+#include "protocol/frame_header.h"
 #include "protocol/json_reader.h"
 #include "server/token.h"
 
@@ -75,7 +76,7 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
       if (auto v = l->find("max_header_bytes")) c.maxHeaderBytes = static_cast<int>(v->integer(1024, 65535));
       if (auto v = l->find("max_queued_text_messages")) c.maxQueuedTextMessages = static_cast<std::size_t>(v->integer(8, 1 << 20));
       if (auto v = l->find("max_string_bytes")) c.limits.maxStringBytes = static_cast<std::size_t>(v->integer(16, 1 << 20));
-      if (auto v = l->find("max_viewport_side")) c.limits.maxViewportSide = static_cast<int>(v->integer(16, 16384));
+      if (auto v = l->find("max_viewport_side")) c.limits.maxViewportSide = static_cast<int>(v->integer(16, protocol::kMaxFrameSide));
       SessionLimits& sl = c.sessionLimits;
       if (auto v = l->find("max_viewport_pixels")) sl.maxViewportPixels = v->integer(256, std::int64_t{16384} * 16384);
       if (auto v = l->find("max_trace_poses")) sl.maxTracePoses = static_cast<std::size_t>(v->integer(1, 100000));
