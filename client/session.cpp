@@ -1,5 +1,7 @@
 #include "client/session.h"
 
+#include <arpa/inet.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <iostream>
@@ -93,21 +95,36 @@ std::optional<ServerUrl> parseServerUrl(const std::string& url, std::string* why
     return fail("the server URL must start with ws:// or wss:// (" + url + ")");
   }
   const auto slash = rest.find('/');
-  std::string hostPort = rest.substr(0, slash);
+  const std::string authority = rest.substr(0, slash);
   u.path = slash == std::string::npos ? "/" : rest.substr(slash);
   if (!u.tls) u.port = 8610;
-  const auto colon = hostPort.rfind(':');
-  if (colon != std::string::npos && hostPort.find(']') == std::string::npos) {
-    const std::string p = hostPort.substr(colon + 1);
-    hostPort = hostPort.substr(0, colon);
+  std::optional<std::string> port;
+  if (!authority.empty() && authority[0] == '[') {
+    // An IPv6 literal (RFC 3986): "[address]", then optionally ":port".
+    const auto close = authority.find(']');
+    if (close == std::string::npos) return fail("no closing ] after the IPv6 address in " + url);
+    u.host = authority.substr(1, close - 1);
+    const std::string after = authority.substr(close + 1);
+    if (!after.empty() && after[0] != ':') return fail("expected :port after the IPv6 address in " + url);
+    if (!after.empty()) port = after.substr(1);
+    in6_addr a{};
+    const std::string address = u.host.substr(0, u.host.find('%'));  // without a zone ("%eth0")
+    if (u.host.empty()) return fail("no host in " + url);
+    if (::inet_pton(AF_INET6, address.c_str(), &a) != 1) return fail("not an IPv6 address: " + u.host);
+  } else {
+    const auto colon = authority.find(':');
+    if (colon != std::string::npos) port = authority.substr(colon + 1);
+    u.host = authority.substr(0, colon);
+    if (u.host.empty()) return fail("no host in " + url);
+  }
+  if (port) {
+    const std::string& p = *port;
     if (p.empty() || p.size() > 5 || p.find_first_not_of("0123456789") != std::string::npos) {
       return fail("not a port number: " + p);
     }
     u.port = std::stoi(p);
     if (u.port < 1 || u.port > 65535) return fail("not a port number: " + p);
   }
-  if (hostPort.empty()) return fail("no host in " + url);
-  u.host = hostPort;
   return u;
 }
 

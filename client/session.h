@@ -34,7 +34,8 @@ struct ServerUrl {
   int port = 8610;
   std::string path = "/";
 };
-// ws://host[:port][/path] or wss://...; nothing (and *why) otherwise.
+// ws://host[:port][/path] or wss://...; an IPv6 address in brackets (ws://[::1]:8610/), kept
+// without them in `host`. Nothing (and *why) otherwise.
 std::optional<ServerUrl> parseServerUrl(const std::string& url, std::string* why = nullptr);
 
 using Clock = std::chrono::steady_clock;

@@ -54,8 +54,10 @@ std::unique_ptr<WsConnection> WsConnection::connect(const WsOptions& options,
   ci.address = c->options_.host.c_str();
   ci.port = c->options_.port;
   ci.path = c->options_.path.c_str();
-  ci.host = c->options_.host.c_str();
-  ci.origin = c->options_.host.c_str();
+  // The Host header writes an IPv6 address in brackets (RFC 7230); `address` takes it bare.
+  c->hostHeader_ = c->options_.host.find(':') != std::string::npos ? "[" + c->options_.host + "]" : c->options_.host;
+  ci.host = c->hostHeader_.c_str();
+  ci.origin = c->hostHeader_.c_str();
   ci.protocol = c->options_.subprotocol.empty() ? nullptr : c->options_.subprotocol.c_str();
   ci.ssl_connection = c->options_.tls ? LCCSCF_USE_SSL : 0;
   ci.alpn = c->options_.tls ? "http/1.1" : nullptr;  // WebSocket over HTTP/1.1, never h2

@@ -78,6 +78,7 @@ class WsConnection {
   std::condition_variable cv_;
   bool established_ = false;        // guarded by mutex_
   bool closed_ = false;             // guarded by mutex_
+  std::string hostHeader_;          // set before the service thread starts
   std::string connectError_;        // guarded by mutex_
   int closeCode_ = 0;               // guarded by mutex_
   std::deque<WsMessage> outbox_;    // guarded by mutex_
