@@ -2,14 +2,8 @@
 // shown. The real server never sends a broken frame, so a tiny libwebsockets server in the test
 // speaks the protocol's hello/welcome over a real loopback socket and then sends a good frame,
 // four broken ones (a truncated JPEG, a bit-flipped JPEG marker, a header that lies about the
-// size, a bit-flipped frame magic) and a second good frame. The client runs in a window of its
-// own under Xvfb.
-#include <libwebsockets.h>
-
-#include <atomic>
-#include <cstring>
-#include <deque>
-#include <mutex>
+// size, a bit-flipped frame magic) and a second good frame (fake_ws_server.h). The client runs in
+// a window of its own under Xvfb.
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -18,6 +12,7 @@
 #include "client/app.h"
 #include "protocol/frame_header.h"
 #include "server/jpeg.h"
+#include "tests/client/fake_ws_server.h"
 #include "tests/client/xvfb_util.h"
 #include "tests/support/test_support.h"
 
@@ -63,96 +58,15 @@ Image pattern(bool inverted) {
   return im;
 }
 
-// One connection at a time: after the client's hello it sends `script` in order. Only the
-// service thread calls lws; the queue is guarded by mutex_.
-class FakeServer {
- public:
-  explicit FakeServer(std::vector<std::pair<bool, std::vector<std::uint8_t>>> script) : script_(std::move(script)) {
-    protocols_[0] = {"lensroom.v1", &FakeServer::callback, 0, 1 << 16, 0, this, 0};
-    protocols_[1] = {};
-    lws_context_creation_info info{};
-    info.port = 0;
-    info.protocols = protocols_;
-    info.user = this;
-    info.options = LWS_SERVER_OPTION_VALIDATE_UTF8;
-    lws_set_log_level(LLL_ERR, nullptr);
-    context_ = lws_create_context(&info);
-    if (!context_) return;
-    port_ = lws_get_vhost_listen_port(lws_get_vhost_by_name(context_, "default"));
-    thread_ = std::thread([this] {
-      while (!stop_) lws_service(context_, 0);
-    });
-  }
-  ~FakeServer() {
-    stop_ = true;
-    if (context_) {
-      lws_cancel_service(context_);
-      if (thread_.joinable()) thread_.join();
-      lws_context_destroy(context_);
-    }
-  }
-  int port() const { return port_; }
-  int hellos() const { return hellos_; }
-
- private:
-  static int callback(lws* wsi, lws_callback_reasons reason, void* /*user*/, void* in, std::size_t len) {
-    auto* self = static_cast<FakeServer*>(lws_context_user(lws_get_context(wsi)));
-    return self ? self->on(wsi, reason, in, len) : 0;
-  }
-  int on(lws* wsi, lws_callback_reasons reason, void* in, std::size_t len) {
-    switch (reason) {
-      case LWS_CALLBACK_RECEIVE: {
-        rx_.append(static_cast<const char*>(in), len);
-        if (!lws_is_final_fragment(wsi) || lws_remaining_packet_payload(wsi) > 0) return 0;
-        const json j = json::parse(rx_, nullptr, false);
-        rx_.clear();
-        if (j.is_object() && j.value("type", "") == "hello") {
-          ++hellos_;
-          const json welcome = {{"type", "welcome"},
-                                {"protocol", 1},
-                                {"you", {{"id", "rad"}, {"name", "Radiologist"}, {"role", "radiologist"}, {"view", kView}}},
-                                {"views", {{{"id", 0}, {"name", "birdseye"}}, {{"id", kView}, {"name", "rad"}}}},
-                                {"state", {{"type", "state"}, {"users", json::array()}}}};
-          const std::string w = welcome.dump();
-          std::lock_guard<std::mutex> lock(mutex_);
-          out_.push_back({false, std::vector<std::uint8_t>(w.begin(), w.end())});
-          for (const auto& m : script_) out_.push_back(m);
-          lws_callback_on_writable(wsi);
-        }
-        return 0;
-      }
-      case LWS_CALLBACK_SERVER_WRITEABLE: {
-        std::pair<bool, std::vector<std::uint8_t>> m;
-        bool more = false;
-        {
-          std::lock_guard<std::mutex> lock(mutex_);
-          if (out_.empty()) return 0;
-          m = std::move(out_.front());
-          out_.pop_front();
-          more = !out_.empty();
-        }
-        std::vector<unsigned char> buf(LWS_PRE + m.second.size());
-        std::memcpy(buf.data() + LWS_PRE, m.second.data(), m.second.size());
-        if (lws_write(wsi, buf.data() + LWS_PRE, m.second.size(), m.first ? LWS_WRITE_BINARY : LWS_WRITE_TEXT) < 0) return -1;
-        if (more) lws_callback_on_writable(wsi);
-        return 0;
-      }
-      default:
-        return 0;
-    }
-  }
-
-  std::vector<std::pair<bool, std::vector<std::uint8_t>>> script_;
-  lws_protocols protocols_[2];
-  lws_context* context_ = nullptr;
-  std::thread thread_;
-  std::atomic<bool> stop_{false};
-  int port_ = 0;
-  std::atomic<int> hellos_{0};
-  std::string rx_;                                          // service thread only
-  std::mutex mutex_;
-  std::deque<std::pair<bool, std::vector<std::uint8_t>>> out_;  // guarded by mutex_
-};
+// The welcome the fake server sends first: user "rad" with view kView.
+FakeMessage welcome() {
+  const json w = {{"type", "welcome"},
+                  {"protocol", 1},
+                  {"you", {{"id", "rad"}, {"name", "Radiologist"}, {"role", "radiologist"}, {"view", kView}}},
+                  {"views", {{{"id", 0}, {"name", "birdseye"}}, {{"id", kView}, {"name", "rad"}}}},
+                  {"state", {{"type", "state"}, {"users", json::array()}}}};
+  return textMessage(w.dump());
+}
 
 TEST(ClientCorruptFrames, ABrokenFrameIsDroppedAndCountedAndTheNextGoodOneIsShown) {
   std::string why;
@@ -171,7 +85,8 @@ TEST(ClientCorruptFrames, ABrokenFrameIsDroppedAndCountedAndTheNextGoodOneIsShow
   badMarker[1] ^= 0x10;  // SOI FF D8 -> FF C8: not a JPEG stream
   std::vector<std::uint8_t> badMagic = frameMessage(3, a);
   badMagic[0] ^= 0x01;
-  const std::vector<std::pair<bool, std::vector<std::uint8_t>>> script = {
+  const std::vector<FakeMessage> script = {
+      welcome(),
       {true, frameMessage(1, a)},
       {true, frameMessage(2, truncated)},
       {true, badMagic},
