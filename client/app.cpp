@@ -57,7 +57,8 @@ const json& member(const json& j, const char* k) {
 const char* kUsage = R"(Usage: ./lensroom client URL [--token-file FILE | --token T] [options]
 
 Shows one view of a Lensroom session in a window and sends this user's input (protocol v1).
-URL is ws://host[:port][/path] or wss://... (TLS); the port defaults to 8610 (443 for wss).
+URL is ws://host[:port][/path] or wss://... (TLS), an IPv6 address in brackets
+(ws://[::1]:8610); the port defaults to 8610 (443 for wss).
 
   --token-file FILE     read this user's token from FILE (its first line; keep it 0600)
   --token T             the token on the command line (other users of this machine can read
