@@ -185,6 +185,7 @@ TEST(AuthorityE2E, TheAuditLogNamesPeerAndUserNeverTheToken) {
     sur.hello("token-surgeon-00000001");
     rad.send({{"type", "take_control"}, {"target", "sur"}, {"seq", 1}});
     rad.send({{"type", "lock"}, {"target", "sur"}, {"depth_only", true}, {"seq", 2}});
+    ASSERT_TRUE(rad.waitText([](const json& j) { return isAck(j, 2); }));  // locked before the surgeon moves
     sur.send({{"type", "lens_nudge"}, {"translate_mm", {5, 0, 0}}, {"seq", 3}});
     ASSERT_TRUE(sur.waitText([](const json& j) { return j.value("code", "") == "dof_locked"; }));
     rad.send({{"type", "release_control"}, {"target", "sur"}, {"seq", 4}});
