@@ -291,7 +291,8 @@ void ClientSession::onText(const std::string& text) {
   } else if (type == "error") {
     ++errorsReceived_;
     const std::string code = j["code"].get<std::string>();
-    lastError_ = code + ": " + j.value("message", "");
+    const auto message = j.find("message");  // checkError() held it to a string when present
+    lastError_ = code + ": " + (message != j.end() ? message->get_ref<const std::string&>() : std::string());
     lastErrorAt_ = Clock::now();
     log("server error " + lastError_ + (j.contains("seq") ? " (seq " + j["seq"].dump() + ")" : ""));
     if (code == "bad_token" || code == "bad_version") {
