@@ -14,6 +14,7 @@ else()
 endif()
 option(LENSROOM_WERROR "Treat warnings as errors (on under CI=true)" ${_werror_default})
 set(LENSROOM_SANITIZE "" CACHE STRING "Sanitizers: '', 'address,undefined' or 'thread'")
+option(LENSROOM_FUZZ "Build the libFuzzer executables (clang only: the fuzz preset)" OFF)
 
 # Warnings and sanitizers for the project's own targets only (not for imported ones).
 add_library(lensroom_options INTERFACE)
@@ -27,6 +28,10 @@ if(LENSROOM_SANITIZE)
   target_compile_options(lensroom_options INTERFACE -fsanitize=${LENSROOM_SANITIZE}
                          -fno-omit-frame-pointer -fno-sanitize-recover=all)
   target_link_options(lensroom_options INTERFACE -fsanitize=${LENSROOM_SANITIZE})
+endif()
+if(LENSROOM_FUZZ)
+  # Coverage for libFuzzer in every project object; the fuzz executables link the fuzzer itself.
+  target_compile_options(lensroom_options INTERFACE -fsanitize=fuzzer-no-link)
 endif()
 
 include(cmake/Dependencies.cmake)
