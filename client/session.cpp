@@ -78,6 +78,21 @@ void checkError(const JsonReader& e) {
 
 }  // namespace
 
+json checkServerMessage(const std::string& text, std::string* type) {
+  json j;
+  try {
+    j = parseServerJson(text);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(std::string("not JSON: ") + e.what());
+  }
+  const JsonReader r(j);
+  *type = r.at("type").string();
+  if (*type == "welcome") checkWelcome(r);
+  if (*type == "state") checkState(r);
+  if (*type == "error") checkError(r);
+  return j;
+}
+
 std::optional<ServerUrl> parseServerUrl(const std::string& url, std::string* why) {
   auto fail = [&](const std::string& w) -> std::optional<ServerUrl> {
     if (why) *why = w;
@@ -267,19 +282,9 @@ void ClientSession::badMessage(const std::string& why) {
 
 void ClientSession::onText(const std::string& text) {
   json j;
-  try {
-    j = parseServerJson(text);
-  } catch (const std::exception& e) {
-    badMessage(std::string("not JSON: ") + e.what());
-    return;
-  }
   std::string type;
   try {
-    const JsonReader r(j);
-    type = r.at("type").string();
-    if (type == "welcome") checkWelcome(r);
-    if (type == "state") checkState(r);
-    if (type == "error") checkError(r);
+    j = checkServerMessage(text, &type);
   } catch (const std::exception& e) {
     badMessage((type.empty() ? std::string() : type + " ") + e.what());
     return;

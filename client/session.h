@@ -68,6 +68,11 @@ enum class Link {
   Refused,         // the server refused the token or version: no more attempts
 };
 
+// A text message from the server, parsed (nesting limited to 64 levels) and checked member by
+// member for everything the client reads of it (welcome, state, error); throws
+// std::runtime_error or JsonPathError naming what was wrong. `type` is set as soon as it is known.
+nlohmann::json checkServerMessage(const std::string& text, std::string* type);
+
 class ClientSession {
  public:
   explicit ClientSession(SessionOptions options);

@@ -14,6 +14,7 @@
 #include <igtlMessageHeader.h>
 #include <igtlPositionMessage.h>
 #include <igtlTransformMessage.h>
+#include <igtl_header.h>
 #include <igtl_position.h>
 #include <igtl_transform.h>
 
@@ -162,6 +163,102 @@ bool IgtlTracker::readSome(int fd, void* data, std::size_t n) {
   return true;
 }
 
+std::uint64_t igtlBodyBytes(const std::uint8_t* header) {
+  igtl::MessageHeader::Pointer h = igtl::MessageHeader::New();
+  h->InitPack();
+  std::memcpy(h->GetPackPointer(), header, kIgtlHeaderBytes);
+  h->Unpack();
+  return h->GetBodySizeToRead();
+}
+
+IgtlMessage decodeIgtlMessage(const std::uint8_t* head, const std::uint8_t* body, std::size_t bodySize,
+                              const std::string& device) {
+  static_assert(kIgtlHeaderBytes == IGTL_HEADER_SIZE);
+  IgtlMessage out;
+  igtl::MessageHeader::Pointer header = igtl::MessageHeader::New();
+  header->InitPack();
+  std::memcpy(header->GetPackPointer(), head, kIgtlHeaderBytes);
+  header->Unpack();
+  const std::string type = header->GetDeviceType();
+  const std::string name = header->GetDeviceName();
+  if (!((type == "TRANSFORM" || type == "POSITION") && (device.empty() || device == name))) return out;
+  if (static_cast<std::uint64_t>(header->GetBodySizeToRead()) != bodySize) {
+    out.dropped = type + " whose body is not the size its header announces";
+    return out;
+  }
+  // libOpenIGTLink unpacks as many bytes as the type implies, whatever the header says: any
+  // other body size reads and writes past its buffer, so such a message is not unpacked.
+  if (!bodySizeAllowed(type, bodySize)) {
+    out.dropped = type + " with a body of " + std::to_string(bodySize) + " bytes (the specification allows " +
+                  (type == "TRANSFORM" ? "48" : "12, 24 or 28") + ")";
+    return out;
+  }
+  unsigned int sec = 0, frac = 0;
+  header->GetTimeStamp(&sec, &frac);
+  const std::int64_t deviceUs =
+      static_cast<std::int64_t>(sec) * 1000000 + static_cast<std::int64_t>(static_cast<double>(frac) / 4294967296.0 * 1e6);
+  std::optional<TrackerPose> pose;
+  std::string why = "CRC mismatch";
+  if (type == "TRANSFORM") {
+    igtl::TransformMessage::Pointer t = igtl::TransformMessage::New();
+    t->SetMessageHeader(header);
+    t->AllocatePack();
+    std::memcpy(t->GetPackBodyPointer(), body, bodySize);
+    if (t->Unpack(1) & igtl::MessageHeader::UNPACK_BODY) {
+      igtl::Matrix4x4 m;
+      t->GetMatrix(m);
+      glm::dmat4 g(1.0);
+      bool finite = true;
+      for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 4; ++c) {
+          g[c][r] = m[r][c];
+          finite = finite && std::isfinite(m[r][c]);
+        }
+      }
+      // poseFromMatrix() gives a degenerate rotation the identity: that is no tracked pose.
+      const double x = glm::length(glm::dvec3(g[0])), y = glm::length(glm::dvec3(g[1]));
+      if (!finite) {
+        why = "TRANSFORM with a non-finite number";
+      } else if (!(x > 1e-6 && y > 1e-6 && glm::length(glm::cross(glm::dvec3(g[0]), glm::dvec3(g[1]))) > 1e-6 * x * y)) {
+        why = "TRANSFORM whose rotation is degenerate";
+      } else {
+        pose = poseFromMatrix(g);
+      }
+    }
+  } else {
+    igtl::PositionMessage::Pointer p = igtl::PositionMessage::New();
+    p->SetMessageHeader(header);
+    p->AllocatePack();
+    std::memcpy(p->GetPackBodyPointer(), body, bodySize);
+    if (p->Unpack(1) & igtl::MessageHeader::UNPACK_BODY) {
+      float pos[3], q[4];  // OpenIGTLink's quaternion order: ox, oy, oz, w
+      p->GetPosition(pos);
+      p->GetQuaternion(q);
+      TrackerPose tp;
+      tp.position = glm::dvec3(pos[0], pos[1], pos[2]);
+      const glm::dquat qq(q[3], q[0], q[1], q[2]);
+      const double len = glm::length(qq);
+      if (!std::isfinite(len) || !std::isfinite(tp.position.x) || !std::isfinite(tp.position.y) ||
+          !std::isfinite(tp.position.z)) {
+        why = "POSITION with a non-finite number";
+      } else if (bodySize == IGTL_POSITION_MESSAGE_DEFAULT_SIZE && std::abs(len - 1.0) > protocol::kQuaternionTolerance) {
+        why = "POSITION whose quaternion is not unit length";
+      } else {
+        // Position-only messages (12 bytes) unpack to the identity; 24 bytes imply w.
+        tp.orientation = qq / len;
+        pose = tp;
+      }
+    }
+  }
+  if (pose) {
+    pose->deviceTimeUs = deviceUs;
+    out.pose = pose;
+  } else {
+    out.dropped = why;
+  }
+  return out;
+}
+
 void IgtlTracker::run() {
   while (!stop_) {
     addrinfo hints{};
@@ -188,95 +285,21 @@ void IgtlTracker::run() {
       connected_ = true;
     }
     for (;;) {
-      igtl::MessageHeader::Pointer header = igtl::MessageHeader::New();
-      header->InitPack();
-      if (!readSome(fd, header->GetPackPointer(), static_cast<std::size_t>(header->GetPackSize()))) break;
-      header->Unpack();
-      const std::string type = header->GetDeviceType();
-      const std::string name = header->GetDeviceName();
-      const auto bodySize = static_cast<std::size_t>(header->GetBodySizeToRead());
+      std::uint8_t head[kIgtlHeaderBytes];
+      if (!readSome(fd, head, sizeof(head))) break;
+      const std::uint64_t bodySize = igtlBodyBytes(head);
       // A body beyond any pose message is a broken stream (or an image we do not want).
       if (bodySize > (64u << 20)) break;
-      unsigned int sec = 0, frac = 0;
-      header->GetTimeStamp(&sec, &frac);
-      const std::int64_t deviceUs =
-          static_cast<std::int64_t>(sec) * 1000000 + static_cast<std::int64_t>(static_cast<double>(frac) / 4294967296.0 * 1e6);
-      const bool wanted = (type == "TRANSFORM" || type == "POSITION") && (device_.empty() || device_ == name);
-      // libOpenIGTLink unpacks as many bytes as the type implies, whatever the header says: any
-      // other body size reads and writes past its buffer, so such a message is skipped unread.
-      if (wanted && !bodySizeAllowed(type, bodySize)) {
-        std::vector<std::uint8_t> skip(bodySize);
-        if (!readSome(fd, skip.data(), skip.size())) break;
-        drop(type + " with a body of " + std::to_string(bodySize) + " bytes (the specification allows " +
-             (type == "TRANSFORM" ? "48" : "12, 24 or 28") + ")");
-        continue;
-      }
-      if (wanted) {
-        std::optional<TrackerPose> pose;
-        std::string why = "CRC mismatch";
-        if (type == "TRANSFORM") {
-          igtl::TransformMessage::Pointer t = igtl::TransformMessage::New();
-          t->SetMessageHeader(header);
-          t->AllocatePack();
-          if (!readSome(fd, t->GetPackBodyPointer(), static_cast<std::size_t>(t->GetPackBodySize()))) break;
-          if (t->Unpack(1) & igtl::MessageHeader::UNPACK_BODY) {
-            igtl::Matrix4x4 m;
-            t->GetMatrix(m);
-            glm::dmat4 g(1.0);
-            bool finite = true;
-            for (int r = 0; r < 3; ++r) {
-              for (int c = 0; c < 4; ++c) {
-                g[c][r] = m[r][c];
-                finite = finite && std::isfinite(m[r][c]);
-              }
-            }
-            // poseFromMatrix() gives a degenerate rotation the identity: that is no tracked pose.
-            const double x = glm::length(glm::dvec3(g[0])), y = glm::length(glm::dvec3(g[1]));
-            if (!finite) {
-              why = "TRANSFORM with a non-finite number";
-            } else if (!(x > 1e-6 && y > 1e-6 && glm::length(glm::cross(glm::dvec3(g[0]), glm::dvec3(g[1]))) > 1e-6 * x * y)) {
-              why = "TRANSFORM whose rotation is degenerate";
-            } else {
-              pose = poseFromMatrix(g);
-            }
-          }
-        } else {
-          igtl::PositionMessage::Pointer p = igtl::PositionMessage::New();
-          p->SetMessageHeader(header);
-          p->AllocatePack();
-          if (!readSome(fd, p->GetPackBodyPointer(), static_cast<std::size_t>(p->GetPackBodySize()))) break;
-          if (p->Unpack(1) & igtl::MessageHeader::UNPACK_BODY) {
-            float pos[3], q[4];  // OpenIGTLink's quaternion order: ox, oy, oz, w
-            p->GetPosition(pos);
-            p->GetQuaternion(q);
-            TrackerPose tp;
-            tp.position = glm::dvec3(pos[0], pos[1], pos[2]);
-            const glm::dquat qq(q[3], q[0], q[1], q[2]);
-            const double len = glm::length(qq);
-            if (!std::isfinite(len) || !std::isfinite(tp.position.x) || !std::isfinite(tp.position.y) ||
-                !std::isfinite(tp.position.z)) {
-              why = "POSITION with a non-finite number";
-            } else if (bodySize == IGTL_POSITION_MESSAGE_DEFAULT_SIZE && std::abs(len - 1.0) > protocol::kQuaternionTolerance) {
-              why = "POSITION whose quaternion is not unit length";
-            } else {
-              // Position-only messages (12 bytes) unpack to the identity; 24 bytes imply w.
-              tp.orientation = qq / len;
-              pose = tp;
-            }
-          }
-        }
-        if (pose) {
-          pose->deviceTimeUs = deviceUs;
-          ++received_;
-          std::lock_guard<std::mutex> lock(mutex_);
-          newest_ = calibration_.apply(*pose);
-          watch_.last = TrackerClock::now();
-        } else {
-          drop(why);
-        }
-      } else {
-        std::vector<std::uint8_t> skip(bodySize);
-        if (!readSome(fd, skip.data(), skip.size())) break;
+      std::vector<std::uint8_t> body(static_cast<std::size_t>(bodySize));
+      if (!readSome(fd, body.data(), body.size())) break;
+      const IgtlMessage m = decodeIgtlMessage(head, body.data(), body.size(), device_);
+      if (m.pose) {
+        ++received_;
+        std::lock_guard<std::mutex> lock(mutex_);
+        newest_ = calibration_.apply(*m.pose);
+        watch_.last = TrackerClock::now();
+      } else if (m.dropped) {
+        drop(*m.dropped);
       }
     }
     ::close(fd);

@@ -40,6 +40,20 @@ std::optional<Calibration> loadCalibration(const std::string& path, std::string*
 // is orthonormalised first (trackers send float matrices).
 TrackerPose poseFromMatrix(const glm::dmat4& m);
 
+// One OpenIGTLink message as read from the stream: its header (kIgtlHeaderBytes) and the body
+// that header announced. A TRANSFORM or POSITION of `device` ("" any) with a body size its
+// specification allows, a valid CRC and a finite pose gives `pose` (uncalibrated); one that fails
+// any of that gives `dropped` (why); any other message gives neither.
+inline constexpr std::size_t kIgtlHeaderBytes = 58;
+struct IgtlMessage {
+  std::optional<TrackerPose> pose;
+  std::optional<std::string> dropped;
+};
+IgtlMessage decodeIgtlMessage(const std::uint8_t* header, const std::uint8_t* body, std::size_t bodyBytes,
+                              const std::string& device);
+// The body size an OpenIGTLink header announces (the header is kIgtlHeaderBytes long).
+std::uint64_t igtlBodyBytes(const std::uint8_t* header);
+
 // Lost-tracking watch: lost when no pose came for `timeoutS` (or none ever came).
 struct TrackingWatch {
   double timeoutS = 0.5;
