@@ -396,11 +396,9 @@ std::optional<ApplyResult> Session::gate(const SessionUser& actor, Proposal& p) 
     if (next.lens.locks != cur.lens.locks || p.depthOnly.count(id) != 0) {
       if (auto r = check(Action::LockDof, id)) return r;
     }
-    const LensHistory& nh = next.lensHistory;
-    const LensHistory& ch = cur.lensHistory;
-    const bool traceSettings = nh.spanUs != ch.spanUs || nh.rateHz != ch.rateHz || nh.paused != ch.paused ||
-                               nh.enabled != ch.enabled || nh.pausedAt != ch.pausedAt;
-    if (next.regions != cur.regions || next.sliceHistory != cur.sliceHistory || traceSettings ||
+    // The lens history changes with a move only in commit(), after the gate: a proposal that
+    // changes it here changes the trace.
+    if (next.regions != cur.regions || next.sliceHistory != cur.sliceHistory || next.lensHistory != cur.lensHistory ||
         next.lens.enabled != cur.lens.enabled || next.showsLensesOf != cur.showsLensesOf) {
       if (auto r = check(Action::SetRegions, id)) return r;
     }
