@@ -30,6 +30,7 @@
 
 #include "client/jpeg_decoder.h"
 #include "client/meeting/contact_sheet.h"
+#include "client/session.h"
 #include "client/ws_connection.h"
 #include "protocol/frame_header.h"
 
@@ -212,9 +213,15 @@ class Participant {
         if (onFrame) onFrame(*this, m->data);
         continue;
       }
-      json j = json::parse(m->text(), nullptr, false);
-      if (!j.is_object()) continue;
-      const std::string type = j.value("type", "");
+      // Checked like the client checks any server's messages: a bad one is reported and skipped.
+      std::string type;
+      json j;
+      try {
+        j = client::checkServerMessage(m->text(), &type);
+      } catch (const std::exception& e) {
+        std::cerr << "lensroom-meeting: bad server message ignored: " << e.what() << "\n";
+        continue;
+      }
       if (type == "welcome") {
         welcome_ = j;
       } else if (type == "state") {
@@ -234,7 +241,9 @@ class Participant {
     return v;
   }
   std::optional<std::uint32_t> ownView() const {
-    const json& v = welcome_["you"]["view"];
+    const auto you = welcome_.find("you");  // checked: an object with a "view" member
+    if (you == welcome_.end()) return std::nullopt;
+    const json& v = you->at("view");
     if (v.is_number_unsigned()) return v.get<std::uint32_t>();
     return std::nullopt;
   }
