@@ -12,6 +12,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "renderer/core/io/load.h"
+
 namespace lensroom::fuzz {
 
 // A folder of this process's own (in /dev/shm when it exists: no disk writes per input).
@@ -46,6 +48,19 @@ inline std::optional<nlohmann::json> parseJson(const std::uint8_t* data, std::si
   } catch (const std::exception&) {
     return std::nullopt;
   }
+}
+
+// A file of one format (its extension picks the loader) through loadVolume: a volume or a
+// LoadError. The budget is small so that a header claiming a huge grid is refused, not allocated.
+inline int loadVolumeTarget(const char* extension, const std::uint8_t* data, std::size_t size) {
+  const auto path = writeScratch(std::string("input.") + extension, data, size);
+  LoadOptions o;
+  o.memoryBudgetBytes = std::size_t{64} << 20;
+  try {
+    (void)loadVolume(path, o);
+  } catch (const LoadError&) {
+  }
+  return 0;
 }
 
 }  // namespace lensroom::fuzz

@@ -12,30 +12,23 @@
 #include "server/default_scene.h"
 #include "server/durable.h"
 #include "server/session.h"
+#include "tests/server/session_util.h"
 #include "server/token.h"
 
 namespace lensroom::server {
 namespace {
 
 using protocol::ErrorCode;
+using test::lensPose;
+using test::parse;
+using test::threeUsers;
 
-std::vector<SessionUser> threeUsers() {
-  return {{"rad", "Radiologist", "radiologist", "tok-rad-0123456789"},
-          {"sur", "Surgeon", "surgeon", "tok-sur-0123456789"},
-          {"obs", "Observer", "observer", "tok-obs-0123456789"}};
-}
 
 Session makeSession(AuthorityTable table = AuthorityTable::defaults(), SessionLimits limits = {}) {
   return Session(builtinScene(16, 32), threeUsers(), std::move(table), limits);
 }
 
-protocol::Body parse(const std::string& text) {
-  const auto r = protocol::parseClientMessage(text);
-  if (!r.message) throw std::runtime_error("test message does not parse: " + r.error.message);
-  return r.message->body;
-}
 
-const Pose& lensPose(const Session& s, const std::string& id) { return s.scene().findUser(id)->lens.solid.pose; }
 const Solid& lensSolid(const Session& s, const std::string& id) { return s.scene().findUser(id)->lens.solid; }
 
 // The radiologist in control of the surgeon's lens, locked to depth only.

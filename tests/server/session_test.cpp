@@ -10,27 +10,20 @@
 #include "server/default_scene.h"
 #include "server/scheduler.h"
 #include "server/session.h"
+#include "tests/server/session_util.h"
 
 namespace lensroom::server {
 namespace {
 
 using protocol::ErrorCode;
+using test::lensPose;
+using test::parse;
+using test::threeUsers;
 
-std::vector<SessionUser> threeUsers() {
-  return {{"rad", "Radiologist", "radiologist", "tok-rad-0123456789"},
-          {"sur", "Surgeon", "surgeon", "tok-sur-0123456789"},
-          {"obs", "Observer", "observer", "tok-obs-0123456789"}};
-}
 
 Session makeSession() { return Session(builtinScene(16, 32), threeUsers()); }
 
-protocol::Body parse(const std::string& text) {
-  const auto r = protocol::parseClientMessage(text);
-  if (!r.message) throw std::runtime_error("test message does not parse: " + r.error.message);
-  return r.message->body;
-}
 
-const Pose& lensPose(const Session& s, const std::string& id) { return s.scene().findUser(id)->lens.solid.pose; }
 
 TEST(Session, UsersGetLensesAndViewsObserversOnlyWatch) {
   const Session s = makeSession();
