@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "renderer/core/io/load.h"
+#include "tests/core/io_util.h"
 #include "tests/core/io_test_writers.h"
 #include "tests/support/test_support.h"
 
@@ -30,14 +31,7 @@ void expectNear(const glm::dvec3& a, const glm::dvec3& b, double tol) {
   EXPECT_NEAR(a.z, b.z, tol);
 }
 
-std::string errorOf(const fs::path& p, const LoadOptions& o = {}) {
-  try {
-    loadVolume(p, o);
-  } catch (const LoadError& e) {
-    return e.what();
-  }
-  return "(loaded)";
-}
+using lensroom::test::errorOf;
 
 // A series of n slices along z with the given positions; pixel value = 1000 + 10 * slice + index.
 fs::path writeSeries(const fs::path& dir, const std::vector<std::string>& positions,

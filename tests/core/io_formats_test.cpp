@@ -8,6 +8,7 @@
 #include <fstream>
 
 #include "renderer/core/io/load.h"
+#include "tests/core/io_util.h"
 #include "renderer/core/transform_io.h"
 #include "tests/core/io_test_writers.h"
 #include "tests/support/test_support.h"
@@ -20,14 +21,7 @@ glm::dvec3 world(const Volume& v, double i, double j, double k) {
   return glm::dvec3(v.worldFromVoxel * glm::dvec4(i, j, k, 1.0));
 }
 void writeText(const fs::path& p, const std::string& s) { std::ofstream(p) << s; }
-std::string errorOf(const fs::path& p, const LoadOptions& o = {}) {
-  try {
-    loadVolume(p, o);
-  } catch (const LoadError& e) {
-    return e.what();
-  }
-  return "(loaded)";
-}
+using lensroom::test::errorOf;
 }  // namespace
 
 TEST(Nrrd, DetachedHeaderWithSpaceDirectionsInLps) {

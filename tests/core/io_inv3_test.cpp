@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "renderer/core/io/load.h"
+#include "tests/core/io_util.h"
 #include "tests/core/io_test_writers.h"
 
 using namespace lensroom;
@@ -102,14 +103,7 @@ void writeCompressed(const fs::path& file, const std::string& tar, int filter) {
   archive_write_free(a);
 }
 
-std::string errorOf(const fs::path& p, const LoadOptions& o = {}) {
-  try {
-    loadVolume(p, o);
-  } catch (const LoadError& e) {
-    return e.what();
-  }
-  return "(loaded)";
-}
+using lensroom::test::errorOf;
 
 long peakRssKiB() {
   rusage u{};
