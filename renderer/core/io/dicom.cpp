@@ -14,6 +14,7 @@
 #include <cstring>
 #include <map>
 #include <mutex>
+#include <set>
 #include <sstream>
 
 #include <gdcmDirectory.h>
@@ -152,7 +153,32 @@ struct Decoded {
   VoxelType type = VoxelType::UInt16;
 };
 
+// Debian's GDCM is built with assertions: a SamplesPerPixel other than 1, 3 or 4 aborts the
+// process inside ImageReader::Read(). The element is read first (the data set up to it only).
+void checkSamplesPerPixel(const std::string& file) {
+  gdcm::Reader pre;
+  pre.SetFileName(file.c_str());
+  const std::set<gdcm::Tag> skip;
+  // A file this pass cannot read (a deflated data set, say) is left to ImageReader to judge.
+  if (!pre.ReadUpToTag(gdcm::Tag(0x0028, 0x0003), skip)) return;
+  const gdcm::DataSet& ds = pre.GetFile().GetDataSet();
+  const gdcm::Tag kSamplesPerPixel(0x0028, 0x0002);
+  if (!ds.FindDataElement(kSamplesPerPixel)) return;  // absent: GDCM assumes 1
+  const gdcm::ByteValue* bv = ds.GetDataElement(kSamplesPerPixel).GetByteValue();
+  const char* bytes = bv != nullptr ? bv->GetPointer() : nullptr;
+  if (bytes == nullptr || bv->GetLength() != 2) fail(file, "SamplesPerPixel (0028,0002) is not one 16-bit value");
+  // Either byte order (a big-endian data set keeps its bytes here); 3 and 4 (colour) reach the
+  // check after decoding, which names them.
+  const auto b0 = static_cast<unsigned char>(bytes[0]), b1 = static_cast<unsigned char>(bytes[1]);
+  auto usable = [](unsigned v) { return v == 1 || v == 3 || v == 4; };
+  const unsigned little = (b1 << 8u) | b0, big = (b0 << 8u) | b1;
+  if (!usable(little) && !usable(big)) {
+    fail(file, fmt::format("{} samples per pixel: only scalar images are volumes", little));
+  }
+}
+
 Decoded decode(const std::string& file, std::vector<float>* dst, std::size_t budget) {
+  checkSamplesPerPixel(file);
   gdcm::ImageReader reader;
   reader.SetFileName(file.c_str());
   if (!reader.Read()) fail(file, "GDCM cannot read this file as a DICOM image (corrupt, truncated, or no pixel data)");
