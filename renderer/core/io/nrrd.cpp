@@ -4,6 +4,8 @@
 #include <fmt/core.h>
 
 #include <cstdlib>
+#include <fstream>
+#include <string>
 #include <memory>
 #include <mutex>
 
@@ -46,10 +48,29 @@ bool voxelTypeFor(int type, VoxelType& out) {
     default: return false;
   }
 }
+// teem copies header lines into fixed-size buffers on the stack: a crafted long line overflows
+// one (found by the nrrd fuzz target). Every header line, up to the blank line that ends the
+// header (or the whole of a detached .nhdr), must be short before teem sees the file.
+constexpr std::size_t kMaxNrrdHeaderLine = 512;
+void checkHeaderLines(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  int n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    if (line.size() > kMaxNrrdHeaderLine) {
+      fail(path, fmt::format("NRRD header line {} has {} characters (at most {})", n, line.size(), kMaxNrrdHeaderLine));
+    }
+    if (line.empty() || line == "\r") return;  // the data follow
+    if (n > 4096) fail(path, "NRRD header of more than 4096 lines");
+  }
+}
+
 }  // namespace
 
 LoadedVolume loadNrrd(const fs::path& path, const LoadOptions& options) {
   fileSizeOrFail(path);
+  checkHeaderLines(path);
   // teem's biff error stack is global: one load at a time.
   static std::mutex teemLock;
   std::lock_guard<std::mutex> lock(teemLock);
