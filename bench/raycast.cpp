@@ -75,7 +75,7 @@ int main(int argc, char** argv) {
       rows.push_back({false, 0.5, true, false, on});
       rows.push_back({false, 0.5, true, true, off});
       rows.push_back({false, 0.5, false, false, off});
-      // TOOLCHAIN.md's prototype stopped rays at 0.99: what that threshold buys and costs here.
+      // The first prototype stopped rays at 0.99: what that threshold buys and costs here.
       rows.push_back({false, 0.5, true, true, 0.99});
       rows.push_back({false, 1.0, true, true, 0.99});
     }

@@ -15,7 +15,7 @@ find_package(PkgConfig REQUIRED)
 # libwebsockets: the plain target pulls the static library; link the shared one.
 find_package(libwebsockets CONFIG REQUIRED)
 
-# OpenImageIO through pkg-config: its CMake config lists /usr/include/opencv4 (see TOOLCHAIN.md).
+# OpenImageIO through pkg-config: its CMake config lists /usr/include/opencv4, which exists only where OpenCV is installed.
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 
 # NIfTI: Debian's NIFTIConfig points at missing paths; link nifti2 only (it reads NIfTI-1 too).
