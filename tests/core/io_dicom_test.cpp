@@ -4,6 +4,7 @@
 // byte by byte (explicit VR little endian) by tests/core/io_test_writers.h.
 #include <gtest/gtest.h>
 
+#include "renderer/core/io/detail.h"
 #include "renderer/core/io/load.h"
 #include "tests/core/io_util.h"
 #include "tests/core/io_test_writers.h"
@@ -249,4 +250,56 @@ TEST(DicomPydicom, DicomdirEntriesMustStayInsideItsFolder) {
     EXPECT_NE(e.find(why), std::string::npos) << e;
   }
   fs::remove_all(root);
+}
+
+// GDCM (as Debian builds it) ends some malformed files in abort(); the DICOM load runs in a child
+// process, so such a file is a LoadError and this process goes on loading.
+TEST(DicomIsolated, AnAbortInsideGdcmIsALoadErrorAndTheProcessGoesOn) {
+  if (!havePydicom()) LENSROOM_SKIP_OR_FAIL_IN_CI("python3-pydicom not installed");
+  const fs::path bad = test::sourceDir() / "tests/fuzz/regressions/dicom/gdcm-file-meta-assert.dcm";
+  ASSERT_TRUE(fs::exists(bad));
+  // Read in this process, the file aborts it: the isolation is what the error below rests on.
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_DEATH(io::loadDicomInProcess(bad, {}), "");
+  const std::string e = errorOf(bad);
+  EXPECT_NE(e.find("the DICOM reader stopped on signal 6"), std::string::npos) << e;
+  EXPECT_NE(e.find(bad.string()), std::string::npos) << e;
+  EXPECT_EQ(loadVolume(kPydicom / "CT_small.dcm").frames.at(0).dims, glm::ivec3(128, 128, 1));
+}
+
+TEST(DicomIsolated, TheChildHandsBackExactlyWhatTheReaderLoaded) {
+  if (!havePydicom()) LENSROOM_SKIP_OR_FAIL_IN_CI("python3-pydicom not installed");
+  LoadOptions ct5n;
+  ct5n.seriesUid = "1.3.6.1.4.1.5962.1.1.0.0.0.1194734704.16302.0.6";
+  for (const auto& [p, o] : std::vector<std::pair<fs::path, LoadOptions>>{
+           {kPydicom / "MR_small.dcm", {}}, {kPydicom / "dicomdirtests/DICOMDIR", ct5n}}) {
+    SCOPED_TRACE(p);
+    const LoadedVolume here = io::loadDicomInProcess(p, o);
+    const LoadedVolume there = loadVolume(p, o);
+    ASSERT_EQ(there.frames.size(), here.frames.size());
+    for (std::size_t f = 0; f < here.frames.size(); ++f) {
+      const Volume &a = here.frames[f], &b = there.frames[f];
+      EXPECT_EQ(b.dims, a.dims);
+      EXPECT_EQ(b.worldFromVoxel, a.worldFromVoxel);
+      EXPECT_EQ(b.voxels, a.voxels);
+      EXPECT_EQ(b.storedType, a.storedType);
+      EXPECT_EQ(b.minValue, a.minValue);
+      EXPECT_EQ(b.maxValue, a.maxValue);
+    }
+    EXPECT_EQ(there.notes, here.notes);
+    EXPECT_EQ(there.series, here.series);
+    EXPECT_EQ(there.seriesUid, here.seriesUid);
+    EXPECT_EQ(there.peakBytes, here.peakBytes);
+  }
+  // Errors keep their type and figures across the process boundary.
+  LoadOptions tiny;
+  tiny.memoryBudgetBytes = 50000;  // over the 39 KB file, under its 64 KiB of float samples
+  try {
+    loadVolume(kPydicom / "CT_small.dcm", tiny);
+    ADD_FAILURE() << "loaded over budget";
+  } catch (const BudgetError& e) {
+    EXPECT_EQ(e.budget, 50000u);
+    EXPECT_GE(e.needed, 128u * 128u * sizeof(float));
+  }
+  EXPECT_NE(errorOf(kPydicom / "rtplan.dcm").find("without an image"), std::string::npos);
 }

@@ -1,8 +1,23 @@
-// A dicom file as loadVolume reads it (tests/fuzz/fuzz_util.h).
+// A dicom file as loadVolume reads it (tests/fuzz/fuzz_util.h). The fuzzer itself calls the
+// in-process reader, whose coverage it can see (loadVolume runs that reader in a child process);
+// GDCM aborts on some malformed files, so ./lensroom fuzz runs this target in libFuzzer's fork
+// mode, which goes on after them. The replay test goes through loadVolume, child and all.
 #include <cstdint>
 
+#include "renderer/core/io/detail.h"
 #include "tests/fuzz/fuzz_util.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+#ifdef LENSROOM_FUZZING
+  const auto path = lensroom::fuzz::writeScratch("input.dcm", data, size);
+  lensroom::LoadOptions o;
+  o.memoryBudgetBytes = std::size_t{64} << 20;
+  try {
+    (void)lensroom::io::loadDicomInProcess(path, o);
+  } catch (const lensroom::LoadError&) {
+  }
+  return 0;
+#else
   return lensroom::fuzz::loadVolumeTarget("dcm", data, size);
+#endif
 }

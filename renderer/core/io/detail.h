@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <string>
 
 #include "renderer/core/io/load.h"
@@ -35,8 +36,19 @@ void convertSamples(VoxelType type, const void* src, std::size_t n, float* dst, 
                     double slope, double inter);
 std::size_t bytesPerSample(VoxelType type);
 
+// Runs `load` in a forked child process and returns what it loaded, or throws the LoadError
+// (BudgetError) it threw. A child that dies on a signal (a library's assertion, a memory error),
+// exits without a result or runs past 10 minutes becomes a LoadError naming `reader` and the
+// signal. For libraries that may abort on malformed input (GDCM as Debian builds it): the server
+// that reads a hostile file keeps running. The result is copied back through a memfd, so the
+// load briefly holds its samples twice.
+LoadedVolume loadInChildProcess(const std::filesystem::path& path, const char* reader,
+                                const std::function<LoadedVolume()>& load);
+
 LoadedVolume loadNifti(const std::filesystem::path& path, const LoadOptions& options);
+// DICOM, read in a child process (loadInChildProcess) by loadDicomInProcess.
 LoadedVolume loadDicom(const std::filesystem::path& path, const LoadOptions& options);
+LoadedVolume loadDicomInProcess(const std::filesystem::path& path, const LoadOptions& options);
 LoadedVolume loadNrrd(const std::filesystem::path& path, const LoadOptions& options);
 LoadedVolume loadStack(const std::filesystem::path& path, const LoadOptions& options);
 LoadedVolume loadInv3(const std::filesystem::path& path, const LoadOptions& options);

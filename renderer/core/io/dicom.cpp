@@ -236,7 +236,8 @@ Decoded decode(const std::string& file, std::vector<float>* dst, std::size_t bud
 }
 
 // GDCM (as Debian builds it) aborts on an assertion for some truncated files instead of failing,
-// so every Part-10 file (preamble + "DICM") is walked here first: each element's length must fit
+// so every Part-10 file (preamble + "DICM") is walked here first (a clear message for the common
+// case; loadDicom's child process contains the rest): each element's length must fit
 // in the file, through sequences and encapsulated pixel data. Returns "" when sound, else why not;
 // files without the DICM magic are left to GDCM ("" as well).
 class StructureWalker {
@@ -380,13 +381,27 @@ bool nearlyEqual(const glm::dvec3& a, const glm::dvec3& b, double tol) {
 }
 }  // namespace
 
-LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
+namespace {
+void quietGdcm() {
   static std::once_flag quiet;
   std::call_once(quiet, [] {
     gdcm::Trace::SetDebug(false);
     gdcm::Trace::SetWarning(false);
     gdcm::Trace::SetError(false);
   });
+}
+}  // namespace
+
+// GDCM is built with assertions on Debian: a malformed file meta group or element can end in
+// abort() inside any GDCM read (the dicom fuzz target finds such files within minutes). The whole
+// DICOM load runs in a child process so that such a file is a LoadError, not a dead server.
+LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
+  quietGdcm();
+  return loadInChildProcess(path, "DICOM reader", [&] { return loadDicomInProcess(path, options); });
+}
+
+LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options) {
+  quietGdcm();
   try {
     // 1. The candidate files.
     std::vector<std::string> files;

@@ -1,0 +1,236 @@
+// A load run in a child process (see detail.h: loadInChildProcess). The child writes what it
+// loaded, or the LoadError it threw, into an anonymous memory file (memfd) in one small binary
+// layout; the parent waits for it, checks every length against the file's size and rebuilds the
+// LoadedVolume. Nothing the child did survives but that file: a library that aborts, overruns a
+// buffer or hangs takes down only the child.
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fmt/core.h>
+
+#include <cerrno>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "renderer/core/io/detail.h"
+
+namespace fs = std::filesystem;
+
+namespace lensroom::io {
+
+namespace {
+// Layout (native byte order: the file never leaves the machine or outlives the load):
+//   u32 magic, u32 kind (0 volume, 1 LoadError, 2 BudgetError)
+//   kind 0: u64 peakBytes, strings seriesUid, notes, series; u64 frame count; per frame
+//           i32 dims[3], f64 worldFromVoxel[16], i32 storedType, f32 min, f32 max, f32 samples
+//   kind 1, 2: u64 needed, u64 budget, string message
+// A string is u64 length + bytes; a string list is u64 count + strings.
+constexpr std::uint32_t kMagic = 0x4c525643;  // "LRVC"
+// A child that runs longer than this is stopped (SIGALRM) and the load refused.
+constexpr unsigned kChildSeconds = 600;
+
+class Writer {
+ public:
+  explicit Writer(int fd) : fd_(fd) {}
+  bool ok() const { return ok_; }
+  void bytes(const void* p, std::size_t n) {
+    const char* c = static_cast<const char*>(p);
+    while (ok_ && n > 0) {
+      const ssize_t w = ::write(fd_, c, n);
+      if (w < 0 && errno == EINTR) continue;
+      if (w <= 0) { ok_ = false; return; }
+      c += w;
+      n -= static_cast<std::size_t>(w);
+    }
+  }
+  template <typename T> void pod(const T& v) { bytes(&v, sizeof v); }
+  void str(const std::string& s) {
+    pod<std::uint64_t>(s.size());
+    bytes(s.data(), s.size());
+  }
+  void strs(const std::vector<std::string>& v) {
+    pod<std::uint64_t>(v.size());
+    for (const std::string& s : v) str(s);
+  }
+
+ private:
+  int fd_;
+  bool ok_ = true;
+};
+
+class Reader {
+ public:
+  Reader(const unsigned char* p, std::size_t n, const fs::path& path) : p_(p), n_(n), path_(path) {}
+  void bytes(void* dst, std::size_t n) {
+    if (n > n_ - at_) fail(path_, "the isolated reader handed back a truncated result");
+    std::memcpy(dst, p_ + at_, n);
+    at_ += n;
+  }
+  template <typename T> T pod() {
+    T v;
+    bytes(&v, sizeof v);
+    return v;
+  }
+  // A count of items of at least `itemBytes` each that must fit in what is left.
+  std::uint64_t count(std::size_t itemBytes) {
+    const auto c = pod<std::uint64_t>();
+    if (itemBytes > 0 && c > (n_ - at_) / itemBytes) fail(path_, "the isolated reader handed back a corrupt result");
+    return c;
+  }
+  std::string str() {
+    std::string s(count(1), '\0');
+    bytes(s.data(), s.size());
+    return s;
+  }
+  std::vector<std::string> strs() {
+    std::vector<std::string> v(count(sizeof(std::uint64_t)));
+    for (std::string& s : v) s = str();
+    return v;
+  }
+  bool done() const { return at_ == n_; }
+
+ private:
+  const unsigned char* p_;
+  std::size_t n_, at_ = 0;
+  const fs::path& path_;
+};
+
+void writeVolume(Writer& w, const LoadedVolume& out) {
+  w.pod(kMagic);
+  w.pod<std::uint32_t>(0);
+  w.pod<std::uint64_t>(out.peakBytes);
+  w.str(out.seriesUid);
+  w.strs(out.notes);
+  w.strs(out.series);
+  w.pod<std::uint64_t>(out.frames.size());
+  for (const Volume& v : out.frames) {
+    w.bytes(&v.dims, sizeof v.dims);
+    w.bytes(&v.worldFromVoxel, sizeof v.worldFromVoxel);
+    w.pod(static_cast<std::int32_t>(v.storedType));
+    w.pod(v.minValue);
+    w.pod(v.maxValue);
+    w.pod<std::uint64_t>(v.voxels.size());
+    w.bytes(v.voxels.data(), v.voxels.size() * sizeof(float));
+  }
+}
+
+void writeError(Writer& w, std::uint32_t kind, std::uint64_t needed, std::uint64_t budget, const std::string& what) {
+  w.pod(kMagic);
+  w.pod(kind);
+  w.pod(needed);
+  w.pod(budget);
+  w.str(what);
+}
+
+LoadedVolume readResult(const unsigned char* p, std::size_t n, const fs::path& path) {
+  Reader r(p, n, path);
+  if (r.pod<std::uint32_t>() != kMagic) fail(path, "the isolated reader handed back a corrupt result");
+  const auto kind = r.pod<std::uint32_t>();
+  if (kind == 1 || kind == 2) {
+    const auto needed = r.pod<std::uint64_t>();
+    const auto budget = r.pod<std::uint64_t>();
+    const std::string what = r.str();
+    if (kind == 2) throw BudgetError(what, needed, budget);
+    throw LoadError(what);
+  }
+  if (kind != 0) fail(path, "the isolated reader handed back a corrupt result");
+  LoadedVolume out;
+  out.peakBytes = r.pod<std::uint64_t>();
+  out.seriesUid = r.str();
+  out.notes = r.strs();
+  out.series = r.strs();
+  const std::size_t frameBytes = sizeof(glm::ivec3) + sizeof(glm::dmat4) + 4 + 8 + 8;
+  out.frames.resize(r.count(frameBytes));
+  for (Volume& v : out.frames) {
+    r.bytes(&v.dims, sizeof v.dims);
+    r.bytes(&v.worldFromVoxel, sizeof v.worldFromVoxel);
+    const auto type = r.pod<std::int32_t>();
+    if (type < 0 || type > static_cast<std::int32_t>(VoxelType::Float64))
+      fail(path, "the isolated reader handed back a corrupt result");
+    v.storedType = static_cast<VoxelType>(type);
+    v.minValue = r.pod<float>();
+    v.maxValue = r.pod<float>();
+    v.voxels.resize(r.count(sizeof(float)));
+    if (v.dims.x <= 0 || v.dims.y <= 0 || v.dims.z <= 0 || v.voxelCount() != v.voxels.size())
+      fail(path, "the isolated reader handed back a corrupt result");
+    r.bytes(v.voxels.data(), v.voxels.size() * sizeof(float));
+  }
+  if (!r.done()) fail(path, "the isolated reader handed back a corrupt result");
+  return out;
+}
+
+// The child: run the load, write its result, leave without running the parent's exit handlers.
+[[noreturn]] void runChild(int fd, const std::function<LoadedVolume()>& load) {
+  ::alarm(kChildSeconds);
+  Writer w(fd);
+  try {
+    const LoadedVolume out = load();
+    writeVolume(w, out);
+  } catch (const BudgetError& e) {
+    writeError(w, 2, e.needed, e.budget, e.what());
+  } catch (const LoadError& e) {
+    writeError(w, 1, 0, 0, e.what());
+  } catch (const std::exception& e) {
+    writeError(w, 1, 0, 0, e.what());
+  } catch (...) {
+    writeError(w, 1, 0, 0, "unknown error");
+  }
+  ::_exit(w.ok() ? 0 : 3);
+}
+
+std::string signalName(int sig) {
+  const char* d = ::sigdescr_np(sig);
+  return fmt::format("signal {} ({})", sig, d ? d : "unknown");
+}
+}  // namespace
+
+LoadedVolume loadInChildProcess(const fs::path& path, const char* reader,
+                                const std::function<LoadedVolume()>& load) {
+  const int fd = ::memfd_create("lensroom-load", MFD_CLOEXEC);
+  if (fd < 0) fail(path, fmt::format("cannot isolate the {}: memfd_create: {}", reader, std::strerror(errno)));
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    const int e = errno;
+    ::close(fd);
+    fail(path, fmt::format("cannot isolate the {}: fork: {}", reader, std::strerror(e)));
+  }
+  if (pid == 0) runChild(fd, load);
+
+  int status = 0;
+  pid_t got;
+  while ((got = ::waitpid(pid, &status, 0)) < 0 && errno == EINTR) {
+  }
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  if (got < 0) fail(path, fmt::format("the {} could not be waited for: {}", reader, std::strerror(errno)));
+  if (WIFSIGNALED(status)) {
+    const int sig = WTERMSIG(status);
+    if (sig == SIGALRM)
+      fail(path, fmt::format("the {} ran past {} s and was stopped; nothing was loaded", reader, kChildSeconds));
+    fail(path, fmt::format("the {} stopped on {} reading this input (a malformed file the decoding "
+                           "library does not handle); nothing was loaded", reader, signalName(sig)));
+  }
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
+    fail(path, fmt::format("the {} exited with status {} before handing back its result; nothing was loaded",
+                           reader, WIFEXITED(status) ? WEXITSTATUS(status) : -1));
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || st.st_size <= 0) fail(path, fmt::format("the {} handed back no result", reader));
+  const auto size = static_cast<std::size_t>(st.st_size);
+  void* map = ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
+  if (map == MAP_FAILED) fail(path, fmt::format("cannot read the {}'s result: {}", reader, std::strerror(errno)));
+  struct Unmapper {
+    void* p;
+    std::size_t n;
+    ~Unmapper() { ::munmap(p, n); }
+  } unmapper{map, size};
+  return readResult(static_cast<const unsigned char*>(map), size, path);
+}
+
+}  // namespace lensroom::io
