@@ -56,6 +56,23 @@ TEST(Nrrd, DetachedHeaderWithSpaceDirectionsInLps) {
   fs::remove_all(dir);
 }
 
+// teem's nrrdLoad also reads text tables, PNM and VTK files (and its text reader leaks on
+// malformed ones): a .nrrd or .nhdr must start with the NRRD magic to reach it.
+TEST(Nrrd, OnlyFilesWithTheNrrdMagicReachTeem) {
+  const fs::path dir = test::scratchDir("nrrd-magic");
+  for (const std::string& text : {std::string("1 2 3\n4 5 6\n"), std::string("P2\n2 2\n255\n0 1 2 3\n"),
+                                  std::string("NRRD\ntype: uint8\n"), std::string("nrrd0004\n"),
+                                  std::string("")}) {
+    SCOPED_TRACE(text);
+    writeText(dir / "t.nrrd", text);
+    EXPECT_NE(errorOf(dir / "t.nrrd").find("not a NRRD file"), std::string::npos) << errorOf(dir / "t.nrrd");
+  }
+  writeText(dir / "ok.nrrd", "NRRD0005\ntype: uint8\ndimension: 3\nsizes: 2 1 1\nencoding: ascii\n\n7 9\n");
+  const LoadedVolume lv = loadVolume(dir / "ok.nrrd");
+  EXPECT_EQ(lv.frames.at(0).voxels, (std::vector<float>{7.0f, 9.0f}));
+  fs::remove_all(dir);
+}
+
 TEST(Stack, SixteenBitPngSlicesInNaturalOrder) {
   const fs::path dir = test::scratchDir("stack");
   // slice2 before slice10: natural order. Pixel (x, y) of slice k = 1000 k + 10 y + x.

@@ -58,12 +58,17 @@ void checkHeaderLines(const fs::path& path) {
   int n = 0;
   while (std::getline(in, line)) {
     ++n;
+    // teem also reads plain text tables, PNM, VTK and PNG through nrrdLoad (its text reader leaks
+    // on malformed input, found by the nrrd fuzz target): only a NRRD header may reach it.
+    if (n == 1 && (line.size() < 8 || line.compare(0, 7, "NRRD000") != 0 || line[7] < '1' || line[7] > '9'))
+      fail(path, "not a NRRD file: the first line must be the magic NRRD0001 to NRRD0005");
     if (line.size() > kMaxNrrdHeaderLine) {
       fail(path, fmt::format("NRRD header line {} has {} characters (at most {})", n, line.size(), kMaxNrrdHeaderLine));
     }
     if (line.empty() || line == "\r") return;  // the data follow
     if (n > 4096) fail(path, "NRRD header of more than 4096 lines");
   }
+  if (n == 0) fail(path, "not a NRRD file: empty");
 }
 
 }  // namespace
