@@ -40,6 +40,7 @@
 //  * Output: opaque RGBA8, rgb = C + (1 - A) background, alpha 255; 8-bit value =
 //    round(clamp(x, 0, 1) * 255). Not gamma encoded (linear values are written as they are).
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -89,6 +90,17 @@ class Renderer {
   // Throws std::invalid_argument for a snapshot that cannot be rendered (unknown user, missing
   // dataset), never renders half a frame.
   virtual RenderResult render(const FrameSnapshot& snapshot, const RenderSettings& settings) = 0;
+  // Whether render() of this frame would start drawing at once. A renderer that builds something
+  // per kind of frame (the GL raycaster's shader variants) may start building it in the
+  // background here and answer false until it is built; render() of such a frame still works, but
+  // waits for the build. A frame that cannot be rendered at all answers true (render() says why).
+  virtual bool prepare(const FrameSnapshot& /*snapshot*/, const RenderSettings& /*settings*/) { return true; }
+  // As prepare(), for a frame nobody waits for yet (what a session's presets can reach): its
+  // build, if any, queues behind every prepare()d one. Returns at once.
+  virtual void prefetch(const FrameSnapshot& /*snapshot*/, const RenderSettings& /*settings*/) {}
+  // Called on a thread of the renderer's each time a background build finishes (a frame that
+  // prepare() refused may be ready now). Set it before the first prepare().
+  virtual void setOnBuilt(std::function<void()> /*onBuilt*/) {}
 };
 
 // The depth-tool numbers for a snapshot (shared by every implementation): the view user's own

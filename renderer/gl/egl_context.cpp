@@ -6,6 +6,7 @@
 
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <vector>
 
 #include <fmt/core.h>
@@ -99,6 +100,17 @@ EGLDisplay openSurfacelessDisplay(std::string& why) {
 }
 
 }  // namespace
+
+void useShaderCacheDir(const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec || !std::filesystem::is_directory(dir))
+    throw EglError(fmt::format("shader cache directory {}: cannot create it ({})", dir, ec.message()));
+  std::filesystem::permissions(dir, std::filesystem::perms::owner_all, std::filesystem::perm_options::replace, ec);
+  ::setenv("MESA_SHADER_CACHE_DIR", dir.c_str(), 1);
+  ::setenv("__GL_SHADER_DISK_CACHE_PATH", dir.c_str(), 1);
+  ::setenv("__GL_SHADER_DISK_CACHE", "1", 1);
+}
 
 EglPlatform eglPlatformFromEnv() {
   const char* v = std::getenv("LENSROOM_EGL");

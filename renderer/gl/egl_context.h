@@ -34,6 +34,12 @@ class EglError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// Points the drivers' on-disk shader caches at `dir` (created, mode 0700, when missing): Mesa's
+// MESA_SHADER_CACHE_DIR and NVIDIA's __GL_SHADER_DISK_CACHE_PATH (with __GL_SHADER_DISK_CACHE=1).
+// Drivers read these when the process first opens an EGL display, so call it before any context
+// exists and before other threads start. Throws EglError when the folder cannot be made.
+void useShaderCacheDir(const std::string& dir);
+
 class EglContext {
  public:
   // Opens a display on `platform`, creates a 4.5 core context and makes it current on the calling

@@ -4,7 +4,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <set>
 #include <stdexcept>
+#include <thread>
 
 #include <fmt/core.h>
 
@@ -164,6 +169,7 @@ std::unique_ptr<GlRaycaster> GlRaycaster::createWithContext(GlOptions options) {
 }
 
 GlRaycaster::~GlRaycaster() {
+  builder_.reset();  // its thread and context first
   // GL objects must go before the context that owns them.
   programs_.clear();
   volumes_.clear();
@@ -270,11 +276,17 @@ const VolumeTexture& GlRaycaster::shadingTexture(VolumeEntry& e) {
   return *e.shadingTexture;
 }
 
-ShaderProgram& GlRaycaster::program(const std::vector<Define>& defines,
-                                    const std::vector<RegionInstance>& regions) {
+namespace {
+std::string programKey(const std::vector<Define>& defines, const std::vector<RegionInstance>& regions) {
   std::string key;
   for (const Define& d : defines) key += d.name + "=" + d.value + ";";
   for (const RegionInstance& r : regions) key += fmt::format("R{}:{},{};", r.region, r.datasetSlot, r.tfSlot);
+  return key;
+}
+}  // namespace
+
+ShaderProgram& GlRaycaster::program(const std::string& key, const std::vector<Define>& defines,
+                                    const std::vector<RegionInstance>& regions) {
   auto it = programs_.find(key);
   if (it != programs_.end()) return it->second;
   const bool compute = options_.compute;
@@ -287,7 +299,10 @@ ShaderProgram& GlRaycaster::program(const std::vector<Define>& defines,
   }
   // The vertex stage must not see the ray-casting defines it does not declare; they are harmless
   // (#defines only), so one list serves both stages.
+  const auto t0 = std::chrono::steady_clock::now();
   auto [pos, inserted] = programs_.emplace(key, ShaderProgram(stages, defines));
+  ++compileStats_.programs;
+  compileStats_.ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return pos->second;
 }
 
@@ -331,7 +346,11 @@ RenderResult GlRaycaster::collect() {
 }
 
 void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& settings) {
-  if (pending_.size() >= static_cast<std::size_t>(kMaxInFlight)) {
+  (void)submitOrPlan(snapshot, settings, false);
+}
+
+std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const RenderSettings& settings, bool planOnly) {
+  if (!planOnly && pending_.size() >= static_cast<std::size_t>(kMaxInFlight)) {
     throw std::logic_error("GlRaycaster::submit(): kMaxInFlight frames pending, collect() first");
   }
   const auto start = std::chrono::steady_clock::now();
@@ -347,7 +366,7 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   if (!problem.empty()) throw std::invalid_argument(problem);
   const User* user = scene.findUser(snapshot.userId);
   if (user == nullptr) throw std::invalid_argument("unknown user \"" + snapshot.userId + "\"");
-  ++frame_;
+  if (!planOnly) ++frame_;
   const TimeUs now = snapshot.timeUs;
   const RegionGeometry geom = regionGeometryAt(scene, *user, now);
   const RegionSet regions = resolvedRegionsAt(*user, now);
@@ -423,6 +442,7 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   result.depth = depthToolFor(snapshot);
   const glm::dvec3 bg = scene.background;
   if (ds.empty()) {
+    if (planOnly) return {};
     // Nothing visible anywhere: the background, no pass at all.
     result.image = Image(W, H);
     for (int i = 0; i < W * H; ++i) {
@@ -437,7 +457,7 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
     done.result = std::move(result);
     done.submitMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     pending_.push_back(std::move(done));
-    return;
+    return {};
   }
 
   // Per-region variant choices (#defines of the instantiated region blocks).
@@ -519,7 +539,9 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   if (options_.segmentSkipping) defines.push_back({"SKIP_SEGMENTS"});
   if (options_.regionMask) defines.push_back({"REGION_MASK"});
   defines.insert(defines.end(), regionDefines.begin(), regionDefines.end());
-  ShaderProgram& prog = program(defines, instances);
+  const std::string key = programKey(defines, instances);
+  if (planOnly) return key;
+  ShaderProgram& prog = program(key, defines, instances);
   const GLuint p = prog.id();
   auto loc = [&](const std::string& n) { return glGetUniformLocation(p, n.c_str()); };
   auto set1i = [&](const std::string& n, int v) { glProgramUniform1i(p, loc(n), v); };
@@ -722,6 +744,151 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   f.timer = std::move(timer);
   f.submitMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   pending_.push_back(std::move(f));
+  return {};
 }
+
+// ---- background builds ---------------------------------------------------------------------
+
+// A thread with an EGL context and a GlRaycaster of its own that renders each queued frame at 8x8,
+// which builds its variant and leaves it in the driver's shader cache.
+class GlRaycaster::Builder {
+ public:
+  Builder() : thread_([this] { run(); }) {}
+  ~Builder() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    thread_.join();
+  }
+
+  // Finished (built, or failed: the render thread's own build then reports the error).
+  bool done(const std::string& key) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return broken_ || done_.count(key) > 0;
+  }
+  // An urgent build (a frame someone waits for) goes before the prefetched ones.
+  void request(const std::string& key, FrameSnapshot snapshot, const RenderSettings& settings, GlOptions options,
+               bool urgent) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (broken_ || done_.count(key) > 0) return;
+    if (!queued_.insert(key).second) {
+      if (!urgent) return;
+      auto it = std::find_if(jobs_.begin(), jobs_.end(), [&](const Job& j) { return j.key == key; });
+      if (it == jobs_.end()) return;  // building now
+      Job job = std::move(*it);
+      jobs_.erase(it);
+      jobs_.push_front(std::move(job));
+      return;
+    }
+    snapshot.viewport.width = snapshot.viewport.height = 8;
+    RenderSettings s = settings;
+    s.resolutionScale = 1.0;
+    options.backgroundBuilds = false;
+    Job job{key, std::move(snapshot), s, options};
+    if (urgent) jobs_.push_front(std::move(job));
+    else jobs_.push_back(std::move(job));
+    wake_.notify_all();
+  }
+  std::size_t pending() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return queued_.size();
+  }
+  void setOnBuilt(std::function<void()> f) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    onBuilt_ = std::move(f);
+  }
+
+ private:
+  struct Job {
+    std::string key;
+    FrameSnapshot snapshot;
+    RenderSettings settings;
+    GlOptions options;
+  };
+
+  void run() {
+    std::unique_ptr<GlRaycaster> glr;
+    try {
+      glr = createWithContext();
+    } catch (const std::exception&) {
+      // No second context: every frame builds on the render thread, as without a builder.
+      std::lock_guard<std::mutex> lock(mutex_);
+      broken_ = true;
+    }
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (true) {
+      wake_.wait(lock, [&] { return stop_ || !jobs_.empty(); });
+      if (stop_) break;
+      Job job = std::move(jobs_.front());
+      jobs_.pop_front();
+      lock.unlock();
+      if (glr) {
+        try {
+          glr->options() = job.options;
+          (void)glr->render(job.snapshot, job.settings);
+        } catch (const std::exception&) {
+          // The render thread's own build of this frame says what is wrong.
+        }
+      }
+      lock.lock();
+      queued_.erase(job.key);
+      done_.insert(job.key);
+      if (jobs_.empty() && glr) glr->releaseCaches();
+      const std::function<void()> onBuilt = onBuilt_;
+      lock.unlock();
+      if (onBuilt) onBuilt();
+      lock.lock();
+    }
+    lock.unlock();
+    glr.reset();
+  }
+
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::deque<Job> jobs_;
+  std::set<std::string> queued_, done_;
+  std::function<void()> onBuilt_;
+  bool stop_ = false, broken_ = false;
+  std::thread thread_;  // last: starts once the members above exist
+};
+
+void GlRaycaster::releaseCaches() {
+  volumes_.clear();
+  tfs_.clear();
+  programs_.clear();
+}
+
+bool GlRaycaster::prepare(const FrameSnapshot& snapshot, const RenderSettings& settings) {
+  return requestBuild(snapshot, settings, true);
+}
+
+void GlRaycaster::prefetch(const FrameSnapshot& snapshot, const RenderSettings& settings) {
+  (void)requestBuild(snapshot, settings, false);
+}
+
+bool GlRaycaster::requestBuild(const FrameSnapshot& snapshot, const RenderSettings& settings, bool urgent) {
+  std::string key;
+  try {
+    key = submitOrPlan(snapshot, settings, true);
+  } catch (const std::exception&) {
+    return true;  // not renderable: submit() throws the same error
+  }
+  if (key.empty() || programs_.count(key) > 0) return true;
+  if (!options_.backgroundBuilds) return false;
+  if (!builder_) builder_ = std::make_unique<Builder>();
+  if (builder_->done(key)) return true;
+  builder_->request(key, snapshot, settings, options_, urgent);
+  return false;
+}
+
+void GlRaycaster::setOnBuilt(std::function<void()> onBuilt) {
+  if (!options_.backgroundBuilds) return;
+  if (!builder_) builder_ = std::make_unique<Builder>();
+  builder_->setOnBuilt(std::move(onBuilt));
+}
+
+std::size_t GlRaycaster::buildsPending() const { return builder_ ? builder_->pending() : 0; }
 
 }  // namespace lensroom::gl

@@ -11,6 +11,7 @@
 // Threading: one GlRaycaster per GL context; all calls on the thread where that context is current.
 #include <chrono>
 #include <deque>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -30,6 +31,9 @@ namespace lensroom::gl {
 
 // Switches for measurement (bench/raycast.cpp); the defaults are the fast, exact configuration.
 struct GlOptions {
+  // Shader variants a frame needs and this raycaster has not built are built on a thread of their
+  // own (see GlRaycaster::prepare), so the thread that renders need not wait for a compile.
+  bool backgroundBuilds = false;
   bool brickSkipping = true;   // empty-space skipping over the brick masks
   bool segmentSkipping = true; // hidden pieces cost nothing (off: marched and discarded)
   // Compute shader (8x8 groups, lanes as 4x2 pixel blocks) or fragment shader (the default): on
@@ -78,6 +82,26 @@ class GlRaycaster final : public Renderer {
   static constexpr int kMaxInFlight = 2;
   void submit(const FrameSnapshot& snapshot, const RenderSettings& settings);
   RenderResult collect();
+
+  // True when this frame's shader variant is built here (or the frame needs none, or cannot be
+  // rendered: submit() says why). Otherwise, with GlOptions::backgroundBuilds, the variant is
+  // queued for the builder thread and false is returned until it is done; without, false (submit()
+  // builds it then, waiting). The builder renders the frame at 8x8 in an EGL context of its own:
+  // that compiles every stage the driver compiles, including code generated at the first draw
+  // (llvmpipe), and leaves the result in the driver's shader cache (Mesa's disk cache), from which
+  // this raycaster's own build then loads it (measured on llvmpipe, the bird's-eye variant with
+  // two shown lenses: 6.4 s at its first draw cold, 70 ms with the cache warm).
+  bool prepare(const FrameSnapshot& snapshot, const RenderSettings& settings) override;
+  // As prepare(), for a frame nobody waits for yet (a server compiling what its presets can
+  // reach): queued behind every prepare()d build.
+  void prefetch(const FrameSnapshot& snapshot, const RenderSettings& settings) override;
+  // Called on the builder's thread each time it finishes a variant (a server wakes its render
+  // thread with it). Set before the first prepare().
+  void setOnBuilt(std::function<void()> onBuilt) override;
+  // Variants queued or building on the builder thread.
+  std::size_t buildsPending() const;
+  // Gives back every texture, table and program (a builder keeps nothing between its builds).
+  void releaseCaches();
   std::size_t pending() const { return pending_.size(); }
 
   GlOptions& options() { return options_; }
@@ -85,6 +109,13 @@ class GlRaycaster final : public Renderer {
   std::string glRenderer() const;
   // Milliseconds of GPU time of the last frame's ray pass (timer query).
   double lastGpuMs() const { return lastGpuMs_; }
+  // Shader programs built (compiled and linked) so far, and the wall time spent building them.
+  // A driver that generates code at the first draw (llvmpipe) spends more in that frame.
+  struct CompileStats {
+    int programs = 0;
+    double ms = 0.0;
+  };
+  const CompileStats& compileStats() const { return compileStats_; }
 
  private:
   struct VolumeEntry {
@@ -108,11 +139,18 @@ class GlRaycaster final : public Renderer {
   TfEntry& tfEntry(const TransferFunction& tf);
   const std::vector<std::uint8_t>& brickMask(VolumeEntry& e, const TransferFunction& tf);
   const VolumeTexture& shadingTexture(VolumeEntry& e);
-  ShaderProgram& program(const std::vector<Define>& defines, const std::vector<RegionInstance>& regions);
+  ShaderProgram& program(const std::string& key, const std::vector<Define>& defines,
+                         const std::vector<RegionInstance>& regions);
+  // submit() up to the choice of variant; with `planOnly` it stops there and returns the
+  // variant's key ("" when the frame needs no pass), else it queues the frame and returns "".
+  std::string submitOrPlan(const FrameSnapshot& snapshot, const RenderSettings& settings, bool planOnly);
+  bool requestBuild(const FrameSnapshot& snapshot, const RenderSettings& settings, bool urgent);
   void evict();
 
   GlOptions options_;
   std::unique_ptr<EglContext> ownedContext_;
+  class Builder;
+  std::unique_ptr<Builder> builder_;
   std::map<const Volume*, VolumeEntry> volumes_;
   std::vector<TfEntry> tfs_;
   std::map<std::string, ShaderProgram> programs_;
@@ -140,6 +178,7 @@ class GlRaycaster final : public Renderer {
   int targetW_ = 0, targetH_ = 0;
   std::uint64_t frame_ = 0;
   double lastGpuMs_ = 0.0;
+  CompileStats compileStats_;
 };
 
 }  // namespace lensroom::gl

@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
   CLI::App app{"Render one frame of a scene file"};
   std::string scenePath, out, size, backendName = "cpu", user, saveScene;
   double step = 0.5, earlyTermination = 0.999;
-  int threads = 0;
+  int threads = 0, repeat = 1;
   std::optional<std::int64_t> timeUs;
   bool json = false;
   std::vector<std::string> names;
@@ -71,6 +71,8 @@ int main(int argc, char** argv) {
   app.add_option("--user", user, "whose view (default: the first user)");
   app.add_option("--time-us", timeUs, "session time to render (default: the scene's now_us)");
   app.add_option("--save-scene", saveScene, "also write the fully resolved scene here");
+  app.add_option("--repeat", repeat, "render the frame this many times (first_ms: the first, a cold start; ms: the last)")
+      ->check(CLI::Range(1, 1000));
   app.add_flag("--json", json, "print one JSON object");
   CLI11_PARSE(app, argc, argv);
   try {
@@ -93,7 +95,9 @@ int main(int argc, char** argv) {
     for (const auto& b : backends()) {
       if (backendName == b.name) renderer = b.make();
     }
-    const RenderResult r = renderer->render(snap, settings);
+    RenderResult r = renderer->render(snap, settings);
+    const double firstMs = r.stats.ms;
+    for (int i = 1; i < repeat; ++i) r = renderer->render(snap, settings);
     writeImage(out, r.image);
     if (!saveScene.empty()) saveSceneFile(saveScene, scene);
     if (json) {
@@ -103,11 +107,14 @@ int main(int argc, char** argv) {
                           {"width", r.stats.width},
                           {"height", r.stats.height},
                           {"ms", r.stats.ms},
+                          {"first_ms", firstMs},
                           {"samples", r.stats.samples},
                           {"step", step},
                           {"time_us", snap.timeUs}};
       if (const auto* g = dynamic_cast<const gl::GlRaycaster*>(renderer.get())) {
         j["gl_renderer"] = g->glRenderer();
+        j["programs_built"] = g->compileStats().programs;
+        j["program_build_ms"] = g->compileStats().ms;
       }
       if (r.depth.valid) {
         j["depth_tool"] = {{"context_depth_mm", num(r.depth.contextDepthMm)},

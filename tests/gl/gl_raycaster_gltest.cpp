@@ -2,7 +2,10 @@
 // the skipping switches on and off. Small images (64-96 px) so the suite stays fast on llvmpipe.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <mutex>
 
 #include "renderer/core/phantoms.h"
 #include "renderer/core/reference_renderer.h"
@@ -413,6 +416,50 @@ TEST_F(GlRaycasterGlTest, SplitSubmitCollectGivesRenderImagesInOrder) {
   bad.userId = "nobody";
   EXPECT_THROW(glr_->submit(bad, {}), std::invalid_argument);
   EXPECT_EQ(glr_->pending(), 0u);
+}
+
+// prepare() is the render thread's question "would this frame draw at once?". Without background
+// builds it only answers; with them the variant is built on the builder's own thread and context,
+// and the frames afterwards are byte for byte what a raycaster without a builder draws.
+TEST_F(GlRaycasterGlTest, PrepareBuildsVariantsOnTheBuilderThread) {
+  Scene s = headScene();
+  const FrameSnapshot focus = makeSnapshot(s, "main");
+  s.users[0].lens.enabled = false;
+  const FrameSnapshot contextOnly = makeSnapshot(s, "main");
+  EXPECT_FALSE(glr_->prepare(focus, {}));
+  const RenderResult plain = glr_->render(focus, {});
+  EXPECT_TRUE(glr_->prepare(focus, {})) << "built by render()";
+  EXPECT_FALSE(glr_->prepare(contextOnly, {})) << "another variant";
+
+  gl::GlOptions o;
+  o.backgroundBuilds = true;
+  gl::GlRaycaster background(o);
+  std::mutex m;
+  std::condition_variable cv;
+  int built = 0;
+  background.setOnBuilt([&] {
+    std::lock_guard<std::mutex> lock(m);
+    ++built;
+    cv.notify_all();
+  });
+  EXPECT_FALSE(background.prepare(focus, {}));
+  EXPECT_FALSE(background.prepare(focus, {})) << "asked twice, built once";
+  EXPECT_FALSE(background.prepare(contextOnly, {}));
+  {
+    std::unique_lock<std::mutex> lock(m);
+    ASSERT_TRUE(cv.wait_for(lock, std::chrono::minutes(5), [&] { return built == 2; }));
+  }
+  EXPECT_EQ(background.buildsPending(), 0u);
+  EXPECT_TRUE(background.prepare(focus, {}));
+  EXPECT_TRUE(background.prepare(contextOnly, {}));
+  EXPECT_EQ(background.compileStats().programs, 0) << "the builder's programs are its own";
+  EXPECT_EQ(background.render(focus, {}).image.rgba, plain.image.rgba);
+  EXPECT_EQ(background.render(contextOnly, {}).image.rgba, glr_->render(contextOnly, {}).image.rgba);
+  // A frame that cannot be rendered is "ready": render() says what is wrong.
+  FrameSnapshot bad = focus;
+  bad.userId = "nobody";
+  EXPECT_TRUE(background.prepare(bad, {}));
+  EXPECT_THROW(background.render(bad, {}), std::invalid_argument);
 }
 
 TEST_F(GlRaycasterGlTest, FragmentPathMatchesComputePath) {
