@@ -21,6 +21,9 @@ enum class Codec : std::uint16_t { Jpeg = 1 };
 enum FrameFlags : std::uint32_t {
   kFrameFullQuality = 1u << 0,  // rendered at full quality (else interactive: lower res / step)
   kFrameDepthValid = 1u << 1,   // the depth-tool numbers are meaningful
+  // Drawn by the server's CPU reference while the GL shader variant for this view builds
+  // (interactive quality; a full-quality GL frame follows once the variant is built).
+  kFramePreview = 1u << 2,
 };
 
 struct FrameHeader {

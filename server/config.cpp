@@ -15,7 +15,7 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
     const JsonReader r(doc);
     r.requireObject();
     r.allowOnly({"listen", "tls", "allowed_origins", "scene", "users", "renderer", "authority", "limits",
-                 "memory_budget_mb", "frames", "journal_dir", "journal_retain_segments"});
+                 "memory_budget_mb", "frames", "journal_dir", "journal_retain_segments", "shader_cache_dir"});
     if (auto l = r.find("listen")) {
       l->allowOnly({"address", "port"});
       if (auto v = l->find("address")) c.listenAddress = v->string();
@@ -91,7 +91,8 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
     if (auto v = r.find("memory_budget_mb")) c.memoryBudgetMb = static_cast<std::size_t>(v->integer(16, 1 << 24));
     if (auto f = r.find("frames")) {
       f->allowOnly({"jpeg_quality", "jpeg_subsample", "step", "interactive_step_factor",
-                    "interactive_scale", "refine_delay_ms", "animation_fps", "render_threads"});
+                    "interactive_scale", "refine_delay_ms", "animation_fps", "render_threads",
+                    "background_builds"});
       if (auto v = f->find("jpeg_quality")) c.jpegQuality = static_cast<int>(v->integer(1, 100));
       if (auto v = f->find("jpeg_subsample")) c.jpegSubsample = v->boolean();
       if (auto v = f->find("step")) c.step = v->number(0.01, 16.0);
@@ -100,7 +101,9 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
       if (auto v = f->find("refine_delay_ms")) c.refineDelayMs = static_cast<int>(v->integer(0, 60000));
       if (auto v = f->find("animation_fps")) c.animationFps = v->number(1.0, 240.0);
       if (auto v = f->find("render_threads")) c.renderThreads = static_cast<int>(v->integer(0, 256));
+      if (auto v = f->find("background_builds")) c.backgroundBuilds = v->boolean();
     }
+    if (auto v = r.find("shader_cache_dir")) c.shaderCacheDir = v->string();
     if (auto v = r.find("journal_dir")) c.journalDir = v->string();
     if (auto v = r.find("journal_retain_segments")) c.journalRetainSegments = static_cast<int>(v->integer(1, 1000));
   } catch (const JsonPathError& e) {

@@ -65,6 +65,13 @@ struct ServerConfig {
   int refineDelayMs = 150;
   double animationFps = 30.0;
   int renderThreads = 0;                     // CPU renderer threads (0: all cores)
+  // GL: a view whose shader variant is not built yet is drawn by the CPU reference (interactive
+  // quality) while a builder thread compiles the variant; no view waits for another's compile.
+  bool backgroundBuilds = true;
+  // The driver's shader cache (Mesa's MESA_SHADER_CACHE_DIR, NVIDIA's __GL_SHADER_DISK_CACHE_PATH)
+  // in this directory, so that a restarted server compiles nothing it compiled before; "": the
+  // driver's default (Mesa: ~/.cache/mesa_shader_cache). Takes effect before the first GL context.
+  std::string shaderCacheDir;
   // journal (docs/journal-format.md)
   std::string journalDir;
   int journalRetainSegments = 2;             // journal segments kept after a snapshot (>= 1)

@@ -11,6 +11,7 @@
 #include <libwebsockets.h>
 
 #include "protocol/version.h"
+#include "renderer/core/presets.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/gl/gl_raycaster.h"
 #include "server/audit.h"
@@ -87,10 +88,12 @@ std::string dumpJson(const nlohmann::json& j) {
 
 RendererFactory rendererFactoryFor(const ServerConfig& c) {
   const std::string which = c.renderer;
-  return [which]() -> std::unique_ptr<Renderer> {
+  gl::GlOptions options;
+  options.backgroundBuilds = c.backgroundBuilds;
+  return [which, options]() -> std::unique_ptr<Renderer> {
     if (which == "gl") {
       try {
-        return gl::GlRaycaster::createWithContext();
+        return gl::GlRaycaster::createWithContext(options);
       } catch (const std::exception& e) {
         std::cerr << "lensroom-serve: GL renderer unavailable (" << e.what()
                   << "); using the CPU reference\n";
@@ -163,6 +166,13 @@ void RenderServer::start() {
   if (started_) return;
   checkTlsFiles(config_);  // a ConfigError naming /tls/cert or /tls/key, before lws sees them
   checkMemoryBudget(config_, shared_.session.scene());  // no other thread runs yet: no lock needed
+  if (!config_.shaderCacheDir.empty()) {
+    try {
+      gl::useShaderCacheDir(config_.shaderCacheDir);  // before the render thread opens EGL
+    } catch (const gl::EglError& e) {
+      throw ConfigError(std::string("/shader_cache_dir: ") + e.what());
+    }
+  }
   std::promise<int> started;
   auto fut = started.get_future();
   serviceThread_ = std::thread([this, &started] { serviceMain(&started); });
@@ -744,6 +754,23 @@ void RenderServer::renderMain() {
   } catch (const std::exception& e) {
     std::cerr << "lensroom-serve: cannot create the renderer: " << e.what() << "\n";
   }
+  // A renderer that builds variants in the background says when one is built: the views drawn
+  // as previews meanwhile render again (full quality).
+  if (renderer) {
+    renderer->setOnBuilt([this] {
+      {
+        std::lock_guard<std::mutex> lock(shared_.mutex);
+        const TimeUs now = sessionNow();
+        ++shared_.buildsFinished;
+        for (ViewId v : shared_.awaitingBuild) shared_.scheduler.markDirty(v, now, false);
+        shared_.awaitingBuild.clear();
+      }
+      shared_.renderWake.notify_all();
+    });
+  }
+  // Previews come from the CPU reference on one thread, leaving the other cores to the build.
+  ReferenceRenderer preview;
+  if (renderer) prepareViews(*renderer);
   JpegEncoder encoder;
   std::unique_lock<std::mutex> lock(shared_.mutex);
   while (!shared_.stopRender) {
@@ -772,21 +799,33 @@ void RenderServer::renderMain() {
       continue;
     }
     FrameSnapshot snap = shared_.session.snapshot(job->view, job->timeUs);
+    const std::uint64_t buildsBefore = shared_.buildsFinished;
     auto frame = std::make_shared<OutFrame>();
     for (const auto& [id, c] : shared_.conns) frame->seqs[id] = c.lastSeq;
     lock.unlock();
 
-    bool ok = true;
+    bool ok = true, isPreview = false;
     try {
-      const RenderSettings settings = renderSettings(job->fullQuality);
-      const RenderResult result = renderer->render(snap, settings);
+      RenderSettings settings = renderSettings(job->fullQuality);
+      RenderResult result;
+      if (renderer->prepare(snap, settings)) {
+        result = renderer->render(snap, settings);
+      } else {
+        // The GL variant of this frame is building on the renderer's builder thread: the exact
+        // CPU reference draws it meanwhile, at interactive quality, so no view waits for a compile.
+        isPreview = true;
+        settings = renderSettings(false);
+        settings.threads = 1;
+        result = preview.render(snap, settings);
+      }
       const auto t0 = Clock::now();
       frame->payload = encoder.encode(result.image, config_.jpegQuality, config_.jpegSubsample);
       const double encodeMs = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
       protocol::FrameHeader& h = frame->header;
       h.viewId = job->view;
-      h.flags = (job->fullQuality ? protocol::kFrameFullQuality : 0u) |
-                (result.depth.valid ? protocol::kFrameDepthValid : 0u);
+      h.flags = (job->fullQuality && !isPreview ? protocol::kFrameFullQuality : 0u) |
+                (result.depth.valid ? protocol::kFrameDepthValid : 0u) |
+                (isPreview ? protocol::kFramePreview : 0u);
       h.frameNumber = job->frameNumber;
       h.sessionTimeUs = job->timeUs;
       h.renderMs = static_cast<float>(result.stats.ms);
@@ -814,6 +853,12 @@ void RenderServer::renderMain() {
       ++shared_.rendersFailed;
       continue;
     }
+    if (isPreview) {
+      ++shared_.previewFrames;
+      // A build that finished while the preview was drawn may be this view's: look again now.
+      if (shared_.buildsFinished != buildsBefore) shared_.scheduler.markDirty(job->view, sessionNow(), false);
+      else shared_.awaitingBuild.insert(job->view);
+    }
     std::shared_ptr<const OutFrame> out = frame;
     shared_.lastFrame[job->view] = out;
     for (auto& [id, c] : shared_.conns) {
@@ -828,6 +873,31 @@ void RenderServer::renderMain() {
   }
 }
 
+void RenderServer::prepareViews(Renderer& renderer) {
+  std::vector<FrameSnapshot> frames;
+  {
+    std::lock_guard<std::mutex> lock(shared_.mutex);
+    const TimeUs now = sessionNow();
+    const Session& session = shared_.session;
+    for (ViewId v : session.viewIds()) frames.push_back(session.snapshot(v, now));
+    for (const SessionUser& u : session.users()) {
+      const std::optional<ViewId> view = session.viewOfUser(u.id);
+      if (!view) continue;
+      for (const PresetInfo& p : presetList()) {
+        Session trial = session;
+        protocol::SetPreset m;
+        m.name = p.name;
+        if (trial.apply(u.id, m, now).error) continue;  // a role that may not set its regions
+        frames.push_back(trial.snapshot(*view, now));
+        frames.push_back(trial.snapshot(kBirdseyeViewId, now));
+      }
+    }
+  }
+  for (const FrameSnapshot& f : frames) {
+    for (bool full : {false, true}) renderer.prefetch(f, renderSettings(full));
+  }
+}
+
 ServerStats RenderServer::stats() const {
   std::lock_guard<std::mutex> lock(shared_.mutex);
   ServerStats s;
@@ -836,6 +906,7 @@ ServerStats RenderServer::stats() const {
     if (shared_.scheduler.dirty(v) || shared_.scheduler.busy(v)) s.pendingViews.push_back(v);
   }
   s.rendersFailed = shared_.rendersFailed;
+  s.previewFrames = shared_.previewFrames;
   for (const auto& [id, c] : shared_.conns) {
     ConnectionStats cs = c.stats;
     cs.pendingBytes = 0;

@@ -25,6 +25,7 @@
 #include <functional>
 #include <future>
 #include <map>
+#include <set>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -109,6 +110,8 @@ struct ServerStats {
   std::map<ViewId, std::uint64_t> rendersStarted;
   std::vector<ViewId> pendingViews;  // dirty, awaiting refinement, or rendering now
   std::uint64_t rendersFailed = 0;
+  // Frames drawn by the CPU reference while their view's GL shader variant was building.
+  std::uint64_t previewFrames = 0;
   std::vector<ConnectionStats> connections;
 };
 
@@ -192,12 +195,20 @@ class RenderServer {
     std::map<std::uint64_t, ConnShared> conns;
     std::map<ViewId, std::shared_ptr<const OutFrame>> lastFrame;  // for new subscribers
     std::uint64_t rendersFailed = 0;
+    std::uint64_t previewFrames = 0;
+    // Views last drawn as a preview: they render again when the renderer has built a variant.
+    std::set<ViewId> awaitingBuild;
+    std::uint64_t buildsFinished = 0;  // variants the renderer has built in the background
     bool stopRender = false;
     Shared(Session s, SchedulerConfig c) : session(std::move(s)), scheduler(c) {}
   };
 
   void serviceMain(std::promise<int>* started);
   void renderMain();
+  // Compile before anyone asks: asks the renderer to prefetch every view as the session stands and
+  // as every preset would leave it (applied by each user to their own lens, with the bird's-eye
+  // view that shows it), at both qualities. With background builds this only queues them (behind any frame that waits).
+  void prepareViews(Renderer& renderer);
   // Service thread: one complete message from a connection.
   void handleMessage(std::uint64_t id, ServiceConn& sc);
   void handleParsed(std::uint64_t id, ServiceConn& sc, protocol::ClientMessage msg);
