@@ -770,7 +770,7 @@ void RenderServer::renderMain() {
   }
   // Previews come from the CPU reference on one thread, leaving the other cores to the build.
   ReferenceRenderer preview;
-  if (renderer) prepareViews(*renderer);
+  bool prefetched = !renderer;  // at the first moment with nothing to render
   JpegEncoder encoder;
   std::unique_lock<std::mutex> lock(shared_.mutex);
   while (!shared_.stopRender) {
@@ -790,6 +790,13 @@ void RenderServer::renderMain() {
       return false;
     };
     const std::optional<RenderJob> job = renderer ? shared_.scheduler.next(now, subscribed, &wake) : std::nullopt;
+    if (!job && !prefetched) {
+      prefetched = true;
+      lock.unlock();
+      prepareViews(*renderer);
+      lock.lock();
+      continue;
+    }
     if (!job) {
       if (wake == std::numeric_limits<TimeUs>::max() || !renderer) {
         shared_.renderWake.wait(lock);

@@ -205,7 +205,8 @@ class RenderServer {
 
   void serviceMain(std::promise<int>* started);
   void renderMain();
-  // Compile before anyone asks: asks the renderer to prefetch every view as the session stands and
+  // Compile before anyone asks (the first time the render thread has nothing to render): asks the
+  // renderer to prefetch every view as the session stands and
   // as every preset would leave it (applied by each user to their own lens, with the bird's-eye
   // view that shows it), at both qualities. With background builds this only queues them (behind any frame that waits).
   void prepareViews(Renderer& renderer);

@@ -180,6 +180,33 @@ std::unique_ptr<EglContext> EglContext::create(EglPlatform platform) {
   return ctx;
 }
 
+std::unique_ptr<EglContext> EglContext::createSharingCurrent() {
+  EGLDisplay dpy = eglGetCurrentDisplay();
+  EGLContext share = eglGetCurrentContext();
+  if (dpy == EGL_NO_DISPLAY || share == EGL_NO_CONTEXT) throw EglError("EGL: no current context to share with");
+  EGLint configId = 0;
+  eglQueryContext(dpy, share, EGL_CONFIG_ID, &configId);
+  EGLConfig config = EGL_NO_CONFIG_KHR;
+  if (configId != 0) {
+    const EGLint attribs[] = {EGL_CONFIG_ID, configId, EGL_NONE};
+    EGLint n = 0;
+    if (!eglChooseConfig(dpy, attribs, &config, 1, &n) || n < 1) fail("eglChooseConfig(EGL_CONFIG_ID)");
+  }
+  const EGLint contextAttribs[] = {EGL_CONTEXT_MAJOR_VERSION, 4,
+                                   EGL_CONTEXT_MINOR_VERSION, 5,
+                                   EGL_CONTEXT_OPENGL_PROFILE_MASK,
+                                   EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
+                                   EGL_NONE};
+  if (!eglBindAPI(EGL_OPENGL_API)) fail("eglBindAPI(EGL_OPENGL_API)");
+  EGLContext context = eglCreateContext(dpy, config, share, contextAttribs);
+  if (context == EGL_NO_CONTEXT) fail("eglCreateContext(shared, OpenGL 4.5 core)");
+  std::unique_ptr<EglContext> ctx(new EglContext());
+  ctx->display_ = dpy;
+  ctx->context_ = context;
+  ctx->info_.platform = "shared";
+  return ctx;
+}
+
 EglContext::~EglContext() {
   if (display_ == nullptr) return;
   eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);

@@ -46,6 +46,11 @@ class EglContext {
   // thread. Throws EglError saying which step failed (and with which EGL error) otherwise.
   static std::unique_ptr<EglContext> create(EglPlatform platform = eglPlatformFromEnv());
 
+  // A context in the share group of the one current on the calling thread (same display and
+  // config), not made current: another thread makes it current and builds programs that the first
+  // context then uses. Throws EglError with no current context or when creation fails.
+  static std::unique_ptr<EglContext> createSharingCurrent();
+
   ~EglContext();
   EglContext(const EglContext&) = delete;
   EglContext& operator=(const EglContext&) = delete;

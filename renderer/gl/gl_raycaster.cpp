@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <deque>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <stdexcept>
 #include <thread>
@@ -285,27 +286,6 @@ std::string programKey(const std::vector<Define>& defines, const std::vector<Reg
 }
 }  // namespace
 
-ShaderProgram& GlRaycaster::program(const std::string& key, const std::vector<Define>& defines,
-                                    const std::vector<RegionInstance>& regions) {
-  auto it = programs_.find(key);
-  if (it != programs_.end()) return it->second;
-  const bool compute = options_.compute;
-  std::string text = expandRegions(std::string(shaders::get("raycast.glsl").text), regions);
-  std::vector<ShaderStage> stages;
-  if (compute) {
-    stages = {{GL_COMPUTE_SHADER, "raycast.glsl", text}};
-  } else {
-    stages = {{GL_VERTEX_SHADER, "fullscreen.vert.glsl", ""}, {GL_FRAGMENT_SHADER, "raycast.glsl", text}};
-  }
-  // The vertex stage must not see the ray-casting defines it does not declare; they are harmless
-  // (#defines only), so one list serves both stages.
-  const auto t0 = std::chrono::steady_clock::now();
-  auto [pos, inserted] = programs_.emplace(key, ShaderProgram(stages, defines));
-  ++compileStats_.programs;
-  compileStats_.ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  return pos->second;
-}
-
 void GlRaycaster::evict() {
   // Volumes no longer alive, or unused for many frames, give their GPU memory back.
   for (auto it = volumes_.begin(); it != volumes_.end();) {
@@ -540,7 +520,17 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   if (options_.regionMask) defines.push_back({"REGION_MASK"});
   defines.insert(defines.end(), regionDefines.begin(), regionDefines.end());
   const std::string key = programKey(defines, instances);
-  if (planOnly) return key;
+  if (planOnly) {
+    // What the frame will need besides its program, made now: a prefetch at start builds the
+    // shading texels and brick masks (seconds for a large volume) before anyone joins.
+    for (std::size_t i = 0; i < ds.size(); ++i) {
+      if (slotGradient[i]) (void)shadingTexture(*ds[i].entry);
+    }
+    for (int r = 0; r < nRegions; ++r) {
+      if (marched[r] && bricksRegion[r]) (void)brickMask(*ds[static_cast<std::size_t>(regionDs[r])].entry, slotTf(regionTf[r]).tf);
+    }
+    return key;
+  }
   ShaderProgram& prog = program(key, defines, instances);
   const GLuint p = prog.id();
   auto loc = [&](const std::string& n) { return glGetUniformLocation(p, n.c_str()); };
@@ -753,7 +743,17 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
 // which builds its variant and leaves it in the driver's shader cache.
 class GlRaycaster::Builder {
  public:
-  Builder() : thread_([this] { run(); }) {}
+  // On the render thread: the builder's context shares that thread's current one, so the programs
+  // it builds (and llvmpipe's machine code for them, made at their first draw) serve the render
+  // thread as they are.
+  Builder() {
+    try {
+      context_ = EglContext::createSharingCurrent();
+    } catch (const EglError&) {
+      broken_ = true;  // every frame builds on the render thread, as without a builder
+    }
+    thread_ = std::thread([this] { run(); });
+  }
   ~Builder() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -799,8 +799,20 @@ class GlRaycaster::Builder {
     std::lock_guard<std::mutex> lock(mutex_);
     onBuilt_ = std::move(f);
   }
+  // The program built for `key`, handed over once.
+  std::optional<ShaderProgram> take(const std::string& key) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = built_.find(key);
+    if (it == built_.end()) return std::nullopt;
+    ShaderProgram p = std::move(it->second);
+    built_.erase(it);
+    return p;
+  }
 
  private:
+  // The builder's uploads (textures, shading texels, brick masks: 2.3 s for the default scene on
+  // llvmpipe) are kept while builds come within this of each other, then given back.
+  static constexpr std::chrono::seconds kKeepCachesFor{30};
   struct Job {
     std::string key;
     FrameSnapshot snapshot;
@@ -810,24 +822,41 @@ class GlRaycaster::Builder {
 
   void run() {
     std::unique_ptr<GlRaycaster> glr;
-    try {
-      glr = createWithContext();
-    } catch (const std::exception&) {
-      // No second context: every frame builds on the render thread, as without a builder.
-      std::lock_guard<std::mutex> lock(mutex_);
-      broken_ = true;
+    if (context_) {
+      try {
+        context_->makeCurrent();
+        glr = std::make_unique<GlRaycaster>();
+      } catch (const std::exception&) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        broken_ = true;
+      }
     }
     std::unique_lock<std::mutex> lock(mutex_);
+    bool holding = false;  // textures of the last builds, kept while builds keep coming
     while (true) {
-      wake_.wait(lock, [&] { return stop_ || !jobs_.empty(); });
+      if (holding) {
+        if (!wake_.wait_for(lock, kKeepCachesFor, [&] { return stop_ || !jobs_.empty(); })) {
+          glr->releaseCaches();
+          holding = false;
+          continue;
+        }
+      } else {
+        wake_.wait(lock, [&] { return stop_ || !jobs_.empty(); });
+      }
       if (stop_) break;
       Job job = std::move(jobs_.front());
       jobs_.pop_front();
       lock.unlock();
+      std::optional<ShaderProgram> program;
       if (glr) {
         try {
           glr->options() = job.options;
-          (void)glr->render(job.snapshot, job.settings);
+          (void)glr->render(job.snapshot, job.settings);  // waits for the frame: built and drawn
+          auto it = glr->programs_.find(job.key);
+          if (it != glr->programs_.end()) {
+            program = std::move(it->second);
+            glr->programs_.erase(it);
+          }
         } catch (const std::exception&) {
           // The render thread's own build of this frame says what is wrong.
         }
@@ -835,7 +864,8 @@ class GlRaycaster::Builder {
       lock.lock();
       queued_.erase(job.key);
       done_.insert(job.key);
-      if (jobs_.empty() && glr) glr->releaseCaches();
+      if (program) built_.emplace(job.key, std::move(*program));
+      holding = glr != nullptr;
       const std::function<void()> onBuilt = onBuilt_;
       lock.unlock();
       if (onBuilt) onBuilt();
@@ -843,16 +873,45 @@ class GlRaycaster::Builder {
     }
     lock.unlock();
     glr.reset();
+    context_.reset();
   }
 
   std::mutex mutex_;
   std::condition_variable wake_;
   std::deque<Job> jobs_;
   std::set<std::string> queued_, done_;
+  // Built and not yet taken; those never taken go with the builder, on the render thread (the
+  // share group outlives the builder's context).
+  std::map<std::string, ShaderProgram> built_;
   std::function<void()> onBuilt_;
   bool stop_ = false, broken_ = false;
-  std::thread thread_;  // last: starts once the members above exist
+  std::unique_ptr<EglContext> context_;  // made here, current on the builder's thread only
+  std::thread thread_;
 };
+
+ShaderProgram& GlRaycaster::program(const std::string& key, const std::vector<Define>& defines,
+                                    const std::vector<RegionInstance>& regions) {
+  auto it = programs_.find(key);
+  if (it != programs_.end()) return it->second;
+  if (builder_) {
+    if (auto built = builder_->take(key)) return programs_.emplace(key, std::move(*built)).first->second;
+  }
+  const bool compute = options_.compute;
+  std::string text = expandRegions(std::string(shaders::get("raycast.glsl").text), regions);
+  std::vector<ShaderStage> stages;
+  if (compute) {
+    stages = {{GL_COMPUTE_SHADER, "raycast.glsl", text}};
+  } else {
+    stages = {{GL_VERTEX_SHADER, "fullscreen.vert.glsl", ""}, {GL_FRAGMENT_SHADER, "raycast.glsl", text}};
+  }
+  // The vertex stage must not see the ray-casting defines it does not declare; they are harmless
+  // (#defines only), so one list serves both stages.
+  const auto t0 = std::chrono::steady_clock::now();
+  auto [pos, inserted] = programs_.emplace(key, ShaderProgram(stages, defines));
+  ++compileStats_.programs;
+  compileStats_.ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return pos->second;
+}
 
 void GlRaycaster::releaseCaches() {
   volumes_.clear();

@@ -100,7 +100,7 @@ class GlRaycaster final : public Renderer {
   void setOnBuilt(std::function<void()> onBuilt) override;
   // Variants queued or building on the builder thread.
   std::size_t buildsPending() const;
-  // Gives back every texture, table and program (a builder keeps nothing between its builds).
+  // Gives back every texture, table and program (the builder does when its builds stop coming).
   void releaseCaches();
   std::size_t pending() const { return pending_.size(); }
 
