@@ -62,6 +62,7 @@ TEST(Nrrd, OnlyFilesWithTheNrrdMagicReachTeem) {
   const fs::path dir = test::scratchDir("nrrd-magic");
   for (const std::string& text : {std::string("1 2 3\n4 5 6\n"), std::string("P2\n2 2\n255\n0 1 2 3\n"),
                                   std::string("NRRD\ntype: uint8\n"), std::string("nrrd0004\n"),
+                                  std::string("NRRD0004ndimension: 3\n"), std::string("NRRD0009\n"),
                                   std::string("")}) {
     SCOPED_TRACE(text);
     writeText(dir / "t.nrrd", text);

@@ -60,8 +60,13 @@ void checkHeaderLines(const fs::path& path) {
     ++n;
     // teem also reads plain text tables, PNM, VTK and PNG through nrrdLoad (its text reader leaks
     // on malformed input, found by the nrrd fuzz target): only a NRRD header may reach it.
-    if (n == 1 && (line.size() < 8 || line.compare(0, 7, "NRRD000") != 0 || line[7] < '1' || line[7] > '9'))
-      fail(path, "not a NRRD file: the first line must be the magic NRRD0001 to NRRD0005");
+    // The magic line holds the magic only (teem leaks on "NRRD0004" followed by more).
+    if (n == 1) {
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      if (line.size() != 8 || line.compare(0, 7, "NRRD000") != 0 || line[7] < '1' || line[7] > '5')
+        fail(path, "not a NRRD file: the first line must be the magic NRRD0001 to NRRD0005 alone");
+      continue;
+    }
     if (line.size() > kMaxNrrdHeaderLine) {
       fail(path, fmt::format("NRRD header line {} has {} characters (at most {})", n, line.size(), kMaxNrrdHeaderLine));
     }
