@@ -41,6 +41,7 @@
 #include "renderer/core/scene_file.h"
 #include "renderer/gl/gl_raycaster.h"
 #include "server/jpeg.h"
+#include "bench/server_util.h"
 
 namespace fs = std::filesystem;
 using namespace lensroom;
@@ -48,6 +49,14 @@ using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
 
 namespace {
+
+using bench::connectAs;
+using bench::freePort;
+using bench::median;
+using bench::percentile;
+using bench::ProcSample;
+using bench::ServerProcess;
+using bench::tcpConnect;
 
 struct Options {
   std::vector<int> clients{1, 2, 4, 8, 16};
@@ -63,116 +72,6 @@ struct Options {
   bool jpeg = true;
 };
 
-double percentile(std::vector<double> v, double p) {
-  if (v.empty()) return NAN;
-  std::sort(v.begin(), v.end());
-  const double idx = p / 100.0 * static_cast<double>(v.size() - 1);
-  const auto lo = static_cast<std::size_t>(std::floor(idx));
-  const auto hi = std::min(lo + 1, v.size() - 1);
-  return v[lo] + (v[hi] - v[lo]) * (idx - static_cast<double>(lo));
-}
-double median(std::vector<double> v) { return percentile(std::move(v), 50.0); }
-
-int freePort() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  a.sin_port = 0;
-  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a));
-  socklen_t len = sizeof(a);
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  ::close(fd);
-  return ntohs(a.sin_port);
-}
-
-int tcpConnect(int port) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(static_cast<std::uint16_t>(port));
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)) != 0) {
-    ::close(fd);
-    return -1;
-  }
-  return fd;
-}
-
-// ---- the server process ------------------------------------------------------------------------
-
-struct ProcSample {
-  double tS = 0;     // seconds since the case started (time series only)
-  double cpuS = 0;   // user + system seconds so far
-  double rssMb = 0;  // resident set
-};
-
-class ServerProcess {
- public:
-  ServerProcess(const Options& o, const fs::path& config, int port) {
-    pid_ = ::fork();
-    if (pid_ == 0) {
-      const std::string portArg = std::to_string(port);
-      const std::string log = (config.parent_path() / "server.log").string();
-      std::freopen(log.c_str(), "w", stdout);
-      std::freopen(log.c_str(), "a", stderr);
-      ::execl(o.serve.c_str(), o.serve.c_str(), "--config", config.c_str(), "--port", portArg.c_str(),
-              "--scene", o.scene.c_str(), "--renderer", o.renderer.c_str(), static_cast<char*>(nullptr));
-      std::perror("exec lensroom-serve");
-      std::_Exit(127);
-    }
-    const auto end = Clock::now() + 60s;
-    while (Clock::now() < end) {
-      const int fd = tcpConnect(port);
-      if (fd >= 0) {
-        ::close(fd);
-        return;
-      }
-      int status = 0;
-      if (::waitpid(pid_, &status, WNOHANG) == pid_) {
-        pid_ = -1;
-        throw std::runtime_error("lensroom-serve exited at start; see " + (config.parent_path() / "server.log").string());
-      }
-      std::this_thread::sleep_for(100ms);
-    }
-    throw std::runtime_error("lensroom-serve did not listen within 60 s");
-  }
-  ~ServerProcess() {
-    if (pid_ <= 0) return;
-    ::kill(pid_, SIGINT);
-    for (int i = 0; i < 100; ++i) {
-      int status = 0;
-      if (::waitpid(pid_, &status, WNOHANG) == pid_) return;
-      std::this_thread::sleep_for(50ms);
-    }
-    ::kill(pid_, SIGKILL);
-    ::waitpid(pid_, nullptr, 0);
-  }
-  ProcSample sample() const {
-    ProcSample s;
-    std::ifstream stat("/proc/" + std::to_string(pid_) + "/stat");
-    std::string line;
-    std::getline(stat, line);
-    // Fields after the command name (which is in parentheses and may hold spaces).
-    std::istringstream rest(line.substr(line.rfind(')') + 2));
-    std::string f;
-    double utime = 0, stime = 0;
-    for (int i = 3; i <= 15 && rest >> f; ++i) {
-      if (i == 14) utime = std::stod(f);
-      if (i == 15) stime = std::stod(f);
-    }
-    s.cpuS = (utime + stime) / static_cast<double>(::sysconf(_SC_CLK_TCK));
-    std::ifstream status("/proc/" + std::to_string(pid_) + "/status");
-    while (std::getline(status, line)) {
-      if (line.rfind("VmRSS:", 0) == 0) s.rssMb = std::stod(line.substr(6)) / 1024.0;
-    }
-    return s;
-  }
-
- private:
-  pid_t pid_ = -1;
-};
-
 // ---- one client ----------------------------------------------------------------------------------
 
 struct ClientStats {
@@ -182,17 +81,6 @@ struct ClientStats {
   std::vector<double> renderMs, encodeMs, queueMs;
   int staticFrames = 0;
 };
-
-// Connects to the server on loopback and says hello with `token` under `name`.
-std::unique_ptr<client::WsConnection> connectAs(int port, const std::string& token, const std::string& name) {
-  client::WsOptions o;
-  o.port = port;
-  std::string err;
-  auto conn = client::WsConnection::connect(o, 20s, &err);
-  if (!conn) throw std::runtime_error(name + " client could not connect: " + err);
-  conn->sendText(nlohmann::json{{"type", "hello"}, {"protocol", 1}, {"token", token}, {"name", name}}.dump());
-  return conn;
-}
 
 class LoadClient {
  public:
@@ -473,7 +361,7 @@ CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& pa
   std::ofstream(config) << cfg.dump(2);
 
   const int port = freePort();
-  ServerProcess server(o, config, port);
+  ServerProcess server(o.serve, config, port, {"--scene", o.scene, "--renderer", o.renderer});
   std::vector<std::unique_ptr<LoadClient>> clients;
   for (int i = 0; i < n; ++i) clients.push_back(std::make_unique<LoadClient>(port, tokens[static_cast<std::size_t>(i)], o.size));
   std::unique_ptr<StalledClient> slow;
@@ -631,7 +519,8 @@ and JPEG encode time and size at the server's quality levels.
                      subscribes to the bird's-eye view too, and reads)
   --no-jpeg          skip the JPEG table
   --quick            clients 1,4; 4 s per case
-Writes out/bench/server_load.csv and .json.
+Writes out/bench/server_load.csv and .json; exits 1 when a client of a case got no frames or
+no latency could be measured.
 )";
 
 }  // namespace
@@ -752,6 +641,16 @@ int main(int argc, char** argv) {
     std::printf("\nwrote out/bench/server_load.csv and out/bench/server_load.json\n");
     std::error_code ec;
     fs::remove_all(work, ec);
+    // A case whose clients got no frames, or no latency to measure, is a failure, not a number.
+    bool failed = false;
+    for (const auto& r : results) {
+      if (!(r.fpsMin > 0.0) || std::isnan(r.latP50)) {
+        std::fprintf(stderr, "server_load: ERROR: case \"%s\": a client got %.1f frames/s and latency %s\n",
+                     r.name.c_str(), r.fpsMin, std::isnan(r.latP50) ? "none" : "measured");
+        failed = true;
+      }
+    }
+    if (failed) return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "server_load: %s\n", e.what());
     return 1;

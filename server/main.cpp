@@ -19,6 +19,7 @@ using namespace lensroom;
 namespace {
 
 const char* kUsage = R"(Usage: ./lensroom serve [--config FILE] [--port N] [--scene SCENE.json] [--renderer gl|cpu]
+                      [--warm-shader-cache]
 
 Serves one Lensroom session over WebSocket (protocol v1, protocol/README.md).
 
@@ -28,6 +29,9 @@ Serves one Lensroom session over WebSocket (protocol v1, protocol/README.md).
   --scene FILE      scene file to serve (overrides the config). Default: scenes/default.json
                     of the source tree when it exists, else a built-in Shepp-Logan phantom scene.
   --renderer R      gl (default; falls back to cpu without EGL) or cpu (the reference raycaster)
+  --warm-shader-cache
+                    build the GL shader variants the session's views and presets can reach into
+                    the config's shader_cache_dir (a container image's build step), then exit
   --help            this text
 
 Users without a token (or token_sha256) in the config get a generated one, printed at start;
@@ -48,6 +52,7 @@ fs::path sourceRoot() {
 
 int main(int argc, char** argv) {
   std::string configPath, scenePath, rendererName;
+  bool warmCache = false;
   std::optional<int> port;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -76,6 +81,8 @@ int main(int argc, char** argv) {
       }
     } else if (a == "--scene") {
       scenePath = value();
+    } else if (a == "--warm-shader-cache") {
+      warmCache = true;
     } else if (a == "--renderer") {
       rendererName = value();
       if (rendererName != "gl" && rendererName != "cpu") {
@@ -108,6 +115,7 @@ int main(int argc, char** argv) {
       scene = loadSceneFile(sceneFile, server::budgetedDatasetLoader(config));
     }
     server::checkMemoryBudget(config, scene);  // before a journal is opened for it
+    if (warmCache) return server::warmShaderCache(config, std::move(scene), std::cout);
     // Signals are taken by sigwait below, never by a handler on some other thread.
     sigset_t set;
     sigemptyset(&set);

@@ -154,12 +154,59 @@ TimeUs RenderServer::sessionNow() const {
   return startUs_ + std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - epoch_).count();
 }
 
-RenderSettings RenderServer::renderSettings(bool fullQuality) const {
+RenderSettings renderSettingsFor(const ServerConfig& c, bool fullQuality) {
   RenderSettings s;
-  s.step = fullQuality ? config_.step : config_.step * config_.interactiveStepFactor;
-  s.resolutionScale = fullQuality ? 1.0 : config_.interactiveScale;
-  s.threads = config_.renderThreads;
+  s.step = fullQuality ? c.step : c.step * c.interactiveStepFactor;
+  s.resolutionScale = fullQuality ? 1.0 : c.interactiveScale;
+  s.threads = c.renderThreads;
   return s;
+}
+
+RenderSettings RenderServer::renderSettings(bool fullQuality) const { return renderSettingsFor(config_, fullQuality); }
+
+std::vector<FrameSnapshot> reachableFrames(const Session& session, TimeUs t) {
+  std::vector<FrameSnapshot> frames;
+  for (ViewId v : session.viewIds()) frames.push_back(session.snapshot(v, t));
+  for (const SessionUser& u : session.users()) {
+    const std::optional<ViewId> view = session.viewOfUser(u.id);
+    if (!view) continue;
+    for (const PresetInfo& p : presetList()) {
+      Session trial = session;
+      protocol::SetPreset m;
+      m.name = p.name;
+      if (trial.apply(u.id, m, t).error) continue;  // a role that may not set its regions
+      frames.push_back(trial.snapshot(*view, t));
+      frames.push_back(trial.snapshot(kBirdseyeViewId, t));
+    }
+  }
+  return frames;
+}
+
+int warmShaderCache(const ServerConfig& c, Scene scene, std::ostream& log) {
+  if (!c.shaderCacheDir.empty()) gl::useShaderCacheDir(c.shaderCacheDir);
+  const Session session = sessionForConfig(c, std::move(scene));
+  gl::GlOptions options;
+  options.backgroundBuilds = true;
+  const auto start = Clock::now();
+  auto glr = gl::GlRaycaster::createWithContext(options);
+  std::mutex m;
+  std::condition_variable cv;
+  int built = 0;
+  glr->setOnBuilt([&] {
+    std::lock_guard<std::mutex> lock(m);
+    ++built;
+    cv.notify_all();
+  });
+  for (const FrameSnapshot& f : reachableFrames(session, 0)) {
+    for (bool full : {false, true}) glr->prefetch(f, renderSettingsFor(c, full));
+  }
+  std::unique_lock<std::mutex> lock(m);
+  while (glr->buildsPending() > 0) cv.wait_for(lock, std::chrono::milliseconds(100));
+  log << "built " << built << " shader variants in "
+      << std::chrono::duration<double>(Clock::now() - start).count() << " s ("
+      << (c.shaderCacheDir.empty() ? std::string("the driver's default cache") : c.shaderCacheDir) << ", "
+      << glr->glRenderer() << ")\n";
+  return 0;
 }
 
 void RenderServer::start() {
@@ -884,21 +931,7 @@ void RenderServer::prepareViews(Renderer& renderer) {
   std::vector<FrameSnapshot> frames;
   {
     std::lock_guard<std::mutex> lock(shared_.mutex);
-    const TimeUs now = sessionNow();
-    const Session& session = shared_.session;
-    for (ViewId v : session.viewIds()) frames.push_back(session.snapshot(v, now));
-    for (const SessionUser& u : session.users()) {
-      const std::optional<ViewId> view = session.viewOfUser(u.id);
-      if (!view) continue;
-      for (const PresetInfo& p : presetList()) {
-        Session trial = session;
-        protocol::SetPreset m;
-        m.name = p.name;
-        if (trial.apply(u.id, m, now).error) continue;  // a role that may not set its regions
-        frames.push_back(trial.snapshot(*view, now));
-        frames.push_back(trial.snapshot(kBirdseyeViewId, now));
-      }
-    }
+    frames = reachableFrames(shared_.session, sessionNow());
   }
   for (const FrameSnapshot& f : frames) {
     for (bool full : {false, true}) renderer.prefetch(f, renderSettings(full));

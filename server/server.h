@@ -51,6 +51,15 @@ using RendererFactory = std::function<std::unique_ptr<Renderer>()>;
 // The renderer named by the config ("gl" or "cpu"); gl falls back to cpu, saying so on `log`,
 // when no EGL context can be made.
 RendererFactory rendererFactoryFor(const ServerConfig& c);
+// The settings of the server's full-quality or interactive frames.
+RenderSettings renderSettingsFor(const ServerConfig& c, bool fullQuality);
+// Every frame the session's views can show at `t` as it stands, and as every preset would leave
+// each user's view and the bird's-eye view (applied by the user to their own lens, where the
+// user's role may).
+std::vector<FrameSnapshot> reachableFrames(const Session& session, TimeUs t);
+// lensroom-serve --warm-shader-cache: builds the GL variants of reachableFrames() at both
+// qualities into the config's shader_cache_dir (a container image's build step), then returns.
+int warmShaderCache(const ServerConfig& c, Scene scene, std::ostream& log);
 
 // An input that passed validation and authority and has just been applied.
 struct AcceptedInput {
