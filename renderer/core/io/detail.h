@@ -39,8 +39,8 @@ std::size_t bytesPerSample(VoxelType type);
 // Runs `load` in a forked child process and returns what it loaded, or throws the LoadError
 // (BudgetError) it threw. A child that dies on a signal (a library's assertion, a memory error),
 // exits without a result or runs past 10 minutes becomes a LoadError naming `reader` and the
-// signal. For libraries that may abort on malformed input (GDCM as Debian builds it): the server
-// that reads a hostile file keeps running. The result is copied back through a memfd, so the
+// signal. For libraries that may abort, overrun or leak on malformed input (GDCM as Debian builds
+// it, teem): the server that reads a hostile file keeps running, and keeps nothing of the library's. The result is copied back through a memfd, so the
 // load briefly holds its samples twice.
 LoadedVolume loadInChildProcess(const std::filesystem::path& path, const char* reader,
                                 const std::function<LoadedVolume()>& load);
@@ -49,7 +49,9 @@ LoadedVolume loadNifti(const std::filesystem::path& path, const LoadOptions& opt
 // DICOM, read in a child process (loadInChildProcess) by loadDicomInProcess.
 LoadedVolume loadDicom(const std::filesystem::path& path, const LoadOptions& options);
 LoadedVolume loadDicomInProcess(const std::filesystem::path& path, const LoadOptions& options);
+// NRRD, read in a child process (loadInChildProcess) by loadNrrdInProcess.
 LoadedVolume loadNrrd(const std::filesystem::path& path, const LoadOptions& options);
+LoadedVolume loadNrrdInProcess(const std::filesystem::path& path, const LoadOptions& options);
 LoadedVolume loadStack(const std::filesystem::path& path, const LoadOptions& options);
 LoadedVolume loadInv3(const std::filesystem::path& path, const LoadOptions& options);
 

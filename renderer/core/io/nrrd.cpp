@@ -78,7 +78,16 @@ void checkHeaderLines(const fs::path& path) {
 
 }  // namespace
 
+// teem leaks memory in its header field parsers on malformed headers (the nrrd fuzz target finds
+// a new one every few minutes) and has overflowed a stack buffer on a long line: the load runs in
+// a child process, where neither can reach the server.
 LoadedVolume loadNrrd(const fs::path& path, const LoadOptions& options) {
+  fileSizeOrFail(path);
+  checkHeaderLines(path);
+  return loadInChildProcess(path, "NRRD reader (teem)", [&] { return loadNrrdInProcess(path, options); });
+}
+
+LoadedVolume loadNrrdInProcess(const fs::path& path, const LoadOptions& options) {
   fileSizeOrFail(path);
   checkHeaderLines(path);
   // teem's biff error stack is global: one load at a time.
