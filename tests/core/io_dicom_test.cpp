@@ -303,3 +303,16 @@ TEST(DicomIsolated, TheChildHandsBackExactlyWhatTheReaderLoaded) {
   }
   EXPECT_NE(errorOf(kPydicom / "rtplan.dcm").find("without an image"), std::string::npos);
 }
+
+// GDCM sizes a value to the length its element claims before reading it: a 72-byte file claiming
+// 3.5 GB. The child process may allocate only what this process holds plus the budget and a
+// margin, so the load fails at once instead of taking the machine's memory.
+TEST(DicomIsolated, ALengthClaimingGigabytesFailsInsideTheBudget) {
+  const fs::path bad = test::sourceDir() / "tests/fuzz/regressions/dicom/gdcm-allocates-claimed-length-oom.dcm";
+  ASSERT_TRUE(fs::exists(bad));
+  LoadOptions o;
+  o.memoryBudgetBytes = std::size_t{64} << 20;
+  const std::string e = errorOf(bad, o);
+  EXPECT_NE(e.find(bad.string()), std::string::npos) << e;
+  EXPECT_EQ(e.find("(loaded)"), std::string::npos) << e;
+}

@@ -42,7 +42,9 @@ std::size_t bytesPerSample(VoxelType type);
 // signal. For libraries that may abort, overrun or leak on malformed input (GDCM as Debian builds
 // it, teem): the server that reads a hostile file keeps running, and keeps nothing of the library's. The result is copied back through a memfd, so the
 // load briefly holds its samples twice.
-LoadedVolume loadInChildProcess(const std::filesystem::path& path, const char* reader,
+// The child may allocate what the process holds plus `budgetBytes` plus 512 MiB (RLIMIT_DATA;
+// not under the sanitizers): a corrupt length that a library allocates fails as a LoadError.
+LoadedVolume loadInChildProcess(const std::filesystem::path& path, const char* reader, std::size_t budgetBytes,
                                 const std::function<LoadedVolume()>& load);
 
 LoadedVolume loadNifti(const std::filesystem::path& path, const LoadOptions& options);

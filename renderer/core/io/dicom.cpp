@@ -397,7 +397,7 @@ void quietGdcm() {
 // DICOM load runs in a child process so that such a file is a LoadError, not a dead server.
 LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
   quietGdcm();
-  return loadInChildProcess(path, "DICOM reader", [&] { return loadDicomInProcess(path, options); });
+  return loadInChildProcess(path, "DICOM reader", options.memoryBudgetBytes, [&] { return loadDicomInProcess(path, options); });
 }
 
 LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options) {
@@ -666,6 +666,8 @@ LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options
     return out;
   } catch (const LoadError&) {
     throw;
+  } catch (const std::bad_alloc&) {
+    fail(path, "out of memory while GDCM read it: a length in the file claims more than the memory budget allows");
   } catch (const std::exception& e) {
     fail(path, fmt::format("DICOM reader failed: {}", e.what()));
   }

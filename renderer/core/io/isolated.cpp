@@ -6,6 +6,7 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/mman.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -14,6 +15,8 @@
 
 #include <cerrno>
 #include <cstring>
+#include <fstream>
+#include <new>
 #include <string>
 #include <vector>
 
@@ -164,9 +167,38 @@ LoadedVolume readResult(const unsigned char* p, std::size_t n, const fs::path& p
   return out;
 }
 
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || __has_feature(memory_sanitizer)
+#define LENSROOM_SANITIZED 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define LENSROOM_SANITIZED 1
+#endif
+
+// A library that allocates what a corrupt length claims (GDCM sizes a value to its element's
+// length before reading it: 3.5 GB for a few-KB file, found by the dicom fuzz target) must fail
+// that allocation, not take the machine's memory: the child may hold what the parent holds now
+// plus the load's budget and 512 MiB for the library's own use. (Not under the sanitizers, whose
+// shadow memory counts against the same limit.)
+void limitChildMemory(std::size_t budgetBytes) {
+#ifndef LENSROOM_SANITIZED
+  std::ifstream statm("/proc/self/statm");
+  std::size_t size = 0, resident = 0, shared = 0, text = 0, lib = 0, dataPages = 0;
+  if (!(statm >> size >> resident >> shared >> text >> lib >> dataPages)) return;
+  const std::size_t page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+  const std::size_t limit = dataPages * page + std::min(budgetBytes, std::size_t{1} << 40) + (std::size_t{512} << 20);
+  const rlimit r{limit, limit};
+  ::setrlimit(RLIMIT_DATA, &r);
+#else
+  (void)budgetBytes;
+#endif
+}
+
 // The child: run the load, write its result, leave without running the parent's exit handlers.
-[[noreturn]] void runChild(int fd, const std::function<LoadedVolume()>& load) {
+[[noreturn]] void runChild(int fd, std::size_t budgetBytes, const std::function<LoadedVolume()>& load) {
   ::alarm(kChildSeconds);
+  limitChildMemory(budgetBytes);
   Writer w(fd);
   try {
     const LoadedVolume out = load();
@@ -175,6 +207,8 @@ LoadedVolume readResult(const unsigned char* p, std::size_t n, const fs::path& p
     writeError(w, 2, e.needed, e.budget, e.what());
   } catch (const LoadError& e) {
     writeError(w, 1, 0, 0, e.what());
+  } catch (const std::bad_alloc&) {
+    writeError(w, 1, 0, 0, "out of memory: the file claims more than the memory budget allows (corrupt lengths?)");
   } catch (const std::exception& e) {
     writeError(w, 1, 0, 0, e.what());
   } catch (...) {
@@ -189,7 +223,7 @@ std::string signalName(int sig) {
 }
 }  // namespace
 
-LoadedVolume loadInChildProcess(const fs::path& path, const char* reader,
+LoadedVolume loadInChildProcess(const fs::path& path, const char* reader, std::size_t budgetBytes,
                                 const std::function<LoadedVolume()>& load) {
   const int fd = ::memfd_create("lensroom-load", MFD_CLOEXEC);
   if (fd < 0) fail(path, fmt::format("cannot isolate the {}: memfd_create: {}", reader, std::strerror(errno)));
@@ -199,7 +233,7 @@ LoadedVolume loadInChildProcess(const fs::path& path, const char* reader,
     ::close(fd);
     fail(path, fmt::format("cannot isolate the {}: fork: {}", reader, std::strerror(e)));
   }
-  if (pid == 0) runChild(fd, load);
+  if (pid == 0) runChild(fd, budgetBytes, load);
 
   int status = 0;
   pid_t got;

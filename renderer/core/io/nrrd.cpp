@@ -84,7 +84,7 @@ void checkHeaderLines(const fs::path& path) {
 LoadedVolume loadNrrd(const fs::path& path, const LoadOptions& options) {
   fileSizeOrFail(path);
   checkHeaderLines(path);
-  return loadInChildProcess(path, "NRRD reader (teem)", [&] { return loadNrrdInProcess(path, options); });
+  return loadInChildProcess(path, "NRRD reader (teem)", options.memoryBudgetBytes, [&] { return loadNrrdInProcess(path, options); });
 }
 
 LoadedVolume loadNrrdInProcess(const fs::path& path, const LoadOptions& options) {
