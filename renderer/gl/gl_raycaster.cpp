@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <condition_variable>
 #include <deque>
 #include <mutex>
@@ -909,7 +910,13 @@ ShaderProgram& GlRaycaster::program(const std::string& key, const std::vector<De
   const auto t0 = std::chrono::steady_clock::now();
   auto [pos, inserted] = programs_.emplace(key, ShaderProgram(stages, defines));
   ++compileStats_.programs;
-  compileStats_.ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  compileStats_.ms += ms;
+  if (builder_) {
+    // With a builder this should not happen: the frame was not prepare()d, or its builder render
+    // failed or chose another variant.
+    std::fprintf(stderr, "lensroom: GL raycaster built a shader variant on the render thread (%.0f ms link)\n", ms);
+  }
   return pos->second;
 }
 
