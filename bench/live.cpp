@@ -25,6 +25,7 @@
 #include <string>
 #include <vector>
 
+#include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
@@ -250,50 +251,23 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir, co
   return r;
 }
 
-const char* kUsage = R"(Usage: lensroom bench live [options]
-
-First frames in a live meeting: a real lensroom-serve (GL renderer) with its shader cache in a new
+const char* kUsage = R"(lensroom bench live: first frames in a live meeting: a real lensroom-serve (GL renderer) with its shader cache in a new
 directory, run cold and then warm (restarted on the same cache). The radiologist changes modes
 and presets step by step while the surgeon moves their lens and the screen watches the bird's-eye
 view; per step the time to the first frame that shows the change, to the first full-quality GL
 frame, and the largest frame gap of the other two views meanwhile.
-
-  --scene FILE     served scene (default scenes/default.json)
-  --size N         viewport side of every view (default 192)
-  --timeout S      per step (default 120)
-Writes out/bench/live.json; exits 1 when a step got no frame.
-)";
+Writes out/bench/live.json; exits 1 when a step got no frame.)";
 
 }  // namespace
 
 int main(int argc, char** argv) {
   Options o;
   o.serve = (fs::path(argv[0]).parent_path() / "lensroom-serve").string();
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= argc) throw std::invalid_argument(a + " needs a value");
-      return argv[++i];
-    };
-    try {
-      if (a == "--help" || a == "-h") {
-        std::fputs(kUsage, stdout);
-        return 0;
-      } else if (a == "--scene") {
-        o.scene = next();
-      } else if (a == "--size") {
-        o.size = std::stoi(next());
-      } else if (a == "--timeout") {
-        o.timeoutS = std::stod(next());
-      } else {
-        std::fprintf(stderr, "live: unknown option %s\n%s", a.c_str(), kUsage);
-        return 2;
-      }
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "live: %s: %s\n", a.c_str(), e.what());
-      return 2;
-    }
-  }
+  CLI::App app{kUsage};
+  app.add_option("--scene", o.scene, "served scene");
+  app.add_option("--size", o.size, "viewport side of every view")->check(CLI::Range(16, 2048));
+  app.add_option("--timeout", o.timeoutS, "seconds per step")->check(CLI::PositiveNumber);
+  CLI11_PARSE(app, argc, argv);
   const fs::path work = fs::temp_directory_path() / fmt::format("lensroom-live-{}", ::getpid());
   std::vector<RunResult> runs;
   try {

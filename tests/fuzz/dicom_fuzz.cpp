@@ -9,14 +9,7 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
 #ifdef LENSROOM_FUZZING
-  const auto path = lensroom::fuzz::writeScratch("input.dcm", data, size);
-  lensroom::LoadOptions o;
-  o.memoryBudgetBytes = std::size_t{64} << 20;
-  try {
-    (void)lensroom::io::loadDicomInProcess(path, o);
-  } catch (const lensroom::LoadError&) {
-  }
-  return 0;
+  return lensroom::fuzz::loadTarget("dcm", data, size, lensroom::io::loadDicomInProcess);
 #else
   return lensroom::fuzz::loadVolumeTarget("dcm", data, size);
 #endif

@@ -50,17 +50,25 @@ inline std::optional<nlohmann::json> parseJson(const std::uint8_t* data, std::si
   }
 }
 
-// A file of one format (its extension picks the loader) through loadVolume: a volume or a
-// LoadError. The budget is small so that a header claiming a huge grid is refused, not allocated.
-inline int loadVolumeTarget(const char* extension, const std::uint8_t* data, std::size_t size) {
+// A file of one format through `load` (loadVolume, or an in-process reader that loadVolume runs in
+// a child process, where a fuzzer would not see its coverage): a volume or a LoadError. The budget
+// is small so that a header claiming a huge grid is refused, not allocated.
+template <typename Load>
+int loadTarget(const char* extension, const std::uint8_t* data, std::size_t size, Load load) {
   const auto path = writeScratch(std::string("input.") + extension, data, size);
   LoadOptions o;
   o.memoryBudgetBytes = std::size_t{64} << 20;
   try {
-    (void)loadVolume(path, o);
+    (void)load(path, o);
   } catch (const LoadError&) {
   }
   return 0;
+}
+
+// Through loadVolume (its extension picks the loader).
+inline int loadVolumeTarget(const char* extension, const std::uint8_t* data, std::size_t size) {
+  return loadTarget(extension, data, size,
+                    [](const std::filesystem::path& p, const LoadOptions& o) { return loadVolume(p, o); });
 }
 
 }  // namespace lensroom::fuzz

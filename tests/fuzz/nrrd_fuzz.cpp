@@ -9,14 +9,7 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
 #ifdef LENSROOM_FUZZING
-  const auto path = lensroom::fuzz::writeScratch("input.nrrd", data, size);
-  lensroom::LoadOptions o;
-  o.memoryBudgetBytes = std::size_t{64} << 20;
-  try {
-    (void)lensroom::io::loadNrrdInProcess(path, o);
-  } catch (const lensroom::LoadError&) {
-  }
-  return 0;
+  return lensroom::fuzz::loadTarget("nrrd", data, size, lensroom::io::loadNrrdInProcess);
 #else
   return lensroom::fuzz::loadVolumeTarget("nrrd", data, size);
 #endif
