@@ -941,8 +941,8 @@ bool GlRaycaster::requestBuild(const FrameSnapshot& snapshot, const RenderSettin
   } catch (const std::exception&) {
     return true;  // not renderable: submit() throws the same error
   }
-  if (key.empty() || programs_.count(key) > 0) return true;
-  if (!options_.backgroundBuilds) return false;
+  // Without background builds render() builds the variant itself: nothing to wait for elsewhere.
+  if (key.empty() || programs_.count(key) > 0 || !options_.backgroundBuilds) return true;
   if (!builder_) builder_ = std::make_unique<Builder>();
   if (builder_->done(key)) return true;
   builder_->request(key, snapshot, settings, options_, urgent);

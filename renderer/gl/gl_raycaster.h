@@ -83,10 +83,10 @@ class GlRaycaster final : public Renderer {
   void submit(const FrameSnapshot& snapshot, const RenderSettings& settings);
   RenderResult collect();
 
-  // True when this frame's shader variant is built here (or the frame needs none, or cannot be
-  // rendered: submit() says why). Otherwise, with GlOptions::backgroundBuilds, the variant is
-  // queued for the builder thread and false is returned until it is done; without, false (submit()
-  // builds it then, waiting). The builder renders the frame at 8x8 in an EGL context of its own:
+  // With GlOptions::backgroundBuilds: true when this frame's shader variant is built here (or the
+  // frame needs none, or cannot be rendered: submit() says why); otherwise the variant is queued
+  // for the builder thread and false is returned until the builder is done. Without background
+  // builds always true: submit() builds what it needs itself. The builder renders the frame at 8x8 in an EGL context of its own:
   // that compiles every stage the driver compiles, including code generated at the first draw
   // (llvmpipe), and leaves the result in the driver's shader cache (Mesa's disk cache), from which
   // this raycaster's own build then loads it (measured on llvmpipe, the bird's-eye variant with

@@ -418,18 +418,18 @@ TEST_F(GlRaycasterGlTest, SplitSubmitCollectGivesRenderImagesInOrder) {
   EXPECT_EQ(glr_->pending(), 0u);
 }
 
-// prepare() is the render thread's question "would this frame draw at once?". Without background
-// builds it only answers; with them the variant is built on the builder's own thread and context,
-// and the frames afterwards are byte for byte what a raycaster without a builder draws.
+// prepare() is the render thread's question "would this frame draw at once, or does it wait for a
+// build elsewhere?". Without background builds render() builds what it needs, so the answer is
+// yes; with them the variant is built on the builder's own thread and context, and the frames
+// afterwards are byte for byte what a raycaster without a builder draws.
 TEST_F(GlRaycasterGlTest, PrepareBuildsVariantsOnTheBuilderThread) {
   Scene s = headScene();
   const FrameSnapshot focus = makeSnapshot(s, "main");
   s.users[0].lens.enabled = false;
   const FrameSnapshot contextOnly = makeSnapshot(s, "main");
-  EXPECT_FALSE(glr_->prepare(focus, {}));
+  EXPECT_TRUE(glr_->prepare(focus, {})) << "no builder: render() builds it";
   const RenderResult plain = glr_->render(focus, {});
-  EXPECT_TRUE(glr_->prepare(focus, {})) << "built by render()";
-  EXPECT_FALSE(glr_->prepare(contextOnly, {})) << "another variant";
+  EXPECT_EQ(glr_->compileStats().programs, 1);
 
   gl::GlOptions o;
   o.backgroundBuilds = true;

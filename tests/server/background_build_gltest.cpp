@@ -116,22 +116,31 @@ TEST(BackgroundBuilds, GlServerEndsEveryViewInAFullQualityFrame) {
     if (inCi()) FAIL() << "CI=true and no EGL context: " << e.what();
     GTEST_SKIP() << "no EGL here: " << e.what();
   }
-  server::ServerConfig c = testConfig();
-  c.renderer = "gl";
-  auto srv = startServer(c, server::rendererFactoryFor(c));
-  TestClient rad(srv->port());
-  rad.hello("token-radiologist-0001");
-  rad.send({{"type", "subscribe"}, {"views", {"self", "birdseye"}}, {"seq", 1}});
-  std::set<std::uint32_t> fullViews;
-  const auto both = rad.waitFrame(
-      [&](const Frame& f) {
-        EXPECT_FALSE(has(f, protocol::kFramePreview) && has(f, protocol::kFrameFullQuality));
-        if (has(f, protocol::kFrameFullQuality)) fullViews.insert(f.header.viewId);
-        return fullViews.size() == 2;
-      },
-      std::chrono::minutes(5));
-  ASSERT_TRUE(both) << fullViews.size() << " of 2 views reached a full-quality frame";
-  EXPECT_EQ(srv->stats().rendersFailed, 0u);
+  // And with background builds off ("frames": {"background_builds": false}): no previews, every
+  // first frame builds on the render thread.
+  for (bool background : {true, false}) {
+    SCOPED_TRACE(background ? "background builds" : "no background builds");
+    server::ServerConfig c = testConfig();
+    c.renderer = "gl";
+    c.backgroundBuilds = background;
+    auto srv = startServer(c, server::rendererFactoryFor(c));
+    TestClient rad(srv->port());
+    rad.hello("token-radiologist-0001");
+    rad.send({{"type", "subscribe"}, {"views", {"self", "birdseye"}}, {"seq", 1}});
+    std::set<std::uint32_t> fullViews;
+    const auto both = rad.waitFrame(
+        [&](const Frame& f) {
+          EXPECT_FALSE(has(f, protocol::kFramePreview) && has(f, protocol::kFrameFullQuality));
+          if (has(f, protocol::kFrameFullQuality)) fullViews.insert(f.header.viewId);
+          return fullViews.size() == 2;
+        },
+        std::chrono::minutes(5));
+    ASSERT_TRUE(both) << fullViews.size() << " of 2 views reached a full-quality frame";
+    EXPECT_EQ(srv->stats().rendersFailed, 0u);
+    if (!background) {
+      EXPECT_EQ(srv->stats().previewFrames, 0u);
+    }
+  }
 }
 
 }  // namespace
