@@ -12,6 +12,7 @@
 #include <set>
 #include <stdexcept>
 #include <thread>
+#include <utility>
 
 #include <fmt/core.h>
 
@@ -35,6 +36,9 @@ constexpr int kMaxRegions = 4 + kMaxShownLenses;
 
 // Texture units: datasets 0-3, transfer functions 4-7, the sculpt field 8.
 constexpr int kUnitVolume = 0, kUnitTf = 4, kUnitField = 8;
+// A first draw with a program the builder drew before that takes longer than this was generated
+// again on the render thread (logged).
+constexpr double kSlowFirstDrawMs = 1000.0;
 
 // "name[i]" (fmt: GCC 12 warns falsely on chained std::string operator+ here).
 std::string indexed(const char* name, int i) { return fmt::format("{}[{}]", name, i); }
@@ -192,16 +196,22 @@ std::string GlRaycaster::glRenderer() const {
   return s != nullptr ? s : "?";
 }
 
-GlRaycaster::VolumeEntry& GlRaycaster::volumeEntry(const std::shared_ptr<const Volume>& v) {
+GlRaycaster::VolumeEntry* GlRaycaster::findVolumeEntry(const std::shared_ptr<const Volume>& v) {
   auto it = volumes_.find(v.get());
-  if (it != volumes_.end() && it->second.volume.lock() == v) {
-    it->second.lastUse = frame_;
-    return it->second;
+  if (it == volumes_.end() || it->second.volume.lock() != v) return nullptr;
+  return &it->second;
+}
+
+GlRaycaster::VolumeEntry& GlRaycaster::volumeEntry(const std::shared_ptr<const Volume>& v) {
+  if (VolumeEntry* e = findVolumeEntry(v)) {
+    e->lastUse = frame_;
+    return *e;
   }
   // New volume (or a new one at a recycled address): upload once.
   VolumeEntry e;
   e.volume = v;
-  e.texture = std::make_unique<VolumeTexture>(*v);
+  e.texture = std::make_shared<const VolumeTexture>(*v);
+  ++compileStats_.uploads;
   e.lastUse = frame_;
   auto& slot = volumes_[v.get()];
   slot = std::move(e);
@@ -263,16 +273,23 @@ GlRaycaster::TfEntry& GlRaycaster::tfEntry(const TransferFunction& tf) {
 const std::vector<std::uint8_t>& GlRaycaster::brickMask(VolumeEntry& e, const TransferFunction& tf) {
   const std::string key = tfKey(tf);
   auto it = e.masks.find(key);
-  if (it != e.masks.end()) return it->second;
+  if (it != e.masks.end()) return *it->second;
   const auto vol = e.volume.lock();
-  if (!e.bricks) e.bricks = std::make_unique<BrickGrid>(*vol);
-  return e.masks[key] =
-             e.bricks->classify([&](float lo, float hi) { return maxOpacityOver(tf, lo, hi) > 0.0; });
+  if (!e.bricks) e.bricks = std::make_shared<const BrickGrid>(*vol);
+  ++compileStats_.uploads;
+  auto mask = std::make_shared<const std::vector<std::uint8_t>>(
+      e.bricks->classify([&](float lo, float hi) { return maxOpacityOver(tf, lo, hi) > 0.0; }));
+  return *(e.masks[key] = std::move(mask));
+}
+
+bool GlRaycaster::hasBrickMask(const VolumeEntry& e, const TransferFunction& tf) const {
+  return e.bricks && e.masks.count(tfKey(tf)) > 0;
 }
 
 const VolumeTexture& GlRaycaster::shadingTexture(VolumeEntry& e) {
   if (!e.shadingTexture || e.shadingKind != options_.shading) {
-    e.shadingTexture = std::make_unique<VolumeTexture>(*e.volume.lock(), options_.shading);
+    e.shadingTexture = std::make_shared<const VolumeTexture>(*e.volume.lock(), options_.shading);
+    ++compileStats_.uploads;
     e.shadingKind = options_.shading;
   }
   return *e.shadingTexture;
@@ -323,6 +340,15 @@ RenderResult GlRaycaster::collect() {
     if (err != GL_NO_ERROR) throw std::runtime_error(fmt::format("GL raycaster: GL error 0x{:x}", err));
   }
   result.stats.ms = f.submitMs + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  if (f.newProgram) {
+    compileStats_.firstDrawMs += result.stats.ms;
+    if (builder_ && result.stats.ms > kSlowFirstDrawMs) {
+      // The builder drew this variant first, so the driver should have found its code in its
+      // shader cache; it generated it again here, while every other view waited.
+      std::fprintf(stderr, "lensroom: GL raycaster: the first draw of a variant built in the background took %.0f ms "
+                   "on the render thread\n", result.stats.ms);
+    }
+  }
   return result;
 }
 
@@ -330,10 +356,13 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   (void)submitOrPlan(snapshot, settings, false);
 }
 
-std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const RenderSettings& settings, bool planOnly) {
+std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const RenderSettings& settings, bool planOnly,
+                                      bool* uploadsReady) {
   if (!planOnly && pending_.size() >= static_cast<std::size_t>(kMaxInFlight)) {
     throw std::logic_error("GlRaycaster::submit(): kMaxInFlight frames pending, collect() first");
   }
+  if (builder_) adoptUploads();
+  bool ready = true;  // in planOnly: everything the frame samples is uploaded
   const auto start = std::chrono::steady_clock::now();
   if (!snapshot.scene) throw std::invalid_argument("snapshot has no scene");
   if (!(settings.step > 0.0) || !std::isfinite(settings.step)) {
@@ -397,7 +426,9 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     if (slot < 0) {
       if (ds.size() == 4) throw std::invalid_argument("GL raycaster: more than 4 datasets in one frame");
       const auto& vol = d->frames[static_cast<std::size_t>(d->frameIndexAt(now))];
-      ds.push_back({d->id, vol, d->worldFromVoxel(now), &volumeEntry(vol)});
+      VolumeEntry* entry = planOnly ? findVolumeEntry(vol) : &volumeEntry(vol);
+      ready &= entry != nullptr;
+      ds.push_back({d->id, vol, d->worldFromVoxel(now), entry});
       slot = static_cast<int>(ds.size()) - 1;
     }
     regionDs[r] = slot;
@@ -522,16 +553,21 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   defines.insert(defines.end(), regionDefines.begin(), regionDefines.end());
   const std::string key = programKey(defines, instances);
   if (planOnly) {
-    // What the frame will need besides its program, made now: a prefetch at start builds the
-    // shading texels and brick masks (seconds for a large volume) before anyone joins.
-    for (std::size_t i = 0; i < ds.size(); ++i) {
-      if (slotGradient[i]) (void)shadingTexture(*ds[i].entry);
+    // What the frame needs besides its program (a new volume's texture, shading texel and brick
+    // masks: seconds for a large volume on llvmpipe) is made by whoever renders it first.
+    for (std::size_t i = 0; i < ds.size() && ready; ++i) {
+      const VolumeEntry& e = *ds[i].entry;
+      if (slotGradient[i]) ready &= e.shadingTexture && e.shadingKind == options_.shading;
     }
-    for (int r = 0; r < nRegions; ++r) {
-      if (marched[r] && bricksRegion[r]) (void)brickMask(*ds[static_cast<std::size_t>(regionDs[r])].entry, slotTf(regionTf[r]).tf);
+    for (int r = 0; r < nRegions && ready; ++r) {
+      if (marched[r] && bricksRegion[r]) {
+        ready &= hasBrickMask(*ds[static_cast<std::size_t>(regionDs[r])].entry, slotTf(regionTf[r]).tf);
+      }
     }
+    if (uploadsReady != nullptr) *uploadsReady = ready;
     return key;
   }
+  const bool newProgram = programs_.count(key) == 0;
   ShaderProgram& prog = program(key, defines, instances);
   const GLuint p = prog.id();
   auto loc = [&](const std::string& n) { return glGetUniformLocation(p, n.c_str()); };
@@ -722,6 +758,7 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   // The frame's sample count and pixels are copied out on the GPU's timeline, so the next
   // submit() may reset the counter and redraw the target before this frame is collected.
   Pending f;
+  f.newProgram = newProgram;
   f.counterSlot = nextCounter_;
   nextCounter_ = (nextCounter_ + 1) % kMaxInFlight;
   glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
@@ -769,9 +806,11 @@ class GlRaycaster::Builder {
     std::lock_guard<std::mutex> lock(mutex_);
     return broken_ || done_.count(key) > 0;
   }
-  // An urgent build (a frame someone waits for) goes before the prefetched ones.
-  void request(const std::string& key, FrameSnapshot snapshot, const RenderSettings& settings, GlOptions options,
-               bool urgent) {
+  // An urgent build (a frame someone waits for) goes before the prefetched ones. `key` names the
+  // job (the variant's key, with the uploads it makes when they are what is missing),
+  // `programKey` the variant the job leaves to take().
+  void request(const std::string& key, const std::string& programKey, FrameSnapshot snapshot,
+               const RenderSettings& settings, GlOptions options, bool urgent) {
     std::lock_guard<std::mutex> lock(mutex_);
     if (broken_ || done_.count(key) > 0) return;
     if (!queued_.insert(key).second) {
@@ -787,7 +826,7 @@ class GlRaycaster::Builder {
     RenderSettings s = settings;
     s.resolutionScale = 1.0;
     options.backgroundBuilds = false;
-    Job job{key, std::move(snapshot), s, options};
+    Job job{key, programKey, std::move(snapshot), s, options};
     if (urgent) jobs_.push_front(std::move(job));
     else jobs_.push_back(std::move(job));
     wake_.notify_all();
@@ -809,13 +848,18 @@ class GlRaycaster::Builder {
     built_.erase(it);
     return p;
   }
+  // The volumes' uploads made by the builds so far, handed over once.
+  std::map<const Volume*, VolumeEntry> takeUploads() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return std::exchange(uploads_, {});
+  }
 
  private:
   // The builder's uploads (textures, shading texels, brick masks: 2.3 s for the default scene on
   // llvmpipe) are kept while builds come within this of each other, then given back.
   static constexpr std::chrono::seconds kKeepCachesFor{30};
   struct Job {
-    std::string key;
+    std::string key, programKey;
     FrameSnapshot snapshot;
     RenderSettings settings;
     GlOptions options;
@@ -849,15 +893,18 @@ class GlRaycaster::Builder {
       jobs_.pop_front();
       lock.unlock();
       std::optional<ShaderProgram> program;
+      std::map<const Volume*, VolumeEntry> uploads;
       if (glr) {
         try {
           glr->options() = job.options;
           (void)glr->render(job.snapshot, job.settings);  // waits for the frame: built and drawn
-          auto it = glr->programs_.find(job.key);
+          glFinish();  // every upload complete before another context binds it
+          auto it = glr->programs_.find(job.programKey);
           if (it != glr->programs_.end()) {
             program = std::move(it->second);
             glr->programs_.erase(it);
           }
+          uploads = glr->volumes_;  // shares the textures, does not copy them
         } catch (const std::exception&) {
           // The render thread's own build of this frame says what is wrong.
         }
@@ -865,7 +912,9 @@ class GlRaycaster::Builder {
       lock.lock();
       queued_.erase(job.key);
       done_.insert(job.key);
-      if (program) built_.emplace(job.key, std::move(*program));
+      done_.insert(job.programKey);  // built (or failed) with the job's uploads
+      if (program) built_.emplace(job.programKey, std::move(*program));
+      for (auto& [v, e] : uploads) uploads_[v] = std::move(e);
       holding = glr != nullptr;
       const std::function<void()> onBuilt = onBuilt_;
       lock.unlock();
@@ -884,6 +933,7 @@ class GlRaycaster::Builder {
   // Built and not yet taken; those never taken go with the builder, on the render thread (the
   // share group outlives the builder's context).
   std::map<std::string, ShaderProgram> built_;
+  std::map<const Volume*, VolumeEntry> uploads_;  // made and not yet taken
   std::function<void()> onBuilt_;
   bool stop_ = false, broken_ = false;
   std::unique_ptr<EglContext> context_;  // made here, current on the builder's thread only
@@ -934,18 +984,53 @@ void GlRaycaster::prefetch(const FrameSnapshot& snapshot, const RenderSettings& 
   (void)requestBuild(snapshot, settings, false);
 }
 
+void GlRaycaster::adoptUploads() {
+  for (auto& [v, made] : builder_->takeUploads()) {
+    const auto volume = made.volume.lock();
+    if (!volume) continue;
+    VolumeEntry* e = findVolumeEntry(volume);
+    if (e == nullptr) {
+      made.lastUse = frame_;
+      volumes_[v] = std::move(made);
+      continue;
+    }
+    if (!e->texture) e->texture = made.texture;
+    if (made.shadingTexture && (!e->shadingTexture || e->shadingKind != options_.shading)) {
+      e->shadingTexture = made.shadingTexture;
+      e->shadingKind = made.shadingKind;
+    }
+    if (!e->bricks) e->bricks = made.bricks;
+    if (e->bricks == made.bricks) e->masks.insert(made.masks.begin(), made.masks.end());
+  }
+}
+
 bool GlRaycaster::requestBuild(const FrameSnapshot& snapshot, const RenderSettings& settings, bool urgent) {
   std::string key;
+  bool uploadsReady = true;
   try {
-    key = submitOrPlan(snapshot, settings, true);
+    key = submitOrPlan(snapshot, settings, true, &uploadsReady);
   } catch (const std::exception&) {
     return true;  // not renderable: submit() throws the same error
   }
   // Without background builds render() builds the variant itself: nothing to wait for elsewhere.
-  if (key.empty() || programs_.count(key) > 0 || !options_.backgroundBuilds) return true;
+  if (key.empty() || !options_.backgroundBuilds) return true;
+  const bool haveProgram = programs_.count(key) > 0;
+  if (haveProgram && uploadsReady) return true;
+  // A variant already here may still meet new uploads (another volume or TF of the same form):
+  // that job has a name of its own. The frame's datasets and TFs name the uploads it makes.
+  std::string job = key;
+  if (!uploadsReady) {
+    std::string uploads;
+    const Scene& scene = *snapshot.scene;
+    for (const Dataset& d : scene.datasets) {
+      uploads += fmt::format("{}@{};", d.id, static_cast<const void*>(&d.frameAt(snapshot.timeUs)));
+    }
+    for (const auto& [id, tf] : scene.transferFunctions) uploads += tfKey(tf) + ";";
+    job += fmt::format("|uploads {} {:x}", shadingTexelName(options_.shading), std::hash<std::string>{}(uploads));
+  }
   if (!builder_) builder_ = std::make_unique<Builder>();
-  if (builder_->done(key)) return true;
-  builder_->request(key, snapshot, settings, options_, urgent);
+  if (builder_->done(job)) return true;
+  builder_->request(job, key, snapshot, settings, options_, urgent);
   return false;
 }
 

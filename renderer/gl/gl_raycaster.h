@@ -114,17 +114,28 @@ class GlRaycaster final : public Renderer {
   struct CompileStats {
     int programs = 0;
     double ms = 0.0;
+    // The first frame drawn with each program new to this raycaster, submit to collect: where a
+    // driver's code generation at the first draw shows (llvmpipe: seconds, unless its shader
+    // cache has the variant).
+    double firstDrawMs = 0.0;
+    // Volume textures, shading texels and brick masks this raycaster made itself (with a builder,
+    // only frames that were not prepare()d make any).
+    int uploads = 0;
   };
   const CompileStats& compileStats() const { return compileStats_; }
 
  private:
+  // What a volume needs on the GPU and beside it. Shared with the builder's raycaster, which makes
+  // them off the render thread and hands them over (adoptUploads()); the textures are objects of
+  // the share group, deleted by whichever raycaster lets go of them last, on its own thread.
   struct VolumeEntry {
     std::weak_ptr<const Volume> volume;
-    std::unique_ptr<VolumeTexture> texture;
-    std::unique_ptr<VolumeTexture> shadingTexture;  // built on first use by a shaded region
+    std::shared_ptr<const VolumeTexture> texture;
+    std::shared_ptr<const VolumeTexture> shadingTexture;  // built on first use by a shaded region
     ShadingTexel shadingKind = ShadingTexel::Central;
-    std::unique_ptr<BrickGrid> bricks;
-    std::map<std::string, std::vector<std::uint8_t>> masks;  // brick masks keyed by TF content
+    std::shared_ptr<const BrickGrid> bricks;
+    // Brick masks keyed by TF content.
+    std::map<std::string, std::shared_ptr<const std::vector<std::uint8_t>>> masks;
     std::uint64_t lastUse = 0;
   };
   struct TfEntry {
@@ -136,14 +147,22 @@ class GlRaycaster final : public Renderer {
   };
 
   VolumeEntry& volumeEntry(const std::shared_ptr<const Volume>& v);
+  // The entry of `v` if there is one (nothing is uploaded).
+  VolumeEntry* findVolumeEntry(const std::shared_ptr<const Volume>& v);
+  // Takes what the builder uploaded and this raycaster lacks.
+  void adoptUploads();
   TfEntry& tfEntry(const TransferFunction& tf);
   const std::vector<std::uint8_t>& brickMask(VolumeEntry& e, const TransferFunction& tf);
+  bool hasBrickMask(const VolumeEntry& e, const TransferFunction& tf) const;
   const VolumeTexture& shadingTexture(VolumeEntry& e);
   ShaderProgram& program(const std::string& key, const std::vector<Define>& defines,
                          const std::vector<RegionInstance>& regions);
-  // submit() up to the choice of variant; with `planOnly` it stops there and returns the
-  // variant's key ("" when the frame needs no pass), else it queues the frame and returns "".
-  std::string submitOrPlan(const FrameSnapshot& snapshot, const RenderSettings& settings, bool planOnly);
+  // submit() up to the choice of variant; with `planOnly` it stops there, uploads nothing and
+  // returns the variant's key ("" when the frame needs no pass), with `uploadsReady` false when a
+  // texture, shading texel or brick mask the frame needs is not here yet; else it queues the frame
+  // and returns "".
+  std::string submitOrPlan(const FrameSnapshot& snapshot, const RenderSettings& settings, bool planOnly,
+                           bool* uploadsReady = nullptr);
   bool requestBuild(const FrameSnapshot& snapshot, const RenderSettings& settings, bool urgent);
   void evict();
 
@@ -169,6 +188,7 @@ class GlRaycaster final : public Renderer {
     bool readback = false;
     std::size_t counterSlot = 0;
     std::unique_ptr<GpuTimer> timer;
+    bool newProgram = false;  // the first frame drawn with its program
   };
   std::deque<Pending> pending_;
   Buffer sampleCounts_[kMaxInFlight];  // each pending frame's copy of the sample counter

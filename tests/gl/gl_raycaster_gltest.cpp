@@ -455,6 +455,21 @@ TEST_F(GlRaycasterGlTest, PrepareBuildsVariantsOnTheBuilderThread) {
   EXPECT_EQ(background.compileStats().programs, 0) << "the builder's programs are its own";
   EXPECT_EQ(background.render(focus, {}).image.rgba, plain.image.rgba);
   EXPECT_EQ(background.render(contextOnly, {}).image.rgba, glr_->render(contextOnly, {}).image.rgba);
+  EXPECT_EQ(background.compileStats().uploads, 0) << "textures, shading texels and brick masks came from the builder";
+  // The same variant with a new transfer function: only a brick mask is missing, and the builder
+  // makes it too.
+  Scene s2 = *focus.scene;
+  s2.transferFunctions["ctx"].opacity = {{0.3, 0.0}, {1.0, 0.3}};
+  const FrameSnapshot newTf = makeSnapshot(s2, "main");
+  EXPECT_FALSE(background.prepare(newTf, {}));
+  {
+    std::unique_lock<std::mutex> lock(m);
+    ASSERT_TRUE(cv.wait_for(lock, std::chrono::minutes(5), [&] { return built == 3; }));
+  }
+  EXPECT_TRUE(background.prepare(newTf, {}));
+  EXPECT_EQ(background.render(newTf, {}).image.rgba, glr_->render(newTf, {}).image.rgba);
+  EXPECT_EQ(background.compileStats().uploads, 0);
+  EXPECT_EQ(background.compileStats().programs, 0);
   // A frame that cannot be rendered is "ready": render() says what is wrong.
   FrameSnapshot bad = focus;
   bad.userId = "nobody";
