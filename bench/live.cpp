@@ -103,6 +103,7 @@ struct RunResult {
   std::vector<StepRow> steps;
   double surgeonIntervalMs = NAN, birdseyeIntervalMs = NAN;
   int renderThreadBuilds = 0;  // variants the server built on its render thread (its log says)
+  int slowFirstDraws = 0;      // first draws of a built variant that generated code again there
 };
 
 double largestGap(const std::vector<Conn::Got>& frames, std::uint32_t view, Clock::time_point from, Clock::time_point to) {
@@ -241,7 +242,14 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir, co
     // The server's own word on builds that stopped its render thread after all.
     std::ifstream log(dir / "server.log");
     std::string line;
-    while (std::getline(log, line)) r.renderThreadBuilds += line.find("built a shader variant on the render thread") != std::string::npos;
+    while (std::getline(log, line)) {
+      r.renderThreadBuilds += line.find("built a shader variant on the render thread") != std::string::npos;
+      r.slowFirstDraws += line.find("the first draw of a variant built in the background took") != std::string::npos;
+    }
+    std::error_code ec;  // kept beside the table for a look at what the server said
+    fs::create_directories("out/bench", ec);
+    fs::copy_file(dir / "server.log", fs::path("out/bench") / ("live-" + name + "-server.log"),
+                  fs::copy_options::overwrite_existing, ec);
   }
   r.surgeonIntervalMs = medianInterval(sur.frames, surView);
   r.birdseyeIntervalMs = medianInterval(obs.frames, birdseye);
@@ -256,7 +264,8 @@ directory, run cold and then warm (restarted on the same cache). The radiologist
 and presets step by step while the surgeon moves their lens and the screen watches the bird's-eye
 view; per step the time to the first frame that shows the change, to the first full-quality GL
 frame, and the largest frame gap of the other two views meanwhile.
-Writes out/bench/live.json; exits 1 when a step got no frame.)";
+Writes out/bench/live.json and each server's log (out/bench/live-cold-server.log, live-warm-server.log);
+exits 1 when a step got no frame.)";
 
 }  // namespace
 
@@ -284,8 +293,8 @@ int main(int argc, char** argv) {
     std::printf("\n# live, %s shader cache: %s, %dx%d views, server listening after %.1f s\n", r.name.c_str(),
                 o.scene.c_str(), o.size, o.size, r.startS);
     std::printf("frame interval (median over the run): surgeon's view %.0f ms, bird's-eye view %.0f ms; "
-                "variants built on the render thread: %d\n",
-                r.surgeonIntervalMs, r.birdseyeIntervalMs, r.renderThreadBuilds);
+                "variants built on the render thread: %d, slow first draws there: %d\n",
+                r.surgeonIntervalMs, r.birdseyeIntervalMs, r.renderThreadBuilds, r.slowFirstDraws);
     std::printf("| step | first frame ms | full-quality GL frame ms | previews | largest gap ms: surgeon / bird's-eye |\n");
     std::printf("|---|---|---|---|---|\n");
     json steps = json::array();
@@ -301,6 +310,7 @@ int main(int argc, char** argv) {
                        {"error", s.error}});
     }
     js["runs"].push_back({{"cache", r.name}, {"start_s", r.startS}, {"render_thread_builds", r.renderThreadBuilds},
+                          {"slow_first_draws", r.slowFirstDraws},
                           {"surgeon_interval_ms", r.surgeonIntervalMs},
                           {"birdseye_interval_ms", r.birdseyeIntervalMs}, {"steps", steps}});
   }

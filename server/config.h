@@ -65,8 +65,9 @@ struct ServerConfig {
   int refineDelayMs = 150;
   double animationFps = 30.0;
   int renderThreads = 0;                     // CPU renderer threads (0: all cores)
-  // GL: a view whose shader variant is not built yet is drawn by the CPU reference (interactive
-  // quality) while a builder thread compiles the variant; no view waits for another's compile.
+  // GL: a view whose shader variant (or a texture of it) is not built yet is drawn by the CPU
+  // reference (interactive quality, on the preview thread) while a builder thread makes it; no view
+  // waits for another's compile.
   bool backgroundBuilds = true;
   // The driver's shader cache (Mesa's MESA_SHADER_CACHE_DIR, NVIDIA's __GL_SHADER_DISK_CACHE_PATH)
   // in this directory, so that a restarted server compiles nothing it compiled before; "": the

@@ -232,6 +232,7 @@ void RenderServer::start() {
   port_ = port;
   if (observer_.listen) observer_.listen([this](const SyncReport& r) { onJournalSynced(r); });
   renderThread_ = std::thread([this] { renderMain(); });
+  previewThread_ = std::thread([this] { previewMain(); });
   started_ = true;
 }
 
@@ -242,7 +243,9 @@ void RenderServer::stop() {
     shared_.stopRender = true;
   }
   shared_.renderWake.notify_all();
+  shared_.previewWake.notify_all();
   renderThread_.join();
+  previewThread_.join();
   stopService_ = true;
   wakeService();
   serviceThread_.join();
@@ -815,8 +818,6 @@ void RenderServer::renderMain() {
       shared_.renderWake.notify_all();
     });
   }
-  // Previews come from the CPU reference on one thread, leaving the other cores to the build.
-  ReferenceRenderer preview;
   bool prefetched = !renderer;  // at the first moment with nothing to render
   JpegEncoder encoder;
   std::unique_lock<std::mutex> lock(shared_.mutex);
@@ -858,72 +859,106 @@ void RenderServer::renderMain() {
     for (const auto& [id, c] : shared_.conns) frame->seqs[id] = c.lastSeq;
     lock.unlock();
 
-    bool ok = true, isPreview = false;
+    bool ok = true;
     try {
-      RenderSettings settings = renderSettings(job->fullQuality);
-      RenderResult result;
-      if (renderer->prepare(snap, settings)) {
-        result = renderer->render(snap, settings);
-      } else {
-        // The GL variant of this frame is building on the renderer's builder thread: the exact
-        // CPU reference draws it meanwhile, at interactive quality, so no view waits for a compile.
-        isPreview = true;
-        settings = renderSettings(false);
-        settings.threads = 1;
-        result = preview.render(snap, settings);
+      const RenderSettings settings = renderSettings(job->fullQuality);
+      if (!renderer->prepare(snap, settings)) {
+        // The GL variant of this frame is building on the renderer's builder thread: the preview
+        // thread draws it meanwhile, and this thread goes on with the other views.
+        lock.lock();
+        shared_.previewJobs.push_back({*job, std::move(snap), std::move(frame), buildsBefore});
+        shared_.previewWake.notify_one();
+        continue;
       }
-      const auto t0 = Clock::now();
-      frame->payload = encoder.encode(result.image, config_.jpegQuality, config_.jpegSubsample);
-      const double encodeMs = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-      protocol::FrameHeader& h = frame->header;
-      h.viewId = job->view;
-      h.flags = (job->fullQuality && !isPreview ? protocol::kFrameFullQuality : 0u) |
-                (result.depth.valid ? protocol::kFrameDepthValid : 0u) |
-                (isPreview ? protocol::kFramePreview : 0u);
-      h.frameNumber = job->frameNumber;
-      h.sessionTimeUs = job->timeUs;
-      h.renderMs = static_cast<float>(result.stats.ms);
-      h.encodeMs = static_cast<float>(encodeMs);
-      h.contextDepthMm = static_cast<float>(result.depth.contextDepthMm);
-      h.lensStart = static_cast<float>(result.depth.lensStart);
-      h.lensEnd = static_cast<float>(result.depth.lensEnd);
-      h.lensFraction = static_cast<float>(result.depth.lensFraction);
-      h.subvolumeStart = static_cast<float>(result.depth.subvolumeStart);
-      h.subvolumeEnd = static_cast<float>(result.depth.subvolumeEnd);
-      h.width = static_cast<std::uint16_t>(result.image.width);
-      h.height = static_cast<std::uint16_t>(result.image.height);
-      h.codec = protocol::Codec::Jpeg;
-      h.quality = static_cast<std::uint16_t>(config_.jpegQuality);
-      h.payloadBytes = static_cast<std::uint32_t>(frame->payload.size());
-      frame->readyAt = Clock::now();
+      encodeFrame(renderer->render(snap, settings), *job, false, encoder, *frame);
     } catch (const std::exception& e) {
       ok = false;
       std::cerr << "lensroom-serve: render of view " << job->view << " failed: " << e.what() << "\n";
     }
-
     lock.lock();
-    shared_.scheduler.finished(*job, ok && shared_.session.animating(job->view, job->timeUs));
-    if (!ok) {
-      ++shared_.rendersFailed;
-      continue;
-    }
-    if (isPreview) {
-      ++shared_.previewFrames;
-      // A build that finished while the preview was drawn may be this view's: look again now.
-      if (shared_.buildsFinished != buildsBefore) shared_.scheduler.markDirty(job->view, sessionNow(), false);
-      else shared_.awaitingBuild.insert(job->view);
-    }
-    std::shared_ptr<const OutFrame> out = frame;
-    shared_.lastFrame[job->view] = out;
-    for (auto& [id, c] : shared_.conns) {
-      if (c.userId.empty() || std::find(c.views.begin(), c.views.end(), job->view) == c.views.end()) continue;
-      auto& slot = c.slots[job->view];
-      if (slot) ++c.stats.framesReplaced;  // newest wins: the unsent older frame is dropped
-      slot = out;
-    }
+    deliverFrame(*job, ok ? std::move(frame) : nullptr, false, buildsBefore);
     lock.unlock();
     wakeService();
     lock.lock();
+  }
+}
+
+void RenderServer::previewMain() {
+  // The exact CPU reference on one thread, leaving the other core to the render and the build.
+  ReferenceRenderer preview;
+  JpegEncoder encoder;
+  std::unique_lock<std::mutex> lock(shared_.mutex);
+  while (true) {
+    shared_.previewWake.wait(lock, [&] { return shared_.stopRender || !shared_.previewJobs.empty(); });
+    if (shared_.stopRender) break;
+    PreviewJob p = std::move(shared_.previewJobs.front());
+    shared_.previewJobs.pop_front();
+    lock.unlock();
+    bool ok = true;
+    try {
+      RenderSettings settings = renderSettings(false);
+      settings.threads = 1;
+      encodeFrame(preview.render(p.snapshot, settings), p.job, true, encoder, *p.frame);
+    } catch (const std::exception& e) {
+      ok = false;
+      std::cerr << "lensroom-serve: preview of view " << p.job.view << " failed: " << e.what() << "\n";
+    }
+    lock.lock();
+    deliverFrame(p.job, ok ? std::move(p.frame) : nullptr, true, p.buildsBefore);
+    lock.unlock();
+    wakeService();
+    lock.lock();
+  }
+}
+
+void RenderServer::encodeFrame(const RenderResult& result, const RenderJob& job, bool preview, JpegEncoder& encoder,
+                               OutFrame& frame) const {
+  const auto t0 = Clock::now();
+  frame.payload = encoder.encode(result.image, config_.jpegQuality, config_.jpegSubsample);
+  const double encodeMs = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  protocol::FrameHeader& h = frame.header;
+  h.viewId = job.view;
+  h.flags = (job.fullQuality && !preview ? protocol::kFrameFullQuality : 0u) |
+            (result.depth.valid ? protocol::kFrameDepthValid : 0u) | (preview ? protocol::kFramePreview : 0u);
+  h.frameNumber = job.frameNumber;
+  h.sessionTimeUs = job.timeUs;
+  h.renderMs = static_cast<float>(result.stats.ms);
+  h.encodeMs = static_cast<float>(encodeMs);
+  h.contextDepthMm = static_cast<float>(result.depth.contextDepthMm);
+  h.lensStart = static_cast<float>(result.depth.lensStart);
+  h.lensEnd = static_cast<float>(result.depth.lensEnd);
+  h.lensFraction = static_cast<float>(result.depth.lensFraction);
+  h.subvolumeStart = static_cast<float>(result.depth.subvolumeStart);
+  h.subvolumeEnd = static_cast<float>(result.depth.subvolumeEnd);
+  h.width = static_cast<std::uint16_t>(result.image.width);
+  h.height = static_cast<std::uint16_t>(result.image.height);
+  h.codec = protocol::Codec::Jpeg;
+  h.quality = static_cast<std::uint16_t>(config_.jpegQuality);
+  h.payloadBytes = static_cast<std::uint32_t>(frame.payload.size());
+  frame.readyAt = Clock::now();
+}
+
+void RenderServer::deliverFrame(const RenderJob& job, std::shared_ptr<OutFrame> frame, bool preview,
+                                std::uint64_t buildsBefore) {
+  shared_.scheduler.finished(job, frame != nullptr && shared_.session.animating(job.view, job.timeUs));
+  if (!frame) {
+    ++shared_.rendersFailed;
+    return;
+  }
+  if (preview) {
+    ++shared_.previewFrames;
+    // A build that finished while the preview was drawn may be this view's: look again now.
+    if (shared_.buildsFinished != buildsBefore) shared_.scheduler.markDirty(job.view, sessionNow(), false);
+    else shared_.awaitingBuild.insert(job.view);
+    shared_.renderWake.notify_one();
+  }
+  std::shared_ptr<const OutFrame> out = std::move(frame);
+  shared_.lastFrame[job.view] = out;
+  for (auto& [id, c] : shared_.conns) {
+    if (c.userId.empty() || std::find(c.views.begin(), c.views.end(), job.view) == c.views.end()) continue;
+    auto& slot = c.slots[job.view];
+    if (slot) ++c.stats.framesReplaced;  // newest wins: the unsent older frame is dropped
+    slot = out;
   }
 }
 

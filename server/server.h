@@ -11,6 +11,9 @@
 //    encoder. Takes a snapshot under Shared::mutex, renders and encodes WITHOUT the lock, then
 //    publishes the frame into each subscriber's slot under the lock and wakes the service thread
 //    with lws_cancel_service().
+//  * preview thread (previewMain): while the renderer builds a frame's GL variant in the
+//    background, draws that frame with the CPU reference and its own JPEG encoder, and publishes it
+//    as the render thread does; the render thread goes on with the other views meanwhile.
 //  * any thread: start(), stop(), stats(), inspect() (they take Shared::mutex).
 // Hand-over is through bounded slots: one frame per (connection, view), newest wins; text output
 // per connection is a bounded queue plus one coalesced "state" flag.
@@ -45,6 +48,8 @@ struct lws;
 struct lws_context;
 
 namespace lensroom::server {
+
+class JpegEncoder;
 
 // Creates the renderer; called once, ON THE RENDER THREAD (a GL renderer makes its context there).
 using RendererFactory = std::function<std::unique_ptr<Renderer>()>;
@@ -196,6 +201,12 @@ class RenderServer {
     // When the rate allows, it is parsed and applied if it is continuous, else dropped.
     std::optional<std::string> overRate;
   };
+  struct PreviewJob {
+    RenderJob job;
+    FrameSnapshot snapshot;
+    std::shared_ptr<OutFrame> frame;  // its acknowledged sequence numbers already set
+    std::uint64_t buildsBefore = 0;
+  };
   struct Shared {
     mutable std::mutex mutex;
     std::condition_variable renderWake;             // render thread waits here
@@ -208,12 +219,25 @@ class RenderServer {
     // Views last drawn as a preview: they render again when the renderer has built a variant.
     std::set<ViewId> awaitingBuild;
     std::uint64_t buildsFinished = 0;  // variants the renderer has built in the background
+    // Frames the render thread could not draw yet (their GL variant is building), for the preview
+    // thread; at most one per view (the scheduler keeps a view busy until its frame is finished).
+    std::deque<PreviewJob> previewJobs;
+    std::condition_variable previewWake;            // preview thread waits here
     bool stopRender = false;
     Shared(Session s, SchedulerConfig c) : session(std::move(s)), scheduler(c) {}
   };
 
   void serviceMain(std::promise<int>* started);
   void renderMain();
+  // Draws the frames whose GL variant is building with the CPU reference, at interactive quality
+  // on one core, so that neither the render thread nor any other view waits for a compile.
+  void previewMain();
+  // `result` encoded into `frame`'s payload and header (any thread, no lock held).
+  void encodeFrame(const RenderResult& result, const RenderJob& job, bool preview, JpegEncoder& encoder,
+                   OutFrame& frame) const;
+  // The job is finished: its frame (nullptr when the render failed) goes to every subscriber's
+  // slot. Mutex held.
+  void deliverFrame(const RenderJob& job, std::shared_ptr<OutFrame> frame, bool preview, std::uint64_t buildsBefore);
   // Compile before anyone asks (the first time the render thread has nothing to render): asks the
   // renderer to prefetch every view as the session stands and
   // as every preset would leave it (applied by each user to their own lens, with the bird's-eye
@@ -251,7 +275,7 @@ class RenderServer {
   // lws_cancel_service(), under contextMutex_, so it cannot be destroyed under them.
   std::mutex contextMutex_;
   lws_context* context_ = nullptr;  // guarded by contextMutex_
-  std::thread serviceThread_, renderThread_;
+  std::thread serviceThread_, renderThread_, previewThread_;
   bool started_ = false;
 
   // Service thread only.
