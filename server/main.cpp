@@ -6,6 +6,7 @@
 #include <string>
 #include <unistd.h>
 
+#include "protocol/cli.h"
 #include "protocol/version.h"
 #include "renderer/core/scene_file.h"
 #include "server/config.h"
@@ -18,26 +19,13 @@ using namespace lensroom;
 
 namespace {
 
-const char* kUsage = R"(Usage: ./lensroom serve [--config FILE] [--port N] [--scene SCENE.json] [--renderer gl|cpu]
-                      [--warm-shader-cache]
+const char* kAbout = "Serves one Lensroom session over WebSocket (protocol v1, protocol/README.md).";
 
-Serves one Lensroom session over WebSocket (protocol v1, protocol/README.md).
-
-  --config FILE     server configuration (JSON; deploy/lensroom.example.json documents it).
-                    Without it: 127.0.0.1:8610, users radiologist, surgeon and observer.
-  --port N          listen port (overrides the config; 0 picks a free port)
-  --scene FILE      scene file to serve (overrides the config). Default: scenes/default.json
-                    of the source tree when it exists, else a built-in Shepp-Logan phantom scene.
-  --renderer R      gl (default; falls back to cpu without EGL) or cpu (the reference raycaster)
-  --warm-shader-cache
-                    build the GL shader variants the session's views and presets can reach into
-                    the config's shader_cache_dir (a container image's build step), then exit
-  --help            this text
-
-Users without a token (or token_sha256) in the config get a generated one, printed at start;
+const char* kFooter = R"(Users without a token (or token_sha256) in the config get a generated one, printed at start;
 configured tokens are never printed. Audit lines (connects, authentication, refusals, control and
 lock changes) go to stderr. Stop with Ctrl-C (or SIGTERM).
-)";
+
+Exit status: 0; 1 on an error (it names it); 2 on a bad command line.)";
 
 // The source tree: LENSROOM_SOURCE_DIR, else three levels above build/<preset>/bin/.
 fs::path sourceRoot() {
@@ -53,51 +41,28 @@ fs::path sourceRoot() {
 int main(int argc, char** argv) {
   std::string configPath, scenePath, rendererName;
   bool warmCache = false;
-  std::optional<int> port;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) {
-        std::cerr << "lensroom-serve: " << a << " needs a value\n" << kUsage;
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    if (a == "--help" || a == "-h") {
-      std::cout << kUsage;
-      return 0;
-    } else if (a == "--config") {
-      configPath = value();
-    } else if (a == "--port") {
-      const std::string v = value();
-      try {
-        std::size_t used = 0;
-        const int p = std::stoi(v, &used);
-        if (used != v.size() || p < 0 || p > 65535) throw std::out_of_range(v);
-        port = p;
-      } catch (const std::exception&) {
-        std::cerr << "lensroom-serve: --port: not a port number: " << v << "\n";
-        return 2;
-      }
-    } else if (a == "--scene") {
-      scenePath = value();
-    } else if (a == "--warm-shader-cache") {
-      warmCache = true;
-    } else if (a == "--renderer") {
-      rendererName = value();
-      if (rendererName != "gl" && rendererName != "cpu") {
-        std::cerr << "lensroom-serve: --renderer: gl or cpu, not " << rendererName << "\n";
-        return 2;
-      }
-    } else {
-      std::cerr << "lensroom-serve: unknown argument " << a << "\n" << kUsage;
-      return 2;
-    }
-  }
+  int portValue = 0;
+  CLI::App app{kAbout, "lensroom-serve"};
+  cli::addVersion(app);
+  app.add_option("--config", configPath,
+                 "server configuration (JSON; deploy/lensroom.example.json documents it). Without it: "
+                 "127.0.0.1:8610, users radiologist, surgeon and observer");
+  CLI::Option* port = app.add_option("--port", portValue, "listen port (overrides the config; 0 picks a free port)")
+                          ->check(CLI::Range(0, 65535));
+  app.add_option("--scene", scenePath,
+                 "scene file to serve (overrides the config). Default: scenes/default.json of the source tree "
+                 "when it exists, else a built-in Shepp-Logan phantom scene");
+  app.add_option("--renderer", rendererName, "gl (default; falls back to cpu without EGL) or cpu (the reference raycaster)")
+      ->check(CLI::IsMember({"gl", "cpu"}));
+  app.add_flag("--warm-shader-cache", warmCache,
+               "build the GL shader variants the session's views and presets can reach into the config's "
+               "shader_cache_dir (a container image's build step), then exit");
+  app.footer(kFooter);
+  if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   try {
     server::ServerConfig config;
     if (!configPath.empty()) config = server::loadConfigFile(configPath);
-    if (port) config.port = *port;
+    if (port->count() > 0) config.port = portValue;
     if (!scenePath.empty()) config.scene = scenePath;
     if (!rendererName.empty()) config.renderer = rendererName;
     server::completeUsers(config, std::cout);
@@ -147,9 +112,9 @@ int main(int argc, char** argv) {
     std::cout << "stopping (signal " << sig << ")" << std::endl;
     srv.stop();
     if (journal) srv.inspect([&](const server::Session& s) { journal->writeSnapshot(s); });
-    return 0;
+    return cli::kOk;
   } catch (const std::exception& e) {
     std::cerr << "lensroom-serve: " << e.what() << "\n";
-    return 1;
+    return cli::kFailure;
   }
 }
