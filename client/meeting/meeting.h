@@ -23,15 +23,6 @@ struct MeetingOptions {
   int quietMs = 400;              // a step has settled when no frame came for this long
 };
 
-// What the command line asked for, or why it cannot be run.
-struct MeetingArgs {
-  MeetingOptions options;
-  bool help = false;
-  std::string error;
-};
-MeetingArgs parseMeetingArgs(int argc, char** argv);
-const char* meetingUsage();
-
 // Runs the meeting; 0 when every step settled, every view got frames and the only errors were
 // the ones the script provokes; 1 otherwise (what went wrong is printed); 2 when it cannot start.
 int runMeeting(const MeetingOptions& options, std::ostream& out);
