@@ -32,6 +32,7 @@
 #include "bench/server_util.h"
 #include "client/ws_connection.h"
 #include "protocol/frame_header.h"
+#include "protocol/messages.h"
 
 namespace fs = std::filesystem;
 using namespace lensroom;
@@ -66,9 +67,8 @@ struct Conn {
   std::vector<Got> frames;
   std::vector<std::string> errors;
 
-  std::int64_t send(json m) {
-    m["seq"] = seq;
-    ws->sendText(m.dump());
+  std::int64_t send(const protocol::Body& m) {
+    ws->sendText(protocol::toJson(m, seq).dump());
     return seq++;
   }
   void pump() {
@@ -158,13 +158,13 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir, co
   const std::uint32_t radView = rad.viewIds.at("rad"), surView = sur.viewIds.at("sur"),
                       birdseye = obs.viewIds.at("birdseye");
   for (Conn* c : {&rad, &sur}) {
-    c->send({{"type", "viewport"}, {"view", "self"}, {"width", o.size}, {"height", o.size}});
-    c->send({{"type", "trace"}, {"enabled", false}});
+    c->send(protocol::ViewportSet{"self", o.size, o.size});
+    c->send(protocol::TraceSettings{.enabled = false});
   }
-  rad.send({{"type", "viewport"}, {"view", "birdseye"}, {"width", o.size}, {"height", o.size}});
-  rad.send({{"type", "subscribe"}, {"views", {"self"}}});
-  sur.send({{"type", "subscribe"}, {"views", {"self"}}});
-  obs.send({{"type", "subscribe"}, {"views", {"birdseye"}}});
+  rad.send(protocol::ViewportSet{protocol::kBirdseyeView, o.size, o.size});
+  rad.send(protocol::Subscribe{{"self"}});
+  sur.send(protocol::Subscribe{{"self"}});
+  obs.send(protocol::Subscribe{{protocol::kBirdseyeView}});
 
   // The surgeon's lens circles its start at the pose rate for the whole run.
   const auto moveStart = Clock::now();
@@ -173,7 +173,7 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir, co
     const auto now = Clock::now();
     if (now < nextPose) return;
     const double t = std::chrono::duration<double>(now - moveStart).count();
-    sur.send({{"type", "lens_nudge"}, {"translate_mm", {2.0 * std::cos(t), 2.0 * std::sin(t), 0.0}}});
+    sur.send(protocol::LensNudge{.translateMm = {2.0 * std::cos(t), 2.0 * std::sin(t), 0.0}});
     nextPose += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / o.poseHz));
   };
   const auto wait = [&](const std::function<bool()>& done, double timeoutS) {
@@ -189,28 +189,29 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir, co
 
   struct Step {
     std::string title;
-    std::vector<json> inputs;
+    std::vector<protocol::Body> inputs;
   };
   const std::vector<Step> steps = {
       {"first frames (join)", {}},
-      {"focus shows a 2D slice", {{{"type", "set_assignment"}, {"region", "focus"}, {"mode", "slice"}}}},
+      {"focus shows a 2D slice", {protocol::SetAssignment{.region = "focus", .mode = "slice"}}},
       {"focus: sub-volume with chromadepth",
-       {{{"type", "set_assignment"}, {"region", "focus"}, {"mode", "subvolume"}, {"chromadepth", true},
-         {"subvolume_from_history", false}, {"subvolume", {0.2, 0.8}}}}},
-      {"trace on", {{{"type", "trace"}, {"enabled", true}, {"span_s", 3.0}, {"w_user", 0.8}},
-                    {{"type", "lens_nudge"}, {"translate_mm", {6.0, 0.0, 0.0}}}}},
-      {"sculpt: save the lens pose", {{{"type", "sculpt"}, {"action", "save"}}, {{"type", "lens_nudge"}, {"translate_mm", {-20.0, 8.0, 0.0}}}}},
-      {"preset focus-slice", {{{"type", "set_preset"}, {"name", "focus-slice"}}}},
-      {"preset focus-driven-context", {{{"type", "set_preset"}, {"name", "focus-driven-context"}}}},
-      {"preset inner-exploration", {{{"type", "set_preset"}, {"name", "inner-exploration"}}}},
-      {"preset focus-context", {{{"type", "set_preset"}, {"name", "focus-context"}}}},
+       {protocol::SetAssignment{.region = "focus", .mode = "subvolume", .subvolume = std::array<double, 2>{0.2, 0.8},
+                                .subvolumeFromHistory = false, .chromadepth = true}}},
+      {"trace on", {protocol::TraceSettings{.spanS = 3.0, .enabled = true, .wUser = 0.8},
+                    protocol::LensNudge{.translateMm = {6.0, 0.0, 0.0}}}},
+      {"sculpt: save the lens pose", {protocol::Sculpt{protocol::Sculpt::Action::Save},
+                                      protocol::LensNudge{.translateMm = {-20.0, 8.0, 0.0}}}},
+      {"preset focus-slice", {protocol::SetPreset{.name = "focus-slice"}}},
+      {"preset focus-driven-context", {protocol::SetPreset{.name = "focus-driven-context"}}},
+      {"preset inner-exploration", {protocol::SetPreset{.name = "inner-exploration"}}},
+      {"preset focus-context", {protocol::SetPreset{.name = "focus-context"}}},
   };
   for (const Step& s : steps) {
     StepRow row;
     row.title = s.title;
     const std::size_t radFrom = rad.frames.size();
     std::int64_t seq = -1;
-    for (const json& m : s.inputs) seq = rad.send(m);
+    for (const protocol::Body& m : s.inputs) seq = rad.send(m);
     const auto sent = Clock::now();
     auto firstOf = [&](bool full) -> std::optional<Clock::time_point> {
       for (std::size_t i = radFrom; i < rad.frames.size(); ++i) {

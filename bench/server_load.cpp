@@ -37,6 +37,7 @@
 #include "client/tracker.h"
 #include "client/ws_connection.h"
 #include "protocol/frame_header.h"
+#include "protocol/messages.h"
 #include "renderer/core/image.h"
 #include "renderer/core/scene_file.h"
 #include "renderer/gl/gl_raycaster.h"
@@ -93,11 +94,12 @@ class LoadClient {
       if (u["id"] == id_ && u.contains("lens")) {
         start_ = {u["lens"]["position"][0].get<double>(), u["lens"]["position"][1].get<double>(),
                   u["lens"]["position"][2].get<double>()};
-        orientation_ = u["lens"]["orientation"];
+        const auto q = u.at("lens").at("orientation").get<std::array<double, 4>>();
+        orientation_ = glm::dquat(q[0], q[1], q[2], q[3]);
       }
     }
-    send({{"type", "viewport"}, {"view", "self"}, {"width", size}, {"height", size}, {"seq", seq_++}});
-    send({{"type", "subscribe"}, {"views", {"self"}}, {"seq", seq_++}});
+    send(protocol::toJson(protocol::ViewportSet{"self", size, size}, seq_++));
+    send(protocol::toJson(protocol::Subscribe{{"self"}}, seq_++));
     // The first frame (dataset upload, shader compile) is not part of the measurement.
     const auto end = Clock::now() + 120s;
     for (;;) {
@@ -120,10 +122,9 @@ class LoadClient {
         const double t = std::fmod(std::chrono::duration<double>(now - t0).count() + phaseS, pathLen);
         const auto& p = poseAt(path, t);
         const std::int64_t seq = seq_++;
-        send({{"type", "lens_pose"},
-              {"position", {start_.x + p.x, start_.y + p.y, start_.z + p.z}},
-              {"orientation", orientation_},
-              {"seq", seq}});
+        send(protocol::toJson(protocol::LensPose{.position = start_ + glm::dvec3(p.x, p.y, p.z),
+                                                 .orientation = orientation_},
+                              seq));
         sent_[seq] = Clock::now();
         lastSentSeq_ = seq;
         nextSend += std::chrono::duration_cast<Clock::duration>(period);
@@ -207,10 +208,8 @@ class LoadClient {
 
   std::unique_ptr<client::WsConnection> conn_;
   std::string id_;
-  struct {
-    double x = 0, y = 0, z = 0;
-  } start_;
-  nlohmann::json orientation_ = {1, 0, 0, 0};
+  glm::dvec3 start_{0.0};
+  glm::dquat orientation_{1.0, 0.0, 0.0, 0.0};
   std::int64_t seq_ = 0;
   std::int64_t lastSeenSeq_ = -1;
   std::int64_t lastSentSeq_ = -1;
@@ -235,9 +234,9 @@ class StalledClient {
     char c;
     while (resp.find("\r\n\r\n") == std::string::npos && ::recv(fd_, &c, 1, 0) == 1) resp.push_back(c);
     if (resp.find(" 101 ") == std::string::npos) throw std::runtime_error("stalled client: no 101");
-    write(frame(nlohmann::json{{"type", "hello"}, {"protocol", 1}, {"token", token}}.dump()));
-    write(frame(nlohmann::json{{"type", "viewport"}, {"view", "self"}, {"width", size}, {"height", size}}.dump()));
-    write(frame(nlohmann::json{{"type", "subscribe"}, {"views", {"self", "birdseye"}}}.dump()));
+    write(frame(protocol::toJson(protocol::Hello{.token = token}).dump()));
+    write(frame(protocol::toJson(protocol::ViewportSet{"self", size, size}).dump()));
+    write(frame(protocol::toJson(protocol::Subscribe{{"self", protocol::kBirdseyeView}}).dump()));
   }
   ~StalledClient() {
     if (fd_ >= 0) ::close(fd_);
@@ -279,8 +278,8 @@ class BirdseyeWatcher {
  public:
   BirdseyeWatcher(int port, const std::string& token, int size) {
     conn_ = connectAs(port, token, "watcher");
-    send({{"type", "viewport"}, {"view", "self"}, {"width", size}, {"height", size}});
-    send({{"type", "subscribe"}, {"views", {"self", "birdseye"}}});
+    send(protocol::toJson(protocol::ViewportSet{"self", size, size}));
+    send(protocol::toJson(protocol::Subscribe{{"self", protocol::kBirdseyeView}}));
     reader_ = std::thread([this] {
       std::int64_t birdseyeId = -1;  // from welcome "views"
       while (running_) {

@@ -24,6 +24,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "protocol/messages.h"
+
 #include "client/ws_connection.h"
 
 namespace lensroom::bench {
@@ -153,7 +155,7 @@ inline std::unique_ptr<client::WsConnection> connectAs(int port, const std::stri
   std::string err;
   auto conn = client::WsConnection::connect(o, 20s, &err);
   if (!conn) throw std::runtime_error(name + " client could not connect: " + err);
-  conn->sendText(nlohmann::json{{"type", "hello"}, {"protocol", 1}, {"token", token}, {"name", name}}.dump());
+  conn->sendText(protocol::toJson(protocol::Hello{.token = token, .name = name}).dump());
   return conn;
 }
 

@@ -377,12 +377,10 @@ bool ClientApp::step() {
     }
     if (tracker_) {
       if (auto p = tracker_->poll(TrackerClock::now())) {
-        json m = {{"type", "lens_pose"},
-                  {"position", {p->position.x, p->position.y, p->position.z}},
-                  {"orientation", {p->orientation.w, p->orientation.x, p->orientation.y, p->orientation.z}},
-                  {"device_time_us", std::max<std::int64_t>(0, p->deviceTimeUs)}};
-        if (!input_.target().empty()) m["target"] = input_.target();
-        if (session_->send(m) >= 0) ++trackerPosesSent_;
+        const protocol::LensPose m{.target = input_.messageTarget(), .position = p->position,
+                                   .orientation = p->orientation,
+                                   .deviceTimeUs = std::max<std::int64_t>(0, p->deviceTimeUs)};
+        if (session_->send(protocol::toJson(m)) >= 0) ++trackerPosesSent_;
       }
     }
     for (auto& m : input_.flush()) session_->send(std::move(m));

@@ -11,8 +11,7 @@ namespace lensroom::client {
 namespace {
 
 using nlohmann::json;
-
-json vec(const glm::dvec3& v) { return json::array({v.x, v.y, v.z}); }
+namespace proto = protocol;
 
 double clampAbs(double v, double m) { return std::clamp(v, -m, m); }
 
@@ -27,17 +26,17 @@ std::string cycle(const std::vector<std::string>& list, const std::string& curre
   return list[static_cast<std::size_t>(i)];
 }
 
-void InputMapper::withTarget(json& j) const {
-  if (!target_.empty()) j["target"] = target_;
+proto::Target InputMapper::messageTarget() const {
+  return target_.empty() ? proto::Target() : proto::Target(target_);
 }
 
 InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
   InputResult r;
   const bool shift = (mods & kModShift) != 0;
-  auto msg = [&](json j, bool targeted = true) {
-    if (targeted) withTarget(j);
-    r.messages.push_back(std::move(j));
-  };
+  auto msg = [&](const proto::Body& b) { r.messages.push_back(proto::toJson(b)); };
+  const proto::Target t = messageTarget();
+  auto trace = [&] { return proto::TraceSettings{.target = t}; };
+  const std::vector<std::string>& modes = proto::modeNames();
   switch (key) {
     case GLFW_KEY_F1: r.ui = UiAction::ToggleKeyMap; break;
     case GLFW_KEY_H: r.ui = UiAction::ToggleHud; break;
@@ -47,12 +46,10 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
     case GLFW_KEY_DOWN:
     case GLFW_KEY_PAGE_DOWN: pendingSlice_ += tuning_.sliceStep; break;
     case GLFW_KEY_M:
-      msg({{"type", "set_assignment"}, {"region", "focus"},
-           {"mode", cycle({"volume", "slice", "subvolume", "hidden"}, ctx.focusMode, shift ? -1 : 1)}});
+      msg(proto::SetAssignment{.target = t, .region = "focus", .mode = cycle(modes, ctx.focusMode, shift ? -1 : 1)});
       break;
     case GLFW_KEY_N:
-      msg({{"type", "set_assignment"}, {"region", "context"},
-           {"mode", cycle({"volume", "slice", "subvolume", "hidden"}, ctx.contextMode, shift ? -1 : 1)}});
+      msg(proto::SetAssignment{.target = t, .region = "context", .mode = cycle(modes, ctx.contextMode, shift ? -1 : 1)});
       break;
     case GLFW_KEY_P:
       if (!ctx.presets.empty()) {
@@ -60,29 +57,43 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
                                         : presetIndex_ + (shift ? -1 : 1);
         const int n = static_cast<int>(ctx.presets.size());
         presetIndex_ = ((presetIndex_ % n) + n) % n;
-        msg({{"type", "set_preset"}, {"name", ctx.presets[static_cast<std::size_t>(presetIndex_)]}});
+        msg(proto::SetPreset{.target = t, .name = ctx.presets[static_cast<std::size_t>(presetIndex_)]});
       }
       break;
-    case GLFW_KEY_S: msg({{"type", "sculpt"}, {"action", "save"}}, false); break;
-    case GLFW_KEY_Z: msg({{"type", "sculpt"}, {"action", "undo"}}, false); break;
-    case GLFW_KEY_Y: msg({{"type", "sculpt"}, {"action", "redo"}}, false); break;
+    case GLFW_KEY_S: msg(proto::Sculpt{proto::Sculpt::Action::Save}); break;
+    case GLFW_KEY_Z: msg(proto::Sculpt{proto::Sculpt::Action::Undo}); break;
+    case GLFW_KEY_Y: msg(proto::Sculpt{proto::Sculpt::Action::Redo}); break;
     case GLFW_KEY_X:
-      if (shift) msg({{"type", "sculpt"}, {"action", "clear"}}, false);  // Shift: no accidental clears
+      if (shift) msg(proto::Sculpt{proto::Sculpt::Action::Clear});  // Shift: no accidental clears
       break;
-    case GLFW_KEY_T: msg({{"type", "trace"}, {"enabled", !ctx.traceEnabled}}); break;
-    case GLFW_KEY_SPACE: msg({{"type", "trace"}, {"paused", !ctx.tracePaused}}); break;
+    case GLFW_KEY_T: {
+      auto m = trace();
+      m.enabled = !ctx.traceEnabled;
+      msg(m);
+      break;
+    }
+    case GLFW_KEY_SPACE: {
+      auto m = trace();
+      m.paused = !ctx.tracePaused;
+      msg(m);
+      break;
+    }
     case GLFW_KEY_LEFT_BRACKET:
-      msg({{"type", "trace"}, {"span_s", std::clamp(ctx.traceSpanS - tuning_.spanStepS, 0.0, 3600.0)}});
+    case GLFW_KEY_RIGHT_BRACKET: {
+      auto m = trace();
+      const double step = key == GLFW_KEY_LEFT_BRACKET ? -tuning_.spanStepS : tuning_.spanStepS;
+      m.spanS = std::clamp(ctx.traceSpanS + step, 0.0, 3600.0);
+      msg(m);
       break;
-    case GLFW_KEY_RIGHT_BRACKET:
-      msg({{"type", "trace"}, {"span_s", std::clamp(ctx.traceSpanS + tuning_.spanStepS, 0.0, 3600.0)}});
-      break;
+    }
     case GLFW_KEY_MINUS:
-      msg({{"type", "trace"}, {"w_user", std::clamp(ctx.traceWUser - tuning_.wUserStep, 0.0, 1.0)}});
+    case GLFW_KEY_EQUAL: {
+      auto m = trace();
+      const double step = key == GLFW_KEY_MINUS ? -tuning_.wUserStep : tuning_.wUserStep;
+      m.wUser = std::clamp(ctx.traceWUser + step, 0.0, 1.0);
+      msg(m);
       break;
-    case GLFW_KEY_EQUAL:
-      msg({{"type", "trace"}, {"w_user", std::clamp(ctx.traceWUser + tuning_.wUserStep, 0.0, 1.0)}});
-      break;
+    }
     case GLFW_KEY_V:
     case GLFW_KEY_TAB:
       if (!ctx.viewNames.empty()) {
@@ -94,12 +105,14 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
       break;
     case GLFW_KEY_C:
       if (!target_.empty()) {
-        msg({{"type", shift ? "release_control" : "take_control"}, {"target", target_}}, false);
+        if (shift) msg(proto::ReleaseControl{target_});
+        else msg(proto::TakeControl{target_});
       }
       break;
     case GLFW_KEY_L:
       if (!target_.empty()) {
-        msg({{"type", "lock"}, {"target", target_}, {"depth_only", !shift}}, false);
+        // L: depth only; Shift+L: unlocked.
+        msg(proto::LockDof{.target = target_, .depthOnly = !shift});
       }
       break;
     case GLFW_KEY_0: target_.clear(); break;
@@ -164,21 +177,15 @@ std::vector<json> InputMapper::flush() {
   const bool moved = glm::dot(pendingTranslate_, pendingTranslate_) > 0.0;
   const bool turned = glm::dot(pendingRotate_, pendingRotate_) > 0.0;
   if (moved || turned) {
-    json j = {{"type", "lens_nudge"}};
     // The protocol's per-message ranges; a frame's worth of motion never comes near them.
     const glm::dvec3 t(clampAbs(pendingTranslate_.x, 1000.0), clampAbs(pendingTranslate_.y, 1000.0),
                        clampAbs(pendingTranslate_.z, 1000.0));
     const double pi = std::numbers::pi;
     const glm::dvec3 r(clampAbs(pendingRotate_.x, pi), clampAbs(pendingRotate_.y, pi), clampAbs(pendingRotate_.z, pi));
-    if (moved) j["translate_mm"] = vec(t);
-    if (turned) j["rotate_rad"] = vec(r);
-    withTarget(j);
-    out.push_back(std::move(j));
+    out.push_back(proto::toJson(proto::LensNudge{.target = messageTarget(), .translateMm = t, .rotateRad = r}));
   }
   if (pendingSlice_ != 0.0) {
-    json j = {{"type", "slice_scroll"}, {"delta", std::clamp(pendingSlice_, -1.0, 1.0)}};
-    withTarget(j);
-    out.push_back(std::move(j));
+    out.push_back(proto::toJson(proto::SliceScroll{.target = messageTarget(), .delta = std::clamp(pendingSlice_, -1.0, 1.0)}));
   }
   pendingTranslate_ = glm::dvec3(0.0);
   pendingRotate_ = glm::dvec3(0.0);

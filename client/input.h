@@ -15,6 +15,8 @@
 #include <glm/gtc/quaternion.hpp>
 #include <nlohmann/json.hpp>
 
+#include "protocol/messages.h"
+
 namespace lensroom::client {
 
 // Modifier bits (the values of GLFW_MOD_*, so the window passes GLFW's mods through).
@@ -53,7 +55,7 @@ struct InputTuning {
 enum class UiAction { None, ToggleKeyMap, ToggleHud, Quit };
 
 struct InputResult {
-  std::vector<nlohmann::json> messages;        // discrete messages to send now
+  std::vector<nlohmann::json> messages;        // discrete messages to send now (protocol::toJson)
   UiAction ui = UiAction::None;
   std::optional<std::string> switchView;       // show (and subscribe to) this view name
 };
@@ -76,12 +78,13 @@ class InputMapper {
 
   // The lens acted on: "" (one's own) or another user's id, chosen with the number keys.
   const std::string& target() const { return target_; }
+  // The same as a message names it (none: one's own lens).
+  protocol::Target messageTarget() const;
   const InputTuning& tuning() const { return tuning_; }
   // The index in InputContext::viewNames of the view shown (V cycles from it).
   void setViewIndex(int index);
 
  private:
-  void withTarget(nlohmann::json& j) const;
 
   InputTuning tuning_;
   std::string target_;

@@ -194,9 +194,7 @@ void ClientSession::poll(std::chrono::milliseconds wait) {
                    *pendingError_);
     } else {
       link_ = Link::Authenticating;
-      json hello = {{"type", "hello"}, {"protocol", 1}, {"token", options_.token}};
-      if (!options_.name.empty()) hello["name"] = options_.name;
-      sendRaw(hello);
+      sendRaw(protocol::toJson(protocol::Hello{.token = options_.token, .name = options_.name}));
     }
   }
   if (!conn_) return;
@@ -230,7 +228,7 @@ std::int64_t ClientSession::send(json message) {
 
 void ClientSession::setSubscription(std::vector<std::string> views) {
   options_.views = std::move(views);
-  if (link_ == Link::Connected) send({{"type", "subscribe"}, {"views", options_.views}});
+  if (link_ == Link::Connected) send(protocol::toJson(protocol::Subscribe{options_.views}));
 }
 
 void ClientSession::setViewport(const std::string& view, int width, int height) {
@@ -241,7 +239,7 @@ void ClientSession::setViewport(const std::string& view, int width, int height) 
   auto& vp = viewports_[view];
   if (vp == std::make_pair(width, height)) return;
   vp = {width, height};
-  if (link_ == Link::Connected) send({{"type", "viewport"}, {"view", view}, {"width", width}, {"height", height}});
+  if (link_ == Link::Connected) send(protocol::toJson(protocol::ViewportSet{view, width, height}));
 }
 
 std::string ClientSession::linkText() const {
@@ -319,9 +317,9 @@ void ClientSession::onWelcome(const json& w) {
   log("connected as " + selfId() + " (" + welcome_["you"]["role"].get<std::string>() + ")");
   // Restore what this client had set up: viewports first, so the first frames have the right size.
   for (const auto& [view, vp] : viewports_) {
-    send({{"type", "viewport"}, {"view", view}, {"width", vp.first}, {"height", vp.second}});
+    send(protocol::toJson(protocol::ViewportSet{view, vp.first, vp.second}));
   }
-  send({{"type", "subscribe"}, {"views", options_.views}});
+  send(protocol::toJson(protocol::Subscribe{options_.views}));
 }
 
 void ClientSession::onFrame(const std::vector<std::uint8_t>& data) {

@@ -36,14 +36,15 @@ const char* errorCodeName(ErrorCode c) {
   return "internal";
 }
 
-const char* messageTypeName(const Body& b) {
-  // The variant's order (protocol/messages.h).
-  static const char* const kNames[] = {"hello", "lens_pose", "lens_nudge", "slice_scroll", "set_assignment",
-                                       "set_preset", "trace", "sculpt", "camera", "viewport", "subscribe",
-                                       "take_control", "release_control", "lock", "copy_lens"};
-  static_assert(std::size(kNames) == std::variant_size_v<Body>);
-  return kNames[b.index()];
-}
+namespace {
+// The wire types in the variant's order (protocol/messages.h).
+constexpr const char* kTypeNames[] = {"hello", "lens_pose", "lens_nudge", "slice_scroll", "set_assignment",
+                                      "set_preset", "trace", "sculpt", "camera", "viewport", "subscribe",
+                                      "take_control", "release_control", "lock", "copy_lens"};
+static_assert(std::size(kTypeNames) == std::variant_size_v<Body>);
+}  // namespace
+
+const char* messageTypeName(const Body& b) { return kTypeNames[b.index()]; }
 
 bool isValidUserId(std::string_view id) {
   if (id.empty() || id.size() > kMaxUserIdBytes) return false;
@@ -340,12 +341,8 @@ ParseResult parseClientDocument(const nlohmann::json& doc, const Limits& limits)
     return out;
   }
   const std::string type = doc["type"].get<std::string>();
-  static const std::vector<std::string> kTypes = {
-      "hello", "lens_pose", "lens_nudge", "slice_scroll", "set_assignment", "set_preset", "trace",
-      "sculpt", "camera", "viewport", "subscribe", "take_control", "release_control", "lock",
-      "copy_lens"};
   bool known = false;
-  for (const auto& t : kTypes) known = known || t == type;
+  for (const char* t : kTypeNames) known = known || t == type;
   if (!known) {
     out.error = makeError(ErrorCode::UnknownType, "/type",
                           "/type: unknown message type \"" + type.substr(0, 64) + "\"");
@@ -398,5 +395,113 @@ nlohmann::json errorMessage(const ProtocolError& e, std::optional<std::int64_t> 
 }
 
 nlohmann::json ackMessage(std::int64_t seq) { return {{"type", "ack"}, {"seq", seq}}; }
+
+namespace {
+
+using nlohmann::json;
+
+json vec3(const glm::dvec3& v) { return json::array({v.x, v.y, v.z}); }
+json bool3(const std::array<bool, 3>& b) { return json::array({b[0], b[1], b[2]}); }
+
+template <class T>
+void put(json& j, const char* key, const std::optional<T>& v) {
+  if (v) j[key] = *v;
+}
+void putTarget(json& j, const Target& t) { put(j, "target", t); }
+
+struct ToJson {
+  json& j;
+  void operator()(const Hello& h) const {
+    j["protocol"] = h.protocol;
+    j["token"] = h.token;
+    if (!h.name.empty()) j["name"] = h.name;
+  }
+  void operator()(const LensPose& p) const {
+    putTarget(j, p.target);
+    j["position"] = vec3(p.position);
+    j["orientation"] = {p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z};
+    if (p.deviceTimeUs != 0) j["device_time_us"] = p.deviceTimeUs;
+  }
+  void operator()(const LensNudge& n) const {
+    putTarget(j, n.target);
+    // The parser needs at least one of the two.
+    const bool turns = n.rotateRad != glm::dvec3(0.0);
+    if (n.translateMm != glm::dvec3(0.0) || !turns) j["translate_mm"] = vec3(n.translateMm);
+    if (turns) j["rotate_rad"] = vec3(n.rotateRad);
+  }
+  void operator()(const SliceScroll& s) const {
+    putTarget(j, s.target);
+    put(j, "delta", s.delta);
+    put(j, "depth", s.depth);
+  }
+  void operator()(const SetAssignment& a) const {
+    putTarget(j, a.target);
+    j["region"] = a.region;
+    put(j, "mode", a.mode);
+    put(j, "dataset", a.dataset);
+    put(j, "transfer_function", a.transferFunction);
+    put(j, "slice_depth", a.sliceDepth);
+    if (a.subvolume) j["subvolume"] = {(*a.subvolume)[0], (*a.subvolume)[1]};
+    put(j, "subvolume_from_history", a.subvolumeFromHistory);
+    put(j, "chromadepth", a.chromadepth);
+    put(j, "shading", a.shading);
+  }
+  void operator()(const SetPreset& p) const {
+    putTarget(j, p.target);
+    j["name"] = p.name;
+    put(j, "context", p.context);
+    put(j, "context_tf", p.contextTf);
+    put(j, "focus", p.focus);
+    put(j, "focus_tf", p.focusTf);
+  }
+  void operator()(const TraceSettings& t) const {
+    putTarget(j, t.target);
+    put(j, "span_s", t.spanS);
+    put(j, "paused", t.paused);
+    put(j, "enabled", t.enabled);
+    put(j, "w_user", t.wUser);
+    put(j, "distance_weight", t.distanceWeight);
+  }
+  void operator()(const Sculpt& s) const {
+    static constexpr const char* kActions[] = {"save", "undo", "redo", "clear"};
+    j["action"] = kActions[static_cast<int>(s.action)];
+  }
+  void operator()(const CameraSet& c) const {
+    j["view"] = c.view;
+    put(j, "projection", c.projection);
+    if (c.eye) j["eye"] = vec3(*c.eye);
+    if (c.target) j["target"] = vec3(*c.target);
+    if (c.up) j["up"] = vec3(*c.up);
+    put(j, "fov_y_deg", c.fovYDeg);
+    put(j, "ortho_height_mm", c.orthoHeightMm);
+  }
+  void operator()(const ViewportSet& v) const {
+    j["view"] = v.view;
+    j["width"] = v.width;
+    j["height"] = v.height;
+  }
+  void operator()(const Subscribe& s) const { j["views"] = s.views; }
+  void operator()(const TakeControl& c) const { j["target"] = c.target; }
+  void operator()(const ReleaseControl& c) const { j["target"] = c.target; }
+  void operator()(const LockDof& l) const {
+    j["target"] = l.target;
+    if (l.depthOnly) {
+      j["depth_only"] = true;
+    } else {
+      j["translation"] = bool3(l.translation);
+      j["rotation"] = bool3(l.rotation);
+    }
+  }
+  void operator()(const CopyLens& c) const { j["target"] = c.target; }
+};
+
+}  // namespace
+
+nlohmann::json toJson(const Body& body, std::optional<std::int64_t> seq) {
+  json j = {{"type", messageTypeName(body)}};
+  std::visit(ToJson{j}, body);
+  if (seq) j["seq"] = *seq;
+  return j;
+}
 
 }  // namespace lensroom::protocol

@@ -15,6 +15,8 @@
 #include <glm/gtc/quaternion.hpp>
 #include <nlohmann/json.hpp>
 
+#include "protocol/version.h"
+
 namespace lensroom::protocol {
 
 // Every error a server sends names one of these codes (README.md lists when each is sent).
@@ -89,87 +91,109 @@ inline constexpr std::size_t kMaxErrorFieldBytes = 128;
 inline constexpr std::size_t kMaxErrorMessageBytes = 400;
 std::string quoteClient(std::string_view s, std::size_t maxBytes = kMaxQuotedBytes);
 
+// Each message body compares equal member by member (round-trip tests hold builders to the parser).
 struct Hello {
-  int protocol = 0;
-  std::string token;
-  std::string name;
+  int protocol = kProtocolVersion;
+  std::string token{};
+  std::string name{};
+  bool operator==(const Hello&) const = default;
 };
 // An absolute pose (a tracker): world mm and a unit quaternion [w, x, y, z].
 struct LensPose {
-  Target target;
+  Target target{};
   glm::dvec3 position{0.0};
   glm::dquat orientation{1.0, 0.0, 0.0, 0.0};
   std::int64_t deviceTimeUs = 0;  // the tracker's own clock (informational, journalled)
+  bool operator==(const LensPose&) const = default;
 };
 // A relative move (mouse, keys) in the lens's own frame: x right, y up, z depth (the lens axis).
 struct LensNudge {
-  Target target;
+  Target target{};
   glm::dvec3 translateMm{0.0};
   glm::dvec3 rotateRad{0.0};  // about the lens's local x, y, z, applied in that order
+  bool operator==(const LensNudge&) const = default;
 };
 // The focus slice depth (fraction of the lens depth): relative `delta` or absolute `depth`.
 struct SliceScroll {
-  Target target;
-  std::optional<double> delta;
-  std::optional<double> depth;
+  Target target{};
+  std::optional<double> delta{};
+  std::optional<double> depth{};
+  bool operator==(const SliceScroll&) const = default;
 };
 struct SetAssignment {
-  Target target;
-  std::string region;
-  std::optional<std::string> mode;
-  std::optional<std::string> dataset;
-  std::optional<std::string> transferFunction;
-  std::optional<double> sliceDepth;
-  std::optional<std::array<double, 2>> subvolume;
-  std::optional<bool> subvolumeFromHistory;
-  std::optional<bool> chromadepth;
-  std::optional<bool> shading;
+  Target target{};
+  std::string region{};
+  std::optional<std::string> mode{};
+  std::optional<std::string> dataset{};
+  std::optional<std::string> transferFunction{};
+  std::optional<double> sliceDepth{};
+  std::optional<std::array<double, 2>> subvolume{};
+  std::optional<bool> subvolumeFromHistory{};
+  std::optional<bool> chromadepth{};
+  std::optional<bool> shading{};
+  bool operator==(const SetAssignment&) const = default;
 };
 struct SetPreset {
-  Target target;
-  std::string name;
-  std::optional<std::string> context, contextTf, focus, focusTf;
+  Target target{};
+  std::string name{};
+  std::optional<std::string> context{}, contextTf{}, focus{}, focusTf{};
+  bool operator==(const SetPreset&) const = default;
 };
 struct TraceSettings {
-  Target target;
-  std::optional<double> spanS;
-  std::optional<bool> paused;
-  std::optional<bool> enabled;
-  std::optional<double> wUser;
-  std::optional<bool> distanceWeight;
+  Target target{};
+  std::optional<double> spanS{};
+  std::optional<bool> paused{};
+  std::optional<bool> enabled{};
+  std::optional<double> wUser{};
+  std::optional<bool> distanceWeight{};
+  bool operator==(const TraceSettings&) const = default;
 };
 struct Sculpt {
   enum class Action { Save, Undo, Redo, Clear };
   Action action = Action::Save;
+  bool operator==(const Sculpt&) const = default;
 };
 // view: "self" (default), "birdseye" or a user id.
 struct CameraSet {
   std::string view = "self";
-  std::optional<std::string> projection;
-  std::optional<glm::dvec3> eye, target, up;
-  std::optional<double> fovYDeg, orthoHeightMm;
+  std::optional<std::string> projection{};
+  std::optional<glm::dvec3> eye{}, target{}, up{};
+  std::optional<double> fovYDeg{}, orthoHeightMm{};
+  bool operator==(const CameraSet&) const = default;
 };
 struct ViewportSet {
   std::string view = "self";
   int width = 0;
   int height = 0;
+  bool operator==(const ViewportSet&) const = default;
 };
 // Replaces the set of views this connection receives frames for.
 struct Subscribe {
-  std::vector<std::string> views;
+  std::vector<std::string> views{};
+  bool operator==(const Subscribe&) const = default;
 };
-struct TakeControl { std::string target; };
-struct ReleaseControl { std::string target; };
+struct TakeControl {
+  std::string target{};
+  bool operator==(const TakeControl&) const = default;
+};
+struct ReleaseControl {
+  std::string target{};
+  bool operator==(const ReleaseControl&) const = default;
+};
 // Sets the target lens's locks (all false: unlocked). depthOnly: only translation along the lens
 // axis stays free (every rotation and the two translations across the axis are locked).
 struct LockDof {
-  std::string target;
+  std::string target{};
   std::array<bool, 3> translation{false, false, false};  // world x, y, z
   std::array<bool, 3> rotation{false, false, false};     // about the lens's local x, y, z
   bool depthOnly = false;
+  bool operator==(const LockDof&) const = default;
 };
 // "Start where I am": copies the sender's lens pose, shape and size onto the target's lens.
-struct CopyLens { std::string target; };
+struct CopyLens {
+  std::string target{};
+  bool operator==(const CopyLens&) const = default;
+};
 
 using Body = std::variant<Hello, LensPose, LensNudge, SliceScroll, SetAssignment, SetPreset,
                           TraceSettings, Sculpt, CameraSet, ViewportSet, Subscribe, TakeControl,
@@ -198,6 +222,11 @@ struct ParseResult {
 ParseResult parseClientMessage(std::string_view text, const Limits& limits = {});
 // The same from a parsed document (journal replay).
 ParseResult parseClientDocument(const nlohmann::json& doc, const Limits& limits = {});
+
+// The wire form of a client message (what a client sends), the inverse of parseClientDocument():
+// parsing toJson(body, seq) gives `body` and `seq` back. Members the parser would default are left
+// out (no target: the sender's own; a zero device time; no depth_only).
+nlohmann::json toJson(const Body& body, std::optional<std::int64_t> seq = std::nullopt);
 
 // Server messages.
 nlohmann::json errorMessage(const ProtocolError& e, std::optional<std::int64_t> seq);

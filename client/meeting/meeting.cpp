@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <array>
 #include <atomic>
 #include <csignal>
 #include <chrono>
@@ -32,6 +33,7 @@
 #include "client/meeting/contact_sheet.h"
 #include "client/session.h"
 #include "client/ws_connection.h"
+#include "protocol/messages.h"
 #include "protocol/frame_header.h"
 
 namespace lensroom::client::meeting {
@@ -187,7 +189,7 @@ class Participant {
     o.port = port;
     conn_ = WsConnection::connect(o, std::chrono::seconds(20), why);
     if (!conn_) return false;
-    conn_->sendText(json({{"type", "hello"}, {"protocol", 1}, {"token", token}, {"name", role_}}).dump());
+    conn_->sendText(protocol::toJson(protocol::Hello{.token = token, .name = role_}).dump());
     const auto end = Clock::now() + std::chrono::seconds(20);
     while (Clock::now() < end && welcome_.is_null() && conn_->open()) pump(milliseconds(50));
     if (welcome_.is_null()) {
@@ -349,66 +351,66 @@ class Meeting {
         {"both join, " + W + "x" + H + " viewports, every view subscribed", nullptr, {"birdseye", R, S},
          [this] {
            for (const auto& [p, view] : {std::pair{rad_.get(), "self"}, {rad_.get(), "birdseye"}, {sur_.get(), "self"}}) {
-             send(*p, {{"type", "viewport"}, {"view", view}, {"width", o_.width}, {"height", o_.height}});
+             send(*p, protocol::ViewportSet{view, o_.width, o_.height});
            }
-           for (Participant* p : {rad_.get(), sur_.get()}) send(*p, {{"type", "trace"}, {"enabled", false}});
+           for (Participant* p : {rad_.get(), sur_.get()}) send(*p, protocol::TraceSettings{.enabled = false});
            for (Participant* p : {rad_.get(), sur_.get(), screen_.get()}) {
-             send(*p, {{"type", "subscribe"}, {"views", views_}});
+             send(*p, protocol::Subscribe{views_});
            }
          }},
         {"radiologist: the focus shows a 2D slice", rad, {R},
-         [this] { send(*rad_, {{"type", "set_assignment"}, {"region", "focus"}, {"mode", "slice"}}); }},
+         [this] { send(*rad_, protocol::SetAssignment{.region = "focus", .mode = "slice"}); }},
         {"radiologist: scrolls the slice deeper", rad, {R},
          [this] {
            for (int i = 0; i < 4; ++i) {
              if (i > 0) pause(milliseconds(80));
-             send(*rad_, {{"type", "slice_scroll"}, {"delta", 0.08}});
+             send(*rad_, protocol::SliceScroll{.delta = 0.08});
            }
          }},
         {"radiologist: sub-volume with pseudo-chromadepth", rad, {R},
          [this] {
-           send(*rad_, {{"type", "set_assignment"}, {"region", "focus"}, {"mode", "subvolume"}, {"chromadepth", true},
-                        {"subvolume_from_history", false}, {"subvolume", {0.2, 0.8}}});
+           send(*rad_, protocol::SetAssignment{.region = "focus", .mode = "subvolume",
+                                               .subvolume = std::array<double, 2>{0.2, 0.8},
+                                               .subvolumeFromHistory = false, .chromadepth = true});
          }},
         {"surgeon: trace on while the lens moves, frozen", sur, {S},
          [this] {
-           send(*sur_, {{"type", "trace"}, {"enabled", true}, {"paused", false}, {"span_s", 3.0}, {"w_user", 0.8}});
+           send(*sur_, protocol::TraceSettings{.spanS = 3.0, .paused = false, .enabled = true, .wUser = 0.8});
            for (int i = 0; i < 6; ++i) {
              pause(milliseconds(120));
-             send(*sur_, {{"type", "lens_nudge"}, {"translate_mm", {5.0, 0.0, 0.0}}});
+             send(*sur_, protocol::LensNudge{.translateMm = {5.0, 0.0, 0.0}});
            }
            pause(milliseconds(120));
-           send(*sur_, {{"type", "trace"}, {"paused", true}});
+           send(*sur_, protocol::TraceSettings{.paused = true});
          }},
         // The radiologist's own view and the bird's-eye view (which shows every lens with its
         // interior) hide a save at the radiologist's lens, since the lens wins over the sculpt
         // region; the save shows in the surgeon's view, and in the others once the lens moves on.
         {"radiologist: saves the lens pose (sculpt)", rad, {S},
-         [this] { send(*rad_, {{"type", "sculpt"}, {"action", "save"}}); }},
+         [this] { send(*rad_, protocol::Sculpt{protocol::Sculpt::Action::Save}); }},
         {"radiologist: moves the lens, saves again", rad, {"birdseye", R, S},
          [this] {
-           send(*rad_, {{"type", "lens_nudge"}, {"translate_mm", {-25.0, 10.0, 0.0}}});
+           send(*rad_, protocol::LensNudge{.translateMm = {-25.0, 10.0, 0.0}});
            pause(milliseconds(100));
-           send(*rad_, {{"type", "sculpt"}, {"action", "save"}});
+           send(*rad_, protocol::Sculpt{protocol::Sculpt::Action::Save});
          }},
         {"radiologist: undoes the last save", rad, {S},
-         [this] { send(*rad_, {{"type", "sculpt"}, {"action", "undo"}}); }},
+         [this] { send(*rad_, protocol::Sculpt{protocol::Sculpt::Action::Undo}); }},
         {"radiologist: controls the surgeon's lens, depth only, 30 mm in", rad, {S},
          [this, S] {
-           send(*rad_, {{"type", "take_control"}, {"target", S}});
-           send(*rad_, {{"type", "lock"}, {"target", S}, {"depth_only", true}});
-           send(*rad_, {{"type", "lens_nudge"}, {"target", S}, {"translate_mm", {0.0, 0.0, 30.0}}});
+           send(*rad_, protocol::TakeControl{S});
+           send(*rad_, protocol::LockDof{.target = S, .depthOnly = true});
+           send(*rad_, protocol::LensNudge{.target = S, .translateMm = {0.0, 0.0, 30.0}});
          }},
         {"surgeon: moves the locked lens sideways: refused", sur, {},
-         [this] { send(*sur_, {{"type", "lens_nudge"}, {"translate_mm", {10.0, 0.0, 0.0}}}, "*"); }},
+         [this] { send(*sur_, protocol::LensNudge{.translateMm = {10.0, 0.0, 0.0}}, "*"); }},
         {"radiologist: releases control (and the locks)", rad, {},
-         [this, S] { send(*rad_, {{"type", "release_control"}, {"target", S}}); }},
+         [this, S] { send(*rad_, protocol::ReleaseControl{S}); }},
     };
   }
 
-  void send(Participant& p, json m, const std::string& expectError = "") {
-    const std::string type = m.value("type", "");
-    sent_.push_back({&p, p.send(std::move(m)), type, expectError});
+  void send(Participant& p, const protocol::Body& m, const std::string& expectError = "") {
+    sent_.push_back({&p, p.send(protocol::toJson(m)), protocol::messageTypeName(m), expectError});
   }
 
   // Keeps every connection read while the script waits between inputs.
