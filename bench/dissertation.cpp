@@ -5,6 +5,7 @@
 // 0.3 x 0.3 x 0.45 of the volume, every row of Table 4-1 and the sculpt count sweep of
 // Figure 4-6, timed on the GL raycaster, our fps beside the reported ones. Writes
 // DIR/dissertation.{csv,json} and each row's last frame in DIR/dissertation/.
+#include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
 #include <filesystem>
@@ -15,6 +16,7 @@
 #include <vector>
 
 #include "bench/error_time_util.h"
+#include "protocol/cli.h"
 #include "renderer/core/presets.h"
 #include "renderer/core/scene_file.h"
 #include "renderer/gl/gl_raycaster.h"
@@ -159,12 +161,16 @@ std::vector<RowSpec> table41() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  bench::CommonArgs args = bench::parseCommon(argc, argv);
-  if (!args.sizeGiven) args.size = 512;
+  bench::CommonArgs args;
+  args.size = 512;
   double step = 0.5;
-  for (std::size_t i = 0; i < args.rest.size(); ++i) {
-    if (args.rest[i] == "--step" && i + 1 < args.rest.size()) step = std::stod(args.rest[++i]);
-  }
+  CLI::App app{"The dissertation's interactivity case: every row of Table 4-1 and the sculpt sweep of Figure 4-6 "
+               "on the GL raycaster, our fps beside the reported ones",
+               "lensroom-bench-dissertation"};
+  cli::addVersion(app);
+  bench::addCommon(app, args);
+  app.add_option("--step", step, "ray step in voxels")->check(CLI::PositiveNumber)->capture_default_str();
+  if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   if (args.quick) args.frames = std::min(args.frames, 2);
   try {
     fs::create_directories(args.outDir);
@@ -252,7 +258,7 @@ int main(int argc, char** argv) {
     fmt::print("\nwrote {0}/dissertation.csv and {0}/dissertation.json\n", args.outDir);
   } catch (const std::exception& e) {
     fmt::print(stderr, "lensroom bench dissertation: {}\n", e.what());
-    return 1;
+    return cli::kFailure;
   }
-  return 0;
+  return cli::kOk;
 }

@@ -10,6 +10,7 @@
 // same 3D texture) on the same GL device. Writes DIR/error_time.{csv,json}; bench/plot_error_time.py
 // draws DIR/error_time.png from the CSV.
 #include <GL/glcorearb.h>
+#include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
 #include <chrono>
@@ -20,6 +21,7 @@
 #include <vector>
 
 #include "bench/error_time_util.h"
+#include "protocol/cli.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/core/scene_file.h"
 #include "renderer/gl/gl_objects.h"
@@ -172,19 +174,19 @@ struct Row {
 }  // namespace
 
 int main(int argc, char** argv) {
-  bench::CommonArgs args = bench::parseCommon(argc, argv);
+  bench::CommonArgs args;
   bool reuseReference = false;
+  std::vector<std::string> scenePaths;
+  CLI::App app{"Error against time for the GL raycaster: step, resolution and skip sweeps per scene, with the "
+               "Pareto front",
+               "lensroom-bench-error_time"};
+  cli::addVersion(app);
+  app.add_option("SCENE", scenePaths, "scene files (default: the head, CT, study phantom and Colin27 mode scenes)");
+  bench::addCommon(app, args);
+  app.add_flag("--reuse-reference", reuseReference, "read each scene's CPU reference from DIR/error_time/ when it is there");
+  if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   std::vector<SceneCase> scenes;
-  for (const std::string& a : args.rest) {
-    if (a == "--reuse-reference") {
-      reuseReference = true;
-    } else if (a.rfind("--", 0) == 0) {
-      fmt::print(stderr, "lensroom bench error_time: unknown option {}\n", a);
-      return 2;
-    } else {
-      scenes.push_back({a, fs::path(a).stem().string()});
-    }
-  }
+  for (const std::string& a : scenePaths) scenes.push_back({a, fs::path(a).stem().string()});
   if (scenes.empty()) scenes = defaultScenes();
   if (args.quick) args.frames = std::min(args.frames, 2);
   try {
@@ -290,7 +292,7 @@ int main(int argc, char** argv) {
     fmt::print("\nwrote {0}/error_time.csv and {0}/error_time.json\n", outDir.string());
   } catch (const std::exception& e) {
     fmt::print(stderr, "lensroom bench error_time: {}\n", e.what());
-    return 1;
+    return cli::kFailure;
   }
-  return 0;
+  return cli::kOk;
 }

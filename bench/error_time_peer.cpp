@@ -7,17 +7,18 @@
 //                              raycaster at several steps, reads VTK's PNGs and timings from
 //                              VTKDIR/vtk.json, and prints one table of time against error, every
 //                              image held against our reference with the one metrics module.
+#include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "bench/error_time_util.h"
+#include "protocol/cli.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/core/scene_file.h"
 #include "renderer/gl/gl_raycaster.h"
@@ -85,14 +86,6 @@ json exportScene(const fs::path& scenePath, const Scene& scene) {
             {"target", {c.target.x, c.target.y, c.target.z}},
             {"up", {c.up.x, c.up.y, c.up.z}},
             {"fov_y_deg", c.fovYDegrees}}}};
-}
-
-std::vector<int> parseList(const std::string& s) {
-  std::vector<int> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) out.push_back(std::stoi(item));
-  return out;
 }
 
 struct Row {
@@ -243,33 +236,35 @@ int compare(const fs::path& scenePath, const fs::path& vtkDir, const bench::Comm
 }  // namespace
 
 int main(int argc, char** argv) {
-  bench::CommonArgs args = bench::parseCommon(argc, argv);
+  bench::CommonArgs args;
   std::vector<int> sizes = {256, 512};
-  std::vector<std::string> pos;
-  for (std::size_t i = 0; i < args.rest.size(); ++i) {
-    if (args.rest[i] == "--sizes" && i + 1 < args.rest.size()) {
-      sizes = parseList(args.rest[++i]);
-    } else {
-      pos.push_back(args.rest[i]);
-    }
-  }
+  std::string scene, target;
+  CLI::App app{"Our side of the VTK comparison (bench/vtk.sh drives it)", "lensroom-bench-error_time_peer"};
+  cli::addVersion(app);
+  app.require_subcommand(1);
+  CLI::App* exportCmd = app.add_subcommand("export", "write what VTK needs to render the scene's frame to OUT.json");
+  exportCmd->add_option("SCENE", scene, "scene file")->required();
+  exportCmd->add_option("OUT", target, "the JSON file to write")->required();
+  CLI::App* compareCmd = app.add_subcommand(
+      "compare", "the CPU reference and the GL raycaster against VTK's images and timings in VTKDIR/vtk.json");
+  compareCmd->add_option("SCENE", scene, "scene file")->required();
+  compareCmd->add_option("VTKDIR", target, "VTK's output directory")->required();
+  compareCmd->add_option("--sizes", sizes, "image sides")
+      ->delimiter(',')
+      ->allow_extra_args(false)
+      ->check(CLI::Range(8, 16384));
+  bench::addCommon(*compareCmd, args, false);
+  if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   try {
-    if (pos.size() == 3 && pos[0] == "export") {
-      const Scene scene = loadSceneFile(pos[1]);
-      std::ofstream(pos[2]) << exportScene(pos[1], scene).dump(2) << "\n";
-      return 0;
+    if (exportCmd->parsed()) {
+      const Scene s = loadSceneFile(scene);
+      std::ofstream(target) << exportScene(scene, s).dump(2) << "\n";
+      return cli::kOk;
     }
-    if (pos.size() == 3 && pos[0] == "compare") {
-      fs::create_directories(args.outDir);
-      return compare(pos[1], pos[2], args, sizes);
-    }
-    fmt::print(stderr,
-               "usage: lensroom-bench-error_time_peer export SCENE OUT.json\n"
-               "       lensroom-bench-error_time_peer compare SCENE VTKDIR [--sizes 256,512] "
-               "[--frames N] [--warmup N] [--out DIR] [--quick]\n");
-    return 2;
+    fs::create_directories(args.outDir);
+    return compare(scene, target, args, sizes);
   } catch (const std::exception& e) {
     fmt::print(stderr, "lensroom-bench-error_time_peer: {}\n", e.what());
-    return 1;
+    return cli::kFailure;
   }
 }

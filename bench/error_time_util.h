@@ -2,12 +2,12 @@
 // Shared pieces of the error-against-time benchmarks (error_time.cpp, error_time_peer.cpp,
 // dissertation.cpp): repeated timing after warm-up, the reference at a fine step, images compared
 // at display size, the Pareto front and the machine description.
+#include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
-#include <cstring>
 #include <fstream>
 #include <functional>
 #include <string>
@@ -118,39 +118,21 @@ inline double finiteOr(double v, double fallback) { return std::isfinite(v) ? v 
 struct CommonArgs {
   int frames = 5;
   int warmup = 1;
-  int size = 256;
-  bool sizeGiven = false;
+  int size = 256;  // a bench with another default sets it before addCommon()
   bool quick = false;
   std::string outDir = "out/bench";
-  std::vector<std::string> rest;
 };
 
-inline CommonArgs parseCommon(int argc, char** argv) {
-  CommonArgs a;
-  for (int i = 1; i < argc; ++i) {
-    auto next = [&]() -> const char* {
-      if (i + 1 >= argc) {
-        fmt::print(stderr, "{} needs a value\n", argv[i]);
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    if (std::strcmp(argv[i], "--frames") == 0) {
-      a.frames = std::max(1, std::atoi(next()));
-    } else if (std::strcmp(argv[i], "--warmup") == 0) {
-      a.warmup = std::max(0, std::atoi(next()));
-    } else if (std::strcmp(argv[i], "--size") == 0) {
-      a.size = std::max(8, std::atoi(next()));
-      a.sizeGiven = true;
-    } else if (std::strcmp(argv[i], "--out") == 0) {
-      a.outDir = next();
-    } else if (std::strcmp(argv[i], "--quick") == 0) {
-      a.quick = true;
-    } else {
-      a.rest.emplace_back(argv[i]);
-    }
-  }
-  return a;
+// Adds the shared options to a bench's command line (protocol/cli.h parses it); --size only with
+// withSize.
+inline void addCommon(CLI::App& app, CommonArgs& a, bool withSize = true) {
+  app.add_option("--frames", a.frames, "timed frames per row (median)")->check(CLI::Range(1, 100000))->capture_default_str();
+  app.add_option("--warmup", a.warmup, "frames before the timed ones, not counted")
+      ->check(CLI::Range(0, 100000))
+      ->capture_default_str();
+  if (withSize) app.add_option("--size", a.size, "image side in pixels")->check(CLI::Range(8, 16384))->capture_default_str();
+  app.add_option("--out", a.outDir, "output directory")->capture_default_str();
+  app.add_flag("--quick", a.quick, "a short smoke run");
 }
 
 }  // namespace lensroom::bench

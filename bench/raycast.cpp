@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "protocol/cli.h"
 #include "renderer/core/image.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/core/scene_file.h"
@@ -36,12 +37,13 @@ int main(int argc, char** argv) {
   std::string scenePath = "scenes/default.json";
   int size = 256, frames = 5;
   bool quick = false;  // only the compute and fragment rows of the default configuration
-  CLI::App app{"The GL raycaster's time per frame next to its PSNR against the CPU reference"};
+  CLI::App app{"The GL raycaster's time per frame next to its PSNR against the CPU reference", "lensroom-bench-raycast"};
+  cli::addVersion(app);
   app.add_option("scene", scenePath, "scene file (default: scenes/default.json)");
   app.add_option("--size", size, "image side in pixels")->check(CLI::Range(8, 4096));
   app.add_option("--frames", frames, "timed frames per row (median)")->check(CLI::Range(1, 1000));
   app.add_flag("--quick", quick, "only the compute and fragment rows of the default configuration");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   try {
     const Scene scene = loadSceneFile(scenePath);
     FrameSnapshot snap = makeSnapshot(scene, scene.users.front().id);

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "bench/error_time_util.h"
+#include "protocol/cli.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/gl/gl_raycaster.h"
 #include "tests/gl/sculpt_cases.h"
@@ -63,7 +64,8 @@ int main(int argc, char** argv) {
   std::string outDir = "out/bench";
   std::vector<std::string> methodNames;
   bool quick = false;
-  CLI::App app{"Sculpting at 1 .. 10^4 saved poses: misclassified pixels and time per method"};
+  CLI::App app{"Sculpting at 1 .. 10^4 saved poses: misclassified pixels and time per method", "lensroom-bench-sculpt"};
+  cli::addVersion(app);
   app.add_option("--size", size, "image side in pixels")->check(CLI::Range(8, 4096));
   app.add_option("--frames", frames, "timed frames per row (median)")->check(CLI::Range(1, 1000));
   app.add_option("--counts", counts, "saved pose counts")->delimiter(',')->check(CLI::Range(0, 1000000));
@@ -72,7 +74,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"paper", "exact", "field"}));
   app.add_flag("--quick", quick, "a short smoke run: 64 px, one frame, 1, 40 and 1000 poses");
   app.add_option("--out", outDir, "directory for sculpt.csv and sculpt.json");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   if (quick) {
     if (app.count("--size") == 0) size = 64;
     if (app.count("--frames") == 0) frames = 1;

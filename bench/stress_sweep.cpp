@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "protocol/cli.h"
 #include "renderer/core/image.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/gl/gl_raycaster.h"
@@ -62,14 +63,15 @@ int main(int argc, char** argv) {
   bool useGl = true, byteRange = false;
   fs::path out = "out/bench";
   bool noGl = false;
-  CLI::App app{"Error against step and resolution for the stress cases (docs/stress.md)"};
+  CLI::App app{"Error against step and resolution for the stress cases (docs/stress.md)", "lensroom-bench-stress_sweep"};
+  cli::addVersion(app);
   app.add_option("cases", cases, "stress cases (default: all of tests/stress)");
   app.add_option("--size", size, "image side in pixels")->check(CLI::Range(8, 4096));
   app.add_option("--truth-step", truthStep, "the truth's step in voxels")->check(CLI::PositiveNumber);
   app.add_flag("--no-gl", noGl, "the CPU reference only");
   app.add_flag("--byte-range", byteRange, "scale every value by 255 first (stress::fullByteRange)");
   app.add_option("--out", out, "directory for stress_sweep.csv");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   useGl = !noGl;
   if (cases.empty()) cases = stress::caseNames();
   fs::create_directories(out);
