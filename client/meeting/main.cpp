@@ -25,8 +25,8 @@ logged; the meeting-room screen (the observer) records every view, the bird's-ey
 const char* kFooter = R"(Writes to the output directory: frames/sNN-VIEW-FRAME.jpg (every frame as received, NN the step),
 contact-sheet.png (a row per step, a column per view), summary.json, meeting.log, server.log.
 
-Exit status: 0 when the meeting went as scripted, 1 when a step failed (listed), 2 on a bad command
-line or when it could not start.)";
+Exit status: 0 when the meeting went as scripted; 1 when a step failed (listed) or the meeting
+could not start (the server did not start, a participant could not join); 2 on a bad command line.)";
 
 bool parseSize(const std::string& v, int& w, int& h) {
   char x = 0, extra = 0;

@@ -653,9 +653,9 @@ class Meeting {
     out_ << s << std::endl;
     if (log_) log_ << s << std::endl;
   }
-  int fatal(const std::string& why) {
+  int fatal(const std::string& why) {  // the meeting cannot start: a failure like any other (exit 1)
     say("lensroom-meeting: " + why);
-    return 2;
+    return 1;
   }
 
   MeetingOptions o_;

@@ -24,7 +24,7 @@ struct MeetingOptions {
 };
 
 // Runs the meeting; 0 when every step settled, every view got frames and the only errors were
-// the ones the script provokes; 1 otherwise (what went wrong is printed); 2 when it cannot start.
+// the ones the script provokes; 1 otherwise, also when it cannot start (what went wrong is printed).
 int runMeeting(const MeetingOptions& options, std::ostream& out);
 
 }  // namespace lensroom::client::meeting
