@@ -4,7 +4,12 @@
 set -euo pipefail
 : "${LENSROOM_BIN:?run through ./lensroom bench all}"
 quick=()
-[[ "${1:-}" == --quick ]] && quick=(--quick)
+case "${1:-}" in
+  "") ;;
+  --quick) quick=(--quick) ;;
+  -h | --help) sed -n '2,3s/^# //p' "$0"; exit 0 ;;
+  *) echo "bench all: unknown argument $1 (--quick or --help)" >&2; exit 2 ;;
+esac
 mkdir -p out/bench
 {
   echo "# lensroom bench all, $(date -u +%Y-%m-%dT%H:%MZ), $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2-), $(nproc) cores"

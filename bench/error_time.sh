@@ -6,6 +6,10 @@ set -euo pipefail
 BIN="${LENSROOM_BIN:?run through ./lensroom bench error_time}"
 out=out/bench
 args=("$@")
+# A question for the benchmark itself: no run, no plot.
+for a in "$@"; do
+  [[ "$a" == -h || "$a" == --help || "$a" == --version ]] && exec "$BIN/lensroom-bench-error_time" "$@"
+done
 for ((i = 0; i < ${#args[@]}; i++)); do
   [[ "${args[$i]}" == --out && $((i + 1)) -lt ${#args[@]} ]] && out="${args[$((i + 1))]}"
 done

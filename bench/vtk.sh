@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Against VTK 9.1, side by side in one run: Colin27, shaded and unshaded, 256x256 and 512x512.
-# Usage: ./lensroom bench vtk [--frames N] [--quick]
+# Usage: ./lensroom bench vtk [--frames N] [--sizes 256,512] [--quick]
 # For each scene: our export (volume placement, TF points, lighting, camera) -> VTK's GPU and
 # fixed-point mappers under Xvfb -> our CPU reference at step 0.125 and the GL raycaster at several
 # steps -> one table per scene in out/bench/vtk/SCENE/ (vtk-compare.{csv,json}, every PNG).
@@ -14,6 +14,7 @@ while [[ $# -gt 0 ]]; do
     --frames) frames="$2"; shift 2 ;;
     --sizes) sizes="$2"; shift 2 ;;
     --quick) quick=(--quick); frames=2; shift ;;
+    -h | --help) sed -n '2,6s/^# //p' "$0"; exit 0 ;;
     *) echo "bench vtk: unknown argument $1" >&2; exit 2 ;;
   esac
 done
