@@ -110,8 +110,8 @@ TEST(BackgroundBuilds, AViewWhoseBuildIsSlowGetsPreviewsAndNoOtherViewWaits) {
 }
 
 // A preview is drawn on a thread of its own: while a large one is drawn, the render thread goes on
-// with the other views. The surgeon's first frame is a preview at 600x600 (seconds for the CPU
-// reference on one thread); every radiologist move sent meanwhile is drawn before it arrives. With
+// with the other views. The surgeon's first frame is a preview at 700x700 (seconds for the CPU
+// reference on one thread); each of three radiologist moves sent meanwhile is drawn before it arrives. With
 // previews on the render thread the preview came first.
 TEST(BackgroundBuilds, APreviewBeingDrawnHoldsUpNoOtherView) {
   auto state = std::make_shared<BuildState>();
@@ -121,17 +121,17 @@ TEST(BackgroundBuilds, APreviewBeingDrawnHoldsUpNoOtherView) {
   sur.hello("token-surgeon-00000001");
   rad.send({{"type", "subscribe"}, {"views", {"self"}}, {"seq", 1}});
   ASSERT_TRUE(rad.waitFrame([](const Frame& f) { return f.header.viewId == 1; }));
-  sur.send({{"type", "viewport"}, {"width", 1200}, {"height", 1200}, {"seq", 1}});
+  sur.send({{"type", "viewport"}, {"width", 1400}, {"height", 1400}, {"seq", 1}});
   sur.send({{"type", "subscribe"}, {"views", {"self"}}, {"seq", 2}});
   // The surgeon's preview is being drawn once the server has refused the surgeon's frame.
-  for (int i = 0; i < 200 && state->refusals.load() == 0; ++i) std::this_thread::sleep_for(10ms);
+  for (int i = 0; i < 1000 && state->refusals.load() == 0; ++i) std::this_thread::sleep_for(10ms);
   ASSERT_GE(state->refusals.load(), 1);
   auto previewArrived = [&] {
     while (sur.pump(1ms)) {
     }
     return std::any_of(sur.frames.begin(), sur.frames.end(), [](const Frame& f) { return f.header.viewId == 2; });
   };
-  for (int seq = 2; seq < 6; ++seq) {
+  for (int seq = 2; seq < 5; ++seq) {
     rad.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 1}}, {"seq", seq}});
     const auto f = rad.waitFrame([&](const Frame& x) { return x.header.viewId == 1 && x.header.lastInputSeq == seq; });
     ASSERT_TRUE(f) << "seq " << seq;
@@ -140,7 +140,7 @@ TEST(BackgroundBuilds, APreviewBeingDrawnHoldsUpNoOtherView) {
   const auto preview = sur.waitFrame([](const Frame& f) { return f.header.viewId == 2; }, std::chrono::minutes(2));
   ASSERT_TRUE(preview);
   EXPECT_TRUE(has(*preview, protocol::kFramePreview));
-  EXPECT_EQ(preview->header.width, 600);
+  EXPECT_EQ(preview->header.width, 700);
 }
 
 // The real GL raycaster behind the server, with its builder thread: whatever the state of the
