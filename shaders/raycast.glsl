@@ -21,7 +21,7 @@
 //   NUM_DATASETS, NUM_TFS, NUM_LIGHTS, NUM_REGIONS (4 + shown lenses), NUM_SHOWN (shown lenses,
 //   regions 4 .. 3 + NUM_SHOWN, at most 8; HAS_FOCUS is defined with them), HAS_FOCUS, HAS_TRACE,
 //   HAS_SCULPT, HAS_CLIP, SCULPT_PARITY,
-//   ANY_SHADING, SKIP_SEGMENTS (hidden pieces cost nothing; off: marched and discarded),
+//   ANY_SHADING,
 //   MAX_UNION (pieces of the trace or sculpt union along one ray), MAX_HITS (raw sculpt hits of
 //   the parity baseline), SCULPT_FIELD (the sculpt union from the carved field)
 
@@ -80,7 +80,6 @@ struct SolidGpu {
   ivec4 shapeRegion;   // (shape, region, -, -)
 };
 layout(std430, binding = 1) readonly buffer Solids { SolidGpu solids[]; };
-uniform int uNumSolids;
 // Screen tiles -> solids that may cover them (renderer/gl/solid_tiles.h): tileData[2 t], [2 t + 1]
 // = offset and count of tile t's solid indices in tileData. uTiles = (tile size, tiles in x).
 layout(std430, binding = 4) readonly buffer SolidTiles { uint tileData[]; };
@@ -400,7 +399,8 @@ void piece@R(float a, float b, inout vec4 acc) {
   float tol = sliceTolerance(a, b);
   if (tb < BIG && tb >= a - tol && tb <= b + tol) sliceSample@R(tb, acc);
 #else
-  // Hidden, marched only as a measurement baseline (SKIP_SEGMENTS off): the result is thrown away.
+  // Hidden, marched only as a measurement baseline (GlOptions::segmentSkipping off): the result
+  // is thrown away.
   vec4 scratch = vec4(0.0);
   march@R(a, b, 0.0, 1.0, scratch);
   acc.a += 0.0 * scratch.a;

@@ -11,7 +11,6 @@ namespace detail {
 inline void deleteTexture(GLuint id) { glDeleteTextures(1, &id); }
 inline void deleteBuffer(GLuint id) { glDeleteBuffers(1, &id); }
 inline void deleteFramebuffer(GLuint id) { glDeleteFramebuffers(1, &id); }
-inline void deleteQuery(GLuint id) { glDeleteQueries(1, &id); }
 inline void deleteVertexArray(GLuint id) { glDeleteVertexArrays(1, &id); }
 }  // namespace detail
 
@@ -46,7 +45,6 @@ class GlName {
 using Texture = GlName<detail::deleteTexture>;
 using Buffer = GlName<detail::deleteBuffer>;
 using Framebuffer = GlName<detail::deleteFramebuffer>;
-using Query = GlName<detail::deleteQuery>;
 using VertexArray = GlName<detail::deleteVertexArray>;
 
 inline Texture makeTexture(GLenum target) {
@@ -63,11 +61,6 @@ inline Framebuffer makeFramebuffer() {
   GLuint id = 0;
   glCreateFramebuffers(1, &id);
   return Framebuffer(id);
-}
-inline Query makeQuery(GLenum target) {
-  GLuint id = 0;
-  glCreateQueries(target, 1, &id);
-  return Query(id);
 }
 inline VertexArray makeVertexArray() {
   GLuint id = 0;

@@ -16,7 +16,6 @@
 
 #include <fmt/core.h>
 
-#include "renderer/gl/gpu_timer.h"
 #include "renderer/gl/readback.h"
 #include "shaders/embedded.h"
 
@@ -332,7 +331,6 @@ RenderResult GlRaycaster::collect() {
   RenderResult result = std::move(f.result);
   if (f.readback) {
     result.image = *readback_.finish();
-    lastGpuMs_ = f.timer->elapsedMs();
     GLuint count = 0;
     glGetNamedBufferSubData(sampleCounts_[f.counterSlot].id(), 0, sizeof(count), &count);
     result.stats.samples = count;
@@ -548,7 +546,6 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
       defines.push_back({"SHININESS_INT", std::to_string(static_cast<int>(sh))});
     }
   }
-  if (options_.segmentSkipping) defines.push_back({"SKIP_SEGMENTS"});
   if (options_.regionMask) defines.push_back({"REGION_MASK"});
   defines.insert(defines.end(), regionDefines.begin(), regionDefines.end());
   const std::string key = programKey(defines, instances);
@@ -678,7 +675,6 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     glNamedBufferData(solids_.id(), static_cast<GLsizeiptr>(solids.size() * sizeof(SolidGpu)),
                       solids.data(), GL_STREAM_DRAW);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, solids_.id());
-    set1i("uNumSolids", static_cast<int>(solids.size()));
     set1f("uSculptC", geom.sculpt.empty() ? 0.0 : static_cast<double>(1.0f / static_cast<float>(geom.sculpt.size())));
   }
   if (present[1] || present[2] || present[3] || !shown.empty()) {
@@ -700,7 +696,6 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     set1f("uFieldMarginMm", sculptField_.marginMm());
     set1f("uFieldMinStepMm", sculptField_.minStepMm());
   }
-  set1i("uNumSolids", static_cast<int>(solids.size()));
   if (regions.contextClip && marched[0]) {
     const glm::mat4 m = toFloat(unitFromWorld(*regions.contextClip));
     glProgramUniformMatrix4fv(p, loc("uClipUnitFromWorld"), 1, GL_FALSE, &m[0][0]);
@@ -738,8 +733,6 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     targetW_ = W;
     targetH_ = H;
   }
-  auto timer = std::make_unique<GpuTimer>();
-  timer->begin();
   prog.use();
   if (options_.compute) {
     glBindImageTexture(0, target_.id(), 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);
@@ -754,7 +747,6 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     glDrawArrays(GL_TRIANGLES, 0, 3);
     glMemoryBarrier(GL_BUFFER_UPDATE_BARRIER_BIT);
   }
-  timer->end();
   // The frame's sample count and pixels are copied out on the GPU's timeline, so the next
   // submit() may reset the counter and redraw the target before this frame is collected.
   Pending f;
@@ -769,7 +761,6 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   evict();
   f.result = std::move(result);
   f.readback = true;
-  f.timer = std::move(timer);
   f.submitMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   pending_.push_back(std::move(f));
   return {};

@@ -20,7 +20,6 @@
 #include "renderer/core/brick_grid.h"
 #include "renderer/core/renderer.h"
 #include "renderer/gl/egl_context.h"
-#include "renderer/gl/gpu_timer.h"
 #include "renderer/gl/gl_objects.h"
 #include "renderer/gl/readback.h"
 #include "renderer/gl/sculpt_field.h"
@@ -107,8 +106,6 @@ class GlRaycaster final : public Renderer {
   GlOptions& options() { return options_; }
   // "llvmpipe (LLVM 15.0.6, 256 bits)" and the like.
   std::string glRenderer() const;
-  // Milliseconds of GPU time of the last frame's ray pass (timer query).
-  double lastGpuMs() const { return lastGpuMs_; }
   // Shader programs built (compiled and linked) so far, and the wall time spent building them.
   // A driver that generates code at the first draw (llvmpipe) spends more in that frame.
   struct CompileStats {
@@ -187,7 +184,6 @@ class GlRaycaster final : public Renderer {
     double submitMs = 0.0;
     bool readback = false;
     std::size_t counterSlot = 0;
-    std::unique_ptr<GpuTimer> timer;
     bool newProgram = false;  // the first frame drawn with its program
   };
   std::deque<Pending> pending_;
@@ -197,7 +193,6 @@ class GlRaycaster final : public Renderer {
   SculptField sculptField_;
   int targetW_ = 0, targetH_ = 0;
   std::uint64_t frame_ = 0;
-  double lastGpuMs_ = 0.0;
   CompileStats compileStats_;
 };
 

@@ -75,16 +75,4 @@ std::optional<Image> AsyncReadback::finish() {
   return out;
 }
 
-Image readFramebuffer(GLuint fbo, int width, int height) {
-  std::vector<std::uint8_t> buf(static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * 4);
-  glBindFramebuffer(GL_READ_FRAMEBUFFER, fbo);
-  glNamedFramebufferReadBuffer(fbo, GL_COLOR_ATTACHMENT0);
-  glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
-  glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadPixels(0, 0, width, height, GL_RGBA, GL_UNSIGNED_BYTE, buf.data());
-  Image out(width, height);
-  copyFlipped(buf.data(), out);
-  return out;
-}
-
 }  // namespace lensroom::gl

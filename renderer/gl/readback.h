@@ -45,7 +45,4 @@ class AsyncReadback {
   std::size_t next_ = 0;
 };
 
-// Synchronous read of a framebuffer's colour attachment 0 into an Image, top row first.
-Image readFramebuffer(GLuint fbo, int width, int height);
-
 }  // namespace lensroom::gl

@@ -33,16 +33,6 @@ std::vector<T> packGradientTexel(const Volume& volume, const std::vector<float>&
 
 }  // namespace
 
-const char* volumeFormatName(VolumeFormat f) {
-  switch (f) {
-    case VolumeFormat::R8: return "R8";
-    case VolumeFormat::R16: return "R16";
-    case VolumeFormat::R16F: return "R16F";
-    case VolumeFormat::R32F: return "R32F";
-  }
-  return "?";
-}
-
 VolumeEncoding chooseEncoding(const Volume& volume) {
   bool integral = true, halfExact = true, finite = true;
   float lo = INFINITY, hi = -INFINITY;

@@ -24,7 +24,6 @@
 namespace lensroom::gl {
 
 enum class VolumeFormat { R8, R16, R16F, R32F };
-const char* volumeFormatName(VolumeFormat f);
 
 struct VolumeEncoding {
   VolumeFormat format = VolumeFormat::R32F;
