@@ -1,10 +1,10 @@
 // lensroom compare A B: PSNR, RMSE and max abs difference per channel, from the metrics module.
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "protocol/cli.h"
 #include "renderer/core/image.h"
 
 using namespace lensroom;
@@ -19,14 +19,15 @@ nlohmann::json toJson(const ChannelMetrics& m) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Compare two images: PSNR, RMSE, max abs difference, per channel"};
+  CLI::App app{"Compare two images: PSNR, RMSE, max abs difference, per channel", "lensroom-compare"};
+  cli::addVersion(app);
   std::string a, b, diff;
   bool json = false;
   app.add_option("A", a, "first image")->required();
   app.add_option("B", b, "second image")->required();
   app.add_option("--diff", diff, "write |A-B| x8 to this image");
   app.add_flag("--json", json, "print one JSON object");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   try {
     const Image ia = readImage(a), ib = readImage(b);
     const ImageMetrics m = compareImages(ia, ib);
@@ -53,7 +54,7 @@ int main(int argc, char** argv) {
     }
   } catch (const std::exception& e) {
     fmt::print(stderr, "lensroom compare: {}\n", e.what());
-    return 1;
+    return cli::kFailure;
   }
-  return 0;
+  return cli::kOk;
 }

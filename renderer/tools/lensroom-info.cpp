@@ -1,5 +1,4 @@
 // lensroom info: describe a volume file (`info PATH [--json]`) or the EGL/GL device (`--gpu`).
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
 #include <cstdlib>
@@ -7,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "protocol/cli.h"
 #include "renderer/core/io/load.h"
 #include "renderer/gl/egl_context.h"
 
@@ -44,7 +44,8 @@ nlohmann::json rowMajor(const glm::dmat4& m) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Describe a volume file (dims, spacing, type, range, world space) or the GPU"};
+  CLI::App app{"Describe a volume file (dims, spacing, type, range, world space) or the GPU", "lensroom-info"};
+  cli::addVersion(app);
   bool gpu = false, json = false, allFrames = false;
   std::string path, series, spacing, registration;
   int frame = 0;
@@ -60,11 +61,11 @@ int main(int argc, char** argv) {
   app.add_option("--spacing", spacing, "image stacks: spacing X,Y,Z in mm");
   app.add_option("--budget-mib", budgetMiB, "memory budget in MiB (default 4096)");
   app.add_option("--registration", registration, "registration transform (.json, .tfm, .txt)");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   if (gpu) return describeGpu(json);
   if (path.empty()) {
     fmt::print(stderr, "lensroom info: give PATH or --gpu\n{}", app.help());
-    return 2;
+    return cli::kUsage;
   }
   LoadOptions opt;
   opt.frame = frame;
@@ -81,7 +82,7 @@ int main(int argc, char** argv) {
     std::istringstream in(spacing);
     if (!(in >> s.x >> comma1 >> s.y >> comma2 >> s.z) || comma1 != ',' || comma2 != ',') {
       fmt::print(stderr, "lensroom info: --spacing wants X,Y,Z (mm), got '{}'\n", spacing);
-      return 2;
+      return cli::kUsage;
     }
     opt.stackSpacing = s;
   }

@@ -1,13 +1,14 @@
 // lensroom phantom: write a deterministic synthetic volume (see renderer/core/phantoms.h).
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
+#include "protocol/cli.h"
 #include "renderer/core/phantoms.h"
 
 using namespace lensroom;
 
 int main(int argc, char** argv) {
-  CLI::App app{"Write a synthetic phantom volume as NIfTI (.nii or .nii.gz)"};
+  CLI::App app{"Write a synthetic phantom volume as NIfTI (.nii or .nii.gz)", "lensroom-phantom"};
+  cli::addVersion(app);
   std::string name, out;
   int size = 0;
   bool list = false;
@@ -15,14 +16,14 @@ int main(int argc, char** argv) {
   app.add_option("--out,-o", out, "output file (.nii.gz or .nii)");
   app.add_option("--size", size, "voxels per axis (default: the phantom's own grid)");
   app.add_flag("--list", list, "list the phantom names");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   if (list) {
     for (const auto& n : phantoms::names()) fmt::print("{}\n", n);
-    return 0;
+    return cli::kOk;
   }
   if (name.empty() || out.empty()) {
     fmt::print(stderr, "lensroom phantom: give NAME and --out FILE.nii.gz\n{}", app.help());
-    return 2;
+    return cli::kUsage;
   }
   try {
     const Volume v = phantoms::make(name, size);
@@ -31,7 +32,7 @@ int main(int argc, char** argv) {
                v.minValue, v.maxValue);
   } catch (const std::exception& e) {
     fmt::print(stderr, "lensroom phantom: {}\n", e.what());
-    return 1;
+    return cli::kFailure;
   }
-  return 0;
+  return cli::kOk;
 }

@@ -1,5 +1,4 @@
 // lensroom render SCENE.json --out OUT.png: renders one frame of a scene file with a chosen backend.
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
 #include <cmath>
@@ -10,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "protocol/cli.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/core/scene_file.h"
 #include "renderer/gl/gl_raycaster.h"
@@ -53,7 +53,8 @@ nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlo
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Render one frame of a scene file"};
+  CLI::App app{"Render one frame of a scene file", "lensroom-render"};
+  cli::addVersion(app);
   std::string scenePath, out, size, backendName = "cpu", user, saveScene;
   double step = 0.5, earlyTermination = 0.999;
   int threads = 0, repeat = 1;
@@ -74,18 +75,18 @@ int main(int argc, char** argv) {
   app.add_option("--repeat", repeat, "render the frame this many times (first_ms: the first, a cold start; ms: the last)")
       ->check(CLI::Range(1, 1000));
   app.add_flag("--json", json, "print one JSON object");
-  CLI11_PARSE(app, argc, argv);
+  if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   try {
     const Scene scene = loadSceneFile(scenePath);
     FrameSnapshot snap = makeSnapshot(scene, user.empty() ? scene.users.front().id : user);
     if (scene.findUser(snap.userId) == nullptr) {
       fmt::print(stderr, "lensroom render: unknown user \"{}\"\n", snap.userId);
-      return 2;
+      return cli::kUsage;
     }
     if (timeUs) snap.timeUs = *timeUs;
     if (!size.empty() && !parseSize(size, &snap.viewport.width, &snap.viewport.height)) {
       fmt::print(stderr, "lensroom render: --size must be WxH (e.g. 256x256), got \"{}\"\n", size);
-      return 2;
+      return cli::kUsage;
     }
     RenderSettings settings;
     settings.step = step;
@@ -134,7 +135,7 @@ int main(int argc, char** argv) {
     }
   } catch (const std::exception& e) {
     fmt::print(stderr, "lensroom render: {}\n", e.what());
-    return 1;
+    return cli::kFailure;
   }
-  return 0;
+  return cli::kOk;
 }
