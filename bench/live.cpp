@@ -25,12 +25,12 @@
 #include <string>
 #include <vector>
 
-#include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include "bench/server_util.h"
 #include "client/ws_connection.h"
+#include "protocol/cli.h"
 #include "protocol/frame_header.h"
 #include "protocol/messages.h"
 
@@ -273,11 +273,12 @@ exits 1 when a step got no frame.)";
 int main(int argc, char** argv) {
   Options o;
   o.serve = (fs::path(argv[0]).parent_path() / "lensroom-serve").string();
-  CLI::App app{kUsage};
+  CLI::App app{kUsage, "lensroom-bench-live"};
+  cli::addVersion(app);
   app.add_option("--scene", o.scene, "served scene");
   app.add_option("--size", o.size, "viewport side of every view")->check(CLI::Range(16, 2048));
   app.add_option("--timeout", o.timeoutS, "seconds per step")->check(CLI::PositiveNumber);
-  CLI11_PARSE(app, argc, argv);
+  if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   const fs::path work = fs::temp_directory_path() / fmt::format("lensroom-live-{}", ::getpid());
   std::vector<RunResult> runs;
   try {
