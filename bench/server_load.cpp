@@ -43,6 +43,7 @@
 #include "renderer/gl/gl_raycaster.h"
 #include "server/jpeg.h"
 #include "bench/server_util.h"
+#include "protocol/cli.h"
 
 namespace fs = std::filesystem;
 using namespace lensroom;
@@ -58,6 +59,12 @@ using bench::percentile;
 using bench::ProcSample;
 using bench::ServerProcess;
 using bench::tcpConnect;
+
+// A string member of a server message, "" when it is missing or not a string (through at():
+// GCC's -Wnull-dereference flags value() on a const json once it is inlined into main).
+std::string textMember(const nlohmann::json& j, const char* key) {
+  return j.is_object() && j.contains(key) && j.at(key).is_string() ? j.at(key).get<std::string>() : std::string();
+}
 
 struct Options {
   std::vector<int> clients{1, 2, 4, 8, 16};
@@ -163,7 +170,7 @@ class LoadClient {
       auto m = conn_->receive(200ms);
       if (!m || m->binary) continue;
       auto j = nlohmann::json::parse(m->text(), nullptr, false);
-      if (j.is_object() && j.value("type", "") == type) return j;
+      if (textMember(j, "type") == type) return j;
     }
     return std::nullopt;
   }
@@ -287,9 +294,9 @@ class BirdseyeWatcher {
         if (!m) continue;
         if (!m->binary) {
           const auto j = nlohmann::json::parse(m->text(), nullptr, false);
-          if (j.is_object() && j.value("type", "") == "welcome" && j.contains("views")) {
-            for (const auto& v : j["views"]) {
-              if (v.value("name", "") == "birdseye") birdseyeId = v.value("id", -1);
+          if (textMember(j, "type") == "welcome" && j.contains("views")) {
+            for (const auto& v : j.at("views")) {
+              if (textMember(v, "name") == "birdseye") birdseyeId = v.value("id", -1);
             }
           }
           continue;
@@ -493,75 +500,43 @@ std::vector<JpegRow> jpegRows(const Options& o) {
   return rows;
 }
 
-std::vector<int> parseList(const std::string& s) {
-  std::vector<int> v;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) v.push_back(std::stoi(item));
-  return v;
-}
-
-const char* kUsage = R"(Usage: lensroom bench server_load [options]
-
-The render server under load: a real lensroom-serve on loopback, N clients moving their lenses
+const char* kAbout = R"(The render server under load: a real lensroom-serve on loopback, N clients moving their lenses
 along a recorded pose path (bench/paths/lens-sweep.poses) at the display rate, measured from
 outside: frames/s per client, input-to-frame latency p50/p95/p99 (echoed input seq), bytes per
 frame, server CPU and resident memory, a stalled client, a static phase (renders must be zero),
-and JPEG encode time and size at the server's quality levels.
+and JPEG encode time and size at the server's quality levels.)";
 
-  --clients LIST     client counts (default 1,2,4,8,16)
-  --seconds S        moving phase per case (default 10)
-  --size N           viewport side of every client (default 128)
-  --renderer R       gl (default) or cpu
-  --scene FILE       served scene (default scenes/default.json)
-  --no-stalled       skip the stalled-client case and its healthy twin (a client that
-                     subscribes to the bird's-eye view too, and reads)
-  --no-jpeg          skip the JPEG table
-  --quick            clients 1,4; 4 s per case
-Writes out/bench/server_load.csv and .json; exits 1 when a client of a case got no frames or
-no latency could be measured.
-)";
+const char* kFooter = R"(Writes out/bench/server_load.csv and .json; exits 1 when a client of a case got no frames or
+no latency could be measured.)";
 
 }  // namespace
 
 int main(int argc, char** argv) {
   Options o;
   o.serve = (fs::path(argv[0]).parent_path() / "lensroom-serve").string();
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= argc) throw std::invalid_argument(a + " needs a value");
-      return argv[++i];
-    };
-    try {
-      if (a == "--help" || a == "-h") {
-        std::fputs(kUsage, stdout);
-        return 0;
-      } else if (a == "--clients") {
-        o.clients = parseList(next());
-      } else if (a == "--seconds") {
-        o.seconds = std::stod(next());
-      } else if (a == "--size") {
-        o.size = std::stoi(next());
-      } else if (a == "--renderer") {
-        o.renderer = next();
-      } else if (a == "--scene") {
-        o.scene = next();
-      } else if (a == "--no-stalled") {
-        o.slow = false;
-      } else if (a == "--no-jpeg") {
-        o.jpeg = false;
-      } else if (a == "--quick") {
-        o.clients = {1, 4};
-        o.seconds = 4;
-      } else {
-        std::fprintf(stderr, "server_load: unknown option %s\n%s", a.c_str(), kUsage);
-        return 2;
-      }
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "server_load: %s: %s\n", a.c_str(), e.what());
-      return 2;
-    }
+  bool noStalled = false, noJpeg = false, quick = false;
+  CLI::App app{kAbout, "lensroom-bench-server_load"};
+  cli::addVersion(app);
+  CLI::Option* clients = app.add_option("--clients", o.clients, "client counts, a comma-separated LIST (default 1,2,4,8,16)")
+                             ->delimiter(',')
+                             ->check(CLI::Range(1, 1024));
+  CLI::Option* seconds =
+      app.add_option("--seconds", o.seconds, "moving phase per case, in seconds (default 10)")->check(CLI::PositiveNumber);
+  app.add_option("--size", o.size, "viewport side of every client (default 128)")->check(CLI::Range(1, 4096));
+  app.add_option("--renderer", o.renderer, "gl (default) or cpu")->check(CLI::IsMember({"gl", "cpu"}));
+  app.add_option("--scene", o.scene, "served scene (default scenes/default.json)");
+  app.add_flag("--no-stalled", noStalled,
+               "skip the stalled-client case and its healthy twin (a client that subscribes to the "
+               "bird's-eye view too, and reads)");
+  app.add_flag("--no-jpeg", noJpeg, "skip the JPEG table");
+  app.add_flag("--quick", quick, "clients 1,4; 4 s per case (--clients and --seconds still win)");
+  app.footer(kFooter);
+  if (const auto rc = cli::parse(app, argc, argv)) return *rc;
+  o.slow = !noStalled;
+  o.jpeg = !noJpeg;
+  if (quick) {
+    if (clients->count() == 0) o.clients = {1, 4};
+    if (seconds->count() == 0) o.seconds = 4;
   }
   try {
     std::ifstream pf(o.path);
