@@ -81,7 +81,8 @@ URL is ws://host[:port][/path] or wss://... (TLS), an IPv6 address in brackets
   --calibration FILE    scene-from-tracker 4x4 matrix, 16 numbers row major (default identity)
   --tracker-timeout S   no pose for S seconds shows TRACKING LOST (default 0.5)
   --tracker-device NAME only OpenIGTLink messages of this device name (default any)
-  --help                this text
+  --help, -h            this text
+  --version             print the program and project version and exit
 
 Keys (also F1 in the window):
 )";
