@@ -100,11 +100,6 @@ std::vector<fs::path> programs() {
   return out;
 }
 
-// Programs whose main() does not go through cli::parse yet: CLI11's own parse-error codes and no
-// --version. Remove a name once its main() calls cli::addVersion and cli::parse.
-const std::set<std::string> kNotYetShared = {"lensroom-info",    "lensroom-render",     "lensroom-compare",
-                                             "lensroom-phantom", "lensroom-bench-live", "lensroom-bench-server_load"};
-
 TEST(Cli, EveryProgramAnswersHelpAndVersion) {
   const std::vector<fs::path> progs = programs();
   std::set<std::string> names;
@@ -118,7 +113,7 @@ TEST(Cli, EveryProgramAnswersHelpAndVersion) {
     const Output help = run(p, "--help");
     EXPECT_EQ(help.rc, kOk) << help.out;
     EXPECT_NE(help.out.find("sage"), std::string::npos) << help.out;  // Usage: / usage:
-    if (kNotYetShared.count(name)) continue;
+    EXPECT_NE(help.out.find("--version"), std::string::npos) << help.out;
     const Output version = run(p, "--version");
     EXPECT_EQ(version.rc, kOk) << version.out;
     EXPECT_EQ(version.out, versionLine(name) + "\n");
