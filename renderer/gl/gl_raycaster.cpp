@@ -846,8 +846,8 @@ class GlRaycaster::Builder {
   }
 
  private:
-  // The builder's uploads (textures, shading texels, brick masks: 2.3 s for the default scene on
-  // llvmpipe) are kept while builds come within this of each other, then given back.
+  // The builder's share of the uploads (textures, shading texels, brick masks: seconds to make
+  // for a large volume on llvmpipe) is kept while builds come within this of each other.
   static constexpr std::chrono::seconds kKeepCachesFor{30};
   struct Job {
     std::string key, programKey;

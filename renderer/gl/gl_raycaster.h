@@ -82,14 +82,14 @@ class GlRaycaster final : public Renderer {
   void submit(const FrameSnapshot& snapshot, const RenderSettings& settings);
   RenderResult collect();
 
-  // With GlOptions::backgroundBuilds: true when this frame's shader variant is built here (or the
-  // frame needs none, or cannot be rendered: submit() says why); otherwise the variant is queued
-  // for the builder thread and false is returned until the builder is done. Without background
-  // builds always true: submit() builds what it needs itself. The builder renders the frame at 8x8 in an EGL context of its own:
-  // that compiles every stage the driver compiles, including code generated at the first draw
-  // (llvmpipe), and leaves the result in the driver's shader cache (Mesa's disk cache), from which
-  // this raycaster's own build then loads it (measured on llvmpipe, the bird's-eye variant with
-  // two shown lenses: 6.4 s at its first draw cold, 70 ms with the cache warm).
+  // With GlOptions::backgroundBuilds: true when this frame's shader variant and its uploads
+  // (volume textures, shading texels, brick masks) are here (or the frame needs none, or cannot be
+  // rendered: submit() says why); otherwise the frame is queued for the builder thread and false
+  // is returned until the builder is done. Without background builds always true: submit() builds
+  // what it needs itself. The builder renders the frame at 8x8 in an EGL context of its own in
+  // this one's share group: that compiles every stage the driver compiles, including code
+  // generated at the first draw (llvmpipe), and the program and uploads are handed over as they
+  // are (docs/gl-raycaster.md, "Variants built in the background").
   bool prepare(const FrameSnapshot& snapshot, const RenderSettings& settings) override;
   // As prepare(), for a frame nobody waits for yet (a server compiling what its presets can
   // reach): queued behind every prepare()d build.

@@ -50,7 +50,7 @@ VolumeEncoding chooseEncoding(const Volume& volume) {
   const double range = static_cast<double>(hi) - lo;
   // Integer data goes to R16 even when it would fit R8: llvmpipe returns filtered R8 texels
   // quantised to 8 bits, so between two adjacent byte values trilinear interpolation degenerates
-  // into steps (a 0/1 sphere as R8 measured 18-66 dB against the reference in the stress cases).
+  // into steps (docs/gl-raycaster.md has the stress cases that showed it).
   if (integral && range <= 65535.0) return {VolumeFormat::R16, lo, 65535.0f};
   if (halfExact) return {VolumeFormat::R16F, 0.0f, 1.0f};
   return {VolumeFormat::R32F, 0.0f, 1.0f};

@@ -193,7 +193,7 @@ LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
   // The samples: libnifti parsed the header; the data is read here in one pass through zlib
   // (transparent for uncompressed files), which also lets a .gz be inflated to its end so that
   // its CRC-32 and length are checked: libnifti alone reads only the bytes the header asks for
-  // and would miss a damaged tail. One inflate of Colin27 takes ~40 ms.
+  // and would miss a damaged tail.
   {
     const std::int64_t firstFrame = options.allFrames ? 0 : options.frame;
     const std::size_t frameSize = voxelsPerFrame * perVoxel;
