@@ -7,11 +7,11 @@
 // RMSE, max error; lower-resolution frames are stretched to the viewport first, as shown). Marks
 // each scene's Pareto front (no other row both faster and more accurate) and reports samples per
 // second next to the raw throughput of a plain fixed-step march (a minimal shader marching the
-// same 3D texture) on the same GL device. Writes DIR/error_time.{csv,json}; bench/plot_error_time.py
-// draws DIR/error_time.png from the CSV.
+// same 3D texture) on the same GL device. Writes DIR/error_time.{csv,json};
+// bench/plot_error_time.py draws DIR/error_time.png from the CSV.
 #include <GL/glcorearb.h>
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
+#include <CLI/CLI.hpp>
 
 #include <chrono>
 #include <filesystem>
@@ -67,7 +67,8 @@ struct Config {
 
 std::vector<Config> configs(bool quick) {
   std::vector<Config> c;
-  for (double s : quick ? std::vector<double>{0.5, 2.0} : std::vector<double>{0.25, 0.5, 1.0, 2.0}) {
+  for (double s :
+       quick ? std::vector<double>{0.5, 2.0} : std::vector<double>{0.25, 0.5, 1.0, 2.0}) {
     c.push_back({"step", s});
   }
   for (double s : quick ? std::vector<double>{1.0} : std::vector<double>{0.5, 1.0}) {
@@ -109,9 +110,12 @@ MarchResult plainMarch(const Volume& vol, int size, int taps, int frames) {
       "    vec3 p = vec3(uv, (float(i) + 0.5) / float(steps));\n"
       "    float v = texture(vol, p).r;\n"
       "#if TAPS == 7\n"
-      "    vec3 g = vec3(texture(vol, p + vec3(texel.x, 0, 0)).r - texture(vol, p - vec3(texel.x, 0, 0)).r,\n"
-      "                  texture(vol, p + vec3(0, texel.y, 0)).r - texture(vol, p - vec3(0, texel.y, 0)).r,\n"
-      "                  texture(vol, p + vec3(0, 0, texel.z)).r - texture(vol, p - vec3(0, 0, texel.z)).r);\n"
+      "    vec3 g = vec3(texture(vol, p + vec3(texel.x, 0, 0)).r - texture(vol, p - vec3(texel.x, "
+      "0, 0)).r,\n"
+      "                  texture(vol, p + vec3(0, texel.y, 0)).r - texture(vol, p - vec3(0, "
+      "texel.y, 0)).r,\n"
+      "                  texture(vol, p + vec3(0, 0, texel.z)).r - texture(vol, p - vec3(0, 0, "
+      "texel.z)).r);\n"
       "    v *= 0.5 + 0.5 * abs(normalize(g + 1e-6).z);\n"
       "#endif\n"
       "    float a = 0.01 * v;\n"
@@ -150,7 +154,8 @@ MarchResult plainMarch(const Volume& vol, int size, int taps, int frames) {
     const auto t0 = std::chrono::steady_clock::now();
     glDrawArrays(GL_TRIANGLES, 0, 3);
     glFinish();
-    const double t = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const double t =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     if (i > 0) ms.push_back(t);  // the first draw compiles the shader's variant
   }
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
@@ -177,13 +182,17 @@ int main(int argc, char** argv) {
   bench::CommonArgs args;
   bool reuseReference = false;
   std::vector<std::string> scenePaths;
-  CLI::App app{"Error against time for the GL raycaster: step, resolution and skip sweeps per scene, with the "
-               "Pareto front",
-               "lensroom-bench-error_time"};
+  CLI::App app{
+      "Error against time for the GL raycaster: step, resolution and skip sweeps per scene, with "
+      "the "
+      "Pareto front",
+      "lensroom-bench-error_time"};
   cli::addVersion(app);
-  app.add_option("SCENE", scenePaths, "scene files (default: the head, CT, study phantom and Colin27 mode scenes)");
+  app.add_option("SCENE", scenePaths,
+                 "scene files (default: the head, CT, study phantom and Colin27 mode scenes)");
   bench::addCommon(app, args);
-  app.add_flag("--reuse-reference", reuseReference, "read each scene's CPU reference from DIR/error_time/ when it is there");
+  app.add_flag("--reuse-reference", reuseReference,
+               "read each scene's CPU reference from DIR/error_time/ when it is there");
   if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   std::vector<SceneCase> scenes;
   for (const std::string& a : scenePaths) scenes.push_back({a, fs::path(a).stem().string()});
@@ -197,16 +206,18 @@ int main(int argc, char** argv) {
     const int size = args.size;
     fmt::print("error against time: {}x{}, GL on {}; {}\n", size, size, glr->glRenderer(),
                bench::cpuModel());
-    fmt::print("each row: median/min/max of {} frames after {} warm-up; error vs the CPU reference at step 0.125; * = Pareto front of its scene\n",
-               args.frames, args.warmup);
+    fmt::print(
+        "each row: median/min/max of {} frames after {} warm-up; error vs the CPU reference at "
+        "step 0.125; * = Pareto front of its scene\n",
+        args.frames, args.warmup);
 
     std::vector<Row> rows;
     for (const SceneCase& sc : scenes) {
       const Scene scene = loadSceneFile(sc.path);
       FrameSnapshot snap = makeSnapshot(scene, scene.users.front().id);
       snap.viewport = {size, size};
-      const fs::path refPng =
-          outDir / "error_time" / fmt::format("ref-{}-{}.png", fs::path(sc.path).stem().string(), size);
+      const fs::path refPng = outDir / "error_time" /
+                              fmt::format("ref-{}-{}.png", fs::path(sc.path).stem().string(), size);
       Image truth;
       if (reuseReference && fs::exists(refPng)) {
         truth = readImage(refPng);
@@ -238,14 +249,18 @@ int main(int argc, char** argv) {
       for (std::size_t i = first; i < rows.size(); ++i) rows[i].pareto = front[i - first];
 
       fmt::print("\n### {} ({})\n\n", sc.path, sc.mode);
-      fmt::print("| config | step | scale | ms median | min | max | PSNR dB | RMSE | max err | samples | M samples/s | front |\n");
+      fmt::print(
+          "| config | step | scale | ms median | min | max | PSNR dB | RMSE | max err | samples | "
+          "M samples/s | front |\n");
       fmt::print("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
       for (std::size_t i = first; i < rows.size(); ++i) {
         const Row& r = rows[i];
-        fmt::print("| {} | {} | {} | {:.0f} | {:.0f} | {:.0f} | {} | {:.2f} | {} | {:.1f} M | {:.0f} | {} |\n",
-                   r.cfg.name, r.cfg.step, r.cfg.scale, r.t.medianMs, r.t.minMs, r.t.maxMs,
-                   bench::psnrText(r.m.rgb.psnr), r.m.rgb.rmse, r.m.rgb.maxAbs, r.t.samples / 1e6,
-                   r.t.samples / (r.t.medianMs * 1e-3) / 1e6, r.pareto ? "*" : "");
+        fmt::print(
+            "| {} | {} | {} | {:.0f} | {:.0f} | {:.0f} | {} | {:.2f} | {} | {:.1f} M | {:.0f} | {} "
+            "|\n",
+            r.cfg.name, r.cfg.step, r.cfg.scale, r.t.medianMs, r.t.minMs, r.t.maxMs,
+            bench::psnrText(r.m.rgb.psnr), r.m.rgb.rmse, r.m.rgb.maxAbs, r.t.samples / 1e6,
+            r.t.samples / (r.t.medianMs * 1e-3) / 1e6, r.pareto ? "*" : "");
       }
       std::fflush(stdout);
     }
@@ -257,36 +272,54 @@ int main(int argc, char** argv) {
     const MarchResult m7 = plainMarch(vol, size, 7, args.frames);
     double bestSps = 0;
     for (const Row& r : rows) bestSps = std::max(bestSps, r.t.samples / (r.t.medianMs * 1e-3));
-    fmt::print("\nplain fixed-step march on the same device ({}x{}, {} samples per ray, no skipping):\n", size,
-               size, vol.dims.z * 2);
+    fmt::print(
+        "\nplain fixed-step march on the same device ({}x{}, {} samples per ray, no skipping):\n",
+        size, size, vol.dims.z * 2);
     fmt::print("| march | ms | M samples/s |\n|---|---|---|\n");
     fmt::print("| 1 fetch per sample | {:.0f} | {:.0f} |\n", m1.ms, m1.samplesPerSecond / 1e6);
     fmt::print("| 7 fetches per sample (value + gradient) | {:.0f} | {:.0f} |\n", m7.ms,
                m7.samplesPerSecond / 1e6);
-    fmt::print("| ours, best row above | - | {:.0f} ({:.0f} % of the shaded march) |\n", bestSps / 1e6,
-               100.0 * bestSps / m7.samplesPerSecond);
+    fmt::print("| ours, best row above | - | {:.0f} ({:.0f} % of the shaded march) |\n",
+               bestSps / 1e6, 100.0 * bestSps / m7.samplesPerSecond);
 
-    json j = {{"size", size}, {"frames", args.frames}, {"warmup", args.warmup},
-              {"gl_renderer", glr->glRenderer()}, {"cpu", bench::cpuModel()},
-              {"plain_march", {{"one_fetch_msps", m1.samplesPerSecond / 1e6}, {"one_fetch_ms", m1.ms},
-                               {"seven_fetch_msps", m7.samplesPerSecond / 1e6}, {"seven_fetch_ms", m7.ms}}}};
+    json j = {{"size", size},
+              {"frames", args.frames},
+              {"warmup", args.warmup},
+              {"gl_renderer", glr->glRenderer()},
+              {"cpu", bench::cpuModel()},
+              {"plain_march",
+               {{"one_fetch_msps", m1.samplesPerSecond / 1e6},
+                {"one_fetch_ms", m1.ms},
+                {"seven_fetch_msps", m7.samplesPerSecond / 1e6},
+                {"seven_fetch_ms", m7.ms}}}};
     std::ofstream csv(outDir / "error_time.csv");
     csv << "scene,mode,config,step,resolution_scale,bricks,segments,early,median_ms,min_ms,max_ms,"
            "psnr,rmse,max_abs,samples,msamples_per_s,pareto\n";
     for (const Row& r : rows) {
       const double msps = r.t.samples / (r.t.medianMs * 1e-3) / 1e6;
-      csv << fmt::format("{},{},{},{},{},{},{},{},{:.2f},{:.2f},{:.2f},{:.3f},{:.4f},{},{},{:.2f},{}\n", r.scene,
-                         r.mode, r.cfg.name, r.cfg.step, r.cfg.scale, int(r.cfg.bricks), int(r.cfg.segments),
-                         int(r.cfg.early), r.t.medianMs, r.t.minMs, r.t.maxMs,
-                         bench::finiteOr(r.m.rgb.psnr, 200.0), r.m.rgb.rmse, r.m.rgb.maxAbs, r.t.samples, msps,
-                         int(r.pareto));
-      j["rows"].push_back({{"scene", r.scene}, {"mode", r.mode}, {"config", r.cfg.name}, {"step", r.cfg.step},
-                           {"resolution_scale", r.cfg.scale}, {"bricks", r.cfg.bricks},
-                           {"segments", r.cfg.segments}, {"early_termination", r.cfg.early},
-                           {"median_ms", r.t.medianMs}, {"min_ms", r.t.minMs}, {"max_ms", r.t.maxMs},
-                           {"psnr", bench::finiteOr(r.m.rgb.psnr, 200.0)}, {"rmse", r.m.rgb.rmse},
-                           {"max_abs", r.m.rgb.maxAbs}, {"samples", r.t.samples},
-                           {"msamples_per_s", msps}, {"pareto", r.pareto}});
+      csv << fmt::format(
+          "{},{},{},{},{},{},{},{},{:.2f},{:.2f},{:.2f},{:.3f},{:.4f},{},{},{:.2f},{}\n", r.scene,
+          r.mode, r.cfg.name, r.cfg.step, r.cfg.scale, int(r.cfg.bricks), int(r.cfg.segments),
+          int(r.cfg.early), r.t.medianMs, r.t.minMs, r.t.maxMs,
+          bench::finiteOr(r.m.rgb.psnr, 200.0), r.m.rgb.rmse, r.m.rgb.maxAbs, r.t.samples, msps,
+          int(r.pareto));
+      j["rows"].push_back({{"scene", r.scene},
+                           {"mode", r.mode},
+                           {"config", r.cfg.name},
+                           {"step", r.cfg.step},
+                           {"resolution_scale", r.cfg.scale},
+                           {"bricks", r.cfg.bricks},
+                           {"segments", r.cfg.segments},
+                           {"early_termination", r.cfg.early},
+                           {"median_ms", r.t.medianMs},
+                           {"min_ms", r.t.minMs},
+                           {"max_ms", r.t.maxMs},
+                           {"psnr", bench::finiteOr(r.m.rgb.psnr, 200.0)},
+                           {"rmse", r.m.rgb.rmse},
+                           {"max_abs", r.m.rgb.maxAbs},
+                           {"samples", r.t.samples},
+                           {"msamples_per_s", msps},
+                           {"pareto", r.pareto}});
     }
     std::ofstream(outDir / "error_time.json") << j.dump(2) << "\n";
     fmt::print("\nwrote {0}/error_time.csv and {0}/error_time.json\n", outDir.string());

@@ -7,8 +7,8 @@
 //                              raycaster at several steps, reads VTK's PNGs and timings from
 //                              VTKDIR/vtk.json, and prints one table of time against error, every
 //                              image held against our reference with the one metrics module.
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
+#include <CLI/CLI.hpp>
 
 #include <filesystem>
 #include <fstream>
@@ -29,7 +29,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const User& mainUser(const Scene& s) { return s.users.front(); }
+const User& mainUser(const Scene& s) {
+  return s.users.front();
+}
 
 json exportScene(const fs::path& scenePath, const Scene& scene) {
   const User& u = mainUser(scene);
@@ -64,28 +66,29 @@ json exportScene(const fs::path& scenePath, const Scene& scene) {
                       {"colour", {l.colour.r, l.colour.g, l.colour.b}}});
   }
   const Camera& c = u.camera;
-  return {{"volume", fs::absolute(volPath).lexically_normal().string()},
-          {"dims", {v.dims.x, v.dims.y, v.dims.z}},
-          {"spacing", {v.spacing().x, v.spacing().y, v.spacing().z}},
-          {"world_from_voxel", mat},
-          {"value_range", {v.minValue, v.maxValue}},
-          {"tf", {{"colour", colour}, {"opacity", opacity}}},
-          {"opacity_reference_mm", scene.opacityReferenceMm},
-          {"finest_spacing_mm", scene.finestSpacingMm()},
-          {"shading", ctx.shading},
-          {"lighting",
-           {{"ambient", scene.lighting.ambient},
-            {"diffuse", scene.lighting.diffuse},
-            {"specular", scene.lighting.specular},
-            {"shininess", scene.lighting.shininess},
-            {"lights", lights}}},
-          {"background", {scene.background.r, scene.background.g, scene.background.b}},
-          {"camera",
-           {{"projection", c.projection == Projection::Perspective ? "perspective" : "orthographic"},
-            {"eye", {c.eye.x, c.eye.y, c.eye.z}},
-            {"target", {c.target.x, c.target.y, c.target.z}},
-            {"up", {c.up.x, c.up.y, c.up.z}},
-            {"fov_y_deg", c.fovYDegrees}}}};
+  return {
+      {"volume", fs::absolute(volPath).lexically_normal().string()},
+      {"dims", {v.dims.x, v.dims.y, v.dims.z}},
+      {"spacing", {v.spacing().x, v.spacing().y, v.spacing().z}},
+      {"world_from_voxel", mat},
+      {"value_range", {v.minValue, v.maxValue}},
+      {"tf", {{"colour", colour}, {"opacity", opacity}}},
+      {"opacity_reference_mm", scene.opacityReferenceMm},
+      {"finest_spacing_mm", scene.finestSpacingMm()},
+      {"shading", ctx.shading},
+      {"lighting",
+       {{"ambient", scene.lighting.ambient},
+        {"diffuse", scene.lighting.diffuse},
+        {"specular", scene.lighting.specular},
+        {"shininess", scene.lighting.shininess},
+        {"lights", lights}}},
+      {"background", {scene.background.r, scene.background.g, scene.background.b}},
+      {"camera",
+       {{"projection", c.projection == Projection::Perspective ? "perspective" : "orthographic"},
+        {"eye", {c.eye.x, c.eye.y, c.eye.z}},
+        {"target", {c.target.x, c.target.y, c.target.z}},
+        {"up", {c.up.x, c.up.y, c.up.z}},
+        {"fov_y_deg", c.fovYDegrees}}}};
 }
 
 struct Row {
@@ -104,13 +107,15 @@ int compare(const fs::path& scenePath, const fs::path& vtkDir, const bench::Comm
   const Scene scene = loadSceneFile(scenePath);
   const double finest = scene.finestSpacingMm();
   std::ifstream vin(vtkDir / "vtk.json");
-  if (!vin) throw std::runtime_error(fmt::format("no {} (run bench/vtk_peer.py first)", (vtkDir / "vtk.json").string()));
+  if (!vin)
+    throw std::runtime_error(
+        fmt::format("no {} (run bench/vtk_peer.py first)", (vtkDir / "vtk.json").string()));
   const json vtk = json::parse(vin);
 
   ReferenceRenderer ref;
   auto glr = gl::GlRaycaster::createWithContext();
-  const std::vector<double> steps = args.quick ? std::vector<double>{0.5, 2.0}
-                                               : std::vector<double>{0.25, 0.5, 1.0, 2.0, 4.0};
+  const std::vector<double> steps =
+      args.quick ? std::vector<double>{0.5, 2.0} : std::vector<double>{0.25, 0.5, 1.0, 2.0, 4.0};
   std::vector<Row> rows;
   for (int size : sizes) {
     FrameSnapshot snap = makeSnapshot(scene, mainUser(scene).id);
@@ -139,8 +144,8 @@ int compare(const fs::path& scenePath, const fs::path& vtkDir, const bench::Comm
         writeImage(args.outDir + fmt::format("/ours-gl-{}-step{}.png", size, c.step), t.image);
       }
       rows.push_back({c.scale == 1.0 ? "ours gl" : fmt::format("ours gl scale {}", c.scale), size,
-                      c.step * finest, c.scale, t.medianMs, t.minMs, t.maxMs, m.rgb.psnr, m.rgb.rmse,
-                      m.rgb.maxAbs, t.samples});
+                      c.step * finest, c.scale, t.medianMs, t.minMs, t.maxMs, m.rgb.psnr,
+                      m.rgb.rmse, m.rgb.maxAbs, t.samples});
     }
     for (const auto& run : vtk.at("runs")) {
       if (run.at("size").get<int>() != size) continue;
@@ -155,10 +160,15 @@ int compare(const fs::path& scenePath, const fs::path& vtkDir, const bench::Comm
 
   fmt::print("VTK peer: {} on {}\n", scenePath.string(), bench::cpuModel());
   fmt::print("ours: GL on {}; VTK {} on {}\n", glr->glRenderer(),
-             vtk.value("vtk_version", std::string("?")), vtk.value("gl_renderer", std::string("?")));
-  fmt::print("error against our CPU reference at step 0.125 voxel ({} mm); frames: median of {} after {} warm-up\n\n",
-             0.125 * finest, args.frames, args.warmup);
-  fmt::print("| renderer | size | step mm | ms median | ms min | ms max | PSNR dB | RMSE | max | samples/s |\n");
+             vtk.value("vtk_version", std::string("?")),
+             vtk.value("gl_renderer", std::string("?")));
+  fmt::print(
+      "error against our CPU reference at step 0.125 voxel ({} mm); frames: median of {} after {} "
+      "warm-up\n\n",
+      0.125 * finest, args.frames, args.warmup);
+  fmt::print(
+      "| renderer | size | step mm | ms median | ms min | ms max | PSNR dB | RMSE | max | "
+      "samples/s |\n");
   fmt::print("|---|---|---|---|---|---|---|---|---|---|\n");
   json jrows = json::array();
   for (const Row& r : rows) {
@@ -168,14 +178,23 @@ int compare(const fs::path& scenePath, const fs::path& vtkDir, const bench::Comm
                r.size, r.stepMm, r.medianMs, r.minMs, r.maxMs,
                std::isfinite(r.psnr) ? bench::psnrText(r.psnr) : std::string("truth"), r.rmse,
                r.maxAbs, sps);
-    jrows.push_back({{"renderer", r.renderer}, {"size", r.size}, {"step_mm", r.stepMm},
-                     {"resolution_scale", r.scale}, {"median_ms", r.medianMs}, {"min_ms", r.minMs},
-                     {"max_ms", r.maxMs}, {"psnr", bench::finiteOr(r.psnr, 999)},
-                     {"rmse", r.rmse}, {"max_abs", r.maxAbs}, {"samples", r.samples}});
+    jrows.push_back({{"renderer", r.renderer},
+                     {"size", r.size},
+                     {"step_mm", r.stepMm},
+                     {"resolution_scale", r.scale},
+                     {"median_ms", r.medianMs},
+                     {"min_ms", r.minMs},
+                     {"max_ms", r.maxMs},
+                     {"psnr", bench::finiteOr(r.psnr, 999)},
+                     {"rmse", r.rmse},
+                     {"max_abs", r.maxAbs},
+                     {"samples", r.samples}});
   }
 
   // Our time at equal error: the fastest GL row at least as accurate as each VTK mapper.
-  fmt::print("\n| size | VTK mapper | VTK ms | VTK PSNR | ours at >= that PSNR | ours ms | VTK / ours | ours at VTK's step ms | VTK / ours (same step) |\n");
+  fmt::print(
+      "\n| size | VTK mapper | VTK ms | VTK PSNR | ours at >= that PSNR | ours ms | VTK / ours | "
+      "ours at VTK's step ms | VTK / ours (same step) |\n");
   fmt::print("|---|---|---|---|---|---|---|---|---|\n");
   json jeq = json::array();
   for (int size : sizes) {
@@ -199,35 +218,45 @@ int compare(const fs::path& scenePath, const fs::path& vtkDir, const bench::Comm
                  best ? fmt::format("{:.2f}x", v.medianMs / best->medianMs) : "-",
                  sameStep ? fmt::format("{:.0f}", sameStep->medianMs) : "-",
                  sameStep ? fmt::format("{:.2f}x", v.medianMs / sameStep->medianMs) : "-");
-      jeq.push_back({{"size", size}, {"vtk", v.renderer}, {"vtk_ms", v.medianMs},
-                     {"vtk_psnr", v.psnr}, {"ours_ms", best ? best->medianMs : -1},
+      jeq.push_back({{"size", size},
+                     {"vtk", v.renderer},
+                     {"vtk_ms", v.medianMs},
+                     {"vtk_psnr", v.psnr},
+                     {"ours_ms", best ? best->medianMs : -1},
                      {"ours_step_mm", best ? best->stepMm : -1},
                      {"ours_same_step_ms", sameStep ? sameStep->medianMs : -1}});
     }
     if (fastestVtk != nullptr) {
       for (const auto& e : jeq) {
-        if (e["size"] == size && e["vtk"] == fastestVtk->renderer && e["ours_ms"].get<double>() > 0) {
-          fmt::print("\nheadline {}x{}: ours {:.2f}x the speed of VTK's fastest mapper here ({}, {:.0f} ms) at equal error; {:.2f}x at its step\n",
-                     size, size, fastestVtk->medianMs / e["ours_ms"].get<double>(), fastestVtk->renderer,
-                     fastestVtk->medianMs,
-                     e["ours_same_step_ms"].get<double>() > 0
-                         ? fastestVtk->medianMs / e["ours_same_step_ms"].get<double>()
-                         : 0.0);
+        if (e["size"] == size && e["vtk"] == fastestVtk->renderer &&
+            e["ours_ms"].get<double>() > 0) {
+          fmt::print(
+              "\nheadline {}x{}: ours {:.2f}x the speed of VTK's fastest mapper here ({}, {:.0f} "
+              "ms) at equal error; {:.2f}x at its step\n",
+              size, size, fastestVtk->medianMs / e["ours_ms"].get<double>(), fastestVtk->renderer,
+              fastestVtk->medianMs,
+              e["ours_same_step_ms"].get<double>() > 0
+                  ? fastestVtk->medianMs / e["ours_same_step_ms"].get<double>()
+                  : 0.0);
         }
       }
     }
   }
-  std::ofstream(args.outDir + "/vtk-compare.json")
-      << json{{"scene", scenePath.string()}, {"cpu", bench::cpuModel()},
-              {"gl_renderer", glr->glRenderer()}, {"vtk", vtk}, {"rows", jrows}, {"equal_error", jeq}}
-             .dump(2)
-      << "\n";
+  std::ofstream(args.outDir + "/vtk-compare.json") << json{{"scene", scenePath.string()},
+                                                           {"cpu", bench::cpuModel()},
+                                                           {"gl_renderer", glr->glRenderer()},
+                                                           {"vtk", vtk},
+                                                           {"rows", jrows},
+                                                           {"equal_error", jeq}}
+                                                          .dump(2)
+                                                   << "\n";
   std::ofstream csv(args.outDir + "/vtk-compare.csv");
-  csv << "renderer,size,step_mm,resolution_scale,median_ms,min_ms,max_ms,psnr,rmse,max_abs,samples\n";
+  csv << "renderer,size,step_mm,resolution_scale,median_ms,min_ms,max_ms,psnr,rmse,max_abs,"
+         "samples\n";
   for (const Row& r : rows) {
     csv << fmt::format("{},{},{},{},{:.2f},{:.2f},{:.2f},{:.3f},{:.4f},{},{}\n", r.renderer, r.size,
-                       r.stepMm, r.scale, r.medianMs, r.minMs, r.maxMs, bench::finiteOr(r.psnr, 999),
-                       r.rmse, r.maxAbs, r.samples);
+                       r.stepMm, r.scale, r.medianMs, r.minMs, r.maxMs,
+                       bench::finiteOr(r.psnr, 999), r.rmse, r.maxAbs, r.samples);
   }
   fmt::print("\nwrote {}/vtk-compare.{{json,csv}} and PNGs\n", args.outDir);
   return 0;
@@ -239,14 +268,17 @@ int main(int argc, char** argv) {
   bench::CommonArgs args;
   std::vector<int> sizes = {256, 512};
   std::string scene, target;
-  CLI::App app{"Our side of the VTK comparison (bench/vtk.sh drives it)", "lensroom-bench-error_time_peer"};
+  CLI::App app{"Our side of the VTK comparison (bench/vtk.sh drives it)",
+               "lensroom-bench-error_time_peer"};
   cli::addVersion(app);
   app.require_subcommand(1);
-  CLI::App* exportCmd = app.add_subcommand("export", "write what VTK needs to render the scene's frame to OUT.json");
+  CLI::App* exportCmd =
+      app.add_subcommand("export", "write what VTK needs to render the scene's frame to OUT.json");
   exportCmd->add_option("SCENE", scene, "scene file")->required();
   exportCmd->add_option("OUT", target, "the JSON file to write")->required();
   CLI::App* compareCmd = app.add_subcommand(
-      "compare", "the CPU reference and the GL raycaster against VTK's images and timings in VTKDIR/vtk.json");
+      "compare",
+      "the CPU reference and the GL raycaster against VTK's images and timings in VTKDIR/vtk.json");
   compareCmd->add_option("SCENE", scene, "scene file")->required();
   compareCmd->add_option("VTKDIR", target, "VTK's output directory")->required();
   compareCmd->add_option("--sizes", sizes, "image sides")

@@ -2,8 +2,8 @@
 // Shared pieces of the error-against-time benchmarks (error_time.cpp, error_time_peer.cpp,
 // dissertation.cpp): repeated timing after warm-up, the reference at a fine step, images compared
 // at display size, the Pareto front and the machine description.
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
+#include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -27,8 +27,8 @@ struct Timing {
   int width = 0, height = 0;
 };
 
-inline Timing timeFrames(Renderer& r, const FrameSnapshot& snap, const RenderSettings& s, int frames,
-                         int warmup = 1) {
+inline Timing timeFrames(Renderer& r, const FrameSnapshot& snap, const RenderSettings& s,
+                         int frames, int warmup = 1) {
   RenderResult last;
   for (int i = 0; i < warmup; ++i) last = r.render(snap, s);
   std::vector<double> ms;
@@ -38,7 +38,8 @@ inline Timing timeFrames(Renderer& r, const FrameSnapshot& snap, const RenderSet
   }
   std::sort(ms.begin(), ms.end());
   Timing t;
-  t.medianMs = ms.size() % 2 ? ms[ms.size() / 2] : 0.5 * (ms[ms.size() / 2 - 1] + ms[ms.size() / 2]);
+  t.medianMs =
+      ms.size() % 2 ? ms[ms.size() / 2] : 0.5 * (ms[ms.size() / 2 - 1] + ms[ms.size() / 2]);
   t.minMs = ms.front();
   t.maxMs = ms.back();
   t.samples = last.stats.samples;
@@ -78,7 +79,8 @@ inline ImageMetrics errorAgainst(const Image& img, const Image& truth) {
 
 // Pareto front over (time, error): a point is on it when no other point is both at most as slow
 // and at least as accurate with one of the two strictly better. Lower time, higher PSNR.
-inline std::vector<bool> paretoFront(const std::vector<double>& ms, const std::vector<double>& psnr) {
+inline std::vector<bool> paretoFront(const std::vector<double>& ms,
+                                     const std::vector<double>& psnr) {
   std::vector<bool> on(ms.size(), true);
   for (std::size_t i = 0; i < ms.size(); ++i) {
     for (std::size_t j = 0; j < ms.size(); ++j) {
@@ -112,7 +114,9 @@ inline std::string psnrText(double psnr) {
 }
 
 // A JSON-safe number (PSNR of identical images is +infinity).
-inline double finiteOr(double v, double fallback) { return std::isfinite(v) ? v : fallback; }
+inline double finiteOr(double v, double fallback) {
+  return std::isfinite(v) ? v : fallback;
+}
 
 // Options shared by the benches: --frames N, --warmup N, --size N, --out DIR, --quick.
 struct CommonArgs {
@@ -126,11 +130,16 @@ struct CommonArgs {
 // Adds the shared options to a bench's command line (protocol/cli.h parses it); --size only with
 // withSize.
 inline void addCommon(CLI::App& app, CommonArgs& a, bool withSize = true) {
-  app.add_option("--frames", a.frames, "timed frames per row (median)")->check(CLI::Range(1, 100000))->capture_default_str();
+  app.add_option("--frames", a.frames, "timed frames per row (median)")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   app.add_option("--warmup", a.warmup, "frames before the timed ones, not counted")
       ->check(CLI::Range(0, 100000))
       ->capture_default_str();
-  if (withSize) app.add_option("--size", a.size, "image side in pixels")->check(CLI::Range(8, 16384))->capture_default_str();
+  if (withSize)
+    app.add_option("--size", a.size, "image side in pixels")
+        ->check(CLI::Range(8, 16384))
+        ->capture_default_str();
   app.add_option("--out", a.outDir, "output directory")->capture_default_str();
   app.add_flag("--quick", a.quick, "a short smoke run");
 }

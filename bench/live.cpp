@@ -84,7 +84,8 @@ struct Conn {
         continue;
       }
       std::size_t off = 0;
-      if (auto h = protocol::decodeFrameHeader(m->data.data(), m->data.size(), &off)) frames.push_back({*h, Clock::now()});
+      if (auto h = protocol::decodeFrameHeader(m->data.data(), m->data.size(), &off))
+        frames.push_back({*h, Clock::now()});
     }
   }
 };
@@ -106,7 +107,8 @@ struct RunResult {
   int slowFirstDraws = 0;      // first draws of a built variant that generated code again there
 };
 
-double largestGap(const std::vector<Conn::Got>& frames, std::uint32_t view, Clock::time_point from, Clock::time_point to) {
+double largestGap(const std::vector<Conn::Got>& frames, std::uint32_t view, Clock::time_point from,
+                  Clock::time_point to) {
   Clock::time_point last = from;
   double gap = 0;
   for (const auto& f : frames) {
@@ -129,12 +131,22 @@ double medianInterval(const std::vector<Conn::Got>& frames, std::uint32_t view) 
   return bench::median(d);
 }
 
-RunResult run(const Options& o, const std::string& name, const fs::path& dir, const fs::path& cacheDir) {
+RunResult run(const Options& o, const std::string& name, const fs::path& dir,
+              const fs::path& cacheDir) {
   json cfg;
   cfg["listen"] = {{"address", "127.0.0.1"}, {"port", 0}};
-  cfg["users"] = {{{"id", "rad"}, {"name", "Radiologist"}, {"role", "radiologist"}, {"token", "bench-live-radiologist"}},
-                  {{"id", "sur"}, {"name", "Surgeon"}, {"role", "surgeon"}, {"token", "bench-live-surgeon-000"}},
-                  {{"id", "obs"}, {"name", "Screen"}, {"role", "observer"}, {"token", "bench-live-observer-00"}}};
+  cfg["users"] = {{{"id", "rad"},
+                   {"name", "Radiologist"},
+                   {"role", "radiologist"},
+                   {"token", "bench-live-radiologist"}},
+                  {{"id", "sur"},
+                   {"name", "Surgeon"},
+                   {"role", "surgeon"},
+                   {"token", "bench-live-surgeon-000"}},
+                  {{"id", "obs"},
+                   {"name", "Screen"},
+                   {"role", "observer"},
+                   {"token", "bench-live-observer-00"}}};
   cfg["limits"] = {{"rate_messages_per_s", 400}, {"rate_burst", 200}};
   cfg["shader_cache_dir"] = cacheDir.string();
   fs::create_directories(dir);
@@ -144,7 +156,8 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir, co
   r.name = name;
   const auto t0 = Clock::now();
   const int port = bench::freePort();
-  bench::ServerProcess server(o.serve, dir / "config.json", port, {"--scene", o.scene, "--renderer", "gl"});
+  bench::ServerProcess server(o.serve, dir / "config.json", port,
+                              {"--scene", o.scene, "--renderer", "gl"});
   r.startS = msBetween(t0, Clock::now()) / 1000.0;
   Conn rad(bench::connectAs(port, "bench-live-radiologist", "radiologist"));
   Conn sur(bench::connectAs(port, "bench-live-surgeon-000", "surgeon"));
@@ -174,10 +187,12 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir, co
     if (now < nextPose) return;
     const double t = std::chrono::duration<double>(now - moveStart).count();
     sur.send(protocol::LensNudge{.translateMm = {2.0 * std::cos(t), 2.0 * std::sin(t), 0.0}});
-    nextPose += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / o.poseHz));
+    nextPose +=
+        std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / o.poseHz));
   };
   const auto wait = [&](const std::function<bool()>& done, double timeoutS) {
-    const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(timeoutS));
+    const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                        std::chrono::duration<double>(timeoutS));
     while (!done()) {
       if (Clock::now() > end) return false;
       surgeonMoves();
@@ -195,12 +210,17 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir, co
       {"first frames (join)", {}},
       {"focus shows a 2D slice", {protocol::SetAssignment{.region = "focus", .mode = "slice"}}},
       {"focus: sub-volume with chromadepth",
-       {protocol::SetAssignment{.region = "focus", .mode = "subvolume", .subvolume = std::array<double, 2>{0.2, 0.8},
-                                .subvolumeFromHistory = false, .chromadepth = true}}},
-      {"trace on", {protocol::TraceSettings{.spanS = 3.0, .enabled = true, .wUser = 0.8},
-                    protocol::LensNudge{.translateMm = {6.0, 0.0, 0.0}}}},
-      {"sculpt: save the lens pose", {protocol::Sculpt{protocol::Sculpt::Action::Save},
-                                      protocol::LensNudge{.translateMm = {-20.0, 8.0, 0.0}}}},
+       {protocol::SetAssignment{.region = "focus",
+                                .mode = "subvolume",
+                                .subvolume = std::array<double, 2>{0.2, 0.8},
+                                .subvolumeFromHistory = false,
+                                .chromadepth = true}}},
+      {"trace on",
+       {protocol::TraceSettings{.spanS = 3.0, .enabled = true, .wUser = 0.8},
+        protocol::LensNudge{.translateMm = {6.0, 0.0, 0.0}}}},
+      {"sculpt: save the lens pose",
+       {protocol::Sculpt{protocol::Sculpt::Action::Save},
+        protocol::LensNudge{.translateMm = {-20.0, 8.0, 0.0}}}},
       {"preset focus-slice", {protocol::SetPreset{.name = "focus-slice"}}},
       {"preset focus-driven-context", {protocol::SetPreset{.name = "focus-driven-context"}}},
       {"preset inner-exploration", {protocol::SetPreset{.name = "inner-exploration"}}},
@@ -217,24 +237,30 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir, co
       for (std::size_t i = radFrom; i < rad.frames.size(); ++i) {
         const auto& f = rad.frames[i];
         if (f.header.viewId != radView || f.header.lastInputSeq < seq) continue;
-        const bool isFull = (f.header.flags & protocol::kFrameFullQuality) && !(f.header.flags & protocol::kFramePreview);
+        const bool isFull = (f.header.flags & protocol::kFrameFullQuality) &&
+                            !(f.header.flags & protocol::kFramePreview);
         if (!full || isFull) return f.at;
       }
       return std::nullopt;
     };
     if (!wait([&] { return firstOf(true).has_value(); }, o.timeoutS)) {
-      row.error = fmt::format("no full-quality frame of the radiologist's view within {:.0f} s", o.timeoutS);
+      row.error = fmt::format("no full-quality frame of the radiologist's view within {:.0f} s",
+                              o.timeoutS);
     }
     if (const auto f = firstOf(false)) row.firstMs = msBetween(sent, *f);
     const auto full = firstOf(true);
     if (full) row.fullMs = msBetween(sent, *full);
     const auto until = full.value_or(Clock::now());
     for (std::size_t i = radFrom; i < rad.frames.size(); ++i) {
-      if (rad.frames[i].header.viewId == radView && (rad.frames[i].header.flags & protocol::kFramePreview)) ++row.previews;
+      if (rad.frames[i].header.viewId == radView &&
+          (rad.frames[i].header.flags & protocol::kFramePreview))
+        ++row.previews;
     }
     row.surgeonGapMs = largestGap(sur.frames, surView, sent, until);
     row.birdseyeGapMs = largestGap(obs.frames, birdseye, sent, until);
-    if (!row.error.empty()) std::fprintf(stderr, "live (%s): step \"%s\": %s\n", name.c_str(), s.title.c_str(), row.error.c_str());
+    if (!row.error.empty())
+      std::fprintf(stderr, "live (%s): step \"%s\": %s\n", name.c_str(), s.title.c_str(),
+                   row.error.c_str());
     r.steps.push_back(row);
     // Let the step settle for a second: the next step's gaps start from a moving surgeon.
     wait([] { return false; }, 1.0);
@@ -244,8 +270,10 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir, co
     std::ifstream log(dir / "server.log");
     std::string line;
     while (std::getline(log, line)) {
-      r.renderThreadBuilds += line.find("built a shader variant on the render thread") != std::string::npos;
-      r.slowFirstDraws += line.find("the first draw of a variant built in the background took") != std::string::npos;
+      r.renderThreadBuilds +=
+          line.find("built a shader variant on the render thread") != std::string::npos;
+      r.slowFirstDraws += line.find("the first draw of a variant built in the background took") !=
+                          std::string::npos;
     }
     std::error_code ec;  // kept beside the table for a look at what the server said
     fs::create_directories("out/bench", ec);
@@ -255,12 +283,14 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir, co
   r.surgeonIntervalMs = medianInterval(sur.frames, surView);
   r.birdseyeIntervalMs = medianInterval(obs.frames, birdseye);
   for (const Conn* c : {&rad, &sur, &obs}) {
-    for (const std::string& e : c->errors) std::fprintf(stderr, "live (%s): server error: %s\n", name.c_str(), e.c_str());
+    for (const std::string& e : c->errors)
+      std::fprintf(stderr, "live (%s): server error: %s\n", name.c_str(), e.c_str());
   }
   return r;
 }
 
-const char* kUsage = R"(lensroom bench live: first frames in a live meeting: a real lensroom-serve (GL renderer) with its shader cache in a new
+const char* kUsage =
+    R"(lensroom bench live: first frames in a live meeting: a real lensroom-serve (GL renderer) with its shader cache in a new
 directory, run cold and then warm (restarted on the same cache). The radiologist changes modes
 and presets step by step while the surgeon moves their lens and the screen watches the bird's-eye
 view; per step the time to the first frame that shows the change, to the first full-quality GL
@@ -292,29 +322,42 @@ int main(int argc, char** argv) {
   json js;
   js["options"] = {{"scene", o.scene}, {"size", o.size}};
   for (const RunResult& r : runs) {
-    std::printf("\n# live, %s shader cache: %s, %dx%d views, server listening after %.1f s\n", r.name.c_str(),
-                o.scene.c_str(), o.size, o.size, r.startS);
-    std::printf("frame interval (median over the run): surgeon's view %.0f ms, bird's-eye view %.0f ms; "
-                "variants built on the render thread: %d, slow first draws there: %d\n",
-                r.surgeonIntervalMs, r.birdseyeIntervalMs, r.renderThreadBuilds, r.slowFirstDraws);
-    std::printf("| step | first frame ms | full-quality GL frame ms | previews | largest gap ms: surgeon / bird's-eye |\n");
+    std::printf("\n# live, %s shader cache: %s, %dx%d views, server listening after %.1f s\n",
+                r.name.c_str(), o.scene.c_str(), o.size, o.size, r.startS);
+    std::printf(
+        "frame interval (median over the run): surgeon's view %.0f ms, bird's-eye view %.0f ms; "
+        "variants built on the render thread: %d, slow first draws there: %d\n",
+        r.surgeonIntervalMs, r.birdseyeIntervalMs, r.renderThreadBuilds, r.slowFirstDraws);
+    std::printf(
+        "| step | first frame ms | full-quality GL frame ms | previews | largest gap ms: surgeon / "
+        "bird's-eye |\n");
     std::printf("|---|---|---|---|---|\n");
     json steps = json::array();
     for (const StepRow& s : r.steps) {
-      const auto num = [](double v) { return std::isnan(v) ? std::string("none") : fmt::format("{:.0f}", v); };
-      std::printf("| %s | %s | %s | %d | %s / %s |%s\n", s.title.c_str(), num(s.firstMs).c_str(), num(s.fullMs).c_str(),
-                  s.previews, num(s.surgeonGapMs).c_str(), num(s.birdseyeGapMs).c_str(),
+      const auto num = [](double v) {
+        return std::isnan(v) ? std::string("none") : fmt::format("{:.0f}", v);
+      };
+      std::printf("| %s | %s | %s | %d | %s / %s |%s\n", s.title.c_str(), num(s.firstMs).c_str(),
+                  num(s.fullMs).c_str(), s.previews, num(s.surgeonGapMs).c_str(),
+                  num(s.birdseyeGapMs).c_str(),
                   s.error.empty() ? "" : (" ERROR: " + s.error).c_str());
       failed |= !s.error.empty() || std::isnan(s.firstMs);
       const auto jnum = [](double v) { return std::isnan(v) ? json(nullptr) : json(v); };
-      steps.push_back({{"step", s.title}, {"first_ms", jnum(s.firstMs)}, {"full_ms", jnum(s.fullMs)}, {"previews", s.previews},
-                       {"surgeon_gap_ms", jnum(s.surgeonGapMs)}, {"birdseye_gap_ms", jnum(s.birdseyeGapMs)},
+      steps.push_back({{"step", s.title},
+                       {"first_ms", jnum(s.firstMs)},
+                       {"full_ms", jnum(s.fullMs)},
+                       {"previews", s.previews},
+                       {"surgeon_gap_ms", jnum(s.surgeonGapMs)},
+                       {"birdseye_gap_ms", jnum(s.birdseyeGapMs)},
                        {"error", s.error}});
     }
-    js["runs"].push_back({{"cache", r.name}, {"start_s", r.startS}, {"render_thread_builds", r.renderThreadBuilds},
+    js["runs"].push_back({{"cache", r.name},
+                          {"start_s", r.startS},
+                          {"render_thread_builds", r.renderThreadBuilds},
                           {"slow_first_draws", r.slowFirstDraws},
                           {"surgeon_interval_ms", r.surgeonIntervalMs},
-                          {"birdseye_interval_ms", r.birdseyeIntervalMs}, {"steps", steps}});
+                          {"birdseye_interval_ms", r.birdseyeIntervalMs},
+                          {"steps", steps}});
   }
   fs::create_directories("out/bench");
   std::ofstream("out/bench/live.json") << js.dump(2);

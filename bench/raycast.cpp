@@ -1,12 +1,12 @@
-// lensroom bench raycast [SCENE.json] [--size N] [--frames N] [--quick]: the GL raycaster's time per frame
-// (median of repeated frames, after one warm-up frame that uploads and compiles) next to its PSNR
-// against the CPU reference at a fine step (0.125 voxels), per step, per skipping switch and per
-// shading source (central differences or the precomputed gradient texel), for the compute and the
-// fragment path. Last, the default configuration's frame rate through render() (synchronous) and
-// through submit()/collect() with one frame in flight (frame N+1 queued before frame N's pixels are
-// read), as a server loop would call it.
-#include <CLI/CLI.hpp>
+// lensroom bench raycast [SCENE.json] [--size N] [--frames N] [--quick]: the GL raycaster's time
+// per frame (median of repeated frames, after one warm-up frame that uploads and compiles) next to
+// its PSNR against the CPU reference at a fine step (0.125 voxels), per step, per skipping switch
+// and per shading source (central differences or the precomputed gradient texel), for the compute
+// and the fragment path. Last, the default configuration's frame rate through render()
+// (synchronous) and through submit()/collect() with one frame in flight (frame N+1 queued before
+// frame N's pixels are read), as a server loop would call it.
 #include <fmt/core.h>
+#include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -37,7 +37,8 @@ int main(int argc, char** argv) {
   std::string scenePath = "scenes/default.json";
   int size = 256, frames = 5;
   bool quick = false;  // only the compute and fragment rows of the default configuration
-  CLI::App app{"The GL raycaster's time per frame next to its PSNR against the CPU reference", "lensroom-bench-raycast"};
+  CLI::App app{"The GL raycaster's time per frame next to its PSNR against the CPU reference",
+               "lensroom-bench-raycast"};
   cli::addVersion(app);
   app.add_option("scene", scenePath, "scene file (default: scenes/default.json)");
   app.add_option("--size", size, "image side in pixels")->check(CLI::Range(8, 4096));
@@ -56,8 +57,8 @@ int main(int argc, char** argv) {
     auto glr = gl::GlRaycaster::createWithContext();
     fmt::print("scene {} at {}x{} on {}; PSNR against the CPU reference at step 0.125\n", scenePath,
                size, size, glr->glRenderer());
-    fmt::print("{:<9} {:>8} {:>5} {:>6} {:>6} {:>6} {:>10} {:>8} {:>8} {:>12}\n", "path", "shading", "step",
-               "bricks", "segs", "early", "ms/frame", "cpu ms", "PSNR", "samples");
+    fmt::print("{:<9} {:>8} {:>5} {:>6} {:>6} {:>6} {:>10} {:>8} {:>8} {:>12}\n", "path", "shading",
+               "step", "bricks", "segs", "early", "ms/frame", "cpu ms", "PSNR", "samples");
     struct Row {
       bool compute;
       double step;
@@ -69,7 +70,8 @@ int main(int argc, char** argv) {
     const double on = RenderSettings{}.earlyTermination, off = 2.0;
     for (bool compute : {true, false}) rows.push_back({compute, 0.5, true, true, on});
     if (!quick) {
-      for (gl::ShadingTexel t : {gl::ShadingTexel::Central, gl::ShadingTexel::Texel8, gl::ShadingTexel::Texel16}) {
+      for (gl::ShadingTexel t :
+           {gl::ShadingTexel::Central, gl::ShadingTexel::Texel8, gl::ShadingTexel::Texel16}) {
         rows.push_back({false, 0.5, true, true, on, t});
       }
       for (double step : {0.25, 1.0, 2.0}) rows.push_back({false, step, true, true, on});
@@ -101,10 +103,10 @@ int main(int argc, char** argv) {
       std::sort(cpu.begin(), cpu.end());
       const ImageMetrics m = compareImages(last.image, truth);
       fmt::print("{:<9} {:>8} {:>5} {:>6} {:>6} {:>6} {:>10.1f} {:>8.1f} {:>8.1f} {:>12}\n",
-                 r.compute ? "compute" : "fragment", gl::shadingTexelName(r.shading), r.step, r.bricks ? "on" : "off",
-                 r.segments ? "on" : "off", r.early > 1.0 ? "off" : fmt::format("{:g}", r.early), ms[ms.size() / 2],
-                 cpu[cpu.size() / 2], m.rgb.psnr,
-                 last.stats.samples);
+                 r.compute ? "compute" : "fragment", gl::shadingTexelName(r.shading), r.step,
+                 r.bricks ? "on" : "off", r.segments ? "on" : "off",
+                 r.early > 1.0 ? "off" : fmt::format("{:g}", r.early), ms[ms.size() / 2],
+                 cpu[cpu.size() / 2], m.rgb.psnr, last.stats.samples);
     }
     {
       glr->options() = gl::GlOptions{};
@@ -122,10 +124,13 @@ int main(int argc, char** argv) {
       }
       last = glr->collect().image;
       const auto t2 = std::chrono::steady_clock::now();
-      const auto ms = [&](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count() / n; };
-      fmt::print("readback: render() {:.1f} ms/frame, submit/collect pipelined {:.1f} ms/frame, "
-                 "PSNR {:.1f} dB ({} frames, default options)\n",
-                 ms(t0, t1), ms(t1, t2), compareImages(last, truth).rgb.psnr, n);
+      const auto ms = [&](auto a, auto b) {
+        return std::chrono::duration<double, std::milli>(b - a).count() / n;
+      };
+      fmt::print(
+          "readback: render() {:.1f} ms/frame, submit/collect pipelined {:.1f} ms/frame, "
+          "PSNR {:.1f} dB ({} frames, default options)\n",
+          ms(t0, t1), ms(t1, t2), compareImages(last, truth).rgb.psnr, n);
     }
   } catch (const std::exception& e) {
     fmt::print(stderr, "lensroom bench raycast: {}\n", e.what());

@@ -13,8 +13,8 @@
 //    method holds (16) and than the paper method keeps (64 hits).
 // The first frame of each configuration is not timed (shader compilation, the field's update).
 // Prints the table, writes DIR/sculpt.csv and DIR/sculpt.json.
-#include <CLI/CLI.hpp>
 #include <fmt/core.h>
+#include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -49,7 +49,7 @@ double median(std::vector<double> v) {
 struct Row {
   int count = 0;
   std::string method;
-  int bad[3] = {0, 0, 0};        // misclassified against the exact union, per view
+  int bad[3] = {0, 0, 0};            // misclassified against the exact union, per view
   int outOfBound[3] = {-1, -1, -1};  // field only: outside the stated bound, per view
   double glMs = 0.0, refMs = 0.0;
   int frames = 0;
@@ -60,15 +60,19 @@ struct Row {
 int main(int argc, char** argv) {
   int size = 128, frames = 5;
   std::vector<int> counts = {1, 10, 40, 100, 1000, 10000};
-  std::vector<SculptMethod> methods = {SculptMethod::ParityFloat, SculptMethod::Exact, SculptMethod::Field};
+  std::vector<SculptMethod> methods = {SculptMethod::ParityFloat, SculptMethod::Exact,
+                                       SculptMethod::Field};
   std::string outDir = "out/bench";
   std::vector<std::string> methodNames;
   bool quick = false;
-  CLI::App app{"Sculpting at 1 .. 10^4 saved poses: misclassified pixels and time per method", "lensroom-bench-sculpt"};
+  CLI::App app{"Sculpting at 1 .. 10^4 saved poses: misclassified pixels and time per method",
+               "lensroom-bench-sculpt"};
   cli::addVersion(app);
   app.add_option("--size", size, "image side in pixels")->check(CLI::Range(8, 4096));
   app.add_option("--frames", frames, "timed frames per row (median)")->check(CLI::Range(1, 1000));
-  app.add_option("--counts", counts, "saved pose counts")->delimiter(',')->check(CLI::Range(0, 1000000));
+  app.add_option("--counts", counts, "saved pose counts")
+      ->delimiter(',')
+      ->check(CLI::Range(0, 1000000));
   app.add_option("--methods", methodNames, "methods: paper, exact, field")
       ->delimiter(',')
       ->check(CLI::IsMember({"paper", "exact", "field"}));
@@ -83,7 +87,9 @@ int main(int argc, char** argv) {
   if (!methodNames.empty()) {
     methods.clear();
     for (const std::string& m : methodNames) {
-      methods.push_back(m == "paper" ? SculptMethod::ParityFloat : m == "exact" ? SculptMethod::Exact : SculptMethod::Field);
+      methods.push_back(m == "paper"   ? SculptMethod::ParityFloat
+                        : m == "exact" ? SculptMethod::Exact
+                                       : SculptMethod::Field);
     }
   }
   std::filesystem::create_directories(outDir);
@@ -97,17 +103,19 @@ int main(int argc, char** argv) {
   const Scene base = sc::headScene(size);
   const double boundMm = gl::SculptField::boundMm(base.datasets[0].frames[0]->spacing());
 
-  fmt::print("sculpt bench: {}x{} px, Shepp-Logan 64^3 at 1 mm, GL {}, {}\n", size, size, glr->glRenderer(),
-             bench::cpuModel());
-  fmt::print("misclassified pixels (of {}) per view outside/grazing/inside; field bound {:.2f} mm\n\n",
-             (size - 2) * (size - 2), boundMm);
+  fmt::print("sculpt bench: {}x{} px, Shepp-Logan 64^3 at 1 mm, GL {}, {}\n", size, size,
+             glr->glRenderer(), bench::cpuModel());
+  fmt::print(
+      "misclassified pixels (of {}) per view outside/grazing/inside; field bound {:.2f} mm\n\n",
+      (size - 2) * (size - 2), boundMm);
   fmt::print("{:>6} {:>6} {:>20} {:>20} {:>10} {:>10}\n", "poses", "method", "misclassified o/g/i",
              "field out-of-bound", "GL ms", "ref ms");
   std::vector<Row> rows;
   auto clock = [] { return std::chrono::steady_clock::now(); };
   for (int n : counts) {
     const std::vector<Solid> saved = sc::poses(n, size);
-    // Reference images: the exact union per view, and for the field's bound the shrunk and grown ones.
+    // Reference images: the exact union per view, and for the field's bound the shrunk and grown
+    // ones.
     Image truth[3], shrunk[3], grown[3];
     for (int v = 0; v < 3; ++v) {
       Scene s = sc::maskScene(base);
@@ -116,7 +124,8 @@ int main(int argc, char** argv) {
       truth[v] = ref.render(makeSnapshot(s, "main"), maskSet).image;
       if (std::find(methods.begin(), methods.end(), SculptMethod::Field) != methods.end()) {
         s.sculpt.saved = sc::offsetSolids(saved, -boundMm);
-        shrunk[v] = s.sculpt.saved.empty() ? Image(size, size) : ref.render(makeSnapshot(s, "main"), maskSet).image;
+        shrunk[v] = s.sculpt.saved.empty() ? Image(size, size)
+                                           : ref.render(makeSnapshot(s, "main"), maskSet).image;
         if (s.sculpt.saved.empty()) {
           for (std::size_t i = 3; i < shrunk[v].rgba.size(); i += 4) shrunk[v].rgba[i] = 255;
         }
@@ -147,7 +156,8 @@ int main(int argc, char** argv) {
         s.sculpt.method = m;
         const Image img = glr->render(makeSnapshot(s, "main"), maskSet).image;
         row.bad[v] = sc::misclassified(img, truth[v], truth[v]);
-        if (m == SculptMethod::Field) row.outOfBound[v] = sc::misclassified(img, shrunk[v], grown[v]);
+        if (m == SculptMethod::Field)
+          row.outOfBound[v] = sc::misclassified(img, shrunk[v], grown[v]);
       }
       carve.sculpt.method = m;
       const FrameSnapshot snap = makeSnapshot(carve, "main");
@@ -155,11 +165,13 @@ int main(int argc, char** argv) {
       std::vector<double> ms;
       for (int f = 0; f < nFrames; ++f) ms.push_back(glr->render(snap, carveSet).stats.ms);
       row.glMs = median(ms);
-      const std::string oob = m == SculptMethod::Field
-                                  ? fmt::format("{}/{}/{}", row.outOfBound[0], row.outOfBound[1], row.outOfBound[2])
-                                  : "-";
+      const std::string oob =
+          m == SculptMethod::Field
+              ? fmt::format("{}/{}/{}", row.outOfBound[0], row.outOfBound[1], row.outOfBound[2])
+              : "-";
       fmt::print("{:>6} {:>6} {:>20} {:>20} {:>10.1f} {:>10.1f}\n", n, row.method,
-                 fmt::format("{}/{}/{}", row.bad[0], row.bad[1], row.bad[2]), oob, row.glMs, row.refMs);
+                 fmt::format("{}/{}/{}", row.bad[0], row.bad[1], row.bad[2]), oob, row.glMs,
+                 row.refMs);
       std::fflush(stdout);
       rows.push_back(row);
     }
@@ -168,7 +180,8 @@ int main(int argc, char** argv) {
   // More pieces along a ray than one shader pass holds and than the paper method's 64-hit cap:
   // 100 discs 0.25 mm thick, 0.55 mm apart, along the grazing view's rays.
   fmt::print("\n100 discs along the grazing rays (100 disjoint pieces per ray through them)\n");
-  fmt::print("{:>6} {:>14} {:>20} {:>10}\n", "method", "misclassified", "field out-of-bound", "GL ms");
+  fmt::print("{:>6} {:>14} {:>20} {:>10}\n", "method", "misclassified", "field out-of-bound",
+             "GL ms");
   json discs = json::array();
   {
     Scene s = sc::maskScene(base);
@@ -196,27 +209,35 @@ int main(int argc, char** argv) {
       const RenderResult r = glr->render(snap, maskSet);
       const int bad = sc::misclassified(r.image, truth, truth);
       const int oob = m == SculptMethod::Field ? sc::misclassified(r.image, shrunk, grown) : -1;
-      fmt::print("{:>6} {:>14} {:>20} {:>10.1f}\n", methodName(m), bad, m == SculptMethod::Field ? std::to_string(oob) : "-",
-                 r.stats.ms);
-      discs.push_back({{"method", methodName(m)}, {"misclassified", bad}, {"field_out_of_bound", oob}, {"gl_ms", r.stats.ms}});
+      fmt::print("{:>6} {:>14} {:>20} {:>10.1f}\n", methodName(m), bad,
+                 m == SculptMethod::Field ? std::to_string(oob) : "-", r.stats.ms);
+      discs.push_back({{"method", methodName(m)},
+                       {"misclassified", bad},
+                       {"field_out_of_bound", oob},
+                       {"gl_ms", r.stats.ms}});
     }
   }
 
   std::ofstream csv(outDir + "/sculpt.csv");
   csv << "poses,method,bad_outside,bad_grazing,bad_inside,field_out_of_bound_outside,"
          "field_out_of_bound_grazing,field_out_of_bound_inside,gl_ms_median,frames,ref_ms\n";
-  json j = {{"size", size}, {"gl_renderer", glr->glRenderer()}, {"cpu", bench::cpuModel()},
-            {"field_bound_mm", boundMm}, {"rows", json::array()}};
+  json j = {{"size", size},
+            {"gl_renderer", glr->glRenderer()},
+            {"cpu", bench::cpuModel()},
+            {"field_bound_mm", boundMm},
+            {"rows", json::array()}};
   for (const Row& r : rows) {
-    csv << fmt::format("{},{},{},{},{},{},{},{},{:.2f},{},{:.2f}\n", r.count, r.method, r.bad[0], r.bad[1], r.bad[2],
-                       r.outOfBound[0], r.outOfBound[1], r.outOfBound[2], r.glMs, r.frames, r.refMs);
-    j["rows"].push_back({{"poses", r.count},
-                         {"method", r.method},
-                         {"misclassified", {r.bad[0], r.bad[1], r.bad[2]}},
-                         {"field_out_of_bound", {r.outOfBound[0], r.outOfBound[1], r.outOfBound[2]}},
-                         {"gl_ms_median", r.glMs},
-                         {"frames", r.frames},
-                         {"ref_ms", r.refMs}});
+    csv << fmt::format("{},{},{},{},{},{},{},{},{:.2f},{},{:.2f}\n", r.count, r.method, r.bad[0],
+                       r.bad[1], r.bad[2], r.outOfBound[0], r.outOfBound[1], r.outOfBound[2],
+                       r.glMs, r.frames, r.refMs);
+    j["rows"].push_back(
+        {{"poses", r.count},
+         {"method", r.method},
+         {"misclassified", {r.bad[0], r.bad[1], r.bad[2]}},
+         {"field_out_of_bound", {r.outOfBound[0], r.outOfBound[1], r.outOfBound[2]}},
+         {"gl_ms_median", r.glMs},
+         {"frames", r.frames},
+         {"ref_ms", r.refMs}});
   }
   j["discs_100"] = discs;
   std::ofstream(outDir + "/sculpt.json") << j.dump(2) << "\n";

@@ -34,16 +34,16 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "bench/server_util.h"
 #include "client/tracker.h"
 #include "client/ws_connection.h"
+#include "protocol/cli.h"
 #include "protocol/frame_header.h"
 #include "protocol/messages.h"
 #include "renderer/core/image.h"
 #include "renderer/core/scene_file.h"
 #include "renderer/gl/gl_raycaster.h"
 #include "server/jpeg.h"
-#include "bench/server_util.h"
-#include "protocol/cli.h"
 
 namespace fs = std::filesystem;
 using namespace lensroom;
@@ -63,7 +63,8 @@ using bench::tcpConnect;
 // A string member of a server message, "" when it is missing or not a string (through at():
 // GCC's -Wnull-dereference flags value() on a const json once it is inlined into main).
 std::string textMember(const nlohmann::json& j, const char* key) {
-  return j.is_object() && j.contains(key) && j.at(key).is_string() ? j.at(key).get<std::string>() : std::string();
+  return j.is_object() && j.contains(key) && j.at(key).is_string() ? j.at(key).get<std::string>()
+                                                                   : std::string();
 }
 
 struct Options {
@@ -75,12 +76,13 @@ struct Options {
   std::string renderer = "gl";
   std::string scene = "scenes/default.json";
   std::string path = "bench/paths/lens-sweep.poses";
-  std::string serve;           // lensroom-serve (default: next to this program)
+  std::string serve;  // lensroom-serve (default: next to this program)
   bool slow = true;
   bool jpeg = true;
 };
 
-// ---- one client ----------------------------------------------------------------------------------
+// ---- one client
+// ----------------------------------------------------------------------------------
 
 struct ClientStats {
   int frames = 0, fullFrames = 0;
@@ -110,7 +112,8 @@ class LoadClient {
     // The first frame (dataset upload, shader compile) is not part of the measurement.
     const auto end = Clock::now() + 120s;
     for (;;) {
-      if (Clock::now() > end) throw std::runtime_error("no first frame for " + id_ + " within 120 s");
+      if (Clock::now() > end)
+        throw std::runtime_error("no first frame for " + id_ + " within 120 s");
       auto m = conn_->receive(500ms);
       if (m && m->binary) break;
     }
@@ -118,7 +121,8 @@ class LoadClient {
 
   // Moves the lens along `path` (offsets from its start, phase-shifted) for `seconds` at `poseHz`,
   // reading frames.
-  void move(const std::vector<client::RecordedPose>& path, double phaseS, double seconds, double poseHz) {
+  void move(const std::vector<client::RecordedPose>& path, double phaseS, double seconds,
+            double poseHz) {
     const auto t0 = Clock::now();
     const auto period = std::chrono::duration<double>(1.0 / poseHz);
     auto nextSend = t0;
@@ -126,7 +130,8 @@ class LoadClient {
     while (Clock::now() - t0 < std::chrono::duration<double>(seconds)) {
       const auto now = Clock::now();
       if (now >= nextSend) {
-        const double t = std::fmod(std::chrono::duration<double>(now - t0).count() + phaseS, pathLen);
+        const double t =
+            std::fmod(std::chrono::duration<double>(now - t0).count() + phaseS, pathLen);
         const auto& p = poseAt(path, t);
         const std::int64_t seq = seq_++;
         send(protocol::toJson(protocol::LensPose{.position = start_ + glm::dvec3(p.x, p.y, p.z),
@@ -143,12 +148,14 @@ class LoadClient {
   // when it does not come within `timeout`.
   bool settle(std::chrono::seconds timeout) {
     const auto end = Clock::now() + timeout;
-    while (!refined_ && Clock::now() < end) receiveUntil(std::min(end, Clock::now() + 100ms), Phase::Settling);
+    while (!refined_ && Clock::now() < end)
+      receiveUntil(std::min(end, Clock::now() + 100ms), Phase::Settling);
     return refined_;
   }
   // Nothing moves: every frame that arrives now is a render the scene did not need.
   void idle(double seconds) {
-    receiveUntil(Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds)),
+    receiveUntil(Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                    std::chrono::duration<double>(seconds)),
                  Phase::Static);
   }
   const ClientStats& stats() const { return stats_; }
@@ -179,10 +186,12 @@ class LoadClient {
     for (;;) {
       const auto now = Clock::now();
       if (now >= until) return;
-      auto m = conn_->receive(std::chrono::duration_cast<std::chrono::milliseconds>(until - now) + 1ms);
+      auto m =
+          conn_->receive(std::chrono::duration_cast<std::chrono::milliseconds>(until - now) + 1ms);
       if (!m) continue;
       if (!m->binary) {
-        if (std::getenv("LENSROOM_LOAD_DEBUG")) std::fprintf(stderr, "%s: %s\n", id_.c_str(), m->text().substr(0, 300).c_str());
+        if (std::getenv("LENSROOM_LOAD_DEBUG"))
+          std::fprintf(stderr, "%s: %s\n", id_.c_str(), m->text().substr(0, 300).c_str());
         continue;
       }
       std::size_t off = 0;
@@ -194,7 +203,8 @@ class LoadClient {
         continue;
       }
       if (phase == Phase::Settling) {
-        if ((h->flags & protocol::kFrameFullQuality) && h->lastInputSeq >= lastSentSeq_) refined_ = true;
+        if ((h->flags & protocol::kFrameFullQuality) && h->lastInputSeq >= lastSentSeq_)
+          refined_ = true;
         continue;
       }
       ++stats_.frames;
@@ -207,7 +217,8 @@ class LoadClient {
         lastSeenSeq_ = h->lastInputSeq;
         auto it = sent_.find(h->lastInputSeq);
         if (it != sent_.end()) {
-          stats_.latencyMs.push_back(std::chrono::duration<double, std::milli>(arrived - it->second).count());
+          stats_.latencyMs.push_back(
+              std::chrono::duration<double, std::milli>(arrived - it->second).count());
         }
       }
     }
@@ -234,12 +245,14 @@ class StalledClient {
     if (fd_ < 0) throw std::runtime_error("stalled client could not connect");
     const int small = 4096;
     ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &small, sizeof(small));
-    write("GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: Upgrade\r\nUpgrade: websocket\r\n"
-          "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
-          "Sec-WebSocket-Protocol: lensroom.v1\r\n\r\n");
+    write(
+        "GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: Upgrade\r\nUpgrade: websocket\r\n"
+        "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
+        "Sec-WebSocket-Protocol: lensroom.v1\r\n\r\n");
     std::string resp;
     char c;
-    while (resp.find("\r\n\r\n") == std::string::npos && ::recv(fd_, &c, 1, 0) == 1) resp.push_back(c);
+    while (resp.find("\r\n\r\n") == std::string::npos && ::recv(fd_, &c, 1, 0) == 1)
+      resp.push_back(c);
     if (resp.find(" 101 ") == std::string::npos) throw std::runtime_error("stalled client: no 101");
     write(frame(protocol::toJson(protocol::Hello{.token = token}).dump()));
     write(frame(protocol::toJson(protocol::ViewportSet{"self", size, size}).dump()));
@@ -321,7 +334,8 @@ class BirdseyeWatcher {
   std::thread reader_;
 };
 
-// ---- one case ------------------------------------------------------------------------------------
+// ---- one case
+// ------------------------------------------------------------------------------------
 
 // A fifth client beside the moving ones: none, one that never reads, or one that reads.
 enum class Extra { None, Stalled, Watcher };
@@ -331,23 +345,23 @@ struct CaseResult {
   int clients = 0;
   bool stalled = false;
   bool watcher = false;
-  double birdseyeFps = 0;        // bird's-eye frames the watcher received per second of moving
+  double birdseyeFps = 0;  // bird's-eye frames the watcher received per second of moving
   double fpsMean = 0, fpsMin = 0;
   double latP50 = NAN, latP95 = NAN, latP99 = NAN;
   double bytesPerFrame = 0;
   double renderMs = 0, encodeMs = 0, queueMs = 0;
   double fullShare = 0;
-  double cpuPercent = 0;         // server CPU during the moving phase (100 = one core)
+  double cpuPercent = 0;  // server CPU during the moving phase (100 = one core)
   double rssStartMb = 0, rssMaxMb = 0, rssEndMb = 0;
   std::vector<ProcSample> series;  // server CPU seconds and RSS every 250 ms
-  double settleS = 0;            // from the last pose until every client had its refined frame
-  int unrefined = 0;             // clients whose refined frame did not come within 60 s
-  int staticFrames = 0;          // frames during the static phase, all clients together
+  double settleS = 0;              // from the last pose until every client had its refined frame
+  int unrefined = 0;               // clients whose refined frame did not come within 60 s
+  int staticFrames = 0;            // frames during the static phase, all clients together
   double staticCpuPercent = 0;
 };
 
-CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& path, int n, Extra extra,
-                   const fs::path& work) {
+CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& path, int n,
+                   Extra extra, const fs::path& work) {
   const bool stalled = extra == Extra::Stalled, watching = extra == Extra::Watcher;
   const int users = n + (extra != Extra::None ? 1 : 0);
   nlohmann::json cfg;
@@ -357,11 +371,16 @@ CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& pa
   for (int i = 0; i < users; ++i) {
     const std::string role = i % 2 == 0 ? "radiologist" : "surgeon";
     tokens.push_back(fmt::format("bench-load-token-{:04d}-{}", i, role));
-    cfg["users"].push_back({{"id", fmt::format("u{}", i)}, {"name", fmt::format("load {}", i)}, {"role", role},
+    cfg["users"].push_back({{"id", fmt::format("u{}", i)},
+                            {"name", fmt::format("load {}", i)},
+                            {"role", role},
                             {"token", tokens.back()}});
   }
   cfg["limits"] = {{"rate_messages_per_s", 400}, {"rate_burst", 200}};
-  const fs::path dir = work / fmt::format("case-{}{}", n, stalled ? "-stalled" : watching ? "-watcher" : "");
+  const fs::path dir = work / fmt::format("case-{}{}", n,
+                                          stalled    ? "-stalled"
+                                          : watching ? "-watcher"
+                                                     : "");
   fs::create_directories(dir);
   const fs::path config = dir / "config.json";
   std::ofstream(config) << cfg.dump(2);
@@ -369,7 +388,9 @@ CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& pa
   const int port = freePort();
   ServerProcess server(o.serve, config, port, {"--scene", o.scene, "--renderer", o.renderer});
   std::vector<std::unique_ptr<LoadClient>> clients;
-  for (int i = 0; i < n; ++i) clients.push_back(std::make_unique<LoadClient>(port, tokens[static_cast<std::size_t>(i)], o.size));
+  for (int i = 0; i < n; ++i)
+    clients.push_back(
+        std::make_unique<LoadClient>(port, tokens[static_cast<std::size_t>(i)], o.size));
   std::unique_ptr<StalledClient> slow;
   if (stalled) slow = std::make_unique<StalledClient>(port, tokens.back(), o.size);
   std::unique_ptr<BirdseyeWatcher> watcher;
@@ -377,7 +398,9 @@ CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& pa
 
   CaseResult r;
   r.name = fmt::format("{} client{}{}", n, n == 1 ? "" : "s",
-                       stalled ? " + 1 stalled" : watching ? " + 1 bird's-eye watcher" : "");
+                       stalled    ? " + 1 stalled"
+                       : watching ? " + 1 bird's-eye watcher"
+                                  : "");
   r.clients = n;
   r.stalled = stalled;
   r.watcher = watching;
@@ -463,7 +486,8 @@ CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& pa
   return r;
 }
 
-// ---- JPEG at the server's quality levels ----------------------------------------------------------
+// ---- JPEG at the server's quality levels
+// ----------------------------------------------------------
 
 struct JpegRow {
   int size = 0, quality = 0;
@@ -500,13 +524,15 @@ std::vector<JpegRow> jpegRows(const Options& o) {
   return rows;
 }
 
-const char* kAbout = R"(The render server under load: a real lensroom-serve on loopback, N clients moving their lenses
+const char* kAbout =
+    R"(The render server under load: a real lensroom-serve on loopback, N clients moving their lenses
 along a recorded pose path (bench/paths/lens-sweep.poses) at the display rate, measured from
 outside: frames/s per client, input-to-frame latency p50/p95/p99 (echoed input seq), bytes per
 frame, server CPU and resident memory, a stalled client, a static phase (renders must be zero),
 and JPEG encode time and size at the server's quality levels.)";
 
-const char* kFooter = R"(Writes out/bench/server_load.csv and .json; exits 1 when a client of a case got no frames or
+const char* kFooter =
+    R"(Writes out/bench/server_load.csv and .json; exits 1 when a client of a case got no frames or
 no latency could be measured.)";
 
 }  // namespace
@@ -517,13 +543,18 @@ int main(int argc, char** argv) {
   bool noStalled = false, noJpeg = false, quick = false;
   CLI::App app{kAbout, "lensroom-bench-server_load"};
   cli::addVersion(app);
-  CLI::Option* clients = app.add_option("--clients", o.clients, "client counts, a comma-separated LIST (default 1,2,4,8,16)")
-                             ->delimiter(',')
-                             ->check(CLI::Range(1, 1024));
+  CLI::Option* clients =
+      app.add_option("--clients", o.clients,
+                     "client counts, a comma-separated LIST (default 1,2,4,8,16)")
+          ->delimiter(',')
+          ->check(CLI::Range(1, 1024));
   CLI::Option* seconds =
-      app.add_option("--seconds", o.seconds, "moving phase per case, in seconds (default 10)")->check(CLI::PositiveNumber);
-  app.add_option("--size", o.size, "viewport side of every client (default 128)")->check(CLI::Range(1, 4096));
-  app.add_option("--renderer", o.renderer, "gl (default) or cpu")->check(CLI::IsMember({"gl", "cpu"}));
+      app.add_option("--seconds", o.seconds, "moving phase per case, in seconds (default 10)")
+          ->check(CLI::PositiveNumber);
+  app.add_option("--size", o.size, "viewport side of every client (default 128)")
+      ->check(CLI::Range(1, 4096));
+  app.add_option("--renderer", o.renderer, "gl (default) or cpu")
+      ->check(CLI::IsMember({"gl", "cpu"}));
   app.add_option("--scene", o.scene, "served scene (default scenes/default.json)");
   app.add_flag("--no-stalled", noStalled,
                "skip the stalled-client case and its healthy twin (a client that subscribes to the "
@@ -556,25 +587,38 @@ int main(int argc, char** argv) {
       results.push_back(runCase(o, *path, n, Extra::Watcher, work));
       results.push_back(runCase(o, *path, n, Extra::Stalled, work));
     }
-    std::printf("# server_load: %s renderer, scene %s, %dx%d per client, poses at %.0f Hz, %.0f s moving + %.0f s static per case\n",
-                o.renderer.c_str(), o.scene.c_str(), o.size, o.size, o.poseHz, o.seconds, o.staticSeconds);
-    std::printf("| case | fps/client mean (min) | latency p50/p95/p99 ms | KiB/frame | render/encode/queue ms | full-quality share | server CPU %% | RSS start/max/end MiB | refined after s | static: frames, CPU %% |\n");
+    std::printf(
+        "# server_load: %s renderer, scene %s, %dx%d per client, poses at %.0f Hz, %.0f s moving + "
+        "%.0f s static per case\n",
+        o.renderer.c_str(), o.scene.c_str(), o.size, o.size, o.poseHz, o.seconds, o.staticSeconds);
+    std::printf(
+        "| case | fps/client mean (min) | latency p50/p95/p99 ms | KiB/frame | render/encode/queue "
+        "ms | full-quality share | server CPU %% | RSS start/max/end MiB | refined after s | "
+        "static: frames, CPU %% |\n");
     std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
     for (const auto& r : results) {
-      std::printf("| %s | %.1f (%.1f) | %.0f / %.0f / %.0f | %.1f | %.1f / %.2f / %.1f | %.2f | %.0f | %.0f / %.0f / %.0f | %.1f%s | %d, %.1f |\n",
-                  r.name.c_str(), r.fpsMean, r.fpsMin, r.latP50, r.latP95, r.latP99, r.bytesPerFrame / 1024.0,
-                  r.renderMs, r.encodeMs, r.queueMs, r.fullShare, r.cpuPercent, r.rssStartMb, r.rssMaxMb,
-                  r.rssEndMb, r.settleS, r.unrefined > 0 ? fmt::format(" ({} never)", r.unrefined).c_str() : "",
-                  r.staticFrames, r.staticCpuPercent);
+      std::printf(
+          "| %s | %.1f (%.1f) | %.0f / %.0f / %.0f | %.1f | %.1f / %.2f / %.1f | %.2f | %.0f | "
+          "%.0f / %.0f / %.0f | %.1f%s | %d, %.1f |\n",
+          r.name.c_str(), r.fpsMean, r.fpsMin, r.latP50, r.latP95, r.latP99,
+          r.bytesPerFrame / 1024.0, r.renderMs, r.encodeMs, r.queueMs, r.fullShare, r.cpuPercent,
+          r.rssStartMb, r.rssMaxMb, r.rssEndMb, r.settleS,
+          r.unrefined > 0 ? fmt::format(" ({} never)", r.unrefined).c_str() : "", r.staticFrames,
+          r.staticCpuPercent);
     }
     for (const auto& r : results) {
-      if (r.watcher) std::printf("bird's-eye frames to the watcher (%s): %.1f per second\n", r.name.c_str(), r.birdseyeFps);
+      if (r.watcher)
+        std::printf("bird's-eye frames to the watcher (%s): %.1f per second\n", r.name.c_str(),
+                    r.birdseyeFps);
     }
     std::vector<JpegRow> jrows;
     if (o.jpeg) {
       jrows = jpegRows(o);
-      std::printf("\n# JPEG (libjpeg-turbo) of the default scene's GL frame, median of 15 encodes\n");
-      std::printf("| size | quality | chroma | encode ms | KiB | PSNR dB vs raw | MiB/s at 30 fps |\n|---|---|---|---|---|---|---|\n");
+      std::printf(
+          "\n# JPEG (libjpeg-turbo) of the default scene's GL frame, median of 15 encodes\n");
+      std::printf(
+          "| size | quality | chroma | encode ms | KiB | PSNR dB vs raw | MiB/s at 30 fps "
+          "|\n|---|---|---|---|---|---|---|\n");
       for (const auto& j : jrows) {
         std::printf("| %dx%d | %d | %s | %.2f | %.1f | %.1f | %.2f |\n", j.size, j.size, j.quality,
                     j.subsample ? "4:2:0" : "4:4:4", j.encodeMs, j.bytes / 1024.0, j.psnr,
@@ -583,33 +627,53 @@ int main(int argc, char** argv) {
     }
     fs::create_directories("out/bench");
     std::ofstream csv("out/bench/server_load.csv");
-    csv << "case,clients,stalled,fps_mean,fps_min,lat_p50_ms,lat_p95_ms,lat_p99_ms,bytes_per_frame,render_ms,"
-           "encode_ms,queue_ms,full_share,cpu_percent,rss_start_mb,rss_max_mb,rss_end_mb,settle_s,unrefined,static_frames,static_cpu_percent,"
+    csv << "case,clients,stalled,fps_mean,fps_min,lat_p50_ms,lat_p95_ms,lat_p99_ms,bytes_per_frame,"
+           "render_ms,"
+           "encode_ms,queue_ms,full_share,cpu_percent,rss_start_mb,rss_max_mb,rss_end_mb,settle_s,"
+           "unrefined,static_frames,static_cpu_percent,"
            "watcher,birdseye_fps\n";
     nlohmann::json js;
-    js["options"] = {{"renderer", o.renderer}, {"scene", o.scene}, {"size", o.size}, {"seconds", o.seconds}};
+    js["options"] = {
+        {"renderer", o.renderer}, {"scene", o.scene}, {"size", o.size}, {"seconds", o.seconds}};
     for (const auto& r : results) {
-      csv << fmt::format("{},{},{},{:.3f},{:.3f},{:.2f},{:.2f},{:.2f},{:.0f},{:.2f},{:.3f},{:.2f},{:.3f},{:.1f},{:.1f},{:.1f},{:.1f},{:.2f},{},{},{:.2f},{},{:.2f}\n",
-                         r.name, r.clients, r.stalled, r.fpsMean, r.fpsMin, r.latP50, r.latP95, r.latP99,
-                         r.bytesPerFrame, r.renderMs, r.encodeMs, r.queueMs, r.fullShare, r.cpuPercent,
-                         r.rssStartMb, r.rssMaxMb, r.rssEndMb, r.settleS, r.unrefined, r.staticFrames, r.staticCpuPercent,
-                         r.watcher, r.birdseyeFps);
-      js["cases"].push_back({{"case", r.name}, {"clients", r.clients}, {"stalled", r.stalled}, {"watcher", r.watcher},
-                             {"birdseye_fps", r.birdseyeFps}, {"fps_mean", r.fpsMean},
-                             {"fps_min", r.fpsMin}, {"latency_ms", {r.latP50, r.latP95, r.latP99}},
-                             {"bytes_per_frame", r.bytesPerFrame}, {"cpu_percent", r.cpuPercent},
-                             {"rss_mb", {r.rssStartMb, r.rssMaxMb, r.rssEndMb}}, {"settle_s", r.settleS}, {"unrefined", r.unrefined},
-                             {"static_frames", r.staticFrames},
-                             {"server_over_time", [&] {
-                                nlohmann::json a = nlohmann::json::array();
-                                for (const auto& p : r.series) a.push_back({{"t_s", p.tS}, {"cpu_s", p.cpuS}, {"rss_mb", p.rssMb}});
-                                return a;
-                              }()},
-                             {"static_cpu_percent", r.staticCpuPercent}});
+      csv << fmt::format(
+          "{},{},{},{:.3f},{:.3f},{:.2f},{:.2f},{:.2f},{:.0f},{:.2f},{:.3f},{:.2f},{:.3f},{:.1f},{:"
+          ".1f},{:.1f},{:.1f},{:.2f},{},{},{:.2f},{},{:.2f}\n",
+          r.name, r.clients, r.stalled, r.fpsMean, r.fpsMin, r.latP50, r.latP95, r.latP99,
+          r.bytesPerFrame, r.renderMs, r.encodeMs, r.queueMs, r.fullShare, r.cpuPercent,
+          r.rssStartMb, r.rssMaxMb, r.rssEndMb, r.settleS, r.unrefined, r.staticFrames,
+          r.staticCpuPercent, r.watcher, r.birdseyeFps);
+      js["cases"].push_back(
+          {{"case", r.name},
+           {"clients", r.clients},
+           {"stalled", r.stalled},
+           {"watcher", r.watcher},
+           {"birdseye_fps", r.birdseyeFps},
+           {"fps_mean", r.fpsMean},
+           {"fps_min", r.fpsMin},
+           {"latency_ms", {r.latP50, r.latP95, r.latP99}},
+           {"bytes_per_frame", r.bytesPerFrame},
+           {"cpu_percent", r.cpuPercent},
+           {"rss_mb", {r.rssStartMb, r.rssMaxMb, r.rssEndMb}},
+           {"settle_s", r.settleS},
+           {"unrefined", r.unrefined},
+           {"static_frames", r.staticFrames},
+           {"server_over_time",
+            [&] {
+              nlohmann::json a = nlohmann::json::array();
+              for (const auto& p : r.series)
+                a.push_back({{"t_s", p.tS}, {"cpu_s", p.cpuS}, {"rss_mb", p.rssMb}});
+              return a;
+            }()},
+           {"static_cpu_percent", r.staticCpuPercent}});
     }
     for (const auto& j : jrows) {
-      js["jpeg"].push_back({{"size", j.size}, {"quality", j.quality}, {"subsample", j.subsample},
-                            {"encode_ms", j.encodeMs}, {"bytes", j.bytes}, {"psnr", j.psnr}});
+      js["jpeg"].push_back({{"size", j.size},
+                            {"quality", j.quality},
+                            {"subsample", j.subsample},
+                            {"encode_ms", j.encodeMs},
+                            {"bytes", j.bytes},
+                            {"psnr", j.psnr}});
     }
     std::ofstream("out/bench/server_load.json") << js.dump(2);
     std::printf("\nwrote out/bench/server_load.csv and out/bench/server_load.json\n");
@@ -619,7 +683,8 @@ int main(int argc, char** argv) {
     bool failed = false;
     for (const auto& r : results) {
       if (!(r.fpsMin > 0.0) || std::isnan(r.latP50)) {
-        std::fprintf(stderr, "server_load: ERROR: case \"%s\": a client got %.1f frames/s and latency %s\n",
+        std::fprintf(stderr,
+                     "server_load: ERROR: case \"%s\": a client got %.1f frames/s and latency %s\n",
                      r.name.c_str(), r.fpsMin, std::isnan(r.latP50) ? "none" : "measured");
         failed = true;
       }

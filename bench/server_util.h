@@ -42,7 +42,9 @@ inline double percentile(std::vector<double> v, double p) {
   const auto hi = std::min(lo + 1, v.size() - 1);
   return v[lo] + (v[hi] - v[lo]) * (idx - static_cast<double>(lo));
 }
-inline double median(std::vector<double> v) { return percentile(std::move(v), 50.0); }
+inline double median(std::vector<double> v) {
+  return percentile(std::move(v), 50.0);
+}
 
 inline int freePort() {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
@@ -82,14 +84,16 @@ class ServerProcess {
  public:
   // Runs `serve` --config CONFIG --port PORT ARGS... (output to server.log beside the config) and
   // waits until it listens.
-  ServerProcess(const std::string& serve, const fs::path& config, int port, const std::vector<std::string>& args) {
+  ServerProcess(const std::string& serve, const fs::path& config, int port,
+                const std::vector<std::string>& args) {
     pid_ = ::fork();
     if (pid_ == 0) {
       const std::string portArg = std::to_string(port);
       const std::string log = (config.parent_path() / "server.log").string();
       std::freopen(log.c_str(), "w", stdout);
       std::freopen(log.c_str(), "a", stderr);
-      std::vector<const char*> argv = {serve.c_str(), "--config", config.c_str(), "--port", portArg.c_str()};
+      std::vector<const char*> argv = {serve.c_str(), "--config", config.c_str(), "--port",
+                                       portArg.c_str()};
       for (const std::string& a : args) argv.push_back(a.c_str());
       argv.push_back(nullptr);
       ::execv(serve.c_str(), const_cast<char* const*>(argv.data()));
@@ -106,7 +110,8 @@ class ServerProcess {
       int status = 0;
       if (::waitpid(pid_, &status, WNOHANG) == pid_) {
         pid_ = -1;
-        throw std::runtime_error("lensroom-serve exited at start; see " + (config.parent_path() / "server.log").string());
+        throw std::runtime_error("lensroom-serve exited at start; see " +
+                                 (config.parent_path() / "server.log").string());
       }
       std::this_thread::sleep_for(100ms);
     }
@@ -149,7 +154,8 @@ class ServerProcess {
 };
 
 // Connects to the server on loopback and says hello with `token` under `name`.
-inline std::unique_ptr<client::WsConnection> connectAs(int port, const std::string& token, const std::string& name) {
+inline std::unique_ptr<client::WsConnection> connectAs(int port, const std::string& token,
+                                                       const std::string& name) {
   client::WsOptions o;
   o.port = port;
   std::string err;

@@ -7,10 +7,11 @@
 // the viewport, as a client shows them), and reports RMSE, PSNR and max error of each against the
 // truth (image.h compareImages) next to the time and sample count. So the stability of every fast
 // path shows, not only its speed. --byte-range scales every value by 255 first
-// (stress::fullByteRange; tests/gl/stress_gltest.cpp once needed it for R8 data). Each backend renders each case once
-// before it is timed (shader compilation, uploads). Prints a table, writes DIR/stress_sweep.csv.
-#include <CLI/CLI.hpp>
+// (stress::fullByteRange; tests/gl/stress_gltest.cpp once needed it for R8 data). Each backend
+// renders each case once before it is timed (shader compilation, uploads). Prints a table, writes
+// DIR/stress_sweep.csv.
 #include <fmt/core.h>
+#include <CLI/CLI.hpp>
 
 #include <cmath>
 #include <cstdlib>
@@ -63,11 +64,13 @@ int main(int argc, char** argv) {
   bool useGl = true, byteRange = false;
   fs::path out = "out/bench";
   bool noGl = false;
-  CLI::App app{"Error against step and resolution for the stress cases (docs/stress.md)", "lensroom-bench-stress_sweep"};
+  CLI::App app{"Error against step and resolution for the stress cases (docs/stress.md)",
+               "lensroom-bench-stress_sweep"};
   cli::addVersion(app);
   app.add_option("cases", cases, "stress cases (default: all of tests/stress)");
   app.add_option("--size", size, "image side in pixels")->check(CLI::Range(8, 4096));
-  app.add_option("--truth-step", truthStep, "the truth's step in voxels")->check(CLI::PositiveNumber);
+  app.add_option("--truth-step", truthStep, "the truth's step in voxels")
+      ->check(CLI::PositiveNumber);
   app.add_flag("--no-gl", noGl, "the CPU reference only");
   app.add_flag("--byte-range", byteRange, "scale every value by 255 first (stress::fullByteRange)");
   app.add_option("--out", out, "directory for stress_sweep.csv");

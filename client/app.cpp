@@ -38,7 +38,8 @@ glm::dquat quat(const json& j, const char* k) {
   for (const auto& e : j[k]) {
     if (!e.is_number()) return {1, 0, 0, 0};
   }
-  const glm::dquat q(j[k][0].get<double>(), j[k][1].get<double>(), j[k][2].get<double>(), j[k][3].get<double>());
+  const glm::dquat q(j[k][0].get<double>(), j[k][1].get<double>(), j[k][2].get<double>(),
+                     j[k][3].get<double>());
   const double l = glm::length(q);
   return l > 0.5 ? q / l : glm::dquat(1, 0, 0, 0);
 }
@@ -124,14 +125,16 @@ ParsedArgs parseClientArgs(const std::vector<std::string>& args) {
       std::ifstream in(v);
       if (!in) return fail("--token-file: cannot read " + v);
       std::getline(in, o.token);
-      while (!o.token.empty() && (o.token.back() == '\r' || o.token.back() == ' ')) o.token.pop_back();
+      while (!o.token.empty() && (o.token.back() == '\r' || o.token.back() == ' '))
+        o.token.pop_back();
       if (o.token.empty()) return fail("--token-file: " + v + " holds no token on its first line");
     } else if (a == "--name") {
       if (!value(o.name)) return fail("--name needs a value");
     } else if (a == "--ca") {
       if (!value(o.caFile) || o.caFile.empty()) return fail("--ca needs a PEM file");
     } else if (a == "--view") {
-      if (!value(o.view) || o.view.empty()) return fail("--view needs a value (own, birdseye or a user id)");
+      if (!value(o.view) || o.view.empty())
+        return fail("--view needs a value (own, birdseye or a user id)");
     } else if (a == "--room") {
       o.room = true;
     } else if (a == "--windowed") {
@@ -144,7 +147,8 @@ ParsedArgs parseClientArgs(const std::vector<std::string>& args) {
       if (!value(v)) return fail("--size needs WxH");
       int w = 0, h = 0;
       char x = 0, extra = 0;
-      if (std::sscanf(v.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || x != 'x' || w < 1 || h < 1 || w > 4096 || h > 4096) {
+      if (std::sscanf(v.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || x != 'x' || w < 1 ||
+          h < 1 || w > 4096 || h > 4096) {
         return fail("--size: WxH with sides 1..4096, not " + v);
       }
       o.width = w;
@@ -157,7 +161,8 @@ ParsedArgs parseClientArgs(const std::vector<std::string>& args) {
       if (!value(v)) return fail("--tracker-timeout needs seconds");
       char* end = nullptr;
       o.trackerTimeoutS = std::strtod(v.c_str(), &end);
-      if (end == v.c_str() || *end != '\0' || !(o.trackerTimeoutS > 0) || !std::isfinite(o.trackerTimeoutS)) {
+      if (end == v.c_str() || *end != '\0' || !(o.trackerTimeoutS > 0) ||
+          !std::isfinite(o.trackerTimeoutS)) {
         return fail("--tracker-timeout: seconds > 0, not " + v);
       }
     } else if (a == "--tracker-device") {
@@ -197,8 +202,10 @@ RoomLayout roomLayout(std::size_t users, int width, int height) {
   const std::size_t rows = (users + cols - 1) / cols;
   const float cellW = panelW / static_cast<float>(cols), cellH = H / static_cast<float>(rows);
   for (std::size_t i = 0; i < users; ++i) {
-    const float x = panelX + cellW * static_cast<float>(i % cols), y = cellH * static_cast<float>(i / cols);
-    l.tiles.push_back({x + 2, y + 2, std::max(1.0f, cellW - 4), std::max(1.0f, cellH - l.labelHeight - 4)});
+    const float x = panelX + cellW * static_cast<float>(i % cols),
+                y = cellH * static_cast<float>(i / cols);
+    l.tiles.push_back(
+        {x + 2, y + 2, std::max(1.0f, cellW - 4), std::max(1.0f, cellH - l.labelHeight - 4)});
   }
   return l;
 }
@@ -213,7 +220,8 @@ ClientApp::ClientApp(ClientOptions options, std::unique_ptr<Window> window)
   so.name = options_.name;
   so.caFile = options_.caFile;
   shownView_ = options_.view == "own" ? "self" : options_.view;
-  so.views = options_.room ? std::vector<std::string>{"birdseye"} : std::vector<std::string>{shownView_};
+  so.views =
+      options_.room ? std::vector<std::string>{"birdseye"} : std::vector<std::string>{shownView_};
   session_ = std::make_unique<ClientSession>(so);
   if (!options_.tracker.empty()) {
     Calibration cal;
@@ -227,8 +235,10 @@ ClientApp::ClientApp(ClientOptions options, std::unique_ptr<Window> window)
       const auto colon = hp.rfind(':');
       // 18944: the OpenIGTLink default port.
       const int port = colon == std::string::npos ? 18944 : std::atoi(hp.c_str() + colon + 1);
-      if (port < 1 || port > 65535) throw std::runtime_error("--tracker: bad port in " + options_.tracker);
-      tracker_ = std::make_unique<IgtlTracker>(hp.substr(0, colon), port, cal, options_.trackerTimeoutS, options_.trackerDevice);
+      if (port < 1 || port > 65535)
+        throw std::runtime_error("--tracker: bad port in " + options_.tracker);
+      tracker_ = std::make_unique<IgtlTracker>(hp.substr(0, colon), port, cal,
+                                               options_.trackerTimeoutS, options_.trackerDevice);
     } else {
       std::ifstream f(options_.tracker);
       if (!f) throw std::runtime_error("--tracker: cannot read " + options_.tracker);
@@ -236,7 +246,8 @@ ClientApp::ClientApp(ClientOptions options, std::unique_ptr<Window> window)
       ss << f.rdbuf();
       auto poses = parsePoseFile(ss.str(), &why);
       if (!poses) throw std::runtime_error(why);
-      tracker_ = std::make_unique<PoseFileTracker>(std::move(*poses), cal, options_.trackerTimeoutS);
+      tracker_ =
+          std::make_unique<PoseFileTracker>(std::move(*poses), cal, options_.trackerTimeoutS);
     }
   }
   if (window_) {
@@ -258,7 +269,8 @@ InputContext ClientApp::context() const {
   c.role = str(member(session_->welcome(), "you"), "role");
   if (st.contains("users") && st["users"].is_array()) {
     for (const auto& u : st["users"]) {
-      if (member(u, "lens").is_object() && !member(u, "lens").empty()) c.userIds.push_back(str(u, "id"));
+      if (member(u, "lens").is_object() && !member(u, "lens").empty())
+        c.userIds.push_back(str(u, "id"));
     }
   }
   const json& presets = member(session_->welcome(), "presets");
@@ -320,10 +332,17 @@ InputContext ClientApp::context() const {
 void ClientApp::handle(const InputResult& r) {
   for (const auto& m : r.messages) session_->send(m);
   switch (r.ui) {
-    case UiAction::ToggleKeyMap: showKeyMap_ = !showKeyMap_; break;
-    case UiAction::ToggleHud: showHud_ = !showHud_; break;
-    case UiAction::Quit: quit_ = true; break;
-    case UiAction::None: break;
+    case UiAction::ToggleKeyMap:
+      showKeyMap_ = !showKeyMap_;
+      break;
+    case UiAction::ToggleHud:
+      showHud_ = !showHud_;
+      break;
+    case UiAction::Quit:
+      quit_ = true;
+      break;
+    case UiAction::None:
+      break;
   }
   if (r.switchView) switchView(*r.switchView);
 }
@@ -334,10 +353,18 @@ void ClientApp::switchView(const std::string& name) {
   session_->setSubscription({name});
 }
 
-void ClientApp::key(int k, int mods) { handle(input_.key(k, mods, context())); }
-void ClientApp::mouseButton(int b, bool pressed, int mods) { input_.mouseButton(b, pressed, mods); }
-void ClientApp::mouseMove(double x, double y, int mods) { input_.mouseMove(x, y, mods, context()); }
-void ClientApp::scroll(double dy) { input_.scroll(dy, context()); }
+void ClientApp::key(int k, int mods) {
+  handle(input_.key(k, mods, context()));
+}
+void ClientApp::mouseButton(int b, bool pressed, int mods) {
+  input_.mouseButton(b, pressed, mods);
+}
+void ClientApp::mouseMove(double x, double y, int mods) {
+  input_.mouseMove(x, y, mods, context());
+}
+void ClientApp::scroll(double dy) {
+  input_.scroll(dy, context());
+}
 
 void ClientApp::updateRoomSubscription() {
   std::vector<std::string> users;
@@ -345,7 +372,8 @@ void ClientApp::updateRoomSubscription() {
   if (st.contains("users") && st["users"].is_array()) {
     for (const auto& u : st["users"]) {
       // Tiles for connected users with a view (observers have none).
-      if (flag(u, "connected", true) && member(u, "view").is_number()) users.push_back(str(u, "id"));
+      if (flag(u, "connected", true) && member(u, "view").is_number())
+        users.push_back(str(u, "id"));
     }
   }
   if (users == roomUsers_ && session_->connects() == lastConnects_) return;
@@ -361,7 +389,8 @@ bool ClientApp::step() {
   const bool welcomed = session_->connects() != lastConnects_;
   if (session_->link() == Link::Connected) {
     if (welcomed && !options_.room && shownView_ == "self" && !session_->viewId("self")) {
-      std::cerr << "lensroom-client: this user has no own view (an observer): showing the bird's-eye view\n";
+      std::cerr << "lensroom-client: this user has no own view (an observer): showing the "
+                   "bird's-eye view\n";
       shownView_ = "birdseye";
       session_->setSubscription({shownView_});
     }
@@ -371,14 +400,17 @@ bool ClientApp::step() {
     // other users' views keep the size their owners set).
     if (window_ && !options_.room && (shownView_ == "self" || shownView_ == "birdseye")) {
       session_->setViewport(shownView_, window_->width(), window_->height());
-    } else if (window_ && options_.room && str(member(session_->welcome(), "you"), "role") != "observer") {
+    } else if (window_ && options_.room &&
+               str(member(session_->welcome(), "you"), "role") != "observer") {
       // (An observer may only watch: asking would be refused; the client scales what it gets.)
       const RoomLayout l = roomLayout(roomUsers_.size(), window_->width(), window_->height());
-      session_->setViewport("birdseye", static_cast<int>(l.birdseye.w), static_cast<int>(l.birdseye.h));
+      session_->setViewport("birdseye", static_cast<int>(l.birdseye.w),
+                            static_cast<int>(l.birdseye.h));
     }
     if (tracker_) {
       if (auto p = tracker_->poll(TrackerClock::now())) {
-        const protocol::LensPose m{.target = input_.messageTarget(), .position = p->position,
+        const protocol::LensPose m{.target = input_.messageTarget(),
+                                   .position = p->position,
                                    .orientation = p->orientation,
                                    .deviceTimeUs = std::max<std::int64_t>(0, p->deviceTimeUs)};
         if (session_->send(protocol::toJson(m)) >= 0) ++trackerPosesSent_;
@@ -392,7 +424,9 @@ bool ClientApp::step() {
   return !quit_ && !(window_ && window_->shouldClose());
 }
 
-std::string ClientApp::trackerStatus() const { return tracker_ ? tracker_->status(TrackerClock::now()) : ""; }
+std::string ClientApp::trackerStatus() const {
+  return tracker_ ? tracker_->status(TrackerClock::now()) : "";
+}
 
 HudInfo ClientApp::hudInfo() const {
   HudInfo h;
@@ -415,14 +449,16 @@ HudInfo ClientApp::hudInfo() const {
         for (int k = 0; k < 2; ++k) {
           const json& a = member(locks, keys[k]);
           for (int i = 0; i < 3 && a.is_array() && a.size() == 3; ++i) {
-            if (a[static_cast<std::size_t>(i)].is_boolean() && a[static_cast<std::size_t>(i)].get<bool>()) {
+            if (a[static_cast<std::size_t>(i)].is_boolean() &&
+                a[static_cast<std::size_t>(i)].get<bool>()) {
               lockText += (lockText.empty() ? "" : " ") + std::string(names[k][i]);
             }
           }
         }
       }
       if (controller.empty() && lockText.empty()) continue;
-      std::string line = controller.empty() ? str(u, "id") : controller + " controls " + str(u, "id");
+      std::string line =
+          controller.empty() ? str(u, "id") : controller + " controls " + str(u, "id");
       if (!lockText.empty()) line += " (locked: " + lockText + ")";
       h.control.push_back(line);
     }
@@ -445,7 +481,8 @@ HudInfo ClientApp::hudInfo() const {
   h.latencyMs = session_->latencyMs();
   h.decodeFailures = session_->decodeFailures();
   // A server error stays on screen for 5 s.
-  if (!session_->lastError().empty() && now - session_->lastErrorAt() < std::chrono::seconds(5)) h.error = session_->lastError();
+  if (!session_->lastError().empty() && now - session_->lastErrorAt() < std::chrono::seconds(5))
+    h.error = session_->lastError();
   if (tracker_) h.tracker = tracker_->status(TrackerClock::now());
   return h;
 }
@@ -468,7 +505,8 @@ void ClientApp::draw() {
   } else {
     const RoomLayout l = roomLayout(roomUsers_.size(), W, H);
     auto fit = [](const Rect& r, const DecodedImage& img) {
-      const float s = std::min(r.w / static_cast<float>(img.width), r.h / static_cast<float>(img.height));
+      const float s =
+          std::min(r.w / static_cast<float>(img.width), r.h / static_cast<float>(img.height));
       const float w2 = img.width * s, h2 = img.height * s;
       return Rect{r.x + (r.w - w2) / 2, r.y + (r.h - h2) / 2, w2, h2};
     };
@@ -493,12 +531,14 @@ void ClientApp::draw() {
         }
       }
       const json* u = userIn(session_->state(), roomUsers_[i]);
-      std::string label = u ? str(*u, "name", roomUsers_[i]) + " (" + str(*u, "role") + ")" : roomUsers_[i];
+      std::string label =
+          u ? str(*u, "name", roomUsers_[i]) + " (" + str(*u, "role") + ")" : roomUsers_[i];
       if (u && !str(*u, "controller").empty()) label += " <- " + str(*u, "controller");
       appendText(overlay, t.x + 2, t.y + t.h + 4, label, {1, 1, 1, 1}, scale);
     }
   }
-  while (!shown_.empty() && Clock::now() - shown_.front() > std::chrono::seconds(1)) shown_.pop_front();
+  while (!shown_.empty() && Clock::now() - shown_.front() > std::chrono::seconds(1))
+    shown_.pop_front();
   if (keepPixels_) lastPixels_ = w.readPixels();
   if (showHud_) {
     const std::vector<HudVertex> hud = buildHud(hudInfo(), W, H);
@@ -519,7 +559,8 @@ int runClient(const ClientOptions& options) {
   wo.width = options.width;
   wo.height = options.height;
   wo.fullscreen = options.fullscreen || (options.room && !options.windowed);
-  wo.title = options.room ? "Lensroom: meeting room" : "Lensroom: " + (options.name.empty() ? options.view : options.name);
+  wo.title = options.room ? "Lensroom: meeting room"
+                          : "Lensroom: " + (options.name.empty() ? options.view : options.name);
   auto window = Window::open(wo, &why);
   if (!window) {
     std::cerr << "lensroom-client: " << why << "\n";

@@ -2,8 +2,8 @@
 // The client application: command line, the loop that joins session, input, tracker, HUD and
 // window, and the meeting-room layout. main.cpp only calls runClient().
 #include <chrono>
-#include <deque>
 #include <cstdint>
+#include <deque>
 #include <memory>
 #include <optional>
 #include <string>
@@ -20,18 +20,18 @@ struct ClientOptions {
   std::string url;
   std::string token;
   std::string name;
-  std::string caFile;                // wss: trust this CA or self-signed certificate (PEM)
-  std::string view = "own";          // own, birdseye or a user id
+  std::string caFile;        // wss: trust this CA or self-signed certificate (PEM)
+  std::string view = "own";  // own, birdseye or a user id
   bool room = false;
-  bool windowed = false;             // room mode in a window of width x height, not fullscreen
+  bool windowed = false;  // room mode in a window of width x height, not fullscreen
   bool fullscreen = false;
   bool hud = true;
   int width = 800, height = 600;
   // igtl://host:port (an OpenIGTLink server such as PLUS) or a recorded pose file.
   std::string tracker;
-  std::string calibrationFile;       // 4x4 scene-from-tracker matrix, row major, 16 numbers
-  double trackerTimeoutS = 0.5;      // no pose for this long: tracking lost
-  std::string trackerDevice;         // only OpenIGTLink messages of this device name ("": any)
+  std::string calibrationFile;   // 4x4 scene-from-tracker matrix, row major, 16 numbers
+  double trackerTimeoutS = 0.5;  // no pose for this long: tracking lost
+  std::string trackerDevice;     // only OpenIGTLink messages of this device name ("": any)
 };
 
 struct ParsedArgs {
@@ -49,8 +49,8 @@ struct Rect {
 };
 struct RoomLayout {
   Rect birdseye;
-  std::vector<Rect> tiles;     // image rectangles, one per user
-  float labelHeight = 0;       // below each tile
+  std::vector<Rect> tiles;  // image rectangles, one per user
+  float labelHeight = 0;    // below each tile
 };
 RoomLayout roomLayout(std::size_t users, int width, int height);
 

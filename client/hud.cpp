@@ -15,9 +15,13 @@ constexpr Rgba kText{1.0f, 1.0f, 1.0f, 1.0f};
 constexpr Rgba kWarn{1.0f, 0.45f, 0.3f, 1.0f};
 constexpr Rgba kPanel{0.0f, 0.0f, 0.0f, 0.55f};
 
-float clamp01(float v) { return std::isfinite(v) ? std::clamp(v, 0.0f, 1.0f) : 0.0f; }
+float clamp01(float v) {
+  return std::isfinite(v) ? std::clamp(v, 0.0f, 1.0f) : 0.0f;
+}
 
-void vertex(std::vector<HudVertex>& out, float x, float y, Rgba c) { out.push_back({x, y, c.r, c.g, c.b, c.a}); }
+void vertex(std::vector<HudVertex>& out, float x, float y, Rgba c) {
+  out.push_back({x, y, c.r, c.g, c.b, c.a});
+}
 
 std::string fixed(double v, int digits) {
   char buf[64];
@@ -43,7 +47,8 @@ PieArcs pieArcs(float lensStart, float lensEnd, float subvolumeStart, float subv
   return a;
 }
 
-void appendSector(std::vector<HudVertex>& out, float cx, float cy, float radius, float from, float to, Rgba c) {
+void appendSector(std::vector<HudVertex>& out, float cx, float cy, float radius, float from,
+                  float to, Rgba c) {
   if (!(to > from)) return;
   const int segments = std::max(1, static_cast<int>(std::ceil((to - from) * 64.0f)));
   const double twoPi = 2.0 * std::numbers::pi;
@@ -52,7 +57,8 @@ void appendSector(std::vector<HudVertex>& out, float cx, float cy, float radius,
     y = cy - radius * static_cast<float>(std::cos(twoPi * turn));
   };
   for (int i = 0; i < segments; ++i) {
-    const double t0 = from + (to - from) * i / segments, t1 = from + (to - from) * (i + 1) / segments;
+    const double t0 = from + (to - from) * i / segments,
+                 t1 = from + (to - from) * (i + 1) / segments;
     float x0, y0, x1, y1;
     at(t0, x0, y0);
     at(t1, x1, y1);
@@ -71,12 +77,14 @@ void appendRect(std::vector<HudVertex>& out, float x, float y, float w, float h,
   vertex(out, x, y + h, c);
 }
 
-float appendText(std::vector<HudVertex>& out, float x, float y, const std::string& text, Rgba c, float scale) {
+float appendText(std::vector<HudVertex>& out, float x, float y, const std::string& text, Rgba c,
+                 float scale) {
   // stb_easy_font: 4 vertices of 16 bytes (x, y, z floats, RGBA bytes) per quad.
   static thread_local std::vector<char> buffer;
   buffer.resize(std::max<std::size_t>(text.size() * 270 * 4, 1024));
   std::string copy = text;
-  const int quads = stb_easy_font_print(0, 0, copy.data(), nullptr, buffer.data(), static_cast<int>(buffer.size()));
+  const int quads = stb_easy_font_print(0, 0, copy.data(), nullptr, buffer.data(),
+                                        static_cast<int>(buffer.size()));
   for (int q = 0; q < quads; ++q) {
     float v[4][2];
     for (int k = 0; k < 4; ++k) {
@@ -144,7 +152,8 @@ std::vector<HudVertex> buildHud(const HudInfo& info, int width, int height) {
     appendSector(out, p.cx, p.cy, p.radius, a.lensFrom, a.lensTo, kPieLens);
     appendSector(out, p.cx, p.cy, p.radius, a.subFrom, a.subTo, kPieSubvolume);
     const std::string depth = fixed(info.contextDepthMm, 0) + " mm";
-    appendText(out, p.cx - textWidth(depth, scale) / 2, p.cy - p.radius - line, depth, kText, scale);
+    appendText(out, p.cx - textWidth(depth, scale) / 2, p.cy - p.radius - line, depth, kText,
+               scale);
   }
   return out;
 }

@@ -14,7 +14,7 @@
 namespace lensroom::client {
 
 struct HudVertex {
-  float x = 0, y = 0;           // window pixels, y down
+  float x = 0, y = 0;  // window pixels, y down
   float r = 0, g = 0, b = 0, a = 0;
 };
 
@@ -27,17 +27,19 @@ inline constexpr Rgba kPieSubvolume{0.1f, 0.8f, 0.2f, 1.0f};    // green: the su
 
 // Arc extents of the pie in turns (0 = 12 o'clock, clockwise, 1 = a full turn).
 struct PieArcs {
-  float lensFrom = 0, lensTo = 0;      // lensStart, lensEnd clamped to [0, 1]
-  float subFrom = 0, subTo = 0;        // inside the lens arc
+  float lensFrom = 0, lensTo = 0;  // lensStart, lensEnd clamped to [0, 1]
+  float subFrom = 0, subTo = 0;    // inside the lens arc
 };
 // From the frame header's depth-tool numbers (fractions, see protocol/README.md "Frames").
 PieArcs pieArcs(float lensStart, float lensEnd, float subvolumeStart, float subvolumeEnd);
 
 // Appends a filled circular sector from turn `from` to `to` (segments of at most 1/64 turn).
-void appendSector(std::vector<HudVertex>& out, float cx, float cy, float radius, float from, float to, Rgba c);
+void appendSector(std::vector<HudVertex>& out, float cx, float cy, float radius, float from,
+                  float to, Rgba c);
 void appendRect(std::vector<HudVertex>& out, float x, float y, float w, float h, Rgba c);
 // Text with stb_easy_font's built-in font, `scale` times its 7-pixel glyphs; returns the width.
-float appendText(std::vector<HudVertex>& out, float x, float y, const std::string& text, Rgba c, float scale = 1.0f);
+float appendText(std::vector<HudVertex>& out, float x, float y, const std::string& text, Rgba c,
+                 float scale = 1.0f);
 // Width and height in pixels of `text` as appendText draws it.
 float textWidth(const std::string& text, float scale = 1.0f);
 float textHeight(const std::string& text, float scale = 1.0f);
@@ -45,16 +47,16 @@ float textHeight(const std::string& text, float scale = 1.0f);
 struct HudInfo {
   bool depthValid = false;
   float contextDepthMm = 0, lensStart = 0, lensEnd = 0, subvolumeStart = 0, subvolumeEnd = 0;
-  std::string name, role;          // this user
-  std::string view;                // the view shown
-  std::string acting;              // "own lens" or "lens of sur"
+  std::string name, role;            // this user
+  std::string view;                  // the view shown
+  std::string acting;                // "own lens" or "lens of sur"
   std::vector<std::string> control;  // "rad controls sur (locked: depth only)", ...
-  std::string connection;          // "connected", "reconnecting in 2 s", ...
-  double fps = 0;                  // frames shown per second
-  double latencyMs = -1;           // input to frame showing it (-1: none measured yet)
+  std::string connection;            // "connected", "reconnecting in 2 s", ...
+  double fps = 0;                    // frames shown per second
+  double latencyMs = -1;             // input to frame showing it (-1: none measured yet)
   std::uint64_t decodeFailures = 0;
-  std::string error;               // the last server error (shown for a while)
-  std::string tracker;             // "", "tracking", "TRACKING LOST (2.1 s)"
+  std::string error;    // the last server error (shown for a while)
+  std::string tracker;  // "", "tracking", "TRACKING LOST (2.1 s)"
 };
 
 // The HUD over a window of width x height pixels.

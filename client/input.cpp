@@ -13,7 +13,9 @@ namespace {
 using nlohmann::json;
 namespace proto = protocol;
 
-double clampAbs(double v, double m) { return std::clamp(v, -m, m); }
+double clampAbs(double v, double m) {
+  return std::clamp(v, -m, m);
+}
 
 }  // namespace
 
@@ -38,18 +40,30 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
   auto trace = [&] { return proto::TraceSettings{.target = t}; };
   const std::vector<std::string>& modes = proto::modeNames();
   switch (key) {
-    case GLFW_KEY_F1: r.ui = UiAction::ToggleKeyMap; break;
-    case GLFW_KEY_H: r.ui = UiAction::ToggleHud; break;
-    case GLFW_KEY_ESCAPE: r.ui = UiAction::Quit; break;
+    case GLFW_KEY_F1:
+      r.ui = UiAction::ToggleKeyMap;
+      break;
+    case GLFW_KEY_H:
+      r.ui = UiAction::ToggleHud;
+      break;
+    case GLFW_KEY_ESCAPE:
+      r.ui = UiAction::Quit;
+      break;
     case GLFW_KEY_UP:
-    case GLFW_KEY_PAGE_UP: pendingSlice_ -= tuning_.sliceStep; break;  // towards the lens's front
+    case GLFW_KEY_PAGE_UP:
+      pendingSlice_ -= tuning_.sliceStep;
+      break;  // towards the lens's front
     case GLFW_KEY_DOWN:
-    case GLFW_KEY_PAGE_DOWN: pendingSlice_ += tuning_.sliceStep; break;
+    case GLFW_KEY_PAGE_DOWN:
+      pendingSlice_ += tuning_.sliceStep;
+      break;
     case GLFW_KEY_M:
-      msg(proto::SetAssignment{.target = t, .region = "focus", .mode = cycle(modes, ctx.focusMode, shift ? -1 : 1)});
+      msg(proto::SetAssignment{
+          .target = t, .region = "focus", .mode = cycle(modes, ctx.focusMode, shift ? -1 : 1)});
       break;
     case GLFW_KEY_N:
-      msg(proto::SetAssignment{.target = t, .region = "context", .mode = cycle(modes, ctx.contextMode, shift ? -1 : 1)});
+      msg(proto::SetAssignment{
+          .target = t, .region = "context", .mode = cycle(modes, ctx.contextMode, shift ? -1 : 1)});
       break;
     case GLFW_KEY_P:
       if (!ctx.presets.empty()) {
@@ -57,12 +71,19 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
                                         : presetIndex_ + (shift ? -1 : 1);
         const int n = static_cast<int>(ctx.presets.size());
         presetIndex_ = ((presetIndex_ % n) + n) % n;
-        msg(proto::SetPreset{.target = t, .name = ctx.presets[static_cast<std::size_t>(presetIndex_)]});
+        msg(proto::SetPreset{.target = t,
+                             .name = ctx.presets[static_cast<std::size_t>(presetIndex_)]});
       }
       break;
-    case GLFW_KEY_S: msg(proto::Sculpt{proto::Sculpt::Action::Save}); break;
-    case GLFW_KEY_Z: msg(proto::Sculpt{proto::Sculpt::Action::Undo}); break;
-    case GLFW_KEY_Y: msg(proto::Sculpt{proto::Sculpt::Action::Redo}); break;
+    case GLFW_KEY_S:
+      msg(proto::Sculpt{proto::Sculpt::Action::Save});
+      break;
+    case GLFW_KEY_Z:
+      msg(proto::Sculpt{proto::Sculpt::Action::Undo});
+      break;
+    case GLFW_KEY_Y:
+      msg(proto::Sculpt{proto::Sculpt::Action::Redo});
+      break;
     case GLFW_KEY_X:
       if (shift) msg(proto::Sculpt{proto::Sculpt::Action::Clear});  // Shift: no accidental clears
       break;
@@ -105,8 +126,10 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
       break;
     case GLFW_KEY_C:
       if (!target_.empty()) {
-        if (shift) msg(proto::ReleaseControl{target_});
-        else msg(proto::TakeControl{target_});
+        if (shift)
+          msg(proto::ReleaseControl{target_});
+        else
+          msg(proto::TakeControl{target_});
       }
       break;
     case GLFW_KEY_L:
@@ -115,7 +138,9 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
         msg(proto::LockDof{.target = target_, .depthOnly = !shift});
       }
       break;
-    case GLFW_KEY_0: target_.clear(); break;
+    case GLFW_KEY_0:
+      target_.clear();
+      break;
     default:
       if (key >= GLFW_KEY_1 && key <= GLFW_KEY_9) {
         // The n-th other user with a lens (state order).
@@ -131,7 +156,9 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
   return r;
 }
 
-void InputMapper::setViewIndex(int index) { viewIndex_ = index; }
+void InputMapper::setViewIndex(int index) {
+  viewIndex_ = index;
+}
 
 void InputMapper::mouseButton(int button, bool pressed, int /*mods*/) {
   if (button != GLFW_MOUSE_BUTTON_LEFT) return;
@@ -181,11 +208,14 @@ std::vector<json> InputMapper::flush() {
     const glm::dvec3 t(clampAbs(pendingTranslate_.x, 1000.0), clampAbs(pendingTranslate_.y, 1000.0),
                        clampAbs(pendingTranslate_.z, 1000.0));
     const double pi = std::numbers::pi;
-    const glm::dvec3 r(clampAbs(pendingRotate_.x, pi), clampAbs(pendingRotate_.y, pi), clampAbs(pendingRotate_.z, pi));
-    out.push_back(proto::toJson(proto::LensNudge{.target = messageTarget(), .translateMm = t, .rotateRad = r}));
+    const glm::dvec3 r(clampAbs(pendingRotate_.x, pi), clampAbs(pendingRotate_.y, pi),
+                       clampAbs(pendingRotate_.z, pi));
+    out.push_back(proto::toJson(
+        proto::LensNudge{.target = messageTarget(), .translateMm = t, .rotateRad = r}));
   }
   if (pendingSlice_ != 0.0) {
-    out.push_back(proto::toJson(proto::SliceScroll{.target = messageTarget(), .delta = std::clamp(pendingSlice_, -1.0, 1.0)}));
+    out.push_back(proto::toJson(proto::SliceScroll{.target = messageTarget(),
+                                                   .delta = std::clamp(pendingSlice_, -1.0, 1.0)}));
   }
   pendingTranslate_ = glm::dvec3(0.0);
   pendingRotate_ = glm::dvec3(0.0);

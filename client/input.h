@@ -26,38 +26,38 @@ enum Mod : int { kModShift = 0x1, kModControl = 0x2, kModAlt = 0x4 };
 
 // What the mapping needs to know about the session (from welcome and the latest state).
 struct InputContext {
-  std::string selfId;                     // this user's id ("" before welcome)
-  std::string role;                       // this user's role
-  std::vector<std::string> userIds;       // every user with a lens (state order), self included
-  std::vector<std::string> presets;       // welcome "presets"
-  std::vector<std::string> viewNames;     // the views this client can switch between
+  std::string selfId;                  // this user's id ("" before welcome)
+  std::string role;                    // this user's role
+  std::vector<std::string> userIds;    // every user with a lens (state order), self included
+  std::vector<std::string> presets;    // welcome "presets"
+  std::vector<std::string> viewNames;  // the views this client can switch between
   // The acted-on lens (the target's, or one's own) and the shown view's camera.
   glm::dquat lensOrientation{1.0, 0.0, 0.0, 0.0};
   glm::dvec3 cameraRight{1, 0, 0}, cameraUp{0, 0, 1};
-  double mmPerPixel = 0.25;               // of the shown view at the window's size
-  std::string focusMode = "volume";       // the acted-on lens's focus region mode
+  double mmPerPixel = 0.25;          // of the shown view at the window's size
+  std::string focusMode = "volume";  // the acted-on lens's focus region mode
   std::string contextMode = "volume";
   bool traceEnabled = true, tracePaused = false;
   double traceSpanS = 3.0, traceWUser = 0.5;
-  bool controlsTarget = false;            // this user holds control of the target's lens
+  bool controlsTarget = false;  // this user holds control of the target's lens
 };
 
 // Tunables of the mapping (the key map in the README and the F1 overlay states them).
 struct InputTuning {
-  double wheelMmPerStep = 2.0;     // one wheel notch moves the lens this far along its axis
-  double radPerPixel = 0.01;       // Shift-drag (tilt) and Ctrl-drag (twist) rotation
-  double sliceStep = 0.05;         // Up/Down: fraction of the lens depth per key press
-  double spanStepS = 0.5;          // [ and ]: trace span
-  double wUserStep = 0.1;          // - and =: trace weight w_user
+  double wheelMmPerStep = 2.0;  // one wheel notch moves the lens this far along its axis
+  double radPerPixel = 0.01;    // Shift-drag (tilt) and Ctrl-drag (twist) rotation
+  double sliceStep = 0.05;      // Up/Down: fraction of the lens depth per key press
+  double spanStepS = 0.5;       // [ and ]: trace span
+  double wUserStep = 0.1;       // - and =: trace weight w_user
 };
 
 // Local UI actions the window handles itself (no message).
 enum class UiAction { None, ToggleKeyMap, ToggleHud, Quit };
 
 struct InputResult {
-  std::vector<nlohmann::json> messages;        // discrete messages to send now (protocol::toJson)
+  std::vector<nlohmann::json> messages;  // discrete messages to send now (protocol::toJson)
   UiAction ui = UiAction::None;
-  std::optional<std::string> switchView;       // show (and subscribe to) this view name
+  std::optional<std::string> switchView;  // show (and subscribe to) this view name
 };
 
 class InputMapper {
@@ -85,7 +85,6 @@ class InputMapper {
   void setViewIndex(int index);
 
  private:
-
   InputTuning tuning_;
   std::string target_;
   bool leftDown_ = false;

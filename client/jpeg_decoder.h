@@ -21,8 +21,8 @@ class JpegDecoder {
   // libjpeg-turbo's limit (a progressive JPEG of thousands of scans takes seconds to decode), of
   // a side beyond protocol::kMaxFrameSide, or (when expectedWidth > 0) of another size than
   // expected. The sizes are checked from the JPEG's header before anything is allocated.
-  bool decode(const std::uint8_t* data, std::size_t size, DecodedImage& out, std::string* why = nullptr,
-              int expectedWidth = 0, int expectedHeight = 0);
+  bool decode(const std::uint8_t* data, std::size_t size, DecodedImage& out,
+              std::string* why = nullptr, int expectedWidth = 0, int expectedHeight = 0);
 
  private:
   void* handle_ = nullptr;

@@ -24,7 +24,8 @@ constexpr int kMaxServerJsonDepth = 64;
 json parseServerJson(const std::string& text) {
   return json::parse(text, [](int depth, json::parse_event_t, json&) {
     if (depth > kMaxServerJsonDepth) {  // 0 at the top level
-      throw std::runtime_error("JSON nested deeper than " + std::to_string(kMaxServerJsonDepth) + " levels");
+      throw std::runtime_error("JSON nested deeper than " + std::to_string(kMaxServerJsonDepth) +
+                               " levels");
     }
     return true;
   });
@@ -36,9 +37,15 @@ template <typename Check>
 void optional(const JsonReader& r, const char* key, Check check) {
   if (auto m = r.find(key); m && !m->raw().is_null()) check(*m);
 }
-void isString(const JsonReader& r) { r.string(); }
-void isObject(const JsonReader& r) { r.requireObject(); }
-void isViewId(const JsonReader& r) { r.integer(0, std::numeric_limits<std::uint32_t>::max()); }
+void isString(const JsonReader& r) {
+  r.string();
+}
+void isObject(const JsonReader& r) {
+  r.requireObject();
+}
+void isViewId(const JsonReader& r) {
+  r.integer(0, std::numeric_limits<std::uint32_t>::max());
+}
 
 void checkState(const JsonReader& s) {
   s.requireObject();
@@ -48,7 +55,8 @@ void checkState(const JsonReader& s) {
     for (const char* k : {"name", "role", "controller"}) optional(u, k, isString);
     optional(u, "connected", [](const JsonReader& b) { b.boolean(); });
     optional(u, "view", isViewId);  // null: a user without a view (an observer)
-    for (const char* k : {"lens", "locks", "regions", "trace", "camera", "viewport"}) optional(u, k, isObject);
+    for (const char* k : {"lens", "locks", "regions", "trace", "camera", "viewport"})
+      optional(u, k, isObject);
   }
   optional(s, "birdseye", isObject);
 }
@@ -120,12 +128,14 @@ std::optional<ServerUrl> parseServerUrl(const std::string& url, std::string* why
     if (close == std::string::npos) return fail("no closing ] after the IPv6 address in " + url);
     u.host = authority.substr(1, close - 1);
     const std::string after = authority.substr(close + 1);
-    if (!after.empty() && after[0] != ':') return fail("expected :port after the IPv6 address in " + url);
+    if (!after.empty() && after[0] != ':')
+      return fail("expected :port after the IPv6 address in " + url);
     if (!after.empty()) port = after.substr(1);
     in6_addr a{};
     const std::string address = u.host.substr(0, u.host.find('%'));  // without a zone ("%eth0")
     if (u.host.empty()) return fail("no host in " + url);
-    if (::inet_pton(AF_INET6, address.c_str(), &a) != 1) return fail("not an IPv6 address: " + u.host);
+    if (::inet_pton(AF_INET6, address.c_str(), &a) != 1)
+      return fail("not an IPv6 address: " + u.host);
   } else {
     const auto colon = authority.find(':');
     if (colon != std::string::npos) port = authority.substr(colon + 1);
@@ -168,7 +178,8 @@ void ClientSession::startConnect() {
   auto err = std::make_shared<std::string>();
   pendingError_ = err;
   const auto timeout = options_.connectTimeout;
-  pending_ = std::async(std::launch::async, [o, timeout, err] { return WsConnection::connect(o, timeout, err.get()); });
+  pending_ = std::async(std::launch::async,
+                        [o, timeout, err] { return WsConnection::connect(o, timeout, err.get()); });
   link_ = Link::Connecting;
 }
 
@@ -177,7 +188,8 @@ void ClientSession::disconnected(const std::string& why) {
   conn_.reset();
   welcome_ = json();
   if (link_ == Link::Refused) return;
-  const auto delay = std::min(options_.backoffMax, options_.backoffInitial * (1 << std::min(failures_, 16)));
+  const auto delay =
+      std::min(options_.backoffMax, options_.backoffInitial * (1 << std::min(failures_, 16)));
   ++failures_;
   nextAttempt_ = Clock::now() + delay;
   link_ = Link::Waiting;
@@ -186,12 +198,14 @@ void ClientSession::disconnected(const std::string& why) {
 }
 
 void ClientSession::poll(std::chrono::milliseconds wait) {
-  if (link_ == Link::Waiting && !conn_ && !pending_.valid() && Clock::now() >= nextAttempt_) startConnect();
-  if (pending_.valid() && pending_.wait_for(std::chrono::milliseconds(0)) == std::future_status::ready) {
+  if (link_ == Link::Waiting && !conn_ && !pending_.valid() && Clock::now() >= nextAttempt_)
+    startConnect();
+  if (pending_.valid() &&
+      pending_.wait_for(std::chrono::milliseconds(0)) == std::future_status::ready) {
     conn_ = pending_.get();
     if (!conn_) {
-      disconnected("cannot connect to " + options_.url.host + ":" + std::to_string(options_.url.port) + ": " +
-                   *pendingError_);
+      disconnected("cannot connect to " + options_.url.host + ":" +
+                   std::to_string(options_.url.port) + ": " + *pendingError_);
     } else {
       link_ = Link::Authenticating;
       sendRaw(protocol::toJson(protocol::Hello{.token = options_.token, .name = options_.name}));
@@ -244,10 +258,14 @@ void ClientSession::setViewport(const std::string& view, int width, int height) 
 
 std::string ClientSession::linkText() const {
   switch (link_) {
-    case Link::Connecting: return "connecting to " + options_.url.host + ":" + std::to_string(options_.url.port);
-    case Link::Authenticating: return "authenticating";
-    case Link::Connected: return "connected";
-    case Link::Refused: return "refused: " + linkWhy_;
+    case Link::Connecting:
+      return "connecting to " + options_.url.host + ":" + std::to_string(options_.url.port);
+    case Link::Authenticating:
+      return "authenticating";
+    case Link::Connected:
+      return "connected";
+    case Link::Refused:
+      return "refused: " + linkWhy_;
     case Link::Waiting: {
       const double left = std::chrono::duration<double>(nextAttempt_ - Clock::now()).count();
       char buf[32];
@@ -295,7 +313,8 @@ void ClientSession::onText(const std::string& text) {
     ++errorsReceived_;
     const std::string code = j["code"].get<std::string>();
     const auto message = j.find("message");  // checkError() held it to a string when present
-    lastError_ = code + ": " + (message != j.end() ? message->get_ref<const std::string&>() : std::string());
+    lastError_ =
+        code + ": " + (message != j.end() ? message->get_ref<const std::string&>() : std::string());
     lastErrorAt_ = Clock::now();
     log("server error " + lastError_ + (j.contains("seq") ? " (seq " + j["seq"].dump() + ")" : ""));
     if (code == "bad_token" || code == "bad_version") {
@@ -337,14 +356,16 @@ void ClientSession::onFrame(const std::vector<std::uint8_t>& data) {
     log("frame dropped: unknown codec " + std::to_string(static_cast<int>(h->codec)));
     return;
   }
-  if (h->width < 1 || h->height < 1 || h->width > protocol::kMaxFrameSide || h->height > protocol::kMaxFrameSide) {
+  if (h->width < 1 || h->height < 1 || h->width > protocol::kMaxFrameSide ||
+      h->height > protocol::kMaxFrameSide) {
     ++decodeFailures_;
-    log("frame dropped: " + std::to_string(h->width) + "x" + std::to_string(h->height) + " pixels (1.." +
-        std::to_string(protocol::kMaxFrameSide) + " per side)");
+    log("frame dropped: " + std::to_string(h->width) + "x" + std::to_string(h->height) +
+        " pixels (1.." + std::to_string(protocol::kMaxFrameSide) + " per side)");
     return;
   }
   // The decoder checks the JPEG's own size against the header's before it allocates anything.
-  if (!decoder_.decode(data.data() + offset, data.size() - offset, img, &why, h->width, h->height)) {
+  if (!decoder_.decode(data.data() + offset, data.size() - offset, img, &why, h->width,
+                       h->height)) {
     ++decodeFailures_;
     log("frame of view " + std::to_string(h->viewId) + " dropped: " + why);
     return;
@@ -357,7 +378,8 @@ void ClientSession::onFrame(const std::vector<std::uint8_t>& data) {
   f.received = now;
   ++f.count;
   f.recent.push_back(now);
-  while (!f.recent.empty() && now - f.recent.front() > std::chrono::seconds(1)) f.recent.pop_front();
+  while (!f.recent.empty() && now - f.recent.front() > std::chrono::seconds(1))
+    f.recent.pop_front();
   // Latency: from sending input `seq` to the first frame that includes it.
   if (h->lastInputSeq > latencySeq_) {
     const auto it = sentAt_.find(h->lastInputSeq);
@@ -382,7 +404,8 @@ std::string stringOf(const json& j, const char* key) {
 }
 std::optional<std::uint32_t> viewIdOf(const json& j, const char* key) {
   const json* m = memberOf(j, key);
-  if (m && m->is_number_unsigned() && m->get<std::uint64_t>() <= std::numeric_limits<std::uint32_t>::max()) {
+  if (m && m->is_number_unsigned() &&
+      m->get<std::uint64_t>() <= std::numeric_limits<std::uint32_t>::max()) {
     return m->get<std::uint32_t>();
   }
   return std::nullopt;

@@ -8,7 +8,8 @@
 // helper thread (std::async), so a slow or refused connect never freezes the window.
 // Bad server input never throws: a text message is checked whole before any of it is kept (its
 // nesting while parsing, then the type of every member the client reads); a bad one is logged,
-// shown as the last error and counted. A frame that fails to parse or decode is dropped and counted.
+// shown as the last error and counted. A frame that fails to parse or decode is dropped and
+// counted.
 #include <chrono>
 #include <cstdint>
 #include <deque>
@@ -43,9 +44,9 @@ using Clock = std::chrono::steady_clock;
 struct SessionOptions {
   ServerUrl url;
   std::string token;
-  std::string name;                          // optional display name sent in hello
-  std::string caFile;                        // wss: trust this CA/certificate (PEM); "": system store
-  std::vector<std::string> views{"self"};    // the subscription ("self", "birdseye", user ids)
+  std::string name;                        // optional display name sent in hello
+  std::string caFile;                      // wss: trust this CA/certificate (PEM); "": system store
+  std::vector<std::string> views{"self"};  // the subscription ("self", "birdseye", user ids)
   std::chrono::milliseconds connectTimeout{5000};
   std::chrono::milliseconds backoffInitial{250};  // doubles after each failed attempt ...
   std::chrono::milliseconds backoffMax{8000};     // ... up to this
@@ -56,8 +57,8 @@ struct ViewFrame {
   protocol::FrameHeader header;
   DecodedImage image;
   Clock::time_point received;
-  std::uint64_t count = 0;                   // frames of this view received so far
-  std::deque<Clock::time_point> recent;      // receive times within the last second (fps)
+  std::uint64_t count = 0;               // frames of this view received so far
+  std::deque<Clock::time_point> recent;  // receive times within the last second (fps)
 };
 
 enum class Link {
@@ -108,8 +109,8 @@ class ClientSession {
 
   std::uint64_t framesReceived() const { return framesReceived_; }
   std::uint64_t decodeFailures() const { return decodeFailures_; }
-  std::uint64_t connects() const { return connects_; }      // welcomes received
-  double latencyMs() const { return latencyMs_; }           // the last measured; -1 before any
+  std::uint64_t connects() const { return connects_; }  // welcomes received
+  double latencyMs() const { return latencyMs_; }       // the last measured; -1 before any
   std::int64_t lastSeqSent() const { return seq_ - 1; }
   // The newest server error ("code: message") and when it came.
   const std::string& lastError() const { return lastError_; }
@@ -147,7 +148,8 @@ class ClientSession {
   std::map<std::int64_t, Clock::time_point> sentAt_;  // seq -> when sent (bounded)
   std::int64_t latencySeq_ = -1;
   double latencyMs_ = -1;
-  std::uint64_t framesReceived_ = 0, decodeFailures_ = 0, connects_ = 0, errorsReceived_ = 0, badMessages_ = 0;
+  std::uint64_t framesReceived_ = 0, decodeFailures_ = 0, connects_ = 0, errorsReceived_ = 0,
+                badMessages_ = 0;
   std::string lastError_;
   Clock::time_point lastErrorAt_{};
 };

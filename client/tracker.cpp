@@ -44,7 +44,8 @@ std::string seconds(double s) {
 // POSITION 3 float32 of position, then none, 3 (ox, oy, oz; w implied) or 4 of quaternion.
 bool bodySizeAllowed(const std::string& type, std::size_t size) {
   if (type == "TRANSFORM") return size == IGTL_TRANSFORM_SIZE;
-  return size == IGTL_POSITION_MESSAGE_POSITON_ONLY_SIZE || size == IGTL_POSITION_MESSAGE_WITH_QUATERNION3_SIZE ||
+  return size == IGTL_POSITION_MESSAGE_POSITON_ONLY_SIZE ||
+         size == IGTL_POSITION_MESSAGE_WITH_QUATERNION3_SIZE ||
          size == IGTL_POSITION_MESSAGE_DEFAULT_SIZE;
 }
 
@@ -76,15 +77,19 @@ std::optional<Calibration> parseCalibration(const std::string& text, std::string
     v.push_back(d);
   }
   if (v.size() != 16) {
-    if (why) *why = "calibration: expected 16 numbers (a 4x4 matrix, row major), found " + std::to_string(v.size());
+    if (why)
+      *why = "calibration: expected 16 numbers (a 4x4 matrix, row major), found " +
+             std::to_string(v.size());
     return std::nullopt;
   }
   Calibration c;
   for (int r = 0; r < 4; ++r) {
-    for (int col = 0; col < 4; ++col) c.sceneFromTracker[col][r] = v[static_cast<std::size_t>(r * 4 + col)];
+    for (int col = 0; col < 4; ++col)
+      c.sceneFromTracker[col][r] = v[static_cast<std::size_t>(r * 4 + col)];
   }
   // The bottom row of a rigid (or affine) transform; anything else is a projective matrix.
-  if (std::abs(v[12]) > 1e-9 || std::abs(v[13]) > 1e-9 || std::abs(v[14]) > 1e-9 || std::abs(v[15] - 1) > 1e-9) {
+  if (std::abs(v[12]) > 1e-9 || std::abs(v[13]) > 1e-9 || std::abs(v[14]) > 1e-9 ||
+      std::abs(v[15] - 1) > 1e-9) {
     if (why) *why = "calibration: the bottom row must be 0 0 0 1";
     return std::nullopt;
   }
@@ -131,12 +136,14 @@ bool TrackingWatch::lost(TrackerClock::time_point now) const {
 std::string TrackingWatch::describe(TrackerClock::time_point now) const {
   if (!last) return "TRACKING LOST (no pose yet)";
   if (!lost(now)) return "tracking";
-  return "TRACKING LOST (no pose for " + seconds(std::chrono::duration<double>(now - *last).count()) + " s)";
+  return "TRACKING LOST (no pose for " +
+         seconds(std::chrono::duration<double>(now - *last).count()) + " s)";
 }
 
 // ---- OpenIGTLink ---------------------------------------------------------------------------
 
-IgtlTracker::IgtlTracker(std::string host, int port, Calibration calibration, double timeoutS, std::string device)
+IgtlTracker::IgtlTracker(std::string host, int port, Calibration calibration, double timeoutS,
+                         std::string device)
     : host_(std::move(host)), port_(port), calibration_(calibration), device_(std::move(device)) {
   watch_.timeoutS = timeoutS;
   thread_ = std::thread([this] { run(); });
@@ -171,8 +178,8 @@ std::uint64_t igtlBodyBytes(const std::uint8_t* header) {
   return h->GetBodySizeToRead();
 }
 
-IgtlMessage decodeIgtlMessage(const std::uint8_t* head, const std::uint8_t* body, std::size_t bodySize,
-                              const std::string& device) {
+IgtlMessage decodeIgtlMessage(const std::uint8_t* head, const std::uint8_t* body,
+                              std::size_t bodySize, const std::string& device) {
   static_assert(kIgtlHeaderBytes == IGTL_HEADER_SIZE);
   IgtlMessage out;
   igtl::MessageHeader::Pointer header = igtl::MessageHeader::New();
@@ -181,7 +188,8 @@ IgtlMessage decodeIgtlMessage(const std::uint8_t* head, const std::uint8_t* body
   header->Unpack();
   const std::string type = header->GetDeviceType();
   const std::string name = header->GetDeviceName();
-  if (!((type == "TRANSFORM" || type == "POSITION") && (device.empty() || device == name))) return out;
+  if (!((type == "TRANSFORM" || type == "POSITION") && (device.empty() || device == name)))
+    return out;
   if (static_cast<std::uint64_t>(header->GetBodySizeToRead()) != bodySize) {
     out.dropped = type + " whose body is not the size its header announces";
     return out;
@@ -189,14 +197,16 @@ IgtlMessage decodeIgtlMessage(const std::uint8_t* head, const std::uint8_t* body
   // libOpenIGTLink unpacks as many bytes as the type implies, whatever the header says: any
   // other body size reads and writes past its buffer, so such a message is not unpacked.
   if (!bodySizeAllowed(type, bodySize)) {
-    out.dropped = type + " with a body of " + std::to_string(bodySize) + " bytes (the specification allows " +
+    out.dropped = type + " with a body of " + std::to_string(bodySize) +
+                  " bytes (the specification allows " +
                   (type == "TRANSFORM" ? "48" : "12, 24 or 28") + ")";
     return out;
   }
   unsigned int sec = 0, frac = 0;
   header->GetTimeStamp(&sec, &frac);
   const std::int64_t deviceUs =
-      static_cast<std::int64_t>(sec) * 1000000 + static_cast<std::int64_t>(static_cast<double>(frac) / 4294967296.0 * 1e6);
+      static_cast<std::int64_t>(sec) * 1000000 +
+      static_cast<std::int64_t>(static_cast<double>(frac) / 4294967296.0 * 1e6);
   std::optional<TrackerPose> pose;
   std::string why = "CRC mismatch";
   if (type == "TRANSFORM") {
@@ -219,7 +229,8 @@ IgtlMessage decodeIgtlMessage(const std::uint8_t* head, const std::uint8_t* body
       const double x = glm::length(glm::dvec3(g[0])), y = glm::length(glm::dvec3(g[1]));
       if (!finite) {
         why = "TRANSFORM with a non-finite number";
-      } else if (!(x > 1e-6 && y > 1e-6 && glm::length(glm::cross(glm::dvec3(g[0]), glm::dvec3(g[1]))) > 1e-6 * x * y)) {
+      } else if (!(x > 1e-6 && y > 1e-6 &&
+                   glm::length(glm::cross(glm::dvec3(g[0]), glm::dvec3(g[1]))) > 1e-6 * x * y)) {
         why = "TRANSFORM whose rotation is degenerate";
       } else {
         pose = poseFromMatrix(g);
@@ -241,7 +252,8 @@ IgtlMessage decodeIgtlMessage(const std::uint8_t* head, const std::uint8_t* body
       if (!std::isfinite(len) || !std::isfinite(tp.position.x) || !std::isfinite(tp.position.y) ||
           !std::isfinite(tp.position.z)) {
         why = "POSITION with a non-finite number";
-      } else if (bodySize == IGTL_POSITION_MESSAGE_DEFAULT_SIZE && std::abs(len - 1.0) > protocol::kQuaternionTolerance) {
+      } else if (bodySize == IGTL_POSITION_MESSAGE_DEFAULT_SIZE &&
+                 std::abs(len - 1.0) > protocol::kQuaternionTolerance) {
         why = "POSITION whose quaternion is not unit length";
       } else {
         // Position-only messages (12 bytes) unpack to the identity; 24 bytes imply w.
@@ -277,7 +289,8 @@ void IgtlTracker::run() {
       ::freeaddrinfo(res);
     }
     if (fd < 0) {
-      for (int i = 0; i < 10 && !stop_; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      for (int i = 0; i < 10 && !stop_; ++i)
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
       continue;
     }
     {
@@ -337,7 +350,8 @@ std::string IgtlTracker::status(TrackerClock::time_point now) const {
   std::lock_guard<std::mutex> lock(mutex_);
   const std::string src = "igtl " + host_ + ":" + std::to_string(port_);
   const std::uint64_t dropped = rejected_.load();
-  const std::string drops = dropped ? " (" + std::to_string(dropped) + " bad messages dropped)" : "";
+  const std::string drops =
+      dropped ? " (" + std::to_string(dropped) + " bad messages dropped)" : "";
   if (!connected_) return src + ": TRACKING LOST (not connected)" + drops;
   return src + ": " + watch_.describe(now) + drops;
 }
@@ -373,10 +387,12 @@ std::optional<std::vector<RecordedPose>> parsePoseFile(const std::string& text, 
       return std::nullopt;
     };
     if (bad) return fail("not a finite number");
-    if (v.size() != 8) return fail("expected 8 numbers (t_s x y z qw qx qy qz), found " + std::to_string(v.size()));
+    if (v.size() != 8)
+      return fail("expected 8 numbers (t_s x y z qw qx qy qz), found " + std::to_string(v.size()));
     RecordedPose p;
     p.timeS = v[0];
-    if (p.timeS < 0 || (!out.empty() && p.timeS < out.back().timeS)) return fail("times must be >= 0 and non-decreasing");
+    if (p.timeS < 0 || (!out.empty() && p.timeS < out.back().timeS))
+      return fail("times must be >= 0 and non-decreasing");
     p.pose.position = {v[1], v[2], v[3]};
     const glm::dquat q(v[4], v[5], v[6], v[7]);
     // The protocol's unit-quaternion tolerance.
@@ -392,7 +408,8 @@ std::optional<std::vector<RecordedPose>> parsePoseFile(const std::string& text, 
   return out;
 }
 
-PoseFileTracker::PoseFileTracker(std::vector<RecordedPose> poses, Calibration calibration, double timeoutS)
+PoseFileTracker::PoseFileTracker(std::vector<RecordedPose> poses, Calibration calibration,
+                                 double timeoutS)
     : poses_(std::move(poses)), calibration_(calibration) {
   watch_.timeoutS = timeoutS;
   // One loop lasts to the last pose plus a step (the mean step, or a second for a single pose).
@@ -410,7 +427,8 @@ std::optional<TrackerPose> PoseFileTracker::poll(TrackerClock::time_point now) {
     const double at = loop_ * loopS_ + poses_[next_].timeS;
     if (at > t) break;
     newest = poses_[next_].pose;
-    watch_.last = *start_ + std::chrono::duration_cast<TrackerClock::duration>(std::chrono::duration<double>(at));
+    watch_.last = *start_ + std::chrono::duration_cast<TrackerClock::duration>(
+                                std::chrono::duration<double>(at));
     if (++next_ == poses_.size()) {
       next_ = 0;
       ++loop_;
@@ -420,7 +438,11 @@ std::optional<TrackerPose> PoseFileTracker::poll(TrackerClock::time_point now) {
   return calibration_.apply(*newest);
 }
 
-std::string PoseFileTracker::status(TrackerClock::time_point now) const { return "pose file: " + watch_.describe(now); }
-bool PoseFileTracker::lost(TrackerClock::time_point now) const { return watch_.lost(now); }
+std::string PoseFileTracker::status(TrackerClock::time_point now) const {
+  return "pose file: " + watch_.describe(now);
+}
+bool PoseFileTracker::lost(TrackerClock::time_point now) const {
+  return watch_.lost(now);
+}
 
 }  // namespace lensroom::client

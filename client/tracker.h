@@ -49,8 +49,8 @@ struct IgtlMessage {
   std::optional<TrackerPose> pose;
   std::optional<std::string> dropped;
 };
-IgtlMessage decodeIgtlMessage(const std::uint8_t* header, const std::uint8_t* body, std::size_t bodyBytes,
-                              const std::string& device);
+IgtlMessage decodeIgtlMessage(const std::uint8_t* header, const std::uint8_t* body,
+                              std::size_t bodyBytes, const std::string& device);
 // The body size an OpenIGTLink header announces (the header is kIgtlHeaderBytes long).
 std::uint64_t igtlBodyBytes(const std::uint8_t* header);
 
@@ -78,7 +78,8 @@ class TrackerSource {
 // this device name count ("" any).
 class IgtlTracker : public TrackerSource {
  public:
-  IgtlTracker(std::string host, int port, Calibration calibration, double timeoutS, std::string device = "");
+  IgtlTracker(std::string host, int port, Calibration calibration, double timeoutS,
+              std::string device = "");
   ~IgtlTracker() override;
   std::optional<TrackerPose> poll(TrackerClock::time_point now) override;
   std::string status(TrackerClock::time_point now) const override;
@@ -116,7 +117,8 @@ struct RecordedPose {
   double timeS = 0;
   TrackerPose pose;
 };
-std::optional<std::vector<RecordedPose>> parsePoseFile(const std::string& text, std::string* why = nullptr);
+std::optional<std::vector<RecordedPose>> parsePoseFile(const std::string& text,
+                                                       std::string* why = nullptr);
 
 class PoseFileTracker : public TrackerSource {
  public:

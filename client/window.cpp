@@ -76,13 +76,21 @@ unsigned link(const char* vs, const char* fs, std::string* why) {
   return p;
 }
 
-Window* self(GLFWwindow* w) { return static_cast<Window*>(glfwGetWindowUserPointer(w)); }
+Window* self(GLFWwindow* w) {
+  return static_cast<Window*>(glfwGetWindowUserPointer(w));
+}
 
 int currentMods(GLFWwindow* w) {
   int m = 0;
-  if (glfwGetKey(w, GLFW_KEY_LEFT_SHIFT) == GLFW_PRESS || glfwGetKey(w, GLFW_KEY_RIGHT_SHIFT) == GLFW_PRESS) m |= GLFW_MOD_SHIFT;
-  if (glfwGetKey(w, GLFW_KEY_LEFT_CONTROL) == GLFW_PRESS || glfwGetKey(w, GLFW_KEY_RIGHT_CONTROL) == GLFW_PRESS) m |= GLFW_MOD_CONTROL;
-  if (glfwGetKey(w, GLFW_KEY_LEFT_ALT) == GLFW_PRESS || glfwGetKey(w, GLFW_KEY_RIGHT_ALT) == GLFW_PRESS) m |= GLFW_MOD_ALT;
+  if (glfwGetKey(w, GLFW_KEY_LEFT_SHIFT) == GLFW_PRESS ||
+      glfwGetKey(w, GLFW_KEY_RIGHT_SHIFT) == GLFW_PRESS)
+    m |= GLFW_MOD_SHIFT;
+  if (glfwGetKey(w, GLFW_KEY_LEFT_CONTROL) == GLFW_PRESS ||
+      glfwGetKey(w, GLFW_KEY_RIGHT_CONTROL) == GLFW_PRESS)
+    m |= GLFW_MOD_CONTROL;
+  if (glfwGetKey(w, GLFW_KEY_LEFT_ALT) == GLFW_PRESS ||
+      glfwGetKey(w, GLFW_KEY_RIGHT_ALT) == GLFW_PRESS)
+    m |= GLFW_MOD_ALT;
   return m;
 }
 
@@ -97,7 +105,8 @@ struct WindowEvents {
   }
   static void button(GLFWwindow* w, int button, int action, int mods) {
     Window* win = self(w);
-    if (win && win->callbacks_.mouseButton) win->callbacks_.mouseButton(button, action == GLFW_PRESS, mods);
+    if (win && win->callbacks_.mouseButton)
+      win->callbacks_.mouseButton(button, action == GLFW_PRESS, mods);
   }
   static void cursor(GLFWwindow* w, double x, double y) {
     Window* win = self(w);
@@ -163,7 +172,8 @@ bool Window::init(const WindowOptions& options, std::string* why) {
   glEnableVertexAttribArray(0);
   glVertexAttribPointer(0, 2, GL_FLOAT, GL_FALSE, 4 * sizeof(float), nullptr);
   glEnableVertexAttribArray(1);
-  glVertexAttribPointer(1, 2, GL_FLOAT, GL_FALSE, 4 * sizeof(float), reinterpret_cast<void*>(2 * sizeof(float)));
+  glVertexAttribPointer(1, 2, GL_FLOAT, GL_FALSE, 4 * sizeof(float),
+                        reinterpret_cast<void*>(2 * sizeof(float)));
   glGenVertexArrays(1, &hudVao_);
   glGenBuffers(1, &hudVbo_);
   glBindVertexArray(hudVao_);
@@ -171,7 +181,8 @@ bool Window::init(const WindowOptions& options, std::string* why) {
   glEnableVertexAttribArray(0);
   glVertexAttribPointer(0, 2, GL_FLOAT, GL_FALSE, sizeof(HudVertex), nullptr);
   glEnableVertexAttribArray(1);
-  glVertexAttribPointer(1, 4, GL_FLOAT, GL_FALSE, sizeof(HudVertex), reinterpret_cast<void*>(2 * sizeof(float)));
+  glVertexAttribPointer(1, 4, GL_FLOAT, GL_FALSE, sizeof(HudVertex),
+                        reinterpret_cast<void*>(2 * sizeof(float)));
   glBindVertexArray(0);
   return true;
 }
@@ -189,10 +200,18 @@ Window::~Window() {
   glfwDestroyWindow(window_);
 }
 
-void Window::pollEvents() { glfwPollEvents(); }
-bool Window::shouldClose() const { return glfwWindowShouldClose(window_) == GLFW_TRUE; }
-void Window::requestClose() { glfwSetWindowShouldClose(window_, GLFW_TRUE); }
-void Window::setTitle(const std::string& title) { glfwSetWindowTitle(window_, title.c_str()); }
+void Window::pollEvents() {
+  glfwPollEvents();
+}
+bool Window::shouldClose() const {
+  return glfwWindowShouldClose(window_) == GLFW_TRUE;
+}
+void Window::requestClose() {
+  glfwSetWindowShouldClose(window_, GLFW_TRUE);
+}
+void Window::setTitle(const std::string& title) {
+  glfwSetWindowTitle(window_, title.c_str());
+}
 
 int Window::width() const {
   int w = 0, h = 0;
@@ -213,8 +232,10 @@ void Window::beginFrame() {
   glClear(GL_COLOR_BUFFER_BIT);
 }
 
-void Window::drawImage(int slot, const DecodedImage& image, std::uint64_t version, float x, float y, float w, float h) {
-  if (image.width <= 0 || image.height <= 0 || image.rgba.size() != static_cast<std::size_t>(image.width) * image.height * 4) {
+void Window::drawImage(int slot, const DecodedImage& image, std::uint64_t version, float x, float y,
+                       float w, float h) {
+  if (image.width <= 0 || image.height <= 0 ||
+      image.rgba.size() != static_cast<std::size_t>(image.width) * image.height * 4) {
     return;
   }
   Texture& t = textures_[slot];
@@ -224,9 +245,11 @@ void Window::drawImage(int slot, const DecodedImage& image, std::uint64_t versio
   if (t.version != version || t.w != image.width || t.h != image.height) {
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
     if (t.w != image.width || t.h != image.height) {
-      glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, image.width, image.height, 0, GL_RGBA, GL_UNSIGNED_BYTE, image.rgba.data());
+      glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, image.width, image.height, 0, GL_RGBA,
+                   GL_UNSIGNED_BYTE, image.rgba.data());
     } else {
-      glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, image.width, image.height, GL_RGBA, GL_UNSIGNED_BYTE, image.rgba.data());
+      glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, image.width, image.height, GL_RGBA, GL_UNSIGNED_BYTE,
+                      image.rgba.data());
     }
     t.w = image.width;
     t.h = image.height;
@@ -239,9 +262,11 @@ void Window::drawImage(int slot, const DecodedImage& image, std::uint64_t versio
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, filter);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, filter);
   // Texture row 0 is the image's top row: v = 0 at the rectangle's top.
-  const float quad[] = {x, y, 0, 0, x + w, y, 1, 0, x + w, y + h, 1, 1, x, y, 0, 0, x + w, y + h, 1, 1, x, y + h, 0, 1};
+  const float quad[] = {x, y, 0, 0, x + w, y,     1, 0, x + w, y + h, 1, 1,
+                        x, y, 0, 0, x + w, y + h, 1, 1, x,     y + h, 0, 1};
   glUseProgram(imageProgram_);
-  glUniform2f(glGetUniformLocation(imageProgram_, "uSize"), static_cast<float>(width()), static_cast<float>(height()));
+  glUniform2f(glGetUniformLocation(imageProgram_, "uSize"), static_cast<float>(width()),
+              static_cast<float>(height()));
   glUniform1i(glGetUniformLocation(imageProgram_, "uImage"), 0);
   glBindVertexArray(imageVao_);
   glBindBuffer(GL_ARRAY_BUFFER, imageVbo_);
@@ -253,10 +278,12 @@ void Window::drawImage(int slot, const DecodedImage& image, std::uint64_t versio
 void Window::drawTriangles(const std::vector<HudVertex>& vertices) {
   if (vertices.empty()) return;
   glUseProgram(hudProgram_);
-  glUniform2f(glGetUniformLocation(hudProgram_, "uSize"), static_cast<float>(width()), static_cast<float>(height()));
+  glUniform2f(glGetUniformLocation(hudProgram_, "uSize"), static_cast<float>(width()),
+              static_cast<float>(height()));
   glBindVertexArray(hudVao_);
   glBindBuffer(GL_ARRAY_BUFFER, hudVbo_);
-  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(HudVertex)), vertices.data(), GL_STREAM_DRAW);
+  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertices.size() * sizeof(HudVertex)),
+               vertices.data(), GL_STREAM_DRAW);
   glEnable(GL_BLEND);
   glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
   glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vertices.size()));
@@ -279,6 +306,8 @@ std::vector<std::uint8_t> Window::readPixels() const {
   return out;
 }
 
-void Window::endFrame() { glfwSwapBuffers(window_); }
+void Window::endFrame() {
+  glfwSwapBuffers(window_);
+}
 
 }  // namespace lensroom::client

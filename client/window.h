@@ -19,13 +19,13 @@ struct WindowEvents;
 
 struct WindowOptions {
   int width = 800, height = 600;
-  bool fullscreen = false;   // on the primary monitor at its mode
+  bool fullscreen = false;  // on the primary monitor at its mode
   bool visible = true;
   std::string title = "Lensroom";
 };
 
 struct WindowCallbacks {
-  std::function<void(int key, int mods)> key;            // presses and repeats
+  std::function<void(int key, int mods)> key;  // presses and repeats
   std::function<void(int button, bool pressed, int mods)> mouseButton;
   std::function<void(double x, double y, int mods)> cursor;
   std::function<void(double dy)> scroll;
@@ -51,11 +51,12 @@ class Window {
   void beginFrame();  // viewport to the framebuffer, cleared dark grey
   // Draws `image` into the pixel rectangle (origin top left); `slot` caches its texture, uploaded
   // again only when `version` changes. Nearest filtering when drawn 1:1, linear when scaled.
-  void drawImage(int slot, const DecodedImage& image, std::uint64_t version, float x, float y, float w, float h);
+  void drawImage(int slot, const DecodedImage& image, std::uint64_t version, float x, float y,
+                 float w, float h);
   void drawTriangles(const std::vector<HudVertex>& vertices);
   // The back buffer as RGBA rows from the top (call before endFrame).
   std::vector<std::uint8_t> readPixels() const;
-  void endFrame();    // swaps
+  void endFrame();  // swaps
 
   GLFWwindow* handle() const { return window_; }
 

@@ -55,7 +55,8 @@ std::unique_ptr<WsConnection> WsConnection::connect(const WsOptions& options,
   ci.port = c->options_.port;
   ci.path = c->options_.path.c_str();
   // The Host header writes an IPv6 address in brackets (RFC 7230); `address` takes it bare.
-  c->hostHeader_ = c->options_.host.find(':') != std::string::npos ? "[" + c->options_.host + "]" : c->options_.host;
+  c->hostHeader_ = c->options_.host.find(':') != std::string::npos ? "[" + c->options_.host + "]"
+                                                                   : c->options_.host;
   ci.host = c->hostHeader_.c_str();
   ci.origin = c->hostHeader_.c_str();
   ci.protocol = c->options_.subprotocol.empty() ? nullptr : c->options_.subprotocol.c_str();
@@ -65,14 +66,17 @@ std::unique_ptr<WsConnection> WsConnection::connect(const WsOptions& options,
   if (lws_client_connect_via_info(&ci) == nullptr) {
     lws_context_destroy(c->context_);
     c->context_ = nullptr;
-    if (error) *error = "cannot start connecting to " + options.host + ":" + std::to_string(options.port);
+    if (error)
+      *error = "cannot start connecting to " + options.host + ":" + std::to_string(options.port);
     return nullptr;
   }
   c->thread_ = std::thread([p = c.get()] { p->serviceMain(); });
   std::unique_lock<std::mutex> lock(c->mutex_);
   const bool done = c->cv_.wait_for(lock, timeout, [&] { return c->established_ || c->closed_; });
   if (!done || !c->established_) {
-    if (error) *error = !done ? "handshake timed out" : (c->connectError_.empty() ? "connection refused" : c->connectError_);
+    if (error)
+      *error = !done ? "handshake timed out"
+                     : (c->connectError_.empty() ? "connection refused" : c->connectError_);
     lock.unlock();
     c->close();
     return nullptr;
@@ -80,7 +84,9 @@ std::unique_ptr<WsConnection> WsConnection::connect(const WsOptions& options,
   return c;
 }
 
-WsConnection::~WsConnection() { close(); }
+WsConnection::~WsConnection() {
+  close();
+}
 
 void WsConnection::serviceMain() {
   for (;;) {
@@ -167,10 +173,11 @@ int WsConnection::onCallback(lws* wsi, int reasonInt, void* in, std::size_t len)
       std::lock_guard<std::mutex> lock(mutex_);
       connectError_ = in ? std::string(static_cast<const char*>(in), len) : "connection error";
       if (certRejected_) {
-        connectError_ = "TLS: the server's certificate is not trusted for " + options_.host +
-                        (options_.caFile.empty() ? std::string(" by the system's CA store")
-                                                 : " by the CA file " + options_.caFile) +
-                        " (give its CA, or the server's own certificate, with --ca FILE): " + connectError_;
+        connectError_ =
+            "TLS: the server's certificate is not trusted for " + options_.host +
+            (options_.caFile.empty() ? std::string(" by the system's CA store")
+                                     : " by the CA file " + options_.caFile) +
+            " (give its CA, or the server's own certificate, with --ca FILE): " + connectError_;
       }
       closed_ = true;
       closeCode_ = 1006;
@@ -214,7 +221,8 @@ int WsConnection::onCallback(lws* wsi, int reasonInt, void* in, std::size_t len)
       }
       std::vector<unsigned char> buf(LWS_PRE + m.data.size());
       if (!m.data.empty()) std::memcpy(buf.data() + LWS_PRE, m.data.data(), m.data.size());
-      const int n = lws_write(wsi, buf.data() + LWS_PRE, m.data.size(), m.binary ? LWS_WRITE_BINARY : LWS_WRITE_TEXT);
+      const int n = lws_write(wsi, buf.data() + LWS_PRE, m.data.size(),
+                              m.binary ? LWS_WRITE_BINARY : LWS_WRITE_TEXT);
       if (n < static_cast<int>(m.data.size())) return -1;
       if (more) lws_callback_on_writable(wsi);
       return 0;

@@ -36,14 +36,15 @@ struct WsOptions {
   // With tls: trust the CA or self-signed certificate in this PEM file instead of the system's
   // store (the server's certificate must also name `host`). Empty: the system's store.
   std::string caFile;
-  std::size_t maxMessageBytes = 64 << 20;   // larger incoming messages close the connection
-  std::size_t maxInbox = 4096;              // received and not yet taken; oldest dropped beyond
+  std::size_t maxMessageBytes = 64 << 20;  // larger incoming messages close the connection
+  std::size_t maxInbox = 4096;             // received and not yet taken; oldest dropped beyond
 };
 
 class WsConnection {
  public:
   // Connects and waits for the handshake; nothing (and *error) on failure or timeout.
-  static std::unique_ptr<WsConnection> connect(const WsOptions& options, std::chrono::milliseconds timeout,
+  static std::unique_ptr<WsConnection> connect(const WsOptions& options,
+                                               std::chrono::milliseconds timeout,
                                                std::string* error = nullptr);
   ~WsConnection();
   WsConnection(const WsConnection&) = delete;
@@ -72,21 +73,21 @@ class WsConnection {
   lws_context* context_ = nullptr;  // created by connect(), destroyed by the service thread's end
   lws* wsi_ = nullptr;              // service thread only
   std::thread thread_;
-  bool stop_ = false;               // guarded by mutex_
+  bool stop_ = false;  // guarded by mutex_
 
   mutable std::mutex mutex_;
   std::condition_variable cv_;
-  bool established_ = false;        // guarded by mutex_
-  bool closed_ = false;             // guarded by mutex_
-  std::string hostHeader_;          // set before the service thread starts
-  std::string connectError_;        // guarded by mutex_
-  int closeCode_ = 0;               // guarded by mutex_
-  std::deque<WsMessage> outbox_;    // guarded by mutex_
-  std::deque<WsMessage> inbox_;     // guarded by mutex_
-  std::uint64_t dropped_ = 0;       // guarded by mutex_
-  std::vector<std::uint8_t> rx_;    // service thread only
-  bool rxBinary_ = false;           // service thread only
-  bool certRejected_ = false;       // service thread only: TLS verification failed
+  bool established_ = false;      // guarded by mutex_
+  bool closed_ = false;           // guarded by mutex_
+  std::string hostHeader_;        // set before the service thread starts
+  std::string connectError_;      // guarded by mutex_
+  int closeCode_ = 0;             // guarded by mutex_
+  std::deque<WsMessage> outbox_;  // guarded by mutex_
+  std::deque<WsMessage> inbox_;   // guarded by mutex_
+  std::uint64_t dropped_ = 0;     // guarded by mutex_
+  std::vector<std::uint8_t> rx_;  // service thread only
+  bool rxBinary_ = false;         // service thread only
+  bool certRejected_ = false;     // service thread only: TLS verification failed
 };
 
 }  // namespace lensroom::client

@@ -20,8 +20,10 @@ namespace lensroom::cli {
 // Exit codes, the same in every program.
 inline constexpr int kOk = 0;       // success; --help and --version too
 inline constexpr int kFailure = 1;  // it ran and something failed (it says what)
-inline constexpr int kUsage = 2;    // the command line cannot be run: unknown option, missing or bad value
-inline constexpr int kPartial = 3;  // lensroom-replay: a torn or corrupt journal tail, all before it replayed
+inline constexpr int kUsage =
+    2;  // the command line cannot be run: unknown option, missing or bad value
+inline constexpr int kPartial =
+    3;  // lensroom-replay: a torn or corrupt journal tail, all before it replayed
 
 // "lensroom-serve 0.1.0 (protocol 1)": the program and the project version.
 inline std::string versionLine(const std::string& program) {
@@ -31,12 +33,13 @@ inline std::string versionLine(const std::string& program) {
 
 // --version prints versionLine(app's name) and exits with kOk.
 inline void addVersion(CLI::App& app) {
-  app.set_version_flag("--version", versionLine(app.get_name()), "print the program and project version and exit");
+  app.set_version_flag("--version", versionLine(app.get_name()),
+                       "print the program and project version and exit");
 }
 
 // Parses the command line. Nothing when the program goes on; else the code to exit with: kOk after
-// --help or --version (printed to stdout), kUsage after a bad command line (the error, prefixed with
-// the program's name, and a pointer to --help on stderr).
+// --help or --version (printed to stdout), kUsage after a bad command line (the error, prefixed
+// with the program's name, and a pointer to --help on stderr).
 inline std::optional<int> parse(CLI::App& app, int argc, char** argv) {
   try {
     app.parse(argc, argv);

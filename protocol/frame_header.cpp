@@ -26,29 +26,29 @@ T get(const std::uint8_t* p) {
 
 void encodeFrameHeader(const FrameHeader& h, std::vector<std::uint8_t>& out) {
   const std::size_t start = out.size();
-  put<std::uint32_t>(out, kFrameMagic);                        // 0
-  put<std::uint16_t>(out, kFrameHeaderVersion);                // 4
+  put<std::uint32_t>(out, kFrameMagic);                                    // 0
+  put<std::uint16_t>(out, kFrameHeaderVersion);                            // 4
   put<std::uint16_t>(out, static_cast<std::uint16_t>(kFrameHeaderBytes));  // 6
-  put<std::uint32_t>(out, h.viewId);                           // 8
-  put<std::uint32_t>(out, h.flags);                            // 12
-  put<std::uint64_t>(out, h.frameNumber);                      // 16
-  put<std::int64_t>(out, h.lastInputSeq);                      // 24
-  put<std::int64_t>(out, h.sessionTimeUs);                     // 32
-  put<float>(out, h.renderMs);                                 // 40
-  put<float>(out, h.encodeMs);                                 // 44
-  put<float>(out, h.queueMs);                                  // 48
-  put<float>(out, h.contextDepthMm);                           // 52
-  put<float>(out, h.lensStart);                                // 56
-  put<float>(out, h.lensEnd);                                  // 60
-  put<float>(out, h.lensFraction);                             // 64
-  put<float>(out, h.subvolumeStart);                           // 68
-  put<float>(out, h.subvolumeEnd);                             // 72
-  put<std::uint16_t>(out, h.width);                            // 76
-  put<std::uint16_t>(out, h.height);                           // 78
-  put<std::uint16_t>(out, static_cast<std::uint16_t>(h.codec));  // 80
-  put<std::uint16_t>(out, h.quality);                          // 82
-  put<std::uint32_t>(out, h.payloadBytes);                     // 84
-  out.resize(start + kFrameHeaderBytes, 0);                    // 88..95 reserved, zero
+  put<std::uint32_t>(out, h.viewId);                                       // 8
+  put<std::uint32_t>(out, h.flags);                                        // 12
+  put<std::uint64_t>(out, h.frameNumber);                                  // 16
+  put<std::int64_t>(out, h.lastInputSeq);                                  // 24
+  put<std::int64_t>(out, h.sessionTimeUs);                                 // 32
+  put<float>(out, h.renderMs);                                             // 40
+  put<float>(out, h.encodeMs);                                             // 44
+  put<float>(out, h.queueMs);                                              // 48
+  put<float>(out, h.contextDepthMm);                                       // 52
+  put<float>(out, h.lensStart);                                            // 56
+  put<float>(out, h.lensEnd);                                              // 60
+  put<float>(out, h.lensFraction);                                         // 64
+  put<float>(out, h.subvolumeStart);                                       // 68
+  put<float>(out, h.subvolumeEnd);                                         // 72
+  put<std::uint16_t>(out, h.width);                                        // 76
+  put<std::uint16_t>(out, h.height);                                       // 78
+  put<std::uint16_t>(out, static_cast<std::uint16_t>(h.codec));            // 80
+  put<std::uint16_t>(out, h.quality);                                      // 82
+  put<std::uint32_t>(out, h.payloadBytes);                                 // 84
+  out.resize(start + kFrameHeaderBytes, 0);                                // 88..95 reserved, zero
 }
 
 std::optional<FrameHeader> decodeFrameHeader(const std::uint8_t* d, std::size_t size,

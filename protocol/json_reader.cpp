@@ -45,7 +45,9 @@ std::string jsonPointerEscape(const std::string& token) {
 JsonReader::JsonReader(const nlohmann::json& value, std::string pointer)
     : value_(&value), pointer_(std::move(pointer)) {}
 
-void JsonReader::fail(const std::string& message) const { throw JsonPathError(pointer_, message); }
+void JsonReader::fail(const std::string& message) const {
+  throw JsonPathError(pointer_, message);
+}
 
 void JsonReader::requireObject() const {
   if (!value_->is_object()) fail(std::string("expected an object, got ") + typeName(*value_));
@@ -184,7 +186,8 @@ glm::dmat4 JsonReader::mat4RowMajor() const {
   return m;
 }
 
-std::string JsonReader::oneOf(const std::vector<std::string>& names, const std::string& what) const {
+std::string JsonReader::oneOf(const std::vector<std::string>& names,
+                              const std::string& what) const {
   if (!value_->is_string()) {
     fail("expected a " + what + " name (string), got " + std::string(typeName(*value_)));
   }
@@ -197,7 +200,9 @@ std::string JsonReader::oneOf(const std::vector<std::string>& names, const std::
   fail("unknown " + what + " \"" + clip(s) + "\" (expected one of: " + list + ")");
 }
 
-nlohmann::json jsonVec3(const glm::dvec3& v) { return nlohmann::json::array({v.x, v.y, v.z}); }
+nlohmann::json jsonVec3(const glm::dvec3& v) {
+  return nlohmann::json::array({v.x, v.y, v.z});
+}
 nlohmann::json jsonVec4(const glm::dvec4& v) {
   return nlohmann::json::array({v.x, v.y, v.z, v.w});
 }

@@ -21,6 +21,7 @@ class JsonPathError : public std::runtime_error {
  public:
   JsonPathError(std::string pointer, const std::string& message);
   const std::string& pointer() const { return pointer_; }
+
  private:
   std::string pointer_;
 };
@@ -47,8 +48,8 @@ class JsonReader {
   std::vector<std::string> keys() const;
 
   // Arrays (element pointers /path/0, /path/1 ...).
-  std::vector<JsonReader> array(std::size_t minSize = 0,
-                                std::size_t maxSize = std::numeric_limits<std::size_t>::max()) const;
+  std::vector<JsonReader> array(
+      std::size_t minSize = 0, std::size_t maxSize = std::numeric_limits<std::size_t>::max()) const;
 
   // Scalars. Numbers must be finite (JSON has no NaN, but a parser extension or a huge literal
   // can produce inf) and within [lo, hi].

@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <iterator>
 #include <exception>
+#include <iterator>
 
 #include "protocol/json_reader.h"
 
@@ -11,40 +11,64 @@ namespace lensroom::protocol {
 
 const char* errorCodeName(ErrorCode c) {
   switch (c) {
-    case ErrorCode::BadJson: return "bad_json";
-    case ErrorCode::BadMessage: return "bad_message";
-    case ErrorCode::UnknownType: return "unknown_type";
-    case ErrorCode::BadField: return "bad_field";
-    case ErrorCode::BadQuaternion: return "bad_quaternion";
-    case ErrorCode::TooLarge: return "too_large";
-    case ErrorCode::NotAuthenticated: return "not_authenticated";
-    case ErrorCode::AlreadyAuthenticated: return "already_authenticated";
-    case ErrorCode::BadVersion: return "bad_version";
-    case ErrorCode::BadToken: return "bad_token";
-    case ErrorCode::AuthTimeout: return "auth_timeout";
-    case ErrorCode::RateLimited: return "rate_limited";
-    case ErrorCode::Denied: return "denied";
-    case ErrorCode::DofLocked: return "dof_locked";
-    case ErrorCode::NotInControl: return "not_in_control";
-    case ErrorCode::UnknownTarget: return "unknown_target";
-    case ErrorCode::UnknownView: return "unknown_view";
-    case ErrorCode::UnknownName: return "unknown_name";
-    case ErrorCode::Unavailable: return "unavailable";
-    case ErrorCode::Replaced: return "replaced";
-    case ErrorCode::Internal: return "internal";
+    case ErrorCode::BadJson:
+      return "bad_json";
+    case ErrorCode::BadMessage:
+      return "bad_message";
+    case ErrorCode::UnknownType:
+      return "unknown_type";
+    case ErrorCode::BadField:
+      return "bad_field";
+    case ErrorCode::BadQuaternion:
+      return "bad_quaternion";
+    case ErrorCode::TooLarge:
+      return "too_large";
+    case ErrorCode::NotAuthenticated:
+      return "not_authenticated";
+    case ErrorCode::AlreadyAuthenticated:
+      return "already_authenticated";
+    case ErrorCode::BadVersion:
+      return "bad_version";
+    case ErrorCode::BadToken:
+      return "bad_token";
+    case ErrorCode::AuthTimeout:
+      return "auth_timeout";
+    case ErrorCode::RateLimited:
+      return "rate_limited";
+    case ErrorCode::Denied:
+      return "denied";
+    case ErrorCode::DofLocked:
+      return "dof_locked";
+    case ErrorCode::NotInControl:
+      return "not_in_control";
+    case ErrorCode::UnknownTarget:
+      return "unknown_target";
+    case ErrorCode::UnknownView:
+      return "unknown_view";
+    case ErrorCode::UnknownName:
+      return "unknown_name";
+    case ErrorCode::Unavailable:
+      return "unavailable";
+    case ErrorCode::Replaced:
+      return "replaced";
+    case ErrorCode::Internal:
+      return "internal";
   }
   return "internal";
 }
 
 namespace {
 // The wire types in the variant's order (protocol/messages.h).
-constexpr const char* kTypeNames[] = {"hello", "lens_pose", "lens_nudge", "slice_scroll", "set_assignment",
-                                      "set_preset", "trace", "sculpt", "camera", "viewport", "subscribe",
-                                      "take_control", "release_control", "lock", "copy_lens"};
+constexpr const char* kTypeNames[] = {"hello",           "lens_pose",  "lens_nudge", "slice_scroll",
+                                      "set_assignment",  "set_preset", "trace",      "sculpt",
+                                      "camera",          "viewport",   "subscribe",  "take_control",
+                                      "release_control", "lock",       "copy_lens"};
 static_assert(std::size(kTypeNames) == std::variant_size_v<Body>);
 }  // namespace
 
-const char* messageTypeName(const Body& b) { return kTypeNames[b.index()]; }
+const char* messageTypeName(const Body& b) {
+  return kTypeNames[b.index()];
+}
 
 bool isValidUserId(std::string_view id) {
   if (id.empty() || id.size() > kMaxUserIdBytes) return false;
@@ -91,7 +115,8 @@ struct QuaternionError : JsonPathError {
 
 // A required member; when missing, the error names the member itself ("/target: missing").
 JsonReader req(const JsonReader& r, const char* key) {
-  if (!r.has(key)) throw JsonPathError(r.pointer() + "/" + jsonPointerEscape(key), "missing (required)");
+  if (!r.has(key))
+    throw JsonPathError(r.pointer() + "/" + jsonPointerEscape(key), "missing (required)");
   return r.at(key);
 }
 
@@ -142,7 +167,8 @@ class Fields {
       return v.quaternion(kQuaternionTolerance);
     } catch (const JsonPathError& e) {
       // Element errors (a string in the array) stay bad_field; the norm rule is bad_quaternion.
-      if (e.pointer() == v.pointer() && std::string(e.what()).find("unit length") != std::string::npos) {
+      if (e.pointer() == v.pointer() &&
+          std::string(e.what()).find("unit length") != std::string::npos) {
         throw QuaternionError(e.pointer(), std::string(e.what()).substr(e.pointer().size() + 2));
       }
       throw;
@@ -233,8 +259,8 @@ Body parseBody(const std::string& type, const JsonReader& r, const Limits& limit
     return p;
   }
   if (type == "trace") {
-    r.allowOnly({"type", "seq", "target", "span_s", "paused", "enabled", "w_user",
-                 "distance_weight"});
+    r.allowOnly(
+        {"type", "seq", "target", "span_s", "paused", "enabled", "w_user", "distance_weight"});
     TraceSettings t;
     t.target = f.target();
     t.spanS = f.optNum("span_s", 0.0, 3600.0);
@@ -246,7 +272,8 @@ Body parseBody(const std::string& type, const JsonReader& r, const Limits& limit
   }
   if (type == "sculpt") {
     r.allowOnly({"type", "seq", "action"});
-    const std::string a = req(r, "action").oneOf({"save", "undo", "redo", "clear"}, "sculpt action");
+    const std::string a =
+        req(r, "action").oneOf({"save", "undo", "redo", "clear"}, "sculpt action");
     Sculpt s;
     s.action = a == "save"   ? Sculpt::Action::Save
                : a == "undo" ? Sculpt::Action::Undo
@@ -259,7 +286,8 @@ Body parseBody(const std::string& type, const JsonReader& r, const Limits& limit
                  "ortho_height_mm"});
     CameraSet c;
     c.view = f.optStr("view").value_or("self");
-    if (auto v = r.find("projection")) c.projection = v->oneOf({"perspective", "orthographic"}, "projection");
+    if (auto v = r.find("projection"))
+      c.projection = v->oneOf({"perspective", "orthographic"}, "projection");
     c.eye = f.optVec3("eye");
     c.target = f.optVec3("target");
     c.up = f.optVec3("up");
@@ -337,7 +365,8 @@ ParseResult parseClientDocument(const nlohmann::json& doc, const Limits& limits)
     return out;
   }
   if (!r.has("type") || !doc["type"].is_string()) {
-    out.error = makeError(ErrorCode::BadMessage, "/type", "/type: every message needs a string \"type\"");
+    out.error =
+        makeError(ErrorCode::BadMessage, "/type", "/type: every message needs a string \"type\"");
     return out;
   }
   const std::string type = doc["type"].get<std::string>();
@@ -394,20 +423,28 @@ nlohmann::json errorMessage(const ProtocolError& e, std::optional<std::int64_t> 
   return j;
 }
 
-nlohmann::json ackMessage(std::int64_t seq) { return {{"type", "ack"}, {"seq", seq}}; }
+nlohmann::json ackMessage(std::int64_t seq) {
+  return {{"type", "ack"}, {"seq", seq}};
+}
 
 namespace {
 
 using nlohmann::json;
 
-json vec3(const glm::dvec3& v) { return json::array({v.x, v.y, v.z}); }
-json bool3(const std::array<bool, 3>& b) { return json::array({b[0], b[1], b[2]}); }
+json vec3(const glm::dvec3& v) {
+  return json::array({v.x, v.y, v.z});
+}
+json bool3(const std::array<bool, 3>& b) {
+  return json::array({b[0], b[1], b[2]});
+}
 
 template <class T>
 void put(json& j, const char* key, const std::optional<T>& v) {
   if (v) j[key] = *v;
 }
-void putTarget(json& j, const Target& t) { put(j, "target", t); }
+void putTarget(json& j, const Target& t) {
+  put(j, "target", t);
+}
 
 struct ToJson {
   json& j;

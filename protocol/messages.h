@@ -58,10 +58,10 @@ struct ProtocolError {
 
 // Validation limits (the server's config sets them; these are the defaults).
 struct Limits {
-  std::size_t maxStringBytes = 256;   // any string member
-  std::size_t maxViews = 16;          // views in one subscribe
-  int maxViewportSide = 4096;         // pixels
-  double maxCoordinateMm = 1e5;       // |position| components, camera points
+  std::size_t maxStringBytes = 256;  // any string member
+  std::size_t maxViews = 16;         // views in one subscribe
+  int maxViewportSide = 4096;        // pixels
+  double maxCoordinateMm = 1e5;      // |position| components, camera points
   double maxLensSizeMm = 1e4;
 };
 
@@ -70,8 +70,8 @@ struct Limits {
 inline constexpr double kQuaternionTolerance = 1e-3;
 
 // Region and mode names as the wire spells them (the order of renderer/core's enums).
-const std::vector<std::string>& regionNames();   // context, trace, sculpt, focus
-const std::vector<std::string>& modeNames();     // volume, slice, subvolume, hidden
+const std::vector<std::string>& regionNames();  // context, trace, sculpt, focus
+const std::vector<std::string>& modeNames();    // volume, slice, subvolume, hidden
 inline constexpr const char* kBirdseyeView = "birdseye";
 
 // "target" absent: the sender's own lens / view.
@@ -205,17 +205,17 @@ struct ClientMessage {
   std::optional<std::int64_t> seq;  // the client's sequence number, echoed in acks and errors
   std::string type;
   Body body;
-  nlohmann::json raw;               // the validated document (what a journal records)
+  nlohmann::json raw;  // the validated document (what a journal records)
 };
 
-// Continuous inputs (poses, nudges, camera drags, slice scrolls) coalesce and are not acknowledged; their progress shows
-// as the last input sequence number in frame headers.
+// Continuous inputs (poses, nudges, camera drags, slice scrolls) coalesce and are not acknowledged;
+// their progress shows as the last input sequence number in frame headers.
 bool isContinuous(const Body& b);
 
 struct ParseResult {
   std::optional<ClientMessage> message;
-  ProtocolError error;             // when !message
-  std::optional<std::int64_t> seq; // the seq of a refused message, when it could be read
+  ProtocolError error;              // when !message
+  std::optional<std::int64_t> seq;  // the seq of a refused message, when it could be read
 };
 
 // Parses and validates one text message. Never throws.

@@ -2,6 +2,8 @@
 
 namespace lensroom::protocol {
 
-std::string_view projectVersion() { return LENSROOM_VERSION; }
+std::string_view projectVersion() {
+  return LENSROOM_VERSION;
+}
 
 }  // namespace lensroom::protocol

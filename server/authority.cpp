@@ -9,24 +9,34 @@ namespace lensroom::server {
 
 const char* actionName(Action a) {
   switch (a) {
-    case Action::MoveLens: return "move_lens";
-    case Action::SetRegions: return "set_regions";
-    case Action::SetView: return "set_view";
-    case Action::SetBirdseye: return "set_birdseye";
-    case Action::WatchView: return "watch_view";
-    case Action::LockDof: return "lock_dof";
-    case Action::CopyLens: return "copy_lens";
-    case Action::TakeControl: return "take_control";
-    case Action::ReleaseControl: return "release_control";
-    case Action::Sculpt: return "sculpt";
+    case Action::MoveLens:
+      return "move_lens";
+    case Action::SetRegions:
+      return "set_regions";
+    case Action::SetView:
+      return "set_view";
+    case Action::SetBirdseye:
+      return "set_birdseye";
+    case Action::WatchView:
+      return "watch_view";
+    case Action::LockDof:
+      return "lock_dof";
+    case Action::CopyLens:
+      return "copy_lens";
+    case Action::TakeControl:
+      return "take_control";
+    case Action::ReleaseControl:
+      return "release_control";
+    case Action::Sculpt:
+      return "sculpt";
   }
   return "unknown";
 }
 
 std::optional<Action> actionFromName(const std::string& name) {
-  for (Action a : {Action::MoveLens, Action::SetRegions, Action::SetView, Action::SetBirdseye, Action::WatchView,
-                   Action::LockDof,
-                   Action::CopyLens, Action::TakeControl, Action::ReleaseControl, Action::Sculpt}) {
+  for (Action a : {Action::MoveLens, Action::SetRegions, Action::SetView, Action::SetBirdseye,
+                   Action::WatchView, Action::LockDof, Action::CopyLens, Action::TakeControl,
+                   Action::ReleaseControl, Action::Sculpt}) {
     if (name == actionName(a)) return a;
   }
   return std::nullopt;
@@ -34,14 +44,19 @@ std::optional<Action> actionFromName(const std::string& name) {
 
 const char* effectName(Effect e) {
   switch (e) {
-    case Effect::Allow: return "allow";
-    case Effect::Deny: return "deny";
-    case Effect::Constrained: return "constrained";
+    case Effect::Allow:
+      return "allow";
+    case Effect::Deny:
+      return "deny";
+    case Effect::Constrained:
+      return "constrained";
   }
   return "deny";
 }
 
-std::string Rule::name() const { return actorRole + "." + actionName(action) + "." + target; }
+std::string Rule::name() const {
+  return actorRole + "." + actionName(action) + "." + target;
+}
 
 AuthorityTable AuthorityTable::defaults() {
   using A = Action;
@@ -58,7 +73,8 @@ AuthorityTable AuthorityTable::defaults() {
       {"radiologist", A::ReleaseControl, "surgeon", C, ctl, "releases what it holds"},
       {"radiologist", A::MoveLens, "surgeon", C, ctl | lk,
        "radiologist over surgeon, while in control and within the locks"},
-      {"radiologist", A::SetRegions, "surgeon", C, ctl, "radiologist over surgeon, while in control"},
+      {"radiologist", A::SetRegions, "surgeon", C, ctl,
+       "radiologist over surgeon, while in control"},
       {"radiologist", A::LockDof, "surgeon", C, ctl, "radiologist over surgeon, while in control"},
       {"radiologist", A::CopyLens, "surgeon", C, ctl, "radiologist over surgeon, while in control"},
       {"radiologist", A::SetView, "surgeon", N, 0, "a surgeon's camera is the surgeon's own"},
@@ -74,7 +90,8 @@ AuthorityTable AuthorityTable::defaults() {
       {"surgeon", A::SetRegions, "self", Y, 0, "own regions"},
       {"surgeon", A::SetView, "self", Y, 0, "own view"},
       {"surgeon", A::WatchView, "self", Y, 0, "own view"},
-      {"surgeon", A::LockDof, "self", N, 0, "a surgeon's locks are set by the radiologist in control"},
+      {"surgeon", A::LockDof, "self", N, 0,
+       "a surgeon's locks are set by the radiologist in control"},
       {"surgeon", A::MoveLens, "radiologist", N, 0, "nobody acts on a radiologist's lens"},
       {"surgeon", A::TakeControl, "radiologist", N, 0, "nobody acts on a radiologist's lens"},
       {"surgeon", A::LockDof, "radiologist", N, 0, "nobody acts on a radiologist's lens"},
@@ -136,12 +153,14 @@ std::vector<Rule> authorityRulesFromJson(const JsonReader& array) {
     const std::string action = e.at("action").string();
     const auto a = actionFromName(action);
     if (!a) {
-      e.at("action").fail("unknown action " + protocol::quoteClient(action) +
-                          " (move_lens, set_regions, set_view, set_birdseye, watch_view, lock_dof, copy_lens, "
-                          "take_control, release_control, sculpt)");
+      e.at("action").fail(
+          "unknown action " + protocol::quoteClient(action) +
+          " (move_lens, set_regions, set_view, set_birdseye, watch_view, lock_dof, copy_lens, "
+          "take_control, release_control, sculpt)");
     }
     r.action = *a;
-    r.target = e.at("target").oneOf({kTargetSelf, kTargetSession, "radiologist", "surgeon", "observer"}, "target");
+    r.target = e.at("target").oneOf(
+        {kTargetSelf, kTargetSession, "radiologist", "surgeon", "observer"}, "target");
     // A rule for a triple no input can ask about would never apply: refuse it rather than let an
     // operator believe it does.
     if (r.target == "observer") e.at("target").fail("observers have no lens and no view to act on");
@@ -154,19 +173,22 @@ std::vector<Rule> authorityRulesFromJson(const JsonReader& array) {
       e.at("target").fail("the bird's-eye camera and viewport are set_birdseye");
     }
     if (!sessionAction && !either && r.target == kTargetSession) {
-      e.at("target").fail(std::string(actionName(r.action)) + " acts on a lens: self or a role, not the session");
+      e.at("target").fail(std::string(actionName(r.action)) +
+                          " acts on a lens: self or a role, not the session");
     }
     r.effect = [&] {
       const std::string v = e.at("effect").oneOf({"allow", "deny", "constrained"}, "effect");
       return v == "allow" ? Effect::Allow : v == "deny" ? Effect::Deny : Effect::Constrained;
     }();
     if (auto cs = e.find("constraints")) {
-      if (r.effect != Effect::Constrained) cs->fail("constraints go with effect \"constrained\" only");
+      if (r.effect != Effect::Constrained)
+        cs->fail("constraints go with effect \"constrained\" only");
       for (const JsonReader& c : cs->array(1, 2)) {
         const std::string v = c.oneOf({"requires_control", "within_locks"}, "constraint");
         const unsigned bit = v == "requires_control" ? kRequiresControl : kWithinLocks;
         if ((r.constraints & bit) != 0) c.fail("\"" + v + "\" listed twice");
-        if (bit == kWithinLocks && r.action != Action::MoveLens) c.fail("within_locks applies to move_lens only");
+        if (bit == kWithinLocks && r.action != Action::MoveLens)
+          c.fail("within_locks applies to move_lens only");
         if (bit == kRequiresControl && (r.target == kTargetSelf || r.target == kTargetSession)) {
           c.fail("requires_control needs another user's lens as target, not " + r.target);
         }
@@ -187,8 +209,11 @@ std::vector<Rule> authorityRulesFromJson(const JsonReader& array) {
 nlohmann::json authorityRulesToJson(const std::vector<Rule>& rules) {
   nlohmann::json out = nlohmann::json::array();
   for (const Rule& r : rules) {
-    nlohmann::json j = {{"actor", r.actorRole}, {"action", actionName(r.action)}, {"target", r.target},
-                        {"effect", effectName(r.effect)}, {"why", r.why}};
+    nlohmann::json j = {{"actor", r.actorRole},
+                        {"action", actionName(r.action)},
+                        {"target", r.target},
+                        {"effect", effectName(r.effect)},
+                        {"why", r.why}};
     if (r.effect == Effect::Constrained) {
       nlohmann::json cs = nlohmann::json::array();
       if ((r.constraints & kRequiresControl) != 0) cs.push_back("requires_control");

@@ -18,16 +18,16 @@ namespace lensroom::server {
 enum class Action {
   // Each input is authorised for its own action AND for every effect it has (Session::gate): a
   // preset that moves a lens also needs move_lens on it, one that saves sculpt poses sculpt.
-  MoveLens,        // lens_pose, lens_nudge; any change of a lens's pose, shape or size
-  SetRegions,      // set_assignment, set_preset, slice_scroll, trace
-  SetView,         // camera, viewport of a user's view
-  SetBirdseye,     // camera, viewport of the shared bird's-eye view (target: the session)
-  WatchView,       // subscribe to the target's view
-  LockDof,         // lock
-  CopyLens,        // copy_lens (the actor's lens onto the target's)
+  MoveLens,     // lens_pose, lens_nudge; any change of a lens's pose, shape or size
+  SetRegions,   // set_assignment, set_preset, slice_scroll, trace
+  SetView,      // camera, viewport of a user's view
+  SetBirdseye,  // camera, viewport of the shared bird's-eye view (target: the session)
+  WatchView,    // subscribe to the target's view
+  LockDof,      // lock
+  CopyLens,     // copy_lens (the actor's lens onto the target's)
   TakeControl,
   ReleaseControl,
-  Sculpt,          // sculpt save / undo / redo / clear (target: the session)
+  Sculpt,  // sculpt save / undo / redo / clear (target: the session)
 };
 const char* actionName(Action a);
 std::optional<Action> actionFromName(const std::string& name);
@@ -80,6 +80,7 @@ class AuthorityTable {
 // effect is constrained, and only where they can hold; no triple twice) and a mistake throws
 // JsonPathError naming the entry's member, e.g. "/authority/2/action: unknown action \"fly\"".
 std::vector<Rule> authorityRulesFromJson(const JsonReader& array);
-nlohmann::json authorityRulesToJson(const std::vector<Rule>& rules);  // the inverse (journal header)
+nlohmann::json authorityRulesToJson(
+    const std::vector<Rule>& rules);  // the inverse (journal header)
 
 }  // namespace lensroom::server

@@ -14,8 +14,9 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
   try {
     const JsonReader r(doc);
     r.requireObject();
-    r.allowOnly({"listen", "tls", "allowed_origins", "scene", "users", "renderer", "authority", "limits",
-                 "memory_budget_mb", "frames", "journal_dir", "journal_retain_segments", "shader_cache_dir"});
+    r.allowOnly({"listen", "tls", "allowed_origins", "scene", "users", "renderer", "authority",
+                 "limits", "memory_budget_mb", "frames", "journal_dir", "journal_retain_segments",
+                 "shader_cache_dir"});
     if (auto l = r.find("listen")) {
       l->allowOnly({"address", "port"});
       if (auto v = l->find("address")) c.listenAddress = v->string();
@@ -25,7 +26,8 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
       t->allowOnly({"cert", "key"});
       for (const char* m : {"cert", "key"}) {
         if (!t->has(m)) {
-          throw JsonPathError(t->pointer() + "/" + m, "missing: tls needs a certificate (cert) and its private key (key)");
+          throw JsonPathError(t->pointer() + "/" + m,
+                              "missing: tls needs a certificate (cert) and its private key (key)");
         }
       }
       // Both or neither; whether the files hold a matching pair is checked at start (server/tls.h).
@@ -43,17 +45,20 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
         e.allowOnly({"id", "name", "role", "token", "token_sha256"});
         UserConfig uc;
         uc.id = e.at("id").string();
-        if (!protocol::isValidUserId(uc.id)) e.at("id").fail(protocol::quoteClient(uc.id) + ": " + protocol::kUserIdRule);
+        if (!protocol::isValidUserId(uc.id))
+          e.at("id").fail(protocol::quoteClient(uc.id) + ": " + protocol::kUserIdRule);
         uc.role = e.at("role").oneOf({"radiologist", "surgeon", "observer"}, "role");
         uc.name = e.find("name") ? e.at("name").string() : uc.id;
         if (auto tk = e.find("token")) {
           uc.token = tk->string();
-          if (!uc.token.empty() && uc.token.size() < 16) tk->fail("a token has at least 16 characters");
+          if (!uc.token.empty() && uc.token.size() < 16)
+            tk->fail("a token has at least 16 characters");
         }
         if (auto th = e.find("token_sha256")) {
           if (e.has("token")) th->fail("give token or token_sha256, not both");
           const auto raw = fromHex64(th->string());
-          if (!raw) th->fail("64 hex digits: the SHA-256 of the token (printf %s TOKEN | sha256sum)");
+          if (!raw)
+            th->fail("64 hex digits: the SHA-256 of the token (printf %s TOKEN | sha256sum)");
           uc.tokenSha256 = toHex(*raw);
         }
         c.users.push_back(std::move(uc));
@@ -64,31 +69,43 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
     if (auto l = r.find("limits")) {
       l->allowOnly({"max_message_bytes", "rate_messages_per_s", "rate_burst", "auth_timeout_s",
                     "ping_idle_s", "hangup_idle_s", "max_header_bytes", "max_queued_text_messages",
-                    "max_string_bytes", "max_viewport_side", "max_viewport_pixels", "max_trace_poses",
-                    "max_sculpt_undo", "control_grace_s", "max_unauthenticated",
+                    "max_string_bytes", "max_viewport_side", "max_viewport_pixels",
+                    "max_trace_poses", "max_sculpt_undo", "control_grace_s", "max_unauthenticated",
                     "max_unauthenticated_per_address"});
-      if (auto v = l->find("max_message_bytes")) c.maxMessageBytes = static_cast<std::size_t>(v->integer(256, 64 << 20));
+      if (auto v = l->find("max_message_bytes"))
+        c.maxMessageBytes = static_cast<std::size_t>(v->integer(256, 64 << 20));
       if (auto v = l->find("rate_messages_per_s")) c.rateMessagesPerS = v->number(1.0, 1e6);
       if (auto v = l->find("rate_burst")) c.rateBurst = v->number(1.0, 1e6);
-      if (auto v = l->find("auth_timeout_s")) c.authTimeoutS = static_cast<int>(v->integer(1, 3600));
+      if (auto v = l->find("auth_timeout_s"))
+        c.authTimeoutS = static_cast<int>(v->integer(1, 3600));
       if (auto v = l->find("ping_idle_s")) c.pingIdleS = static_cast<int>(v->integer(1, 65535));
       if (auto v = l->find("hangup_idle_s")) c.hangupIdleS = static_cast<int>(v->integer(1, 65535));
-      if (auto v = l->find("max_header_bytes")) c.maxHeaderBytes = static_cast<int>(v->integer(1024, 65535));
-      if (auto v = l->find("max_queued_text_messages")) c.maxQueuedTextMessages = static_cast<std::size_t>(v->integer(8, 1 << 20));
-      if (auto v = l->find("max_string_bytes")) c.limits.maxStringBytes = static_cast<std::size_t>(v->integer(16, 1 << 20));
-      if (auto v = l->find("max_viewport_side")) c.limits.maxViewportSide = static_cast<int>(v->integer(16, protocol::kMaxFrameSide));
+      if (auto v = l->find("max_header_bytes"))
+        c.maxHeaderBytes = static_cast<int>(v->integer(1024, 65535));
+      if (auto v = l->find("max_queued_text_messages"))
+        c.maxQueuedTextMessages = static_cast<std::size_t>(v->integer(8, 1 << 20));
+      if (auto v = l->find("max_string_bytes"))
+        c.limits.maxStringBytes = static_cast<std::size_t>(v->integer(16, 1 << 20));
+      if (auto v = l->find("max_viewport_side"))
+        c.limits.maxViewportSide = static_cast<int>(v->integer(16, protocol::kMaxFrameSide));
       SessionLimits& sl = c.sessionLimits;
-      if (auto v = l->find("max_viewport_pixels")) sl.maxViewportPixels = v->integer(256, std::int64_t{16384} * 16384);
-      if (auto v = l->find("max_trace_poses")) sl.maxTracePoses = static_cast<std::size_t>(v->integer(1, 100000));
-      if (auto v = l->find("max_sculpt_undo")) sl.maxSculptUndo = static_cast<std::size_t>(v->integer(0, 100000));
-      if (auto v = l->find("control_grace_s")) sl.controlGraceUs = secondsToUs(v->number(0.0, 86400.0));
-      if (auto v = l->find("max_unauthenticated")) c.maxUnauthenticated = static_cast<std::size_t>(v->integer(1, 100000));
+      if (auto v = l->find("max_viewport_pixels"))
+        sl.maxViewportPixels = v->integer(256, std::int64_t{16384} * 16384);
+      if (auto v = l->find("max_trace_poses"))
+        sl.maxTracePoses = static_cast<std::size_t>(v->integer(1, 100000));
+      if (auto v = l->find("max_sculpt_undo"))
+        sl.maxSculptUndo = static_cast<std::size_t>(v->integer(0, 100000));
+      if (auto v = l->find("control_grace_s"))
+        sl.controlGraceUs = secondsToUs(v->number(0.0, 86400.0));
+      if (auto v = l->find("max_unauthenticated"))
+        c.maxUnauthenticated = static_cast<std::size_t>(v->integer(1, 100000));
       if (auto v = l->find("max_unauthenticated_per_address")) {
         c.maxUnauthenticatedPerAddress = static_cast<std::size_t>(v->integer(1, 100000));
       }
       if (c.hangupIdleS <= c.pingIdleS) l->fail("hangup_idle_s must exceed ping_idle_s");
     }
-    if (auto v = r.find("memory_budget_mb")) c.memoryBudgetMb = static_cast<std::size_t>(v->integer(16, 1 << 24));
+    if (auto v = r.find("memory_budget_mb"))
+      c.memoryBudgetMb = static_cast<std::size_t>(v->integer(16, 1 << 24));
     if (auto f = r.find("frames")) {
       f->allowOnly({"jpeg_quality", "jpeg_subsample", "step", "interactive_step_factor",
                     "interactive_scale", "refine_delay_ms", "animation_fps", "render_threads",
@@ -96,16 +113,20 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
       if (auto v = f->find("jpeg_quality")) c.jpegQuality = static_cast<int>(v->integer(1, 100));
       if (auto v = f->find("jpeg_subsample")) c.jpegSubsample = v->boolean();
       if (auto v = f->find("step")) c.step = v->number(0.01, 16.0);
-      if (auto v = f->find("interactive_step_factor")) c.interactiveStepFactor = v->number(1.0, 16.0);
+      if (auto v = f->find("interactive_step_factor"))
+        c.interactiveStepFactor = v->number(1.0, 16.0);
       if (auto v = f->find("interactive_scale")) c.interactiveScale = v->number(0.05, 1.0);
-      if (auto v = f->find("refine_delay_ms")) c.refineDelayMs = static_cast<int>(v->integer(0, 60000));
+      if (auto v = f->find("refine_delay_ms"))
+        c.refineDelayMs = static_cast<int>(v->integer(0, 60000));
       if (auto v = f->find("animation_fps")) c.animationFps = v->number(1.0, 240.0);
-      if (auto v = f->find("render_threads")) c.renderThreads = static_cast<int>(v->integer(0, 256));
+      if (auto v = f->find("render_threads"))
+        c.renderThreads = static_cast<int>(v->integer(0, 256));
       if (auto v = f->find("background_builds")) c.backgroundBuilds = v->boolean();
     }
     if (auto v = r.find("shader_cache_dir")) c.shaderCacheDir = v->string();
     if (auto v = r.find("journal_dir")) c.journalDir = v->string();
-    if (auto v = r.find("journal_retain_segments")) c.journalRetainSegments = static_cast<int>(v->integer(1, 1000));
+    if (auto v = r.find("journal_retain_segments"))
+      c.journalRetainSegments = static_cast<int>(v->integer(1, 1000));
   } catch (const JsonPathError& e) {
     throw ConfigError(e.what());
   }
@@ -131,7 +152,8 @@ ServerConfig loadConfigFile(const std::filesystem::path& path) {
 std::vector<SessionUser> sessionUsers(const ServerConfig& c) {
   std::vector<SessionUser> users;
   for (const auto& u : c.users) {
-    users.push_back({u.id, u.name, u.role, u.token, u.tokenSha256.empty() ? "" : *fromHex64(u.tokenSha256)});
+    users.push_back(
+        {u.id, u.name, u.role, u.token, u.tokenSha256.empty() ? "" : *fromHex64(u.tokenSha256)});
   }
   return users;
 }

@@ -25,46 +25,47 @@ struct UserConfig {
   std::string id;
   std::string name;
   std::string role;
-  std::string token;        // empty (and no tokenSha256): generated at start and printed
-  std::string tokenSha256 = {};  // "token_sha256": lowercase hex SHA-256 of the token, instead of it
+  std::string token;  // empty (and no tokenSha256): generated at start and printed
+  std::string tokenSha256 =
+      {};  // "token_sha256": lowercase hex SHA-256 of the token, instead of it
 };
 
 struct ServerConfig {
   // listen
   std::string listenAddress = "127.0.0.1";
-  int port = 8610;                       // 0: any free port (tests)
-  std::string tlsCert, tlsKey;           // both or neither; none: plain WebSocket
+  int port = 8610;                          // 0: any free port (tests)
+  std::string tlsCert, tlsKey;              // both or neither; none: plain WebSocket
   std::vector<std::string> allowedOrigins;  // empty: any Origin (or none) is accepted
   // session
-  std::string scene;                     // scene file; "" = scenes/default.json or built-in
-  std::vector<UserConfig> users;         // empty: radiologist, surgeon, observer, tokens generated
-  std::string renderer = "gl";           // gl | cpu (gl falls back to cpu when EGL fails)
+  std::string scene;              // scene file; "" = scenes/default.json or built-in
+  std::vector<UserConfig> users;  // empty: radiologist, surgeon, observer, tokens generated
+  std::string renderer = "gl";    // gl | cpu (gl falls back to cpu when EGL fails)
   // "authority": rules replacing the default rule of the same (actor, action, target) or added
   // to the table (AuthorityTable::withOverrides).
   std::vector<Rule> authorityRules;
   // limits
-  std::size_t maxMessageBytes = 64 * 1024;   // larger messages close the connection with 1009
-  double rateMessagesPerS = 200.0;           // per connection, token bucket
+  std::size_t maxMessageBytes = 64 * 1024;  // larger messages close the connection with 1009
+  double rateMessagesPerS = 200.0;          // per connection, token bucket
   double rateBurst = 100.0;
-  int authTimeoutS = 5;                      // hello must arrive within this
-  int pingIdleS = 30;                        // idle before lws sends a PING
-  int hangupIdleS = 60;                      // idle before lws hangs up
-  int maxHeaderBytes = 4096;                 // HTTP header buffer per connection
-  std::size_t maxQueuedTextMessages = 256;   // per connection: beyond it errors/acks are dropped
+  int authTimeoutS = 5;                     // hello must arrive within this
+  int pingIdleS = 30;                       // idle before lws sends a PING
+  int hangupIdleS = 60;                     // idle before lws hangs up
+  int maxHeaderBytes = 4096;                // HTTP header buffer per connection
+  std::size_t maxQueuedTextMessages = 256;  // per connection: beyond it errors/acks are dropped
   protocol::Limits limits;
-  SessionLimits sessionLimits;               // per-user costs and the control grace
-  std::size_t maxUnauthenticated = 32;       // connections that have not sent hello yet, in all
+  SessionLimits sessionLimits;                   // per-user costs and the control grace
+  std::size_t maxUnauthenticated = 32;           // connections that have not sent hello yet, in all
   std::size_t maxUnauthenticatedPerAddress = 8;  // ... from one peer address
-  std::size_t memoryBudgetMb = 4096;         // the scene's volumes must fit in it
+  std::size_t memoryBudgetMb = 4096;             // the scene's volumes must fit in it
   // frames
   int jpegQuality = 85;
-  bool jpegSubsample = true;                 // 4:2:0 (else 4:4:4)
-  double step = 0.5;                         // full-quality step (voxels of the finest dataset)
-  double interactiveStepFactor = 2.0;        // interactive step = step * this
-  double interactiveScale = 0.5;             // interactive resolution scale
+  bool jpegSubsample = true;           // 4:2:0 (else 4:4:4)
+  double step = 0.5;                   // full-quality step (voxels of the finest dataset)
+  double interactiveStepFactor = 2.0;  // interactive step = step * this
+  double interactiveScale = 0.5;       // interactive resolution scale
   int refineDelayMs = 150;
   double animationFps = 30.0;
-  int renderThreads = 0;                     // CPU renderer threads (0: all cores)
+  int renderThreads = 0;  // CPU renderer threads (0: all cores)
   // GL: a view whose shader variant (or a texture of it) is not built yet is drawn by the CPU
   // reference (interactive quality, on the preview thread) while a builder thread makes it; no view
   // waits for another's compile.
@@ -75,7 +76,7 @@ struct ServerConfig {
   std::string shaderCacheDir;
   // journal (docs/journal-format.md)
   std::string journalDir;
-  int journalRetainSegments = 2;             // journal segments kept after a snapshot (>= 1)
+  int journalRetainSegments = 2;  // journal segments kept after a snapshot (>= 1)
 };
 
 // Parses a config document; throws ConfigError "<json pointer>: <message>".

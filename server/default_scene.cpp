@@ -15,11 +15,17 @@ Scene builtinScene(int grid, int viewport) {
         {"warm", {{"preset", "mr-brain"}, {"dataset", "head"}}}}},
       {"users",
        {{{"id", "main"},
-         {"preset", {{"name", "focus-context"}, {"context", "head"}, {"context_tf", "grey"},
-                     {"focus_tf", "warm"}}},
-         {"camera", {{"projection", "orthographic"}, {"eye", {0.0, -4.0 * grid, 0.0}},
-                     {"target", {0.0, 0.0, 0.0}}, {"up", {0.0, 0.0, 1.0}},
-                     {"ortho_height_mm", 1.2 * grid}}},
+         {"preset",
+          {{"name", "focus-context"},
+           {"context", "head"},
+           {"context_tf", "grey"},
+           {"focus_tf", "warm"}}},
+         {"camera",
+          {{"projection", "orthographic"},
+           {"eye", {0.0, -4.0 * grid, 0.0}},
+           {"target", {0.0, 0.0, 0.0}},
+           {"up", {0.0, 0.0, 1.0}},
+           {"ortho_height_mm", 1.2 * grid}}},
          {"viewport", {{"width", viewport}, {"height", viewport}}}}}}};
   return sceneFromJson(doc, ".");
 }

@@ -16,12 +16,15 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string rec(std::uint64_t n) { return "record " + std::to_string(n) + ": "; }
+std::string rec(std::uint64_t n) {
+  return "record " + std::to_string(n) + ": ";
+}
 
 // Ids become file names (replay) and map keys: the client rule, wherever they are read from.
 void checkUserId(const std::string& id, std::uint64_t record) {
   if (!protocol::isValidUserId(id)) {
-    throw JournalError(rec(record) + "user id " + protocol::quoteClient(id) + " is not " + protocol::kUserIdRule);
+    throw JournalError(rec(record) + "user id " + protocol::quoteClient(id) + " is not " +
+                       protocol::kUserIdRule);
   }
 }
 
@@ -31,17 +34,18 @@ nlohmann::json journalHeaderJson(const Scene& scene, const fs::path& sceneDir,
                                  const std::vector<SessionUser>& users, const ServerConfig& c) {
   nlohmann::json u = nlohmann::json::array();
   for (const auto& su : users) u.push_back({{"id", su.id}, {"name", su.name}, {"role", su.role}});
-  nlohmann::json h = {{"type", "lensroom-journal"},
-                      {"protocol", protocol::kProtocolVersion},
-                      {"server", std::string(protocol::projectVersion())},
-                      {"scene", sceneToJson(scene)},
-                      {"scene_dir", sceneDir.lexically_normal().string()},  // the server passes an absolute one
-                      {"users", std::move(u)},
-                      {"render",
-                       {{"step", c.step},
-                        {"jpeg_quality", c.jpegQuality},
-                        {"jpeg_subsample", c.jpegSubsample},
-                        {"renderer", c.renderer}}}};
+  nlohmann::json h = {
+      {"type", "lensroom-journal"},
+      {"protocol", protocol::kProtocolVersion},
+      {"server", std::string(protocol::projectVersion())},
+      {"scene", sceneToJson(scene)},
+      {"scene_dir", sceneDir.lexically_normal().string()},  // the server passes an absolute one
+      {"users", std::move(u)},
+      {"render",
+       {{"step", c.step},
+        {"jpeg_quality", c.jpegQuality},
+        {"jpeg_subsample", c.jpegSubsample},
+        {"renderer", c.renderer}}}};
   // Only when configured, so that a journal of the default table reads as before.
   if (!c.authorityRules.empty()) h["authority"] = authorityRulesToJson(c.authorityRules);
   const SessionLimits& l = c.sessionLimits;
@@ -64,11 +68,13 @@ JournalHeader parseJournalHeader(const JournalRecord& r) {
     }
     h.protocol = doc.at("protocol").get<int>();
     if (h.protocol > protocol::kProtocolVersion) {
-      throw JournalError(rec(r.number) + "recorded with protocol " + std::to_string(h.protocol) + " (server " +
-                         doc.value("server", "?") + "); this build speaks protocol " +
+      throw JournalError(rec(r.number) + "recorded with protocol " + std::to_string(h.protocol) +
+                         " (server " + doc.value("server", "?") + "); this build speaks protocol " +
                          std::to_string(protocol::kProtocolVersion));
     }
-    if (h.protocol < 1) throw JournalError(rec(r.number) + "protocol " + std::to_string(h.protocol) + " does not exist");
+    if (h.protocol < 1)
+      throw JournalError(rec(r.number) + "protocol " + std::to_string(h.protocol) +
+                         " does not exist");
     h.server = doc.value("server", "");
     h.scene = doc.at("scene");
     h.sceneDir = doc.at("scene_dir").get<std::string>();
@@ -88,11 +94,14 @@ JournalHeader parseJournalHeader(const JournalRecord& r) {
     if (doc.contains("limits")) {
       // Read back like a config: the same ranges.
       const JsonReader l(doc["limits"], "/limits");
-      l.allowOnly({"max_trace_poses", "max_sculpt_undo", "max_viewport_pixels", "control_grace_us"});
+      l.allowOnly(
+          {"max_trace_poses", "max_sculpt_undo", "max_viewport_pixels", "control_grace_us"});
       h.limits.maxTracePoses = static_cast<std::size_t>(l.at("max_trace_poses").integer(1, 100000));
       h.limits.maxSculptUndo = static_cast<std::size_t>(l.at("max_sculpt_undo").integer(0, 100000));
-      h.limits.maxViewportPixels = l.at("max_viewport_pixels").integer(256, std::int64_t{16384} * 16384);
-      h.limits.controlGraceUs = l.at("control_grace_us").integer(0, std::int64_t{86400} * 1'000'000);
+      h.limits.maxViewportPixels =
+          l.at("max_viewport_pixels").integer(256, std::int64_t{16384} * 16384);
+      h.limits.controlGraceUs =
+          l.at("control_grace_us").integer(0, std::int64_t{86400} * 1'000'000);
     }
   } catch (const JournalError& e) {
     const std::string what = e.what();
@@ -146,7 +155,8 @@ std::vector<std::pair<std::uint64_t, fs::path>> listSegments(const fs::path& dir
 JournalReadResult readJournalChain(const fs::path& dirOrFile) {
   if (!fs::is_directory(dirOrFile)) return readJournal(dirOrFile);
   const auto segs = listSegments(dirOrFile);
-  if (segs.empty()) throw JournalError(dirOrFile.string() + ": no journal segments (journal.lrj, journal.N.lrj)");
+  if (segs.empty())
+    throw JournalError(dirOrFile.string() + ": no journal segments (journal.lrj, journal.N.lrj)");
   JournalReadResult out;
   for (std::size_t i = 0; i < segs.size(); ++i) {
     JournalReadResult seg = readJournal(segs[i].second);
@@ -155,14 +165,16 @@ JournalReadResult readJournalChain(const fs::path& dirOrFile) {
       out.base = seg.base;
     }
     const std::string name = segs[i].second.filename().string();
-    const std::uint64_t expected = out.records.empty() ? segs[i].first : out.records.back().number + 1;
+    const std::uint64_t expected =
+        out.records.empty() ? segs[i].first : out.records.back().number + 1;
     std::optional<std::string> why;
     if (seg.records.empty()) {
       why = name + ": " + seg.tailError.value_or("empty");
     } else if (seg.base != segs[i].first) {
       why = name + " starts at record " + std::to_string(seg.base);
     } else if (seg.base != expected) {
-      why = name + " starts at record " + std::to_string(seg.base) + ", not at " + std::to_string(expected);
+      why = name + " starts at record " + std::to_string(seg.base) + ", not at " +
+            std::to_string(expected);
     } else if (i > 0 && seg.records.front().json != out.records.front().json) {
       why = name + " holds another session's header";
     } else if (seg.base > 0 && seg.records.size() < 2) {
@@ -193,7 +205,8 @@ void noteRestore(const JournalRecord& r, std::set<std::uint64_t>& out) {
   if (r.kind != RecordKind::Restore) return;
   try {
     const auto doc = parseJournalJson(r.json);
-    if (!doc.at("snapshot_record").is_null()) out.insert(doc.at("snapshot_record").get<std::uint64_t>());
+    if (!doc.at("snapshot_record").is_null())
+      out.insert(doc.at("snapshot_record").get<std::uint64_t>());
   } catch (const std::exception& e) {
     throw JournalError(rec(r.number) + "bad restore marker: " + e.what());
   }
@@ -212,7 +225,8 @@ std::vector<ViewId> JournalApplier::apply(const JournalRecord& r) {
     if (!parsed.message) {
       throw JournalError(rec(r.number) + "the recorded input is not valid protocol " +
                          std::to_string(protocol::kProtocolVersion) + " (" +
-                         protocol::errorCodeName(parsed.error.code) + ": " + parsed.error.message + ")");
+                         protocol::errorCodeName(parsed.error.code) + ": " + parsed.error.message +
+                         ")");
     }
     if (session_.user(r.user) == nullptr) {
       throw JournalError(rec(r.number) + "unknown user " + protocol::quoteClient(r.user));
@@ -221,9 +235,10 @@ std::vector<ViewId> JournalApplier::apply(const JournalRecord& r) {
     if (!res.ok()) {
       // The input was accepted when it was recorded: a refusal now means this journal does not
       // describe this session (edited, or recorded by a build that decides differently).
-      throw JournalError(rec(r.number) + "the recorded " + parsed.message->type + " of \"" + r.user +
-                         "\" is refused on replay (" + protocol::errorCodeName(res.error->code) + ": " +
-                         res.error->message + "); the journal does not match this session");
+      throw JournalError(rec(r.number) + "the recorded " + parsed.message->type + " of \"" +
+                         r.user + "\" is refused on replay (" +
+                         protocol::errorCodeName(res.error->code) + ": " + res.error->message +
+                         "); the journal does not match this session");
     }
     dirty = res.dirtyViews;
   } else if (r.kind == RecordKind::Header || r.kind == RecordKind::Checkpoint) {
@@ -231,7 +246,8 @@ std::vector<ViewId> JournalApplier::apply(const JournalRecord& r) {
   } else {
     dirty = session_.viewIds();  // a restart: every view renders again
   }
-  if (roundTrips_.count(r.number) != 0) session_.restoreSnapshot(session_.snapshotJson(), sceneDir_);
+  if (roundTrips_.count(r.number) != 0)
+    session_.restoreSnapshot(session_.snapshotJson(), sceneDir_);
   return dirty;
 }
 
@@ -242,8 +258,8 @@ Session sessionFromHeader(const JournalHeader& h, std::vector<SessionUser> users
     for (auto& u : users) u.token = "replay-" + u.id;  // replays authenticate nobody
   }
   try {
-    return Session(sceneFromJson(h.scene, h.sceneDir), std::move(users), AuthorityTable::withOverrides(h.authority),
-                   limits.value_or(h.limits));
+    return Session(sceneFromJson(h.scene, h.sceneDir), std::move(users),
+                   AuthorityTable::withOverrides(h.authority), limits.value_or(h.limits));
   } catch (const std::exception& e) {
     throw JournalError(rec(0) + "cannot rebuild the session: " + e.what());
   }
@@ -293,7 +309,8 @@ std::unique_ptr<DurableJournal> DurableJournal::open(const ServerConfig& config,
     const fs::path jpath = d->dir_ / kJournalFileName;
     const nlohmann::json header = journalHeaderJson(scene, sceneDir, users, config);
     d->headerText_ = header.dump();
-    d->session_.emplace(std::move(scene), users, AuthorityTable::withOverrides(config.authorityRules), limits);
+    d->session_.emplace(std::move(scene), users,
+                        AuthorityTable::withOverrides(config.authorityRules), limits);
     d->writer_.emplace(JournalWriter::create(jpath, 0, header));
     d->recoveryReport = "journal: new session in " + jpath.string();
     log << d->recoveryReport << "\n";
@@ -324,7 +341,8 @@ std::unique_ptr<DurableJournal> DurableJournal::open(const ServerConfig& config,
       if (reader.recordsRead() == 1) {
         const std::uint64_t expected = chain.empty() ? sc.base : chain.back().last + 1;
         if (r.number != sc.base || r.number != expected) {
-          why = "starts at record " + std::to_string(r.number) + ", not at " + std::to_string(expected);
+          why = "starts at record " + std::to_string(r.number) + ", not at " +
+                std::to_string(expected);
           break;
         }
         if (chain.empty()) {
@@ -347,8 +365,9 @@ std::unique_ptr<DurableJournal> DurableJournal::open(const ServerConfig& config,
       // Unusable as a whole: a segment is created with its header and checkpoint in one write
       // and synced before anything after them is acknowledged.
       if (chain.empty()) {
-        throw JournalError(sc.path.string() + ": " + *why +
-                           "; the journal has no readable session header (move it away to start a new session)");
+        throw JournalError(
+            sc.path.string() + ": " + *why +
+            "; the journal has no readable session header (move it away to start a new session)");
       }
       cutFrom = i;
       chainCut = sc.path.filename().string() + " " + *why;
@@ -378,8 +397,9 @@ std::unique_ptr<DurableJournal> DurableJournal::open(const ServerConfig& config,
   if (!same) {
     std::string list;
     for (const auto& u : h.users) list += (list.empty() ? "" : ", ") + u.id + " (" + u.role + ")";
-    throw JournalError(jpath.string() + " is a session of the users " + list +
-                       ", not of the configured ones; configure those users or move the journal away");
+    throw JournalError(
+        jpath.string() + " is a session of the users " + list +
+        ", not of the configured ones; configure those users or move the journal away");
   }
   // Its authority rules too: the recorded inputs were accepted under them, and the same session
   // under other rules is another session.
@@ -402,11 +422,13 @@ std::unique_ptr<DurableJournal> DurableJournal::open(const ServerConfig& config,
       bytes << in.rdbuf();
       writeFileAtomic(cut, bytes.str());
     }
-    report << "; the tail is cut at " << *active.tailError << " (" << (active.fileBytes - active.goodBytes)
-           << " bytes kept in " << cut.filename().string() << "); the session resumes after record " << lastGood;
+    report << "; the tail is cut at " << *active.tailError << " ("
+           << (active.fileBytes - active.goodBytes) << " bytes kept in " << cut.filename().string()
+           << "); the session resumes after record " << lastGood;
   }
   if (chainCut) report << "; the journal ends before " << *chainCut;
-  for (std::size_t i = cutFrom; i < segs.size(); ++i) cutAside(segs[i].second, lastGood + 1, report);
+  for (std::size_t i = cutFrom; i < segs.size(); ++i)
+    cutAside(segs[i].second, lastGood + 1, report);
 
   // Pass 2: the newest state to start from, then every record after it, one at a time.
   Session session = sessionFromHeader(h, users, limits);
@@ -420,9 +442,11 @@ std::unique_ptr<DurableJournal> DurableJournal::open(const ServerConfig& config,
       const auto snap = parseJournalJson(in);
       const auto n = snap.at("record").get<std::uint64_t>();
       if (n > lastGood) {
-        report << "; snapshot.json is after record " << n << ", past the readable journal: not used";
+        report << "; snapshot.json is after record " << n
+               << ", past the readable journal: not used";
       } else if (n + 1 < chain.front().base) {
-        report << "; snapshot.json is after record " << n << ", before the retained segments: not used";
+        report << "; snapshot.json is after record " << n
+               << ", before the retained segments: not used";
       } else {
         Session s = sessionFromHeader(h, users, limits);
         s.restoreSnapshot(snap.at("session"), h.sceneDir);
@@ -455,14 +479,17 @@ std::unique_ptr<DurableJournal> DurableJournal::open(const ServerConfig& config,
       snapRecord = chain[i].base - 1;
       started = true;
       startName = "the checkpoint";
-      report << "; checkpoint after record " << *snapRecord << " (" << chain[i].path.filename().string() << ")";
+      report << "; checkpoint after record " << *snapRecord << " ("
+             << chain[i].path.filename().string() << ")";
     } catch (const std::exception& e) {
-      report << "; the checkpoint of " << chain[i].path.filename().string() << " is unusable (" << e.what() << ")";
+      report << "; the checkpoint of " << chain[i].path.filename().string() << " is unusable ("
+             << e.what() << ")";
     }
   }
   if (!started && chain.front().base > 0) {
-    throw JournalError(jpath.string() + ": no usable snapshot or checkpoint, and the segments before record " +
-                       std::to_string(chain.front().base) + " are gone; the session cannot be rebuilt");
+    throw JournalError(
+        jpath.string() + ": no usable snapshot or checkpoint, and the segments before record " +
+        std::to_string(chain.front().base) + " are gone; the session cannot be rebuilt");
   }
   // Earlier restarts' round trips at records after the start (a replay makes them too).
   std::set<std::uint64_t> trips;
@@ -526,7 +553,8 @@ InputDisposition DurableJournal::onAccepted(const AcceptedInput& in) {
   InputDisposition out;
   try {
     const bool durable = isDurableInput(in.message->body);
-    const std::uint64_t n = writer_->append(RecordKind::Input, in.timeUs, in.userId, in.message->raw.dump(), durable);
+    const std::uint64_t n =
+        writer_->append(RecordKind::Input, in.timeUs, in.userId, in.message->raw.dump(), durable);
     lastTimeUs_ = in.timeUs;
     if (durable) {
       out.waitForRecord = n;
@@ -607,8 +635,8 @@ void DurableJournal::syncMain() {
         writeSnapshotFile(snap->first, snap->second);
         pruneSegments();
       } catch (const std::exception& e) {
-        std::cerr << "lensroom-serve: journal: snapshot after record " << snap->first << " failed: " << e.what()
-                  << "\n";
+        std::cerr << "lensroom-serve: journal: snapshot after record " << snap->first
+                  << " failed: " << e.what() << "\n";
       }
     }
     lock.lock();
@@ -643,7 +671,9 @@ void DurableJournal::pruneSegments() {
     if (segs[i].second == active) break;
     std::error_code ec;
     fs::remove(segs[i].second, ec);
-    if (ec) std::cerr << "lensroom-serve: journal: cannot remove " << segs[i].second << ": " << ec.message() << "\n";
+    if (ec)
+      std::cerr << "lensroom-serve: journal: cannot remove " << segs[i].second << ": "
+                << ec.message() << "\n";
   }
 }
 

@@ -15,18 +15,18 @@
 //    (`<segment>.cut-N`) and cut off, so appends continue after the last good record. A restore
 //    marker is appended. The session clock resumes at the last record's time (downtime does not
 //    pass on the session clock).
+#include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <filesystem>
 #include <iosfwd>
-#include <chrono>
-#include <condition_variable>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <set>
+#include <string>
 #include <thread>
 #include <utility>
-#include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -43,7 +43,8 @@ inline constexpr const char* kSnapshotFileName = "snapshot.json";
 // The segment whose first record is `base`: journal.lrj for 0, else journal.<base>.lrj.
 std::string segmentFileName(std::uint64_t base);
 // The segments in `dir` by base (other names, e.g. `.cut-N` files, are not segments).
-std::vector<std::pair<std::uint64_t, std::filesystem::path>> listSegments(const std::filesystem::path& dir);
+std::vector<std::pair<std::uint64_t, std::filesystem::path>> listSegments(
+    const std::filesystem::path& dir);
 // Every retained segment of a journal directory (or the one file given) as one read: records of
 // the segments in order, the chain ending at the first bad record, gap or foreign segment
 // (tailError). A chain that does not start at record 0 starts from its first segment's checkpoint.
@@ -53,12 +54,12 @@ JournalReadResult readJournalChain(const std::filesystem::path& dirOrFile);
 struct JournalHeader {
   int protocol = 0;
   std::string server;
-  nlohmann::json scene;                 // a scene document
-  std::filesystem::path sceneDir;       // resolves its relative dataset paths
-  std::vector<SessionUser> users;       // tokens empty
-  nlohmann::json render;                // step, jpeg_quality, jpeg_subsample, renderer
-  std::vector<Rule> authority;          // the config's authority rules (over the defaults)
-  SessionLimits limits;                 // the config's per-user limits (absent: the defaults)
+  nlohmann::json scene;            // a scene document
+  std::filesystem::path sceneDir;  // resolves its relative dataset paths
+  std::vector<SessionUser> users;  // tokens empty
+  nlohmann::json render;           // step, jpeg_quality, jpeg_subsample, renderer
+  std::vector<Rule> authority;     // the config's authority rules (over the defaults)
+  SessionLimits limits;            // the config's per-user limits (absent: the defaults)
 };
 nlohmann::json journalHeaderJson(const Scene& scene, const std::filesystem::path& sceneDir,
                                  const std::vector<SessionUser>& users, const ServerConfig& config);
@@ -73,17 +74,19 @@ nlohmann::json parseCheckpoint(const JournalRecord& r);
 // subscribe (which changes only what a connection receives).
 bool isDurableInput(const protocol::Body& b);
 
-// Applies journal records to a session in order. Segment headers and checkpoints change nothing. Inputs are parsed again (protocol validation)
-// and applied at their session time; an input that fails validation, or that the session refuses
-// (it was accepted when recorded), is an error: JournalError "record N: ...", and the session is
-// left as it was after record N-1. Restore markers make the round trip through a snapshot at the
-// record the restarted server's snapshot was taken after (`roundTrips`, from scanRestores()).
+// Applies journal records to a session in order. Segment headers and checkpoints change nothing.
+// Inputs are parsed again (protocol validation) and applied at their session time; an input that
+// fails validation, or that the session refuses (it was accepted when recorded), is an error:
+// JournalError "record N: ...", and the session is left as it was after record N-1. Restore markers
+// make the round trip through a snapshot at the record the restarted server's snapshot was taken
+// after (`roundTrips`, from scanRestores()).
 class JournalApplier {
  public:
   JournalApplier(Session& s, std::filesystem::path sceneDir, std::set<std::uint64_t> roundTrips)
       : session_(s), sceneDir_(std::move(sceneDir)), roundTrips_(std::move(roundTrips)) {}
   // Returns the views the record may have changed (a restore marker: every view).
   std::vector<ViewId> apply(const JournalRecord& r);
+
  private:
   Session& session_;
   std::filesystem::path sceneDir_;
@@ -105,7 +108,8 @@ class DurableJournal {
   // header and are ignored when a journal exists (its own scene wins). Throws JournalError with a
   // message for the operator (a journal of other users, a newer version). Starts the sync thread.
   static std::unique_ptr<DurableJournal> open(const ServerConfig& config, Scene scene,
-                                              const std::filesystem::path& sceneDir, std::ostream& log);
+                                              const std::filesystem::path& sceneDir,
+                                              std::ostream& log);
   ~DurableJournal();  // stops the sync thread; the writer syncs what is left
   DurableJournal(const DurableJournal&) = delete;
   DurableJournal& operator=(const DurableJournal&) = delete;
@@ -122,8 +126,8 @@ class DurableJournal {
   // Syncs the journal and writes a snapshot of `s` after the last appended record (atomically);
   // synchronous (a clean stop).
   void writeSnapshot(const Session& s);
-  std::uint64_t snapshotEvery = 1000;  // records between snapshots (and segments)
-  std::size_t retainSegments = 2;      // segments kept, the one appended to included
+  std::uint64_t snapshotEvery = 1000;              // records between snapshots (and segments)
+  std::size_t retainSegments = 2;                  // segments kept, the one appended to included
   std::chrono::microseconds batchSync{1'000'000};  // the longest an unacknowledged record waits
   const std::filesystem::path& dir() const { return dir_; }
   // What recovery found, for the log and tests: records applied, the cut tail, the snapshot used.
@@ -156,7 +160,7 @@ class DurableJournal {
   std::uint64_t wanted_ = 0;    // the last durable record appended
   std::uint64_t reported_ = 0;  // the last record reported durable
   std::optional<std::pair<std::uint64_t, std::string>> pendingSnapshot_;  // record, document
-  bool snapshotBusy_ = false;   // a checkpoint's snapshot is not written (and pruned) yet
+  bool snapshotBusy_ = false;  // a checkpoint's snapshot is not written (and pruned) yet
   // The listener, called with listenerM_ held (so clearing it waits for a running report).
   std::mutex listenerM_;
   SyncListener listener_;

@@ -79,7 +79,8 @@ nlohmann::json parseJournalJson(const std::string& text) {
   // The callback runs as the parser descends, before a deep value exists anywhere.
   return nlohmann::json::parse(text, [](int depth, nlohmann::json::parse_event_t, nlohmann::json&) {
     if (depth >= kJournalMaxJsonDepth) {  // 0 at the top level
-      throw JournalError("JSON nested deeper than " + std::to_string(kJournalMaxJsonDepth) + " levels");
+      throw JournalError("JSON nested deeper than " + std::to_string(kJournalMaxJsonDepth) +
+                         " levels");
     }
     return true;
   });
@@ -114,7 +115,8 @@ JournalReader::JournalReader(const std::filesystem::path& path) : path_(path) {
 void JournalReader::fail(const std::string& why) {
   done_ = true;
   badRecord_ = count_ == 0 ? base_ : base_ + count_;
-  tailError_ = "record " + std::to_string(*badRecord_) + " at byte " + std::to_string(goodBytes_) + ": " + why;
+  tailError_ = "record " + std::to_string(*badRecord_) + " at byte " + std::to_string(goodBytes_) +
+               ": " + why;
 }
 
 bool JournalReader::next(JournalRecord& r) {
@@ -125,7 +127,8 @@ bool JournalReader::next(JournalRecord& r) {
     return false;
   }
   if (left < kJournalRecordHeadBytes) {
-    fail("torn record head (" + std::to_string(left) + " of " + std::to_string(kJournalRecordHeadBytes) + " bytes)");
+    fail("torn record head (" + std::to_string(left) + " of " +
+         std::to_string(kJournalRecordHeadBytes) + " bytes)");
     return false;
   }
   std::uint8_t head[kJournalRecordHeadBytes];
@@ -141,8 +144,8 @@ bool JournalReader::next(JournalRecord& r) {
     return false;
   }
   if (left - kJournalRecordHeadBytes < len) {
-    fail("torn record (" + std::to_string(left - kJournalRecordHeadBytes) + " of " + std::to_string(len) +
-         " payload bytes)");
+    fail("torn record (" + std::to_string(left - kJournalRecordHeadBytes) + " of " +
+         std::to_string(len) + " payload bytes)");
     return false;
   }
   buf_.resize(len);  // one record at a time: at most kJournalMaxPayloadBytes held
@@ -180,8 +183,9 @@ bool JournalReader::next(JournalRecord& r) {
     return false;
   }
   if ((count_ == 1 && base_ > 0) != (kind == static_cast<std::uint8_t>(RecordKind::Checkpoint))) {
-    fail(kind == static_cast<std::uint8_t>(RecordKind::Checkpoint) ? "a checkpoint out of place"
-                                                                   : "a continuation segment without its checkpoint");
+    fail(kind == static_cast<std::uint8_t>(RecordKind::Checkpoint)
+             ? "a checkpoint out of place"
+             : "a continuation segment without its checkpoint");
     return false;
   }
   if (kJournalFixedPayloadBytes + userLen > len) {
@@ -223,16 +227,16 @@ JournalReadResult readJournal(const std::filesystem::path& path) {
 // ---- writer -------------------------------------------------------------------------------
 
 struct JournalWriter::State {
-  mutable std::mutex m;    // fd, next, synced, retiring: appends and the sync thread
-  std::mutex syncM;        // one sync at a time (a sync takes the retiring segments)
+  mutable std::mutex m;  // fd, next, synced, retiring: appends and the sync thread
+  std::mutex syncM;      // one sync at a time (a sync takes the retiring segments)
   int fd = -1;
   std::filesystem::path path;
   std::uint64_t next = 0;
-  std::uint64_t synced = 0;        // the last record known durable
+  std::uint64_t synced = 0;  // the last record known durable
   bool anySynced = false;
   bool failed = false;
-  bool dirPending = false;         // a segment was created: the directory needs a sync
-  std::vector<int> retiring;       // older segments' fds, closed once synced
+  bool dirPending = false;    // a segment was created: the directory needs a sync
+  std::vector<int> retiring;  // older segments' fds, closed once synced
   std::function<void()> hook;
 
   void writeAll(int f, const std::vector<std::uint8_t>& bytes, const std::filesystem::path& p) {
@@ -249,8 +253,10 @@ struct JournalWriter::State {
   }
   std::uint64_t appendLocked(RecordKind kind, std::int64_t timeUs, const std::string& user,
                              const std::string& json, bool durable) {
-    if (failed) throw JournalError("journal " + path.string() + " failed earlier; nothing more is recorded");
-    JournalRecord r{next, timeUs, kind, static_cast<std::uint8_t>(durable ? kRecordDurable : 0), user, json};
+    if (failed)
+      throw JournalError("journal " + path.string() + " failed earlier; nothing more is recorded");
+    JournalRecord r{next, timeUs, kind, static_cast<std::uint8_t>(durable ? kRecordDurable : 0),
+                    user, json};
     writeAll(fd, encodeRecord(r), path);
     ++next;
     return r.number;
@@ -339,16 +345,18 @@ std::uint64_t JournalWriter::append(RecordKind kind, std::int64_t timeUs, const 
   return st_->appendLocked(kind, timeUs, user, json, durable);
 }
 
-void JournalWriter::rotate(const std::filesystem::path& path, std::int64_t timeUs, const std::string& headerJson,
-                           const std::string& checkpointJson) {
+void JournalWriter::rotate(const std::filesystem::path& path, std::int64_t timeUs,
+                           const std::string& headerJson, const std::string& checkpointJson) {
   std::lock_guard<std::mutex> lock(st_->m);
   State& s = *st_;
-  if (s.failed) throw JournalError("journal " + s.path.string() + " failed earlier; nothing more is recorded");
+  if (s.failed)
+    throw JournalError("journal " + s.path.string() + " failed earlier; nothing more is recorded");
   const int fd = createPrivate(path);
   if (fd < 0) throw JournalError(errnoText("cannot create journal segment", path));
   std::vector<std::uint8_t> bytes = preamble(kJournalFormatVersion);
   const auto h = encodeRecord({s.next, timeUs, RecordKind::Header, kRecordDurable, "", headerJson});
-  const auto c = encodeRecord({s.next + 1, timeUs, RecordKind::Checkpoint, kRecordDurable, "", checkpointJson});
+  const auto c = encodeRecord(
+      {s.next + 1, timeUs, RecordKind::Checkpoint, kRecordDurable, "", checkpointJson});
   bytes.insert(bytes.end(), h.begin(), h.end());
   bytes.insert(bytes.end(), c.begin(), c.end());
   try {
@@ -375,7 +383,9 @@ std::uint64_t JournalWriter::sync() {
   std::filesystem::path path;
   {
     std::lock_guard<std::mutex> lock(s.m);
-    if (s.failed) throw JournalError("journal " + s.path.string() + " failed earlier; nothing more is recorded");
+    if (s.failed)
+      throw JournalError("journal " + s.path.string() +
+                         " failed earlier; nothing more is recorded");
     if (s.next == 0) return 0;
     target = s.next - 1;
     if (s.anySynced && s.synced >= target && s.retiring.empty() && !s.dirPending) return s.synced;
@@ -444,8 +454,8 @@ void writeFileAtomic(const std::filesystem::path& path, const std::string& bytes
   const std::filesystem::path dir = path.parent_path().empty() ? "." : path.parent_path();
   // A unique name per writer and call: two writers never share a temporary file, and O_EXCL with
   // O_NOFOLLOW refuses anything planted at that name.
-  const std::filesystem::path tmp =
-      path.string() + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter.fetch_add(1));
+  const std::filesystem::path tmp = path.string() + ".tmp." + std::to_string(::getpid()) + "." +
+                                    std::to_string(counter.fetch_add(1));
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0600);
   if (fd < 0) throw JournalError(errnoText("cannot create", tmp));
   auto fail = [&](const std::string& what) {
@@ -476,13 +486,15 @@ void makePrivateDirectory(const std::filesystem::path& dir, std::ostream& log) {
     if (!dir.parent_path().empty() && !std::filesystem::exists(dir.parent_path())) {
       std::filesystem::create_directories(dir.parent_path());
     }
-    if (::mkdir(dir.c_str(), 0700) != 0 && errno != EEXIST) throw JournalError(errnoText("cannot create", dir));
+    if (::mkdir(dir.c_str(), 0700) != 0 && errno != EEXIST)
+      throw JournalError(errnoText("cannot create", dir));
   }
   struct stat st {};
   if (::stat(dir.c_str(), &st) != 0) throw JournalError(errnoText("cannot stat", dir));
   if (!S_ISDIR(st.st_mode)) throw JournalError(dir.string() + " is not a directory");
   if ((st.st_mode & 077) != 0) {
-    if (::chmod(dir.c_str(), 0700) != 0) throw JournalError(errnoText("cannot restrict the mode of", dir));
+    if (::chmod(dir.c_str(), 0700) != 0)
+      throw JournalError(errnoText("cannot restrict the mode of", dir));
     char was[8];
     std::snprintf(was, sizeof was, "%04o", static_cast<unsigned>(st.st_mode & 07777));
     log << "journal: " << dir.string() << " was mode " << was << " (open to others): now 0700\n";

@@ -34,8 +34,8 @@ inline constexpr char kJournalMagic[8] = {'L', 'R', 'J', 'O', 'U', 'R', 'N', 'L'
 // record 0 is still written as version 1, so a journal that never rotated reads on older builds.
 inline constexpr std::uint32_t kJournalFormatVersion = 2;
 inline constexpr std::uint32_t kJournalFirstSegmentVersion = 1;
-inline constexpr std::size_t kJournalPreambleBytes = 16;   // magic, u32 version, u32 reserved
-inline constexpr std::size_t kJournalRecordHeadBytes = 8;  // u32 payload length, u32 crc32
+inline constexpr std::size_t kJournalPreambleBytes = 16;      // magic, u32 version, u32 reserved
+inline constexpr std::size_t kJournalRecordHeadBytes = 8;     // u32 payload length, u32 crc32
 inline constexpr std::size_t kJournalFixedPayloadBytes = 20;  // number, time, kind, flags, user len
 // A record larger than this is corruption, not data (a header with 10^4 saved poses is ~3 MiB).
 inline constexpr std::uint32_t kJournalMaxPayloadBytes = 64u << 20;
@@ -50,12 +50,12 @@ enum class RecordKind : std::uint8_t { Header = 0, Input = 1, Restore = 2, Check
 inline constexpr std::uint8_t kRecordDurable = 1;  // flags bit 0: fsync'ed before the ack
 
 struct JournalRecord {
-  std::uint64_t number = 0;   // consecutive over the segments; a segment's header is its first
-  std::int64_t timeUs = 0;    // session time the input was applied at
+  std::uint64_t number = 0;  // consecutive over the segments; a segment's header is its first
+  std::int64_t timeUs = 0;   // session time the input was applied at
   RecordKind kind = RecordKind::Input;
   std::uint8_t flags = 0;
-  std::string user;           // the actor ("" for header and restore records)
-  std::string json;           // header document, validated input, or restore document
+  std::string user;  // the actor ("" for header and restore records)
+  std::string json;  // header document, validated input, or restore document
 };
 
 // Encodes one record (framing included); decodePayload is its inverse for the payload part.
@@ -68,9 +68,9 @@ nlohmann::json parseJournalJson(std::istream& in);
 
 struct JournalReadResult {
   std::uint32_t formatVersion = 0;
-  std::uint64_t base = 0;               // the first record's number (0 for journal.lrj)
-  std::vector<JournalRecord> records;   // every readable record, in order
-  std::uint64_t goodBytes = 0;          // file offset just after the last readable record
+  std::uint64_t base = 0;              // the first record's number (0 for journal.lrj)
+  std::vector<JournalRecord> records;  // every readable record, in order
+  std::uint64_t goodBytes = 0;         // file offset just after the last readable record
   std::uint64_t fileBytes = 0;
   // Set when the file does not end cleanly after the last record (torn or corrupt tail): the
   // record number that could not be read and why, e.g. "record 12 at byte 3301: checksum
@@ -93,7 +93,7 @@ class JournalReader {
   // The next readable record; false at the end of the file or at the first bad record.
   bool next(JournalRecord& out);
   std::uint32_t formatVersion() const { return version_; }
-  std::uint64_t base() const { return base_; }          // valid after the first next()
+  std::uint64_t base() const { return base_; }  // valid after the first next()
   std::uint64_t recordsRead() const { return count_; }
   std::uint64_t goodBytes() const { return goodBytes_; }
   std::uint64_t fileBytes() const { return fileBytes_; }
@@ -148,7 +148,7 @@ class JournalWriter {
   std::uint64_t sync();
   std::uint64_t syncedThrough() const;  // the last record known durable
   std::uint64_t nextNumber() const;
-  std::filesystem::path path() const;   // the segment appended to
+  std::filesystem::path path() const;  // the segment appended to
   // Tests only: runs on the syncing thread before each fdatasync (e.g. to make a sync slow).
   void setSyncHookForTest(std::function<void()> hook);
 

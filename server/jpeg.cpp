@@ -7,7 +7,8 @@
 namespace lensroom::server {
 
 JpegEncoder::JpegEncoder() : handle_(tjInitCompress()) {
-  if (handle_ == nullptr) throw std::runtime_error(std::string("tjInitCompress: ") + tjGetErrorStr());
+  if (handle_ == nullptr)
+    throw std::runtime_error(std::string("tjInitCompress: ") + tjGetErrorStr());
 }
 
 JpegEncoder::~JpegEncoder() {
@@ -17,8 +18,9 @@ JpegEncoder::~JpegEncoder() {
 std::vector<std::uint8_t> JpegEncoder::encode(const Image& image, int quality, bool subsample) {
   unsigned char* out = nullptr;
   unsigned long size = 0;
-  const int rc = tjCompress2(handle_, image.rgba.data(), image.width, 0, image.height, TJPF_RGBA, &out,
-                             &size, subsample ? TJSAMP_420 : TJSAMP_444, quality, TJFLAG_ACCURATEDCT);
+  const int rc =
+      tjCompress2(handle_, image.rgba.data(), image.width, 0, image.height, TJPF_RGBA, &out, &size,
+                  subsample ? TJSAMP_420 : TJSAMP_444, quality, TJFLAG_ACCURATEDCT);
   if (rc != 0) {
     if (out != nullptr) tjFree(out);
     throw std::runtime_error(std::string("tjCompress2: ") + tjGetErrorStr2(handle_));

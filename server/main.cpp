@@ -1,10 +1,10 @@
 // lensroom-serve: the render server (`./lensroom serve --help`).
+#include <unistd.h>
 #include <csignal>
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <string>
-#include <unistd.h>
 
 #include "protocol/cli.h"
 #include "protocol/version.h"
@@ -19,9 +19,11 @@ using namespace lensroom;
 
 namespace {
 
-const char* kAbout = "Serves one Lensroom session over WebSocket (protocol v1, protocol/README.md).";
+const char* kAbout =
+    "Serves one Lensroom session over WebSocket (protocol v1, protocol/README.md).";
 
-const char* kFooter = R"(Users without a token (or token_sha256) in the config get a generated one, printed at start;
+const char* kFooter =
+    R"(Users without a token (or token_sha256) in the config get a generated one, printed at start;
 configured tokens are never printed. Audit lines (connects, authentication, refusals, control and
 lock changes) go to stderr. Stop with Ctrl-C (or SIGTERM).
 
@@ -44,19 +46,24 @@ int main(int argc, char** argv) {
   int portValue = 0;
   CLI::App app{kAbout, "lensroom-serve"};
   cli::addVersion(app);
-  app.add_option("--config", configPath,
-                 "server configuration (JSON; deploy/lensroom.example.json documents it). Without it: "
-                 "127.0.0.1:8610, users radiologist, surgeon and observer");
-  CLI::Option* port = app.add_option("--port", portValue, "listen port (overrides the config; 0 picks a free port)")
-                          ->check(CLI::Range(0, 65535));
-  app.add_option("--scene", scenePath,
-                 "scene file to serve (overrides the config). Default: scenes/default.json of the source tree "
-                 "when it exists, else a built-in Shepp-Logan phantom scene");
-  app.add_option("--renderer", rendererName, "gl (default; falls back to cpu without EGL) or cpu (the reference raycaster)")
+  app.add_option(
+      "--config", configPath,
+      "server configuration (JSON; deploy/lensroom.example.json documents it). Without it: "
+      "127.0.0.1:8610, users radiologist, surgeon and observer");
+  CLI::Option* port =
+      app.add_option("--port", portValue, "listen port (overrides the config; 0 picks a free port)")
+          ->check(CLI::Range(0, 65535));
+  app.add_option(
+      "--scene", scenePath,
+      "scene file to serve (overrides the config). Default: scenes/default.json of the source tree "
+      "when it exists, else a built-in Shepp-Logan phantom scene");
+  app.add_option("--renderer", rendererName,
+                 "gl (default; falls back to cpu without EGL) or cpu (the reference raycaster)")
       ->check(CLI::IsMember({"gl", "cpu"}));
-  app.add_flag("--warm-shader-cache", warmCache,
-               "build the GL shader variants the session's views and presets can reach into the config's "
-               "shader_cache_dir (a container image's build step), then exit");
+  app.add_flag(
+      "--warm-shader-cache", warmCache,
+      "build the GL shader variants the session's views and presets can reach into the config's "
+      "shader_cache_dir (a container image's build step), then exit");
   app.footer(kFooter);
   if (const auto rc = cli::parse(app, argc, argv)) return *rc;
   try {
@@ -95,18 +102,22 @@ int main(int argc, char** argv) {
     std::unique_ptr<server::RenderServer> owned;
     if (!config.journalDir.empty()) {
       journal = server::DurableJournal::open(
-          config, std::move(scene), fs::absolute(sceneFile.empty() ? fs::current_path() : sceneFile.parent_path()), std::cout);
-      owned = std::make_unique<server::RenderServer>(config, journal->takeSession(), journal->resumeTimeUs(),
-                                                      server::rendererFactoryFor(config), journal->observer());
+          config, std::move(scene),
+          fs::absolute(sceneFile.empty() ? fs::current_path() : sceneFile.parent_path()),
+          std::cout);
+      owned = std::make_unique<server::RenderServer>(
+          config, journal->takeSession(), journal->resumeTimeUs(),
+          server::rendererFactoryFor(config), journal->observer());
     } else {
-      owned = std::make_unique<server::RenderServer>(config, std::move(scene), server::rendererFactoryFor(config));
+      owned = std::make_unique<server::RenderServer>(config, std::move(scene),
+                                                     server::rendererFactoryFor(config));
     }
     server::RenderServer& srv = *owned;
     srv.start();
     std::cout << "lensroom-serve " << protocol::projectVersion() << ": protocol "
-              << protocol::kProtocolVersion << ", " << (config.tlsCert.empty() ? "ws" : "wss") << "://"
-              << config.listenAddress << ":" << srv.port() << "/ (renderer " << config.renderer << ")"
-              << std::endl;
+              << protocol::kProtocolVersion << ", " << (config.tlsCert.empty() ? "ws" : "wss")
+              << "://" << config.listenAddress << ":" << srv.port() << "/ (renderer "
+              << config.renderer << ")" << std::endl;
     int sig = 0;
     sigwait(&set, &sig);
     std::cout << "stopping (signal " << sig << ")" << std::endl;

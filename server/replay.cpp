@@ -10,7 +10,9 @@ namespace lensroom::server {
 
 namespace {
 
-std::string rec(std::uint64_t n) { return "record " + std::to_string(n) + ": "; }
+std::string rec(std::uint64_t n) {
+  return "record " + std::to_string(n) + ": ";
+}
 
 struct Prepared {
   JournalHeader header;
@@ -20,7 +22,8 @@ struct Prepared {
 
 Prepared prepare(const JournalReadResult& j) {
   if (j.records.empty()) {
-    throw JournalError(j.tailError ? *j.tailError + " (no readable session header)" : "the journal is empty");
+    throw JournalError(j.tailError ? *j.tailError + " (no readable session header)"
+                                   : "the journal is empty");
   }
   Prepared p;
   p.header = parseJournalHeader(j.records.front());
@@ -28,7 +31,8 @@ Prepared prepare(const JournalReadResult& j) {
   p.trips = scanRestores(j.records);
   if (j.records.front().number > 0) {
     // A continuation segment: the session starts as its checkpoint (the earlier records are gone).
-    if (j.records.size() < 2) throw JournalError(rec(j.records.front().number + 1) + "no checkpoint");
+    if (j.records.size() < 2)
+      throw JournalError(rec(j.records.front().number + 1) + "no checkpoint");
     try {
       p.session->restoreSnapshot(parseCheckpoint(j.records[1]), p.header.sceneDir);
     } catch (const JournalError&) {
@@ -46,7 +50,8 @@ Prepared prepare(const JournalReadResult& j) {
 std::unique_ptr<Session> sessionAt(const JournalReadResult& j, TimeUs t) {
   Prepared p = prepare(j);
   JournalApplier applier(*p.session, p.header.sceneDir, p.trips);
-  for (std::size_t i = 1; i < j.records.size() && j.records[i].timeUs <= t; ++i) applier.apply(j.records[i]);
+  for (std::size_t i = 1; i < j.records.size() && j.records[i].timeUs <= t; ++i)
+    applier.apply(j.records[i]);
   return std::move(p.session);
 }
 
@@ -71,7 +76,9 @@ ReplayResult replayRecords(const JournalReadResult& j, const ReplayOptions& opti
       for (ViewId id : session.viewIds()) {
         if (session.viewName(id) == name) v = id;
       }
-      if (!v) throw JournalError("no view \"" + name + "\" in this session (views: birdseye and the lens users)");
+      if (!v)
+        throw JournalError("no view \"" + name +
+                           "\" in this session (views: birdseye and the lens users)");
       if (std::find(views.begin(), views.end(), *v) == views.end()) views.push_back(*v);
     }
   }
@@ -80,10 +87,12 @@ ReplayResult replayRecords(const JournalReadResult& j, const ReplayOptions& opti
   // Extra frame times.
   std::set<TimeUs> at(options.at.begin(), options.at.end());
   if (options.everyUs > 0 && j.records.size() > 1) {
-    for (TimeUs t = j.records[1].timeUs; t <= j.records.back().timeUs; t += options.everyUs) at.insert(t);
+    for (TimeUs t = j.records[1].timeUs; t <= j.records.back().timeUs; t += options.everyUs)
+      at.insert(t);
   }
 
-  std::unique_ptr<Renderer> renderer = options.renderer ? options.renderer() : std::make_unique<ReferenceRenderer>();
+  std::unique_ptr<Renderer> renderer =
+      options.renderer ? options.renderer() : std::make_unique<ReferenceRenderer>();
   RenderSettings settings;
   settings.step = options.step.value_or(p.header.render.value("step", 0.5));
   settings.resolutionScale = 1.0;  // full quality: what a view settles on

@@ -25,11 +25,11 @@
 namespace lensroom::server {
 
 struct ReplayOptions {
-  std::vector<std::string> views;       // "birdseye" or user ids; empty: every view
-  std::vector<TimeUs> at;               // extra frame times
-  bool everyRecord = true;              // a frame per view after each record that dirtied it
-  TimeUs everyUs = 0;                   // > 0: also a frame every this many us
-  std::optional<double> step;           // default: the journal header's render.step
+  std::vector<std::string> views;  // "birdseye" or user ids; empty: every view
+  std::vector<TimeUs> at;          // extra frame times
+  bool everyRecord = true;         // a frame per view after each record that dirtied it
+  TimeUs everyUs = 0;              // > 0: also a frame every this many us
+  std::optional<double> step;      // default: the journal header's render.step
   std::function<std::unique_ptr<Renderer>()> renderer;  // default: the CPU reference
 };
 
@@ -44,10 +44,10 @@ struct ReplayFrame {
 
 struct ReplayResult {
   JournalHeader header;
-  std::vector<ReplayFrame> frames;        // in time order, views in id order within one time
-  std::unique_ptr<Session> session;       // after the last record
-  std::uint64_t records = 0;              // input records applied
-  TimeUs endUs = 0;                       // time of the last record
+  std::vector<ReplayFrame> frames;   // in time order, views in id order within one time
+  std::unique_ptr<Session> session;  // after the last record
+  std::uint64_t records = 0;         // input records applied
+  TimeUs endUs = 0;                  // time of the last record
   // The journal had a torn or corrupt tail: everything before it was replayed and this says
   // where it stopped (record number and why). Callers report it; the tool exits non-zero.
   std::optional<std::string> tailError;

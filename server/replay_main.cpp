@@ -17,11 +17,13 @@ using namespace lensroom;
 
 namespace {
 
-const char* kAbout = R"(Re-runs a session journal (docs/journal-format.md) on its own session clock and writes, per view,
+const char* kAbout =
+    R"(Re-runs a session journal (docs/journal-format.md) on its own session clock and writes, per view,
 the full-quality frames it would show: one after every record that changed the view, one at
 every --at time, and one every --every-ms of session time. Two replays give identical images.)";
 
-const char* kFooter = R"(Exit status: 0; 1 on an error (it names the record); 2 on a bad command line; 3 when the journal
+const char* kFooter =
+    R"(Exit status: 0; 1 on an error (it names the record); 2 on a bad command line; 3 when the journal
 has a torn or corrupt tail (every record before it is replayed and its frames written; the
 message names the record).)";
 
@@ -35,24 +37,30 @@ int main(int argc, char** argv) {
   CLI::App app{kAbout, "lensroom-replay"};
   cli::addVersion(app);
   app.add_option("JOURNAL", journal,
-                 "a journal segment (journal.lrj, journal.N.lrj) or a journal_dir: its retained segments in "
-                 "order; without journal.lrj the replay starts from the first retained segment's checkpoint")
+                 "a journal segment (journal.lrj, journal.N.lrj) or a journal_dir: its retained "
+                 "segments in "
+                 "order; without journal.lrj the replay starts from the first retained segment's "
+                 "checkpoint")
       ->required();
   app.add_option("--out", outDir,
-                 "where to write VIEW-NNNNN.png, frames.json (view, time, record, file) and state.json (the "
+                 "where to write VIEW-NNNNN.png, frames.json (view, time, record, file) and "
+                 "state.json (the "
                  "session's state message after the last record)")
       ->required();
   app.add_option("--views", opt.views, "birdseye and/or user ids (default: every view)")
       ->delimiter(',')
       ->allow_extra_args(false);
-  app.add_option("--at", opt.at, "session times in microseconds (the header of a live frame carries one)")
+  app.add_option("--at", opt.at,
+                 "session times in microseconds (the header of a live frame carries one)")
       ->delimiter(',')
       ->allow_extra_args(false);
-  CLI::Option* every = app.add_option("--every-ms", everyMs, "also a frame every N ms of session time")
-                           ->check(CLI::PositiveNumber);
+  CLI::Option* every =
+      app.add_option("--every-ms", everyMs, "also a frame every N ms of session time")
+          ->check(CLI::PositiveNumber);
   app.add_flag("--no-record-frames", noRecordFrames, "only the --at / --every-ms frames");
   CLI::Option* stepOption =
-      app.add_option("--step", step, "ray step in voxels (default: the journal's render.step)")->check(CLI::PositiveNumber);
+      app.add_option("--step", step, "ray step in voxels (default: the journal's render.step)")
+          ->check(CLI::PositiveNumber);
   app.add_option("--renderer", rendererName, "cpu (the reference) or gl")
       ->check(CLI::IsMember({"cpu", "gl"}))
       ->capture_default_str();
@@ -67,7 +75,8 @@ int main(int argc, char** argv) {
   }
   if (stepOption->count() > 0) opt.step = step;
   opt.everyRecord = !noRecordFrames;
-  if (rendererName == "gl") opt.renderer = [] { return std::unique_ptr<Renderer>(gl::GlRaycaster::createWithContext()); };
+  if (rendererName == "gl")
+    opt.renderer = [] { return std::unique_ptr<Renderer>(gl::GlRaycaster::createWithContext()); };
   try {
     const server::ReplayResult r = server::replayJournal(journal, opt);
     fs::create_directories(outDir);
@@ -90,13 +99,17 @@ int main(int argc, char** argv) {
       std::snprintf(name, sizeof name, "-%05d.png", counts[f.viewName]++);
       const std::string file = f.viewName + name;
       writeImage(inside(file), f.image);
-      index.push_back({{"view", f.viewName}, {"view_id", f.view}, {"time_us", f.timeUs},
-                       {"after_record", f.afterRecord}, {"file", file}});
+      index.push_back({{"view", f.viewName},
+                       {"view_id", f.view},
+                       {"time_us", f.timeUs},
+                       {"after_record", f.afterRecord},
+                       {"file", file}});
     }
     std::ofstream(inside("frames.json")) << index.dump(1) << "\n";
     std::ofstream(inside("state.json")) << r.session->stateJson(r.endUs).dump(1) << "\n";
-    std::cout << "replayed " << r.records << " inputs (" << r.header.users.size() << " users, session time "
-              << r.endUs << " us): " << r.frames.size() << " frames in " << outDir << "\n";
+    std::cout << "replayed " << r.records << " inputs (" << r.header.users.size()
+              << " users, session time " << r.endUs << " us): " << r.frames.size() << " frames in "
+              << outDir << "\n";
     if (r.tailError) {
       std::cerr << "lensroom-replay: " << journal << ": stopped at " << *r.tailError
                 << "; everything before it was replayed\n";

@@ -21,7 +21,8 @@ std::optional<RenderJob> Scheduler::next(TimeUs now, const std::function<bool(Vi
   bool found = false;
   for (auto& [id, v] : views_) {
     if (v.rendering || !subscribed(id)) continue;
-    const bool moving = v.lastContinuousUs != INT64_MIN && now - v.lastContinuousUs < config_.refineDelayUs;
+    const bool moving =
+        v.lastContinuousUs != INT64_MIN && now - v.lastContinuousUs < config_.refineDelayUs;
     TimeUs due = std::numeric_limits<TimeUs>::max();
     TimeUs since = 0;
     if (v.dirty) {
@@ -49,7 +50,8 @@ std::optional<RenderJob> Scheduler::next(TimeUs now, const std::function<bool(Vi
   }
   if (!found) return std::nullopt;
   ViewState& v = views_[best];
-  const bool moving = v.lastContinuousUs != INT64_MIN && now - v.lastContinuousUs < config_.refineDelayUs;
+  const bool moving =
+      v.lastContinuousUs != INT64_MIN && now - v.lastContinuousUs < config_.refineDelayUs;
   RenderJob job;
   job.view = best;
   job.fullQuality = !moving;

@@ -30,8 +30,8 @@ struct SchedulerConfig {
 struct RenderJob {
   ViewId view = 0;
   bool fullQuality = true;
-  TimeUs timeUs = 0;             // the session time the frame shows
-  std::uint64_t frameNumber = 0; // per view, from 1
+  TimeUs timeUs = 0;              // the session time the frame shows
+  std::uint64_t frameNumber = 0;  // per view, from 1
 };
 
 class Scheduler {
@@ -56,11 +56,11 @@ class Scheduler {
   struct ViewState {
     bool dirty = false;
     bool rendering = false;
-    bool needsRefine = false;     // the last frame was interactive
+    bool needsRefine = false;  // the last frame was interactive
     bool animating = false;
     TimeUs dirtySinceUs = 0;
     TimeUs lastContinuousUs = INT64_MIN;
-    TimeUs notBeforeUs = 0;       // animation pacing
+    TimeUs notBeforeUs = 0;  // animation pacing
     std::uint64_t frames = 0;
   };
   SchedulerConfig config_;

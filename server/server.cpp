@@ -59,11 +59,15 @@ const lws_protocols kProtocols[] = {
 };
 
 // The audit line of an applied or refused input: refusals, and every change of control or locks.
-void auditInput(const std::string& user, std::uint64_t conn, const protocol::Body& body, const ApplyResult& r) {
+void auditInput(const std::string& user, std::uint64_t conn, const protocol::Body& body,
+                const ApplyResult& r) {
   const std::string c = std::to_string(conn);
   if (!r.ok()) {
-    audit("refused", {{"user", user}, {"conn", c}, {"type", protocol::messageTypeName(body)},
-                      {"code", protocol::errorCodeName(r.error->code)}, {"rule", r.error->rule}});
+    audit("refused", {{"user", user},
+                      {"conn", c},
+                      {"type", protocol::messageTypeName(body)},
+                      {"code", protocol::errorCodeName(r.error->code)},
+                      {"rule", r.error->rule}});
     return;
   }
   if (const auto* take = std::get_if<protocol::TakeControl>(&body)) {
@@ -74,8 +78,12 @@ void auditInput(const std::string& user, std::uint64_t conn, const protocol::Bod
     auto bits = [](const std::array<bool, 3>& b) {
       return std::string{b[0] ? '1' : '0', b[1] ? '1' : '0', b[2] ? '1' : '0'};
     };
-    audit("lock", {{"user", user}, {"conn", c}, {"target", m->target}, {"depth_only", m->depthOnly ? "1" : "0"},
-                   {"translation", bits(m->translation)}, {"rotation", bits(m->rotation)}});
+    audit("lock", {{"user", user},
+                   {"conn", c},
+                   {"target", m->target},
+                   {"depth_only", m->depthOnly ? "1" : "0"},
+                   {"translation", bits(m->translation)},
+                   {"rotation", bits(m->rotation)}});
   }
 }
 
@@ -112,14 +120,15 @@ void checkMemoryBudget(const ServerConfig& c, const Scene& scene) {
       if (counted.insert(f.get()).second) bytes += heldBytes(*f);
   }
   if (bytes > c.memoryBudgetMb * 1024 * 1024) {
-    throw ConfigError("/memory_budget_mb: the scene's volumes take " + std::to_string((bytes + (1 << 20) - 1) >> 20) +
+    throw ConfigError("/memory_budget_mb: the scene's volumes take " +
+                      std::to_string((bytes + (1 << 20) - 1) >> 20) +
                       " MiB, over memory_budget_mb " + std::to_string(c.memoryBudgetMb));
   }
 }
 
 DatasetLoader budgetedDatasetLoader(const ServerConfig& c) {
-  auto budget = std::make_shared<MemoryBudget>(c.memoryBudgetMb * 1024 * 1024,
-                                               "memory_budget_mb " + std::to_string(c.memoryBudgetMb));
+  auto budget = std::make_shared<MemoryBudget>(
+      c.memoryBudgetMb * 1024 * 1024, "memory_budget_mb " + std::to_string(c.memoryBudgetMb));
   return [budget](const std::filesystem::path& path, const LoadOptions& options) {
     return budget->load(path, options).frames;
   };
@@ -135,8 +144,8 @@ RenderServer::RenderServer(ServerConfig config, Scene scene, RendererFactory fac
     : RenderServer(config, sessionForConfig(config, std::move(scene)), 0, std::move(factory),
                    std::move(observer)) {}
 
-RenderServer::RenderServer(ServerConfig config, Session session, TimeUs startUs, RendererFactory factory,
-                           InputObserver observer)
+RenderServer::RenderServer(ServerConfig config, Session session, TimeUs startUs,
+                           RendererFactory factory, InputObserver observer)
     : config_(std::move(config)),
       factory_(std::move(factory)),
       observer_(std::move(observer)),
@@ -148,10 +157,13 @@ RenderServer::RenderServer(ServerConfig config, Session session, TimeUs startUs,
   shared_.session.resetPresence(startUs_);
 }
 
-RenderServer::~RenderServer() { stop(); }
+RenderServer::~RenderServer() {
+  stop();
+}
 
 TimeUs RenderServer::sessionNow() const {
-  return startUs_ + std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - epoch_).count();
+  return startUs_ +
+         std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - epoch_).count();
 }
 
 RenderSettings renderSettingsFor(const ServerConfig& c, bool fullQuality) {
@@ -162,7 +174,9 @@ RenderSettings renderSettingsFor(const ServerConfig& c, bool fullQuality) {
   return s;
 }
 
-RenderSettings RenderServer::renderSettings(bool fullQuality) const { return renderSettingsFor(config_, fullQuality); }
+RenderSettings RenderServer::renderSettings(bool fullQuality) const {
+  return renderSettingsFor(config_, fullQuality);
+}
 
 std::vector<FrameSnapshot> reachableFrames(const Session& session, TimeUs t) {
   std::vector<FrameSnapshot> frames;
@@ -204,8 +218,8 @@ int warmShaderCache(const ServerConfig& c, Scene scene, std::ostream& log) {
   while (glr->buildsPending() > 0) cv.wait_for(lock, std::chrono::milliseconds(100));
   log << "built " << built << " shader variants in "
       << std::chrono::duration<double>(Clock::now() - start).count() << " s ("
-      << (c.shaderCacheDir.empty() ? std::string("the driver's default cache") : c.shaderCacheDir) << ", "
-      << glr->glRenderer() << ")\n";
+      << (c.shaderCacheDir.empty() ? std::string("the driver's default cache") : c.shaderCacheDir)
+      << ", " << glr->glRenderer() << ")\n";
   return 0;
 }
 
@@ -330,8 +344,10 @@ void RenderServer::onTick() {
           already = it == shared_.conns.end() || it->second.closing;
         }
         if (!already) {
-          queueError(id, {ErrorCode::AuthTimeout, "", "no hello within " +
-                          std::to_string(config_.authTimeoutS) + " s", ""}, std::nullopt, true);
+          queueError(id,
+                     {ErrorCode::AuthTimeout, "",
+                      "no hello within " + std::to_string(config_.authTimeoutS) + " s", ""},
+                     std::nullopt, true);
         }
       }
       if (sc.overRate && refill(sc)) {
@@ -372,14 +388,19 @@ void RenderServer::takeOverRate(std::uint64_t id, ServiceConn& sc) {
     const auto now = Clock::now();
     if (now - sc.lastRateError > std::chrono::seconds(1)) {
       sc.lastRateError = now;
-      queueError(id, {ErrorCode::RateLimited, "", "more than " + std::to_string(static_cast<int>(config_.rateMessagesPerS)) +
-                      " messages/s: messages were dropped", ""}, parsed.seq, false);
+      queueError(id,
+                 {ErrorCode::RateLimited, "",
+                  "more than " + std::to_string(static_cast<int>(config_.rateMessagesPerS)) +
+                      " messages/s: messages were dropped",
+                  ""},
+                 parsed.seq, false);
     }
     return;
   }
   std::lock_guard<std::mutex> lock(shared_.mutex);
   auto it = shared_.conns.find(id);
-  if (it != shared_.conns.end() && !it->second.closing) acceptInput(id, it->second, *parsed.message);
+  if (it != shared_.conns.end() && !it->second.closing)
+    acceptInput(id, it->second, *parsed.message);
 }
 
 void RenderServer::countParse(std::uint64_t id) {
@@ -398,8 +419,10 @@ void RenderServer::expireControls() {
     msg.body = protocol::ReleaseControl{owner};
     ConnShared none;
     none.userId = holder;
-    audit("control_expired", {{"lens", owner}, {"holder", holder},
-                              {"grace_s", std::to_string(shared_.session.limits().controlGraceUs / 1'000'000)}});
+    audit("control_expired",
+          {{"lens", owner},
+           {"holder", holder},
+           {"grace_s", std::to_string(shared_.session.limits().controlGraceUs / 1'000'000)}});
     acceptInput(0, none, msg);
   }
 }
@@ -453,14 +476,17 @@ int RenderServer::onCallback(lws* wsi, int reasonInt, void* user, void* in, std:
           ++pending;
           if (o.peer == sc.peer) ++fromPeer;
         }
-        if (pending >= config_.maxUnauthenticated || fromPeer >= config_.maxUnauthenticatedPerAddress) {
+        if (pending >= config_.maxUnauthenticated ||
+            fromPeer >= config_.maxUnauthenticatedPerAddress) {
           const bool perPeer = fromPeer >= config_.maxUnauthenticatedPerAddress;
-          audit("refused_connection", {{"peer", sc.peer},
-                                       {"why", perPeer ? "max_unauthenticated_per_address" : "max_unauthenticated"}});
+          audit("refused_connection",
+                {{"peer", sc.peer},
+                 {"why", perPeer ? "max_unauthenticated_per_address" : "max_unauthenticated"}});
           const std::string why = perPeer ? "too many unauthenticated connections from this address"
                                           : "too many unauthenticated connections";
           lws_close_reason(wsi, static_cast<lws_close_status>(1013),
-                           reinterpret_cast<unsigned char*>(const_cast<char*>(why.data())), why.size());
+                           reinterpret_cast<unsigned char*>(const_cast<char*>(why.data())),
+                           why.size());
           ps->id = 0;
           return -1;
         }
@@ -481,9 +507,11 @@ int RenderServer::onCallback(lws* wsi, int reasonInt, void* user, void* in, std:
         ServiceConn& sc = it->second;
         if (sc.rx.empty()) sc.rxBinary = lws_frame_is_binary(wsi) != 0;
         if (sc.rx.size() + len > config_.maxMessageBytes) {
-          const std::string why = "message larger than " + std::to_string(config_.maxMessageBytes) + " bytes";
+          const std::string why =
+              "message larger than " + std::to_string(config_.maxMessageBytes) + " bytes";
           lws_close_reason(wsi, LWS_CLOSE_STATUS_MESSAGE_TOO_LARGE,
-                           reinterpret_cast<unsigned char*>(const_cast<char*>(why.data())), why.size());
+                           reinterpret_cast<unsigned char*>(const_cast<char*>(why.data())),
+                           why.size());
           return -1;
         }
         sc.rx.append(static_cast<const char*>(in), len);
@@ -576,7 +604,8 @@ void RenderServer::handleMessage(std::uint64_t id, ServiceConn& sc) {
     {
       std::lock_guard<std::mutex> lock(shared_.mutex);
       auto it = shared_.conns.find(id);
-      if (it != shared_.conns.end() && (sc.overRate || !sc.authenticated)) ++it->second.stats.inputsDropped;
+      if (it != shared_.conns.end() && (sc.overRate || !sc.authenticated))
+        ++it->second.stats.inputsDropped;
     }
     if (sc.authenticated) sc.overRate = std::move(sc.rx);
     return;
@@ -599,13 +628,17 @@ void RenderServer::handleParsed(std::uint64_t id, ServiceConn& sc, protocol::Cli
   const auto* hello = std::get_if<protocol::Hello>(&msg.body);
   if (!sc.authenticated) {
     if (hello == nullptr) {
-      queueError(id, {ErrorCode::NotAuthenticated, "/type", "the first message must be hello", ""}, msg.seq, true);
+      queueError(id, {ErrorCode::NotAuthenticated, "/type", "the first message must be hello", ""},
+                 msg.seq, true);
       return;
     }
     if (hello->protocol != protocol::kProtocolVersion) {
-      queueError(id, {ErrorCode::BadVersion, "/protocol",
-                      "/protocol: this server speaks protocol " + std::to_string(protocol::kProtocolVersion), ""},
-                 msg.seq, true);
+      queueError(
+          id,
+          {ErrorCode::BadVersion, "/protocol",
+           "/protocol: this server speaks protocol " + std::to_string(protocol::kProtocolVersion),
+           ""},
+          msg.seq, true);
       return;
     }
     std::lock_guard<std::mutex> lock(shared_.mutex);
@@ -614,7 +647,9 @@ void RenderServer::handleParsed(std::uint64_t id, ServiceConn& sc, protocol::Cli
     const SessionUser* u = shared_.session.userByToken(hello->token);
     if (u == nullptr) {
       audit("auth_failed", {{"peer", sc.peer}, {"conn", std::to_string(id)}});
-      queueText(it->second, protocol::errorMessage({ErrorCode::BadToken, "/token", "/token: unknown token", ""}, msg.seq));
+      queueText(it->second,
+                protocol::errorMessage({ErrorCode::BadToken, "/token", "/token: unknown token", ""},
+                                       msg.seq));
       it->second.closing = true;
       it->second.closeCode = 1008;
       it->second.closeReason = "bad_token";
@@ -624,12 +659,17 @@ void RenderServer::handleParsed(std::uint64_t id, ServiceConn& sc, protocol::Cli
     // timed out takes over at once); the older is told why and closed.
     for (auto& [oid, other] : shared_.conns) {
       if (oid == id || other.userId != u->id || other.closing) continue;
-      queueText(other, protocol::errorMessage({ErrorCode::Replaced, "", "another connection of \"" + u->id +
-                                               "\" authenticated; this one is closed", ""}, std::nullopt));
+      queueText(
+          other,
+          protocol::errorMessage(
+              {ErrorCode::Replaced, "",
+               "another connection of \"" + u->id + "\" authenticated; this one is closed", ""},
+              std::nullopt));
       other.closing = true;
       other.closeCode = protocol::kCloseReplaced;
       other.closeReason = "replaced";
-      audit("replaced", {{"user", u->id}, {"conn", std::to_string(oid)}, {"by_conn", std::to_string(id)}});
+      audit("replaced",
+            {{"user", u->id}, {"conn", std::to_string(oid)}, {"by_conn", std::to_string(id)}});
     }
     sc.authenticated = true;
     it->second.userId = u->id;
@@ -637,14 +677,16 @@ void RenderServer::handleParsed(std::uint64_t id, ServiceConn& sc, protocol::Cli
     if (msg.seq) it->second.lastSeq = *msg.seq;
     const TimeUs t = sessionNow();
     shared_.session.setConnected(u->id, true, t);
-    audit("auth", {{"peer", sc.peer}, {"conn", std::to_string(id)}, {"user", u->id}, {"role", u->role}});
+    audit("auth",
+          {{"peer", sc.peer}, {"conn", std::to_string(id)}, {"user", u->id}, {"role", u->role}});
     queueText(it->second, shared_.session.welcomeJson(u->id, t));
     markAllStateDirty();
     it->second.stateDirty = false;  // the welcome carries the state
     return;
   }
   if (hello != nullptr) {
-    queueError(id, {ErrorCode::AlreadyAuthenticated, "/type", "hello was already accepted", ""}, msg.seq, false);
+    queueError(id, {ErrorCode::AlreadyAuthenticated, "/type", "hello was already accepted", ""},
+               msg.seq, false);
     return;
   }
   std::lock_guard<std::mutex> lock(shared_.mutex);
@@ -653,7 +695,8 @@ void RenderServer::handleParsed(std::uint64_t id, ServiceConn& sc, protocol::Cli
   acceptInput(id, it->second, msg);
 }
 
-void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs, const protocol::ClientMessage& msg) {
+void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs,
+                               const protocol::ClientMessage& msg) {
   const TimeUs t = sessionNow();  // read under the lock: inputs and snapshots stay ordered
   ApplyResult r = shared_.session.apply(cs.userId, msg.body, t);
   auditInput(cs.userId, id, msg.body, r);
@@ -661,9 +704,11 @@ void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs, const protocol:
     queueText(cs, protocol::errorMessage(*r.error, msg.seq));
     return;
   }
-  // The journal appends here and syncs on its own thread: nothing under this lock waits for the disk.
+  // The journal appends here and syncs on its own thread: nothing under this lock waits for the
+  // disk.
   InputDisposition disposition;
-  if (observer_) disposition = observer_.accept(AcceptedInput{t, cs.userId, id, &msg, &shared_.session});
+  if (observer_)
+    disposition = observer_.accept(AcceptedInput{t, cs.userId, id, &msg, &shared_.session});
   if (msg.seq) cs.lastSeq = *msg.seq;
   const bool continuous = protocol::isContinuous(msg.body);
   for (ViewId v : r.dirtyViews) shared_.scheduler.markDirty(v, t, continuous);
@@ -671,14 +716,17 @@ void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs, const protocol:
     const std::vector<ViewId> old = cs.views;
     cs.views = *r.subscription;
     for (auto s = cs.slots.begin(); s != cs.slots.end();) {
-      s = std::find(cs.views.begin(), cs.views.end(), s->first) == cs.views.end() ? cs.slots.erase(s) : std::next(s);
+      s = std::find(cs.views.begin(), cs.views.end(), s->first) == cs.views.end()
+              ? cs.slots.erase(s)
+              : std::next(s);
     }
     // A new subscriber gets the view's latest frame at once when it is current; otherwise the view
     // renders (it is dirty already, or it never rendered).
     for (ViewId v : cs.views) {
       if (std::find(old.begin(), old.end(), v) != old.end()) continue;
       auto lf = shared_.lastFrame.find(v);
-      if (lf != shared_.lastFrame.end() && !shared_.scheduler.dirty(v) && !shared_.scheduler.busy(v)) {
+      if (lf != shared_.lastFrame.end() && !shared_.scheduler.dirty(v) &&
+          !shared_.scheduler.busy(v)) {
         cs.slots[v] = lf->second;
       } else if (lf == shared_.lastFrame.end()) {
         shared_.scheduler.markDirty(v, t, false);
@@ -690,7 +738,8 @@ void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs, const protocol:
     queueText(cs, protocol::errorMessage(*disposition.error, msg.seq));
   } else if (msg.seq && !continuous && disposition.waitForRecord) {
     // Held until onJournalSynced() says the record is on disk.
-    cs.held.push_back({disposition.waitForRecord, msg.seq, dumpJson(protocol::ackMessage(*msg.seq))});
+    cs.held.push_back(
+        {disposition.waitForRecord, msg.seq, dumpJson(protocol::ackMessage(*msg.seq))});
   } else if (msg.seq && !continuous) {
     queueText(cs, protocol::ackMessage(*msg.seq));
   }
@@ -739,7 +788,8 @@ void RenderServer::markAllStateDirty() {
 }
 
 bool RenderServer::hasOutput(const ConnShared& cs) const {
-  return !cs.text.empty() || (cs.closing && cs.held.empty()) || (cs.stateDirty && !cs.userId.empty()) || !cs.slots.empty();
+  return !cs.text.empty() || (cs.closing && cs.held.empty()) ||
+         (cs.stateDirty && !cs.userId.empty()) || !cs.slots.empty();
 }
 
 int RenderServer::writeOne(std::uint64_t id, lws* wsi) {
@@ -776,7 +826,8 @@ int RenderServer::writeOne(std::uint64_t id, lws* wsi) {
       protocol::FrameHeader h = f->header;
       auto seq = f->seqs.find(id);
       h.lastInputSeq = seq != f->seqs.end() ? seq->second : cs.lastSeq;
-      h.queueMs = static_cast<float>(std::chrono::duration<double, std::milli>(Clock::now() - f->readyAt).count());
+      h.queueMs = static_cast<float>(
+          std::chrono::duration<double, std::milli>(Clock::now() - f->readyAt).count());
       std::vector<std::uint8_t> hdr;
       protocol::encodeFrameHeader(h, hdr);
       buf.resize(LWS_PRE + hdr.size() + f->payload.size());
@@ -837,7 +888,8 @@ void RenderServer::renderMain() {
       }
       return false;
     };
-    const std::optional<RenderJob> job = renderer ? shared_.scheduler.next(now, subscribed, &wake) : std::nullopt;
+    const std::optional<RenderJob> job =
+        renderer ? shared_.scheduler.next(now, subscribed, &wake) : std::nullopt;
     if (!job && !prefetched) {
       prefetched = true;
       lock.unlock();
@@ -873,7 +925,8 @@ void RenderServer::renderMain() {
       encodeFrame(renderer->render(snap, settings), *job, false, encoder, *frame);
     } catch (const std::exception& e) {
       ok = false;
-      std::cerr << "lensroom-serve: render of view " << job->view << " failed: " << e.what() << "\n";
+      std::cerr << "lensroom-serve: render of view " << job->view << " failed: " << e.what()
+                << "\n";
     }
     lock.lock();
     deliverFrame(*job, ok ? std::move(frame) : nullptr, false, buildsBefore);
@@ -889,7 +942,8 @@ void RenderServer::previewMain() {
   JpegEncoder encoder;
   std::unique_lock<std::mutex> lock(shared_.mutex);
   while (true) {
-    shared_.previewWake.wait(lock, [&] { return shared_.stopRender || !shared_.previewJobs.empty(); });
+    shared_.previewWake.wait(lock,
+                             [&] { return shared_.stopRender || !shared_.previewJobs.empty(); });
     if (shared_.stopRender) break;
     PreviewJob p = std::move(shared_.previewJobs.front());
     shared_.previewJobs.pop_front();
@@ -901,7 +955,8 @@ void RenderServer::previewMain() {
       encodeFrame(preview.render(p.snapshot, settings), p.job, true, encoder, *p.frame);
     } catch (const std::exception& e) {
       ok = false;
-      std::cerr << "lensroom-serve: preview of view " << p.job.view << " failed: " << e.what() << "\n";
+      std::cerr << "lensroom-serve: preview of view " << p.job.view << " failed: " << e.what()
+                << "\n";
     }
     lock.lock();
     deliverFrame(p.job, ok ? std::move(p.frame) : nullptr, true, p.buildsBefore);
@@ -911,15 +966,16 @@ void RenderServer::previewMain() {
   }
 }
 
-void RenderServer::encodeFrame(const RenderResult& result, const RenderJob& job, bool preview, JpegEncoder& encoder,
-                               OutFrame& frame) const {
+void RenderServer::encodeFrame(const RenderResult& result, const RenderJob& job, bool preview,
+                               JpegEncoder& encoder, OutFrame& frame) const {
   const auto t0 = Clock::now();
   frame.payload = encoder.encode(result.image, config_.jpegQuality, config_.jpegSubsample);
   const double encodeMs = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   protocol::FrameHeader& h = frame.header;
   h.viewId = job.view;
   h.flags = (job.fullQuality && !preview ? protocol::kFrameFullQuality : 0u) |
-            (result.depth.valid ? protocol::kFrameDepthValid : 0u) | (preview ? protocol::kFramePreview : 0u);
+            (result.depth.valid ? protocol::kFrameDepthValid : 0u) |
+            (preview ? protocol::kFramePreview : 0u);
   h.frameNumber = job.frameNumber;
   h.sessionTimeUs = job.timeUs;
   h.renderMs = static_cast<float>(result.stats.ms);
@@ -940,7 +996,8 @@ void RenderServer::encodeFrame(const RenderResult& result, const RenderJob& job,
 
 void RenderServer::deliverFrame(const RenderJob& job, std::shared_ptr<OutFrame> frame, bool preview,
                                 std::uint64_t buildsBefore) {
-  shared_.scheduler.finished(job, frame != nullptr && shared_.session.animating(job.view, job.timeUs));
+  shared_.scheduler.finished(job,
+                             frame != nullptr && shared_.session.animating(job.view, job.timeUs));
   if (!frame) {
     ++shared_.rendersFailed;
     return;
@@ -948,14 +1005,17 @@ void RenderServer::deliverFrame(const RenderJob& job, std::shared_ptr<OutFrame> 
   if (preview) {
     ++shared_.previewFrames;
     // A build that finished while the preview was drawn may be this view's: look again now.
-    if (shared_.buildsFinished != buildsBefore) shared_.scheduler.markDirty(job.view, sessionNow(), false);
-    else shared_.awaitingBuild.insert(job.view);
+    if (shared_.buildsFinished != buildsBefore)
+      shared_.scheduler.markDirty(job.view, sessionNow(), false);
+    else
+      shared_.awaitingBuild.insert(job.view);
     shared_.renderWake.notify_one();
   }
   std::shared_ptr<const OutFrame> out = std::move(frame);
   shared_.lastFrame[job.view] = out;
   for (auto& [id, c] : shared_.conns) {
-    if (c.userId.empty() || std::find(c.views.begin(), c.views.end(), job.view) == c.views.end()) continue;
+    if (c.userId.empty() || std::find(c.views.begin(), c.views.end(), job.view) == c.views.end())
+      continue;
     auto& slot = c.slots[job.view];
     if (slot) ++c.stats.framesReplaced;  // newest wins: the unsent older frame is dropped
     slot = out;
@@ -986,7 +1046,8 @@ ServerStats RenderServer::stats() const {
     ConnectionStats cs = c.stats;
     cs.pendingBytes = 0;
     for (const auto& t : c.text) cs.pendingBytes += t.size();
-    for (const auto& [v, f] : c.slots) cs.pendingBytes += f->payload.size() + protocol::kFrameHeaderBytes;
+    for (const auto& [v, f] : c.slots)
+      cs.pendingBytes += f->payload.size() + protocol::kFrameHeaderBytes;
     s.connections.push_back(cs);
   }
   return s;

@@ -28,10 +28,10 @@
 #include <functional>
 #include <future>
 #include <map>
-#include <set>
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -68,7 +68,7 @@ int warmShaderCache(const ServerConfig& c, Scene scene, std::ostream& log);
 
 // An input that passed validation and authority and has just been applied.
 struct AcceptedInput {
-  TimeUs timeUs = 0;            // the session time it was applied at
+  TimeUs timeUs = 0;  // the session time it was applied at
   std::string userId;
   std::uint64_t connection = 0;
   const protocol::ClientMessage* message = nullptr;  // valid during the call only
@@ -112,13 +112,13 @@ Session sessionForConfig(const ServerConfig& c, Scene scene);
 
 struct ConnectionStats {
   std::uint64_t id = 0;
-  std::string userId;           // "" before hello
-  std::size_t pendingBytes = 0; // queued for this connection and not yet handed to lws
+  std::string userId;            // "" before hello
+  std::size_t pendingBytes = 0;  // queued for this connection and not yet handed to lws
   std::uint64_t framesSent = 0;
   std::uint64_t framesReplaced = 0;  // a newer frame took the slot before the old one was sent
   std::uint64_t textDropped = 0;
-  std::uint64_t inputsDropped = 0;   // over the rate limit
-  std::uint64_t inputsParsed = 0;    // messages parsed (over the rate, most are not)
+  std::uint64_t inputsDropped = 0;  // over the rate limit
+  std::uint64_t inputsParsed = 0;   // messages parsed (over the rate, most are not)
 };
 struct ServerStats {
   std::map<ViewId, std::uint64_t> rendersStarted;
@@ -131,7 +131,8 @@ struct ServerStats {
 
 class RenderServer {
  public:
-  RenderServer(ServerConfig config, Scene scene, RendererFactory factory, InputObserver observer = {});
+  RenderServer(ServerConfig config, Scene scene, RendererFactory factory,
+               InputObserver observer = {});
   // Serves an existing session (recovered from a journal) whose clock resumes at `startUs`.
   RenderServer(ServerConfig config, Session session, TimeUs startUs, RendererFactory factory,
                InputObserver observer = {});
@@ -161,17 +162,17 @@ class RenderServer {
 
  private:
   struct OutFrame {
-    protocol::FrameHeader header;     // lastInputSeq and queueMs are filled per receiver
+    protocol::FrameHeader header;  // lastInputSeq and queueMs are filled per receiver
     std::vector<std::uint8_t> payload;
     std::map<std::uint64_t, std::int64_t> seqs;  // each connection's last applied seq at snapshot
     std::chrono::steady_clock::time_point readyAt;
   };
   // Per connection, guarded by Shared::mutex (both threads).
   struct ConnShared {
-    std::string userId;               // set by hello
-    std::vector<ViewId> views;        // subscribed views
+    std::string userId;                                       // set by hello
+    std::vector<ViewId> views;                                // subscribed views
     std::map<ViewId, std::shared_ptr<const OutFrame>> slots;  // at most one frame per view
-    std::deque<std::string> text;     // errors, acks, welcome (bounded)
+    std::deque<std::string> text;                             // errors, acks, welcome (bounded)
     // Acks waiting for their record to be durable, and the acks and errors queued after them
     // (record unset): they go to `text` in order, so nothing overtakes a held ack.
     struct HeldText {
@@ -180,23 +181,23 @@ class RenderServer {
       std::string text;
     };
     std::deque<HeldText> held;
-    bool stateDirty = false;          // a state message is due (coalesced)
+    bool stateDirty = false;  // a state message is due (coalesced)
     std::int64_t lastSeq = -1;
-    bool closing = false;             // close after the queued text is written
+    bool closing = false;  // close after the queued text is written
     int closeCode = 1000;
     std::string closeReason;
-    ViewId nextView = 0;              // round robin over slots
+    ViewId nextView = 0;  // round robin over slots
     ConnectionStats stats;
   };
   // Service thread only.
   struct ServiceConn {
     lws* wsi = nullptr;
-    std::string rx;                   // reassembly buffer (capped at maxMessageBytes)
+    std::string rx;  // reassembly buffer (capped at maxMessageBytes)
     bool rxBinary = false;
     double tokens = 0;
     std::chrono::steady_clock::time_point lastRefill, connectedAt, lastRateError;
     bool authenticated = false;
-    std::string peer;                 // the peer's address (audit lines, per-address caps)
+    std::string peer;  // the peer's address (audit lines, per-address caps)
     // The newest message that came over the rate, unparsed (latest wins): a flood costs no parse.
     // When the rate allows, it is parsed and applied if it is continuous, else dropped.
     std::optional<std::string> overRate;
@@ -209,7 +210,7 @@ class RenderServer {
   };
   struct Shared {
     mutable std::mutex mutex;
-    std::condition_variable renderWake;             // render thread waits here
+    std::condition_variable renderWake;  // render thread waits here
     Session session;
     Scheduler scheduler;
     std::map<std::uint64_t, ConnShared> conns;
@@ -222,7 +223,7 @@ class RenderServer {
     // Frames the render thread could not draw yet (their GL variant is building), for the preview
     // thread; at most one per view (the scheduler keeps a view busy until its frame is finished).
     std::deque<PreviewJob> previewJobs;
-    std::condition_variable previewWake;            // preview thread waits here
+    std::condition_variable previewWake;  // preview thread waits here
     bool stopRender = false;
     Shared(Session s, SchedulerConfig c) : session(std::move(s)), scheduler(c) {}
   };
@@ -233,28 +234,31 @@ class RenderServer {
   // on one core, so that neither the render thread nor any other view waits for a compile.
   void previewMain();
   // `result` encoded into `frame`'s payload and header (any thread, no lock held).
-  void encodeFrame(const RenderResult& result, const RenderJob& job, bool preview, JpegEncoder& encoder,
-                   OutFrame& frame) const;
+  void encodeFrame(const RenderResult& result, const RenderJob& job, bool preview,
+                   JpegEncoder& encoder, OutFrame& frame) const;
   // The job is finished: its frame (nullptr when the render failed) goes to every subscriber's
   // slot. Mutex held.
-  void deliverFrame(const RenderJob& job, std::shared_ptr<OutFrame> frame, bool preview, std::uint64_t buildsBefore);
+  void deliverFrame(const RenderJob& job, std::shared_ptr<OutFrame> frame, bool preview,
+                    std::uint64_t buildsBefore);
   // Compile before anyone asks (the first time the render thread has nothing to render): asks the
   // renderer to prefetch every view as the session stands and
   // as every preset would leave it (applied by each user to their own lens, with the bird's-eye
-  // view that shows it), at both qualities. With background builds this only queues them (behind any frame that waits).
+  // view that shows it), at both qualities. With background builds this only queues them (behind
+  // any frame that waits).
   void prepareViews(Renderer& renderer);
   // Service thread: one complete message from a connection.
   void handleMessage(std::uint64_t id, ServiceConn& sc);
   void handleParsed(std::uint64_t id, ServiceConn& sc, protocol::ClientMessage msg);
-  void acceptInput(std::uint64_t id, ConnShared& cs, const protocol::ClientMessage& msg);  // mutex held
-  void queueText(ConnShared& cs, const nlohmann::json& j);                               // mutex held
-  void queueError(std::uint64_t id, const protocol::ProtocolError& e, std::optional<std::int64_t> seq,
-                  bool close, int closeCode = 1008);
+  void acceptInput(std::uint64_t id, ConnShared& cs,
+                   const protocol::ClientMessage& msg);     // mutex held
+  void queueText(ConnShared& cs, const nlohmann::json& j);  // mutex held
+  void queueError(std::uint64_t id, const protocol::ProtocolError& e,
+                  std::optional<std::int64_t> seq, bool close, int closeCode = 1008);
   int writeOne(std::uint64_t id, lws* wsi);
   bool hasOutput(const ConnShared& cs) const;  // mutex held
   bool refill(ServiceConn& sc);
-  void markAllStateDirty();                    // mutex held
-  void expireControls();                       // service thread: controls past their grace
+  void markAllStateDirty();  // mutex held
+  void expireControls();     // service thread: controls past their grace
   // Service thread: an over-rate message held in sc.overRate, once a token is available.
   void takeOverRate(std::uint64_t id, ServiceConn& sc);
   void countParse(std::uint64_t id);

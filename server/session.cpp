@@ -23,8 +23,10 @@ namespace {
 constexpr double kLockEpsilon = 1e-6;
 
 nlohmann::json solidJson(const Solid& s) {
-  return {{"shape", solidShapeName(s.shape)}, {"position", jsonVec3(s.pose.position)},
-          {"orientation", jsonQuaternion(s.pose.orientation)}, {"size", jsonVec3(s.size)}};
+  return {{"shape", solidShapeName(s.shape)},
+          {"position", jsonVec3(s.pose.position)},
+          {"orientation", jsonQuaternion(s.pose.orientation)},
+          {"size", jsonVec3(s.size)}};
 }
 
 nlohmann::json cameraJson(const Camera& c) {
@@ -42,7 +44,9 @@ ApplyResult refuseAt(ApplyResult r, const std::string& field) {
   return r;
 }
 
-nlohmann::json bool3(const std::array<bool, 3>& b) { return {b[0], b[1], b[2]}; }
+nlohmann::json bool3(const std::array<bool, 3>& b) {
+  return {b[0], b[1], b[2]};
+}
 
 bool usesAnimatedDataset(const Scene& s, const RegionSet& r) {
   for (const auto& a : r.assignment) {
@@ -68,13 +72,15 @@ bool lensAnimates(const Scene& s, const User& owner, TimeUs t) {
 
 }  // namespace
 
-Session::Session(Scene scene, std::vector<SessionUser> users, AuthorityTable table, SessionLimits limits)
+Session::Session(Scene scene, std::vector<SessionUser> users, AuthorityTable table,
+                 SessionLimits limits)
     : users_(std::move(users)), table_(std::move(table)), limits_(limits) {
   if (scene.users.empty()) throw std::invalid_argument("the scene has no user to copy");
   std::set<std::string> ids, tokens;
   for (auto& u : users_) {
     if (!protocol::isValidUserId(u.id)) {
-      throw std::invalid_argument("user id " + protocol::quoteClient(u.id) + ": " + protocol::kUserIdRule);
+      throw std::invalid_argument("user id " + protocol::quoteClient(u.id) + ": " +
+                                  protocol::kUserIdRule);
     }
     if (u.id == protocol::kBirdseyeView || u.id == "self" || u.id == kBirdseyeUserId) {
       throw std::invalid_argument("user id \"" + u.id + "\" is reserved");
@@ -107,7 +113,8 @@ Session::Session(Scene scene, std::vector<SessionUser> users, AuthorityTable tab
   // A scene user may show other users' lenses; only lens users remain to be shown.
   for (User& u : lensUsers) {
     std::erase_if(u.showsLensesOf, [&](const std::string& id) {
-      return std::none_of(lensUsers.begin(), lensUsers.end(), [&](const User& o) { return o.id == id; });
+      return std::none_of(lensUsers.begin(), lensUsers.end(),
+                          [&](const User& o) { return o.id == id; });
     });
   }
   scene.users = std::move(lensUsers);
@@ -135,10 +142,16 @@ const SessionUser* Session::user(const std::string& id) const {
   return nullptr;
 }
 
-User* Session::lensUser(const std::string& id) { return scene_.findUser(id); }
-const User* Session::lensUser(const std::string& id) const { return scene_.findUser(id); }
+User* Session::lensUser(const std::string& id) {
+  return scene_.findUser(id);
+}
+const User* Session::lensUser(const std::string& id) const {
+  return scene_.findUser(id);
+}
 
-std::vector<ViewId> Session::viewIds() const { return allViews(); }
+std::vector<ViewId> Session::viewIds() const {
+  return allViews();
+}
 
 std::vector<ViewId> Session::allViews() const {
   std::vector<ViewId> v{kBirdseyeViewId};
@@ -253,13 +266,15 @@ std::optional<std::string> Session::resolveLensTarget(const SessionUser& actor,
   return id;
 }
 
-std::optional<ViewId> Session::resolveView(const SessionUser& actor, const std::string& name) const {
+std::optional<ViewId> Session::resolveView(const SessionUser& actor,
+                                           const std::string& name) const {
   if (name == protocol::kBirdseyeView) return kBirdseyeViewId;
   return viewOfUser(name == "self" ? actor.id : name);
 }
 
-std::optional<Session::LensAct> Session::actOnLens(const SessionUser& actor, const protocol::Target& t,
-                                                   Action action, ApplyResult* refused) {
+std::optional<Session::LensAct> Session::actOnLens(const SessionUser& actor,
+                                                   const protocol::Target& t, Action action,
+                                                   ApplyResult* refused) {
   const auto id = resolveLensTarget(actor, t, refused);
   if (!id) return std::nullopt;
   const auto auth = authorize(actor, action, *id);
@@ -270,11 +285,13 @@ std::optional<Session::LensAct> Session::actOnLens(const SessionUser& actor, con
   return LensAct{*id, lensUser(*id), auth.constraints, auth.rule};
 }
 
-std::optional<ViewId> Session::actOnView(const SessionUser& actor, const std::string& name, Action action,
-                                         const std::string& field, ApplyResult* refused) const {
+std::optional<ViewId> Session::actOnView(const SessionUser& actor, const std::string& name,
+                                         Action action, const std::string& field,
+                                         ApplyResult* refused) const {
   const auto view = resolveView(actor, name);
   if (!view) {
-    *refused = refuse(ErrorCode::UnknownView, field, field + ": no view " + protocol::quoteClient(name));
+    *refused =
+        refuse(ErrorCode::UnknownView, field, field + ": no view " + protocol::quoteClient(name));
     return std::nullopt;
   }
   const std::optional<std::string> target =
@@ -358,34 +375,41 @@ User& Session::Proposal::lens(const Session& s, const std::string& id) {
   return it->second;
 }
 
-Pose Session::constrainToLocks(const std::string& id, const User& current, const Pose& requested) const {
+Pose Session::constrainToLocks(const std::string& id, const User& current,
+                               const Pose& requested) const {
   const auto la = authority_.find(id);
   if (la != authority_.end() && la->second.depthOnly) {
     // Only translation along the lens axis is free: project onto the axis through the anchor,
     // computed from the anchor every time, so that nothing accumulates off the axis.
     const Pose anchor = la->second.depthAnchor.value_or(current.lens.solid.pose);
     const glm::dvec3 axis = anchor.axis(2);
-    return {anchor.position + axis * glm::dot(requested.position - anchor.position, axis), anchor.orientation};
+    return {anchor.position + axis * glm::dot(requested.position - anchor.position, axis),
+            anchor.orientation};
   }
-  if (current.lens.locks.any()) return applyLocks(current.lens.solid.pose, requested, current.lens.locks);
+  if (current.lens.locks.any())
+    return applyLocks(current.lens.solid.pose, requested, current.lens.locks);
   return requested;
 }
 
 std::optional<ApplyResult> Session::gate(const SessionUser& actor, Proposal& p) const {
-  auto check = [&](Action action, const std::optional<std::string>& target) -> std::optional<ApplyResult> {
+  auto check = [&](Action action,
+                   const std::optional<std::string>& target) -> std::optional<ApplyResult> {
     const auto auth = authorize(actor, action, target);
-    if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
+    if (auth.error)
+      return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
     return std::nullopt;
   };
   for (auto& [id, next] : p.lenses) {
     const User& cur = *lensUser(id);
     if (next.id != cur.id || next.role != cur.role) {
-      return refuse(ErrorCode::Internal, "", "an input tried to change the identity of \"" + id + "\"");
+      return refuse(ErrorCode::Internal, "",
+                    "an input tried to change the identity of \"" + id + "\"");
     }
     Solid& solid = next.lens.solid;
     if (solid != cur.lens.solid) {
       const auto auth = authorize(actor, Action::MoveLens, id);
-      if (auth.error) return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
+      if (auth.error)
+        return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
       if ((auth.constraints & kWithinLocks) != 0 && (depthOnly(id) || cur.lens.locks.any())) {
         // A locked lens keeps its shape and size; its pose keeps every locked degree of freedom.
         solid.shape = cur.lens.solid.shape;
@@ -398,8 +422,9 @@ std::optional<ApplyResult> Session::gate(const SessionUser& actor, Proposal& p) 
     }
     // The lens history changes with a move only in commit(), after the gate: a proposal that
     // changes it here changes the trace.
-    if (next.regions != cur.regions || next.sliceHistory != cur.sliceHistory || next.lensHistory != cur.lensHistory ||
-        next.lens.enabled != cur.lens.enabled || next.showsLensesOf != cur.showsLensesOf) {
+    if (next.regions != cur.regions || next.sliceHistory != cur.sliceHistory ||
+        next.lensHistory != cur.lensHistory || next.lens.enabled != cur.lens.enabled ||
+        next.showsLensesOf != cur.showsLensesOf) {
       if (auto r = check(Action::SetRegions, id)) return r;
     }
     if (next.camera != cur.camera || next.viewport != cur.viewport) {
@@ -455,7 +480,8 @@ void Session::trimUndo() {
   std::size_t solids = 0;
   for (const auto& op : undo_) solids += op.solids.size();
   std::size_t drop = 0;
-  while (drop < undo_.size() && (undo_.size() - drop > limits_.maxSculptUndo || solids > 2 * kMaxSculptPoses)) {
+  while (drop < undo_.size() &&
+         (undo_.size() - drop > limits_.maxSculptUndo || solids > 2 * kMaxSculptPoses)) {
     solids -= undo_[drop].solids.size();
     ++drop;
   }
@@ -497,8 +523,8 @@ ApplyResult Session::applyNudge(const SessionUser& a, const protocol::LensNudge&
       }
       for (int i = 0; i < 3; ++i) {
         if (std::fabs(rotate[i]) > kLockEpsilon) {
-          return refuse(ErrorCode::DofLocked, "/rotate_rad", lockRule + " to depth only (no rotation)",
-                        lens->rule);
+          return refuse(ErrorCode::DofLocked, "/rotate_rad",
+                        lockRule + " to depth only (no rotation)", lens->rule);
         }
       }
       translate.x = translate.y = 0.0;
@@ -517,7 +543,7 @@ ApplyResult Session::applyNudge(const SessionUser& a, const protocol::LensNudge&
         if (u.lens.locks.rotation[k]) {
           if (std::fabs(rotate[i]) > kLockEpsilon) {
             return refuse(ErrorCode::DofLocked, "/rotate_rad",
-                          lockRule + " in rotation about local " + "xyz"[i], lens->rule);
+                          lockRule + " in rotation about local " + "xyz"[i], lens -> rule);
           }
           rotate[i] = 0.0;
         }
@@ -557,7 +583,8 @@ ApplyResult Session::applySlice(const SessionUser& a, const protocol::SliceScrol
   return commit(std::move(p), t);
 }
 
-ApplyResult Session::applyAssignment(const SessionUser& a, const protocol::SetAssignment& m, TimeUs t) {
+ApplyResult Session::applyAssignment(const SessionUser& a, const protocol::SetAssignment& m,
+                                     TimeUs t) {
   ApplyResult r;
   const auto lens = actOnLens(a, m.target, Action::SetRegions, &r);
   if (!lens) return r;
@@ -567,19 +594,21 @@ ApplyResult Session::applyAssignment(const SessionUser& a, const protocol::SetAs
   if (m.mode) parseMode(*m.mode, &as.mode);
   if (m.dataset) {
     if (scene_.findDataset(*m.dataset) == nullptr) {
-      return refuse(ErrorCode::UnknownName, "/dataset", "/dataset: no dataset " + protocol::quoteClient(*m.dataset));
+      return refuse(ErrorCode::UnknownName, "/dataset",
+                    "/dataset: no dataset " + protocol::quoteClient(*m.dataset));
     }
     as.dataset = *m.dataset;
   }
   if (m.transferFunction) {
     if (scene_.findTransferFunction(*m.transferFunction) == nullptr) {
-      return refuse(ErrorCode::UnknownName, "/transfer_function",
-                    "/transfer_function: no transfer function " + protocol::quoteClient(*m.transferFunction));
+      return refuse(
+          ErrorCode::UnknownName, "/transfer_function",
+          "/transfer_function: no transfer function " + protocol::quoteClient(*m.transferFunction));
     }
     as.transferFunction = *m.transferFunction;
   }
-  if (as.mode != Mode::Hidden &&
-      (scene_.findDataset(as.dataset) == nullptr || scene_.findTransferFunction(as.transferFunction) == nullptr)) {
+  if (as.mode != Mode::Hidden && (scene_.findDataset(as.dataset) == nullptr ||
+                                  scene_.findTransferFunction(as.transferFunction) == nullptr)) {
     return refuse(ErrorCode::UnknownName, "/mode",
                   "/mode: a visible region needs a dataset and a transfer function");
   }
@@ -603,27 +632,34 @@ ApplyResult Session::applyPresetMsg(const SessionUser& a, const protocol::SetPre
   if (!lens) return r;
   const std::string& id = lens->id;
   if (findPreset(m.name) == nullptr) {
-    return refuse(ErrorCode::UnknownName, "/name", "/name: no preset " + protocol::quoteClient(m.name));
+    return refuse(ErrorCode::UnknownName, "/name",
+                  "/name: no preset " + protocol::quoteClient(m.name));
   }
   const User& u = *lens->user;
   const Assignment& ctx = u.regions[Region::Context];
   const Assignment& foc = u.regions[Region::Focus];
   const std::string firstDataset = scene_.datasets.empty() ? "" : scene_.datasets.front().id;
-  const std::string firstTf = scene_.transferFunctions.empty() ? "" : scene_.transferFunctions.begin()->first;
+  const std::string firstTf =
+      scene_.transferFunctions.empty() ? "" : scene_.transferFunctions.begin()->first;
   PresetInputs in;
-  in.contextDataset = m.context.value_or(scene_.findDataset(ctx.dataset) ? ctx.dataset : firstDataset);
-  in.contextTf = m.contextTf.value_or(scene_.findTransferFunction(ctx.transferFunction) ? ctx.transferFunction : firstTf);
-  in.focusDataset = m.focus.value_or(scene_.findDataset(foc.dataset) ? foc.dataset : in.contextDataset);
-  in.focusTf = m.focusTf.value_or(scene_.findTransferFunction(foc.transferFunction) ? foc.transferFunction : in.contextTf);
-  const std::pair<const char*, const std::string*> names[] = {
-      {"/context", &in.contextDataset}, {"/focus", &in.focusDataset}};
+  in.contextDataset =
+      m.context.value_or(scene_.findDataset(ctx.dataset) ? ctx.dataset : firstDataset);
+  in.contextTf = m.contextTf.value_or(
+      scene_.findTransferFunction(ctx.transferFunction) ? ctx.transferFunction : firstTf);
+  in.focusDataset =
+      m.focus.value_or(scene_.findDataset(foc.dataset) ? foc.dataset : in.contextDataset);
+  in.focusTf = m.focusTf.value_or(
+      scene_.findTransferFunction(foc.transferFunction) ? foc.transferFunction : in.contextTf);
+  const std::pair<const char*, const std::string*> names[] = {{"/context", &in.contextDataset},
+                                                              {"/focus", &in.focusDataset}};
   for (const auto& [field, name] : names) {
     if (scene_.findDataset(*name) == nullptr) {
-      return refuse(ErrorCode::UnknownName, field, std::string(field) + ": no dataset " + protocol::quoteClient(*name));
+      return refuse(ErrorCode::UnknownName, field,
+                    std::string(field) + ": no dataset " + protocol::quoteClient(*name));
     }
   }
-  const std::pair<const char*, const std::string*> tfs[] = {
-      {"/context_tf", &in.contextTf}, {"/focus_tf", &in.focusTf}};
+  const std::pair<const char*, const std::string*> tfs[] = {{"/context_tf", &in.contextTf},
+                                                            {"/focus_tf", &in.focusTf}};
   for (const auto& [field, name] : tfs) {
     if (scene_.findTransferFunction(*name) == nullptr) {
       return refuse(ErrorCode::UnknownName, field,
@@ -677,7 +713,8 @@ ApplyResult Session::applySculpt(const SessionUser& a, const protocol::Sculpt& m
   switch (m.action) {
     case Act::Save: {
       const User* u = lensUser(a.id);
-      if (u == nullptr) return refuse(ErrorCode::UnknownTarget, "", "\"" + a.id + "\" has no lens to save");
+      if (u == nullptr)
+        return refuse(ErrorCode::UnknownTarget, "", "\"" + a.id + "\" has no lens to save");
       if (saved.size() >= kMaxSculptPoses) {
         return refuse(ErrorCode::Unavailable, "/action",
                       "the sculpt region holds the most poses a session keeps (" +
@@ -738,11 +775,15 @@ std::optional<ApplyResult> Session::checkViewport(const Viewport& vp) const {
 ApplyResult Session::applyCamera(const SessionUser& a, const protocol::CameraSet& m, TimeUs t) {
   ApplyResult refused;
   const auto view = resolveView(a, m.view);
-  if (!view) return refuse(ErrorCode::UnknownView, "/view", "/view: no view " + protocol::quoteClient(m.view));
+  if (!view)
+    return refuse(ErrorCode::UnknownView, "/view",
+                  "/view: no view " + protocol::quoteClient(m.view));
   const bool birdseye = *view == kBirdseyeViewId;
   Proposal p;
   Camera c = birdseye ? birdseyeCamera_ : lensUser(viewName(*view))->camera;
-  if (m.projection) c.projection = *m.projection == "perspective" ? Projection::Perspective : Projection::Orthographic;
+  if (m.projection)
+    c.projection =
+        *m.projection == "perspective" ? Projection::Perspective : Projection::Orthographic;
   if (m.eye) c.eye = *m.eye;
   if (m.target) c.target = *m.target;
   if (m.up) c.up = *m.up;
@@ -755,7 +796,8 @@ ApplyResult Session::applyCamera(const SessionUser& a, const protocol::CameraSet
   }
   if (auto r = gate(a, p)) return refuseAt(std::move(*r), "/view");
   const glm::dvec3 fwd = c.target - c.eye;
-  if (glm::length(fwd) < 1e-6) return refuse(ErrorCode::BadField, "/eye", "/eye: eye and target coincide");
+  if (glm::length(fwd) < 1e-6)
+    return refuse(ErrorCode::BadField, "/eye", "/eye: eye and target coincide");
   // The up vector must not be parallel to the view direction (the view would have no roll).
   if (glm::length(glm::cross(glm::normalize(fwd), glm::normalize(c.up))) < 1e-6) {
     return refuse(ErrorCode::BadField, "/up", "/up: up is parallel to the view direction");
@@ -766,7 +808,9 @@ ApplyResult Session::applyCamera(const SessionUser& a, const protocol::CameraSet
 
 ApplyResult Session::applyViewport(const SessionUser& a, const protocol::ViewportSet& m, TimeUs t) {
   const auto view = resolveView(a, m.view);
-  if (!view) return refuse(ErrorCode::UnknownView, "/view", "/view: no view " + protocol::quoteClient(m.view));
+  if (!view)
+    return refuse(ErrorCode::UnknownView, "/view",
+                  "/view: no view " + protocol::quoteClient(m.view));
   const bool birdseye = *view == kBirdseyeViewId;
   const Viewport vp{m.width, m.height};
   Proposal p;
@@ -803,7 +847,8 @@ ApplyResult Session::applyTake(const SessionUser& a, const protocol::TakeControl
   auto& la = authority_[id];
   if (la.controller && *la.controller != a.id) {
     return refuse(ErrorCode::Unavailable, "/target",
-                  "the lens of \"" + id + "\" is controlled by \"" + *la.controller + "\"", lens->rule);
+                  "the lens of \"" + id + "\" is controlled by \"" + *la.controller + "\"",
+                  lens->rule);
   }
   la.controller = a.id;
   r.stateChanged = true;
@@ -857,7 +902,8 @@ ApplyResult Session::applyLock(const SessionUser& a, const protocol::LockDof& m,
 ApplyResult Session::applyCopy(const SessionUser& a, const protocol::CopyLens& m, TimeUs t) {
   ApplyResult r;
   const User* mine = lensUser(a.id);
-  if (mine == nullptr) return refuse(ErrorCode::UnknownTarget, "", "\"" + a.id + "\" has no lens to copy");
+  if (mine == nullptr)
+    return refuse(ErrorCode::UnknownTarget, "", "\"" + a.id + "\" has no lens to copy");
   const auto lens = actOnLens(a, m.target, Action::CopyLens, &r);
   if (!lens) return r;
   // The copy is a move (and a resize) of the target's lens: the gate holds it to the move rule
@@ -899,7 +945,8 @@ FrameSnapshot Session::snapshot(ViewId view, TimeUs t) const {
     s.userId = kBirdseyeUserId;
     s.viewport = birdseyeViewport_;
   } else {
-    if (view == 0 || view > scene_.users.size()) throw std::invalid_argument("no view " + std::to_string(view));
+    if (view == 0 || view > scene_.users.size())
+      throw std::invalid_argument("no view " + std::to_string(view));
     const User& u = scene_.users[view - 1];
     s.userId = u.id;
     s.viewport = u.viewport;
@@ -934,7 +981,8 @@ bool Session::animating(ViewId view, TimeUs t) const {
 nlohmann::json Session::stateJson(TimeUs t) const {
   nlohmann::json users = nlohmann::json::array();
   for (const auto& su : users_) {
-    nlohmann::json j = {{"id", su.id}, {"name", su.name}, {"role", su.role}, {"connected", connected(su.id)}};
+    nlohmann::json j = {
+        {"id", su.id}, {"name", su.name}, {"role", su.role}, {"connected", connected(su.id)}};
     const User* u = lensUser(su.id);
     if (u == nullptr) {
       j["view"] = nullptr;
@@ -973,14 +1021,16 @@ nlohmann::json Session::stateJson(TimeUs t) const {
     j["viewport"] = {{"width", u->viewport.width}, {"height", u->viewport.height}};
     users.push_back(std::move(j));
   }
-  return {{"type", "state"},
-          {"session_time_us", t},
-          {"users", std::move(users)},
-          {"birdseye",
-           {{"view", kBirdseyeViewId},
-            {"camera", cameraJson(birdseyeCamera_)},
-            {"viewport", {{"width", birdseyeViewport_.width}, {"height", birdseyeViewport_.height}}}}},
-          {"sculpt", {{"count", scene_.sculpt.saved.size()}, {"undo", undo_.size()}, {"redo", redo_.size()}}}};
+  return {
+      {"type", "state"},
+      {"session_time_us", t},
+      {"users", std::move(users)},
+      {"birdseye",
+       {{"view", kBirdseyeViewId},
+        {"camera", cameraJson(birdseyeCamera_)},
+        {"viewport", {{"width", birdseyeViewport_.width}, {"height", birdseyeViewport_.height}}}}},
+      {"sculpt",
+       {{"count", scene_.sculpt.saved.size()}, {"undo", undo_.size()}, {"redo", redo_.size()}}}};
 }
 
 nlohmann::json Session::welcomeJson(const std::string& userId, TimeUs t) const {

@@ -33,8 +33,8 @@ namespace lensroom::server {
 struct SessionUser {
   std::string id;
   std::string name;
-  std::string role;   // radiologist, surgeon, observer
-  std::string token;        // the token (given to the session; it keeps only the digest)
+  std::string role;              // radiologist, surgeon, observer
+  std::string token;             // the token (given to the session; it keeps only the digest)
   std::string tokenSha256 = {};  // or its SHA-256, 32 raw bytes (server/token.h)
 };
 
@@ -46,9 +46,9 @@ inline constexpr ViewId kBirdseyeViewId = 0;
 inline constexpr const char* kBirdseyeUserId = "__birdseye";
 
 struct ApplyResult {
-  std::optional<protocol::ProtocolError> error;  // set: refused, nothing changed
-  std::vector<ViewId> dirtyViews;                // views whose image may have changed
-  bool stateChanged = false;                     // the state message changed (broadcast it)
+  std::optional<protocol::ProtocolError> error;     // set: refused, nothing changed
+  std::vector<ViewId> dirtyViews;                   // views whose image may have changed
+  bool stateChanged = false;                        // the state message changed (broadcast it)
   std::optional<std::vector<ViewId>> subscription;  // subscribe: the views, in order, no repeats
   bool ok() const { return !error.has_value(); }
 };
@@ -59,10 +59,11 @@ inline constexpr std::size_t kMaxSculptPoses = 20000;
 // What one user may make the server hold or render, whatever the authority table allows
 // (ServerConfig "limits"; docs in protocol/README.md "Limits").
 struct SessionLimits {
-  std::size_t maxTracePoses = 300;         // poses in one lens's trace (a long span samples sparser)
-  std::size_t maxSculptUndo = 256;         // undo steps kept (the oldest goes first)
+  std::size_t maxTracePoses = 300;  // poses in one lens's trace (a long span samples sparser)
+  std::size_t maxSculptUndo = 256;  // undo steps kept (the oldest goes first)
   std::int64_t maxViewportPixels = 1920 * 1080;  // width * height of any view, the bird's-eye too
-  TimeUs controlGraceUs = 30 * kMicrosPerSecond;  // control outlives its holder's connection this long
+  TimeUs controlGraceUs =
+      30 * kMicrosPerSecond;  // control outlives its holder's connection this long
   bool operator==(const SessionLimits&) const = default;
 };
 
@@ -176,8 +177,8 @@ class Session {
     unsigned constraints = 0;  // of the rule (Constraint bits)
     std::string rule;
   };
-  std::optional<LensAct> actOnLens(const SessionUser& actor, const protocol::Target& target, Action action,
-                                   ApplyResult* refused);
+  std::optional<LensAct> actOnLens(const SessionUser& actor, const protocol::Target& target,
+                                   Action action, ApplyResult* refused);
   // What an input that changed user `id`'s lens or regions answers: every view that shows the
   // lens is dirty (dirtyLens: the owner's, the bird's-eye view, any that lists it), and the state
   // message changed.

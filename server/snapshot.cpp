@@ -49,10 +49,13 @@ Solid solidFrom(const nlohmann::json& j, const std::string& where) {
   if (!j.is_object() || !j.contains("shape") || !j["shape"].is_string() ||
       !parseSolidShape(j["shape"].get<std::string>(), &s.shape)) {
     throw std::runtime_error("snapshot: " + where + "/shape: unknown solid shape " +
-                             (j.is_object() && j.contains("shape") ? protocol::quoteClient(j["shape"].dump()) : "(none)"));
+                             (j.is_object() && j.contains("shape")
+                                  ? protocol::quoteClient(j["shape"].dump())
+                                  : "(none)"));
   }
   for (const char* m : {"position", "orientation", "size"}) {
-    if (!j.contains(m) || !j[m].is_array() || j[m].size() != (std::string(m) == "orientation" ? 4u : 3u)) {
+    if (!j.contains(m) || !j[m].is_array() ||
+        j[m].size() != (std::string(m) == "orientation" ? 4u : 3u)) {
       throw std::runtime_error("snapshot: " + where + "/" + m + ": wrong length");
     }
   }
@@ -62,11 +65,13 @@ Solid solidFrom(const nlohmann::json& j, const std::string& where) {
   for (std::size_t i = 0; i < 3; ++i) {
     const std::string at = where + "/position/" + std::to_string(i);
     const double v = finiteAt(p, i, at);
-    if (std::abs(v) > kMaxSnapshotCoordMm) throw std::runtime_error("snapshot: " + at + ": beyond 1e5 mm");
+    if (std::abs(v) > kMaxSnapshotCoordMm)
+      throw std::runtime_error("snapshot: " + at + ": beyond 1e5 mm");
     s.pose.position[static_cast<int>(i)] = v;
   }
-  s.pose.orientation = glm::dquat(finiteAt(q, 0, where + "/orientation/0"), finiteAt(q, 1, where + "/orientation/1"),
-                                  finiteAt(q, 2, where + "/orientation/2"), finiteAt(q, 3, where + "/orientation/3"));
+  s.pose.orientation = glm::dquat(
+      finiteAt(q, 0, where + "/orientation/0"), finiteAt(q, 1, where + "/orientation/1"),
+      finiteAt(q, 2, where + "/orientation/2"), finiteAt(q, 3, where + "/orientation/3"));
   const double norm = glm::length(s.pose.orientation);
   if (!(std::abs(norm - 1.0) <= kUnitQuatTolerance)) {
     throw std::runtime_error("snapshot: " + where + "/orientation: not a unit quaternion (norm " +
@@ -75,7 +80,8 @@ Solid solidFrom(const nlohmann::json& j, const std::string& where) {
   for (std::size_t i = 0; i < 3; ++i) {
     const std::string at = where + "/size/" + std::to_string(i);
     const double v = finiteAt(z, i, at);
-    if (!(v > 0.0 && v <= kMaxSnapshotSizeMm)) throw std::runtime_error("snapshot: " + at + ": not in (0, 1e4] mm");
+    if (!(v > 0.0 && v <= kMaxSnapshotSizeMm))
+      throw std::runtime_error("snapshot: " + at + ": not in (0, 1e4] mm");
     s.size[static_cast<int>(i)] = v;
   }
   return s;
@@ -84,12 +90,13 @@ Solid solidFrom(const nlohmann::json& j, const std::string& where) {
 std::vector<Solid> solidsFrom(const nlohmann::json& a, const std::string& where) {
   if (!a.is_array()) throw std::runtime_error("snapshot: " + where + ": not an array");
   if (a.size() > kMaxSculptPoses) {
-    throw std::runtime_error("snapshot: " + where + ": " + std::to_string(a.size()) + " solids, more than " +
-                             std::to_string(kMaxSculptPoses));
+    throw std::runtime_error("snapshot: " + where + ": " + std::to_string(a.size()) +
+                             " solids, more than " + std::to_string(kMaxSculptPoses));
   }
   std::vector<Solid> out;
   out.reserve(a.size());
-  for (std::size_t i = 0; i < a.size(); ++i) out.push_back(solidFrom(a[i], where + "/" + std::to_string(i)));
+  for (std::size_t i = 0; i < a.size(); ++i)
+    out.push_back(solidFrom(a[i], where + "/" + std::to_string(i)));
   return out;
 }
 
@@ -105,15 +112,17 @@ nlohmann::json Session::snapshotJson() const {
   copy.users.push_back(std::move(b));
   nlohmann::json control = nlohmann::json::object();
   for (const auto& [id, la] : authority_) {
-    control[id] = {{"controller", la.controller ? nlohmann::json(*la.controller) : nlohmann::json(nullptr)},
-                   {"depth_only", la.depthOnly}};
+    control[id] = {
+        {"controller", la.controller ? nlohmann::json(*la.controller) : nlohmann::json(nullptr)},
+        {"depth_only", la.depthOnly}};
   }
   auto ops = [](const std::vector<SculptOp>& v) {
     nlohmann::json a = nlohmann::json::array();
     for (const auto& op : v) {
       nlohmann::json solids = nlohmann::json::array();
       for (const auto& s : op.solids) solids.push_back(solidDoc(s));
-      a.push_back({{"kind", op.kind == SculptOp::Kind::Save ? "save" : "clear"}, {"solids", std::move(solids)}});
+      a.push_back({{"kind", op.kind == SculptOp::Kind::Save ? "save" : "clear"},
+                   {"solids", std::move(solids)}});
     }
     return a;
   };
@@ -139,32 +148,38 @@ void Session::restoreSnapshot(const nlohmann::json& doc, const std::filesystem::
   const Viewport birdViewport = b->viewport;
   std::erase_if(scene.users, [](const User& u) { return u.id == kBirdseyeUserId; });
   if (scene.users.size() != scene_.users.size()) {
-    throw std::runtime_error("snapshot: " + std::to_string(scene.users.size()) + " lens users, the session has " +
-                             std::to_string(scene_.users.size()));
+    throw std::runtime_error("snapshot: " + std::to_string(scene.users.size()) +
+                             " lens users, the session has " + std::to_string(scene_.users.size()));
   }
   for (std::size_t i = 0; i < scene.users.size(); ++i) {
     if (!protocol::isValidUserId(scene.users[i].id)) {
       throw std::runtime_error("snapshot: lens user " + std::to_string(i) + ": user id " +
-                               protocol::quoteClient(scene.users[i].id) + " is not " + protocol::kUserIdRule);
+                               protocol::quoteClient(scene.users[i].id) + " is not " +
+                               protocol::kUserIdRule);
     }
     if (scene.users[i].id != scene_.users[i].id || scene.users[i].role != scene_.users[i].role) {
       throw std::runtime_error("snapshot: lens user " + std::to_string(i) + " is " +
-                               protocol::quoteClient(scene.users[i].id) + " (" + protocol::quoteClient(scene.users[i].role) +
-                               "), the session's is \"" + scene_.users[i].id + "\" (" + scene_.users[i].role + ")");
+                               protocol::quoteClient(scene.users[i].id) + " (" +
+                               protocol::quoteClient(scene.users[i].role) +
+                               "), the session's is \"" + scene_.users[i].id + "\" (" +
+                               scene_.users[i].role + ")");
     }
   }
   const auto& control = doc.at("control");
   if (!control.is_object()) throw std::runtime_error("snapshot: /control: not an object");
   std::map<std::string, LensAuthority> authority;
   for (const auto& [id, la] : authority_) {
-    if (!control.contains(id)) throw std::runtime_error("snapshot: /control: no entry for \"" + id + "\"");
+    if (!control.contains(id))
+      throw std::runtime_error("snapshot: /control: no entry for \"" + id + "\"");
     const auto& c = control.at(id);
-    if (!c.is_object() || !c.contains("controller") || !c.contains("depth_only") || !c["depth_only"].is_boolean()) {
+    if (!c.is_object() || !c.contains("controller") || !c.contains("depth_only") ||
+        !c["depth_only"].is_boolean()) {
       throw std::runtime_error("snapshot: /control/" + id + ": needs controller and depth_only");
     }
     LensAuthority out;
     if (!c.at("controller").is_null()) {
-      if (!c["controller"].is_string()) throw std::runtime_error("snapshot: /control/" + id + "/controller: not a user id");
+      if (!c["controller"].is_string())
+        throw std::runtime_error("snapshot: /control/" + id + "/controller: not a user id");
       out.controller = c.at("controller").get<std::string>();
       if (user(*out.controller) == nullptr) {
         throw std::runtime_error("snapshot: /control/" + id + "/controller: unknown user " +
@@ -180,22 +195,26 @@ void Session::restoreSnapshot(const nlohmann::json& doc, const std::filesystem::
     for (std::size_t i = 0; i < a.size(); ++i) {
       const auto& o = a[i];
       const std::string at = where + "/" + std::to_string(i);
-      if (!o.is_object() || !o.contains("kind") || !o["kind"].is_string() || !o.contains("solids")) {
+      if (!o.is_object() || !o.contains("kind") || !o["kind"].is_string() ||
+          !o.contains("solids")) {
         throw std::runtime_error("snapshot: " + at + ": needs kind and solids");
       }
       SculptOp op;
       const std::string kind = o.at("kind").get<std::string>();
       if (kind != "save" && kind != "clear") {
-        throw std::runtime_error("snapshot: " + at + ": unknown sculpt op " + protocol::quoteClient(kind));
+        throw std::runtime_error("snapshot: " + at + ": unknown sculpt op " +
+                                 protocol::quoteClient(kind));
       }
       op.kind = kind == "save" ? SculptOp::Kind::Save : SculptOp::Kind::Clear;
       op.solids = solidsFrom(o.at("solids"), at + "/solids");
       if (op.kind == SculptOp::Kind::Save && op.solids.size() != 1) {
-        throw std::runtime_error("snapshot: " + at + ": a save op holds " + std::to_string(op.solids.size()) +
-                                 " solids (one)");
+        throw std::runtime_error("snapshot: " + at + ": a save op holds " +
+                                 std::to_string(op.solids.size()) + " solids (one)");
       }
       if (op.kind == SculptOp::Kind::Clear && op.solids.empty()) {
-        throw std::runtime_error("snapshot: " + at + ": a clear op holds no solids (only a non-empty region is cleared)");
+        throw std::runtime_error(
+            "snapshot: " + at +
+            ": a clear op holds no solids (only a non-empty region is cleared)");
       }
       v.push_back(std::move(op));
     }
@@ -210,12 +229,13 @@ void Session::restoreSnapshot(const nlohmann::json& doc, const std::filesystem::
   for (std::size_t i = undo.size(); i-- > 0;) {
     const std::string at = "/undo/" + std::to_string(i);
     if (undo[i].kind == SculptOp::Kind::Save) {
-      if (count == 0) throw std::runtime_error("snapshot: " + at + ": a save to undo, but no saved pose is left");
+      if (count == 0)
+        throw std::runtime_error("snapshot: " + at + ": a save to undo, but no saved pose is left");
       --count;
     } else {
       if (count != 0) {
-        throw std::runtime_error("snapshot: " + at + ": a clear to undo, but " + std::to_string(count) +
-                                 " poses were saved after it");
+        throw std::runtime_error("snapshot: " + at + ": a clear to undo, but " +
+                                 std::to_string(count) + " poses were saved after it");
       }
       count = undo[i].solids.size();
     }
@@ -225,12 +245,14 @@ void Session::restoreSnapshot(const nlohmann::json& doc, const std::filesystem::
     const std::string at = "/redo/" + std::to_string(i);
     if (redo[i].kind == SculptOp::Kind::Save) {
       if (++count > kMaxSculptPoses) {
-        throw std::runtime_error("snapshot: " + at + ": a redo past " + std::to_string(kMaxSculptPoses) + " poses");
+        throw std::runtime_error("snapshot: " + at + ": a redo past " +
+                                 std::to_string(kMaxSculptPoses) + " poses");
       }
     } else {
       if (count != redo[i].solids.size()) {
-        throw std::runtime_error("snapshot: " + at + ": a clear of " + std::to_string(redo[i].solids.size()) +
-                                 " poses to redo over " + std::to_string(count));
+        throw std::runtime_error("snapshot: " + at + ": a clear of " +
+                                 std::to_string(redo[i].solids.size()) + " poses to redo over " +
+                                 std::to_string(count));
       }
       count = 0;
     }

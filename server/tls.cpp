@@ -27,7 +27,8 @@ std::string opensslWhy() {
 std::unique_ptr<BIO, decltype(&BIO_free)> openPem(const char* member, const std::string& path) {
   if (path.empty()) throw ConfigError(std::string(member) + ": must name a PEM file");
   FILE* f = std::fopen(path.c_str(), "rb");
-  if (f == nullptr) throw ConfigError(std::string(member) + ": cannot read " + path + ": " + std::strerror(errno));
+  if (f == nullptr)
+    throw ConfigError(std::string(member) + ": cannot read " + path + ": " + std::strerror(errno));
   std::unique_ptr<BIO, decltype(&BIO_free)> bio(BIO_new_fp(f, BIO_CLOSE), &BIO_free);
   if (!bio) {
     std::fclose(f);
@@ -38,28 +39,36 @@ std::unique_ptr<BIO, decltype(&BIO_free)> openPem(const char* member, const std:
 
 // A pass-phrase callback that gives none: an encrypted key is refused, never prompted for on a
 // server's terminal.
-int noPassphrase(char*, int, int, void*) { return -1; }
+int noPassphrase(char*, int, int, void*) {
+  return -1;
+}
 
 }  // namespace
 
 void checkTlsFiles(const ServerConfig& c) {
   if (c.tlsCert.empty() && c.tlsKey.empty()) return;
-  if (c.tlsCert.empty()) throw ConfigError("/tls/cert: missing (tls needs a certificate and its key)");
-  if (c.tlsKey.empty()) throw ConfigError("/tls/key: missing (tls needs a certificate and its key)");
+  if (c.tlsCert.empty())
+    throw ConfigError("/tls/cert: missing (tls needs a certificate and its key)");
+  if (c.tlsKey.empty())
+    throw ConfigError("/tls/key: missing (tls needs a certificate and its key)");
   ERR_clear_error();
   auto certBio = openPem("/tls/cert", c.tlsCert);
-  std::unique_ptr<X509, decltype(&X509_free)> cert(PEM_read_bio_X509(certBio.get(), nullptr, noPassphrase, nullptr),
-                                                   &X509_free);
-  if (!cert) throw ConfigError("/tls/cert: " + c.tlsCert + " is not a PEM certificate (" + opensslWhy() + ")");
+  std::unique_ptr<X509, decltype(&X509_free)> cert(
+      PEM_read_bio_X509(certBio.get(), nullptr, noPassphrase, nullptr), &X509_free);
+  if (!cert)
+    throw ConfigError("/tls/cert: " + c.tlsCert + " is not a PEM certificate (" + opensslWhy() +
+                      ")");
   auto keyBio = openPem("/tls/key", c.tlsKey);
   std::unique_ptr<EVP_PKEY, decltype(&EVP_PKEY_free)> key(
       PEM_read_bio_PrivateKey(keyBio.get(), nullptr, noPassphrase, nullptr), &EVP_PKEY_free);
   if (!key) {
-    throw ConfigError("/tls/key: " + c.tlsKey + " is not an unencrypted PEM private key (" + opensslWhy() + ")");
+    throw ConfigError("/tls/key: " + c.tlsKey + " is not an unencrypted PEM private key (" +
+                      opensslWhy() + ")");
   }
   if (X509_check_private_key(cert.get(), key.get()) != 1) {
     ERR_clear_error();
-    throw ConfigError("/tls/key: " + c.tlsKey + " is not the key of the certificate " + c.tlsCert + " (/tls/cert)");
+    throw ConfigError("/tls/key: " + c.tlsKey + " is not the key of the certificate " + c.tlsCert +
+                      " (/tls/cert)");
   }
 }
 

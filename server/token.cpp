@@ -39,7 +39,8 @@ std::optional<std::string> fromHex64(std::string_view hex) {
 
 std::string generateToken() {
   unsigned char bytes[16];
-  if (RAND_bytes(bytes, sizeof(bytes)) != 1) throw std::runtime_error("RAND_bytes failed: no token generated");
+  if (RAND_bytes(bytes, sizeof(bytes)) != 1)
+    throw std::runtime_error("RAND_bytes failed: no token generated");
   return toHex(std::string_view(reinterpret_cast<const char*>(bytes), sizeof(bytes)));
 }
 

@@ -4,7 +4,9 @@
 #include <string>
 
 namespace lensroom::shaders {
-std::span<const Source> all() { return {detail::kSources, detail::kSourceCount}; }
+std::span<const Source> all() {
+  return {detail::kSources, detail::kSourceCount};
+}
 
 const Source& get(std::string_view name) {
   for (const Source& s : all()) {

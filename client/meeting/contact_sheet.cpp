@@ -18,7 +18,8 @@ std::string captionFont() {
 
 }  // namespace
 
-bool writeContactSheet(const std::string& path, const SheetLayout& layout, const std::vector<std::string>& columnNames,
+bool writeContactSheet(const std::string& path, const SheetLayout& layout,
+                       const std::vector<std::string>& columnNames,
                        const std::vector<SheetRow>& rows, std::string* why) {
   auto fail = [&](const std::string& w) {
     if (why) *why = w;
@@ -30,16 +31,19 @@ bool writeContactSheet(const std::string& path, const SheetLayout& layout, const
   OIIO::ImageBufAlgo::fill(sheet, background);
   const std::string font = captionFont();
   bool captioned = true;
-  auto text = [&](int x, int y, const std::string& s, int size, const float (&colour)[3], int shadow = 0) {
+  auto text = [&](int x, int y, const std::string& s, int size, const float(&colour)[3],
+                  int shadow = 0) {
     if (!captioned) return;
-    if (!OIIO::ImageBufAlgo::render_text(sheet, x, y, s, size, font, colour, OIIO::ImageBufAlgo::TextAlignX::Left,
+    if (!OIIO::ImageBufAlgo::render_text(sheet, x, y, s, size, font, colour,
+                                         OIIO::ImageBufAlgo::TextAlignX::Left,
                                          OIIO::ImageBufAlgo::TextAlignY::Baseline, shadow)) {
       captioned = false;  // no font: the grid still tells the story through the file names
     }
   };
   const float white[3] = {1, 1, 1}, grey[3] = {0.75f, 0.75f, 0.75f}, note[3] = {0.9f, 0.8f, 0.3f};
   for (int c = 0; c < layout.columns && c < static_cast<int>(columnNames.size()); ++c) {
-    text(layout.cellX(c), SheetLayout::kHeader - 7, columnNames[static_cast<std::size_t>(c)], 15, white);
+    text(layout.cellX(c), SheetLayout::kHeader - 7, columnNames[static_cast<std::size_t>(c)], 15,
+         white);
   }
   for (int r = 0; r < layout.rows && r < static_cast<int>(rows.size()); ++r) {
     const SheetRow& row = rows[static_cast<std::size_t>(r)];
@@ -52,16 +56,21 @@ bool writeContactSheet(const std::string& path, const SheetLayout& layout, const
         return fail("contact sheet: cannot read " + cell.file + ": " + frame.geterror());
       }
       const OIIO::ImageBuf thumb =
-          OIIO::ImageBufAlgo::fit(frame, "", 0.0f, "letterbox", false, OIIO::ROI(0, layout.thumb, 0, layout.thumb, 0, 1, 0, 3));
-      if (thumb.has_error()) return fail("contact sheet: cannot scale " + cell.file + ": " + thumb.geterror());
+          OIIO::ImageBufAlgo::fit(frame, "", 0.0f, "letterbox", false,
+                                  OIIO::ROI(0, layout.thumb, 0, layout.thumb, 0, 1, 0, 3));
+      if (thumb.has_error())
+        return fail("contact sheet: cannot scale " + cell.file + ": " + thumb.geterror());
       if (!OIIO::ImageBufAlgo::paste(sheet, layout.cellX(c), layout.cellY(r), 0, 0, thumb)) {
         return fail("contact sheet: " + sheet.geterror());
       }
-      if (cell.unchanged) text(layout.cellX(c) + 3, layout.cellY(r) + layout.thumb - 4, "unchanged", 10, note, 1);
+      if (cell.unchanged)
+        text(layout.cellX(c) + 3, layout.cellY(r) + layout.thumb - 4, "unchanged", 10, note, 1);
     }
   }
-  if (!sheet.write(path)) return fail("contact sheet: cannot write " + path + ": " + sheet.geterror());
-  if (!captioned && why) *why = "no TrueType font for the captions (apt-get install fonts-dejavu-core)";
+  if (!sheet.write(path))
+    return fail("contact sheet: cannot write " + path + ": " + sheet.geterror());
+  if (!captioned && why)
+    *why = "no TrueType font for the captions (apt-get install fonts-dejavu-core)";
   return true;
 }
 

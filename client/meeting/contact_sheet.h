@@ -8,10 +8,10 @@ namespace lensroom::client::meeting {
 
 // The grid's geometry in pixels (inline so that tests check the size without OpenImageIO).
 struct SheetLayout {
-  static constexpr int kPad = 6;         // between and around thumbnails
-  static constexpr int kHeader = 26;     // the view names
-  static constexpr int kCaption = 18;    // a step's caption, above its row
-  int thumb = 128;                       // thumbnail side
+  static constexpr int kPad = 6;       // between and around thumbnails
+  static constexpr int kHeader = 26;   // the view names
+  static constexpr int kCaption = 18;  // a step's caption, above its row
+  int thumb = 128;                     // thumbnail side
   int columns = 0, rows = 0;
   int width() const { return kPad + columns * (thumb + kPad); }
   int height() const { return kHeader + rows * (kCaption + thumb + kPad); }
@@ -20,7 +20,7 @@ struct SheetLayout {
 };
 
 struct SheetCell {
-  std::string file;     // an image (JPEG or PNG); empty: no frame of that view yet
+  std::string file;        // an image (JPEG or PNG); empty: no frame of that view yet
   bool unchanged = false;  // the frame is the previous step's (the step did not change this view)
 };
 
@@ -32,7 +32,8 @@ struct SheetRow {
 // Writes the sheet as PNG; false (and *why) when a frame cannot be read or the file not written.
 // Captions need a TrueType font (fonts-dejavu-core); without one the grid is written uncaptioned
 // and *why says so while true is returned.
-bool writeContactSheet(const std::string& path, const SheetLayout& layout, const std::vector<std::string>& columnNames,
+bool writeContactSheet(const std::string& path, const SheetLayout& layout,
+                       const std::vector<std::string>& columnNames,
                        const std::vector<SheetRow>& rows, std::string* why);
 
 }  // namespace lensroom::client::meeting

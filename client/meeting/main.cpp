@@ -15,14 +15,16 @@ using namespace lensroom;
 
 namespace {
 
-const char* kAbout = R"(The headless demo (`./lensroom demo` without a display): starts lensroom-serve on a free loopback
+const char* kAbout =
+    R"(The headless demo (`./lensroom demo` without a display): starts lensroom-serve on a free loopback
 port and runs a scripted meeting through protocol v1. A radiologist and a surgeon join; the
 radiologist scrolls a 2D slice and opens a sub-volume with pseudo-chromadepth; the surgeon moves
 the lens with the trace on; the radiologist saves sculpt poses and undoes one, takes control of
 the surgeon's lens, locks it to depth only and moves it, and the surgeon's refused attempt is
 logged; the meeting-room screen (the observer) records every view, the bird's-eye view included.)";
 
-const char* kFooter = R"(Writes to the output directory: frames/sNN-VIEW-FRAME.jpg (every frame as received, NN the step),
+const char* kFooter =
+    R"(Writes to the output directory: frames/sNN-VIEW-FRAME.jpg (every frame as received, NN the step),
 contact-sheet.png (a row per step, a column per view), summary.json, meeting.log, server.log.
 
 Exit status: 0 when the meeting went as scripted; 1 when a step failed (listed) or the meeting
@@ -30,8 +32,8 @@ could not start (the server did not start, a participant could not join); 2 on a
 
 bool parseSize(const std::string& v, int& w, int& h) {
   char x = 0, extra = 0;
-  return std::sscanf(v.c_str(), "%d%c%d%c", &w, &x, &h, &extra) == 3 && x == 'x' && w >= 16 && h >= 16 && w <= 4096 &&
-         h <= 4096;
+  return std::sscanf(v.c_str(), "%d%c%d%c", &w, &x, &h, &extra) == 3 && x == 'x' && w >= 16 &&
+         h >= 16 && w <= 4096 && h <= 4096;
 }
 
 }  // namespace
@@ -46,8 +48,11 @@ int main(int argc, char** argv) {
   CLI::App app{kAbout, "lensroom-meeting"};
   cli::addVersion(app);
   app.add_option("--out", o.outDir, "output directory")
-      ->check(CLI::Validator([](std::string& v) { return v.empty() ? std::string("needs a directory") : std::string(); },
-                             "DIR"))
+      ->check(CLI::Validator(
+          [](std::string& v) {
+            return v.empty() ? std::string("needs a directory") : std::string();
+          },
+          "DIR"))
       ->capture_default_str();
   app.add_option("--size", size, "every view's viewport")
       ->check(CLI::Validator(
@@ -57,12 +62,16 @@ int main(int argc, char** argv) {
           },
           "WxH"))
       ->capture_default_str();
-  app.add_option("--thumb", o.thumb, "contact sheet thumbnail side")->check(CLI::Range(16, 1024))->capture_default_str();
+  app.add_option("--thumb", o.thumb, "contact sheet thumbnail side")
+      ->check(CLI::Range(16, 1024))
+      ->capture_default_str();
   app.add_option("--scene", o.scene, "scene for the server (default: its own, scenes/default.json)")
       ->check(CLI::ExistingFile);
-  app.add_option("--renderer", o.renderer, "gl or cpu (default: the server's, gl with a cpu fallback)")
+  app.add_option("--renderer", o.renderer,
+                 "gl or cpu (default: the server's, gl with a cpu fallback)")
       ->check(CLI::IsMember({"gl", "cpu"}));
-  app.add_option("--serve", o.serveBinary, "the lensroom-serve binary (default: beside this program)");
+  app.add_option("--serve", o.serveBinary,
+                 "the lensroom-serve binary (default: beside this program)");
   app.add_option("--step-timeout", o.stepTimeoutS, "seconds a step may take to settle")
       ->check(CLI::Validator(
           [](std::string& v) {

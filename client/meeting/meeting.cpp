@@ -8,9 +8,9 @@
 
 #include <array>
 #include <atomic>
-#include <csignal>
 #include <chrono>
 #include <condition_variable>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -33,8 +33,8 @@
 #include "client/meeting/contact_sheet.h"
 #include "client/session.h"
 #include "client/ws_connection.h"
-#include "protocol/messages.h"
 #include "protocol/frame_header.h"
+#include "protocol/messages.h"
 
 namespace lensroom::client::meeting {
 namespace {
@@ -45,9 +45,13 @@ using Clock = std::chrono::steady_clock;
 using std::chrono::milliseconds;
 
 std::atomic<bool> gInterrupted{false};
-extern "C" void onInterrupt(int) { gInterrupted = true; }
+extern "C" void onInterrupt(int) {
+  gInterrupted = true;
+}
 
-double msSince(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+double msSince(Clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
+}
 
 // ---- the server process -------------------------------------------------------------------
 
@@ -90,7 +94,8 @@ class ServeProcess {
     reader_ = std::thread([this, fd = fds[0], logFile] { readOutput(fd, logFile); });
     // The server loads the volumes before it listens: up to a minute on a loaded machine.
     std::unique_lock<std::mutex> lock(mutex_);
-    cv_.wait_for(lock, std::chrono::seconds(120), [&] { return port_ > 0 || ended_ || gInterrupted; });
+    cv_.wait_for(lock, std::chrono::seconds(120),
+                 [&] { return port_ > 0 || ended_ || gInterrupted; });
     if (port_ > 0) return true;
     *why = ended_ ? "lensroom-serve ended before it listened:\n" + lastLines_
                   : "lensroom-serve did not say where it listens within 120 s:\n" + lastLines_;
@@ -144,7 +149,8 @@ class ServeProcess {
       // "token for ID (ROLE): TOKEN", "scene: PATH", "... ws://127.0.0.1:PORT/ (renderer R)"
       if (s.rfind("token for ", 0) == 0) {
         const auto sp = s.find(' ', 10), colon = s.rfind(": ");
-        if (sp != std::string::npos && colon != std::string::npos) tokens_[s.substr(10, sp - 10)] = s.substr(colon + 2);
+        if (sp != std::string::npos && colon != std::string::npos)
+          tokens_[s.substr(10, sp - 10)] = s.substr(colon + 2);
       } else if (s.rfind("scene: ", 0) == 0) {
         scene_ = s.substr(7);
       } else if (const auto at = s.find("ws://127.0.0.1:"); at != std::string::npos && port_ == 0) {
@@ -163,9 +169,9 @@ class ServeProcess {
   std::thread reader_;
   mutable std::mutex mutex_;
   std::condition_variable cv_;
-  int port_ = 0;            // guarded by mutex_ (written once)
-  bool ended_ = false;      // guarded by mutex_
-  std::string url_, scene_, lastLines_;      // guarded by mutex_
+  int port_ = 0;                               // guarded by mutex_ (written once)
+  bool ended_ = false;                         // guarded by mutex_
+  std::string url_, scene_, lastLines_;        // guarded by mutex_
   std::map<std::string, std::string> tokens_;  // guarded by mutex_
 };
 
@@ -173,7 +179,7 @@ class ServeProcess {
 
 struct ReceivedFrame {
   protocol::FrameHeader header;
-  std::string file;            // relative to the output directory
+  std::string file;  // relative to the output directory
   Clock::time_point at;
 };
 
@@ -229,7 +235,8 @@ class Participant {
       } else if (type == "state") {
         state_ = j;
       } else if (type == "ack" || type == "error") {
-        if (j.contains("seq") && j["seq"].is_number_integer()) replies[j["seq"].get<std::int64_t>()] = j;
+        if (j.contains("seq") && j["seq"].is_number_integer())
+          replies[j["seq"].get<std::int64_t>()] = j;
         if (type == "error") errors.push_back(j);
       }
     }
@@ -239,7 +246,8 @@ class Participant {
   // Welcome view ids by name ("birdseye", user ids).
   std::map<std::uint32_t, std::string> viewNames() const {
     std::map<std::uint32_t, std::string> v;
-    for (const auto& e : welcome_.value("views", json::array())) v[e.value("id", 0u)] = e.value("name", "");
+    for (const auto& e : welcome_.value("views", json::array()))
+      v[e.value("id", 0u)] = e.value("name", "");
     return v;
   }
   std::optional<std::uint32_t> ownView() const {
@@ -251,7 +259,7 @@ class Participant {
   }
 
   std::map<std::int64_t, json> replies;  // ack or error by seq
-  std::vector<json> errors;               // every error, in order
+  std::vector<json> errors;              // every error, in order
   std::function<void(Participant&, const std::vector<std::uint8_t>&)> onFrame;
   std::uint64_t framesReceived = 0;
   std::map<std::uint32_t, protocol::FrameHeader> newestFull;  // per view id
@@ -275,14 +283,14 @@ struct Sent {
 struct StepRecord {
   int number = 0;
   std::string title;
-  std::vector<std::string> changes;            // views this step must change
+  std::vector<std::string> changes;  // views this step must change
   bool settled = false;
   double ms = 0;
-  std::map<std::string, int> frames;           // frames per view received in this step
-  std::map<std::string, std::string> shown;    // the view's frame at the end of the step
-  std::set<std::string> unchanged;             // views that got no frame in this step
+  std::map<std::string, int> frames;         // frames per view received in this step
+  std::map<std::string, std::string> shown;  // the view's frame at the end of the step
+  std::set<std::string> unchanged;           // views that got no frame in this step
   json errors = json::array();
-  json frameList = json::array();              // every frame the screen received in this step
+  json frameList = json::array();  // every frame the screen received in this step
   std::vector<std::string> problems;
 };
 
@@ -298,7 +306,8 @@ class Meeting {
     // A clean directory: frames of an earlier run would mix with this one's.
     for (const auto& e : fs::directory_iterator(dir / "frames", ec)) fs::remove(e.path(), ec);
     log_.open(dir / "meeting.log");
-    say("starting " + o_.serveBinary + " on a free loopback port (its output: " + (dir / "server.log").string() + ")");
+    say("starting " + o_.serveBinary +
+        " on a free loopback port (its output: " + (dir / "server.log").string() + ")");
     std::string why;
     if (!serve_.start(o_, dir / "server.log", &why)) return fatal(why);
     say("server " + serve_.url() + ", scene " + serve_.scene());
@@ -310,14 +319,18 @@ class Meeting {
       const std::string token = serve_.token(p->id());
       if (token.empty()) return fatal("lensroom-serve printed no token for " + p->id());
       if (!p->join(serve_.port(), token, &why)) return fatal(why);
-      p->onFrame = [this](Participant& who, const std::vector<std::uint8_t>& data) { frame(who, data); };
+      p->onFrame = [this](Participant& who, const std::vector<std::uint8_t>& data) {
+        frame(who, data);
+      };
     }
     viewNames_ = screen_->viewNames();
     for (const auto& [id, name] : viewNames_) {
       if (name == "birdseye" || name == rad_->id() || name == sur_->id()) views_.push_back(name);
     }
-    if (views_.size() != 3) return fatal("the server's views are not birdseye, radiologist and surgeon");
-    say("joined: " + rad_->id() + ", " + sur_->id() + " and the meeting-room screen (" + screen_->id() + ")");
+    if (views_.size() != 3)
+      return fatal("the server's views are not birdseye, radiologist and surgeon");
+    say("joined: " + rad_->id() + ", " + sur_->id() + " and the meeting-room screen (" +
+        screen_->id() + ")");
 
     for (auto& s : script()) {
       if (gInterrupted || lost_) break;
@@ -348,34 +361,49 @@ class Meeting {
     Participant* rad = rad_.get();
     Participant* sur = sur_.get();
     return {
-        {"both join, " + W + "x" + H + " viewports, every view subscribed", nullptr, {"birdseye", R, S},
+        {"both join, " + W + "x" + H + " viewports, every view subscribed",
+         nullptr,
+         {"birdseye", R, S},
          [this] {
-           for (const auto& [p, view] : {std::pair{rad_.get(), "self"}, {rad_.get(), "birdseye"}, {sur_.get(), "self"}}) {
+           for (const auto& [p, view] :
+                {std::pair{rad_.get(), "self"}, {rad_.get(), "birdseye"}, {sur_.get(), "self"}}) {
              send(*p, protocol::ViewportSet{view, o_.width, o_.height});
            }
-           for (Participant* p : {rad_.get(), sur_.get()}) send(*p, protocol::TraceSettings{.enabled = false});
+           for (Participant* p : {rad_.get(), sur_.get()})
+             send(*p, protocol::TraceSettings{.enabled = false});
            for (Participant* p : {rad_.get(), sur_.get(), screen_.get()}) {
              send(*p, protocol::Subscribe{views_});
            }
          }},
-        {"radiologist: the focus shows a 2D slice", rad, {R},
+        {"radiologist: the focus shows a 2D slice",
+         rad,
+         {R},
          [this] { send(*rad_, protocol::SetAssignment{.region = "focus", .mode = "slice"}); }},
-        {"radiologist: scrolls the slice deeper", rad, {R},
+        {"radiologist: scrolls the slice deeper",
+         rad,
+         {R},
          [this] {
            for (int i = 0; i < 4; ++i) {
              if (i > 0) pause(milliseconds(80));
              send(*rad_, protocol::SliceScroll{.delta = 0.08});
            }
          }},
-        {"radiologist: sub-volume with pseudo-chromadepth", rad, {R},
+        {"radiologist: sub-volume with pseudo-chromadepth",
+         rad,
+         {R},
          [this] {
-           send(*rad_, protocol::SetAssignment{.region = "focus", .mode = "subvolume",
+           send(*rad_, protocol::SetAssignment{.region = "focus",
+                                               .mode = "subvolume",
                                                .subvolume = std::array<double, 2>{0.2, 0.8},
-                                               .subvolumeFromHistory = false, .chromadepth = true});
+                                               .subvolumeFromHistory = false,
+                                               .chromadepth = true});
          }},
-        {"surgeon: trace on while the lens moves, frozen", sur, {S},
+        {"surgeon: trace on while the lens moves, frozen",
+         sur,
+         {S},
          [this] {
-           send(*sur_, protocol::TraceSettings{.spanS = 3.0, .paused = false, .enabled = true, .wUser = 0.8});
+           send(*sur_, protocol::TraceSettings{
+                           .spanS = 3.0, .paused = false, .enabled = true, .wUser = 0.8});
            for (int i = 0; i < 6; ++i) {
              pause(milliseconds(120));
              send(*sur_, protocol::LensNudge{.translateMm = {5.0, 0.0, 0.0}});
@@ -386,25 +414,39 @@ class Meeting {
         // The radiologist's own view and the bird's-eye view (which shows every lens with its
         // interior) hide a save at the radiologist's lens, since the lens wins over the sculpt
         // region; the save shows in the surgeon's view, and in the others once the lens moves on.
-        {"radiologist: saves the lens pose (sculpt)", rad, {S},
+        {"radiologist: saves the lens pose (sculpt)",
+         rad,
+         {S},
          [this] { send(*rad_, protocol::Sculpt{protocol::Sculpt::Action::Save}); }},
-        {"radiologist: moves the lens, saves again", rad, {"birdseye", R, S},
+        {"radiologist: moves the lens, saves again",
+         rad,
+         {"birdseye", R, S},
          [this] {
            send(*rad_, protocol::LensNudge{.translateMm = {-25.0, 10.0, 0.0}});
            pause(milliseconds(100));
            send(*rad_, protocol::Sculpt{protocol::Sculpt::Action::Save});
          }},
-        {"radiologist: undoes the last save", rad, {S},
+        {"radiologist: undoes the last save",
+         rad,
+         {S},
          [this] { send(*rad_, protocol::Sculpt{protocol::Sculpt::Action::Undo}); }},
-        {"radiologist: controls the surgeon's lens, depth only, 30 mm in", rad, {S},
+        {"radiologist: controls the surgeon's lens, depth only, 30 mm in",
+         rad,
+         {S},
          [this, S] {
            send(*rad_, protocol::TakeControl{S});
            send(*rad_, protocol::LockDof{.target = S, .depthOnly = true});
            send(*rad_, protocol::LensNudge{.target = S, .translateMm = {0.0, 0.0, 30.0}});
          }},
-        {"surgeon: moves the locked lens sideways: refused", sur, {},
-         [this] { send(*sur_, protocol::LensNudge{.translateMm = {10.0, 0.0, 0.0}}, "*"); }},
-        {"radiologist: releases control (and the locks)", rad, {},
+        {"surgeon: moves the locked lens sideways: refused",
+         sur,
+         {},
+         [this] {
+           send(*sur_, protocol::LensNudge{.translateMm = {10.0, 0.0, 0.0}}, "*");
+         }},
+        {"radiologist: releases control (and the locks)",
+         rad,
+         {},
          [this, S] { send(*rad_, protocol::ReleaseControl{S}); }},
     };
   }
@@ -444,19 +486,23 @@ class Meeting {
       return;
     }
     std::ostringstream file;
-    file << "frames/s" << std::setw(2) << std::setfill('0') << current_->number << "-" << name->second << "-"
-         << std::setw(6) << h->frameNumber << (h->flags & protocol::kFrameFullQuality ? "" : "-interactive")
-         << ".jpg";
+    file << "frames/s" << std::setw(2) << std::setfill('0') << current_->number << "-"
+         << name->second << "-" << std::setw(6) << h->frameNumber
+         << (h->flags & protocol::kFrameFullQuality ? "" : "-interactive") << ".jpg";
     std::ofstream(fs::path(o_.outDir) / file.str(), std::ios::binary)
-        .write(reinterpret_cast<const char*>(data.data() + offset), static_cast<std::streamsize>(data.size() - offset));
+        .write(reinterpret_cast<const char*>(data.data() + offset),
+               static_cast<std::streamsize>(data.size() - offset));
     ReceivedFrame& last = latest_[name->second];
     last = {*h, file.str(), Clock::now()};
     lastFrameAt_ = last.at;
     ++current_->frames[name->second];
-    current_->frameList.push_back({{"view", name->second}, {"frame", h->frameNumber},
+    current_->frameList.push_back({{"view", name->second},
+                                   {"frame", h->frameNumber},
                                    {"full_quality", (h->flags & protocol::kFrameFullQuality) != 0},
-                                   {"size", {h->width, h->height}}, {"render_ms", h->renderMs},
-                                   {"session_time_us", h->sessionTimeUs}, {"file", file.str()}});
+                                   {"size", {h->width, h->height}},
+                                   {"render_ms", h->renderMs},
+                                   {"session_time_us", h->sessionTimeUs},
+                                   {"file", file.str()}});
     ++totalFrames_[name->second];
   }
 
@@ -473,12 +519,14 @@ class Meeting {
     for (std::size_t i = firstSent; i < sent_.size(); ++i) {
       if (sent_[i].who == s.actor) actorSeq = sent_[i].seq;
     }
-    const auto deadline = start + std::chrono::milliseconds(static_cast<long>(o_.stepTimeoutS * 1000));
+    const auto deadline =
+        start + std::chrono::milliseconds(static_cast<long>(o_.stepTimeoutS * 1000));
     auto replied = [&] {
       for (std::size_t i = firstSent; i < sent_.size(); ++i) {
         const Sent& m = sent_[i];
         // Continuous inputs are not acknowledged (frame headers echo them); only errors come back.
-        const bool continuous = m.type == "lens_nudge" || m.type == "slice_scroll" || m.type == "lens_pose";
+        const bool continuous =
+            m.type == "lens_nudge" || m.type == "slice_scroll" || m.type == "lens_pose";
         if ((!continuous || !m.expectError.empty()) && !m.who->replies.count(m.seq)) return false;
       }
       return true;
@@ -495,7 +543,8 @@ class Meeting {
           const auto a = s.actor->newestFull.find(id);
           if (a == s.actor->newestFull.end() || a->second.lastInputSeq < actorSeq) return false;
           const auto got = screen_->newestFull.find(id);
-          if (got == screen_->newestFull.end() || got->second.frameNumber < a->second.frameNumber) return false;
+          if (got == screen_->newestFull.end() || got->second.frameNumber < a->second.frameNumber)
+            return false;
         } else if (!rec.frames.count(v)) {
           return false;
         }
@@ -506,7 +555,8 @@ class Meeting {
       return msSince(std::max(lastFrameAt_, start)) >= o_.quietMs;
     };
     auto connected = [&] { return rad_->open() && sur_->open() && screen_->open(); };
-    while (!gInterrupted && connected() && Clock::now() < deadline && !settled()) pumpAll(milliseconds(2));
+    while (!gInterrupted && connected() && Clock::now() < deadline && !settled())
+      pumpAll(milliseconds(2));
     rec.settled = settled();
     if (!connected()) {
       rec.problems.push_back("the server closed a connection (server.log says why)");
@@ -519,17 +569,25 @@ class Meeting {
       const bool refused = r != m.who->replies.end() && r->second.value("type", "") == "error";
       if (refused) {
         const json& e = r->second;
-        const bool expected = !m.expectError.empty() && (m.expectError == "*" || m.expectError == e.value("code", ""));
-        rec.errors.push_back({{"user", m.who->id()}, {"message_type", m.type}, {"code", e.value("code", "")},
-                              {"message", e.value("message", "")}, {"rule", e.value("rule", "")},
+        const bool expected = !m.expectError.empty() &&
+                              (m.expectError == "*" || m.expectError == e.value("code", ""));
+        rec.errors.push_back({{"user", m.who->id()},
+                              {"message_type", m.type},
+                              {"code", e.value("code", "")},
+                              {"message", e.value("message", "")},
+                              {"rule", e.value("rule", "")},
                               {"expected", expected}});
-        say("  " + m.who->id() + ": " + m.type + " refused by the server: " + e.value("code", "") + ": " +
-            e.value("message", "") + (expected ? " (as the script expects)" : ""));
-        if (!expected) rec.problems.push_back(m.who->id() + "'s " + m.type + " was refused: " + e.value("code", ""));
+        say("  " + m.who->id() + ": " + m.type + " refused by the server: " + e.value("code", "") +
+            ": " + e.value("message", "") + (expected ? " (as the script expects)" : ""));
+        if (!expected)
+          rec.problems.push_back(m.who->id() + "'s " + m.type +
+                                 " was refused: " + e.value("code", ""));
       } else if (!m.expectError.empty() && r != m.who->replies.end()) {
-        rec.problems.push_back(m.who->id() + "'s " + m.type + " was accepted, but the script expects a refusal");
+        rec.problems.push_back(m.who->id() + "'s " + m.type +
+                               " was accepted, but the script expects a refusal");
       } else if (!m.expectError.empty()) {
-        rec.problems.push_back(m.who->id() + "'s " + m.type + " got no error, but the script expects a refusal");
+        rec.problems.push_back(m.who->id() + "'s " + m.type +
+                               " got no error, but the script expects a refusal");
       }
     }
     if (!rec.settled && !lost_) {
@@ -548,7 +606,8 @@ class Meeting {
     std::ostringstream line;
     line << "step " << rec.number << ": " << rec.title << "  [";
     for (std::size_t i = 0; i < views_.size(); ++i) {
-      line << (i ? ", " : "") << views_[i] << " " << (rec.frames.count(views_[i]) ? rec.frames[views_[i]] : 0);
+      line << (i ? ", " : "") << views_[i] << " "
+           << (rec.frames.count(views_[i]) ? rec.frames[views_[i]] : 0);
     }
     line << " frames, " << std::fixed << std::setprecision(1) << rec.ms / 1000.0 << " s]";
     say(line.str());
@@ -583,7 +642,8 @@ class Meeting {
       r.caption = std::to_string(s.number) + "  " + s.title;
       for (const auto& v : views_) {
         auto it = s.shown.find(v);
-        r.cells.push_back({it == s.shown.end() ? "" : (dir / it->second).string(), s.unchanged.count(v) > 0});
+        r.cells.push_back(
+            {it == s.shown.end() ? "" : (dir / it->second).string(), s.unchanged.count(v) > 0});
       }
       rows.push_back(std::move(r));
     }
@@ -599,9 +659,16 @@ class Meeting {
       json frames = json::object(), unchanged = json::array();
       for (const auto& v : views_) frames[v] = s.frames.count(v) ? s.frames.at(v) : 0;
       for (const auto& v : s.unchanged) unchanged.push_back(v);
-      steps.push_back({{"step", s.number}, {"title", s.title}, {"changes", s.changes}, {"settled", s.settled},
-                       {"seconds", s.ms / 1000.0}, {"frames", frames}, {"shown", s.shown},
-                       {"unchanged", unchanged}, {"errors", s.errors}, {"problems", s.problems},
+      steps.push_back({{"step", s.number},
+                       {"title", s.title},
+                       {"changes", s.changes},
+                       {"settled", s.settled},
+                       {"seconds", s.ms / 1000.0},
+                       {"frames", frames},
+                       {"shown", s.shown},
+                       {"unchanged", unchanged},
+                       {"errors", s.errors},
+                       {"problems", s.problems},
                        {"frame_list", s.frameList}});
     }
     json total = json::object();
@@ -629,12 +696,15 @@ class Meeting {
     std::ofstream(dir / "summary.json") << summary.dump(1) << "\n";
 
     say("");
-    say("frames per view: birdseye " + total["birdseye"].dump() + ", " + rad_->id() + " " + total[rad_->id()].dump() +
-        ", " + sur_->id() + " " + total[sur_->id()].dump() + " (JPEG as received; sNN = step number)");
-    say("wrote " + (dir / "frames").string() + "/, " + sheet.string() + " (" + std::to_string(layout.width()) + "x" +
-        std::to_string(layout.height()) + "), " + (dir / "summary.json").string() + ", " +
-        (dir / "meeting.log").string() + ", " + (dir / "server.log").string());
-    say(problems == 0 ? "the meeting went as scripted" : std::to_string(problems) + " problem(s), listed above");
+    say("frames per view: birdseye " + total["birdseye"].dump() + ", " + rad_->id() + " " +
+        total[rad_->id()].dump() + ", " + sur_->id() + " " + total[sur_->id()].dump() +
+        " (JPEG as received; sNN = step number)");
+    say("wrote " + (dir / "frames").string() + "/, " + sheet.string() + " (" +
+        std::to_string(layout.width()) + "x" + std::to_string(layout.height()) + "), " +
+        (dir / "summary.json").string() + ", " + (dir / "meeting.log").string() + ", " +
+        (dir / "server.log").string());
+    say(problems == 0 ? "the meeting went as scripted"
+                      : std::to_string(problems) + " problem(s), listed above");
     return problems == 0 && !gInterrupted ? 0 : 1;
   }
 
@@ -653,7 +723,8 @@ class Meeting {
     out_ << s << std::endl;
     if (log_) log_ << s << std::endl;
   }
-  int fatal(const std::string& why) {  // the meeting cannot start: a failure like any other (exit 1)
+  int fatal(
+      const std::string& why) {  // the meeting cannot start: a failure like any other (exit 1)
     say("lensroom-meeting: " + why);
     return 1;
   }
@@ -664,7 +735,7 @@ class Meeting {
   ServeProcess serve_;
   std::unique_ptr<Participant> rad_, sur_, screen_;
   std::map<std::uint32_t, std::string> viewNames_;
-  std::vector<std::string> views_;            // birdseye, radiologist, surgeon (welcome order)
+  std::vector<std::string> views_;  // birdseye, radiologist, surgeon (welcome order)
   std::vector<Sent> sent_;
   std::vector<StepRecord> steps_;
   StepRecord* current_ = nullptr;

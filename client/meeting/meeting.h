@@ -19,12 +19,13 @@ struct MeetingOptions {
   int width = 192, height = 192;  // every view's viewport
   int thumb = 128;                // contact sheet thumbnail side
   std::string outDir = "out/demo";
-  double stepTimeoutS = 60;       // a step that does not settle in this time is reported
-  int quietMs = 400;              // a step has settled when no frame came for this long
+  double stepTimeoutS = 60;  // a step that does not settle in this time is reported
+  int quietMs = 400;         // a step has settled when no frame came for this long
 };
 
 // Runs the meeting; 0 when every step settled, every view got frames and the only errors were
-// the ones the script provokes; 1 otherwise, also when it cannot start (what went wrong is printed).
+// the ones the script provokes; 1 otherwise, also when it cannot start (what went wrong is
+// printed).
 int runMeeting(const MeetingOptions& options, std::ostream& out);
 
 }  // namespace lensroom::client::meeting

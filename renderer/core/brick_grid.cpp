@@ -12,8 +12,8 @@ float OpacityTable::at(float v) const {
   assert(!opacity.empty());
   const std::size_t n = opacity.size();
   if (n == 1 || !(domainMax > domainMin)) return opacity.front();
-  const double t = (static_cast<double>(v) - domainMin) / (static_cast<double>(domainMax) - domainMin) *
-                   static_cast<double>(n - 1);
+  const double t = (static_cast<double>(v) - domainMin) /
+                   (static_cast<double>(domainMax) - domainMin) * static_cast<double>(n - 1);
   if (!(t > 0.0)) return opacity.front();  // also NaN
   if (t >= static_cast<double>(n - 1)) return opacity.back();
   const auto i = static_cast<std::size_t>(t);

@@ -49,7 +49,8 @@ class BrickGrid {
   }
   std::size_t index(int bx, int by, int bz) const {
     return (static_cast<std::size_t>(bz) * static_cast<std::size_t>(bricks_.y) +
-            static_cast<std::size_t>(by)) * static_cast<std::size_t>(bricks_.x) +
+            static_cast<std::size_t>(by)) *
+               static_cast<std::size_t>(bricks_.x) +
            static_cast<std::size_t>(bx);
   }
   float minAt(int bx, int by, int bz) const { return min_[index(bx, by, bz)]; }
@@ -59,7 +60,8 @@ class BrickGrid {
 
   // One byte per brick (x fastest): 1 where `contributes(min, max)` says a value in the brick's
   // range may be visible, 0 where the brick is empty and may be skipped.
-  std::vector<std::uint8_t> classify(const std::function<bool(float lo, float hi)>& contributes) const;
+  std::vector<std::uint8_t> classify(
+      const std::function<bool(float lo, float hi)>& contributes) const;
   // The same against an opacity table: a brick is empty iff its maximum opacity over [min, max]
   // is exactly 0.
   std::vector<std::uint8_t> classify(const OpacityTable& table) const;

@@ -6,9 +6,15 @@
 
 namespace lensroom {
 
-glm::dmat4 Camera::viewFromWorld() const { return glm::lookAtRH(eye, target, up); }
-glm::dmat4 Camera::worldFromView() const { return glm::inverse(viewFromWorld()); }
-glm::dvec3 Camera::forward() const { return glm::normalize(target - eye); }
+glm::dmat4 Camera::viewFromWorld() const {
+  return glm::lookAtRH(eye, target, up);
+}
+glm::dmat4 Camera::worldFromView() const {
+  return glm::inverse(viewFromWorld());
+}
+glm::dvec3 Camera::forward() const {
+  return glm::normalize(target - eye);
+}
 
 Ray pixelRay(const Camera& c, int width, int height, double x, double y) {
   const double u = 2.0 * (x + 0.5) / width - 1.0;

@@ -14,12 +14,12 @@ struct Camera {
   glm::dvec3 eye{0.0, -400.0, 0.0};
   glm::dvec3 target{0.0};
   glm::dvec3 up{0.0, 0.0, 1.0};
-  double fovYDegrees = 30.0;       // perspective: full vertical field of view
-  double orthoHeightMm = 250.0;    // orthographic: full height of the view in mm
+  double fovYDegrees = 30.0;     // perspective: full vertical field of view
+  double orthoHeightMm = 250.0;  // orthographic: full height of the view in mm
 
   glm::dmat4 viewFromWorld() const;
   glm::dmat4 worldFromView() const;
-  glm::dvec3 forward() const;       // unit world direction the camera looks along
+  glm::dvec3 forward() const;  // unit world direction the camera looks along
   bool operator==(const Camera&) const = default;
 };
 

@@ -4,9 +4,9 @@
 
 namespace lensroom {
 
-DepthToolNumbers depthToolNumbers(const glm::dvec3& viewAxis, const glm::dmat4& contextWorldFromVoxel,
-                                  const glm::ivec3& dims, const Solid& lens, double subStart,
-                                  double subEnd) {
+DepthToolNumbers depthToolNumbers(const glm::dvec3& viewAxis,
+                                  const glm::dmat4& contextWorldFromVoxel, const glm::ivec3& dims,
+                                  const Solid& lens, double subStart, double subEnd) {
   DepthToolNumbers n;
   double lo = kInf, hi = -kInf;
   for (int c = 0; c < 8; ++c) {

@@ -83,8 +83,8 @@ ImageMetrics compareImages(const Image& a, const Image& b) {
     m.differingPixels += differs ? 1 : 0;
   }
   for (int c = 0; c < 4; ++c) m.channel[c] = finish(sumSq[c], n, maxAbs[c]);
-  m.rgb = finish(sumSq[0] + sumSq[1] + sumSq[2], n * 3,
-                 std::max({maxAbs[0], maxAbs[1], maxAbs[2]}));
+  m.rgb =
+      finish(sumSq[0] + sumSq[1] + sumSq[2], n * 3, std::max({maxAbs[0], maxAbs[1], maxAbs[2]}));
   return m;
 }
 

@@ -34,9 +34,9 @@ void writeImage(const std::filesystem::path& path, const Image& image);
 Image readImage(const std::filesystem::path& path);
 
 struct ChannelMetrics {
-  double rmse = 0;      // in 8-bit units
-  double psnr = 0;      // dB, +infinity when identical
-  int maxAbs = 0;       // largest absolute difference, 8-bit units
+  double rmse = 0;  // in 8-bit units
+  double psnr = 0;  // dB, +infinity when identical
+  int maxAbs = 0;   // largest absolute difference, 8-bit units
 };
 
 struct ImageMetrics {

@@ -7,9 +7,12 @@ namespace lensroom {
 
 const char* solidShapeName(SolidShape s) {
   switch (s) {
-    case SolidShape::Box: return "box";
-    case SolidShape::Cylinder: return "cylinder";
-    case SolidShape::Sphere: return "sphere";
+    case SolidShape::Box:
+      return "box";
+    case SolidShape::Cylinder:
+      return "cylinder";
+    case SolidShape::Sphere:
+      return "sphere";
   }
   return "box";
 }
@@ -33,9 +36,9 @@ Ray unitRay(const Solid& s, const Ray& r) {
 }
 
 // Where |o + t d| <= 1 (the unit disc or ball; d of any non-zero length), solved about the point
-// of the ray closest to the centre, t_c = -(o.d)/(d.d), p = o + t_c d: t = t_c +- sqrt((1 - |p|^2) / d.d).
-// Not from the raw quadratic: its c = |o|^2 - 1 drops the 1 entirely once |o| > ~1e8 radii (a
-// 1e-6 mm lens seen from 100 mm), and b^2 - 4ac cancels to nothing; |p|^2 keeps it.
+// of the ray closest to the centre, t_c = -(o.d)/(d.d), p = o + t_c d: t = t_c +- sqrt((1 - |p|^2)
+// / d.d). Not from the raw quadratic: its c = |o|^2 - 1 drops the 1 entirely once |o| > ~1e8 radii
+// (a 1e-6 mm lens seen from 100 mm), and b^2 - 4ac cancels to nothing; |p|^2 keeps it.
 template <typename V>
 Interval unitBallInterval(const V& o, const V& d) {
   const double a = glm::dot(d, d);
@@ -109,7 +112,8 @@ glm::dvec3 pointAtDepth(const Solid& s, double depthFraction) {
 
 bool DofLocks::any() const {
   for (int i = 0; i < 3; ++i) {
-    if (translation[static_cast<std::size_t>(i)] || rotation[static_cast<std::size_t>(i)]) return true;
+    if (translation[static_cast<std::size_t>(i)] || rotation[static_cast<std::size_t>(i)])
+      return true;
   }
   return false;
 }
@@ -120,10 +124,11 @@ Pose applyLocks(const Pose& current, const Pose& requested, const DofLocks& lock
     if (locks.translation[static_cast<std::size_t>(i)]) out.position[i] = current.position[i];
   }
   // Relative rotation in the current lens frame: delta = current^-1 * requested, split into swing
-  // and twist about local axes. One locked axis: drop its twist (delta = swing * twist). Two locked:
-  // keep only the twist about the free axis. Three: keep the current orientation exactly. Removing
-  // twists one after another instead leaves a residual rotation (second order in the angle) that a
-  // fully locked lens would show under a tracker, and that hours of small steps accumulate.
+  // and twist about local axes. One locked axis: drop its twist (delta = swing * twist). Two
+  // locked: keep only the twist about the free axis. Three: keep the current orientation exactly.
+  // Removing twists one after another instead leaves a residual rotation (second order in the
+  // angle) that a fully locked lens would show under a tracker, and that hours of small steps
+  // accumulate.
   const glm::dquat delta = glm::inverse(current.orientation) * requested.orientation;
   auto twistAbout = [&](int i) {
     glm::dquat t(delta.w, 0.0, 0.0, 0.0);

@@ -52,7 +52,8 @@ glm::dquat quaternionLookAlong(const glm::dvec3& direction, const glm::dvec3& up
   // Columns: local x, y, z in world. z = direction; y as close to `up` as possible.
   const glm::dvec3 z = glm::normalize(direction);
   glm::dvec3 x = glm::cross(up, z);
-  if (glm::length(x) < 1e-12) x = glm::cross(std::fabs(z.x) < 0.9 ? glm::dvec3(1, 0, 0) : glm::dvec3(0, 1, 0), z);
+  if (glm::length(x) < 1e-12)
+    x = glm::cross(std::fabs(z.x) < 0.9 ? glm::dvec3(1, 0, 0) : glm::dvec3(0, 1, 0), z);
   x = glm::normalize(x);
   const glm::dvec3 y = glm::cross(z, x);
   glm::dquat q = glm::quat_cast(glm::dmat3(x, y, z));

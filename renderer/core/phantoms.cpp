@@ -143,7 +143,8 @@ Volume sculpt(int size) {
         v.voxels[v.index(i, j, k)] = r > 1.0 - shell / radii.y ? 160.0f : 80.0f;
       }
   // Entry cube on the anterior surface (+j), target 28 voxels deeper.
-  const int entry = static_cast<int>(std::lround(s(6))), target = static_cast<int>(std::lround(s(16)));
+  const int entry = static_cast<int>(std::lround(s(6))),
+            target = static_cast<int>(std::lround(s(16)));
   const int surfaceJ = static_cast<int>(std::floor(c.y + radii.y));
   const int ci = static_cast<int>(std::lround(s(64))), ck = static_cast<int>(std::lround(s(64)));
   box(v, {ci - entry / 2, surfaceJ - entry + 1, ck - entry / 2}, glm::ivec3(entry), 255.0f);
@@ -157,17 +158,16 @@ Volume sheppLogan(int size) {
   Volume v = blank(size);
   v.storedType = VoxelType::Float32;
   // Modified Shepp-Logan (Toft 1996, as in phantom3d): A, a, b, c, x0, y0, z0, phi, theta, psi.
-  static const double e[10][10] = {
-      {1.0, .6900, .920, .810, 0, 0, 0, 0, 0, 0},
-      {-.8, .6624, .874, .780, 0, -.0184, 0, 0, 0, 0},
-      {-.2, .1100, .310, .220, .22, 0, 0, -18, 0, 10},
-      {-.2, .1600, .410, .280, -.22, 0, 0, 18, 0, 10},
-      {.1, .2100, .250, .410, 0, .35, -.15, 0, 0, 0},
-      {.1, .0460, .046, .050, 0, .1, .25, 0, 0, 0},
-      {.1, .0460, .046, .050, 0, -.1, .25, 0, 0, 0},
-      {.1, .0460, .023, .050, -.08, -.605, 0, 0, 0, 0},
-      {.1, .0230, .023, .020, 0, -.606, 0, 0, 0, 0},
-      {.1, .0230, .046, .020, .06, -.605, 0, 0, 0, 0}};
+  static const double e[10][10] = {{1.0, .6900, .920, .810, 0, 0, 0, 0, 0, 0},
+                                   {-.8, .6624, .874, .780, 0, -.0184, 0, 0, 0, 0},
+                                   {-.2, .1100, .310, .220, .22, 0, 0, -18, 0, 10},
+                                   {-.2, .1600, .410, .280, -.22, 0, 0, 18, 0, 10},
+                                   {.1, .2100, .250, .410, 0, .35, -.15, 0, 0, 0},
+                                   {.1, .0460, .046, .050, 0, .1, .25, 0, 0, 0},
+                                   {.1, .0460, .046, .050, 0, -.1, .25, 0, 0, 0},
+                                   {.1, .0460, .023, .050, -.08, -.605, 0, 0, 0, 0},
+                                   {.1, .0230, .023, .020, 0, -.606, 0, 0, 0, 0},
+                                   {.1, .0230, .046, .020, .06, -.605, 0, 0, 0, 0}};
   const double half = (size - 1) * 0.5;
   // Sums in integer tenths (every A is a multiple of 0.1): in floating point, 1 - 0.8 - 0.2
   // leaves a tiny negative where the answer is 0.
@@ -227,8 +227,10 @@ void writeNifti(const Volume& volume, const std::filesystem::path& path) {
     hi = std::max(hi, x);
   }
   int datatype = DT_FLOAT32;
-  if (integral && lo >= 0 && hi <= 255) datatype = DT_UINT8;
-  else if (integral && lo >= -32768 && hi <= 32767) datatype = DT_INT16;
+  if (integral && lo >= 0 && hi <= 255)
+    datatype = DT_UINT8;
+  else if (integral && lo >= -32768 && hi <= 32767)
+    datatype = DT_INT16;
   const std::int64_t dims[8] = {3, volume.dims.x, volume.dims.y, volume.dims.z, 1, 1, 1, 1};
   nifti_image* nim = nifti_make_new_nim(dims, datatype, 1);
   if (!nim) throw std::runtime_error(path.string() + ": libnifti could not create the image");
@@ -249,7 +251,8 @@ void writeNifti(const Volume& volume, const std::filesystem::path& path) {
   nim->sto_xyz = m;
   nim->sto_ijk = nifti_dmat44_inverse(m);
   nifti_dmat44_to_quatern(m, &nim->quatern_b, &nim->quatern_c, &nim->quatern_d, &nim->qoffset_x,
-                          &nim->qoffset_y, &nim->qoffset_z, &nim->dx, &nim->dy, &nim->dz, &nim->qfac);
+                          &nim->qoffset_y, &nim->qoffset_z, &nim->dx, &nim->dy, &nim->dz,
+                          &nim->qfac);
   nim->pixdim[1] = nim->dx;
   nim->pixdim[2] = nim->dy;
   nim->pixdim[3] = nim->dz;
@@ -258,8 +261,9 @@ void writeNifti(const Volume& volume, const std::filesystem::path& path) {
   nim->xyz_units = NIFTI_UNITS_MM;
   // libnifti picks compression from the name: keep .nii.gz at the end of the temporary name.
   std::string tmpName = path.string();
-  const std::string ext = tmpName.size() > 7 && tmpName.compare(tmpName.size() - 7, 7, ".nii.gz") == 0
-                              ? ".nii.gz" : ".nii";
+  const std::string ext =
+      tmpName.size() > 7 && tmpName.compare(tmpName.size() - 7, 7, ".nii.gz") == 0 ? ".nii.gz"
+                                                                                   : ".nii";
   tmpName = tmpName.substr(0, tmpName.size() - ext.size()) + ".partial" + ext;
   if (nifti_set_filenames(nim, tmpName.c_str(), 0, 1) != 0) {
     nifti_image_free(nim);

@@ -12,9 +12,9 @@
 //                        value 200) among 24 small cubes (6^3) and spheres (radius 3) that are
 //                        "red" (value 100) or "blue" (value 150); all centred on the plane k = 64
 //  sculpt        128^3   study 3: a context ellipsoid of tissue (value 80, radii 56/48/52) with a
-//                        skull-like shell (value 160, 4 voxels thick); a small entry cube (6^3, value
-//                        255) on its anterior surface (+j) at i = 64, k = 64; the target cube (16^3,
-//                        value 255) 28 voxels deeper along -j
+//                        skull-like shell (value 160, 4 voxels thick); a small entry cube (6^3,
+//                        value 255) on its anterior surface (+j) at i = 64, k = 64; the target cube
+//                        (16^3, value 255) 28 voxels deeper along -j
 //  shepp-logan   128^3   3D modified Shepp-Logan head (Toft's ten ellipsoids), values 0..1, float
 //  slab          64^3    constant density 1 for k in [16, 48) across all i, j; 0 elsewhere
 //  sphere        64^3    value 1 where the voxel centre lies within 24 voxels of the grid centre

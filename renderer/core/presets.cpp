@@ -12,7 +12,8 @@ const std::vector<PresetInfo>& presetList() {
        "context volume; lens off"},
       {"volume-focus", "3-1", "3D volume (context: none; focus: whole focus dataset)",
        "context hidden; box lens covering the focus dataset, volume"},
-      {"clipped-context", "3-1", "Clipped 3D volume (context smaller than its dataset; focus: none)",
+      {"clipped-context", "3-1",
+       "Clipped 3D volume (context smaller than its dataset; focus: none)",
        "context volume clipped to a box of 60 % of its extent; lens off"},
       {"clipped-focus", "3-1", "Clipped 3D volume (context: none; focus smaller than its dataset)",
        "context hidden; box lens of 60 % of the focus dataset, volume"},
@@ -22,10 +23,13 @@ const std::vector<PresetInfo>& presetList() {
        "context hidden; box lens covering the focus dataset, slice at the slice history's depth"},
       {"volume-with-focus-slice", "3-1", "3D with 2D slice (context volume; focus one slice)",
        "context volume; a slab lens one finest voxel thick across the focus dataset, slice"},
-      {"slice-context-with-focus-volume", "3-1", "3D with 2D slice (context one slice; focus volume)",
-       "context slice at depth 0.5 of a view-facing box; box lens over the focus dataset behind it, volume"},
+      {"slice-context-with-focus-volume", "3-1",
+       "3D with 2D slice (context one slice; focus volume)",
+       "context slice at depth 0.5 of a view-facing box; box lens over the focus dataset behind "
+       "it, volume"},
       {"focus-context", "3-1", "Focus + context (context volume; focus a smaller 3D geometry)",
-       "context volume; cylinder probe lens (40 % of the smallest extent across, from outside the front to 10 % past the centre), volume"},
+       "context volume; cylinder probe lens (40 % of the smallest extent across, from outside the "
+       "front to 10 % past the centre), volume"},
       {"focus-context-4d", "3-1", "4D focus + context (the focus dataset changes over time)",
        "as focus-context, the focus dataset being a time series that plays on the clock"},
       {"focus-slice", "3-2", "3D focus (with 2D rendering) and 3D context",
@@ -34,7 +38,8 @@ const std::vector<PresetInfo>& presetList() {
        "context volume; box probe lens (40 %), sub-volume 0.55..0.8 or between the slice history's "
        "oldest and newest depths, plus the grey back slice"},
       {"focus-driven-context", "3-2", "Focus-driven context (trace of past lens positions)",
-       "context volume; cylinder probe lens (30 %), volume; trace volume in the focus dataset, lens history on, "
+       "context volume; cylinder probe lens (30 %), volume; trace volume in the focus dataset, "
+       "lens history on, "
        "w_user 0.5 with distance weight"},
       {"arbitrary-focus", "3-2", "Arbitrary focus region definition (sculpting)",
        "context volume; cylinder lens, volume; sculpt hidden (carved); when nothing is saved yet, "
@@ -76,7 +81,8 @@ Solid coveringBox(const glm::dvec3& lo, const glm::dvec3& hi, const glm::dquat& 
   const glm::dvec3 h = 0.5 * (hi - lo);
   for (int a = 0; a < 3; ++a) {
     const glm::dvec3 ax = s.pose.axis(a);
-    s.size[a] = 2.0 * scale * (h.x * std::fabs(ax.x) + h.y * std::fabs(ax.y) + h.z * std::fabs(ax.z));
+    s.size[a] =
+        2.0 * scale * (h.x * std::fabs(ax.x) + h.y * std::fabs(ax.y) + h.z * std::fabs(ax.z));
   }
   return s;
 }
@@ -91,8 +97,12 @@ void applyPreset(Scene& scene, const std::string& userId, const std::string& nam
   if (u == nullptr) throw std::invalid_argument("unknown user \"" + userId + "\"");
   const Dataset* C = scene.findDataset(in.contextDataset);
   const Dataset* F = scene.findDataset(in.focusDataset);
-  if (C == nullptr) throw std::invalid_argument("preset " + name + ": unknown context dataset \"" + in.contextDataset + "\"");
-  if (F == nullptr) throw std::invalid_argument("preset " + name + ": unknown focus dataset \"" + in.focusDataset + "\"");
+  if (C == nullptr)
+    throw std::invalid_argument("preset " + name + ": unknown context dataset \"" +
+                                in.contextDataset + "\"");
+  if (F == nullptr)
+    throw std::invalid_argument("preset " + name + ": unknown focus dataset \"" + in.focusDataset +
+                                "\"");
   const TimeUs t = scene.nowUs;
   glm::dvec3 clo, chi, flo, fhi;
   datasetWorldBounds(*C, t, &clo, &chi);
@@ -219,7 +229,8 @@ void applyPreset(Scene& scene, const std::string& userId, const std::string& nam
         scene.sculpt.saved.push_back(s);
       }
     }
-    lens.solid.pose.position = scene.sculpt.saved.back().pose.position + 0.5 * lens.solid.size.z * fwd;
+    lens.solid.pose.position =
+        scene.sculpt.saved.back().pose.position + 0.5 * lens.solid.size.z * fwd;
   } else if (name == "inner-exploration") {
     r[Region::Context].mode = Mode::Hidden;
     boxLens(0.4);

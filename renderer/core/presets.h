@@ -1,7 +1,8 @@
 #pragma once
 // Named presets: every row of the dissertation's Table 3-1 (existing techniques) and Table 3-2
 // (the new ones). A preset sets the user's lens, region assignments and time settings from the
-// datasets it is given; every field stays editable afterwards. docs/presets.md lists what each sets.
+// datasets it is given; every field stays editable afterwards. docs/presets.md lists what each
+// sets.
 #include <string>
 #include <vector>
 
@@ -10,10 +11,10 @@
 namespace lensroom {
 
 struct PresetInfo {
-  std::string name;       // e.g. "focus-context"
-  std::string table;      // "3-1" or "3-2"
-  std::string row;        // the table's wording of the row
-  std::string summary;    // what it sets, one line
+  std::string name;     // e.g. "focus-context"
+  std::string table;    // "3-1" or "3-2"
+  std::string row;      // the table's wording of the row
+  std::string summary;  // what it sets, one line
 };
 const std::vector<PresetInfo>& presetList();
 const PresetInfo* findPreset(const std::string& name);
@@ -22,7 +23,7 @@ const PresetInfo* findPreset(const std::string& name);
 struct PresetInputs {
   std::string contextDataset;
   std::string contextTf;
-  std::string focusDataset;       // may equal the context dataset (then another TF shows through)
+  std::string focusDataset;  // may equal the context dataset (then another TF shows through)
   std::string focusTf;
 };
 

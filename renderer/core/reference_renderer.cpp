@@ -244,8 +244,8 @@ struct Tracer {
     const double n = std::max(1.0, std::ceil(len / p.stepMm - 1e-9));
     const double s = len / n;
     const double exponent = s / p.refMm;
-    const bool shadeOn = p.settings.shading && rp.a.shading &&
-                         rp.tf->kind == TransferFunction::Kind::Piecewise;
+    const bool shadeOn =
+        p.settings.shading && rp.a.shading && rp.tf->kind == TransferFunction::Kind::Piecewise;
     const auto count = static_cast<std::int64_t>(n);
     for (std::int64_t k = 0; k < count; ++k) {
       const glm::dvec3 x = ray.at(a + (static_cast<double>(k) + 0.5) * s);
@@ -257,7 +257,8 @@ struct Tracer {
       if (shadeOn) rgb = shade(rp, rgb, x, ray);
       if (chroma) {
         const double span = chromaBack - chromaFront;
-        const double u = span > 0.0 ? std::clamp((rp.frame.depthOf(x) - chromaFront) / span, 0.0, 1.0) : 0.0;
+        const double u =
+            span > 0.0 ? std::clamp((rp.frame.depthOf(x) - chromaFront) / span, 0.0, 1.0) : 0.0;
         rgb *= glm::dvec3(1.0 - u, 0.0, u);
       }
       acc.under(rgb, alpha);
@@ -366,7 +367,9 @@ struct Tracer {
   }
 };
 
-int scaled(int n, double scale) { return std::max(1, static_cast<int>(std::lround(n * scale))); }
+int scaled(int n, double scale) {
+  return std::max(1, static_cast<int>(std::lround(n * scale)));
+}
 
 std::uint8_t to8(double v) {
   return static_cast<std::uint8_t>(std::lround(std::clamp(v, 0.0, 1.0) * 255.0));
@@ -402,7 +405,8 @@ RayResult traceReferencePixel(const FrameSnapshot& snapshot, const RenderSetting
   return {acc.c, acc.a, tr.samples};
 }
 
-RenderResult ReferenceRenderer::render(const FrameSnapshot& snapshot, const RenderSettings& settings) {
+RenderResult ReferenceRenderer::render(const FrameSnapshot& snapshot,
+                                       const RenderSettings& settings) {
   const auto start = std::chrono::steady_clock::now();
   const Plan plan = makePlan(snapshot, settings);
   const int w = scaled(snapshot.viewport.width, settings.resolutionScale);
@@ -435,8 +439,9 @@ RenderResult ReferenceRenderer::render(const FrameSnapshot& snapshot, const Rend
       tileSamples[static_cast<std::size_t>(t)] = tr.samples;
     }
   };
-  int threads = settings.threads > 0 ? settings.threads
-                                     : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  int threads = settings.threads > 0
+                    ? settings.threads
+                    : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   threads = std::min(threads, tiles);
   std::vector<std::thread> pool;
   for (int i = 1; i < threads; ++i) pool.emplace_back(worker);

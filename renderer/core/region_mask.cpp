@@ -13,7 +13,8 @@ RegionMask regionMask(const FrameSnapshot& snapshot, int width, int height) {
   if (!snapshot.scene) throw std::invalid_argument("region mask: snapshot has no scene");
   if (width <= 0 || height <= 0) throw std::invalid_argument("region mask: size must be positive");
   const User* user = snapshot.scene->findUser(snapshot.userId);
-  if (user == nullptr) throw std::invalid_argument("region mask: unknown user \"" + snapshot.userId + "\"");
+  if (user == nullptr)
+    throw std::invalid_argument("region mask: unknown user \"" + snapshot.userId + "\"");
   const RegionGeometry geom = regionGeometryAt(*snapshot.scene, *user, snapshot.timeUs);
   RegionMask m;
   m.width = width;
@@ -24,7 +25,8 @@ RegionMask regionMask(const FrameSnapshot& snapshot, int width, int height) {
       const Ray ray = pixelRay(user->camera, width, height, x, y);
       std::uint8_t bits = 0;
       for (const RegionSegment& s : segmentRay(geom, ray, 0.0, kInf)) {
-        if (s.t1 > s.t0) bits = static_cast<std::uint8_t>(bits | (1u << static_cast<unsigned>(s.region)));
+        if (s.t1 > s.t0)
+          bits = static_cast<std::uint8_t>(bits | (1u << static_cast<unsigned>(s.region)));
       }
       m.bits[static_cast<std::size_t>(y) * width + x] = bits;
     }

@@ -8,10 +8,14 @@ namespace lensroom {
 
 const char* regionName(Region r) {
   switch (r) {
-    case Region::Context: return "context";
-    case Region::Trace: return "trace";
-    case Region::Sculpt: return "sculpt";
-    case Region::Focus: return "focus";
+    case Region::Context:
+      return "context";
+    case Region::Trace:
+      return "trace";
+    case Region::Sculpt:
+      return "sculpt";
+    case Region::Focus:
+      return "focus";
   }
   return "context";
 }
@@ -28,10 +32,14 @@ bool parseRegion(const std::string& name, Region* out) {
 
 const char* modeName(Mode m) {
   switch (m) {
-    case Mode::Volume: return "volume";
-    case Mode::Slice: return "slice";
-    case Mode::Subvolume: return "subvolume";
-    case Mode::Hidden: return "hidden";
+    case Mode::Volume:
+      return "volume";
+    case Mode::Slice:
+      return "slice";
+    case Mode::Subvolume:
+      return "subvolume";
+    case Mode::Hidden:
+      return "hidden";
   }
   return "volume";
 }
@@ -98,7 +106,8 @@ std::vector<RegionSegment> segmentRay(const RegionGeometry& g, const Ray& r, dou
     ev.push_back({i.t1, -1, region, shownLens});
   };
   if (g.focus) add(*g.focus, Region::Focus, -1);
-  for (std::size_t k = 0; k < g.lenses.size(); ++k) add(g.lenses[k], Region::Focus, static_cast<int>(k));
+  for (std::size_t k = 0; k < g.lenses.size(); ++k)
+    add(g.lenses[k], Region::Focus, static_cast<int>(k));
   for (const auto& s : g.sculpt) add(s, Region::Sculpt, -1);
   for (const auto& s : g.trace) add(s, Region::Trace, -1);
   // Entries before exits at equal t: touching solids form one region without a gap.
@@ -126,7 +135,8 @@ std::vector<RegionSegment> segmentRay(const RegionGeometry& g, const Ray& r, dou
   auto emit = [&](double t0, double t1, std::pair<Region, int> which) {
     if (!(t0 < t1)) return;
     const auto [region, lens] = which;
-    if (!out.empty() && out.back().region == region && out.back().shownLens == lens && out.back().t1 == t0) {
+    if (!out.empty() && out.back().region == region && out.back().shownLens == lens &&
+        out.back().t1 == t0) {
       out.back().t1 = t1;
     } else {
       out.push_back({t0, t1, region, lens});

@@ -37,12 +37,12 @@ struct Assignment {
   std::string dataset;           // dataset id
   std::string transferFunction;  // transfer function id
   Mode mode = Mode::Volume;
-  double sliceDepth = 0.5;       // [0, 1]
-  double subvolumeFront = 0.0;   // [0, 1]
-  double subvolumeBack = 1.0;    // [0, 1]
+  double sliceDepth = 0.5;           // [0, 1]
+  double subvolumeFront = 0.0;       // [0, 1]
+  double subvolumeBack = 1.0;        // [0, 1]
   bool subvolumeFromHistory = true;  // at snapshot time the slice history sets depth and planes
   bool chromadepth = false;
-  bool shading = true;           // Phong shading of volume samples
+  bool shading = true;  // Phong shading of volume samples
   bool sliceUsesTf = false;
   WindowLevel windowLevel;
   bool operator==(const Assignment&) const = default;
@@ -54,7 +54,7 @@ struct Assignment {
 // the current lens centre to the pixel's ray (the line through the ray, perpendicular distance);
 // when distanceWeight is off, wDistance = 0.
 struct TraceBlend {
-  double wUser = 0.5;                // [0, 1]
+  double wUser = 0.5;  // [0, 1]
   bool distanceWeight = true;
   double distanceFalloffMm = 150.0;  // > 0
   bool operator==(const TraceBlend&) const = default;
@@ -83,12 +83,12 @@ enum class SculptMethod { Exact, ParityFloat, Field };
 
 // The geometry of the regions at one instant, in world space.
 struct RegionGeometry {
-  std::optional<Solid> focus;   // the current lens (absent: no focus region)
+  std::optional<Solid> focus;  // the current lens (absent: no focus region)
   // Other users' lenses shown in this view (User::showsLensesOf, the bird's-eye view): each is a
   // focus region of its own with its owner's assignment, in precedence order (index 0 first).
   std::vector<Solid> lenses;
-  std::vector<Solid> trace;     // past lens poses in the trace span
-  std::vector<Solid> sculpt;    // saved lens poses
+  std::vector<Solid> trace;   // past lens poses in the trace span
+  std::vector<Solid> sculpt;  // saved lens poses
   SculptMethod sculptMethod = SculptMethod::Exact;
 };
 

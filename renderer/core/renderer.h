@@ -8,10 +8,10 @@
 //    focus > shown lenses > sculpt > trace > context). A shown lens (another user's, User::
 //    showsLensesOf: the bird's-eye view) is rendered exactly as its owner's focus region: the
 //    owner's focus assignment with the owner's slice history at the frame's time, the owner's lens
-//    as the frame of its slice and sub-volume planes. The context segments are further limited to the context
-//    dataset's box (voxel extents [-0.5, dims - 0.5]) and the context clip solid; every region
-//    samples its own dataset only inside that dataset's box. A piece [a, b] no longer than the
-//    rounding of its ends, 1e-12 (1 + max|origin_i| + |a| + |b|) mm, is a sliver between
+//    as the frame of its slice and sub-volume planes. The context segments are further limited to
+//    the context dataset's box (voxel extents [-0.5, dims - 0.5]) and the context clip solid; every
+//    region samples its own dataset only inside that dataset's box. A piece [a, b] no longer than
+//    the rounding of its ends, 1e-12 (1 + max|origin_i| + |a| + |b|) mm, is a sliver between
 //    coincident faces and contributes nothing.
 //  * Step: `RenderSettings::step` is in voxels of the finest dataset of the scene
 //    (Scene::finestSpacingMm()); stepMm = step * finest spacing. Within each piece of ray where
@@ -53,26 +53,26 @@ namespace lensroom {
 // An immutable copy of everything a frame needs, taken at a frame boundary.
 struct FrameSnapshot {
   std::shared_ptr<const Scene> scene;
-  std::string userId;          // whose view (lens, camera, regions)
-  TimeUs timeUs = 0;           // the session time the frame shows
-  Viewport viewport;           // image size before RenderSettings::resolutionScale
+  std::string userId;  // whose view (lens, camera, regions)
+  TimeUs timeUs = 0;   // the session time the frame shows
+  Viewport viewport;   // image size before RenderSettings::resolutionScale
 };
 // A snapshot of `scene` for user `userId` at the scene's own clock reading and viewport.
 FrameSnapshot makeSnapshot(const Scene& scene, const std::string& userId);
 
 struct RenderSettings {
-  double step = 0.5;              // voxels of the finest dataset; > 0
-  double resolutionScale = 1.0;   // image = round(viewport * scale), at least 1x1
+  double step = 0.5;                // voxels of the finest dataset; > 0
+  double resolutionScale = 1.0;     // image = round(viewport * scale), at least 1x1
   double earlyTermination = 0.999;  // stop a ray when its opacity reaches this (> 1: never)
-  bool shading = true;            // global switch (AND with each assignment's)
-  bool traceBlending = true;      // off: trace drawn with w = 1 (no context in the trace)
-  int threads = 0;                // 0: hardware concurrency
-  int tileSize = 16;              // pixels per tile side (work unit of the threads)
+  bool shading = true;              // global switch (AND with each assignment's)
+  bool traceBlending = true;        // off: trace drawn with w = 1 (no context in the trace)
+  int threads = 0;                  // 0: hardware concurrency
+  int tileSize = 16;                // pixels per tile side (work unit of the threads)
 };
 
 struct RenderStats {
-  std::int64_t samples = 0;       // volume and slice samples taken (gradient taps not counted)
-  double ms = 0.0;                // wall time of render()
+  std::int64_t samples = 0;  // volume and slice samples taken (gradient taps not counted)
+  double ms = 0.0;           // wall time of render()
   int width = 0;
   int height = 0;
 };
@@ -94,7 +94,9 @@ class Renderer {
   // per kind of frame (the GL raycaster's shader variants) may start building it in the
   // background here and answer false until it is built; render() of such a frame still works, but
   // waits for the build. A frame that cannot be rendered at all answers true (render() says why).
-  virtual bool prepare(const FrameSnapshot& /*snapshot*/, const RenderSettings& /*settings*/) { return true; }
+  virtual bool prepare(const FrameSnapshot& /*snapshot*/, const RenderSettings& /*settings*/) {
+    return true;
+  }
   // As prepare(), for a frame nobody waits for yet (what a session's presets can reach): its
   // build, if any, queues behind every prepare()d one. Returns at once.
   virtual void prefetch(const FrameSnapshot& /*snapshot*/, const RenderSettings& /*settings*/) {}

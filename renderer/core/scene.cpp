@@ -68,7 +68,8 @@ std::string Scene::validate() const {
       const Assignment& a = u.regions[r];
       if (a.mode == Mode::Hidden) continue;
       const std::string where = "user \"" + u.id + "\" region " + regionName(r);
-      if (findDataset(a.dataset) == nullptr) return where + ": unknown dataset \"" + a.dataset + "\"";
+      if (findDataset(a.dataset) == nullptr)
+        return where + ": unknown dataset \"" + a.dataset + "\"";
       if (findTransferFunction(a.transferFunction) == nullptr) {
         return where + ": unknown transfer function \"" + a.transferFunction + "\"";
       }
@@ -91,7 +92,8 @@ std::vector<ShownLens> shownLensesAt(const Scene& s, const User& u, TimeUs t) {
   for (const std::string& id : u.showsLensesOf) {
     const User* owner = s.findUser(id);
     if (owner == nullptr) {
-      throw std::invalid_argument("user \"" + u.id + "\" shows the lens of unknown user \"" + id + "\"");
+      throw std::invalid_argument("user \"" + u.id + "\" shows the lens of unknown user \"" + id +
+                                  "\"");
     }
     if (!owner->lens.enabled) continue;
     out.push_back({owner->id, owner->lens.solid, resolvedRegionsAt(*owner, t)[Region::Focus]});

@@ -22,16 +22,16 @@ namespace lensroom {
 // count when `loop`, else clamped to [0, n-1]; t before startUs shows frame 0.
 struct Dataset {
   std::string id;
-  std::string path;                 // as written in the scene file (for saving); or
-  std::string phantom;              // a phantom generated in memory (renderer/core/phantoms.h)
-  int phantomSize = 0;              // 0: the phantom's default grid
-  int frame = 0;                    // file option: which frame of a 4D file (without allFrames)
+  std::string path;     // as written in the scene file (for saving); or
+  std::string phantom;  // a phantom generated in memory (renderer/core/phantoms.h)
+  int phantomSize = 0;  // 0: the phantom's default grid
+  int frame = 0;        // file option: which frame of a 4D file (without allFrames)
   std::vector<std::shared_ptr<const Volume>> frames;
-  glm::dmat4 registration{1.0};     // applied after the file's worldFromVoxel (world <- file world)
+  glm::dmat4 registration{1.0};  // applied after the file's worldFromVoxel (world <- file world)
   double frameRateHz = 1.0;
   TimeUs startUs = 0;
   bool loop = true;
-  bool allFrames = false;           // file option: load every frame of a 4D file
+  bool allFrames = false;  // file option: load every frame of a 4D file
 
   int frameIndexAt(TimeUs t) const;
   const Volume& frameAt(TimeUs t) const;
@@ -76,20 +76,20 @@ struct User {
 };
 
 struct SculptState {
-  std::vector<Solid> saved;            // the sculpt region = union of these
+  std::vector<Solid> saved;  // the sculpt region = union of these
   SculptMethod method = SculptMethod::Exact;
 };
 
 struct Scene {
   std::vector<Dataset> datasets;
   std::map<std::string, TransferFunction> transferFunctions;
-  std::vector<User> users;             // at least one
+  std::vector<User> users;  // at least one
   SculptState sculpt;
   Lighting lighting;
   glm::dvec3 background{0.0};
-  double opacityReferenceMm = 1.0;     // TF opacities are per slab of this thickness
-  TimeUs nowUs = 0;                    // the session clock reading this scene describes
-  std::string presetName;              // the preset it was built from (informational)
+  double opacityReferenceMm = 1.0;  // TF opacities are per slab of this thickness
+  TimeUs nowUs = 0;                 // the session clock reading this scene describes
+  std::string presetName;           // the preset it was built from (informational)
 
   const Dataset* findDataset(const std::string& id) const;
   const TransferFunction* findTransferFunction(const std::string& id) const;

@@ -31,9 +31,15 @@ constexpr double kMaxDataValue = std::numeric_limits<float>::max();
 // Times: 2^53 us (285 years) is exact as a double, and the difference of two never overflows.
 constexpr std::int64_t kMaxTimeUs = std::int64_t{1} << 53;
 
-glm::dvec3 coordinates(const JsonReader& r) { return r.vec3(-kMaxCoordinateMm, kMaxCoordinateMm); }
-std::int64_t timeUs(const JsonReader& r) { return r.integer(-kMaxTimeUs, kMaxTimeUs); }
-double dataValue(const JsonReader& r) { return r.number(-kMaxDataValue, kMaxDataValue); }
+glm::dvec3 coordinates(const JsonReader& r) {
+  return r.vec3(-kMaxCoordinateMm, kMaxCoordinateMm);
+}
+std::int64_t timeUs(const JsonReader& r) {
+  return r.integer(-kMaxTimeUs, kMaxTimeUs);
+}
+double dataValue(const JsonReader& r) {
+  return r.number(-kMaxDataValue, kMaxDataValue);
+}
 
 // A registration: 4 rows of 4 bounded numbers, affine (last row 0 0 0 1: the renderers apply it to
 // points with w = 1 and never divide).
@@ -115,7 +121,8 @@ void parseCamera(const JsonReader& r, Camera& c) {
 
 void parseAssignment(const JsonReader& r, Assignment& a, const Scene& scene) {
   r.allowOnly({"dataset", "transfer_function", "mode", "slice_depth", "subvolume",
-               "subvolume_from_history", "chromadepth", "shading", "slice_uses_tf", "window_level"});
+               "subvolume_from_history", "chromadepth", "shading", "slice_uses_tf",
+               "window_level"});
   if (auto v = r.find("dataset")) {
     a.dataset = v->string();
     // "" means none (a hidden region needs no dataset).
@@ -173,7 +180,8 @@ void parseRegions(const JsonReader& r, RegionSet& set, const Scene& scene) {
     v->allowOnly({"w_user", "distance_weight", "distance_falloff_mm"});
     if (auto w = v->find("w_user")) set.traceBlend.wUser = w->number(0.0, 1.0);
     if (auto w = v->find("distance_weight")) set.traceBlend.distanceWeight = w->boolean();
-    if (auto w = v->find("distance_falloff_mm")) set.traceBlend.distanceFalloffMm = w->number(1e-6, kMaxCoordinateMm);
+    if (auto w = v->find("distance_falloff_mm"))
+      set.traceBlend.distanceFalloffMm = w->number(1e-6, kMaxCoordinateMm);
   }
 }
 
@@ -276,7 +284,8 @@ void parseUser(const JsonReader& r, User& u, Scene& scene, bool topLevel) {
                                      "; name one or set mode \"hidden\")");
     }
     if (scene.findTransferFunction(a.transferFunction) == nullptr) {
-      throw JsonPathError(where, "needs a transfer function (mode " + std::string(modeName(a.mode)) + ")");
+      throw JsonPathError(where,
+                          "needs a transfer function (mode " + std::string(modeName(a.mode)) + ")");
     }
   }
 }
@@ -415,8 +424,10 @@ void parseLighting(const JsonReader& r, Lighting& l) {
 }
 
 json solidJson(const Solid& s) {
-  return {{"shape", solidShapeName(s.shape)}, {"position", jsonVec3(s.pose.position)},
-          {"orientation", jsonQuaternion(s.pose.orientation)}, {"size", jsonVec3(s.size)}};
+  return {{"shape", solidShapeName(s.shape)},
+          {"position", jsonVec3(s.pose.position)},
+          {"orientation", jsonQuaternion(s.pose.orientation)},
+          {"size", jsonVec3(s.size)}};
 }
 
 json assignmentJson(const Assignment& a) {
@@ -436,9 +447,13 @@ json userJson(const User& u) {
   json j;
   j["role"] = u.role;
   const Camera& c = u.camera;
-  j["camera"] = {{"projection", c.projection == Projection::Perspective ? "perspective" : "orthographic"},
-                 {"eye", jsonVec3(c.eye)}, {"target", jsonVec3(c.target)}, {"up", jsonVec3(c.up)},
-                 {"fov_y_deg", c.fovYDegrees}, {"ortho_height_mm", c.orthoHeightMm}};
+  j["camera"] = {
+      {"projection", c.projection == Projection::Perspective ? "perspective" : "orthographic"},
+      {"eye", jsonVec3(c.eye)},
+      {"target", jsonVec3(c.target)},
+      {"up", jsonVec3(c.up)},
+      {"fov_y_deg", c.fovYDegrees},
+      {"ortho_height_mm", c.orthoHeightMm}};
   j["viewport"] = {{"width", u.viewport.width}, {"height", u.viewport.height}};
   json lens = solidJson(u.lens.solid);
   lens["enabled"] = u.lens.enabled;
@@ -448,7 +463,8 @@ json userJson(const User& u) {
   for (Region r : {Region::Context, Region::Focus, Region::Trace, Region::Sculpt}) {
     regions[regionName(r)] = assignmentJson(u.regions[r]);
   }
-  regions["context_clip"] = u.regions.contextClip ? solidJson(*u.regions.contextClip) : json(nullptr);
+  regions["context_clip"] =
+      u.regions.contextClip ? solidJson(*u.regions.contextClip) : json(nullptr);
   regions["trace_blend"] = {{"w_user", u.regions.traceBlend.wUser},
                             {"distance_weight", u.regions.traceBlend.distanceWeight},
                             {"distance_falloff_mm", u.regions.traceBlend.distanceFalloffMm}};
@@ -457,16 +473,21 @@ json userJson(const User& u) {
   for (const auto& e : u.sliceHistory.entries) slice.push_back({e.t, e.depth});
   json lensEntries = json::array();
   for (const auto& e : u.lensHistory.entries) {
-    lensEntries.push_back({{"t_us", e.t}, {"position", jsonVec3(e.pose.position)},
+    lensEntries.push_back({{"t_us", e.t},
+                           {"position", jsonVec3(e.pose.position)},
                            {"orientation", jsonQuaternion(e.pose.orientation)}});
   }
   const LensHistory& h = u.lensHistory;
   if (!u.showsLensesOf.empty()) j["shows_lenses_of"] = u.showsLensesOf;
   j["history"] = {
       {"slice", {{"span_s", static_cast<double>(u.sliceHistory.spanUs) / 1e6}, {"entries", slice}}},
-      {"lens", {{"span_s", static_cast<double>(h.spanUs) / 1e6}, {"rate_hz", h.rateHz},
-                {"paused", h.paused}, {"paused_at_us", h.pausedAt}, {"enabled", h.enabled},
-                {"entries", lensEntries}}}};
+      {"lens",
+       {{"span_s", static_cast<double>(h.spanUs) / 1e6},
+        {"rate_hz", h.rateHz},
+        {"paused", h.paused},
+        {"paused_at_us", h.pausedAt},
+        {"enabled", h.enabled},
+        {"entries", lensEntries}}}};
   return j;
 }
 
@@ -484,12 +505,13 @@ json tfJson(const TransferFunction& tf) {
 
 }  // namespace
 
-Scene sceneFromJson(const json& doc, const std::filesystem::path& baseDir, const DatasetLoader& loader) {
+Scene sceneFromJson(const json& doc, const std::filesystem::path& baseDir,
+                    const DatasetLoader& loader) {
   try {
     JsonReader root(doc);
-    root.allowOnly({"format", "version", "description", "datasets", "transfer_functions", "time", "sculpt",
-                    "lighting", "background", "opacity_reference_mm", "preset_name", "users",
-                    "role", "preset", "lens", "camera", "viewport", "regions", "history"});
+    root.allowOnly({"format", "version", "description", "datasets", "transfer_functions", "time",
+                    "sculpt", "lighting", "background", "opacity_reference_mm", "preset_name",
+                    "users", "role", "preset", "lens", "camera", "viewport", "regions", "history"});
     if (auto v = root.find("format"); v && v->string() != "lensroom-scene") {
       v->fail("expected \"lensroom-scene\"");
     }
@@ -497,7 +519,8 @@ Scene sceneFromJson(const json& doc, const std::filesystem::path& baseDir, const
     Scene scene;
     for (const auto& d : root.at("datasets").array(1)) {
       Dataset ds = parseDataset(d, baseDir, loader);
-      if (scene.findDataset(ds.id) != nullptr) d.at("id").fail("duplicate dataset id \"" + ds.id + "\"");
+      if (scene.findDataset(ds.id) != nullptr)
+        d.at("id").fail("duplicate dataset id \"" + ds.id + "\"");
       scene.datasets.push_back(std::move(ds));
     }
     if (auto tfs = root.find("transfer_functions")) {
@@ -606,10 +629,13 @@ json sceneToJson(const Scene& s) {
                  {"saved", saved}};
   json lights = json::array();
   for (const auto& l : s.lighting.lights) {
-    lights.push_back({{"direction_view", jsonVec3(l.directionView)}, {"colour", jsonVec3(l.colour)}});
+    lights.push_back(
+        {{"direction_view", jsonVec3(l.directionView)}, {"colour", jsonVec3(l.colour)}});
   }
-  j["lighting"] = {{"ambient", s.lighting.ambient}, {"diffuse", s.lighting.diffuse},
-                   {"specular", s.lighting.specular}, {"shininess", s.lighting.shininess},
+  j["lighting"] = {{"ambient", s.lighting.ambient},
+                   {"diffuse", s.lighting.diffuse},
+                   {"specular", s.lighting.specular},
+                   {"shininess", s.lighting.shininess},
                    {"lights", lights}};
   j["background"] = jsonVec3(s.background);
   j["opacity_reference_mm"] = s.opacityReferenceMm;

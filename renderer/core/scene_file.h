@@ -21,8 +21,8 @@ class SceneError : public std::runtime_error {
 };
 
 // Loads the frames of a dataset (the default calls loadVolume). Tests pass volumes built in memory.
-using DatasetLoader =
-    std::function<std::vector<Volume>(const std::filesystem::path& path, const LoadOptions& options)>;
+using DatasetLoader = std::function<std::vector<Volume>(const std::filesystem::path& path,
+                                                        const LoadOptions& options)>;
 DatasetLoader defaultDatasetLoader();
 
 // Parses a scene document; `baseDir` resolves relative dataset paths. Throws SceneError

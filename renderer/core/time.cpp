@@ -80,9 +80,9 @@ void LensHistory::setEnabled(bool e) {
 std::size_t LensHistory::traceCount(TimeUs now) const {
   if (!enabled) return 0;
   const TimeUs ref = paused ? pausedAt : now;
-  return static_cast<std::size_t>(std::count_if(entries.begin(), entries.end(), [&](const PoseEntry& e) {
-    return e.t >= ref - spanUs && e.t <= ref;
-  }));
+  return static_cast<std::size_t>(
+      std::count_if(entries.begin(), entries.end(),
+                    [&](const PoseEntry& e) { return e.t >= ref - spanUs && e.t <= ref; }));
 }
 
 std::vector<Pose> LensHistory::tracePoses(TimeUs now) const {

@@ -12,7 +12,9 @@ namespace lensroom {
 
 using TimeUs = std::int64_t;
 constexpr TimeUs kMicrosPerSecond = 1'000'000;
-inline TimeUs secondsToUs(double s) { return static_cast<TimeUs>(s * 1e6 + (s >= 0 ? 0.5 : -0.5)); }
+inline TimeUs secondsToUs(double s) {
+  return static_cast<TimeUs>(s * 1e6 + (s >= 0 ? 0.5 : -0.5));
+}
 
 // The session clock: only ever advanced explicitly (by the server from its monotonic clock, by a
 // journal replay, or by a test). Monotonic: set() backwards is refused (returns false).
@@ -21,6 +23,7 @@ class SessionClock {
   TimeUs now() const { return now_; }
   bool set(TimeUs t);
   void advance(TimeUs dt) { now_ += dt; }
+
  private:
   TimeUs now_ = 0;
 };
@@ -60,11 +63,11 @@ struct LensHistory {
   double rateHz = 10.0;
   bool paused = false;
   bool enabled = true;
-  TimeUs pausedAt = 0;             // the clock reading when pause began (trace frozen at it)
+  TimeUs pausedAt = 0;  // the clock reading when pause began (trace frozen at it)
   // At most this many entries (0: no cap): a span longer than maxEntries / rateHz is sampled
   // every spanUs / maxEntries instead, and the oldest entry goes when the cap is reached.
   std::size_t maxEntries = 0;
-  std::deque<PoseEntry> entries;   // oldest first
+  std::deque<PoseEntry> entries;  // oldest first
 
   // Returns true if the pose was recorded.
   bool record(TimeUs now, const Pose& pose);

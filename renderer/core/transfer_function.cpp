@@ -12,8 +12,8 @@ auto piecewise(const std::vector<P>& pts, double v, F get) -> decltype(get(pts[0
   if (v <= pts.front().value) return get(pts.front());
   if (v >= pts.back().value) return get(pts.back());
   // First point with value > v; the segment [i-1, i] contains v.
-  auto it = std::upper_bound(pts.begin(), pts.end(), v,
-                             [](double x, const P& p) { return x < p.value; });
+  auto it =
+      std::upper_bound(pts.begin(), pts.end(), v, [](double x, const P& p) { return x < p.value; });
   const P& b = *it;
   const P& a = *(it - 1);
   const double span = b.value - a.value;
@@ -26,12 +26,18 @@ glm::dvec3 hsv(double h, double s, double v) {
   const double i = std::floor(h * 6.0), f = h * 6.0 - i;
   const double p = v * (1 - s), q = v * (1 - s * f), t = v * (1 - s * (1 - f));
   switch (static_cast<int>(i) % 6) {
-    case 0: return {v, t, p};
-    case 1: return {q, v, p};
-    case 2: return {p, v, t};
-    case 3: return {p, q, v};
-    case 4: return {t, p, v};
-    default: return {v, p, q};
+    case 0:
+      return {v, t, p};
+    case 1:
+      return {q, v, p};
+    case 2:
+      return {p, v, t};
+    case 3:
+      return {p, q, v};
+    case 4:
+      return {t, p, v};
+    default:
+      return {v, p, q};
   }
 }
 }  // namespace
@@ -42,16 +48,18 @@ glm::dvec4 TransferFunction::evaluate(double value) const {
     auto it = labels.find(id);
     return it == labels.end() ? otherLabel : it->second;
   }
-  const glm::dvec3 c = colour.empty() ? glm::dvec3(1.0)
-                                      : piecewise(colour, value, [](const ColourPoint& p) { return p.rgb; });
-  const double a = opacity.empty() ? 0.0
-                                   : piecewise(opacity, value, [](const OpacityPoint& p) { return p.alpha; });
+  const glm::dvec3 c = colour.empty()
+                           ? glm::dvec3(1.0)
+                           : piecewise(colour, value, [](const ColourPoint& p) { return p.rgb; });
+  const double a = opacity.empty()
+                       ? 0.0
+                       : piecewise(opacity, value, [](const OpacityPoint& p) { return p.alpha; });
   return {c, a};
 }
 
 const std::vector<std::string>& transferFunctionPresetNames() {
-  static const std::vector<std::string> names = {"ct-bone", "ct-soft-tissue", "ct-skin",
-                                                 "mr-default", "mr-brain", "labels", "pet-hot-iron"};
+  static const std::vector<std::string> names = {
+      "ct-bone", "ct-soft-tissue", "ct-skin", "mr-default", "mr-brain", "labels", "pet-hot-iron"};
   return names;
 }
 
@@ -72,7 +80,8 @@ TransferFunction transferFunctionPreset(const std::string& name, double lo, doub
     tf.colour = {{at(0.0), {0, 0, 0}}, {at(1.0), {1, 1, 1}}};
     tf.opacity = {{at(0.2), 0.0}, {at(1.0), 0.25}};
   } else if (name == "mr-brain") {
-    tf.colour = {{at(0.2), {0.55, 0.25, 0.2}}, {at(0.6), {0.95, 0.7, 0.55}}, {at(1.0), {1, 0.95, 0.9}}};
+    tf.colour = {
+        {at(0.2), {0.55, 0.25, 0.2}}, {at(0.6), {0.95, 0.7, 0.55}}, {at(1.0), {1, 0.95, 0.9}}};
     tf.opacity = {{at(0.15), 0.0}, {at(0.4), 0.05}, {at(1.0), 0.4}};
   } else if (name == "labels") {
     tf.kind = TransferFunction::Kind::Labels;
@@ -82,13 +91,16 @@ TransferFunction transferFunctionPreset(const std::string& name, double lo, doub
       tf.labels[id] = {c, 0.5};
     }
   } else if (name == "pet-hot-iron") {
-    tf.colour = {{at(0.0), {0, 0, 0}}, {at(0.35), {0.9, 0, 0}}, {at(0.7), {1, 0.85, 0}}, {at(1.0), {1, 1, 1}}};
+    tf.colour = {{at(0.0), {0, 0, 0}},
+                 {at(0.35), {0.9, 0, 0}},
+                 {at(0.7), {1, 0.85, 0}},
+                 {at(1.0), {1, 1, 1}}};
     tf.opacity = {{at(0.1), 0.0}, {at(1.0), 0.5}};
   } else {
     std::string list;
     for (const auto& n : transferFunctionPresetNames()) list += (list.empty() ? "" : ", ") + n;
-    throw std::invalid_argument("unknown transfer function preset \"" + name + "\" (expected one of: " +
-                                list + ")");
+    throw std::invalid_argument("unknown transfer function preset \"" + name +
+                                "\" (expected one of: " + list + ")");
   }
   return tf;
 }

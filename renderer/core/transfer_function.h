@@ -16,7 +16,7 @@ struct ColourPoint {
 };
 struct OpacityPoint {
   double value = 0.0;
-  double alpha = 0.0;   // opacity of a slab Scene::opacityReferenceMm thick
+  double alpha = 0.0;  // opacity of a slab Scene::opacityReferenceMm thick
 };
 
 // kind Piecewise: colour and opacity are piecewise linear in the data value through their points

@@ -51,8 +51,10 @@ glm::dmat4 parseTransformJson(const std::string& text, const std::string& source
     if (j.contains("space")) {
       if (!j["space"].is_string()) bad(source, "\"space\" must be \"RAS\" or \"LPS\"");
       const std::string space = j["space"].get<std::string>();
-      if (space == "LPS") lps = true;
-      else if (space != "RAS") bad(source, "\"space\" must be \"RAS\" or \"LPS\", not " + space);
+      if (space == "LPS")
+        lps = true;
+      else if (space != "RAS")
+        bad(source, "\"space\" must be \"RAS\" or \"LPS\", not " + space);
     }
     if (!j.contains("matrix")) bad(source, "JSON object without \"matrix\"");
     j = j["matrix"];
@@ -94,14 +96,18 @@ glm::dmat4 parseItkTransform(const std::string& text, const std::string& source)
       // istream >> double rejects "nan"/"inf" on some libstdc++; strtod takes them (checked below).
       char* end = nullptr;
       const double x = std::strtod(tok.c_str(), &end);
-      if (end == tok.c_str() || *end != '\0') bad(source, fmt::format("{}: '{}' is not a number", what, tok));
+      if (end == tok.c_str() || *end != '\0')
+        bad(source, fmt::format("{}: '{}' is not a number", what, tok));
       out.push_back(x);
     }
     return out;
   };
   while (std::getline(in, line)) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line.rfind("#Insight Transform File", 0) == 0) { sawHeader = true; continue; }
+    if (line.rfind("#Insight Transform File", 0) == 0) {
+      sawHeader = true;
+      continue;
+    }
     const auto colon = line.find(':');
     if (colon == std::string::npos) continue;
     const std::string key = line.substr(0, colon), rest = line.substr(colon + 1);
@@ -116,14 +122,17 @@ glm::dmat4 parseItkTransform(const std::string& text, const std::string& source)
     }
   }
   if (!sawHeader) bad(source, "not an ITK transform file (no '#Insight Transform File' line)");
-  if (transforms != 1) bad(source, fmt::format("holds {} transforms; exactly one affine is supported", transforms));
-  const bool affine = type.rfind("AffineTransform_", 0) == 0 ||
-                      type.rfind("MatrixOffsetTransformBase_", 0) == 0;
+  if (transforms != 1)
+    bad(source, fmt::format("holds {} transforms; exactly one affine is supported", transforms));
+  const bool affine =
+      type.rfind("AffineTransform_", 0) == 0 || type.rfind("MatrixOffsetTransformBase_", 0) == 0;
   if (!affine || type.size() < 4 || type.compare(type.size() - 4, 4, "_3_3") != 0)
     bad(source, "unsupported transform type '" + type + "' (AffineTransform_double_3_3 expected)");
-  if (params.size() != 12) bad(source, fmt::format("Parameters holds {} numbers, 12 expected", params.size()));
+  if (params.size() != 12)
+    bad(source, fmt::format("Parameters holds {} numbers, 12 expected", params.size()));
   if (fixed.empty()) fixed = {0, 0, 0};
-  if (fixed.size() != 3) bad(source, fmt::format("FixedParameters holds {} numbers, 3 expected", fixed.size()));
+  if (fixed.size() != 3)
+    bad(source, fmt::format("FixedParameters holds {} numbers, 3 expected", fixed.size()));
   // ITK: y = A (x - c) + c + t, in LPS, fixed -> moving.
   glm::dmat4 movingFromFixed(1.0);
   glm::dvec3 c(fixed[0], fixed[1], fixed[2]), t(params[9], params[10], params[11]);

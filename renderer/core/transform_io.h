@@ -6,8 +6,9 @@
 //  - JSON: {"matrix": [[r0], [r1], [r2], [r3]]} (row-major rows) or a bare 4x4 array or 16 numbers,
 //    row-major, already RAS and referenceFromMoving. Optional "space": "LPS" converts from LPS.
 //  - ITK (.tfm/.txt, "#Insight Transform File V1.0"): AffineTransform_double_3_3 (or _float_,
-//    MatrixOffsetTransformBase_*). ITK works in LPS and its transform maps fixed (reference) points to
-//    moving points (the resampling direction), so the file's matrix is converted to RAS and inverted.
+//    MatrixOffsetTransformBase_*). ITK works in LPS and its transform maps fixed (reference) points
+//    to moving points (the resampling direction), so the file's matrix is converted to RAS and
+//    inverted.
 // Singular or non-finite transforms are refused with TransformError naming the file.
 #include <filesystem>
 #include <stdexcept>

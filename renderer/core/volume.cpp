@@ -8,14 +8,22 @@ namespace lensroom {
 
 const char* voxelTypeName(VoxelType t) {
   switch (t) {
-    case VoxelType::UInt8: return "uint8";
-    case VoxelType::Int8: return "int8";
-    case VoxelType::UInt16: return "uint16";
-    case VoxelType::Int16: return "int16";
-    case VoxelType::UInt32: return "uint32";
-    case VoxelType::Int32: return "int32";
-    case VoxelType::Float32: return "float32";
-    case VoxelType::Float64: return "float64";
+    case VoxelType::UInt8:
+      return "uint8";
+    case VoxelType::Int8:
+      return "int8";
+    case VoxelType::UInt16:
+      return "uint16";
+    case VoxelType::Int16:
+      return "int16";
+    case VoxelType::UInt32:
+      return "uint32";
+    case VoxelType::Int32:
+      return "int32";
+    case VoxelType::Float32:
+      return "float32";
+    case VoxelType::Float64:
+      return "float64";
   }
   return "unknown";
 }
@@ -66,7 +74,8 @@ WorldBounds worldBounds(const Volume& volume) {
   b.hi = -b.lo;
   const glm::dvec3 lo(-0.5), hi = glm::dvec3(volume.dims) - 0.5;
   for (int c = 0; c < 8; ++c) {
-    const glm::dvec4 corner((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z, 1.0);
+    const glm::dvec4 corner((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z,
+                            1.0);
     const glm::dvec3 w(volume.worldFromVoxel * corner);
     b.lo = glm::min(b.lo, w);
     b.hi = glm::max(b.hi, w);

@@ -16,13 +16,13 @@ enum class VoxelType { UInt8, Int8, UInt16, Int16, UInt32, Int32, Float32, Float
 const char* voxelTypeName(VoxelType t);
 
 struct Volume {
-  glm::ivec3 dims{0};                 // voxels along i, j, k
+  glm::ivec3 dims{0};  // voxels along i, j, k
   // Voxel index (i, j, k) of a voxel centre -> world position in mm (RAS). Voxel (0,0,0)'s
   // centre maps to worldFromVoxel * (0,0,0,1).
   glm::dmat4 worldFromVoxel{1.0};
-  std::vector<float> voxels;          // i fastest, then j, then k; values in data units
+  std::vector<float> voxels;  // i fastest, then j, then k; values in data units
   VoxelType storedType = VoxelType::Float32;
-  float minValue = 0.0f;              // over all voxels
+  float minValue = 0.0f;  // over all voxels
   float maxValue = 0.0f;
 
   std::size_t voxelCount() const {
@@ -31,7 +31,8 @@ struct Volume {
   }
   std::size_t index(int i, int j, int k) const {
     return (static_cast<std::size_t>(k) * static_cast<std::size_t>(dims.y) +
-            static_cast<std::size_t>(j)) * static_cast<std::size_t>(dims.x) +
+            static_cast<std::size_t>(j)) *
+               static_cast<std::size_t>(dims.x) +
            static_cast<std::size_t>(i);
   }
   float at(int i, int j, int k) const { return voxels[index(i, j, k)]; }

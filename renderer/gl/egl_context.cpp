@@ -16,18 +16,30 @@ namespace {
 
 std::string eglErrorName(EGLint e) {
   switch (e) {
-    case EGL_SUCCESS: return "EGL_SUCCESS";
-    case EGL_NOT_INITIALIZED: return "EGL_NOT_INITIALIZED";
-    case EGL_BAD_ACCESS: return "EGL_BAD_ACCESS";
-    case EGL_BAD_ALLOC: return "EGL_BAD_ALLOC";
-    case EGL_BAD_ATTRIBUTE: return "EGL_BAD_ATTRIBUTE";
-    case EGL_BAD_CONFIG: return "EGL_BAD_CONFIG";
-    case EGL_BAD_CONTEXT: return "EGL_BAD_CONTEXT";
-    case EGL_BAD_DISPLAY: return "EGL_BAD_DISPLAY";
-    case EGL_BAD_MATCH: return "EGL_BAD_MATCH";
-    case EGL_BAD_PARAMETER: return "EGL_BAD_PARAMETER";
-    case EGL_BAD_SURFACE: return "EGL_BAD_SURFACE";
-    default: return fmt::format("EGL error 0x{:x}", e);
+    case EGL_SUCCESS:
+      return "EGL_SUCCESS";
+    case EGL_NOT_INITIALIZED:
+      return "EGL_NOT_INITIALIZED";
+    case EGL_BAD_ACCESS:
+      return "EGL_BAD_ACCESS";
+    case EGL_BAD_ALLOC:
+      return "EGL_BAD_ALLOC";
+    case EGL_BAD_ATTRIBUTE:
+      return "EGL_BAD_ATTRIBUTE";
+    case EGL_BAD_CONFIG:
+      return "EGL_BAD_CONFIG";
+    case EGL_BAD_CONTEXT:
+      return "EGL_BAD_CONTEXT";
+    case EGL_BAD_DISPLAY:
+      return "EGL_BAD_DISPLAY";
+    case EGL_BAD_MATCH:
+      return "EGL_BAD_MATCH";
+    case EGL_BAD_PARAMETER:
+      return "EGL_BAD_PARAMETER";
+    case EGL_BAD_SURFACE:
+      return "EGL_BAD_SURFACE";
+    default:
+      return fmt::format("EGL error 0x{:x}", e);
   }
 }
 
@@ -52,8 +64,8 @@ EGLDisplay openDeviceDisplay(int wanted, std::string& why) {
     why = "EGL_EXT_device_enumeration/EGL_EXT_platform_device not offered";
     return EGL_NO_DISPLAY;
   }
-  auto queryDevices = reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(
-      eglGetProcAddress("eglQueryDevicesEXT"));
+  auto queryDevices =
+      reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(eglGetProcAddress("eglQueryDevicesEXT"));
   auto getPlatformDisplay = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(
       eglGetProcAddress("eglGetPlatformDisplayEXT"));
   if (queryDevices == nullptr || getPlatformDisplay == nullptr) {
@@ -87,10 +99,9 @@ EGLDisplay openSurfacelessDisplay(std::string& why) {
   }
   auto getPlatformDisplay = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(
       eglGetProcAddress("eglGetPlatformDisplayEXT"));
-  EGLDisplay dpy = getPlatformDisplay != nullptr
-                       ? getPlatformDisplay(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY,
-                                            nullptr)
-                       : EGL_NO_DISPLAY;
+  EGLDisplay dpy = getPlatformDisplay != nullptr ? getPlatformDisplay(EGL_PLATFORM_SURFACELESS_MESA,
+                                                                      EGL_DEFAULT_DISPLAY, nullptr)
+                                                 : EGL_NO_DISPLAY;
   EGLint major = 0, minor = 0;
   if (dpy == EGL_NO_DISPLAY || !eglInitialize(dpy, &major, &minor)) {
     why = "surfaceless display did not initialise (" + eglErrorName(eglGetError()) + ")";
@@ -105,8 +116,10 @@ void useShaderCacheDir(const std::string& dir) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec || !std::filesystem::is_directory(dir))
-    throw EglError(fmt::format("shader cache directory {}: cannot create it ({})", dir, ec.message()));
-  std::filesystem::permissions(dir, std::filesystem::perms::owner_all, std::filesystem::perm_options::replace, ec);
+    throw EglError(
+        fmt::format("shader cache directory {}: cannot create it ({})", dir, ec.message()));
+  std::filesystem::permissions(dir, std::filesystem::perms::owner_all,
+                               std::filesystem::perm_options::replace, ec);
   ::setenv("MESA_SHADER_CACHE_DIR", dir.c_str(), 1);
   ::setenv("__GL_SHADER_DISK_CACHE_PATH", dir.c_str(), 1);
   ::setenv("__GL_SHADER_DISK_CACHE", "1", 1);
@@ -159,8 +172,10 @@ std::unique_ptr<EglContext> EglContext::create(EglPlatform platform) {
     if (!hasExtension(dpyExt, "EGL_KHR_no_config_context")) fail("eglChooseConfig");
     config = EGL_NO_CONFIG_KHR;
   }
-  const EGLint contextAttribs[] = {EGL_CONTEXT_MAJOR_VERSION, 4,
-                                   EGL_CONTEXT_MINOR_VERSION, 5,
+  const EGLint contextAttribs[] = {EGL_CONTEXT_MAJOR_VERSION,
+                                   4,
+                                   EGL_CONTEXT_MINOR_VERSION,
+                                   5,
                                    EGL_CONTEXT_OPENGL_PROFILE_MASK,
                                    EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
                                    EGL_NONE};
@@ -183,17 +198,21 @@ std::unique_ptr<EglContext> EglContext::create(EglPlatform platform) {
 std::unique_ptr<EglContext> EglContext::createSharingCurrent() {
   EGLDisplay dpy = eglGetCurrentDisplay();
   EGLContext share = eglGetCurrentContext();
-  if (dpy == EGL_NO_DISPLAY || share == EGL_NO_CONTEXT) throw EglError("EGL: no current context to share with");
+  if (dpy == EGL_NO_DISPLAY || share == EGL_NO_CONTEXT)
+    throw EglError("EGL: no current context to share with");
   EGLint configId = 0;
   eglQueryContext(dpy, share, EGL_CONFIG_ID, &configId);
   EGLConfig config = EGL_NO_CONFIG_KHR;
   if (configId != 0) {
     const EGLint attribs[] = {EGL_CONFIG_ID, configId, EGL_NONE};
     EGLint n = 0;
-    if (!eglChooseConfig(dpy, attribs, &config, 1, &n) || n < 1) fail("eglChooseConfig(EGL_CONFIG_ID)");
+    if (!eglChooseConfig(dpy, attribs, &config, 1, &n) || n < 1)
+      fail("eglChooseConfig(EGL_CONFIG_ID)");
   }
-  const EGLint contextAttribs[] = {EGL_CONTEXT_MAJOR_VERSION, 4,
-                                   EGL_CONTEXT_MINOR_VERSION, 5,
+  const EGLint contextAttribs[] = {EGL_CONTEXT_MAJOR_VERSION,
+                                   4,
+                                   EGL_CONTEXT_MINOR_VERSION,
+                                   5,
                                    EGL_CONTEXT_OPENGL_PROFILE_MASK,
                                    EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
                                    EGL_NONE};

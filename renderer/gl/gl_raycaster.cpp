@@ -4,8 +4,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <condition_variable>
+#include <cstdio>
 #include <deque>
 #include <mutex>
 #include <optional>
@@ -22,10 +22,10 @@
 namespace lensroom::gl {
 namespace {
 
-constexpr int kTfTableSize = 4096;   // piecewise TFs: entries over the span of their points
+constexpr int kTfTableSize = 4096;  // piecewise TFs: entries over the span of their points
 constexpr int kMaxLabelTable = 65536;
 constexpr int kMaxLights = 4;
-constexpr int kMaxHitsCap = 64;      // raw sculpt hits one ray keeps in the parity baseline
+constexpr int kMaxHitsCap = 64;  // raw sculpt hits one ray keeps in the parity baseline
 // Disjoint pieces of the trace or sculpt union one pass of a ray holds; a ray crossing more runs
 // another pass over the solids per kMaxUnion pieces (shaders/raycast.glsl unionInsert()), exact.
 constexpr int kMaxUnion = 16;
@@ -40,25 +40,36 @@ constexpr int kUnitVolume = 0, kUnitTf = 4, kUnitField = 8;
 constexpr double kSlowFirstDrawMs = 1000.0;
 
 // "name[i]" (fmt: GCC 12 warns falsely on chained std::string operator+ here).
-std::string indexed(const char* name, int i) { return fmt::format("{}[{}]", name, i); }
+std::string indexed(const char* name, int i) {
+  return fmt::format("{}[{}]", name, i);
+}
 
-glm::mat4 toFloat(const glm::dmat4& m) { return glm::mat4(m); }
+glm::mat4 toFloat(const glm::dmat4& m) {
+  return glm::mat4(m);
+}
 
 int modeCode(Mode m) {
   switch (m) {
-    case Mode::Volume: return 0;
-    case Mode::Slice: return 1;
-    case Mode::Subvolume: return 2;
-    case Mode::Hidden: return 3;
+    case Mode::Volume:
+      return 0;
+    case Mode::Slice:
+      return 1;
+    case Mode::Subvolume:
+      return 2;
+    case Mode::Hidden:
+      return 3;
   }
   return 3;
 }
 
 int shapeCode(SolidShape s) {
   switch (s) {
-    case SolidShape::Box: return 0;
-    case SolidShape::Cylinder: return 1;
-    case SolidShape::Sphere: return 2;
+    case SolidShape::Box:
+      return 0;
+    case SolidShape::Cylinder:
+      return 1;
+    case SolidShape::Sphere:
+      return 2;
   }
   return 0;
 }
@@ -92,10 +103,13 @@ static_assert(sizeof(SolidGpu) == 80);
 
 std::string tfKey(const TransferFunction& tf) {
   std::string k = tf.kind == TransferFunction::Kind::Labels ? "L" : "P";
-  for (const auto& c : tf.colour) k += fmt::format("c{},{},{},{};", c.value, c.rgb.r, c.rgb.g, c.rgb.b);
+  for (const auto& c : tf.colour)
+    k += fmt::format("c{},{},{},{};", c.value, c.rgb.r, c.rgb.g, c.rgb.b);
   for (const auto& o : tf.opacity) k += fmt::format("o{},{};", o.value, o.alpha);
-  for (const auto& [id, c] : tf.labels) k += fmt::format("l{}:{},{},{},{};", id, c.r, c.g, c.b, c.a);
-  k += fmt::format("x{},{},{},{}", tf.otherLabel.r, tf.otherLabel.g, tf.otherLabel.b, tf.otherLabel.a);
+  for (const auto& [id, c] : tf.labels)
+    k += fmt::format("l{}:{},{},{},{};", id, c.r, c.g, c.b, c.a);
+  k += fmt::format("x{},{},{},{}", tf.otherLabel.r, tf.otherLabel.g, tf.otherLabel.b,
+                   tf.otherLabel.a);
   return k;
 }
 
@@ -131,16 +145,19 @@ std::string expandRegions(const std::string& text, const std::vector<RegionInsta
   const std::size_t bodyStart = text.find('\n', b) + 1;
   const std::size_t afterEnd = text.find('\n', e) + 1;
   const auto lineOf = [&](std::size_t pos) {
-    return 1 + static_cast<int>(std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(pos), '\n'));
+    return 1 + static_cast<int>(
+                   std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(pos), '\n'));
   };
   const std::string body = text.substr(bodyStart, e - bodyStart);
   std::string out = text.substr(0, bodyStart);
   for (const RegionInstance& r : regions) {
     std::string inst = body;
-    const std::pair<const char*, int> subs[] = {{"@R", r.region}, {"@D", r.datasetSlot}, {"@T", r.tfSlot}};
+    const std::pair<const char*, int> subs[] = {
+        {"@R", r.region}, {"@D", r.datasetSlot}, {"@T", r.tfSlot}};
     for (const auto& [token, value] : subs) {
       const std::string v = std::to_string(value);
-      for (std::size_t pos = inst.find(token); pos != std::string::npos; pos = inst.find(token, pos + v.size())) {
+      for (std::size_t pos = inst.find(token); pos != std::string::npos;
+           pos = inst.find(token, pos + v.size())) {
         inst.replace(pos, 2, v);
       }
     }
@@ -269,7 +286,8 @@ GlRaycaster::TfEntry& GlRaycaster::tfEntry(const TransferFunction& tf) {
   return tfs_.back();
 }
 
-const std::vector<std::uint8_t>& GlRaycaster::brickMask(VolumeEntry& e, const TransferFunction& tf) {
+const std::vector<std::uint8_t>& GlRaycaster::brickMask(VolumeEntry& e,
+                                                        const TransferFunction& tf) {
   const std::string key = tfKey(tf);
   auto it = e.masks.find(key);
   if (it != e.masks.end()) return *it->second;
@@ -295,10 +313,12 @@ const VolumeTexture& GlRaycaster::shadingTexture(VolumeEntry& e) {
 }
 
 namespace {
-std::string programKey(const std::vector<Define>& defines, const std::vector<RegionInstance>& regions) {
+std::string programKey(const std::vector<Define>& defines,
+                       const std::vector<RegionInstance>& regions) {
   std::string key;
   for (const Define& d : defines) key += d.name + "=" + d.value + ";";
-  for (const RegionInstance& r : regions) key += fmt::format("R{}:{},{};", r.region, r.datasetSlot, r.tfSlot);
+  for (const RegionInstance& r : regions)
+    key += fmt::format("R{}:{},{};", r.region, r.datasetSlot, r.tfSlot);
   return key;
 }
 }  // namespace
@@ -318,7 +338,8 @@ void GlRaycaster::evict() {
 }
 
 RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSettings& settings) {
-  if (!pending_.empty()) throw std::logic_error("GlRaycaster::render() with split frames pending: collect() them first");
+  if (!pending_.empty())
+    throw std::logic_error("GlRaycaster::render() with split frames pending: collect() them first");
   submit(snapshot, settings);
   return collect();
 }
@@ -335,16 +356,22 @@ RenderResult GlRaycaster::collect() {
     glGetNamedBufferSubData(sampleCounts_[f.counterSlot].id(), 0, sizeof(count), &count);
     result.stats.samples = count;
     const GLenum err = glGetError();
-    if (err != GL_NO_ERROR) throw std::runtime_error(fmt::format("GL raycaster: GL error 0x{:x}", err));
+    if (err != GL_NO_ERROR)
+      throw std::runtime_error(fmt::format("GL raycaster: GL error 0x{:x}", err));
   }
-  result.stats.ms = f.submitMs + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  result.stats.ms =
+      f.submitMs +
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   if (f.newProgram) {
     compileStats_.firstDrawMs += result.stats.ms;
     if (builder_ && result.stats.ms > kSlowFirstDrawMs) {
       // The builder drew this variant first, so the driver should have found its code in its
       // shader cache; it generated it again here, while every other view waited.
-      std::fprintf(stderr, "lensroom: GL raycaster: the first draw of a variant built in the background took %.0f ms "
-                   "on the render thread\n", result.stats.ms);
+      std::fprintf(stderr,
+                   "lensroom: GL raycaster: the first draw of a variant built in the background "
+                   "took %.0f ms "
+                   "on the render thread\n",
+                   result.stats.ms);
     }
   }
   return result;
@@ -354,8 +381,8 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   (void)submitOrPlan(snapshot, settings, false);
 }
 
-std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const RenderSettings& settings, bool planOnly,
-                                      bool* uploadsReady) {
+std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const RenderSettings& settings,
+                                      bool planOnly, bool* uploadsReady) {
   if (!planOnly && pending_.size() >= static_cast<std::size_t>(kMaxInFlight)) {
     throw std::logic_error("GlRaycaster::submit(): kMaxInFlight frames pending, collect() first");
   }
@@ -380,19 +407,24 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   const RegionSet regions = resolvedRegionsAt(*user, now);
   const std::vector<ShownLens> shown = shownLensesAt(scene, *user, now);
   if (shown.size() > static_cast<std::size_t>(kMaxShownLenses)) {
-    throw std::invalid_argument(fmt::format("GL raycaster: {} other users' lenses in one frame, at most {}",
-                                            shown.size(), kMaxShownLenses));
+    throw std::invalid_argument(
+        fmt::format("GL raycaster: {} other users' lenses in one frame, at most {}", shown.size(),
+                    kMaxShownLenses));
   }
-  // Regions 0-3 are the user's own (context .. focus), 4.. the shown lenses with their owners' focus.
+  // Regions 0-3 are the user's own (context .. focus), 4.. the shown lenses with their owners'
+  // focus.
   const int nRegions = 4 + static_cast<int>(shown.size());
   auto assignmentOf = [&](int r) -> const Assignment& {
     return r < 4 ? regions.assignment[static_cast<std::size_t>(r)]
                  : shown[static_cast<std::size_t>(r - 4)].assignment;
   };
-  const int W = std::max(1, static_cast<int>(std::lround(snapshot.viewport.width * settings.resolutionScale)));
-  const int H = std::max(1, static_cast<int>(std::lround(snapshot.viewport.height * settings.resolutionScale)));
+  const int W = std::max(
+      1, static_cast<int>(std::lround(snapshot.viewport.width * settings.resolutionScale)));
+  const int H = std::max(
+      1, static_cast<int>(std::lround(snapshot.viewport.height * settings.resolutionScale)));
 
-  bool present[kMaxRegions] = {true, !geom.trace.empty(), !geom.sculpt.empty(), geom.focus.has_value()};
+  bool present[kMaxRegions] = {true, !geom.trace.empty(), !geom.sculpt.empty(),
+                               geom.focus.has_value()};
   for (int r = 4; r < nRegions; ++r) present[r] = true;
 
   // Datasets and TFs the frame samples, in slots.
@@ -422,7 +454,8 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
       if (ds[i].id == d->id) slot = static_cast<int>(i);
     }
     if (slot < 0) {
-      if (ds.size() == 4) throw std::invalid_argument("GL raycaster: more than 4 datasets in one frame");
+      if (ds.size() == 4)
+        throw std::invalid_argument("GL raycaster: more than 4 datasets in one frame");
       const auto& vol = d->frames[static_cast<std::size_t>(d->frameIndexAt(now))];
       VolumeEntry* entry = planOnly ? findVolumeEntry(vol) : &volumeEntry(vol);
       ready &= entry != nullptr;
@@ -444,7 +477,9 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     }
     regionTf[r] = tslot;
   }
-  auto slotTf = [&](int slot) -> const TfEntry& { return tfs_[tfSlots[static_cast<std::size_t>(slot)]]; };
+  auto slotTf = [&](int slot) -> const TfEntry& {
+    return tfs_[tfSlots[static_cast<std::size_t>(slot)]];
+  };
 
   RenderResult result;
   result.stats.width = W;
@@ -465,7 +500,8 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     evict();
     Pending done;
     done.result = std::move(result);
-    done.submitMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    done.submitMs =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     pending_.push_back(std::move(done));
     return {};
   }
@@ -480,12 +516,14 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     if (!marched[r]) continue;
     const Assignment& a = assignmentOf(r);
     const bool labels = slotTf(regionTf[r]).tf.kind == TransferFunction::Kind::Labels;
-    const bool volumeLike = a.mode == Mode::Volume || a.mode == Mode::Subvolume || a.mode == Mode::Hidden;
+    const bool volumeLike =
+        a.mode == Mode::Volume || a.mode == Mode::Subvolume || a.mode == Mode::Hidden;
     shadeRegion[r] = settings.shading && a.shading && !labels && volumeLike;
     bricksRegion[r] = options_.brickSkipping && volumeLike;
     anyShading |= shadeRegion[r];
     anyBricks |= bricksRegion[r];
-    if (shadeRegion[r] && options_.shading != ShadingTexel::Central) slotGradient[regionDs[r]] = true;
+    if (shadeRegion[r] && options_.shading != ShadingTexel::Central)
+      slotGradient[regionDs[r]] = true;
     instances.push_back({r, regionDs[r], regionTf[r]});
     const auto def = [&](const char* what, int v) {
       regionDefines.push_back({fmt::format("R{}_{}", r, what), std::to_string(v)});
@@ -511,7 +549,8 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   for (std::size_t k = 0; k < shown.size(); ++k) addSolid(shown[k].solid, 4 + static_cast<int>(k));
   // The field method reads the sculpt union from the carved field, not from the solids.
   const Dataset* contextDs = scene.findDataset(regions[Region::Context].dataset);
-  const bool sculptField = present[2] && geom.sculptMethod == SculptMethod::Field && contextDs != nullptr;
+  const bool sculptField =
+      present[2] && geom.sculptMethod == SculptMethod::Field && contextDs != nullptr;
   if (!sculptField) {
     for (const Solid& s : geom.sculpt) addSolid(s, static_cast<int>(Region::Sculpt));
   }
@@ -519,24 +558,23 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   // The parity baseline keeps raw sculpt hits (capped); the exact unions need no per-solid slot.
   // Other methods keep MAX_HITS at 1, so that their variant does not change with the count.
   int maxHits = 1;
-  while (geom.sculptMethod == SculptMethod::ParityFloat && maxHits < static_cast<int>(geom.sculpt.size()) &&
-         maxHits < kMaxHitsCap) {
+  while (geom.sculptMethod == SculptMethod::ParityFloat &&
+         maxHits < static_cast<int>(geom.sculpt.size()) && maxHits < kMaxHitsCap) {
     maxHits *= 2;
   }
 
   const int numLights = std::clamp(static_cast<int>(scene.lighting.lights.size()), 1, kMaxLights);
-  std::vector<Define> defines = {{"NUM_DATASETS", std::to_string(ds.size())},
-                                 {"NUM_TFS", std::to_string(tfSlots.size())},
-                                 {"NUM_LIGHTS", std::to_string(numLights)},
-                                 {"MAX_HITS", std::to_string(maxHits)},
-                                 {"MAX_UNION", std::to_string(kMaxUnion)},
-                                 {"NUM_REGIONS", std::to_string(nRegions)}};
+  std::vector<Define> defines = {
+      {"NUM_DATASETS", std::to_string(ds.size())}, {"NUM_TFS", std::to_string(tfSlots.size())},
+      {"NUM_LIGHTS", std::to_string(numLights)},   {"MAX_HITS", std::to_string(maxHits)},
+      {"MAX_UNION", std::to_string(kMaxUnion)},    {"NUM_REGIONS", std::to_string(nRegions)}};
   if (options_.compute) defines.push_back({"LR_COMPUTE"});
   if (present[3] || !shown.empty()) defines.push_back({"HAS_FOCUS"});
   if (!shown.empty()) defines.push_back({"NUM_SHOWN", std::to_string(shown.size())});
   if (present[1]) defines.push_back({"HAS_TRACE"});
   if (present[2]) defines.push_back({"HAS_SCULPT"});
-  if (present[2] && geom.sculptMethod == SculptMethod::ParityFloat) defines.push_back({"SCULPT_PARITY"});
+  if (present[2] && geom.sculptMethod == SculptMethod::ParityFloat)
+    defines.push_back({"SCULPT_PARITY"});
   if (sculptField) defines.push_back({"SCULPT_FIELD"});
   if (regions.contextClip && marched[0]) defines.push_back({"HAS_CLIP"});
   if (anyShading) {
@@ -558,7 +596,8 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     }
     for (int r = 0; r < nRegions && ready; ++r) {
       if (marched[r] && bricksRegion[r]) {
-        ready &= hasBrickMask(*ds[static_cast<std::size_t>(regionDs[r])].entry, slotTf(regionTf[r]).tf);
+        ready &=
+            hasBrickMask(*ds[static_cast<std::size_t>(regionDs[r])].entry, slotTf(regionTf[r]).tf);
       }
     }
     if (uploadsReady != nullptr) *uploadsReady = ready;
@@ -569,9 +608,12 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   const GLuint p = prog.id();
   auto loc = [&](const std::string& n) { return glGetUniformLocation(p, n.c_str()); };
   auto set1i = [&](const std::string& n, int v) { glProgramUniform1i(p, loc(n), v); };
-  auto set1f = [&](const std::string& n, double v) { glProgramUniform1f(p, loc(n), static_cast<float>(v)); };
+  auto set1f = [&](const std::string& n, double v) {
+    glProgramUniform1f(p, loc(n), static_cast<float>(v));
+  };
   auto set3f = [&](const std::string& n, const glm::dvec3& v) {
-    glProgramUniform3f(p, loc(n), static_cast<float>(v.x), static_cast<float>(v.y), static_cast<float>(v.z));
+    glProgramUniform3f(p, loc(n), static_cast<float>(v.x), static_cast<float>(v.y),
+                       static_cast<float>(v.z));
   };
 
   // Camera (camera.h pixelRay()).
@@ -603,13 +645,15 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   for (std::size_t i = 0; i < ds.size(); ++i) {
     const auto idx = static_cast<int>(i);
     const glm::dmat4 voxelFromWorld = glm::inverse(ds[i].worldFromVoxel);
-    const VolumeTexture& tex = slotGradient[i] ? shadingTexture(*ds[i].entry) : *ds[i].entry->texture;
+    const VolumeTexture& tex =
+        slotGradient[i] ? shadingTexture(*ds[i].entry) : *ds[i].entry->texture;
     glBindTextureUnit(static_cast<GLuint>(kUnitVolume + static_cast<int>(i)), tex.id());
     set1i(indexed("uVol", idx), kUnitVolume + static_cast<int>(i));
     const glm::mat4 m = toFloat(voxelFromWorld);
     glProgramUniformMatrix4fv(p, loc(indexed("uVoxelFromWorld", idx)), 1, GL_FALSE, &m[0][0]);
     set3f(indexed("uDims", idx), glm::dvec3(tex.dims()));
-    glProgramUniform2f(p, loc(indexed("uEncoding", idx)), tex.encoding().offset, tex.encoding().scale);
+    glProgramUniform2f(p, loc(indexed("uEncoding", idx)), tex.encoding().offset,
+                       tex.encoding().scale);
     glProgramUniform2f(p, loc(indexed("uGradEncoding", idx)), tex.gradientEncoding().offset,
                        tex.gradientEncoding().scale);
     glProgramUniform1f(p, loc(indexed("uGradZero", idx)), tex.gradientEncoding().zero);
@@ -625,10 +669,12 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     {
       // Piecewise lookup: u = clamp((v - lo) / span, 0, 1) at texel coordinate (u (n-1) + 0.5) / n,
       // folded into clamp(v * x + y, z, w).
-      const double n = kTfTableSize, lo = te.domainLo, span = static_cast<double>(te.domainHi) - te.domainLo;
+      const double n = kTfTableSize, lo = te.domainLo,
+                   span = static_cast<double>(te.domainHi) - te.domainLo;
       const double x = (n - 1.0) / (n * span), y = 0.5 / n - lo * x;
-      glProgramUniform4f(p, loc(indexed("uTfMap", idx)), static_cast<float>(x), static_cast<float>(y),
-                         static_cast<float>(0.5 / n), static_cast<float>((n - 0.5) / n));
+      glProgramUniform4f(p, loc(indexed("uTfMap", idx)), static_cast<float>(x),
+                         static_cast<float>(y), static_cast<float>(0.5 / n),
+                         static_cast<float>((n - 0.5) / n));
     }
     const glm::vec4 o(te.tf.otherLabel);
     glProgramUniform4f(p, loc(indexed("uTfOther", idx)), o.r, o.g, o.b, o.a);
@@ -641,24 +687,29 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     const Assignment& a = assignmentOf(r);
     const auto idx = static_cast<int>(r);
     // A shown lens's slice and sub-volume planes are measured along its owner's lens.
-    glm::dvec4 plane = depthPlaneOfSolid(r < 4 ? lens : shown[static_cast<std::size_t>(r - 4)].solid);
+    glm::dvec4 plane =
+        depthPlaneOfSolid(r < 4 ? lens : shown[static_cast<std::size_t>(r - 4)].solid);
     if (r == 0 && marched[0]) {
       if (regions.contextClip) {
         plane = depthPlaneOfSolid(*regions.contextClip);
       } else {
-        plane = depthPlaneOfGrid(glm::inverse(ds[static_cast<std::size_t>(regionDs[0])].worldFromVoxel),
-                                 ds[static_cast<std::size_t>(regionDs[0])].volume->dims.z);
+        plane =
+            depthPlaneOfGrid(glm::inverse(ds[static_cast<std::size_t>(regionDs[0])].worldFromVoxel),
+                             ds[static_cast<std::size_t>(regionDs[0])].volume->dims.z);
       }
     }
-    glProgramUniform4f(p, loc(indexed("uDepthPlane", idx)), static_cast<float>(plane.x), static_cast<float>(plane.y),
-                       static_cast<float>(plane.z), static_cast<float>(plane.w));
+    glProgramUniform4f(p, loc(indexed("uDepthPlane", idx)), static_cast<float>(plane.x),
+                       static_cast<float>(plane.y), static_cast<float>(plane.z),
+                       static_cast<float>(plane.w));
     glProgramUniform3f(p, loc(indexed("uSliceParams", idx)), static_cast<float>(a.sliceDepth),
                        static_cast<float>(std::min(a.subvolumeFront, a.subvolumeBack)),
                        static_cast<float>(std::max(a.subvolumeFront, a.subvolumeBack)));
-    glProgramUniform2f(p, loc(indexed("uWindowLevel", idx)), static_cast<float>(a.windowLevel.window),
+    glProgramUniform2f(p, loc(indexed("uWindowLevel", idx)),
+                       static_cast<float>(a.windowLevel.window),
                        static_cast<float>(a.windowLevel.level));
     if (marched[r] && bricksRegion[r]) {
-      const auto& mask = brickMask(*ds[static_cast<std::size_t>(regionDs[r])].entry, slotTf(regionTf[r]).tf);
+      const auto& mask =
+          brickMask(*ds[static_cast<std::size_t>(regionDs[r])].entry, slotTf(regionTf[r]).tf);
       const glm::ivec3 n = ds[static_cast<std::size_t>(regionDs[r])].entry->bricks->bricks();
       glProgramUniform4i(p, loc(indexed("uBrickInfo", idx)), n.x, n.y, n.z,
                          static_cast<int>(brickBytes.size()));
@@ -667,7 +718,8 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   }
   if (anyBricks) {
     brickBytes.resize((brickBytes.size() + 3) / 4 * 4 + 4, 0);
-    glNamedBufferData(bricks_.id(), static_cast<GLsizeiptr>(brickBytes.size()), brickBytes.data(), GL_STREAM_DRAW);
+    glNamedBufferData(bricks_.id(), static_cast<GLsizeiptr>(brickBytes.size()), brickBytes.data(),
+                      GL_STREAM_DRAW);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, bricks_.id());
   }
 
@@ -675,12 +727,15 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     glNamedBufferData(solids_.id(), static_cast<GLsizeiptr>(solids.size() * sizeof(SolidGpu)),
                       solids.data(), GL_STREAM_DRAW);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, solids_.id());
-    set1f("uSculptC", geom.sculpt.empty() ? 0.0 : static_cast<double>(1.0f / static_cast<float>(geom.sculpt.size())));
+    set1f("uSculptC", geom.sculpt.empty()
+                          ? 0.0
+                          : static_cast<double>(1.0f / static_cast<float>(geom.sculpt.size())));
   }
   if (present[1] || present[2] || present[3] || !shown.empty()) {
     // Each pixel intersects only the solids binned to its tile (solid_tiles.h).
     const SolidTiles tiles = binSolids(solidList, user->camera, W, H);
-    glNamedBufferData(solidTiles_.id(), static_cast<GLsizeiptr>(tiles.data.size() * sizeof(std::uint32_t)),
+    glNamedBufferData(solidTiles_.id(),
+                      static_cast<GLsizeiptr>(tiles.data.size() * sizeof(std::uint32_t)),
                       tiles.data.data(), GL_STREAM_DRAW);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, solidTiles_.id());
     glProgramUniform2i(p, loc("uTiles"), tiles.tileSize, tiles.tilesX);
@@ -710,15 +765,18 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   }
   if (anyShading) {
     const Lighting& L = scene.lighting;
-    glProgramUniform4f(p, loc("uPhong"), static_cast<float>(L.ambient), static_cast<float>(L.diffuse),
-                       static_cast<float>(L.specular), static_cast<float>(L.shininess));
+    glProgramUniform4f(p, loc("uPhong"), static_cast<float>(L.ambient),
+                       static_cast<float>(L.diffuse), static_cast<float>(L.specular),
+                       static_cast<float>(L.shininess));
     for (int i = 0; i < numLights; ++i) {
-    const auto idx = static_cast<int>(i);
+      const auto idx = static_cast<int>(i);
       const bool has = i < static_cast<int>(L.lights.size());
-      const glm::dvec3 dir = has ? glm::normalize(transformVector(wv, L.lights[static_cast<std::size_t>(i)].directionView))
+      const glm::dvec3 dir = has ? glm::normalize(transformVector(
+                                       wv, L.lights[static_cast<std::size_t>(i)].directionView))
                                  : glm::dvec3(0, 0, 1);
       set3f(indexed("uLightDir", idx), dir);
-      set3f(indexed("uLightColour", idx), has ? L.lights[static_cast<std::size_t>(i)].colour : glm::dvec3(0.0));
+      set3f(indexed("uLightColour", idx),
+            has ? L.lights[static_cast<std::size_t>(i)].colour : glm::dvec3(0.0));
     }
   }
   const GLuint zero[4] = {0, 0, 0, 0};
@@ -737,7 +795,8 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   if (options_.compute) {
     glBindImageTexture(0, target_.id(), 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);
     glDispatchCompute(static_cast<GLuint>((W + 7) / 8), static_cast<GLuint>((H + 7) / 8), 1);
-    glMemoryBarrier(GL_FRAMEBUFFER_BARRIER_BIT | GL_PIXEL_BUFFER_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
+    glMemoryBarrier(GL_FRAMEBUFFER_BARRIER_BIT | GL_PIXEL_BUFFER_BARRIER_BIT |
+                    GL_BUFFER_UPDATE_BARRIER_BIT);
   } else {
     glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo_.id());
     glViewport(0, 0, W, H);
@@ -756,12 +815,14 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
   glCopyNamedBufferSubData(counters_.id(), sampleCounts_[f.counterSlot].id(), 0, 0, sizeof(GLuint));
   const GLenum err = glGetError();
-  if (err != GL_NO_ERROR) throw std::runtime_error(fmt::format("GL raycaster: GL error 0x{:x}", err));
+  if (err != GL_NO_ERROR)
+    throw std::runtime_error(fmt::format("GL raycaster: GL error 0x{:x}", err));
   readback_.start(fbo_.id(), W, H);
   evict();
   f.result = std::move(result);
   f.readback = true;
-  f.submitMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  f.submitMs =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   pending_.push_back(std::move(f));
   return {};
 }
@@ -806,7 +867,8 @@ class GlRaycaster::Builder {
     if (broken_ || done_.count(key) > 0) return;
     if (!queued_.insert(key).second) {
       if (!urgent) return;
-      auto it = std::find_if(jobs_.begin(), jobs_.end(), [&](const Job& j) { return j.key == key; });
+      auto it =
+          std::find_if(jobs_.begin(), jobs_.end(), [&](const Job& j) { return j.key == key; });
       if (it == jobs_.end()) return;  // building now
       Job job = std::move(*it);
       jobs_.erase(it);
@@ -818,8 +880,10 @@ class GlRaycaster::Builder {
     s.resolutionScale = 1.0;
     options.backgroundBuilds = false;
     Job job{key, programKey, std::move(snapshot), s, options};
-    if (urgent) jobs_.push_front(std::move(job));
-    else jobs_.push_back(std::move(job));
+    if (urgent)
+      jobs_.push_front(std::move(job));
+    else
+      jobs_.push_back(std::move(job));
     wake_.notify_all();
   }
   std::size_t pending() {
@@ -936,7 +1000,8 @@ ShaderProgram& GlRaycaster::program(const std::string& key, const std::vector<De
   auto it = programs_.find(key);
   if (it != programs_.end()) return it->second;
   if (builder_) {
-    if (auto built = builder_->take(key)) return programs_.emplace(key, std::move(*built)).first->second;
+    if (auto built = builder_->take(key))
+      return programs_.emplace(key, std::move(*built)).first->second;
   }
   const bool compute = options_.compute;
   std::string text = expandRegions(std::string(shaders::get("raycast.glsl").text), regions);
@@ -944,19 +1009,23 @@ ShaderProgram& GlRaycaster::program(const std::string& key, const std::vector<De
   if (compute) {
     stages = {{GL_COMPUTE_SHADER, "raycast.glsl", text}};
   } else {
-    stages = {{GL_VERTEX_SHADER, "fullscreen.vert.glsl", ""}, {GL_FRAGMENT_SHADER, "raycast.glsl", text}};
+    stages = {{GL_VERTEX_SHADER, "fullscreen.vert.glsl", ""},
+              {GL_FRAGMENT_SHADER, "raycast.glsl", text}};
   }
   // The vertex stage must not see the ray-casting defines it does not declare; they are harmless
   // (#defines only), so one list serves both stages.
   const auto t0 = std::chrono::steady_clock::now();
   auto [pos, inserted] = programs_.emplace(key, ShaderProgram(stages, defines));
   ++compileStats_.programs;
-  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   compileStats_.ms += ms;
   if (builder_) {
     // With a builder this should not happen: the frame was not prepare()d, or its builder render
     // failed or chose another variant.
-    std::fprintf(stderr, "lensroom: GL raycaster built a shader variant on the render thread (%.0f ms link)\n", ms);
+    std::fprintf(
+        stderr,
+        "lensroom: GL raycaster built a shader variant on the render thread (%.0f ms link)\n", ms);
   }
   return pos->second;
 }
@@ -995,7 +1064,8 @@ void GlRaycaster::adoptUploads() {
   }
 }
 
-bool GlRaycaster::requestBuild(const FrameSnapshot& snapshot, const RenderSettings& settings, bool urgent) {
+bool GlRaycaster::requestBuild(const FrameSnapshot& snapshot, const RenderSettings& settings,
+                               bool urgent) {
   std::string key;
   bool uploadsReady = true;
   try {
@@ -1017,7 +1087,8 @@ bool GlRaycaster::requestBuild(const FrameSnapshot& snapshot, const RenderSettin
       uploads += fmt::format("{}@{};", d.id, static_cast<const void*>(&d.frameAt(snapshot.timeUs)));
     }
     for (const auto& [id, tf] : scene.transferFunctions) uploads += tfKey(tf) + ";";
-    job += fmt::format("|uploads {} {:x}", shadingTexelName(options_.shading), std::hash<std::string>{}(uploads));
+    job += fmt::format("|uploads {} {:x}", shadingTexelName(options_.shading),
+                       std::hash<std::string>{}(uploads));
   }
   if (!builder_) builder_ = std::make_unique<Builder>();
   if (builder_->done(job)) return true;
@@ -1031,6 +1102,8 @@ void GlRaycaster::setOnBuilt(std::function<void()> onBuilt) {
   builder_->setOnBuilt(std::move(onBuilt));
 }
 
-std::size_t GlRaycaster::buildsPending() const { return builder_ ? builder_->pending() : 0; }
+std::size_t GlRaycaster::buildsPending() const {
+  return builder_ ? builder_->pending() : 0;
+}
 
 }  // namespace lensroom::gl

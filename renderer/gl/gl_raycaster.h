@@ -33,8 +33,8 @@ struct GlOptions {
   // Shader variants a frame needs and this raycaster has not built are built on a thread of their
   // own (see GlRaycaster::prepare), so the thread that renders need not wait for a compile.
   bool backgroundBuilds = false;
-  bool brickSkipping = true;   // empty-space skipping over the brick masks
-  bool segmentSkipping = true; // hidden pieces cost nothing (off: marched and discarded)
+  bool brickSkipping = true;    // empty-space skipping over the brick masks
+  bool segmentSkipping = true;  // hidden pieces cost nothing (off: marched and discarded)
   // Compute shader (8x8 groups, lanes as 4x2 pixel blocks) or fragment shader (the default): on
   // llvmpipe the fragment path is 20-30 % faster in wall time at 256x256 and 512x512, interleaved
   // runs in docs/gl-raycaster.md; identical images up to one 8-bit level.
@@ -158,8 +158,8 @@ class GlRaycaster final : public Renderer {
   // returns the variant's key ("" when the frame needs no pass), with `uploadsReady` false when a
   // texture, shading texel or brick mask the frame needs is not here yet; else it queues the frame
   // and returns "".
-  std::string submitOrPlan(const FrameSnapshot& snapshot, const RenderSettings& settings, bool planOnly,
-                           bool* uploadsReady = nullptr);
+  std::string submitOrPlan(const FrameSnapshot& snapshot, const RenderSettings& settings,
+                           bool planOnly, bool* uploadsReady = nullptr);
   bool requestBuild(const FrameSnapshot& snapshot, const RenderSettings& settings, bool urgent);
   void evict();
 

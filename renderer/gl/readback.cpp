@@ -65,7 +65,8 @@ std::optional<Image> AsyncReadback::finish() {
   inFlight_.pop_front();
   glClientWaitSync(f.fence, GL_SYNC_FLUSH_COMMANDS_BIT, GLuint64{10} * 1000 * 1000 * 1000);
   glDeleteSync(f.fence);
-  const std::size_t bytes = static_cast<std::size_t>(f.width) * static_cast<std::size_t>(f.height) * 4;
+  const std::size_t bytes =
+      static_cast<std::size_t>(f.width) * static_cast<std::size_t>(f.height) * 4;
   const void* p = glMapNamedBufferRange(slots_[f.slot].pbo.id(), 0, static_cast<GLsizeiptr>(bytes),
                                         GL_MAP_READ_BIT);
   if (p == nullptr) throw std::runtime_error("AsyncReadback: glMapNamedBufferRange failed");

@@ -18,9 +18,11 @@ double solidDistanceBound(const Solid& s, const glm::dvec3& p) {
     case SolidShape::Cylinder: {
       // The cylinder is (cross section) x (axial interval) in orthogonal coordinates: outside,
       // its distance is the length of the two distances; inside, the nearer face.
-      const double radial = (glm::length(glm::dvec2(l.x / r.x, l.y / r.y)) - 1.0) * std::min(r.x, r.y);
+      const double radial =
+          (glm::length(glm::dvec2(l.x / r.x, l.y / r.y)) - 1.0) * std::min(r.x, r.y);
       const double axial = std::fabs(l.z) - r.z;
-      return glm::length(glm::max(glm::dvec2(radial, axial), glm::dvec2(0.0))) + std::min(std::max(radial, axial), 0.0);
+      return glm::length(glm::max(glm::dvec2(radial, axial), glm::dvec2(0.0))) +
+             std::min(std::max(radial, axial), 0.0);
     }
   }
   return 0.0;
@@ -77,7 +79,8 @@ void SculptField::update(const std::vector<Solid>& saved, const Volume& context,
     applied_.push_back(saved[i]);
   }
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-  glTextureSubImage3D(texture_.id(), 0, 0, 0, 0, dims_.x, dims_.y, dims_.z, GL_RED, GL_FLOAT, nodes_.data());
+  glTextureSubImage3D(texture_.id(), 0, 0, 0, 0, dims_.x, dims_.y, dims_.z, GL_RED, GL_FLOAT,
+                      nodes_.data());
 }
 
 void SculptField::apply(const Solid& s) {
@@ -85,8 +88,10 @@ void SculptField::apply(const Solid& s) {
   glm::dvec3 lo(kInf), hi(-kInf);
   const glm::dvec3 half = 0.5 * s.size + clampMm_;
   for (int c = 0; c < 8; ++c) {
-    const glm::dvec3 local((c & 1) ? half.x : -half.x, (c & 2) ? half.y : -half.y, (c & 4) ? half.z : -half.z);
-    const glm::dvec3 v = transformPoint(voxelFromWorld_, transformPoint(s.pose.worldFromLocal(), local));
+    const glm::dvec3 local((c & 1) ? half.x : -half.x, (c & 2) ? half.y : -half.y,
+                           (c & 4) ? half.z : -half.z);
+    const glm::dvec3 v =
+        transformPoint(voxelFromWorld_, transformPoint(s.pose.worldFromLocal(), local));
     lo = glm::min(lo, v);
     hi = glm::max(hi, v);
   }

@@ -48,7 +48,8 @@ double solidDistanceBound(const Solid& s, const glm::dvec3& p);
 class SculptField {
  public:
   // Makes the field describe `saved` on the grid of `context` placed by worldFromVoxel.
-  void update(const std::vector<Solid>& saved, const Volume& context, const glm::dmat4& worldFromVoxel);
+  void update(const std::vector<Solid>& saved, const Volume& context,
+              const glm::dmat4& worldFromVoxel);
 
   GLuint texture() const { return texture_.id(); }
   // World -> texture coordinates (node (i, j, k) at ((i, j, k) + 0.5) / dims).

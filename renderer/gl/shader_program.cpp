@@ -60,9 +60,9 @@ ShaderProgram::ShaderProgram(const std::vector<ShaderStage>& stages,
   std::string files;
   try {
     for (const ShaderStage& st : stages) {
-      shaders.push_back(compileStage(st.type, st.file,
-                                     st.text.empty() ? shaders::get(st.file).text : std::string_view(st.text),
-                                     defines));
+      shaders.push_back(compileStage(
+          st.type, st.file,
+          st.text.empty() ? shaders::get(st.file).text : std::string_view(st.text), defines));
       files += (files.empty() ? "" : ", ") + st.file;
     }
   } catch (...) {
@@ -98,8 +98,12 @@ ShaderProgram& ShaderProgram::operator=(ShaderProgram&& o) noexcept {
   return *this;
 }
 
-void ShaderProgram::use() const { glUseProgram(id_); }
+void ShaderProgram::use() const {
+  glUseProgram(id_);
+}
 
-GLint ShaderProgram::uniform(const char* name) const { return glGetUniformLocation(id_, name); }
+GLint ShaderProgram::uniform(const char* name) const {
+  return glGetUniformLocation(id_, name);
+}
 
 }  // namespace lensroom::gl

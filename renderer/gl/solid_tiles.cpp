@@ -27,7 +27,8 @@ SolidTiles binSolids(const std::vector<Solid>& solids, const Camera& camera, int
     double xLo = kInf, xHi = -kInf, yLo = kInf, yHi = -kInf;
     bool everywhere = false;
     for (int c = 0; c < 8 && !everywhere; ++c) {
-      const glm::dvec3 local((c & 1) ? half.x : -half.x, (c & 2) ? half.y : -half.y, (c & 4) ? half.z : -half.z);
+      const glm::dvec3 local((c & 1) ? half.x : -half.x, (c & 2) ? half.y : -half.y,
+                             (c & 4) ? half.z : -half.z);
       const glm::dvec3 q = transformPoint(viewFromWorld, transformPoint(worldFromLocal, local));
       double u, v;
       if (perspective) {
@@ -53,7 +54,9 @@ SolidTiles binSolids(const std::vector<Solid>& solids, const Camera& camera, int
     if (std::isnan(xLo + xHi + yLo + yHi)) everywhere = true;
     if (!everywhere) {
       // One pixel of slack for the float rays of the shader.
-      auto tileOf = [&](double p) { return static_cast<int>(std::floor(std::clamp(p, -1e9, 1e9) / tileSize)); };
+      auto tileOf = [&](double p) {
+        return static_cast<int>(std::floor(std::clamp(p, -1e9, 1e9) / tileSize));
+      };
       r = glm::ivec4(std::max(tileOf(xLo - 1.0), 0), std::min(tileOf(xHi + 1.0), out.tilesX - 1),
                      std::max(tileOf(yLo - 1.0), 0), std::min(tileOf(yHi + 1.0), out.tilesY - 1));
     }
@@ -86,7 +89,8 @@ SolidTiles binSolids(const std::vector<Solid>& solids, const Camera& camera, int
       }
     }
   }
-  for (int t = 0; t < numTiles; ++t) out.data[static_cast<std::size_t>(2 * t + 1)] = fill[static_cast<std::size_t>(t)];
+  for (int t = 0; t < numTiles; ++t)
+    out.data[static_cast<std::size_t>(2 * t + 1)] = fill[static_cast<std::size_t>(t)];
   return out;
 }
 

@@ -16,8 +16,9 @@
 namespace lensroom::gl {
 
 struct SolidTiles {
-  int tileSize = 16;          // pixels per tile side
-  int tilesX = 0, tilesY = 0; // tile (tx, ty) holds GL pixels [tx T, tx T + T) x [ty T, ty T + T), y up
+  int tileSize = 16;  // pixels per tile side
+  int tilesX = 0,
+      tilesY = 0;  // tile (tx, ty) holds GL pixels [tx T, tx T + T) x [ty T, ty T + T), y up
   // data[2 t], data[2 t + 1] = offset (into data) and count of tile t = ty tilesX + tx; then the
   // solid indices of every tile.
   std::vector<std::uint32_t> data;

@@ -13,19 +13,25 @@ namespace lensroom::gl {
 namespace {
 
 // Imath's IEEE half conversions (round to nearest even), header-only without its lookup table.
-std::uint16_t floatToHalf(float f) { return imath_float_to_half(f); }
-float halfToFloat(std::uint16_t h) { return imath_half_to_float(h); }
+std::uint16_t floatToHalf(float f) {
+  return imath_float_to_half(f);
+}
+float halfToFloat(std::uint16_t h) {
+  return imath_half_to_float(h);
+}
 
 // The shading texel for integer data: the voxel gradients in rgb, quantised symmetrically about
 // zero (q = round(h + h g / gMax), h = 127 or 32767: zero is exact), the scalar minus `offset` (an
 // integer that fits T) in a.
 template <typename T>
-std::vector<T> packGradientTexel(const Volume& volume, const std::vector<float>& grad, float gMax, float offset) {
+std::vector<T> packGradientTexel(const Volume& volume, const std::vector<float>& grad, float gMax,
+                                 float offset) {
   constexpr float h = static_cast<float>(std::numeric_limits<T>::max() / 2);
   const std::size_t n = volume.voxelCount();
   std::vector<T> buf(4 * n);
   for (std::size_t v = 0; v < n; ++v) {
-    for (int c = 0; c < 3; ++c) buf[4 * v + c] = static_cast<T>(std::lround(h + h * grad[3 * v + c] / gMax));
+    for (int c = 0; c < 3; ++c)
+      buf[4 * v + c] = static_cast<T>(std::lround(h + h * grad[3 * v + c] / gMax));
     buf[4 * v + 3] = static_cast<T>(std::lround(volume.voxels[v] - offset));
   }
   return buf;
@@ -58,9 +64,12 @@ VolumeEncoding chooseEncoding(const Volume& volume) {
 
 const char* shadingTexelName(ShadingTexel s) {
   switch (s) {
-    case ShadingTexel::Central: return "central";
-    case ShadingTexel::Texel8: return "texel8";
-    case ShadingTexel::Texel16: return "texel16";
+    case ShadingTexel::Central:
+      return "central";
+    case ShadingTexel::Texel8:
+      return "texel8";
+    case ShadingTexel::Texel16:
+      return "texel16";
   }
   return "?";
 }
@@ -79,9 +88,12 @@ VolumeTexture::VolumeTexture(const Volume& volume, ShadingTexel texel)
   for (int k = 0; k < nz; ++k) {
     for (int j = 0; j < ny; ++j) {
       for (int i = 0; i < nx; ++i) {
-        const float gx = 0.5f * (volume.at(std::min(i + 1, nx - 1), j, k) - volume.at(std::max(i - 1, 0), j, k));
-        const float gy = 0.5f * (volume.at(i, std::min(j + 1, ny - 1), k) - volume.at(i, std::max(j - 1, 0), k));
-        const float gz = 0.5f * (volume.at(i, j, std::min(k + 1, nz - 1)) - volume.at(i, j, std::max(k - 1, 0)));
+        const float gx =
+            0.5f * (volume.at(std::min(i + 1, nx - 1), j, k) - volume.at(std::max(i - 1, 0), j, k));
+        const float gy =
+            0.5f * (volume.at(i, std::min(j + 1, ny - 1), k) - volume.at(i, std::max(j - 1, 0), k));
+        const float gz =
+            0.5f * (volume.at(i, j, std::min(k + 1, nz - 1)) - volume.at(i, j, std::max(k - 1, 0)));
         float* g = &grad[3 * volume.index(i, j, k)];
         g[0] = gx, g[1] = gy, g[2] = gz;
         gMax = std::max({gMax, std::fabs(gx), std::fabs(gy), std::fabs(gz)});
@@ -94,16 +106,20 @@ VolumeTexture::VolumeTexture(const Volume& volume, ShadingTexel texel)
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
   const bool int16 = scalar.format == VolumeFormat::R16;
   // Texel8 holds the scalar in 8 bits: integer data of a range up to 255.
-  const bool int8 = int16 && *std::max_element(volume.voxels.begin(), volume.voxels.end()) - scalar.offset <= 255.0f;
+  const bool int8 =
+      int16 &&
+      *std::max_element(volume.voxels.begin(), volume.voxels.end()) - scalar.offset <= 255.0f;
   if (texel == ShadingTexel::Texel8 && int8) {
-    const std::vector<std::uint8_t> buf = packGradientTexel<std::uint8_t>(volume, grad, gMax, scalar.offset);
+    const std::vector<std::uint8_t> buf =
+        packGradientTexel<std::uint8_t>(volume, grad, gMax, scalar.offset);
     glTextureStorage3D(t, 1, GL_RGBA8, nx, ny, nz);
     glTextureSubImage3D(t, 0, 0, 0, 0, nx, ny, nz, GL_RGBA, GL_UNSIGNED_BYTE, buf.data());
     encoding_ = {VolumeFormat::R8, scalar.offset, 255.0f};
     gradient_ = {-gMax, 255.0f * gMax / 127.0f, 0.5f * gMax / 127.0f};
     bytes_ = 4 * n;
   } else if (int16) {
-    const std::vector<std::uint16_t> buf = packGradientTexel<std::uint16_t>(volume, grad, gMax, scalar.offset);
+    const std::vector<std::uint16_t> buf =
+        packGradientTexel<std::uint16_t>(volume, grad, gMax, scalar.offset);
     glTextureStorage3D(t, 1, GL_RGBA16, nx, ny, nz);
     glTextureSubImage3D(t, 0, 0, 0, 0, nx, ny, nz, GL_RGBA, GL_UNSIGNED_SHORT, buf.data());
     encoding_ = {VolumeFormat::R16, scalar.offset, 65535.0f};
@@ -128,7 +144,8 @@ VolumeTexture::VolumeTexture(const Volume& volume, ShadingTexel texel)
   glTextureParameteri(t, GL_TEXTURE_WRAP_R, GL_CLAMP_TO_EDGE);
 }
 
-VolumeTexture::VolumeTexture(const Volume& volume) : VolumeTexture(volume, chooseEncoding(volume)) {}
+VolumeTexture::VolumeTexture(const Volume& volume)
+    : VolumeTexture(volume, chooseEncoding(volume)) {}
 
 VolumeTexture::VolumeTexture(const Volume& volume, const VolumeEncoding& encoding)
     : encoding_(encoding), dims_(volume.dims) {

@@ -54,7 +54,7 @@ const char* shadingTexelName(ShadingTexel s);
 struct GradientEncoding {
   float offset = 0.0f;  // gradient (data units per voxel) = offset + scale * fetched.rgb
   float scale = 1.0f;
-  float zero = 0.0f;    // |gradient| below this is zero (half a quantisation step)
+  float zero = 0.0f;  // |gradient| below this is zero (half a quantisation step)
 };
 
 class VolumeTexture {

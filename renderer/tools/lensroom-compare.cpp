@@ -19,7 +19,8 @@ nlohmann::json toJson(const ChannelMetrics& m) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Compare two images: PSNR, RMSE, max abs difference, per channel", "lensroom-compare"};
+  CLI::App app{"Compare two images: PSNR, RMSE, max abs difference, per channel",
+               "lensroom-compare"};
   cli::addVersion(app);
   std::string a, b, diff;
   bool json = false;
@@ -33,14 +34,10 @@ int main(int argc, char** argv) {
     const ImageMetrics m = compareImages(ia, ib);
     if (!diff.empty()) writeImage(diff, differenceImage(ia, ib));
     if (json) {
-      nlohmann::json j = {{"width", ia.width},
-                          {"height", ia.height},
-                          {"rgb", toJson(m.rgb)},
-                          {"r", toJson(m.channel[0])},
-                          {"g", toJson(m.channel[1])},
-                          {"b", toJson(m.channel[2])},
-                          {"a", toJson(m.channel[3])},
-                          {"differing_pixels", m.differingPixels}};
+      nlohmann::json j = {{"width", ia.width},         {"height", ia.height},
+                          {"rgb", toJson(m.rgb)},      {"r", toJson(m.channel[0])},
+                          {"g", toJson(m.channel[1])}, {"b", toJson(m.channel[2])},
+                          {"a", toJson(m.channel[3])}, {"differing_pixels", m.differingPixels}};
       fmt::print("{}\n", j.dump(2));
     } else {
       const char* names[] = {"R", "G", "B", "A"};

@@ -18,16 +18,17 @@ int describeGpu(bool json) {
     auto ctx = gl::EglContext::create();
     const gl::EglInfo& i = ctx->info();
     if (json) {
-      nlohmann::json j = {{"egl_platform", i.platform}, {"egl_vendor", i.eglVendor},
-                          {"egl_version", i.eglVersion}, {"gl_vendor", i.glVendor},
-                          {"gl_renderer", i.glRenderer}, {"gl_version", i.glVersion},
+      nlohmann::json j = {{"egl_platform", i.platform},   {"egl_vendor", i.eglVendor},
+                          {"egl_version", i.eglVersion},  {"gl_vendor", i.glVendor},
+                          {"gl_renderer", i.glRenderer},  {"gl_version", i.glVersion},
                           {"glsl_version", i.glslVersion}};
       fmt::print("{}\n", j.dump(2));
     } else {
-      fmt::print("EGL platform: {}\nEGL vendor:   {}\nEGL version:  {}\nGL vendor:    {}\n"
-                 "GL renderer:  {}\nGL version:   {}\nGLSL version: {}\n",
-                 i.platform, i.eglVendor, i.eglVersion, i.glVendor, i.glRenderer, i.glVersion,
-                 i.glslVersion);
+      fmt::print(
+          "EGL platform: {}\nEGL vendor:   {}\nEGL version:  {}\nGL vendor:    {}\n"
+          "GL renderer:  {}\nGL version:   {}\nGLSL version: {}\n",
+          i.platform, i.eglVendor, i.eglVersion, i.glVendor, i.glRenderer, i.glVersion,
+          i.glslVersion);
     }
   } catch (const std::exception& e) {
     fmt::print(stderr, "lensroom info --gpu: {}\n", e.what());
@@ -44,13 +45,16 @@ nlohmann::json rowMajor(const glm::dmat4& m) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Describe a volume file (dims, spacing, type, range, world space) or the GPU", "lensroom-info"};
+  CLI::App app{"Describe a volume file (dims, spacing, type, range, world space) or the GPU",
+               "lensroom-info"};
   cli::addVersion(app);
   bool gpu = false, json = false, allFrames = false;
   std::string path, series, spacing, registration;
   int frame = 0;
   double budgetMiB = 0;
-  app.add_option("path", path, "volume: .nii/.nii.gz, .nrrd/.nhdr, .inv3, DICOM file/dir/DICOMDIR, PNG/TIFF stack dir");
+  app.add_option(
+      "path", path,
+      "volume: .nii/.nii.gz, .nrrd/.nhdr, .inv3, DICOM file/dir/DICOMDIR, PNG/TIFF stack dir");
   app.add_flag("--gpu", gpu, "print the EGL vendor, GL renderer and version");
   app.add_flag("--json", json, "print one JSON object");
   app.add_option("--frame", frame, "4D files: which volume (default 0)");
@@ -73,8 +77,10 @@ int main(int argc, char** argv) {
   if (!series.empty()) {
     char* end = nullptr;
     const long idx = std::strtol(series.c_str(), &end, 10);
-    if (*end == '\0' && series.size() < 6) opt.seriesIndex = static_cast<int>(idx);
-    else opt.seriesUid = series;
+    if (*end == '\0' && series.size() < 6)
+      opt.seriesIndex = static_cast<int>(idx);
+    else
+      opt.seriesUid = series;
   }
   if (!spacing.empty()) {
     glm::dvec3 s;
@@ -98,7 +104,9 @@ int main(int argc, char** argv) {
   }
   if (lv.frames.empty()) {
     if (json) {
-      fmt::print("{}\n", nlohmann::json({{"path", path}, {"format", lv.format}, {"series", lv.series}}).dump(2));
+      fmt::print(
+          "{}\n",
+          nlohmann::json({{"path", path}, {"format", lv.format}, {"series", lv.series}}).dump(2));
     } else {
       for (const auto& s : lv.series) fmt::print("{}\n", s);
     }
@@ -110,19 +118,20 @@ int main(int argc, char** argv) {
   std::size_t bytes = 0;
   for (const Volume& f : lv.frames) bytes += f.bytes();
   if (json) {
-    nlohmann::json j = {{"path", path},
-                        {"format", lv.format},
-                        {"dims", {v.dims.x, v.dims.y, v.dims.z}},
-                        {"frames", lv.frames.size()},
-                        {"spacing", {sp.x, sp.y, sp.z}},
-                        {"type", voxelTypeName(v.storedType)},
-                        {"range", {v.minValue, v.maxValue}},
-                        {"world_from_voxel", rowMajor(v.worldFromVoxel)},
-                        {"orientation", orientationCode(v.worldFromVoxel)},
-                        {"world_bounds", {{"min", {b.lo.x, b.lo.y, b.lo.z}}, {"max", {b.hi.x, b.hi.y, b.hi.z}}}},
-                        {"memory_bytes", bytes},
-                        {"series", lv.series},
-                        {"notes", lv.notes}};
+    nlohmann::json j = {
+        {"path", path},
+        {"format", lv.format},
+        {"dims", {v.dims.x, v.dims.y, v.dims.z}},
+        {"frames", lv.frames.size()},
+        {"spacing", {sp.x, sp.y, sp.z}},
+        {"type", voxelTypeName(v.storedType)},
+        {"range", {v.minValue, v.maxValue}},
+        {"world_from_voxel", rowMajor(v.worldFromVoxel)},
+        {"orientation", orientationCode(v.worldFromVoxel)},
+        {"world_bounds", {{"min", {b.lo.x, b.lo.y, b.lo.z}}, {"max", {b.hi.x, b.hi.y, b.hi.z}}}},
+        {"memory_bytes", bytes},
+        {"series", lv.series},
+        {"notes", lv.notes}};
     if (!lv.seriesUid.empty()) j["series_uid"] = lv.seriesUid;
     fmt::print("{}\n", j.dump(2));
     return 0;

@@ -12,7 +12,8 @@ int main(int argc, char** argv) {
   std::string name, out;
   int size = 0;
   bool list = false;
-  app.add_option("name", name, "phantom: gap-cubes, distractors, sculpt, shepp-logan, slab, sphere");
+  app.add_option("name", name,
+                 "phantom: gap-cubes, distractors, sculpt, shepp-logan, slab, sphere");
   app.add_option("--out,-o", out, "output file (.nii.gz or .nii)");
   app.add_option("--size", size, "voxels per axis (default: the phantom's own grid)");
   app.add_flag("--list", list, "list the phantom names");

@@ -1,4 +1,5 @@
-// lensroom render SCENE.json --out OUT.png: renders one frame of a scene file with a chosen backend.
+// lensroom render SCENE.json --out OUT.png: renders one frame of a scene file with a chosen
+// backend.
 #include <fmt/core.h>
 
 #include <cmath>
@@ -48,7 +49,9 @@ bool parseSize(const std::string& s, int* w, int* h) {
   }
 }
 
-nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+nlohmann::json num(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+}
 
 }  // namespace
 
@@ -66,13 +69,17 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "image to write (PNG)")->required();
   app.add_option("--backend", backendName, "renderer")->check(CLI::IsMember(names));
   app.add_option("--size", size, "image size WxH (default: the scene's viewport)");
-  app.add_option("--step", step, "step in voxels of the finest dataset")->check(CLI::PositiveNumber);
+  app.add_option("--step", step, "step in voxels of the finest dataset")
+      ->check(CLI::PositiveNumber);
   app.add_option("--early-termination", earlyTermination, "stop a ray at this opacity (>1: never)");
-  app.add_option("--threads", threads, "render threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  app.add_option("--threads", threads, "render threads (0: all cores)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--user", user, "whose view (default: the first user)");
   app.add_option("--time-us", timeUs, "session time to render (default: the scene's now_us)");
   app.add_option("--save-scene", saveScene, "also write the fully resolved scene here");
-  app.add_option("--repeat", repeat, "render the frame this many times (first_ms: the first, a cold start; ms: the last)")
+  app.add_option(
+         "--repeat", repeat,
+         "render the frame this many times (first_ms: the first, a cold start; ms: the last)")
       ->check(CLI::Range(1, 1000));
   app.add_flag("--json", json, "print one JSON object");
   if (const auto rc = cli::parse(app, argc, argv)) return *rc;
@@ -102,16 +109,11 @@ int main(int argc, char** argv) {
     writeImage(out, r.image);
     if (!saveScene.empty()) saveSceneFile(saveScene, scene);
     if (json) {
-      nlohmann::json j = {{"backend", renderer->name()},
-                          {"scene", scenePath},
-                          {"out", out},
-                          {"width", r.stats.width},
-                          {"height", r.stats.height},
-                          {"ms", r.stats.ms},
-                          {"first_ms", firstMs},
-                          {"samples", r.stats.samples},
-                          {"step", step},
-                          {"time_us", snap.timeUs}};
+      nlohmann::json j = {
+          {"backend", renderer->name()}, {"scene", scenePath},         {"out", out},
+          {"width", r.stats.width},      {"height", r.stats.height},   {"ms", r.stats.ms},
+          {"first_ms", firstMs},         {"samples", r.stats.samples}, {"step", step},
+          {"time_us", snap.timeUs}};
       if (const auto* g = dynamic_cast<const gl::GlRaycaster*>(renderer.get())) {
         j["gl_renderer"] = g->glRenderer();
         j["programs_built"] = g->compileStats().programs;

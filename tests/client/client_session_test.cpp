@@ -59,7 +59,8 @@ TEST(ClientSession, RetriesWithABackoffThatDoublesUpToItsCap) {
   EXPECT_NE(session.link(), Link::Connected);
   EXPECT_NE(session.linkText().find("retry in"), std::string::npos) << session.linkText();
   EXPECT_EQ(session.connects(), 0u);
-  EXPECT_EQ(session.send({{"type", "sculpt"}, {"action", "save"}}), -1) << "input while disconnected is dropped";
+  EXPECT_EQ(session.send({{"type", "sculpt"}, {"action", "save"}}), -1)
+      << "input while disconnected is dropped";
 }
 
 }  // namespace

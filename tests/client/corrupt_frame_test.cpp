@@ -24,10 +24,12 @@ using namespace std::chrono_literals;
 
 constexpr int kW = 32, kH = 24;
 constexpr std::uint32_t kView = 1;
-constexpr auto kWaitClient = 20s;  // generous (a loaded 2-core machine); never asserted as a duration
+constexpr auto kWaitClient =
+    20s;  // generous (a loaded 2-core machine); never asserted as a duration
 
 // A frame message: the v1 header, then `jpeg` (the header describes `w` x `h`).
-std::vector<std::uint8_t> frameMessage(std::uint64_t number, const std::vector<std::uint8_t>& jpeg, int w = kW, int h = kH) {
+std::vector<std::uint8_t> frameMessage(std::uint64_t number, const std::vector<std::uint8_t>& jpeg,
+                                       int w = kW, int h = kH) {
   protocol::FrameHeader hd;
   hd.viewId = kView;
   hd.flags = protocol::kFrameFullQuality;
@@ -60,17 +62,19 @@ Image pattern(bool inverted) {
 
 // The welcome the fake server sends first: user "rad" with view kView.
 FakeMessage welcome() {
-  const json w = {{"type", "welcome"},
-                  {"protocol", 1},
-                  {"you", {{"id", "rad"}, {"name", "Radiologist"}, {"role", "radiologist"}, {"view", kView}}},
-                  {"views", {{{"id", 0}, {"name", "birdseye"}}, {{"id", kView}, {"name", "rad"}}}},
-                  {"state", {{"type", "state"}, {"users", json::array()}}}};
+  const json w = {
+      {"type", "welcome"},
+      {"protocol", 1},
+      {"you", {{"id", "rad"}, {"name", "Radiologist"}, {"role", "radiologist"}, {"view", kView}}},
+      {"views", {{{"id", 0}, {"name", "birdseye"}}, {{"id", kView}, {"name", "rad"}}}},
+      {"state", {{"type", "state"}, {"users", json::array()}}}};
   return textMessage(w.dump());
 }
 
 TEST(ClientCorruptFrames, ABrokenFrameIsDroppedAndCountedAndTheNextGoodOneIsShown) {
   std::string why;
-  if (!Xvfb::ensure(&why)) LENSROOM_SKIP_OR_FAIL_IN_CI("no X display for the client window: " + why);
+  if (!Xvfb::ensure(&why))
+    LENSROOM_SKIP_OR_FAIL_IN_CI("no X display for the client window: " + why);
   client::WindowOptions wo;
   wo.width = kW;
   wo.height = kH;
@@ -78,7 +82,8 @@ TEST(ClientCorruptFrames, ABrokenFrameIsDroppedAndCountedAndTheNextGoodOneIsShow
   if (!window) LENSROOM_SKIP_OR_FAIL_IN_CI("no client window: " + why);
 
   server::JpegEncoder enc;
-  const std::vector<std::uint8_t> a = enc.encode(pattern(false), 95, false), b = enc.encode(pattern(true), 95, false);
+  const std::vector<std::uint8_t> a = enc.encode(pattern(false), 95, false),
+                                  b = enc.encode(pattern(true), 95, false);
   // Cut inside the entropy-coded data (after the SOS marker): a premature end of the image.
   std::vector<std::uint8_t> truncated(a.begin(), a.end() - 24);
   std::vector<std::uint8_t> badMarker = a;
@@ -104,7 +109,8 @@ TEST(ClientCorruptFrames, ABrokenFrameIsDroppedAndCountedAndTheNextGoodOneIsShow
   client::ClientApp app(o, std::move(window));
   app.keepPixels(true);
   const auto end = std::chrono::steady_clock::now() + kWaitClient;
-  while (std::chrono::steady_clock::now() < end && app.session().framesReceived() + app.session().decodeFailures() < 6) {
+  while (std::chrono::steady_clock::now() < end &&
+         app.session().framesReceived() + app.session().decodeFailures() < 6) {
     app.step();
     std::this_thread::sleep_for(5ms);
   }

@@ -50,13 +50,17 @@ int processesMentioning(const std::string& needle) {
 TEST(DemoWindows, ServerRoomAndAWindowPerRoleStartAndCtrlCStopsThemAll) {
   const fs::path bin = fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "bin";
   ASSERT_TRUE(fs::exists(bin / "lensroom-client") && fs::exists(bin / "lensroom-serve")) << bin;
-  if (!fs::exists(sourceDir() / "data/default/ch2.nii.gz") || !fs::exists(sourceDir() / "data/default/ch2bet.nii.gz")) {
-    LENSROOM_SKIP_OR_FAIL_IN_CI("data/default is not prepared (deploy/prepare-data.sh): no default scene");
+  if (!fs::exists(sourceDir() / "data/default/ch2.nii.gz") ||
+      !fs::exists(sourceDir() / "data/default/ch2bet.nii.gz")) {
+    LENSROOM_SKIP_OR_FAIL_IN_CI(
+        "data/default is not prepared (deploy/prepare-data.sh): no default scene");
   }
   std::string why;
   if (!Xvfb::ensure(&why)) LENSROOM_SKIP_OR_FAIL_IN_CI("no X display: " + why);
-  const fs::path log = fs::temp_directory_path() / ("lensroom-demo-windows-" + std::to_string(::getpid()) + ".txt");
-  const std::string script = (sourceDir() / "deploy/demo.sh").string(), binDir = bin.string(), logPath = log.string();
+  const fs::path log =
+      fs::temp_directory_path() / ("lensroom-demo-windows-" + std::to_string(::getpid()) + ".txt");
+  const std::string script = (sourceDir() / "deploy/demo.sh").string(), binDir = bin.string(),
+                    logPath = log.string();
   const pid_t pid = ::fork();
   if (pid == 0) {
     ::setpgid(0, 0);  // the demo's own process group, as a terminal's foreground job
@@ -79,15 +83,21 @@ TEST(DemoWindows, ServerRoomAndAWindowPerRoleStartAndCtrlCStopsThemAll) {
     if (::waitpid(pid, nullptr, WNOHANG) == pid) break;
   }
   std::smatch m;
-  const bool hasUrl = std::regex_search(out, m, std::regex("demo: server (ws://127\\.0\\.0\\.1:[0-9]+/)"));
+  const bool hasUrl =
+      std::regex_search(out, m, std::regex("demo: server (ws://127\\.0\\.0\\.1:[0-9]+/)"));
   const std::string url = hasUrl ? m[1].str() : "";
   EXPECT_TRUE(hasUrl) << out;
-  EXPECT_TRUE(std::regex_search(out, std::regex("radiologist [0-9a-f]{16,}  surgeon [0-9a-f]{16,}  observer [0-9a-f]{16,}")))
-      << "the tokens are printed:\n" << out;
-  for (const char* who : {"radiologist (radiologist)", "surgeon (surgeon)", "observer (observer)"}) {
-    EXPECT_NE(out.find(std::string("connected as ") + who), std::string::npos) << who << ":\n" << out;
+  EXPECT_TRUE(std::regex_search(
+      out, std::regex("radiologist [0-9a-f]{16,}  surgeon [0-9a-f]{16,}  observer [0-9a-f]{16,}")))
+      << "the tokens are printed:\n"
+      << out;
+  for (const char* who :
+       {"radiologist (radiologist)", "surgeon (surgeon)", "observer (observer)"}) {
+    EXPECT_NE(out.find(std::string("connected as ") + who), std::string::npos) << who << ":\n"
+                                                                               << out;
   }
-  EXPECT_EQ(out.find("server error"), std::string::npos) << "no client is refused anything:\n" << out;
+  EXPECT_EQ(out.find("server error"), std::string::npos) << "no client is refused anything:\n"
+                                                         << out;
   if (!url.empty()) {
     EXPECT_EQ(processesMentioning(url.substr(0, url.size() - 1)), 3) << "three windows";
   }
@@ -109,7 +119,8 @@ TEST(DemoWindows, ServerRoomAndAWindowPerRoleStartAndCtrlCStopsThemAll) {
   if (!url.empty()) {
     EXPECT_EQ(processesMentioning(url.substr(0, url.size() - 1)), 0) << "a window outlived Ctrl-C";
   }
-  EXPECT_NE(readFile(sourceDir() / "out/demo-server.log").find("stopping (signal"), std::string::npos)
+  EXPECT_NE(readFile(sourceDir() / "out/demo-server.log").find("stopping (signal"),
+            std::string::npos)
       << "the server did not stop on the signal";
   fs::remove(log);
 }

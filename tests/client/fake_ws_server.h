@@ -22,7 +22,9 @@ namespace lensroom::test {
 // (binary, bytes): a frame, or the UTF-8 text of a JSON message.
 using FakeMessage = std::pair<bool, std::vector<std::uint8_t>>;
 
-inline FakeMessage textMessage(const std::string& s) { return {false, std::vector<std::uint8_t>(s.begin(), s.end())}; }
+inline FakeMessage textMessage(const std::string& s) {
+  return {false, std::vector<std::uint8_t>(s.begin(), s.end())};
+}
 
 class FakeServer {
  public:
@@ -56,7 +58,8 @@ class FakeServer {
   int hellos() const { return hellos_; }
 
  private:
-  static int callback(lws* wsi, lws_callback_reasons reason, void* /*user*/, void* in, std::size_t len) {
+  static int callback(lws* wsi, lws_callback_reasons reason, void* /*user*/, void* in,
+                      std::size_t len) {
     auto* self = static_cast<FakeServer*>(lws_context_user(lws_get_context(wsi)));
     return self ? self->on(wsi, reason, in, len) : 0;
   }
@@ -87,7 +90,9 @@ class FakeServer {
         }
         std::vector<unsigned char> buf(LWS_PRE + m.second.size());
         std::memcpy(buf.data() + LWS_PRE, m.second.data(), m.second.size());
-        if (lws_write(wsi, buf.data() + LWS_PRE, m.second.size(), m.first ? LWS_WRITE_BINARY : LWS_WRITE_TEXT) < 0) return -1;
+        if (lws_write(wsi, buf.data() + LWS_PRE, m.second.size(),
+                      m.first ? LWS_WRITE_BINARY : LWS_WRITE_TEXT) < 0)
+          return -1;
         if (more) lws_callback_on_writable(wsi);
         return 0;
       }
@@ -103,9 +108,9 @@ class FakeServer {
   std::atomic<bool> stop_{false};
   int port_ = 0;
   std::atomic<int> hellos_{0};
-  std::string rx_;                // service thread only
+  std::string rx_;  // service thread only
   std::mutex mutex_;
-  std::deque<FakeMessage> out_;   // guarded by mutex_
+  std::deque<FakeMessage> out_;  // guarded by mutex_
 };
 
 }  // namespace lensroom::test

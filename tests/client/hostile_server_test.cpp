@@ -20,7 +20,8 @@ namespace {
 using nlohmann::json;
 using namespace std::chrono_literals;
 
-constexpr auto kWaitClient = 20s;  // generous (a loaded 2-core machine); never asserted as a duration
+constexpr auto kWaitClient =
+    20s;  // generous (a loaded 2-core machine); never asserted as a duration
 
 json goodWelcome(const std::string& name = "Radiologist") {
   return {{"type", "welcome"},
@@ -33,8 +34,14 @@ json goodWelcome(const std::string& name = "Radiologist") {
 
 json goodState(const std::string& name) {
   return {{"type", "state"},
-          {"users", {{{"id", "rad"}, {"name", name}, {"role", "radiologist"}, {"connected", true}, {"view", 1},
-                      {"lens", {{"position", {1, 2, 3}}, {"orientation", {1, 0, 0, 0}}}}, {"controller", nullptr}}}}};
+          {"users",
+           {{{"id", "rad"},
+             {"name", name},
+             {"role", "radiologist"},
+             {"connected", true},
+             {"view", 1},
+             {"lens", {{"position", {1, 2, 3}}, {"orientation", {1, 0, 0, 0}}}},
+             {"controller", nullptr}}}}};
 }
 
 // `message` with one more member, `key`, of `depth` nested arrays, as text (a json value that
@@ -56,7 +63,8 @@ struct Outcome {
   client::Link link = client::Link::Waiting;
   int hellos = 0;
 };
-Outcome runAgainst(const std::vector<FakeMessage>& script, std::uint64_t bad, const std::string& lastName) {
+Outcome runAgainst(const std::vector<FakeMessage>& script, std::uint64_t bad,
+                   const std::string& lastName) {
   FakeServer srv(script);
   EXPECT_GT(srv.port(), 0) << "the test's lws server did not listen";
   client::ClientOptions o;
@@ -84,7 +92,8 @@ Outcome runAgainst(const std::vector<FakeMessage>& script, std::uint64_t bad, co
     r.selfView = app.session().viewId("self");
     r.link = app.session().link();
     const json& st = app.session().state();
-    if (st.contains("users") && st["users"].is_array() && !st["users"].empty()) r.stateName = st["users"][0].value("name", "");
+    if (st.contains("users") && st["users"].is_array() && !st["users"].empty())
+      r.stateName = st["users"][0].value("name", "");
   }
   r.log = testing::internal::GetCapturedStderr();
   r.hellos = srv.hellos();
@@ -94,12 +103,11 @@ Outcome runAgainst(const std::vector<FakeMessage>& script, std::uint64_t bad, co
 TEST(ClientHostileServer, DeeplyNestedJsonIsRefusedWhileParsingAndTheNextGoodMessageIsUsed) {
   // Each is otherwise valid: the client used to keep (copy) a welcome and log an error's seq.
   const json error = {{"type", "error"}, {"code", "denied"}, {"message", "no"}};
-  const Outcome r = runAgainst({textMessage(withDeep(goodWelcome(), "authority", 100000)),
-                                textMessage(goodWelcome().dump()),
-                                textMessage(withDeep(goodState("deep"), "sculpt", 100000)),
-                                textMessage(withDeep(error, "seq", 100000)),
-                                textMessage(goodState("after").dump())},
-                               3, "after");
+  const Outcome r = runAgainst(
+      {textMessage(withDeep(goodWelcome(), "authority", 100000)), textMessage(goodWelcome().dump()),
+       textMessage(withDeep(goodState("deep"), "sculpt", 100000)),
+       textMessage(withDeep(error, "seq", 100000)), textMessage(goodState("after").dump())},
+      3, "after");
   EXPECT_EQ(r.badMessages, 3u);
   EXPECT_EQ(r.link, client::Link::Connected);
   EXPECT_EQ(r.selfId, "rad");
@@ -158,7 +166,8 @@ TEST(ClientHostileServer, MembersOfTheWrongTypeAreRefusedAndTheClientCarriesOn) 
   EXPECT_NE(r.log.find("/users: expected an array"), std::string::npos) << r.log;
   EXPECT_NE(r.log.find("/users/0/id: expected a string"), std::string::npos) << r.log;
   EXPECT_NE(r.lastError.find("bad server message"), std::string::npos) << r.lastError;
-  EXPECT_NE(r.hudError.find("bad server message"), std::string::npos) << "the HUD shows it: " << r.hudError;
+  EXPECT_NE(r.hudError.find("bad server message"), std::string::npos)
+      << "the HUD shows it: " << r.hudError;
 }
 
 }  // namespace

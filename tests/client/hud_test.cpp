@@ -32,7 +32,8 @@ TEST(ClientHud, PieArcsClampALensStickingOutAndBadNumbers) {
   EXPECT_FLOAT_EQ(a.subFrom, 0.0f);
   EXPECT_FLOAT_EQ(a.subTo, 0.0f);
   const PieArcs n = pieArcs(NAN, INFINITY, NAN, 1.0f);
-  EXPECT_TRUE(std::isfinite(n.lensFrom) && std::isfinite(n.lensTo) && std::isfinite(n.subFrom) && std::isfinite(n.subTo));
+  EXPECT_TRUE(std::isfinite(n.lensFrom) && std::isfinite(n.lensTo) && std::isfinite(n.subFrom) &&
+              std::isfinite(n.subTo));
   EXPECT_LE(n.subTo, n.lensTo);
 }
 
@@ -40,7 +41,9 @@ TEST(ClientHud, PieArcsClampALensStickingOutAndBadNumbers) {
 double area(const std::vector<HudVertex>& v) {
   double a = 0;
   for (std::size_t i = 0; i + 2 < v.size(); i += 3) {
-    a += std::abs((v[i + 1].x - v[i].x) * (v[i + 2].y - v[i].y) - (v[i + 2].x - v[i].x) * (v[i + 1].y - v[i].y)) / 2;
+    a += std::abs((v[i + 1].x - v[i].x) * (v[i + 2].y - v[i].y) -
+                  (v[i + 2].x - v[i].x) * (v[i + 1].y - v[i].y)) /
+         2;
   }
   return a;
 }
@@ -114,7 +117,8 @@ TEST(ClientHud, RoomLayoutGivesEveryUserATileBesideTheBirdseyeView) {
       EXPECT_LE(t.y + t.h + l.labelHeight, 1080.0f + 1e-3);
       for (std::size_t k = 0; k < i; ++k) {
         const Rect& o = l.tiles[k];
-        const bool apart = t.x >= o.x + o.w || o.x >= t.x + t.w || t.y >= o.y + o.h || o.y >= t.y + t.h;
+        const bool apart =
+            t.x >= o.x + o.w || o.x >= t.x + t.w || t.y >= o.y + o.h || o.y >= t.y + t.h;
         EXPECT_TRUE(apart) << "tiles " << i << " and " << k << " overlap";
       }
     }
@@ -143,13 +147,15 @@ TEST(ClientArgs, TheTokenComesFromAFileOrTheEnvironmentRatherThanTheCommandLine)
 }
 
 TEST(ClientArgs, ParsesTheCommandLineAndRefusesMistakes) {
-  auto p = parseClientArgs({"ws://127.0.0.1:9000", "--token", "T", "--view", "birdseye", "--room", "--size", "320x200"});
+  auto p = parseClientArgs(
+      {"ws://127.0.0.1:9000", "--token", "T", "--view", "birdseye", "--room", "--size", "320x200"});
   ASSERT_TRUE(p.options) << p.error;
   EXPECT_EQ(p.options->view, "birdseye");
   EXPECT_TRUE(p.options->room);
   EXPECT_EQ(p.options->width, 320);
   EXPECT_FALSE(p.options->windowed) << "room mode is fullscreen unless --windowed";
-  EXPECT_TRUE(parseClientArgs({"ws://h", "--token", "T", "--room", "--windowed"}).options->windowed);
+  EXPECT_TRUE(
+      parseClientArgs({"ws://h", "--token", "T", "--room", "--windowed"}).options->windowed);
   EXPECT_TRUE(parseClientArgs({"--help"}).help);
   EXPECT_FALSE(parseClientArgs({"ws://h"}).options) << "no token";
   EXPECT_FALSE(parseClientArgs({"http://h", "--token", "T"}).options);
@@ -163,7 +169,8 @@ TEST(ClientArgs, ParsesTheCommandLineAndRefusesMistakes) {
   EXPECT_EQ(u->path, "/lensroom");
   // Every option the parser knows is in --help.
   const std::string help = clientUsage();
-  for (const char* o : {"--token", "--token-file", "LENSROOM_TOKEN", "--name", "--view", "--room", "--windowed", "--fullscreen", "--size", "--no-hud", "--tracker",
+  for (const char* o : {"--token", "--token-file", "LENSROOM_TOKEN", "--name", "--view", "--room",
+                        "--windowed", "--fullscreen", "--size", "--no-hud", "--tracker",
                         "--calibration", "--tracker-timeout", "--tracker-device", "--help"}) {
     EXPECT_NE(help.find(o), std::string::npos) << o;
   }

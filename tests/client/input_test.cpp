@@ -44,7 +44,7 @@ TEST(ClientInput, LeftDragMovesTheLensInTheViewPlaneAtMostOncePerFlush) {
   EXPECT_EQ(out[0]["type"], "lens_nudge");
   // Identity lens: lens x = world x (screen right), lens y = world y, lens z = world z (screen up).
   const auto t = out[0]["translate_mm"];
-  EXPECT_DOUBLE_EQ(t[0].get<double>(), 5.0);   // 10 px * 0.5 mm
+  EXPECT_DOUBLE_EQ(t[0].get<double>(), 5.0);  // 10 px * 0.5 mm
   EXPECT_DOUBLE_EQ(t[1].get<double>(), 0.0);
   EXPECT_DOUBLE_EQ(t[2].get<double>(), 5.0);
   EXPECT_FALSE(out[0].contains("rotate_rad"));
@@ -135,10 +135,12 @@ TEST(ClientInput, SculptTraceAndControlKeys) {
   c.tracePaused = false;
   EXPECT_EQ(m.key(GLFW_KEY_SPACE, 0, c).messages[0]["paused"], true);
   c.traceSpanS = 0.2;
-  EXPECT_DOUBLE_EQ(m.key(GLFW_KEY_LEFT_BRACKET, 0, c).messages[0]["span_s"].get<double>(), 0.0) << "clamped at 0";
+  EXPECT_DOUBLE_EQ(m.key(GLFW_KEY_LEFT_BRACKET, 0, c).messages[0]["span_s"].get<double>(), 0.0)
+      << "clamped at 0";
   EXPECT_DOUBLE_EQ(m.key(GLFW_KEY_RIGHT_BRACKET, 0, c).messages[0]["span_s"].get<double>(), 0.7);
   c.traceWUser = 0.95;
-  EXPECT_DOUBLE_EQ(m.key(GLFW_KEY_EQUAL, 0, c).messages[0]["w_user"].get<double>(), 1.0) << "clamped at 1";
+  EXPECT_DOUBLE_EQ(m.key(GLFW_KEY_EQUAL, 0, c).messages[0]["w_user"].get<double>(), 1.0)
+      << "clamped at 1";
   expectValid(m.key(GLFW_KEY_MINUS, 0, c).messages[0]);
 
   // No target: control keys do nothing; 1 picks the first other user.

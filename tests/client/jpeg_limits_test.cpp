@@ -8,8 +8,8 @@
 #include <thread>
 
 #include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 #include <turbojpeg.h>
+#include <nlohmann/json.hpp>
 
 #include "client/app.h"
 #include "client/jpeg_decoder.h"
@@ -61,7 +61,8 @@ std::vector<std::uint8_t> progressiveJpegOfManyScans(int* scans) {
   std::vector<std::uint8_t> j = {0xFF, 0xD8};
   j.insert(j.end(), {0xFF, 0xDB, 0x00, 0x43, 0x00});  // DQT: table 0, all ones
   j.insert(j.end(), 64, 0x01);
-  j.insert(j.end(), {0xFF, 0xC2, 0x00, 0x0B, 0x08, 0x00, 0x08, 0x00, 0x08, 0x01, 0x01, 0x11, 0x00});  // SOF2 8x8, 1 comp
+  j.insert(j.end(), {0xFF, 0xC2, 0x00, 0x0B, 0x08, 0x00, 0x08, 0x00, 0x08, 0x01, 0x01, 0x11,
+                     0x00});                    // SOF2 8x8, 1 comp
   j.insert(j.end(), {0xFF, 0xC4, 0x00, 0x26});  // DHT: DC 0 and AC 0, one code of length 1 each
   for (std::uint8_t tc : {0x00, 0x10}) {
     j.push_back(tc);
@@ -71,8 +72,9 @@ std::vector<std::uint8_t> progressiveJpegOfManyScans(int* scans) {
   }
   *scans = 0;
   auto scan = [&](int ss, int se, int ah, int al) {
-    j.insert(j.end(), {0xFF, 0xDA, 0x00, 0x08, 0x01, 0x01, 0x00, static_cast<std::uint8_t>(ss),
-                       static_cast<std::uint8_t>(se), static_cast<std::uint8_t>(ah << 4 | al), 0x7F});
+    j.insert(j.end(),
+             {0xFF, 0xDA, 0x00, 0x08, 0x01, 0x01, 0x00, static_cast<std::uint8_t>(ss),
+              static_cast<std::uint8_t>(se), static_cast<std::uint8_t>(ah << 4 | al), 0x7F});
     ++*scans;
   };
   for (int k = 0; k < 64; ++k) {
@@ -100,7 +102,8 @@ TEST(ClientJpegLimits, SizesAreCheckedFromTheHeaderBeforeDecoding) {
   // Within the limit but not what the frame header says: refused before decoding.
   const auto big = claimingSize(small, 16000, 16000);
   EXPECT_FALSE(d.decode(big.data(), big.size(), img, &why, 32, 24));
-  EXPECT_NE(why.find("the frame header says 32x24, the JPEG is 16000x16000"), std::string::npos) << why;
+  EXPECT_NE(why.find("the frame header says 32x24, the JPEG is 16000x16000"), std::string::npos)
+      << why;
   EXPECT_TRUE(img.rgba.empty());
 
   // A frame wider than the old 4096 cap, as a server with a larger max_viewport_side sends it.
@@ -120,7 +123,8 @@ TEST(ClientJpegLimits, AProgressiveJpegOfTooManyScansIsRefused) {
   // The stream itself is a valid JPEG: TurboJPEG without the limit decodes it.
   tjhandle t = tjInitDecompress();
   std::vector<std::uint8_t> px(8 * 8 * 4);
-  EXPECT_EQ(tjDecompress2(t, many.data(), many.size(), px.data(), 8, 0, 8, TJPF_RGBA, 0), 0) << tjGetErrorStr2(t);
+  EXPECT_EQ(tjDecompress2(t, many.data(), many.size(), px.data(), 8, 0, 8, TJPF_RGBA, 0), 0)
+      << tjGetErrorStr2(t);
   tjDestroy(t);
 
   client::JpegDecoder d;
@@ -144,17 +148,16 @@ TEST(ClientJpegLimits, TheSessionDropsAndCountsFramesBeyondTheLimits) {
     m.insert(m.end(), jpeg.begin(), jpeg.end());
     return FakeMessage{true, m};
   };
-  const json welcome = {{"type", "welcome"},
-                        {"you", {{"id", "rad"}, {"name", "R"}, {"role", "radiologist"}, {"view", kView}}},
-                        {"views", {{{"id", 0}, {"name", "birdseye"}}, {{"id", kView}, {"name", "rad"}}}}};
+  const json welcome = {
+      {"type", "welcome"},
+      {"you", {{"id", "rad"}, {"name", "R"}, {"role", "radiologist"}, {"view", kView}}},
+      {"views", {{{"id", 0}, {"name", "birdseye"}}, {{"id", kView}, {"name", "rad"}}}}};
   int scans = 0;
   const auto small = jpegOf(32, 24);
-  FakeServer srv({textMessage(welcome.dump()),
-                  frame(1, jpegOf(5000, 8), 5000, 8),
+  FakeServer srv({textMessage(welcome.dump()), frame(1, jpegOf(5000, 8), 5000, 8),
                   frame(2, claimingSize(small, 60000, 60000), 60000, 60000),
                   frame(3, claimingSize(small, 16000, 16000), 32, 24),
-                  frame(4, progressiveJpegOfManyScans(&scans), 8, 8),
-                  frame(5, small, 32, 24)});
+                  frame(4, progressiveJpegOfManyScans(&scans), 8, 8), frame(5, small, 32, 24)});
   ASSERT_GT(srv.port(), 0);
   client::SessionOptions o;
   o.url.host = "127.0.0.1";

@@ -28,7 +28,8 @@ fs::path meetingBinary() {
 }
 
 fs::path freshDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("lensroom-" + name + "-" + std::to_string(::getpid()));
+  const fs::path d =
+      fs::temp_directory_path() / ("lensroom-" + name + "-" + std::to_string(::getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
@@ -61,19 +62,24 @@ client::DecodedImage decode(const fs::path& p) {
   client::JpegDecoder d;
   client::DecodedImage img;
   std::string why;
-  EXPECT_TRUE(d.decode(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size(), img, &why)) << p << ": " << why;
+  EXPECT_TRUE(
+      d.decode(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size(), img, &why))
+      << p << ": " << why;
   return img;
 }
 
 TEST(Meeting, HeadlessDemoRecordsEveryViewEveryChangeAndTheRefusal) {
   ASSERT_TRUE(fs::exists(meetingBinary())) << meetingBinary();
-  if (!fs::exists(sourceDir() / "data/default/ch2.nii.gz") || !fs::exists(sourceDir() / "data/default/ch2bet.nii.gz")) {
-    LENSROOM_SKIP_OR_FAIL_IN_CI("data/default is not prepared (deploy/prepare-data.sh): no default scene");
+  if (!fs::exists(sourceDir() / "data/default/ch2.nii.gz") ||
+      !fs::exists(sourceDir() / "data/default/ch2bet.nii.gz")) {
+    LENSROOM_SKIP_OR_FAIL_IN_CI(
+        "data/default is not prepared (deploy/prepare-data.sh): no default scene");
   }
   const fs::path dir = freshDir("meeting");
   constexpr int kThumb = 48;
-  const int rc = run({meetingBinary().string(), "--out", dir.string(), "--size", "64x64", "--thumb", std::to_string(kThumb),
-                      "--renderer", "cpu", "--scene", (sourceDir() / "scenes/default.json").string()},
+  const int rc = run({meetingBinary().string(), "--out", dir.string(), "--size", "64x64", "--thumb",
+                      std::to_string(kThumb), "--renderer", "cpu", "--scene",
+                      (sourceDir() / "scenes/default.json").string()},
                      dir / "stdout.txt");
   const std::string out = readFile(dir / "stdout.txt");
   ASSERT_EQ(rc, 0) << out;
@@ -99,11 +105,13 @@ TEST(Meeting, HeadlessDemoRecordsEveryViewEveryChangeAndTheRefusal) {
       // The step number is in the name.
       char prefix[8];
       std::snprintf(prefix, sizeof prefix, "s%02d-", step["step"].get<int>());
-      EXPECT_EQ(fs::path(f["file"].get<std::string>()).filename().string().rfind(prefix, 0), 0u) << f;
+      EXPECT_EQ(fs::path(f["file"].get<std::string>()).filename().string().rfind(prefix, 0), 0u)
+          << f;
     }
   }
   std::size_t onDisk = 0;
-  for (const auto& e : fs::directory_iterator(dir / "frames")) onDisk += e.path().extension() == ".jpg";
+  for (const auto& e : fs::directory_iterator(dir / "frames"))
+    onDisk += e.path().extension() == ".jpg";
   EXPECT_EQ(onDisk, files) << "frames/ holds exactly the frames summary.json lists";
 
   // Where a step changed a view, that view's frame at the end of the step differs from the one
@@ -116,13 +124,17 @@ TEST(Meeting, HeadlessDemoRecordsEveryViewEveryChangeAndTheRefusal) {
     EXPECT_TRUE(steps[k]["settled"].get<bool>()) << steps[k]["title"];
     if (k == 0) continue;
     for (const auto& v : steps[k]["changes"]) {
-      const std::string before = steps[k - 1]["shown"][v.get<std::string>()], after = steps[k]["shown"][v.get<std::string>()];
-      ASSERT_NE(before, after) << "step " << k << " (" << steps[k]["title"] << ") shows no new frame of " << v;
+      const std::string before = steps[k - 1]["shown"][v.get<std::string>()],
+                        after = steps[k]["shown"][v.get<std::string>()];
+      ASSERT_NE(before, after) << "step " << k << " (" << steps[k]["title"]
+                               << ") shows no new frame of " << v;
       const client::DecodedImage a = decode(dir / before), b = decode(dir / after);
       ASSERT_EQ(a.rgba.size(), b.rgba.size());
       int maxDiff = 0;
-      for (std::size_t i = 0; i < a.rgba.size(); ++i) maxDiff = std::max(maxDiff, std::abs(int(a.rgba[i]) - int(b.rgba[i])));
-      EXPECT_GT(maxDiff, 4) << "step " << k << " (" << steps[k]["title"] << ") did not change " << v;
+      for (std::size_t i = 0; i < a.rgba.size(); ++i)
+        maxDiff = std::max(maxDiff, std::abs(int(a.rgba[i]) - int(b.rgba[i])));
+      EXPECT_GT(maxDiff, 4) << "step " << k << " (" << steps[k]["title"] << ") did not change "
+                            << v;
     }
   }
 
@@ -140,7 +152,8 @@ TEST(Meeting, HeadlessDemoRecordsEveryViewEveryChangeAndTheRefusal) {
     }
   }
   EXPECT_EQ(refusals, 1);
-  EXPECT_NE(readFile(dir / "meeting.log").find("refused by the server: dof_locked"), std::string::npos);
+  EXPECT_NE(readFile(dir / "meeting.log").find("refused by the server: dof_locked"),
+            std::string::npos);
 
   // The contact sheet: a row per step, a column per view, at the size of its layout.
   client::meeting::SheetLayout layout;
@@ -152,8 +165,10 @@ TEST(Meeting, HeadlessDemoRecordsEveryViewEveryChangeAndTheRefusal) {
   EXPECT_EQ(sheet.height, layout.height());
   EXPECT_EQ(summary["contact_sheet"]["width"], layout.width());
   // A thumbnail cell holds the frame, not the background: the head is there.
-  const std::uint8_t* centre = sheet.pixel(layout.cellX(1) + kThumb / 2, layout.cellY(0) + kThumb / 2);
-  EXPECT_GT(int(centre[0]) + int(centre[1]) + int(centre[2]), 3 * 40) << "the radiologist's first thumbnail is empty";
+  const std::uint8_t* centre =
+      sheet.pixel(layout.cellX(1) + kThumb / 2, layout.cellY(0) + kThumb / 2);
+  EXPECT_GT(int(centre[0]) + int(centre[1]) + int(centre[2]), 3 * 40)
+      << "the radiologist's first thumbnail is empty";
   fs::remove_all(dir);
 }
 
@@ -161,9 +176,13 @@ TEST(Meeting, BadArgumentsAreNamed) {
   ASSERT_TRUE(fs::exists(meetingBinary())) << meetingBinary();
   const fs::path dir = freshDir("meeting-args");
   EXPECT_EQ(run({meetingBinary().string(), "--size", "12"}, dir / "out.txt"), 2);
-  EXPECT_NE(readFile(dir / "out.txt").find("--size"), std::string::npos) << readFile(dir / "out.txt");
-  EXPECT_EQ(run({meetingBinary().string(), "--serve", "/nonexistent/lensroom-serve"}, dir / "out.txt"), 2);
-  EXPECT_NE(readFile(dir / "out.txt").find("/nonexistent/lensroom-serve"), std::string::npos) << readFile(dir / "out.txt");
+  EXPECT_NE(readFile(dir / "out.txt").find("--size"), std::string::npos)
+      << readFile(dir / "out.txt");
+  EXPECT_EQ(
+      run({meetingBinary().string(), "--serve", "/nonexistent/lensroom-serve"}, dir / "out.txt"),
+      2);
+  EXPECT_NE(readFile(dir / "out.txt").find("/nonexistent/lensroom-serve"), std::string::npos)
+      << readFile(dir / "out.txt");
   fs::remove_all(dir);
 }
 

@@ -79,9 +79,10 @@ bool haveIpv6Loopback() {
 
 TEST(ClientServerUrl, AnIpv6UrlConnects) {
   if (!haveIpv6Loopback()) LENSROOM_SKIP_OR_FAIL_IN_CI("no IPv6 loopback on this machine");
-  const nlohmann::json welcome = {{"type", "welcome"},
-                                  {"you", {{"id", "rad"}, {"name", "R"}, {"role", "radiologist"}, {"view", 1}}},
-                                  {"views", {{{"id", 1}, {"name", "rad"}}}}};
+  const nlohmann::json welcome = {
+      {"type", "welcome"},
+      {"you", {{"id", "rad"}, {"name", "R"}, {"role", "radiologist"}, {"view", 1}}},
+      {"views", {{{"id", 1}, {"name", "rad"}}}}};
   test::FakeServer srv({test::textMessage(welcome.dump())});
   ASSERT_GT(srv.port(), 0);
   std::string why;
@@ -91,8 +92,10 @@ TEST(ClientServerUrl, AnIpv6UrlConnects) {
   o.url = *u;
   o.token = "token-radiologist-0001";
   ClientSession s(o);
-  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(20);  // never asserted as a duration
-  while (s.link() != Link::Connected && std::chrono::steady_clock::now() < end) s.poll(std::chrono::milliseconds(5));
+  const auto end =
+      std::chrono::steady_clock::now() + std::chrono::seconds(20);  // never asserted as a duration
+  while (s.link() != Link::Connected && std::chrono::steady_clock::now() < end)
+    s.poll(std::chrono::milliseconds(5));
   EXPECT_EQ(s.link(), Link::Connected) << s.linkText();
   EXPECT_EQ(s.selfId(), "rad");
 }

@@ -52,7 +52,8 @@ TEST(ClientTracker, CalibrationMapsTrackerSpaceIntoTheScene) {
   std::string why;
   EXPECT_FALSE(parseCalibration("1 0 0", &why));
   EXPECT_NE(why.find("16"), std::string::npos);
-  EXPECT_FALSE(parseCalibration("1 0 0 0 0 1 0 0 0 0 1 0 0 0 1 1", &why)) << "projective bottom row";
+  EXPECT_FALSE(parseCalibration("1 0 0 0 0 1 0 0 0 0 1 0 0 0 1 1", &why))
+      << "projective bottom row";
   EXPECT_FALSE(parseCalibration("-1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1", &why)) << "a reflection";
   EXPECT_FALSE(parseCalibration("1 0 0 nan 0 1 0 0 0 0 1 0 0 0 0 1", &why));
 }
@@ -67,7 +68,8 @@ TEST(ClientTracker, MatrixToPoseRemovesScaleAndFloatNoise) {
 }
 
 TEST(ClientTracker, PoseFileParsesAndRefusesMistakes) {
-  auto poses = parsePoseFile("# t x y z qw qx qy qz\n0 0 0 0 1 0 0 0\n0.5 1 2 3 0.7071068 0 0.7071068 0\n");
+  auto poses =
+      parsePoseFile("# t x y z qw qx qy qz\n0 0 0 0 1 0 0 0\n0.5 1 2 3 0.7071068 0 0.7071068 0\n");
   ASSERT_TRUE(poses);
   ASSERT_EQ(poses->size(), 2u);
   EXPECT_EQ((*poses)[1].pose.position, glm::dvec3(1, 2, 3));
@@ -169,7 +171,8 @@ class RawIgtlSender {
     a.sin_family = AF_INET;
     a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
     socklen_t len = sizeof(a);
-    if (::bind(listen_, reinterpret_cast<sockaddr*>(&a), sizeof(a)) == 0 && ::listen(listen_, 1) == 0 &&
+    if (::bind(listen_, reinterpret_cast<sockaddr*>(&a), sizeof(a)) == 0 &&
+        ::listen(listen_, 1) == 0 &&
         ::getsockname(listen_, reinterpret_cast<sockaddr*>(&a), &len) == 0) {
       port_ = ntohs(a.sin_port);
     }
@@ -196,7 +199,8 @@ TEST(ClientTracker, MalformedOpenIgtLinkMessagesAreDroppedAndCountedAndNoPoseCom
   ASSERT_GT(sender.port(), 0);
   IgtlTracker tracker("127.0.0.1", sender.port(), Calibration{}, 0.5);
   ASSERT_TRUE(sender.accept());
-  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  const float nan = std::numeric_limits<float>::quiet_NaN(),
+              inf = std::numeric_limits<float>::infinity();
   const std::vector<std::vector<std::uint8_t>> bad = {
       // Body sizes the specification does not allow (with CRCs that match what was sent).
       igtlMessage("TRANSFORM", beFloats({7, 7})),
@@ -232,7 +236,8 @@ TEST(ClientTracker, MalformedOpenIgtLinkMessagesAreDroppedAndCountedAndNoPoseCom
   EXPECT_EQ(pose->position, glm::dvec3(4, 5, 6)) << "the newest pose is the valid one";
   EXPECT_EQ(tracker.messagesReceived(), 1u) << "no pose from a malformed message";
   EXPECT_EQ(tracker.messagesRejected(), bad.size()) << "each malformed message counted";
-  EXPECT_NE(tracker.status(TrackerClock::now()).find(std::to_string(bad.size()) + " bad messages dropped"),
+  EXPECT_NE(tracker.status(TrackerClock::now())
+                .find(std::to_string(bad.size()) + " bad messages dropped"),
             std::string::npos)
       << tracker.status(TrackerClock::now());
 

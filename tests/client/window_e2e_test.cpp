@@ -26,9 +26,9 @@
 namespace lensroom::test {
 namespace {
 
-using nlohmann::json;
 using client::ClientApp;
 using client::ClientOptions;
+using nlohmann::json;
 
 std::unique_ptr<client::Window> openWindow(int w, int h, std::string* why) {
   if (!Xvfb::ensure(why)) return nullptr;
@@ -117,8 +117,9 @@ TEST(ClientWindowE2E, WindowShowsTheServersFrameAndADragMovesTheLens) {
   // wrong image is under 20 dB).
   {
     ReferenceRenderer reference;
-    const FrameSnapshot snap = srv->inspect(
-        [&](const server::Session& s) { return s.snapshot(first.header.viewId, first.header.sessionTimeUs); });
+    const FrameSnapshot snap = srv->inspect([&](const server::Session& s) {
+      return s.snapshot(first.header.viewId, first.header.sessionTimeUs);
+    });
     const Image want = reference.render(snap, srv->renderSettings(true)).image;
     const ImageMetrics m = compareImages(toImage(shown, 64, 48), want);
     EXPECT_GT(m.rgb.psnr, 32.0) << "rmse " << m.rgb.rmse;
@@ -165,7 +166,8 @@ std::vector<std::uint8_t> rootScreenshot(int x, int y, int w, int h, std::string
     return {};
   }
   XSync(d, 0);
-  XImage* im = XGetImage(d, DefaultRootWindow(d), x, y, static_cast<unsigned>(w), static_cast<unsigned>(h), AllPlanes, ZPixmap);
+  XImage* im = XGetImage(d, DefaultRootWindow(d), x, y, static_cast<unsigned>(w),
+                         static_cast<unsigned>(h), AllPlanes, ZPixmap);
   std::vector<std::uint8_t> out;
   if (im) {
     // Channel positions from the visual's masks (Xvfb -screen 0 WxHx24: 8 bits each).
@@ -179,7 +181,9 @@ std::vector<std::uint8_t> rootScreenshot(int x, int y, int w, int h, std::string
     for (int j = 0; j < h; ++j) {
       for (int i = 0; i < w; ++i) {
         const unsigned long p = XGetPixel(im, i, j);
-        std::uint8_t* o = &out[(static_cast<std::size_t>(j) * static_cast<std::size_t>(w) + static_cast<std::size_t>(i)) * 4];
+        std::uint8_t* o = &out[(static_cast<std::size_t>(j) * static_cast<std::size_t>(w) +
+                                static_cast<std::size_t>(i)) *
+                               4];
         o[0] = static_cast<std::uint8_t>((p & im->red_mask) >> rs);
         o[1] = static_cast<std::uint8_t>((p & im->green_mask) >> gs);
         o[2] = static_cast<std::uint8_t>((p & im->blue_mask) >> bs);
@@ -204,10 +208,14 @@ std::vector<bool> overlayMask(const std::vector<client::HudVertex>& tris, int w,
       x0 = std::min(x0, tris[t + k].x), x1 = std::max(x1, tris[t + k].x);
       y0 = std::min(y0, tris[t + k].y), y1 = std::max(y1, tris[t + k].y);
     }
-    const int i0 = std::max(0, static_cast<int>(std::floor(x0)) - 1), i1 = std::min(w - 1, static_cast<int>(std::ceil(x1)) + 1);
-    const int j0 = std::max(0, static_cast<int>(std::floor(y0)) - 1), j1 = std::min(h - 1, static_cast<int>(std::ceil(y1)) + 1);
+    const int i0 = std::max(0, static_cast<int>(std::floor(x0)) - 1),
+              i1 = std::min(w - 1, static_cast<int>(std::ceil(x1)) + 1);
+    const int j0 = std::max(0, static_cast<int>(std::floor(y0)) - 1),
+              j1 = std::min(h - 1, static_cast<int>(std::ceil(y1)) + 1);
     for (int j = j0; j <= j1; ++j) {
-      for (int i = i0; i <= i1; ++i) mask[static_cast<std::size_t>(j) * static_cast<std::size_t>(w) + static_cast<std::size_t>(i)] = true;
+      for (int i = i0; i <= i1; ++i)
+        mask[static_cast<std::size_t>(j) * static_cast<std::size_t>(w) +
+             static_cast<std::size_t>(i)] = true;
     }
   }
   return mask;
@@ -226,12 +234,13 @@ TEST(ClientWindowE2E, TheXScreenShowsTheServersFrameOutsideTheHud) {
   o.hud = true;
   ClientApp app(o, std::move(window));
   app.keepPixels(true);
-  ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() == client::Link::Connected; })) << app.session().linkText();
+  ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() == client::Link::Connected; }))
+      << app.session().linkText();
   const std::int64_t seq = app.session().send({{"type", "trace"}, {"enabled", false}});
   ASSERT_TRUE(stepUntil(app, [&] {
     const client::ViewFrame* f = ownFrame(app);
-    return f && f->header.lastInputSeq >= seq && (f->header.flags & protocol::kFrameFullQuality) && f->image.width == kW &&
-           f->image.height == kH;
+    return f && f->header.lastInputSeq >= seq && (f->header.flags & protocol::kFrameFullQuality) &&
+           f->image.width == kW && f->image.height == kH;
   })) << "no full-quality frame of the window's size";
   // Two draws: the second swap leaves the frame on screen whichever buffer was shown before.
   app.step();
@@ -248,8 +257,9 @@ TEST(ClientWindowE2E, TheXScreenShowsTheServersFrameOutsideTheHud) {
   ASSERT_GT(masked, 0u) << "no HUD drawn";
 
   ReferenceRenderer reference;
-  const FrameSnapshot snap =
-      srv->inspect([&](const server::Session& s) { return s.snapshot(frame.header.viewId, frame.header.sessionTimeUs); });
+  const FrameSnapshot snap = srv->inspect([&](const server::Session& s) {
+    return s.snapshot(frame.header.viewId, frame.header.sessionTimeUs);
+  });
   const Image want = reference.render(snap, srv->renderSettings(true)).image;
   int maxToFrame = 0, hudDiffers = 0;
   double sq = 0;
@@ -272,9 +282,10 @@ TEST(ClientWindowE2E, TheXScreenShowsTheServersFrameOutsideTheHud) {
   const double psnr = mse > 0 ? 10.0 * std::log10(255.0 * 255.0 / mse) : 99.0;
   EXPECT_GT(psnr, 32.0);
   RecordProperty("screen_psnr_db", std::to_string(psnr));
-  std::cout << "X root screenshot " << kW << "x" << kH << " at +" << wx << "+" << wy << ": HUD mask " << masked
-            << " px; outside it max |screen - decoded frame| " << maxToFrame << ", PSNR to the reference " << psnr
-            << " dB; " << hudDiffers << " HUD channel values differ from the frame under the mask" << std::endl;
+  std::cout << "X root screenshot " << kW << "x" << kH << " at +" << wx << "+" << wy
+            << ": HUD mask " << masked << " px; outside it max |screen - decoded frame| "
+            << maxToFrame << ", PSNR to the reference " << psnr << " dB; " << hudDiffers
+            << " HUD channel values differ from the frame under the mask" << std::endl;
   // And the screenshot is the screen, HUD included: under the mask the HUD's pixels show.
   EXPECT_GT(hudDiffers, 50) << "the HUD is not on the screen";
 }
@@ -295,12 +306,13 @@ TEST(ClientWindowE2E, AKeyAndTheWheelReachTheServerAndAResizeResizesTheViewport)
   auto srv = startServer();
   ClientApp app(optionsFor(srv->port(), "token-radiologist-0001"), std::move(window));
   app.keepPixels(true);
-  ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() == client::Link::Connected; })) << app.session().linkText();
+  ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() == client::Link::Connected; }))
+      << app.session().linkText();
   const std::int64_t traceSeq = app.session().send({{"type", "trace"}, {"enabled", false}});
   auto settledAt = [&](std::int64_t seq, int w, int h) {
     const client::ViewFrame* f = ownFrame(app);
-    return f && f->header.lastInputSeq >= seq && (f->header.flags & protocol::kFrameFullQuality) && f->image.width == w &&
-           f->image.height == h;
+    return f && f->header.lastInputSeq >= seq && (f->header.flags & protocol::kFrameFullQuality) &&
+           f->image.width == w && f->image.height == h;
   };
   ASSERT_TRUE(stepUntil(app, [&] { return settledAt(traceSeq, 64, 48); }));
   // The state that the key acts on must have reached the client (the key maps the current mode).
@@ -312,10 +324,12 @@ TEST(ClientWindowE2E, AKeyAndTheWheelReachTheServerAndAResizeResizesTheViewport)
   app.key(GLFW_KEY_M, 0);
   const std::int64_t keySeq = app.session().lastSeqSent();
   ASSERT_GT(keySeq, traceSeq) << "the key sent nothing";
-  ASSERT_TRUE(stepUntil(app, [&] { return settledAt(keySeq, 64, 48); })) << "no frame includes the key";
+  ASSERT_TRUE(stepUntil(app, [&] { return settledAt(keySeq, 64, 48); }))
+      << "no frame includes the key";
   EXPECT_EQ(modeBefore, "volume");
   EXPECT_EQ(userOf(*srv, "rad")["regions"]["focus"]["mode"], "slice") << "m: the next focus mode";
-  EXPECT_GT(maxAbsDiff(ownFrame(app)->image.rgba, before), 40) << "the frame after the key shows the slice";
+  EXPECT_GT(maxAbsDiff(ownFrame(app)->image.rgba, before), 40)
+      << "the frame after the key shows the slice";
 
   // Three wheel notches through the input layer move the lens 3 x 2 mm along its own axis.
   const json lensBefore = lensOf(*srv, "rad");
@@ -323,24 +337,30 @@ TEST(ClientWindowE2E, AKeyAndTheWheelReachTheServerAndAResizeResizesTheViewport)
   app.step();  // flushes the nudge
   const std::int64_t wheelSeq = app.session().lastSeqSent();
   ASSERT_GT(wheelSeq, keySeq) << "the wheel sent nothing";
-  ASSERT_TRUE(stepUntil(app, [&] { return settledAt(wheelSeq, 64, 48); })) << "no frame includes the wheel";
+  ASSERT_TRUE(stepUntil(app, [&] { return settledAt(wheelSeq, 64, 48); }))
+      << "no frame includes the wheel";
   const json lensAfter = lensOf(*srv, "rad");
   const auto& q = lensBefore["orientation"];
-  const glm::dquat orientation(q[0].get<double>(), q[1].get<double>(), q[2].get<double>(), q[3].get<double>());
+  const glm::dquat orientation(q[0].get<double>(), q[1].get<double>(), q[2].get<double>(),
+                               q[3].get<double>());
   const glm::dvec3 axis = orientation * glm::dvec3(0, 0, 1);
   for (int i = 0; i < 3; ++i) {
     // 1e-6 mm: the server's float round trip of the pose.
-    EXPECT_NEAR(lensAfter["position"][i].get<double>() - lensBefore["position"][i].get<double>(), 6.0 * axis[i], 1e-6) << i;
+    EXPECT_NEAR(lensAfter["position"][i].get<double>() - lensBefore["position"][i].get<double>(),
+                6.0 * axis[i], 1e-6)
+        << i;
   }
 
   // The window is resized (no window manager: the size applies at once): the client asks for
   // the new viewport and the frames come at the window's new size.
   glfwSetWindowSize(handle, 96, 72);
-  ASSERT_TRUE(stepUntil(app, [&] { return app.window()->width() == 96 && app.window()->height() == 72; }))
-      << "the window did not resize";
+  ASSERT_TRUE(stepUntil(app, [&] {
+    return app.window()->width() == 96 && app.window()->height() == 72;
+  })) << "the window did not resize";
   ASSERT_TRUE(stepUntil(app, [&] {
     const client::ViewFrame* f = ownFrame(app);
-    return f && (f->header.flags & protocol::kFrameFullQuality) && f->image.width == 96 && f->image.height == 72;
+    return f && (f->header.flags & protocol::kFrameFullQuality) && f->image.width == 96 &&
+           f->image.height == 72;
   })) << "no frame at the new window size";
   EXPECT_EQ(userOf(*srv, "rad")["viewport"], json({{"width", 96}, {"height", 72}}));
 }
@@ -356,10 +376,12 @@ TEST(ClientWindowE2E, ServerErrorsAreShownNotFatalAndReconnectRestoresTheSubscri
   o.hud = true;  // the error line is drawn
   ClientApp app(o, std::move(window));
   ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() == client::Link::Connected; }));
-  // The surgeon's client acts on the radiologist's lens: refused, named, kept, and the client runs on.
+  // The surgeon's client acts on the radiologist's lens: refused, named, kept, and the client runs
+  // on.
   app.session().send({{"type", "lens_nudge"}, {"target", "rad"}, {"translate_mm", {0, 0, 1}}});
   ASSERT_TRUE(stepUntil(app, [&] { return app.session().errorsReceived() > 0; }));
-  EXPECT_NE(app.session().lastError().find("denied"), std::string::npos) << app.session().lastError();
+  EXPECT_NE(app.session().lastError().find("denied"), std::string::npos)
+      << app.session().lastError();
   ASSERT_TRUE(stepUntil(app, [&] { return ownFrame(app) != nullptr; }));
   EXPECT_NE(app.hudInfo().error.find("denied"), std::string::npos) << "the HUD shows the error";
   // The radiologist takes control of the surgeon's lens and locks it to depth only: the surgeon's
@@ -369,11 +391,13 @@ TEST(ClientWindowE2E, ServerErrorsAreShownNotFatalAndReconnectRestoresTheSubscri
     rad.hello("token-radiologist-0001");
     rad.send({{"type", "take_control"}, {"target", "sur"}, {"seq", 1}});
     rad.send({{"type", "lock"}, {"target", "sur"}, {"depth_only", true}, {"seq", 2}});
-    ASSERT_TRUE(rad.waitText(
-        [](const json& j) { return j.value("type", "") == "ack" && j.contains("seq") && j["seq"] == json(2); }));
+    ASSERT_TRUE(rad.waitText([](const json& j) {
+      return j.value("type", "") == "ack" && j.contains("seq") && j["seq"] == json(2);
+    }));
     const std::vector<std::string> want{"rad controls sur (locked: depth only)"};
     EXPECT_TRUE(stepUntil(app, [&] { return app.hudInfo().control == want; }))
-        << (app.hudInfo().control.empty() ? std::string("no control line") : app.hudInfo().control.front());
+        << (app.hudInfo().control.empty() ? std::string("no control line")
+                                          : app.hudInfo().control.front());
   }
   // The server goes away and comes back on the same port: the client reconnects by itself and its
   // subscription (its own view) brings frames again.
@@ -382,8 +406,9 @@ TEST(ClientWindowE2E, ServerErrorsAreShownNotFatalAndReconnectRestoresTheSubscri
   ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() != client::Link::Connected; }));
   cfg.port = port;
   srv = startServer(cfg);
-  ASSERT_TRUE(stepUntil(app, [&] { return app.session().connects() >= 2 && ownFrame(app) != nullptr; }))
-      << app.session().linkText();
+  ASSERT_TRUE(stepUntil(app, [&] {
+    return app.session().connects() >= 2 && ownFrame(app) != nullptr;
+  })) << app.session().linkText();
 }
 
 TEST(ClientWindowE2E, RoomModeShowsOneTilePerConnectedUser) {
@@ -409,7 +434,9 @@ TEST(ClientWindowE2E, RoomModeShowsOneTilePerConnectedUser) {
   ASSERT_TRUE(stepUntil(room, [&] { return tilesAre({"sur"}); }));
   TestClient rad(srv->port());
   rad.hello("token-radiologist-0001");
-  EXPECT_TRUE(stepUntil(room, [&] { return tilesAre({"rad", "sur"}); })) << "a joining user gets a tile";
+  EXPECT_TRUE(stepUntil(room, [&] {
+    return tilesAre({"rad", "sur"});
+  })) << "a joining user gets a tile";
   sur.reset();  // the surgeon leaves
   EXPECT_TRUE(stepUntil(room, [&] { return room.roomUsers() == std::vector<std::string>{"rad"}; }))
       << "a leaving user's tile goes";

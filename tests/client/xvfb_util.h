@@ -37,14 +37,15 @@ class Xvfb {
       return;
     }
     for (int n = 90 + static_cast<int>(::getpid() % 300); n < 1000; n += 7) {
-      const std::string sock = "/tmp/.X11-unix/X" + std::to_string(n), lock = "/tmp/.X" + std::to_string(n) + "-lock";
+      const std::string sock = "/tmp/.X11-unix/X" + std::to_string(n),
+                        lock = "/tmp/.X" + std::to_string(n) + "-lock";
       struct stat st {};
       if (::stat(sock.c_str(), &st) == 0 || ::stat(lock.c_str(), &st) == 0) continue;
       const std::string display = ":" + std::to_string(n);
       pid_ = ::fork();
       if (pid_ == 0) {
-        ::execl("/usr/bin/Xvfb", "Xvfb", display.c_str(), "-screen", "0", "640x480x24", "-nolisten", "tcp",
-                static_cast<char*>(nullptr));
+        ::execl("/usr/bin/Xvfb", "Xvfb", display.c_str(), "-screen", "0", "640x480x24", "-nolisten",
+                "tcp", static_cast<char*>(nullptr));
         ::_exit(127);
       }
       // Up to 20 s for the socket (a loaded 2-core machine); never asserted as a duration.

@@ -58,16 +58,33 @@ TEST(ShownLenses, PrecedenceAlongARay) {
   g.sculpt = {boxY(-5, 5, 15, 25)};
   g.trace = {boxY(-5, 5, -10, 2)};
   const Region C = Region::Context, T = Region::Trace, S = Region::Sculpt, F = Region::Focus;
-  expectSegments(g, r, {{0, 40, C, -1}, {40, 50, T, -1}, {50, 60, F, 0}, {60, 70, F, 1}, {70, 75, S, -1},
-                        {75, 100, C, -1}});
+  expectSegments(g, r,
+                 {{0, 40, C, -1},
+                  {40, 50, T, -1},
+                  {50, 60, F, 0},
+                  {60, 70, F, 1},
+                  {70, 75, S, -1},
+                  {75, 100, C, -1}});
   // The other order: lens 0 (now the second solid) keeps only what lens 1 leaves.
   std::swap(g.lenses[0], g.lenses[1]);
-  expectSegments(g, r, {{0, 40, C, -1}, {40, 50, T, -1}, {50, 55, F, 1}, {55, 70, F, 0}, {70, 75, S, -1},
-                        {75, 100, C, -1}});
+  expectSegments(g, r,
+                 {{0, 40, C, -1},
+                  {40, 50, T, -1},
+                  {50, 55, F, 1},
+                  {55, 70, F, 0},
+                  {70, 75, S, -1},
+                  {75, 100, C, -1}});
   // The view's own lens over both.
   g.focus = boxY(-5, 5, 8, 12);
-  expectSegments(g, r, {{0, 40, C, -1}, {40, 50, T, -1}, {50, 55, F, 1}, {55, 58, F, 0}, {58, 62, F, -1},
-                        {62, 70, F, 0}, {70, 75, S, -1}, {75, 100, C, -1}});
+  expectSegments(g, r,
+                 {{0, 40, C, -1},
+                  {40, 50, T, -1},
+                  {50, 55, F, 1},
+                  {55, 58, F, 0},
+                  {58, 62, F, -1},
+                  {62, 70, F, 0},
+                  {70, 75, S, -1},
+                  {75, 100, C, -1}});
 }
 
 namespace {
@@ -82,9 +99,11 @@ const glm::dvec3 kRgb{1.0, 0.5, 0.25};
 // off x [14, 26], lens disabled.
 Scene roomScene(std::vector<std::string> shown) {
   Scene s = test::emptyScene(64, test::orthoCamera(64.0));
-  s.datasets.push_back(test::makeDataset("vol", test::makeVolume(64, [](int, int, int) { return 0.5; })));
+  s.datasets.push_back(
+      test::makeDataset("vol", test::makeVolume(64, [](int, int, int) { return 0.5; })));
   s.transferFunctions["ctx"] = test::constantTf(kRgb, kAlpha);
-  const glm::dquat axisToY = quaternionFromAxisAngle({1.0, 0.0, 0.0}, -0.5 * 3.14159265358979323846);
+  const glm::dquat axisToY =
+      quaternionFromAxisAngle({1.0, 0.0, 0.0}, -0.5 * 3.14159265358979323846);
   auto lensUser = [&](const std::string& id, double x0, double x1) {
     User u = s.users.front();
     u.id = id;
@@ -115,9 +134,15 @@ Scene roomScene(std::vector<std::string> shown) {
 }
 
 // 8-bit value of premultiplied colour c with opacity a over a black background.
-int to8(double v) { return static_cast<int>(std::lround(std::clamp(v, 0.0, 1.0) * 255.0)); }
-glm::ivec3 expected(const glm::dvec3& c) { return {to8(c.r), to8(c.g), to8(c.b)}; }
-double slabAlpha(double mm) { return 1.0 - std::pow(1.0 - kAlpha, mm); }
+int to8(double v) {
+  return static_cast<int>(std::lround(std::clamp(v, 0.0, 1.0) * 255.0));
+}
+glm::ivec3 expected(const glm::dvec3& c) {
+  return {to8(c.r), to8(c.g), to8(c.b)};
+}
+double slabAlpha(double mm) {
+  return 1.0 - std::pow(1.0 - kAlpha, mm);
+}
 
 glm::ivec3 pixelAtX(const Image& im, double xMm) {
   // Orthographic, 64 mm over 64 px: pixel i covers x [i - 32, i - 31]; row 32 is z [-1, 0].
@@ -162,7 +187,8 @@ TEST(ShownLenses, RoomViewShowsEachLensInItsOwnersAssignment) {
 TEST(ShownLenses, BadListsAreRefusedBeforeRendering) {
   Scene s = roomScene({"rad", "nobody"});
   EXPECT_EQ(s.validate(), "user \"room\" shows the lens of unknown user \"nobody\"");
-  EXPECT_THROW(ReferenceRenderer().render(makeSnapshot(s, "room"), RenderSettings{}), std::invalid_argument);
+  EXPECT_THROW(ReferenceRenderer().render(makeSnapshot(s, "room"), RenderSettings{}),
+               std::invalid_argument);
   s.users[0].showsLensesOf = {"room"};
   EXPECT_EQ(s.validate(), "user \"room\" shows the lens of itself (its own lens is its focus)");
   s.users[0].showsLensesOf = {"rad", "rad"};
@@ -233,6 +259,7 @@ TEST(ShownLenses, SceneFileKey) {
     EXPECT_EQ(e.rfind(c.error, 0), 0u) << "got: " << e << "\nwant prefix: " << c.error;
   }
   // The single-user form has no other user to show.
-  json single = json::parse(R"({"datasets": [{"id": "head", "path": "a.nii"}], "shows_lenses_of": "all"})");
+  json single =
+      json::parse(R"({"datasets": [{"id": "head", "path": "a.nii"}], "shows_lenses_of": "all"})");
   EXPECT_EQ(errorOf(single).rfind("/shows_lenses_of: unknown member", 0), 0u) << errorOf(single);
 }

@@ -47,7 +47,7 @@ TEST(BrickGridTest, ApronCoversEveryTrilinearSampleInTheBrick) {
     for (int j = 0; j < 2; ++j)
       for (int i = 0; i < 32; ++i) v.voxels[v.index(i, j, k)] = static_cast<float>(i);
   const BrickGrid g(v);
-  EXPECT_EQ(g.minAt(0, 0, 0), 0.0f);   // clamped at the volume's face
+  EXPECT_EQ(g.minAt(0, 0, 0), 0.0f);  // clamped at the volume's face
   EXPECT_EQ(g.maxAt(0, 0, 0), 8.0f);
   EXPECT_EQ(g.minAt(1, 0, 0), 7.0f);
   EXPECT_EQ(g.maxAt(1, 0, 0), 16.0f);
@@ -80,7 +80,7 @@ TEST(OpacityTableTest, MaxOverFindsInteriorKnotsAndEnds) {
   EXPECT_FLOAT_EQ(t.maxOver(2.5f, 3.9f), 0.75f);  // decreasing: the low end
   EXPECT_FLOAT_EQ(t.maxOver(0.0f, 1.0f), 0.0f);   // zero between the two zero knots
   EXPECT_FLOAT_EQ(t.maxOver(-10.0f, 0.5f), 0.0f);
-  EXPECT_GT(t.maxOver(0.0f, 1.0001f), 0.0f);      // just past the knot where opacity rises
+  EXPECT_GT(t.maxOver(0.0f, 1.0001f), 0.0f);  // just past the knot where opacity rises
   EXPECT_FLOAT_EQ(t.maxOver(-10.0f, 10.0f), 1.0f);
 }
 
@@ -99,8 +99,8 @@ TEST(BrickGridTest, ClassifiesEmptyBricksAgainstTheTable) {
   EXPECT_EQ(cls[1], 1);  // apron reaches voxel 16
   EXPECT_EQ(cls[2], 1);
   EXPECT_EQ(cls[3], 1);
-  // An opacity that is zero above 50 hides the right half: brick 3 (voxels 23..31) is empty; brick 2
-  // (15..24) still holds a 0 and so does brick 1.
+  // An opacity that is zero above 50 hides the right half: brick 3 (voxels 23..31) is empty; brick
+  // 2 (15..24) still holds a 0 and so does brick 1.
   const OpacityTable inv{0.0f, 100.0f, {1.0f, 0.0f, 0.0f}};
   const auto cls2 = g.classify(inv);
   EXPECT_EQ(cls2[0], 1);

@@ -1,7 +1,8 @@
 // The memory budget counts what a load really holds: a NIfTI's raw samples are read whole and held
 // next to their float conversion, and a scene's datasets share one budget, each checked from its
-// header before its data is read. Files are NIfTI-1 written byte by byte (tests/core/io_test_writers.h)
-// and gzip'd with zlib; the real Colin27 head is compared with the process's RSS.
+// header before its data is read. Files are NIfTI-1 written byte by byte
+// (tests/core/io_test_writers.h) and gzip'd with zlib; the real Colin27 head is compared with the
+// process's RSS.
 #include <gtest/gtest.h>
 
 #include <zlib.h>
@@ -94,8 +95,12 @@ TEST(MemoryBudget, SceneDatasetsShareOneBudget) {
   } catch (const SceneError& err) {
     e = err.what();
   }
-  EXPECT_EQ(e.rfind("/datasets/1/path: " + (dir / "b.nii.gz").string() + ": needs 1.5 MiB to load, "
-                    "but earlier datasets hold 1.0 MiB of memory_budget_mb 2 (2.0 MiB)", 0), 0u) << e;
+  EXPECT_EQ(e.rfind("/datasets/1/path: " + (dir / "b.nii.gz").string() +
+                        ": needs 1.5 MiB to load, "
+                        "but earlier datasets hold 1.0 MiB of memory_budget_mb 2 (2.0 MiB)",
+                    0),
+            0u)
+      << e;
   EXPECT_NE(e.find("refused before its data was read"), std::string::npos) << e;
   EXPECT_EQ(budget.used(), sizeof(Volume) + (std::size_t{1} << 20));
   fs::remove_all(dir);
@@ -105,7 +110,8 @@ TEST(MemoryBudget, SceneDatasetsShareOneBudget) {
 // the resident set by its float samples, and the raw copy is gone once the load returns.
 TEST(MemoryBudget, CountsTheBytesTheProcessHolds) {
   const fs::path ch2 = test::sourceDir() / "data/default/ch2.nii.gz";
-  if (!fs::exists(ch2)) LENSROOM_SKIP_OR_FAIL_IN_CI("data/default/ch2.nii.gz missing (./lensroom data)");
+  if (!fs::exists(ch2))
+    LENSROOM_SKIP_OR_FAIL_IN_CI("data/default/ch2.nii.gz missing (./lensroom data)");
   MemoryBudget budget(std::size_t{1} << 30);
   const std::size_t before = residentBytes();
   const LoadedVolume lv = budget.load(ch2, {});

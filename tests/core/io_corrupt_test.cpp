@@ -45,7 +45,8 @@ void torture(const fs::path& original, const std::string& suffix, Flips flips) {
     }
   };
   for (std::size_t at : truncationOffsets(bytes.size())) {
-    test::writeBytes(bad, std::vector<unsigned char>(bytes.begin(), bytes.begin() + static_cast<std::ptrdiff_t>(at)));
+    test::writeBytes(bad, std::vector<unsigned char>(
+                              bytes.begin(), bytes.begin() + static_cast<std::ptrdiff_t>(at)));
     expectNamedError("truncated at " + std::to_string(at) + " of " + std::to_string(bytes.size()));
   }
   std::mt19937 rng(12345u);

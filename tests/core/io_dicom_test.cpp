@@ -6,8 +6,8 @@
 
 #include "renderer/core/io/detail.h"
 #include "renderer/core/io/load.h"
-#include "tests/core/io_util.h"
 #include "tests/core/io_test_writers.h"
+#include "tests/core/io_util.h"
 #include "tests/support/test_support.h"
 
 using namespace lensroom;
@@ -44,7 +44,8 @@ fs::path writeSeries(const fs::path& dir, const std::vector<std::string>& positi
     if (!orientations.empty()) d.orientation = orientations[s];
     for (int p = 0; p < 12; ++p) d.pixels.push_back(static_cast<std::int16_t>(1000 + 10 * s + p));
     // Files named in reverse order: the loader must order by position, not name.
-    test::writeBytes(dir / ("slice" + std::to_string(positions.size() - s)), test::dicom(d, static_cast<int>(s) + 1));
+    test::writeBytes(dir / ("slice" + std::to_string(positions.size() - s)),
+                     test::dicom(d, static_cast<int>(s) + 1));
   }
   return dir;
 }
@@ -91,9 +92,9 @@ TEST(DicomPydicom, EveryLosslessTransferSyntaxDecodesToTheSameVoxels) {
   EXPECT_EQ(sum, 2125338.0);
   EXPECT_EQ(ref.minValue, 127.0f);
   EXPECT_EQ(ref.maxValue, 2145.0f);
-  for (const char* name : {"MR_small_RLE.dcm", "MR_small_jp2klossless.dcm",
-                           "MR_small_jpeg_ls_lossless.dcm", "MR_small_bigendian.dcm",
-                           "MR_small_implicit.dcm", "MR_small_expb.dcm"}) {
+  for (const char* name :
+       {"MR_small_RLE.dcm", "MR_small_jp2klossless.dcm", "MR_small_jpeg_ls_lossless.dcm",
+        "MR_small_bigendian.dcm", "MR_small_implicit.dcm", "MR_small_expb.dcm"}) {
     SCOPED_TRACE(name);
     const Volume v = loadVolume(kPydicom / name).frames[0];
     ASSERT_EQ(v.dims, ref.dims);
@@ -171,7 +172,8 @@ TEST(DicomWritten, GantryTiltKeptAsShear) {
   const Volume& v = lv.frames[0];
   expectNear(world(v, 0, 0, 3), {0, -1.5, 6}, 1e-9);  // the last slice at its true position
   bool noted = false;
-  for (const auto& n : lv.notes) noted = noted || n.find("gantry tilt of 14.04") != std::string::npos;
+  for (const auto& n : lv.notes)
+    noted = noted || n.find("gantry tilt of 14.04") != std::string::npos;
   EXPECT_TRUE(noted);
   fs::remove_all(dir);
 }
@@ -179,14 +181,18 @@ TEST(DicomWritten, GantryTiltKeptAsShear) {
 TEST(DicomWritten, GeometryFaultsRefusedSayingWhich) {
   const fs::path dir = test::scratchDir("dicom-faults");
   EXPECT_NE(errorOf(writeSeries(dir / "missing", {"0\\0\\0", "0\\0\\2", "0\\0\\6", "0\\0\\8"}))
-                .find("missing slice"), std::string::npos);
-  EXPECT_NE(errorOf(writeSeries(dir / "unequal", {"0\\0\\0", "0\\0\\2", "0\\0\\5", "0\\0\\7"}))
-                .find("unequal slice spacing"), std::string::npos);
-  EXPECT_NE(errorOf(writeSeries(dir / "dup", {"0\\0\\0", "0\\0\\2", "0\\0\\2"})).find("same position"),
+                .find("missing slice"),
             std::string::npos);
+  EXPECT_NE(errorOf(writeSeries(dir / "unequal", {"0\\0\\0", "0\\0\\2", "0\\0\\5", "0\\0\\7"}))
+                .find("unequal slice spacing"),
+            std::string::npos);
+  EXPECT_NE(
+      errorOf(writeSeries(dir / "dup", {"0\\0\\0", "0\\0\\2", "0\\0\\2"})).find("same position"),
+      std::string::npos);
   EXPECT_NE(errorOf(writeSeries(dir / "mixed", {"0\\0\\0", "0\\0\\2"},
                                 {"1\\0\\0\\0\\1\\0", "1\\0\\0\\0\\0\\-1"}))
-                .find("mixed orientations"), std::string::npos);
+                .find("mixed orientations"),
+            std::string::npos);
   fs::create_directories(dir / "empty");
   EXPECT_NE(errorOf(dir / "empty").find("empty directory"), std::string::npos);
   // A non-image DICOM (an SR-like object without image attributes) and a text file.
@@ -207,8 +213,9 @@ TEST(DicomWritten, GeometryFaultsRefusedSayingWhich) {
   // Budget: 3x4x2 voxels = 96 bytes against 64.
   LoadOptions small;
   small.memoryBudgetBytes = 64;
-  EXPECT_NE(errorOf(writeSeries(dir / "budget", {"0\\0\\0", "0\\0\\2"}), small).find("memory budget"),
-            std::string::npos);
+  EXPECT_NE(
+      errorOf(writeSeries(dir / "budget", {"0\\0\\0", "0\\0\\2"}), small).find("memory budget"),
+      std::string::npos);
   fs::remove_all(dir);
 }
 
@@ -308,7 +315,8 @@ TEST(DicomIsolated, TheChildHandsBackExactlyWhatTheReaderLoaded) {
 // 3.5 GB. The child process may allocate only what this process holds plus the budget and a
 // margin, so the load fails at once instead of taking the machine's memory.
 TEST(DicomIsolated, ALengthClaimingGigabytesFailsInsideTheBudget) {
-  const fs::path bad = test::sourceDir() / "tests/fuzz/regressions/dicom/gdcm-allocates-claimed-length-oom.dcm";
+  const fs::path bad =
+      test::sourceDir() / "tests/fuzz/regressions/dicom/gdcm-allocates-claimed-length-oom.dcm";
   ASSERT_TRUE(fs::exists(bad));
   LoadOptions o;
   o.memoryBudgetBytes = std::size_t{64} << 20;

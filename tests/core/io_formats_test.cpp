@@ -8,9 +8,9 @@
 #include <fstream>
 
 #include "renderer/core/io/load.h"
-#include "tests/core/io_util.h"
 #include "renderer/core/transform_io.h"
 #include "tests/core/io_test_writers.h"
+#include "tests/core/io_util.h"
 #include "tests/support/test_support.h"
 
 using namespace lensroom;
@@ -20,7 +20,9 @@ namespace {
 glm::dvec3 world(const Volume& v, double i, double j, double k) {
   return glm::dvec3(v.worldFromVoxel * glm::dvec4(i, j, k, 1.0));
 }
-void writeText(const fs::path& p, const std::string& s) { std::ofstream(p) << s; }
+void writeText(const fs::path& p, const std::string& s) {
+  std::ofstream(p) << s;
+}
 using lensroom::test::errorOf;
 }  // namespace
 
@@ -44,8 +46,9 @@ TEST(Nrrd, DetachedHeaderWithSpaceDirectionsInLps) {
   EXPECT_EQ(world(v, 1, 1, 1), glm::dvec3(-10.5, -20.75, 32));
   EXPECT_EQ(orientationCode(v.worldFromVoxel), "LPS");
   // Attached, RAS, float, with a lie: sizes larger than the data.
-  std::string attached = "NRRD0004\ntype: float\ndimension: 3\nspace: RAS\nsizes: 50 50 50\n"
-                         "space directions: (1,0,0) (0,1,0) (0,0,1)\nencoding: raw\nendian: little\n\n";
+  std::string attached =
+      "NRRD0004\ntype: float\ndimension: 3\nspace: RAS\nsizes: 50 50 50\n"
+      "space directions: (1,0,0) (0,1,0) (0,0,1)\nencoding: raw\nendian: little\n\n";
   attached += std::string(16, '\0');
   writeText(dir / "lie.nrrd", attached);
   EXPECT_NE(errorOf(dir / "lie.nrrd").find((dir / "lie.nrrd").string()), std::string::npos);
@@ -60,15 +63,17 @@ TEST(Nrrd, DetachedHeaderWithSpaceDirectionsInLps) {
 // malformed ones): a .nrrd or .nhdr must start with the NRRD magic to reach it.
 TEST(Nrrd, OnlyFilesWithTheNrrdMagicReachTeem) {
   const fs::path dir = test::scratchDir("nrrd-magic");
-  for (const std::string& text : {std::string("1 2 3\n4 5 6\n"), std::string("P2\n2 2\n255\n0 1 2 3\n"),
-                                  std::string("NRRD\ntype: uint8\n"), std::string("nrrd0004\n"),
-                                  std::string("NRRD0004ndimension: 3\n"), std::string("NRRD0009\n"),
-                                  std::string("")}) {
+  for (const std::string& text :
+       {std::string("1 2 3\n4 5 6\n"), std::string("P2\n2 2\n255\n0 1 2 3\n"),
+        std::string("NRRD\ntype: uint8\n"), std::string("nrrd0004\n"),
+        std::string("NRRD0004ndimension: 3\n"), std::string("NRRD0009\n"), std::string("")}) {
     SCOPED_TRACE(text);
     writeText(dir / "t.nrrd", text);
-    EXPECT_NE(errorOf(dir / "t.nrrd").find("not a NRRD file"), std::string::npos) << errorOf(dir / "t.nrrd");
+    EXPECT_NE(errorOf(dir / "t.nrrd").find("not a NRRD file"), std::string::npos)
+        << errorOf(dir / "t.nrrd");
   }
-  writeText(dir / "ok.nrrd", "NRRD0005\ntype: uint8\ndimension: 3\nsizes: 2 1 1\nencoding: ascii\n\n7 9\n");
+  writeText(dir / "ok.nrrd",
+            "NRRD0005\ntype: uint8\ndimension: 3\nsizes: 2 1 1\nencoding: ascii\n\n7 9\n");
   const LoadedVolume lv = loadVolume(dir / "ok.nrrd");
   EXPECT_EQ(lv.frames.at(0).voxels, (std::vector<float>{7.0f, 9.0f}));
   fs::remove_all(dir);
@@ -122,7 +127,8 @@ TEST(Stack, SixteenBitPngSlicesInNaturalOrder) {
   {
     std::vector<std::uint8_t> px(20, 1);
     auto out = OIIO::ImageOutput::create("tiff");
-    ASSERT_TRUE(out->open((tif / "s2.tif").string(), OIIO::ImageSpec(5, 4, 1, OIIO::TypeDesc::UINT8)));
+    ASSERT_TRUE(
+        out->open((tif / "s2.tif").string(), OIIO::ImageSpec(5, 4, 1, OIIO::TypeDesc::UINT8)));
     ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, px.data()));
     out->close();
   }
@@ -169,7 +175,8 @@ TEST(Inv3, CorruptArchivesAreRefused) {
 }
 
 TEST(Transforms, JsonAndItkAgreeWithClosedForms) {
-  const glm::dmat4 t = parseTransformJson(R"({"matrix": [[1,0,0,5],[0,1,0,6],[0,0,1,7],[0,0,0,1]]})", "t");
+  const glm::dmat4 t =
+      parseTransformJson(R"({"matrix": [[1,0,0,5],[0,1,0,6],[0,0,1,7],[0,0,0,1]]})", "t");
   EXPECT_EQ(glm::dvec3(t * glm::dvec4(1, 2, 3, 1)), glm::dvec3(6, 8, 10));
   // ITK: translation (1, 2, 3) in LPS, fixed -> moving. referenceFromMoving in RAS is the inverse
   // of RAS translation (-1, -2, 3): (1, 2, -3).
@@ -185,10 +192,14 @@ TEST(Transforms, JsonAndItkAgreeWithClosedForms) {
   const glm::dvec3 back = glm::dvec3(parseItkTransform(rot, "r") * glm::dvec4(-5, 0, 0, 1));
   EXPECT_NEAR(back.x, -10, 1e-12);  // one inverse of an exact matrix: rounding only
   EXPECT_NEAR(back.y, -5, 1e-12);
-  EXPECT_THROW(parseTransformJson(R"([[1,0,0,0],[0,0,0,0],[0,0,1,0],[0,0,0,1]])", "s"), TransformError);
+  EXPECT_THROW(parseTransformJson(R"([[1,0,0,0],[0,0,0,0],[0,0,1,0],[0,0,0,1]])", "s"),
+               TransformError);
   EXPECT_THROW(parseTransformJson(R"([1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,2])", "p"), TransformError);
-  EXPECT_THROW(parseItkTransform("#Insight Transform File V1.0\nTransform: AffineTransform_double_3_3\n"
-                                 "Parameters: 1 0 0 0 nan 0 0 0 1 0 0 0\n", "n"), TransformError);
+  EXPECT_THROW(
+      parseItkTransform("#Insight Transform File V1.0\nTransform: AffineTransform_double_3_3\n"
+                        "Parameters: 1 0 0 0 nan 0 0 0 1 0 0 0\n",
+                        "n"),
+      TransformError);
   EXPECT_THROW(parseTransformJson("{", "bad"), TransformError);
 }
 

@@ -13,8 +13,8 @@
 #include <vector>
 
 #include "renderer/core/io/load.h"
-#include "tests/core/io_util.h"
 #include "tests/core/io_test_writers.h"
+#include "tests/core/io_util.h"
 
 using namespace lensroom;
 namespace fs = std::filesystem;
@@ -29,11 +29,13 @@ struct Entry {
 
 std::string plist(const std::string& dtype, int nz, int ny, int nx) {
   return "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<plist version=\"1.0\">\n<dict>\n"
-         "\t<key>matrix</key>\n\t<dict>\n\t\t<key>dtype</key>\n\t\t<string>" + dtype +
+         "\t<key>matrix</key>\n\t<dict>\n\t\t<key>dtype</key>\n\t\t<string>" +
+         dtype +
          "</string>\n\t\t<key>filename</key>\n\t\t<string>matrix.dat</string>\n"
-         "\t\t<key>shape</key>\n\t\t<array>\n\t\t\t<integer>" + std::to_string(nz) +
-         "</integer>\n\t\t\t<integer>" + std::to_string(ny) + "</integer>\n\t\t\t<integer>" +
-         std::to_string(nx) + "</integer>\n\t\t</array>\n\t</dict>\n"
+         "\t\t<key>shape</key>\n\t\t<array>\n\t\t\t<integer>" +
+         std::to_string(nz) + "</integer>\n\t\t\t<integer>" + std::to_string(ny) +
+         "</integer>\n\t\t\t<integer>" + std::to_string(nx) +
+         "</integer>\n\t\t</array>\n\t</dict>\n"
          "\t<key>modality</key>\n\t<string>CT</string>\n"
          "\t<key>spacing</key>\n\t<array>\n\t\t<real>1.0</real>\n\t\t<real>1.0</real>\n"
          "\t\t<real>2.0</real>\n\t</array>\n</dict>\n</plist>\n";
@@ -123,18 +125,20 @@ std::string int16Samples(int n) {
 
 TEST(Inv3Written, AProjectWrittenByLibarchiveLoads) {
   const fs::path dir = test::scratchDir("inv3-ok");
-  writeCompressed(dir / "ok.inv3",
-                  ustar({{"main.plist", plist("int16", 3, 4, 5)}, {"matrix.dat", int16Samples(60)}}),
-                  ARCHIVE_FILTER_GZIP);
+  writeCompressed(
+      dir / "ok.inv3",
+      ustar({{"main.plist", plist("int16", 3, 4, 5)}, {"matrix.dat", int16Samples(60)}}),
+      ARCHIVE_FILTER_GZIP);
   const LoadedVolume lv = loadVolume(dir / "ok.inv3");
   ASSERT_EQ(lv.frames.size(), 1u);
   EXPECT_EQ(lv.frames[0].dims, glm::ivec3(5, 4, 3));
   EXPECT_EQ(lv.frames[0].minValue, -100.0f);
   EXPECT_EQ(lv.frames[0].maxValue, 59 * 7 - 100.0f);
   // matrix.dat before main.plist: read once the shape is known.
-  writeCompressed(dir / "late.inv3",
-                  ustar({{"matrix.dat", int16Samples(60)}, {"main.plist", plist("int16", 3, 4, 5)}}),
-                  ARCHIVE_FILTER_GZIP);
+  writeCompressed(
+      dir / "late.inv3",
+      ustar({{"matrix.dat", int16Samples(60)}, {"main.plist", plist("int16", 3, 4, 5)}}),
+      ARCHIVE_FILTER_GZIP);
   EXPECT_EQ(loadVolume(dir / "late.inv3").frames.at(0).voxels, lv.frames[0].voxels);
   fs::remove_all(dir);
 }
@@ -144,19 +148,21 @@ TEST(Inv3Written, AProjectWrittenByLibarchiveLoads) {
 TEST(Inv3Written, AMatrixClaimingFourGiBIsRefusedBeforeAllocating) {
   const fs::path dir = test::scratchDir("inv3-claim");
   const std::uint64_t fourGiB = std::uint64_t{4} << 30;
-  writeCompressed(dir / "claim.inv3",
-                  ustar({{"main.plist", plist("int16", 3, 4, 5)},
-                         {"matrix.dat", int16Samples(60), fourGiB}}),
-                  ARCHIVE_FILTER_GZIP);
-  writeCompressed(dir / "claim-first.inv3",
-                  ustar({{"matrix.dat", int16Samples(60), fourGiB},
-                         {"main.plist", plist("int16", 3, 4, 5)}}),
-                  ARCHIVE_FILTER_GZIP);
+  writeCompressed(
+      dir / "claim.inv3",
+      ustar({{"main.plist", plist("int16", 3, 4, 5)}, {"matrix.dat", int16Samples(60), fourGiB}}),
+      ARCHIVE_FILTER_GZIP);
+  writeCompressed(
+      dir / "claim-first.inv3",
+      ustar({{"matrix.dat", int16Samples(60), fourGiB}, {"main.plist", plist("int16", 3, 4, 5)}}),
+      ARCHIVE_FILTER_GZIP);
   EXPECT_LT(fs::file_size(dir / "claim.inv3"), 4096u);
   const long before = peakRssKiB();
   const std::string e = errorOf(dir / "claim.inv3");
-  EXPECT_NE(e.find("matrix.dat claims 4294967296 bytes but main.plist's shape 3x4x5 of int16 needs 120"),
-            std::string::npos) << e;
+  EXPECT_NE(
+      e.find("matrix.dat claims 4294967296 bytes but main.plist's shape 3x4x5 of int16 needs 120"),
+      std::string::npos)
+      << e;
   EXPECT_NE(errorOf(dir / "claim-first.inv3"), "(loaded)");
   EXPECT_LT(peakRssKiB() - before, 64 * 1024) << "the claimed size was allocated";
   fs::remove_all(dir);
@@ -171,15 +177,18 @@ TEST(Inv3Written, AClaimedSizeThatDisagreesWithTheShapeIsRefused) {
                   ARCHIVE_FILTER_GZIP);
   const long before = peakRssKiB();
   std::string e = errorOf(dir / "big.inv3");
-  EXPECT_NE(e.find("matrix.dat claims 536870912 bytes but main.plist's shape 3x4x5 of int16 needs 120"),
-            std::string::npos) << e;
+  EXPECT_NE(
+      e.find("matrix.dat claims 536870912 bytes but main.plist's shape 3x4x5 of int16 needs 120"),
+      std::string::npos)
+      << e;
   EXPECT_LT(peakRssKiB() - before, 64 * 1024) << "the claimed size was allocated";
   // A shape over the memory budget is refused from the plist alone.
   LoadOptions small;
   small.memoryBudgetBytes = 100;
-  writeCompressed(dir / "ok.inv3",
-                  ustar({{"main.plist", plist("int16", 3, 4, 5)}, {"matrix.dat", int16Samples(60)}}),
-                  ARCHIVE_FILTER_GZIP);
+  writeCompressed(
+      dir / "ok.inv3",
+      ustar({{"main.plist", plist("int16", 3, 4, 5)}, {"matrix.dat", int16Samples(60)}}),
+      ARCHIVE_FILTER_GZIP);
   e = errorOf(dir / "ok.inv3", small);
   EXPECT_NE(e.find("memory budget"), std::string::npos) << e;
   fs::remove_all(dir);

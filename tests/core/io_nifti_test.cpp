@@ -4,8 +4,8 @@
 // written byte by byte here from the NIfTI-1/-2 header layouts.
 #include <gtest/gtest.h>
 
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
 
 #include "renderer/core/io/load.h"
 #include "tests/core/io_test_writers.h"
@@ -44,7 +44,7 @@ TEST(NiftiColin27, DimsWorldAndRangeMatchTheHeader) {
   const Volume& v = lv.frames[0];
   EXPECT_EQ(lv.format, "nifti");
   EXPECT_EQ(v.dims, glm::ivec3(181, 217, 181));  // dim[1..3]
-  EXPECT_EQ(v.storedType, VoxelType::UInt8);       // datatype 2
+  EXPECT_EQ(v.storedType, VoxelType::UInt8);     // datatype 2
   // sform_code 4, srow_x/y/z = (1 0 0 -90) (0 1 0 -125) (0 0 1 -71): exact in double.
   EXPECT_EQ(world(v, 0, 0, 0), glm::dvec3(-90, -125, -71));
   EXPECT_EQ(world(v, 180, 216, 180), glm::dvec3(90, 91, 109));
@@ -97,7 +97,8 @@ TEST(NiftiShared, FourDimensionalLoadsOneChosenVolumeAndSaysSo) {
   ASSERT_EQ(first.frames.size(), 1u);
   EXPECT_EQ(first.frames[0].dims, glm::ivec3(17, 21, 3));
   bool said = false;
-  for (const auto& n : first.notes) said = said || n.find("loaded volume 0 of 20") != std::string::npos;
+  for (const auto& n : first.notes)
+    said = said || n.find("loaded volume 0 of 20") != std::string::npos;
   EXPECT_TRUE(said);
   // Stored v(8,10,1) is 10145 in volume 0 and 10743 in volume 19; float holds ~7 digits of the
   // ~3800-valued result, so 1e-3 absolute covers the float rounding.
@@ -125,7 +126,10 @@ TEST(NiftiShared, ScaledUint8CtTemplate) {
 
 TEST(NiftiWritten, EveryDatatypeInBothByteOrders) {
   const fs::path dir = test::scratchDir("nifti-types");
-  struct Case { short code, bitpix; VoxelType type; };
+  struct Case {
+    short code, bitpix;
+    VoxelType type;
+  };
   const Case cases[] = {{2, 8, VoxelType::UInt8},    {256, 8, VoxelType::Int8},
                         {4, 16, VoxelType::Int16},   {512, 16, VoxelType::UInt16},
                         {8, 32, VoxelType::Int32},   {16, 32, VoxelType::Float32},
@@ -145,14 +149,29 @@ TEST(NiftiWritten, EveryDatatypeInBothByteOrders) {
       for (int n = 0; n < 24; ++n) {
         const int x = isSigned ? n - 3 : n;
         switch (c.type) {
-          case VoxelType::UInt8: data.append(static_cast<std::uint8_t>(x)); break;
-          case VoxelType::Int8: data.append(static_cast<std::int8_t>(x)); break;
-          case VoxelType::Int16: data.append(static_cast<std::int16_t>(x)); break;
-          case VoxelType::UInt16: data.append(static_cast<std::uint16_t>(x)); break;
-          case VoxelType::Int32: data.append(static_cast<std::int32_t>(x)); break;
-          case VoxelType::Float32: data.append(static_cast<float>(x) + 0.25f); break;
-          case VoxelType::Float64: data.append(static_cast<double>(x) + 0.25); break;
-          default: break;
+          case VoxelType::UInt8:
+            data.append(static_cast<std::uint8_t>(x));
+            break;
+          case VoxelType::Int8:
+            data.append(static_cast<std::int8_t>(x));
+            break;
+          case VoxelType::Int16:
+            data.append(static_cast<std::int16_t>(x));
+            break;
+          case VoxelType::UInt16:
+            data.append(static_cast<std::uint16_t>(x));
+            break;
+          case VoxelType::Int32:
+            data.append(static_cast<std::int32_t>(x));
+            break;
+          case VoxelType::Float32:
+            data.append(static_cast<float>(x) + 0.25f);
+            break;
+          case VoxelType::Float64:
+            data.append(static_cast<double>(x) + 0.25);
+            break;
+          default:
+            break;
         }
       }
       const fs::path p = dir / ("t" + std::to_string(c.code) + (big ? "be" : "le") + ".nii");
@@ -161,9 +180,11 @@ TEST(NiftiWritten, EveryDatatypeInBothByteOrders) {
       const Volume v = loadVolume(p).frames[0];
       EXPECT_EQ(v.storedType, c.type);
       EXPECT_EQ(v.dims, glm::ivec3(2, 3, 4));
-      const float frac = (c.type == VoxelType::Float32 || c.type == VoxelType::Float64) ? 0.25f : 0.0f;
+      const float frac =
+          (c.type == VoxelType::Float32 || c.type == VoxelType::Float64) ? 0.25f : 0.0f;
       for (int n = 0; n < 24; ++n)
-        EXPECT_EQ(v.voxels[static_cast<std::size_t>(n)], static_cast<float>(isSigned ? n - 3 : n) + frac);
+        EXPECT_EQ(v.voxels[static_cast<std::size_t>(n)],
+                  static_cast<float>(isSigned ? n - 3 : n) + frac);
     }
   }
 }
@@ -175,8 +196,8 @@ TEST(NiftiWritten, QformUsedWhenNoSformAndSformPreferred) {
   s.pixdim[1] = 3;
   s.pixdim[2] = 4;
   s.qformCode = 1;
-  // Quaternion (b, c, d) = (0, 0, sin 45deg): a 90 degree turn about z, R = [[0,-1,0],[1,0,0],[0,0,1]];
-  // qform = R * diag(pixdim) + offset (NIfTI-1 method 2).
+  // Quaternion (b, c, d) = (0, 0, sin 45deg): a 90 degree turn about z, R =
+  // [[0,-1,0],[1,0,0],[0,0,1]]; qform = R * diag(pixdim) + offset (NIfTI-1 method 2).
   s.quatern[2] = static_cast<float>(std::sqrt(0.5));
   s.quatern[3] = 10;
   s.quatern[4] = 20;
@@ -291,7 +312,8 @@ TEST(NiftiShared, MniTemplatesShareOneWorldAcrossModalities) {
   EXPECT_EQ(spect.worldFromVoxel, ras);
   EXPECT_EQ(orientationCode(p.worldFromVoxel), "LAS");
   EXPECT_EQ(orientationCode(spect.worldFromVoxel), "RAS");
-  EXPECT_EQ(p.worldFromVoxel * glm::dvec4(10, 20, 30, 1), spect.worldFromVoxel * glm::dvec4(80, 20, 30, 1));
+  EXPECT_EQ(p.worldFromVoxel * glm::dvec4(10, 20, 30, 1),
+            spect.worldFromVoxel * glm::dvec4(80, 20, 30, 1));
   // PET: stored max 255 times scl_slope 0.003921568859368563 (float32 1/255): 1 to float precision.
   EXPECT_NEAR(p.maxValue, 255 * 0.003921568859368563, 1e-6);
 }

@@ -4,9 +4,9 @@
 // checked against an encoder that shares no code with the libraries they use.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <cstdint>
 #include <cstring>
-#include <unistd.h>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -67,7 +67,8 @@ struct Nifti1Spec {
 };
 
 // A single-file NIfTI-1 (.nii): 348-byte header, 4 zero extension bytes, data at 352.
-inline std::vector<unsigned char> nifti1(const Nifti1Spec& s, const std::vector<unsigned char>& data) {
+inline std::vector<unsigned char> nifti1(const Nifti1Spec& s,
+                                         const std::vector<unsigned char>& data) {
   Bytes h(352, s.bigEndian);
   h.put<int>(0, 348);
   h.put<short>(40, s.nt > 1 ? 4 : 3);
@@ -118,14 +119,14 @@ inline std::vector<unsigned char> nifti2(const std::int64_t dims[3], short datat
 // DICOM explicit VR little endian, one CT slice of int16 pixels.
 struct DicomSlice {
   std::string seriesUid = "1.2.826.0.1.3680043.2.1125.1";
-  std::string position = "0\\0\\0";                      // ImagePositionPatient
-  std::string orientation = "1\\0\\0\\0\\1\\0";          // ImageOrientationPatient
-  std::string spacing = "0.5\\0.5";                      // PixelSpacing (row, column)
+  std::string position = "0\\0\\0";              // ImagePositionPatient
+  std::string orientation = "1\\0\\0\\0\\1\\0";  // ImageOrientationPatient
+  std::string spacing = "0.5\\0.5";              // PixelSpacing (row, column)
   std::string slope = "1", intercept = "-1024";
   std::uint16_t rows = 4, cols = 3;
-  std::vector<std::int16_t> pixels;                      // rows*cols; empty: no PixelData
-  bool image = true;                                     // false: no image attributes at all
-  std::uint32_t pixelLengthOverride = 0;                 // a lying PixelData length
+  std::vector<std::int16_t> pixels;       // rows*cols; empty: no PixelData
+  bool image = true;                      // false: no image attributes at all
+  std::uint32_t pixelLengthOverride = 0;  // a lying PixelData length
 };
 
 inline void dicomElement(Bytes& out, std::uint16_t group, std::uint16_t element, const char* vr,
@@ -151,7 +152,8 @@ inline void dicomUS(Bytes& out, std::uint16_t group, std::uint16_t element, std:
 inline std::vector<unsigned char> dicom(const DicomSlice& s, int instance) {
   Bytes out(128);
   out.b.insert(out.b.end(), {'D', 'I', 'C', 'M'});
-  const std::string sopClass = s.image ? "1.2.840.10008.5.1.4.1.1.2" : "1.2.840.10008.5.1.4.1.1.88.11";
+  const std::string sopClass =
+      s.image ? "1.2.840.10008.5.1.4.1.1.2" : "1.2.840.10008.5.1.4.1.1.88.11";
   const std::string sop = s.seriesUid + "." + std::to_string(instance);
   // File meta group with its length.
   Bytes meta(0);

@@ -29,7 +29,8 @@ TEST(Solids, IntervalsAgreeWithContainment) {
     const Solid s = solid(shape, {3, -2, 1}, {10, 6, 14}, q);
     int hits = 0;
     for (int n = 0; n < 2000; ++n) {
-      Ray r{{U(rng) * 20, U(rng) * 20, U(rng) * 20}, glm::normalize(glm::dvec3(U(rng), U(rng), U(rng)))};
+      Ray r{{U(rng) * 20, U(rng) * 20, U(rng) * 20},
+            glm::normalize(glm::dvec3(U(rng), U(rng), U(rng)))};
       const Interval i = intersectSolid(s, r);
       if (i.empty()) continue;
       ++hits;
@@ -59,13 +60,16 @@ TEST(Solids, AxisParallelRayOnAFacePlaneIsNotNaN) {
 TEST(Regions, SegmentsAgreeWithPointClassificationAndPrecedence) {
   RegionGeometry g;
   g.focus = solid(SolidShape::Sphere, {0, 0, 0}, glm::dvec3(10));
-  for (int i = 0; i < 5; ++i) g.trace.push_back(solid(SolidShape::Cylinder, {i * 3.0, 0, 0}, {6, 6, 12}));
-  for (int i = 0; i < 3; ++i) g.sculpt.push_back(solid(SolidShape::Box, {-6.0 + i * 2.5, 1, 0}, {4, 4, 30}));
+  for (int i = 0; i < 5; ++i)
+    g.trace.push_back(solid(SolidShape::Cylinder, {i * 3.0, 0, 0}, {6, 6, 12}));
+  for (int i = 0; i < 3; ++i)
+    g.sculpt.push_back(solid(SolidShape::Box, {-6.0 + i * 2.5, 1, 0}, {4, 4, 30}));
   std::mt19937 rng(11);  // fixed seed
   std::uniform_real_distribution<double> U(-1.0, 1.0);
   int seen[4] = {0, 0, 0, 0};
   for (int n = 0; n < 3000; ++n) {
-    Ray r{{U(rng) * 30, -40.0, U(rng) * 15}, glm::normalize(glm::dvec3(U(rng) * 0.3, 1.0, U(rng) * 0.3))};
+    Ray r{{U(rng) * 30, -40.0, U(rng) * 15},
+          glm::normalize(glm::dvec3(U(rng) * 0.3, 1.0, U(rng) * 0.3))};
     const auto segs = segmentRay(g, r, 0.0, 100.0);
     ASSERT_FALSE(segs.empty());
     EXPECT_EQ(segs.front().t0, 0.0);
@@ -103,7 +107,8 @@ TEST(Regions, ExactUnionOfManyPosesWhereFloatParityFails) {
   // Section 4.2's float parity with c = 1/7: seven additions and seven subtractions leave
   // +3e-8, so "inside" runs on past the solids to the end of the ray (y = 30).
   RegionGeometry seven;
-  for (int i = 0; i < 7; ++i) seven.sculpt.push_back(solid(SolidShape::Box, {0, 0, 0}, glm::dvec3(4)));
+  for (int i = 0; i < 7; ++i)
+    seven.sculpt.push_back(solid(SolidShape::Box, {0, 0, 0}, glm::dvec3(4)));
   EXPECT_DOUBLE_EQ(insideLength(seven), 4.0);
   seven.sculptMethod = SculptMethod::ParityFloat;
   EXPECT_DOUBLE_EQ(insideLength(seven), 32.0) << "the float baseline carries a residue";

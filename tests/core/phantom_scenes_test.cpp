@@ -78,7 +78,8 @@ TEST(Phantoms, SheppLoganValuesAtKnownPoints) {
   EXPECT_NEAR(v.at(64 + static_cast<int>(std::lround(0.68 * 64)), 64, 64), 1.0f, 1e-6);
   // Ellipsoid 5 centre (0, 0.35, -0.15): 1 - 0.8 + 0.1 = 0.3.
   EXPECT_NEAR(v.at(64, 64 + static_cast<int>(std::lround(0.35 * 64)),
-                   64 - static_cast<int>(std::lround(0.15 * 64))), 0.3f, 1e-6);
+                   64 - static_cast<int>(std::lround(0.15 * 64))),
+              0.3f, 1e-6);
   EXPECT_GE(v.minValue, 0.0f);
   EXPECT_NEAR(v.maxValue, 1.0f, 1e-6);
 }

@@ -13,7 +13,9 @@ using namespace lensroom::test;
 
 namespace {
 
-FrameSnapshot snap(const Scene& s) { return makeSnapshot(s, "main"); }
+FrameSnapshot snap(const Scene& s) {
+  return makeSnapshot(s, "main");
+}
 
 // Constant density everywhere in a 16^3 box: along an axis-parallel ray the box is one slab of
 // thickness 16 mm (voxel extents -0.5 .. 15.5).
@@ -118,13 +120,15 @@ TEST(ReferenceRenderer, SliceEqualsDirectTrilinearSampling) {
       const int i = static_cast<int>(std::floor(p.x)), j = static_cast<int>(std::floor(p.y)),
                 k = static_cast<int>(std::floor(p.z));
       auto at = [&](int a1, int b1, int c1) {
-        return static_cast<double>(copy.at(std::clamp(a1, 0, 11), std::clamp(b1, 0, 11), std::clamp(c1, 0, 11)));
+        return static_cast<double>(
+            copy.at(std::clamp(a1, 0, 11), std::clamp(b1, 0, 11), std::clamp(c1, 0, 11)));
       };
       const double fx = p.x - i, fy = p.y - j, fz = p.z - k;
       double val = 0.0;
       for (int c = 0; c < 8; ++c) {
         const int di = c & 1, dj = (c >> 1) & 1, dk = (c >> 2) & 1;
-        val += at(i + di, j + dj, k + dk) * (di ? fx : 1 - fx) * (dj ? fy : 1 - fy) * (dk ? fz : 1 - fz);
+        val += at(i + di, j + dj, k + dk) * (di ? fx : 1 - fx) * (dj ? fy : 1 - fy) *
+               (dk ? fz : 1 - fz);
       }
       const double grey = std::clamp(val / 100.0, 0.0, 1.0);
       // The renderer's plane and voxel transforms round differently from this direct form.
@@ -146,9 +150,9 @@ TEST(ReferenceRenderer, ChromadepthRedAtFrontBlueAtBack) {
     // Lens axis = view axis (+y); depth 0 at y = -10, 1 at y = +10; sub-volume 0.2..0.8 = y -6..6.
     const double y0 = -6.0 + frontFraction * 12.0;
     s.datasets.push_back(makeDataset("d", makeVolume(32, [&](int, int j, int) {
-      const double y = j - 15.5;
-      return std::fabs(y - y0) < 1.0 ? 1.0 : 0.0;
-    })));
+                                       const double y = j - 15.5;
+                                       return std::fabs(y - y0) < 1.0 ? 1.0 : 0.0;
+                                     })));
     s.transferFunctions["w"] = rampTf(glm::dvec3(1.0), 0.5);
     User& u = s.users[0];
     Assignment a = assignment("d", "w", Mode::Subvolume);
@@ -176,8 +180,9 @@ TEST(ReferenceRenderer, ChromadepthRedAtFrontBlueAtBack) {
 TEST(ReferenceRenderer, DeterministicRegardlessOfThreadsAndTiles) {
   Scene s = emptyScene(40, orthoCamera(30.0));
   s.datasets.push_back(makeDataset("v", makeVolume(24, [](int i, int j, int k) {
-    return 0.5 + 0.5 * std::sin(0.4 * i) * std::cos(0.3 * j + 0.2 * k);
-  })));
+                                     return 0.5 +
+                                            0.5 * std::sin(0.4 * i) * std::cos(0.3 * j + 0.2 * k);
+                                   })));
   s.transferFunctions["a"] = rampTf({1.0, 0.8, 0.6}, 0.2);
   s.transferFunctions["b"] = rampTf({0.2, 0.6, 1.0}, 0.6);
   applyPreset(s, "main", "focus-context", {"v", "a", "v", "b"});
@@ -198,8 +203,9 @@ TEST(ReferenceRenderer, HalvingTheStepConverges) {
   // step (midpoint sampling of each piece: error ~ step^2 for smooth integrands).
   Scene s = emptyScene(24, orthoCamera(30.0));
   s.datasets.push_back(makeDataset("v", makeVolume(24, [](int i, int j, int k) {
-    return 0.5 + 0.5 * std::sin(0.5 * i + 0.3 * k) * std::cos(0.45 * j);
-  })));
+                                     return 0.5 +
+                                            0.5 * std::sin(0.5 * i + 0.3 * k) * std::cos(0.45 * j);
+                                   })));
   s.transferFunctions["a"] = rampTf({1.0, 0.8, 0.6}, 0.3);
   s.transferFunctions["b"] = rampTf({0.2, 0.6, 1.0}, 0.8);
   applyPreset(s, "main", "focus-context", {"v", "a", "v", "b"});

@@ -54,7 +54,8 @@ std::string errorOf(const json& doc) {
 TEST(SceneFile, UnknownModeNamesItsPath) {
   json doc = baseDoc();
   doc["regions"]["focus"]["mode"] = "volum";
-  EXPECT_EQ(errorOf(doc).rfind("/regions/focus/mode: unknown mode \"volum\"", 0), 0u) << errorOf(doc);
+  EXPECT_EQ(errorOf(doc).rfind("/regions/focus/mode: unknown mode \"volum\"", 0), 0u)
+      << errorOf(doc);
 }
 
 TEST(SceneFile, ErrorsNameThePath) {
@@ -63,16 +64,38 @@ TEST(SceneFile, ErrorsNameThePath) {
     std::string prefix;
   };
   const std::vector<Case> cases = {
-      {[](json& d) { d["lens"] = {{"orientation", {2.0, 0.0, 0.0, 0.0}}}; }, "/lens/orientation: quaternion"},
-      {[](json& d) { d["lens"] = {{"size", {1.0, -1.0, 1.0}}}; }, "/lens/size/1: number"},
-      {[](json& d) { d["lens"] = {{"sise", 3}}; }, "/lens/sise: unknown member"},
-      {[](json& d) { d["regions"]["focus"]["dataset"] = "liver"; }, "/regions/focus/dataset: unknown dataset"},
-      {[](json& d) { d["regions"]["trace"] = {{"slice_depth", 1.5}}; }, "/regions/trace/slice_depth: number 1.5 out of range"},
-      {[](json& d) { d["datasets"][1]["path"] = "broken.nii"; }, "/datasets/1/path: /scenes/broken.nii: not a NIfTI"},
-      {[](json& d) { d["preset"]["name"] = "focus-contex"; }, "/preset/name: unknown preset \"focus-contex\""},
-      {[](json& d) { d["camera"]["eye"] = {0, 0, 0}; }, "/camera: camera eye and target coincide"},
-      {[](json& d) { d["history"] = {{"slice", {{"entries", {{5, 0.5}, {4, 0.5}}}}}}; }, "/history/slice/entries/1/0: slice history"},
-      {[](json& d) { d["camera"]["fov_y_deg"] = "wide"; }, "/camera/fov_y_deg: expected a number, got string"},
+      {[](json& d) {
+         d["lens"] = {{"orientation", {2.0, 0.0, 0.0, 0.0}}};
+       },
+       "/lens/orientation: quaternion"},
+      {[](json& d) {
+         d["lens"] = {{"size", {1.0, -1.0, 1.0}}};
+       },
+       "/lens/size/1: number"},
+      {[](json& d) {
+         d["lens"] = {{"sise", 3}};
+       },
+       "/lens/sise: unknown member"},
+      {[](json& d) { d["regions"]["focus"]["dataset"] = "liver"; },
+       "/regions/focus/dataset: unknown dataset"},
+      {[](json& d) {
+         d["regions"]["trace"] = {{"slice_depth", 1.5}};
+       },
+       "/regions/trace/slice_depth: number 1.5 out of range"},
+      {[](json& d) { d["datasets"][1]["path"] = "broken.nii"; },
+       "/datasets/1/path: /scenes/broken.nii: not a NIfTI"},
+      {[](json& d) { d["preset"]["name"] = "focus-contex"; },
+       "/preset/name: unknown preset \"focus-contex\""},
+      {[](json& d) {
+         d["camera"]["eye"] = {0, 0, 0};
+       },
+       "/camera: camera eye and target coincide"},
+      {[](json& d) {
+         d["history"] = {{"slice", {{"entries", {{5, 0.5}, {4, 0.5}}}}}};
+       },
+       "/history/slice/entries/1/0: slice history"},
+      {[](json& d) { d["camera"]["fov_y_deg"] = "wide"; },
+       "/camera/fov_y_deg: expected a number, got string"},
   };
   for (const auto& c : cases) {
     json doc = baseDoc();
@@ -103,7 +126,8 @@ TEST(SceneFile, NearlyUnitQuaternionIsRenormalised) {
 
 TEST(SceneFile, PresetThenOverridesThenRoundTrip) {
   json doc = baseDoc();
-  doc["regions"]["focus"] = {{"mode", "subvolume"}, {"chromadepth", true}, {"subvolume", {0.2, 0.6}}};
+  doc["regions"]["focus"] = {
+      {"mode", "subvolume"}, {"chromadepth", true}, {"subvolume", {0.2, 0.6}}};
   doc["time"] = {{"now_us", 1500000}};
   doc["history"] = {{"slice", {{"span_s", 1.0}, {"entries", {{1000000, 0.3}, {1400000, 0.7}}}}},
                     {"lens", {{"entries", {{{"t_us", 1000000}, {"position", {1, 2, 3}}}}}}}};
@@ -136,8 +160,11 @@ TEST(SceneFile, PresetThenOverridesThenRoundTrip) {
 
 TEST(SceneFile, FourDDatasetPlaysOnTheClock) {
   json doc = baseDoc();
-  doc["datasets"][1] = {{"id", "brain"}, {"path", "series.nii"}, {"all_frames", true},
-                        {"frame_rate_hz", 2.0}, {"loop", true}};
+  doc["datasets"][1] = {{"id", "brain"},
+                        {"path", "series.nii"},
+                        {"all_frames", true},
+                        {"frame_rate_hz", 2.0},
+                        {"loop", true}};
   const Scene s = sceneFromJson(doc, "/scenes", fakeLoader());
   const Dataset& d = *s.findDataset("brain");
   ASSERT_EQ(d.frames.size(), 3u);
@@ -166,7 +193,8 @@ TEST(SceneFile, MultiUserForm) {
   // The context defaults to volume with no dataset: it must be named or hidden.
   EXPECT_EQ(errorOf(doc).rfind("/users/0/regions/context: needs a dataset", 0), 0u) << errorOf(doc);
   const json hidden = json::parse(R"({"mode": "hidden"})");
-  for (const char* r : {"context", "focus", "trace", "sculpt"}) doc["users"][0]["regions"][r] = hidden;
+  for (const char* r : {"context", "focus", "trace", "sculpt"})
+    doc["users"][0]["regions"][r] = hidden;
   for (const char* r : {"context", "trace", "sculpt"}) doc["users"][1]["regions"][r] = hidden;
   const Scene s = sceneFromJson(doc, "/scenes", fakeLoader());
   ASSERT_EQ(s.users.size(), 2u);

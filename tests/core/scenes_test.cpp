@@ -97,7 +97,8 @@ TEST(Scenes, EverySceneRenders) {
     const Image blank(r.image.width, r.image.height);
     Image black = blank;
     for (std::size_t i = 3; i < black.rgba.size(); i += 4) black.rgba[i] = 255;
-    EXPECT_GT(compareImages(r.image, black).differingPixels, 96u * 96u / 50u) << "nearly empty image";
+    EXPECT_GT(compareImages(r.image, black).differingPixels, 96u * 96u / 50u)
+        << "nearly empty image";
     EXPECT_GT(r.stats.samples, 0);
     ++rendered;
   }

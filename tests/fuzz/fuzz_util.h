@@ -19,8 +19,9 @@ namespace lensroom::fuzz {
 // A folder of this process's own (in /dev/shm when it exists: no disk writes per input).
 inline const std::filesystem::path& scratchDir() {
   static const std::filesystem::path dir = [] {
-    const std::filesystem::path base =
-        std::filesystem::exists("/dev/shm") ? std::filesystem::path("/dev/shm") : std::filesystem::temp_directory_path();
+    const std::filesystem::path base = std::filesystem::exists("/dev/shm")
+                                           ? std::filesystem::path("/dev/shm")
+                                           : std::filesystem::temp_directory_path();
     auto d = base / ("lensroom-fuzz-" + std::to_string(::getpid()));
     std::filesystem::create_directories(d);
     return d;
@@ -29,7 +30,8 @@ inline const std::filesystem::path& scratchDir() {
 }
 
 // Writes the input to scratchDir()/name and returns the path.
-inline std::filesystem::path writeScratch(const std::string& name, const std::uint8_t* data, std::size_t size) {
+inline std::filesystem::path writeScratch(const std::string& name, const std::uint8_t* data,
+                                          std::size_t size) {
   const auto path = scratchDir() / name;
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(size));
@@ -67,8 +69,9 @@ int loadTarget(const char* extension, const std::uint8_t* data, std::size_t size
 
 // Through loadVolume (its extension picks the loader).
 inline int loadVolumeTarget(const char* extension, const std::uint8_t* data, std::size_t size) {
-  return loadTarget(extension, data, size,
-                    [](const std::filesystem::path& p, const LoadOptions& o) { return loadVolume(p, o); });
+  return loadTarget(
+      extension, data, size,
+      [](const std::filesystem::path& p, const LoadOptions& o) { return loadVolume(p, o); });
 }
 
 }  // namespace lensroom::fuzz

@@ -17,8 +17,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const IgtlMessage m = decodeIgtlMessage(header.data(), body.data(), body.size(), device);
     if (m.pose) {
       const auto& p = *m.pose;
-      if (!std::isfinite(p.position.x) || !std::isfinite(p.position.y) || !std::isfinite(p.position.z) ||
-          !(std::abs(glm::length(p.orientation) - 1.0) < 1e-6)) {
+      if (!std::isfinite(p.position.x) || !std::isfinite(p.position.y) ||
+          !std::isfinite(p.position.z) || !(std::abs(glm::length(p.orientation) - 1.0) < 1e-6)) {
         __builtin_trap();  // a pose that is not whole and finite reached the caller
       }
     }

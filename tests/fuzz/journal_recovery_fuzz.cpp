@@ -19,7 +19,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
              {"sur", "Surgeon", "surgeon", "token-surgeon-00000001"}};
   std::ostringstream log;
   try {
-    auto j = lensroom::server::DurableJournal::open(c, lensroom::server::builtinScene(8, 16), dir, log);
+    auto j =
+        lensroom::server::DurableJournal::open(c, lensroom::server::builtinScene(8, 16), dir, log);
     (void)j->takeSession().stateJson(0).dump();
   } catch (const lensroom::server::JournalError&) {
   } catch (const lensroom::SceneError&) {

@@ -34,8 +34,11 @@ void replay(const fs::path& dir) {
   for (const fs::path& p : inputs(dir)) {
     SCOPED_TRACE(p.string());
     std::ifstream in(p, std::ios::binary);
-    const std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    EXPECT_EQ(LLVMFuzzerTestOneInput(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()), 0);
+    const std::vector<char> bytes((std::istreambuf_iterator<char>(in)),
+                                  std::istreambuf_iterator<char>());
+    EXPECT_EQ(
+        LLVMFuzzerTestOneInput(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()),
+        0);
   }
 }
 
@@ -45,6 +48,8 @@ TEST(FuzzReplay, SeedCorpus) {
   replay(dir);
 }
 
-TEST(FuzzReplay, Regressions) { replay(sourceDir() / "tests/fuzz/regressions" / LENSROOM_FUZZ_TARGET); }
+TEST(FuzzReplay, Regressions) {
+  replay(sourceDir() / "tests/fuzz/regressions" / LENSROOM_FUZZ_TARGET);
+}
 
 }  // namespace

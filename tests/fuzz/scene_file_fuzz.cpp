@@ -9,7 +9,8 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const auto doc = lensroom::fuzz::parseJson(data, size);
   if (!doc) return 0;
-  const lensroom::DatasetLoader loader = [](const std::filesystem::path&, const lensroom::LoadOptions&) {
+  const lensroom::DatasetLoader loader = [](const std::filesystem::path&,
+                                            const lensroom::LoadOptions&) {
     return std::vector<lensroom::Volume>{lensroom::phantoms::make("sphere", 8)};
   };
   try {

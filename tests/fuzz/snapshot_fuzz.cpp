@@ -20,7 +20,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     s.restoreSnapshot(*doc, "/nonexistent");
     (void)s.stateJson(0).dump();
   } catch (const std::exception&) {
-    if (s.snapshotJson().dump() != before) __builtin_trap();  // a refused checkpoint changed the session
+    if (s.snapshotJson().dump() != before)
+      __builtin_trap();  // a refused checkpoint changed the session
   }
   return 0;
 }

@@ -38,8 +38,8 @@ TEST_F(EglContextGlTest, DrawsIntoAnFboAndReadsExactPixelsBack) {
   glBindVertexArray(vao);
 
   // Colours exactly representable in 8 bits (k/255), so the readback must be bit-exact.
-  gl::ShaderProgram program({{GL_VERTEX_SHADER, "fullscreen.vert.glsl"},
-                             {GL_FRAGMENT_SHADER, "solid.frag.glsl"}});
+  gl::ShaderProgram program(
+      {{GL_VERTEX_SHADER, "fullscreen.vert.glsl"}, {GL_FRAGMENT_SHADER, "solid.frag.glsl"}});
   program.use();
   glUniform4f(program.uniform("uColor"), 51.0f / 255, 102.0f / 255, 204.0f / 255, 1.0f);
   glDrawArrays(GL_TRIANGLES, 0, 3);

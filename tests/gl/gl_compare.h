@@ -29,11 +29,11 @@ inline void writeEvidence(const std::string& name, const Image& actual, const Im
   writeImage(dir / "actual.png", actual);
   writeImage(dir / "reference.png", reference);
   writeImage(dir / "diff.png", differenceImage(actual, reference));
-  std::ofstream(dir / "metrics.json")
-      << fmt::format("{{\"psnr_rgb\": {}, \"rmse_rgb\": {}, \"max_abs\": {}, \"differing_pixels\": {}, "
-                     "\"floor_db\": {}}}\n",
-                     std::isfinite(m.rgb.psnr) ? m.rgb.psnr : 999.0, m.rgb.rmse, m.rgb.maxAbs,
-                     m.differingPixels, floorDb);
+  std::ofstream(dir / "metrics.json") << fmt::format(
+      "{{\"psnr_rgb\": {}, \"rmse_rgb\": {}, \"max_abs\": {}, \"differing_pixels\": {}, "
+      "\"floor_db\": {}}}\n",
+      std::isfinite(m.rgb.psnr) ? m.rgb.psnr : 999.0, m.rgb.rmse, m.rgb.maxAbs, m.differingPixels,
+      floorDb);
 }
 
 // Renders `snap` with both backends at `settings` and expects PSNR(rgb) >= floorDb.
@@ -47,7 +47,8 @@ inline Comparison compareWithReference(gl::GlRaycaster& glr, const FrameSnapshot
   c.metrics = compareImages(c.gl.image, c.reference.image);
   const double psnr = c.metrics.rgb.psnr;
   ::testing::Test::RecordProperty("psnr_db", fmt::format("{:.1f}", psnr));
-  std::printf("%s: PSNR %.1f dB (floor %.1f), max abs %d\n", name.c_str(), psnr, floorDb, c.metrics.rgb.maxAbs);
+  std::printf("%s: PSNR %.1f dB (floor %.1f), max abs %d\n", name.c_str(), psnr, floorDb,
+              c.metrics.rgb.maxAbs);
   EXPECT_GE(psnr, floorDb) << name << ": PSNR " << psnr << " dB, RMSE " << c.metrics.rgb.rmse
                            << ", max " << c.metrics.rgb.maxAbs << "; evidence in "
                            << artifactDir(name).string();

@@ -106,12 +106,13 @@ TEST_F(GlRaycasterGlTest, ShadingIsExactInTheOuterHalfVoxel) {
   for (int k = 0; k < 3; ++k) {
     for (int j = 0; j < 20; ++j) {
       for (int i = 0; i < 24; ++i) {
-        v.voxels[v.index(i, j, k)] = static_cast<float>(0.5 + 0.3 * std::sin(0.4 * i + 0.9 * k) * std::cos(0.3 * j));
+        v.voxels[v.index(i, j, k)] =
+            static_cast<float>(0.5 + 0.3 * std::sin(0.4 * i + 0.9 * k) * std::cos(0.3 * j));
       }
     }
   }
-  v.worldFromVoxel = glm::dmat4(glm::dvec4(3, 0, 0, 0), glm::dvec4(0, 3, 0, 0), glm::dvec4(0, 0, 8, 0),
-                                glm::dvec4(-34.5, -28.5, -8, 1));
+  v.worldFromVoxel = glm::dmat4(glm::dvec4(3, 0, 0, 0), glm::dvec4(0, 3, 0, 0),
+                                glm::dvec4(0, 0, 8, 0), glm::dvec4(-34.5, -28.5, -8, 1));
   s.datasets[0].frames = {std::make_shared<const Volume>(std::move(v))};
   s.transferFunctions["ctx"].opacity = {{0.2, 0.1}, {0.8, 0.6}};
   User& u = s.users[0];
@@ -174,7 +175,8 @@ TEST_F(GlRaycasterGlTest, HiddenFocusCarvesTheContext) {
 TEST_F(GlRaycasterGlTest, OtherUsersLensesInOneFrame) {
   Scene s = headScene();
   const User main = s.users[0];
-  auto other = [&](const std::string& id, SolidShape shape, glm::dvec3 size, glm::dvec3 position, Mode mode) {
+  auto other = [&](const std::string& id, SolidShape shape, glm::dvec3 size, glm::dvec3 position,
+                   Mode mode) {
     User u = main;
     u.id = id;
     u.lens.solid.shape = shape;
@@ -203,7 +205,8 @@ TEST_F(GlRaycasterGlTest, OtherUsersLensesInOneFrame) {
   EXPECT_NE(listed.reference.image.rgba, reordered.reference.image.rgba) << "the order shows";
   // More than the shader's 8 shown-lens regions: refused, not drawn in part.
   for (int i = 0; i < 9; ++i) {
-    s.users.push_back(other("x" + std::to_string(i), SolidShape::Box, glm::dvec3(4), {0, 0, 0}, Mode::Volume));
+    s.users.push_back(
+        other("x" + std::to_string(i), SolidShape::Box, glm::dvec3(4), {0, 0, 0}, Mode::Volume));
     s.users[0].showsLensesOf.push_back(s.users.back().id);
   }
   EXPECT_THROW(glr_->render(makeSnapshot(s, "main"), RenderSettings{}), std::invalid_argument);
@@ -397,7 +400,8 @@ TEST_F(GlRaycasterGlTest, SplitSubmitCollectGivesRenderImagesInOrder) {
     glr_->options().compute = compute;
     const RenderResult ra = glr_->render(a, {});
     const RenderResult rb = glr_->render(b, {});
-    ASSERT_NE(ra.image.rgba, rb.image.rgba) << "the two frames must differ for the test to mean anything";
+    ASSERT_NE(ra.image.rgba, rb.image.rgba)
+        << "the two frames must differ for the test to mean anything";
     glr_->submit(a, {});
     glr_->submit(b, {});
     EXPECT_EQ(glr_->pending(), 2u);
@@ -454,8 +458,10 @@ TEST_F(GlRaycasterGlTest, PrepareBuildsVariantsOnTheBuilderThread) {
   EXPECT_TRUE(background.prepare(contextOnly, {}));
   EXPECT_EQ(background.compileStats().programs, 0) << "the builder's programs are its own";
   EXPECT_EQ(background.render(focus, {}).image.rgba, plain.image.rgba);
-  EXPECT_EQ(background.render(contextOnly, {}).image.rgba, glr_->render(contextOnly, {}).image.rgba);
-  EXPECT_EQ(background.compileStats().uploads, 0) << "textures, shading texels and brick masks came from the builder";
+  EXPECT_EQ(background.render(contextOnly, {}).image.rgba,
+            glr_->render(contextOnly, {}).image.rgba);
+  EXPECT_EQ(background.compileStats().uploads, 0)
+      << "textures, shading texels and brick masks came from the builder";
   // The same variant with a new transfer function: only a brick mask is missing, and the builder
   // makes it too.
   Scene s2 = *focus.scene;

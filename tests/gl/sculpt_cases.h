@@ -1,9 +1,10 @@
 #pragma once
-// Sculpt stress cases shared by tests/gl/sculpt_gltest.cpp and bench/sculpt.cpp (docs/sculpting.md):
-// a head phantom, a deterministic list of n saved poses that is hostile to a union at every count
-// (overlapping, nested, coincident, touching, faces on pixel centres, a lattice whose rays cross
-// more than MAX_UNION pieces), three views (outside, orthographic along lens faces, the camera
-// inside the carved region), and the mask scene whose pixels measure the union along each ray.
+// Sculpt stress cases shared by tests/gl/sculpt_gltest.cpp and bench/sculpt.cpp
+// (docs/sculpting.md): a head phantom, a deterministic list of n saved poses that is hostile to a
+// union at every count (overlapping, nested, coincident, touching, faces on pixel centres, a
+// lattice whose rays cross more than MAX_UNION pieces), three views (outside, orthographic along
+// lens faces, the camera inside the carved region), and the mask scene whose pixels measure the
+// union along each ray.
 //
 // Mask scene: context hidden, no lens, the sculpt region in volume mode with a constant transfer
 // function (white, opacity kMaskOpacity per mm, unshaded, no early termination). Each piece's
@@ -22,10 +23,11 @@
 
 namespace lensroom::sculpt_cases {
 
-inline constexpr double kHeadHalfMm = 32.0;     // the 64^3 phantom at 1 mm: box +-32 mm
-inline constexpr double kMaskOpacity = 0.025;   // per mm: L = 60 mm shows as 200 of 255
+inline constexpr double kHeadHalfMm = 32.0;    // the 64^3 phantom at 1 mm: box +-32 mm
+inline constexpr double kMaskOpacity = 0.025;  // per mm: L = 60 mm shows as 200 of 255
 
-inline Assignment assign(const std::string& dataset, const std::string& tf, Mode mode = Mode::Volume) {
+inline Assignment assign(const std::string& dataset, const std::string& tf,
+                         Mode mode = Mode::Volume) {
   Assignment a;
   a.dataset = dataset;
   a.transferFunction = tf;
@@ -78,8 +80,12 @@ inline const char* viewName(View v) {
 
 // Orthographic view along +y over [-kHeadHalfMm, kHeadHalfMm]^2 (x right, z up): pixel column i
 // has its ray at x = -32 + (i + 0.5) 64 / size, row j at z = 32 - (j + 0.5) 64 / size.
-inline double grazingColumnX(int size, int i) { return -kHeadHalfMm + (i + 0.5) * 2.0 * kHeadHalfMm / size; }
-inline double grazingRowZ(int size, int j) { return kHeadHalfMm - (j + 0.5) * 2.0 * kHeadHalfMm / size; }
+inline double grazingColumnX(int size, int i) {
+  return -kHeadHalfMm + (i + 0.5) * 2.0 * kHeadHalfMm / size;
+}
+inline double grazingRowZ(int size, int j) {
+  return kHeadHalfMm - (j + 0.5) * 2.0 * kHeadHalfMm / size;
+}
 
 inline void setView(Scene& s, View v) {
   Camera& c = s.users[0].camera;
@@ -130,8 +136,8 @@ inline std::vector<Solid> poses(int n, int size) {
   v.push_back(big);  // coincident: the same pose saved twice
   // Touching: shares the face x = 2 with `big`.
   v.push_back(box({12.0, 0.0, 0.0}, glm::dvec3(20.0)));
-  // Grazing: two boxes touching on the plane x = X of a grazing-view pixel column, their top faces on
-  // the plane z = Z of a pixel row: rays run inside both face planes.
+  // Grazing: two boxes touching on the plane x = X of a grazing-view pixel column, their top faces
+  // on the plane z = Z of a pixel row: rays run inside both face planes.
   const double gx = grazingColumnX(size, size / 2 + size / 8), gz = grazingRowZ(size, size / 8);
   v.push_back(box({gx - 5.0, 0.0, gz - 6.0}, {10.0, 30.0, 12.0}));
   v.push_back(box({gx + 4.0, 5.0, gz - 6.0}, {8.0, 20.0, 12.0}));
@@ -168,8 +174,10 @@ inline std::vector<Solid> poses(int n, int size) {
       s.shape = static_cast<SolidShape>(i % 3);
       const double d = half * (0.8 + 0.1 * (i % 3));  // 0.4 .. 0.5 of the pitch: gaps remain
       s.size = s.shape == SolidShape::Cylinder ? glm::dvec3(d, d, 1.5 * d) : glm::dvec3(d);
-      s.pose.position = {-30.0 + half + cx * pitch, -30.0 + half + cy * pitch, -30.0 + half + cz * pitch};
-      s.pose.orientation = glm::normalize(glm::dquat(1.0, 0.15 * (i % 7), 0.1 * (i % 3), 0.05 * (i % 5)));
+      s.pose.position = {-30.0 + half + cx * pitch, -30.0 + half + cy * pitch,
+                         -30.0 + half + cz * pitch};
+      s.pose.orientation =
+          glm::normalize(glm::dquat(1.0, 0.15 * (i % 7), 0.1 * (i % 3), 0.05 * (i % 5)));
     }
     v.push_back(s);
   }

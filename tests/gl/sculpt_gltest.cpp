@@ -54,9 +54,13 @@ class SculptGlTest : public GlRaycasterTest {
     const int fieldOut = sc::misclassified(field, renderRef(mask, sc::offsetSolids(saved, -bound)),
                                            renderRef(mask, sc::offsetSolids(saved, bound)));
     EXPECT_EQ(fieldOut, 0) << what << ": field method beyond " << bound << " mm";
-    const auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
-    std::printf("%s: exact %d misclassified; field %d misclassified, %d beyond %.2f mm (ms: ref %.0f, exact %.0f, field %.0f)\n",
-                what.c_str(), exact, fieldBad, fieldOut, bound, ms(t0, t1), ms(t1, t2), ms(t2, t3));
+    const auto ms = [](auto a, auto b) {
+      return std::chrono::duration<double, std::milli>(b - a).count();
+    };
+    std::printf(
+        "%s: exact %d misclassified; field %d misclassified, %d beyond %.2f mm (ms: ref %.0f, "
+        "exact %.0f, field %.0f)\n",
+        what.c_str(), exact, fieldBad, fieldOut, bound, ms(t0, t1), ms(t1, t2), ms(t2, t3));
   }
 
   ReferenceRenderer ref_;

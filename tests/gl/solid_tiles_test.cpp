@@ -17,8 +17,10 @@ std::vector<Solid> someSolids() {
     s.shape = static_cast<SolidShape>(i % 3);
     s.size = {2.0 + (i % 7), 3.0 + (i % 5), 1.0 + (i % 4) * 3.0};
     // A deterministic scatter through +-40 mm, with a few large and a few around the eye.
-    s.pose.position = {-40.0 + std::fmod(i * 13.7, 80.0), -40.0 + std::fmod(i * 7.3, 80.0), -40.0 + std::fmod(i * 5.9, 80.0)};
-    s.pose.orientation = glm::normalize(glm::dquat(1.0, 0.2 * (i % 5), -0.1 * (i % 3), 0.3 * (i % 2)));
+    s.pose.position = {-40.0 + std::fmod(i * 13.7, 80.0), -40.0 + std::fmod(i * 7.3, 80.0),
+                       -40.0 + std::fmod(i * 5.9, 80.0)};
+    s.pose.orientation =
+        glm::normalize(glm::dquat(1.0, 0.2 * (i % 5), -0.1 * (i % 3), 0.3 * (i % 2)));
     if (i % 17 == 0) s.size *= 8.0;
     v.push_back(s);
   }
@@ -42,7 +44,8 @@ void expectConservative(const Camera& cam, int w, int h, const std::vector<Solid
         ++hits;
         bool listed = false;
         for (std::uint32_t k = 0; k < n; ++k) listed |= tiles.data[off + k] == s;
-        ASSERT_TRUE(listed) << "solid " << s << " meets pixel " << x << "," << y << " but is not in its tile";
+        ASSERT_TRUE(listed) << "solid " << s << " meets pixel " << x << "," << y
+                            << " but is not in its tile";
       }
     }
   }
@@ -80,7 +83,8 @@ TEST(SolidTiles, OrderIsKeptAndOffScreenSolidsAreInNoTile) {
   const gl::SolidTiles tiles = gl::binSolids(solids, ortho, 64, 64, 16);
   for (int t = 0; t < tiles.tilesX * tiles.tilesY; ++t) {
     const std::uint32_t off = tiles.data[2 * t], n = tiles.data[2 * t + 1];
-    for (std::uint32_t k = 0; k + 1 < n; ++k) EXPECT_LT(tiles.data[off + k], tiles.data[off + k + 1]);
+    for (std::uint32_t k = 0; k + 1 < n; ++k)
+      EXPECT_LT(tiles.data[off + k], tiles.data[off + k + 1]);
     for (std::uint32_t k = 0; k < n; ++k) EXPECT_NE(tiles.data[off + k], solids.size() - 1);
   }
 }

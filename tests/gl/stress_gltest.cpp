@@ -34,9 +34,10 @@ TEST_F(StressGlTest, EveryCaseMatchesTheReferenceWithinItsFloor) {
     const Scene s = stress::loadCase(name, test::artifactDir("stress-volumes"));
     RenderSettings settings;
     settings.step = 0.5;
-    const test::Comparison c =
-        test::compareWithReference(glr, makeSnapshot(s, "main"), settings, kFloorDb, "stress-gl-" + name);
-    RecordProperty("psnr_" + name, std::to_string(std::isfinite(c.metrics.rgb.psnr) ? c.metrics.rgb.psnr : 999.0));
+    const test::Comparison c = test::compareWithReference(glr, makeSnapshot(s, "main"), settings,
+                                                          kFloorDb, "stress-gl-" + name);
+    RecordProperty("psnr_" + name,
+                   std::to_string(std::isfinite(c.metrics.rgb.psnr) ? c.metrics.rgb.psnr : 999.0));
   }
 }
 

@@ -24,34 +24,59 @@ void expectRoundTrip(const Body& body, std::optional<std::int64_t> seq = std::nu
 
 TEST(Builders, EveryMessageWithEveryMemberRoundTrips) {
   const Target t = "sur";
-  expectRoundTrip(Hello{.protocol = kProtocolVersion, .token = "token-radiologist-0001", .name = "Dr A"}, 0);
-  expectRoundTrip(LensPose{.target = t, .position = {1.5, -2, 300}, .orientation = {0.5, 0.5, -0.5, 0.5},
+  expectRoundTrip(
+      Hello{.protocol = kProtocolVersion, .token = "token-radiologist-0001", .name = "Dr A"}, 0);
+  expectRoundTrip(LensPose{.target = t,
+                           .position = {1.5, -2, 300},
+                           .orientation = {0.5, 0.5, -0.5, 0.5},
                            .deviceTimeUs = 123456789},
                   7);
-  expectRoundTrip(LensNudge{.target = t, .translateMm = {1, 2, 3}, .rotateRad = {0.1, -0.2, 0.3}}, 8);
+  expectRoundTrip(LensNudge{.target = t, .translateMm = {1, 2, 3}, .rotateRad = {0.1, -0.2, 0.3}},
+                  8);
   expectRoundTrip(SliceScroll{.target = t, .delta = -0.25, .depth = std::nullopt});
   expectRoundTrip(SliceScroll{.target = std::nullopt, .delta = std::nullopt, .depth = 0.75});
-  expectRoundTrip(SetAssignment{.target = t, .region = "focus", .mode = "subvolume", .dataset = "ct",
-                                .transferFunction = "bone", .sliceDepth = 0.5,
-                                .subvolume = std::array<double, 2>{0.25, 0.75}, .subvolumeFromHistory = true,
-                                .chromadepth = false, .shading = true},
+  expectRoundTrip(SetAssignment{.target = t,
+                                .region = "focus",
+                                .mode = "subvolume",
+                                .dataset = "ct",
+                                .transferFunction = "bone",
+                                .sliceDepth = 0.5,
+                                .subvolume = std::array<double, 2>{0.25, 0.75},
+                                .subvolumeFromHistory = true,
+                                .chromadepth = false,
+                                .shading = true},
                   9);
-  expectRoundTrip(SetPreset{.target = t, .name = "focus-slice", .context = "mri", .contextTf = "ctx",
-                            .focus = "ct", .focusTf = "bone"});
-  expectRoundTrip(TraceSettings{.target = t, .spanS = 3, .paused = true, .enabled = false, .wUser = 0.35,
+  expectRoundTrip(SetPreset{.target = t,
+                            .name = "focus-slice",
+                            .context = "mri",
+                            .contextTf = "ctx",
+                            .focus = "ct",
+                            .focusTf = "bone"});
+  expectRoundTrip(TraceSettings{.target = t,
+                                .spanS = 3,
+                                .paused = true,
+                                .enabled = false,
+                                .wUser = 0.35,
                                 .distanceWeight = true});
-  for (auto a : {Sculpt::Action::Save, Sculpt::Action::Undo, Sculpt::Action::Redo, Sculpt::Action::Clear}) {
+  for (auto a :
+       {Sculpt::Action::Save, Sculpt::Action::Undo, Sculpt::Action::Redo, Sculpt::Action::Clear}) {
     expectRoundTrip(Sculpt{.action = a});
   }
-  expectRoundTrip(CameraSet{.view = "birdseye", .projection = "orthographic", .eye = glm::dvec3(0, -500, 0),
-                            .target = glm::dvec3(0.0), .up = glm::dvec3(0, 0, 1), .fovYDeg = 40.0,
+  expectRoundTrip(CameraSet{.view = "birdseye",
+                            .projection = "orthographic",
+                            .eye = glm::dvec3(0, -500, 0),
+                            .target = glm::dvec3(0.0),
+                            .up = glm::dvec3(0, 0, 1),
+                            .fovYDeg = 40.0,
                             .orthoHeightMm = 250.0});
   expectRoundTrip(ViewportSet{.view = "self", .width = 640, .height = 480});
   expectRoundTrip(Subscribe{.views = {"self", "birdseye", "sur"}});
   expectRoundTrip(Subscribe{});
   expectRoundTrip(TakeControl{.target = "sur"});
   expectRoundTrip(ReleaseControl{.target = "sur"});
-  expectRoundTrip(LockDof{.target = "sur", .translation = {true, false, true}, .rotation = {false, true, false},
+  expectRoundTrip(LockDof{.target = "sur",
+                          .translation = {true, false, true},
+                          .rotation = {false, true, false},
                           .depthOnly = false});
   expectRoundTrip(LockDof{.target = "sur", .translation = {}, .rotation = {}, .depthOnly = true});
   expectRoundTrip(CopyLens{.target = "sur"});
@@ -64,15 +89,20 @@ TEST(Builders, MembersAtTheirDefaultsAreLeftOut) {
             nlohmann::json::parse(R"({"type":"lens_nudge","rotate_rad":[0.0,0.0,0.5]})"));
   // A nudge of nothing still says what it is: the parser needs one of the two.
   expectRoundTrip(LensNudge{});
-  EXPECT_EQ(toJson(TraceSettings{.target = std::nullopt, .spanS = std::nullopt, .paused = std::nullopt,
-                                 .enabled = true, .wUser = std::nullopt, .distanceWeight = std::nullopt},
+  EXPECT_EQ(toJson(TraceSettings{.target = std::nullopt,
+                                 .spanS = std::nullopt,
+                                 .paused = std::nullopt,
+                                 .enabled = true,
+                                 .wUser = std::nullopt,
+                                 .distanceWeight = std::nullopt},
                    3),
             nlohmann::json::parse(R"({"type":"trace","enabled":true,"seq":3})"));
   EXPECT_EQ(toJson(Hello{.protocol = kProtocolVersion, .token = "t", .name = ""}),
             nlohmann::json::parse(R"({"type":"hello","protocol":1,"token":"t"})"));
 }
 
-// Every valid message of the fuzz seed corpus parses, builds and parses again to the same wire form.
+// Every valid message of the fuzz seed corpus parses, builds and parses again to the same wire
+// form.
 TEST(Builders, EverySeedOfTheCorpusRoundTrips) {
   const std::filesystem::path dir = test::sourceDir() / "tests/fuzz/corpus/client_message";
   int valid = 0;
@@ -85,12 +115,15 @@ TEST(Builders, EverySeedOfTheCorpusRoundTrips) {
     ++valid;
     const nlohmann::json built = toJson(first.message->body, first.message->seq);
     const ParseResult again = parseClientDocument(built);
-    ASSERT_TRUE(again.message) << entry.path() << ": " << built.dump() << " -> " << again.error.message;
-    EXPECT_TRUE(test::nearlyEqual(toJson(again.message->body, again.message->seq), built)) << entry.path();
+    ASSERT_TRUE(again.message) << entry.path() << ": " << built.dump() << " -> "
+                               << again.error.message;
+    EXPECT_TRUE(test::nearlyEqual(toJson(again.message->body, again.message->seq), built))
+        << entry.path();
     // What the sender wrote and what the builder writes mean the same (members at their defaults
     // may be left out).
-    EXPECT_TRUE(test::nearlyEqual(toJson(first.message->body, first.message->seq),
-                                  toJson(parseClientDocument(first.message->raw).message->body, first.message->seq)));
+    EXPECT_TRUE(test::nearlyEqual(
+        toJson(first.message->body, first.message->seq),
+        toJson(parseClientDocument(first.message->raw).message->body, first.message->seq)));
   }
   EXPECT_GE(valid, 10) << "the corpus has a seed of most message types";
 }

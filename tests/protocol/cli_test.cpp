@@ -58,15 +58,21 @@ TEST(Cli, ParseGivesTheSharedExitCodes) {
   EXPECT_EQ(p.out, versionLine("lensroom-test") + "\n");
   EXPECT_NE(p.out.find(std::string(protocol::projectVersion())), std::string::npos) << p.out;
 
-  for (const auto& bad : std::vector<std::vector<std::string>>{
-           {"x"}, {"x", "f", "--bogus"}, {"x", "f", "--n"}, {"x", "f", "--n", "11"}, {"x", "f", "--n", "a"}, {"x", "f", "g"}}) {
+  for (const auto& bad : std::vector<std::vector<std::string>>{{"x"},
+                                                               {"x", "f", "--bogus"},
+                                                               {"x", "f", "--n"},
+                                                               {"x", "f", "--n", "11"},
+                                                               {"x", "f", "--n", "a"},
+                                                               {"x", "f", "g"}}) {
     p = parseArgs(bad);
     EXPECT_EQ(p.rc, kUsage) << bad.size();
     EXPECT_EQ(p.out.rfind("lensroom-test: ", 0), 0u) << p.out;
   }
 }
 
-fs::path binDir() { return fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "bin"; }
+fs::path binDir() {
+  return fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "bin";
+}
 
 struct Output {
   int rc = -1;
@@ -92,7 +98,8 @@ std::vector<fs::path> programs() {
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(binDir(), ec)) {
     const std::string name = e.path().filename().string();
-    if (e.is_regular_file() && name.rfind("lensroom-", 0) == 0 && name.rfind("lensroom-fuzz-", 0) != 0) {
+    if (e.is_regular_file() && name.rfind("lensroom-", 0) == 0 &&
+        name.rfind("lensroom-fuzz-", 0) != 0) {
       out.push_back(e.path());
     }
   }
@@ -104,7 +111,8 @@ TEST(Cli, EveryProgramAnswersHelpAndVersion) {
   const std::vector<fs::path> progs = programs();
   std::set<std::string> names;
   for (const fs::path& p : progs) names.insert(p.filename().string());
-  for (const char* required : {"lensroom-serve", "lensroom-replay", "lensroom-client", "lensroom-meeting"}) {
+  for (const char* required :
+       {"lensroom-serve", "lensroom-replay", "lensroom-client", "lensroom-meeting"}) {
     EXPECT_TRUE(names.count(required)) << required << " not in " << binDir();
   }
   for (const fs::path& p : progs) {

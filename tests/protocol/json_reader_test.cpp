@@ -31,20 +31,28 @@ TEST(JsonReader, PathsAndTypes) {
   EXPECT_EQ(err([&] { r.at("missing"); }), "/: missing member \"missing\"");
   EXPECT_EQ(err([&] { r.allowOnly({"a"}); }), "/q: unknown member");
   EXPECT_EQ(err([&] { r.at("q").array(3, 3); }), "/q: expected 3 elements, got 4");
-  EXPECT_EQ(err([&] { arr[1].oneOf({"volume", "slice"}, "mode"); }),
+  EXPECT_EQ(err([&] {
+              arr[1].oneOf({"volume", "slice"}, "mode");
+            }),
             "/a/b~1c/1: unknown mode \"x\" (expected one of: volume, slice)");
 }
 
 TEST(JsonReader, NonFiniteAndQuaternions) {
-  json doc = {{"inf", std::numeric_limits<double>::infinity()}, {"nan", std::nan("")},
-              {"q", {0.0, 0.0, 1.0004, 0.0}}, {"bad", {0.0, 0.0, 1.1, 0.0}}, {"zero", {0, 0, 0, 0}}};
+  json doc = {{"inf", std::numeric_limits<double>::infinity()},
+              {"nan", std::nan("")},
+              {"q", {0.0, 0.0, 1.0004, 0.0}},
+              {"bad", {0.0, 0.0, 1.1, 0.0}},
+              {"zero", {0, 0, 0, 0}}};
   JsonReader r(doc);
   EXPECT_EQ(err([&] { r.at("inf").number(); }), "/inf: number is not finite");
   EXPECT_EQ(err([&] { r.at("nan").number(); }), "/nan: number is not finite");
   const glm::dquat q = r.at("q").quaternion();
   // One division by the norm: unit length to rounding.
   EXPECT_NEAR(glm::length(q), 1.0, 1e-15);
-  EXPECT_EQ(err([&] { r.at("bad").quaternion(); }).rfind("/bad: quaternion [w, x, y, z] must have unit length", 0), 0u);
+  EXPECT_EQ(err([&] {
+              r.at("bad").quaternion();
+            }).rfind("/bad: quaternion [w, x, y, z] must have unit length", 0),
+            0u);
   EXPECT_EQ(err([&] { r.at("zero").quaternion(); }).rfind("/zero: quaternion", 0), 0u);
 }
 

@@ -26,7 +26,8 @@ T accepted(const std::string& text) {
 }
 
 TEST(Messages, HelloIsParsed) {
-  const auto h = accepted<Hello>(R"({"type":"hello","protocol":1,"token":"abc","name":"Dr A","seq":0})");
+  const auto h =
+      accepted<Hello>(R"({"type":"hello","protocol":1,"token":"abc","name":"Dr A","seq":0})");
   EXPECT_EQ(h.protocol, 1);
   EXPECT_EQ(h.token, "abc");
   EXPECT_EQ(h.name, "Dr A");
@@ -36,8 +37,11 @@ TEST(Messages, SyntaxErrorsAreBadJson) {
   EXPECT_EQ(refused("{\"type\":").code, ErrorCode::BadJson);
   EXPECT_EQ(refused("").code, ErrorCode::BadJson);
   // JSON has no NaN or Infinity literals: a sender that writes them sends broken JSON.
-  EXPECT_EQ(refused(R"({"type":"lens_pose","position":[NaN,0,0],"orientation":[1,0,0,0]})").code, ErrorCode::BadJson);
-  EXPECT_EQ(refused(R"({"type":"lens_pose","position":[Infinity,0,0],"orientation":[1,0,0,0]})").code, ErrorCode::BadJson);
+  EXPECT_EQ(refused(R"({"type":"lens_pose","position":[NaN,0,0],"orientation":[1,0,0,0]})").code,
+            ErrorCode::BadJson);
+  EXPECT_EQ(
+      refused(R"({"type":"lens_pose","position":[Infinity,0,0],"orientation":[1,0,0,0]})").code,
+      ErrorCode::BadJson);
 }
 
 TEST(Messages, ShapeErrors) {
@@ -75,9 +79,11 @@ TEST(Messages, RangesAndFiniteness) {
   // 1e999 overflows a double: refused whether the parser calls it an error or infinity.
   const auto e = refused(R"({"type":"lens_pose","position":[1e999,0,0],"orientation":[1,0,0,0]})");
   EXPECT_TRUE(e.code == ErrorCode::BadJson || e.code == ErrorCode::BadField) << e.message;
-  EXPECT_EQ(refused(R"({"type":"lens_pose","position":[2e5,0,0],"orientation":[1,0,0,0]})").field, "/position/0");
+  EXPECT_EQ(refused(R"({"type":"lens_pose","position":[2e5,0,0],"orientation":[1,0,0,0]})").field,
+            "/position/0");
   EXPECT_EQ(refused(R"({"type":"slice_scroll","depth":1.5})").field, "/depth");
-  EXPECT_EQ(refused(R"({"type":"slice_scroll","delta":0.1,"depth":0.5})").code, ErrorCode::BadField);
+  EXPECT_EQ(refused(R"({"type":"slice_scroll","delta":0.1,"depth":0.5})").code,
+            ErrorCode::BadField);
   EXPECT_EQ(refused(R"({"type":"trace","w_user":-0.1})").field, "/w_user");
   EXPECT_EQ(refused(R"({"type":"camera","fov_y_deg":0})").field, "/fov_y_deg");
   EXPECT_EQ(refused(R"({"type":"camera","up":[0,0,0]})").field, "/up");
@@ -87,7 +93,8 @@ TEST(Messages, RangesAndFiniteness) {
 
 TEST(Messages, QuaternionsMustBeUnitWithinTolerance) {
   // Within 1e-3 of unit length: accepted and renormalised exactly.
-  const auto p = accepted<LensPose>(R"({"type":"lens_pose","position":[0,0,0],"orientation":[1.0005,0,0,0]})");
+  const auto p =
+      accepted<LensPose>(R"({"type":"lens_pose","position":[0,0,0],"orientation":[1.0005,0,0,0]})");
   EXPECT_NEAR(glm::length(p.orientation), 1.0, 1e-15);  // renormalised to rounding
   const auto e = refused(R"({"type":"lens_pose","position":[0,0,0],"orientation":[2,0,0,0]})");
   EXPECT_EQ(e.code, ErrorCode::BadQuaternion);
@@ -109,7 +116,8 @@ TEST(Messages, StringLengthsAreCapped) {
 }
 
 TEST(Messages, SeqIsReportedEvenWhenTheMessageIsRefused) {
-  const ParseResult r = parseClientMessage(R"({"type":"viewport","seq":42,"width":"w","height":1})");
+  const ParseResult r =
+      parseClientMessage(R"({"type":"viewport","seq":42,"width":"w","height":1})");
   ASSERT_FALSE(r.message);
   ASSERT_TRUE(r.seq);
   EXPECT_EQ(*r.seq, 42);
@@ -123,9 +131,11 @@ TEST(Messages, SeqIsReportedEvenWhenTheMessageIsRefused) {
 TEST(Messages, EveryTypeParses) {
   accepted<LensNudge>(R"({"type":"lens_nudge","translate_mm":[0,0,1]})");
   accepted<SliceScroll>(R"({"type":"slice_scroll","delta":-0.1})");
-  accepted<SetAssignment>(R"({"type":"set_assignment","region":"focus","mode":"slice","subvolume":[0.2,0.4]})");
+  accepted<SetAssignment>(
+      R"({"type":"set_assignment","region":"focus","mode":"slice","subvolume":[0.2,0.4]})");
   accepted<SetPreset>(R"({"type":"set_preset","name":"focus-context"})");
-  accepted<TraceSettings>(R"({"type":"trace","span_s":2,"paused":true,"enabled":true,"w_user":0.3,"distance_weight":false})");
+  accepted<TraceSettings>(
+      R"({"type":"trace","span_s":2,"paused":true,"enabled":true,"w_user":0.3,"distance_weight":false})");
   accepted<Sculpt>(R"({"type":"sculpt","action":"undo"})");
   accepted<CameraSet>(R"({"type":"camera","view":"birdseye","eye":[0,-300,0],"target":[0,0,0]})");
   accepted<ViewportSet>(R"({"type":"viewport","width":64,"height":48})");
@@ -135,7 +145,9 @@ TEST(Messages, EveryTypeParses) {
   const auto l = accepted<LockDof>(R"({"type":"lock","target":"surgeon","depth_only":true})");
   EXPECT_TRUE(l.depthOnly);
   accepted<CopyLens>(R"({"type":"copy_lens","target":"surgeon"})");
-  EXPECT_EQ(refused(R"({"type":"lock","target":"s","depth_only":true,"rotation":[true,true,true]})").field, "/depth_only");
+  EXPECT_EQ(refused(R"({"type":"lock","target":"s","depth_only":true,"rotation":[true,true,true]})")
+                .field,
+            "/depth_only");
 }
 
 TEST(FrameHeader, RoundTripsAndRefusesGarbage) {

@@ -13,7 +13,9 @@ namespace {
 
 using nlohmann::json;
 
-bool isAck(const json& j, std::int64_t seq) { return j.value("type", "") == "ack" && j.value("seq", -1) == seq; }
+bool isAck(const json& j, std::int64_t seq) {
+  return j.value("type", "") == "ack" && j.value("seq", -1) == seq;
+}
 
 json userState(const json& state, const std::string& id) {
   for (const auto& u : state.at("users")) {
@@ -59,7 +61,8 @@ TEST(AuthorityE2E, ControlEndsAfterTheGraceWhenItsHolderIsGone) {
   bool ended = false;
   for (int i = 0; i < 100 && !ended; ++i) {
     std::this_thread::sleep_for(100ms);
-    ended = !srv->inspect([](const server::Session& s) { return s.controllerOf("sur").has_value(); });
+    ended =
+        !srv->inspect([](const server::Session& s) { return s.controllerOf("sur").has_value(); });
   }
   ASSERT_TRUE(ended);
   EXPECT_FALSE(srv->inspect([](const server::Session& s) { return s.depthOnly("sur"); }));
@@ -98,10 +101,12 @@ TEST(AuthorityE2E, ErrorsQuoteAShortPrefixOnly) {
   c.hello("token-radiologist-0001");
   const std::string name(60000, 'n');
   c.sendRaw(R"({"type":"lens_nudge","translate_mm":[1,0,0],")" + name + R"(":1,"seq":3})");
-  c.sendRaw(R"({"type":"set_assignment","region":"focus","dataset":")" + std::string(250, 'd') + R"(","seq":4})");
+  c.sendRaw(R"({"type":"set_assignment","region":"focus","dataset":")" + std::string(250, 'd') +
+            R"(","seq":4})");
   c.sendRaw(R"({"type":")" + std::string(30000, 't') + R"(","seq":5})");
   for (int seq : {3, 4, 5}) {
-    const auto e = c.waitText([&](const json& j) { return j.value("type", "") == "error" && j.value("seq", -1) == seq; });
+    const auto e = c.waitText(
+        [&](const json& j) { return j.value("type", "") == "error" && j.value("seq", -1) == seq; });
     ASSERT_TRUE(e) << seq;
     EXPECT_LT(e->dump().size(), 700u) << e->dump().substr(0, 300);
   }
@@ -114,7 +119,8 @@ TEST(AuthorityE2E, MessagesOverTheRateAreNotParsed) {
   auto srv = startServer(cfg);
   TestClient c(srv->port());
   c.hello("token-radiologist-0001");
-  const std::string big = R"({"type":"set_assignment","region":"focus","shading":true,"pad":")" + std::string(30000, 'x') + "\"}";
+  const std::string big = R"({"type":"set_assignment","region":"focus","shading":true,"pad":")" +
+                          std::string(30000, 'x') + "\"}";
   for (int i = 0; i < 300; ++i) c.sendRaw(big);
   ASSERT_TRUE(c.waitText([](const json& j) { return j.value("code", "") == "rate_limited"; }));
   // Every message is parsed (within the rate), dropped, or the one still held.
@@ -185,7 +191,8 @@ TEST(AuthorityE2E, TheAuditLogNamesPeerAndUserNeverTheToken) {
     sur.hello("token-surgeon-00000001");
     rad.send({{"type", "take_control"}, {"target", "sur"}, {"seq", 1}});
     rad.send({{"type", "lock"}, {"target", "sur"}, {"depth_only", true}, {"seq", 2}});
-    ASSERT_TRUE(rad.waitText([](const json& j) { return isAck(j, 2); }));  // locked before the surgeon moves
+    ASSERT_TRUE(rad.waitText(
+        [](const json& j) { return isAck(j, 2); }));  // locked before the surgeon moves
     sur.send({{"type", "lens_nudge"}, {"translate_mm", {5, 0, 0}}, {"seq", 3}});
     ASSERT_TRUE(sur.waitText([](const json& j) { return j.value("code", "") == "dof_locked"; }));
     rad.send({{"type", "release_control"}, {"target", "sur"}, {"seq", 4}});

@@ -12,8 +12,8 @@
 #include "server/default_scene.h"
 #include "server/durable.h"
 #include "server/session.h"
-#include "tests/server/session_util.h"
 #include "server/token.h"
+#include "tests/server/session_util.h"
 
 namespace lensroom::server {
 namespace {
@@ -23,18 +23,19 @@ using test::lensPose;
 using test::parse;
 using test::threeUsers;
 
-
 Session makeSession(AuthorityTable table = AuthorityTable::defaults(), SessionLimits limits = {}) {
   return Session(builtinScene(16, 32), threeUsers(), std::move(table), limits);
 }
 
-
-const Solid& lensSolid(const Session& s, const std::string& id) { return s.scene().findUser(id)->lens.solid; }
+const Solid& lensSolid(const Session& s, const std::string& id) {
+  return s.scene().findUser(id)->lens.solid;
+}
 
 // The radiologist in control of the surgeon's lens, locked to depth only.
 void lockSurgeonDepthOnly(Session& s) {
   ASSERT_TRUE(s.apply("rad", parse(R"({"type":"take_control","target":"sur"})"), 10).ok());
-  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"lock","target":"sur","depth_only":true})"), 20).ok());
+  ASSERT_TRUE(
+      s.apply("rad", parse(R"({"type":"lock","target":"sur","depth_only":true})"), 20).ok());
 }
 
 // Off-axis distance of `p` from the axis of `anchor`.
@@ -44,15 +45,20 @@ double offAxis(const Pose& anchor, const glm::dvec3& p) {
 }
 
 TEST(AuthorityGate, PresetsCannotMoveALockedLensOffItsAxis) {
-  for (const char* preset : {"focus-context", "focus-slice", "inner-exploration", "arbitrary-focus"}) {
+  for (const char* preset :
+       {"focus-context", "focus-slice", "inner-exploration", "arbitrary-focus"}) {
     SCOPED_TRACE(preset);
     Session s = makeSession();
     lockSurgeonDepthOnly(s);
     const Solid before = lensSolid(s, "sur");
     // The surgeon turns its own camera (allowed), then asks for a preset that places the lens
     // from the camera: the lens may move along its axis only, and keeps its shape and size.
-    ASSERT_TRUE(s.apply("sur", parse(R"({"type":"camera","eye":[300,120,-80],"target":[0,0,0],"up":[0,0,1]})"), 30).ok());
-    const auto r = s.apply("sur", parse(std::string(R"({"type":"set_preset","name":")") + preset + "\"}"), 40);
+    ASSERT_TRUE(
+        s.apply("sur",
+                parse(R"({"type":"camera","eye":[300,120,-80],"target":[0,0,0],"up":[0,0,1]})"), 30)
+            .ok());
+    const auto r =
+        s.apply("sur", parse(std::string(R"({"type":"set_preset","name":")") + preset + "\"}"), 40);
     ASSERT_TRUE(r.ok()) << r.error->message;
     const Solid after = lensSolid(s, "sur");
     EXPECT_EQ(after.pose.orientation, before.pose.orientation);
@@ -66,7 +72,13 @@ TEST(AuthorityGate, CopyLensOntoALockedLensKeepsTheLocks) {
   Session s = makeSession();
   lockSurgeonDepthOnly(s);
   const Solid before = lensSolid(s, "sur");
-  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"lens_pose","position":[20,-35,11],"orientation":[0.7071068,0.7071068,0,0]})"), 30).ok());
+  ASSERT_TRUE(
+      s.apply(
+           "rad",
+           parse(
+               R"({"type":"lens_pose","position":[20,-35,11],"orientation":[0.7071068,0.7071068,0,0]})"),
+           30)
+          .ok());
   ASSERT_TRUE(s.apply("rad", parse(R"({"type":"copy_lens","target":"sur"})"), 40).ok());
   const Solid after = lensSolid(s, "sur");
   EXPECT_EQ(after.pose.orientation, before.pose.orientation);
@@ -81,8 +93,11 @@ TEST(AuthorityGate, ThousandsOfTinyNudgesNeverCreepPastALock) {
   TimeUs t = 100;
   // Each nudge's locked components sit just under the tolerance (a client probing for "small").
   for (int i = 0; i < 5000; ++i) {
-    const auto r = s.apply("sur", parse(R"({"type":"lens_nudge","translate_mm":[9e-7,-9e-7,0.01],"rotate_rad":[9e-7,9e-7,9e-7]})"),
-                           t += 1000);
+    const auto r = s.apply(
+        "sur",
+        parse(
+            R"({"type":"lens_nudge","translate_mm":[9e-7,-9e-7,0.01],"rotate_rad":[9e-7,9e-7,9e-7]})"),
+        t += 1000);
     ASSERT_TRUE(r.ok()) << r.error->message;
   }
   const Pose after = lensPose(s, "sur");
@@ -93,7 +108,13 @@ TEST(AuthorityGate, ThousandsOfTinyNudgesNeverCreepPastALock) {
   // World-axis locks: a locked coordinate stays exactly where it was.
   Session w = makeSession();
   ASSERT_TRUE(w.apply("rad", parse(R"({"type":"take_control","target":"sur"})"), 1).ok());
-  ASSERT_TRUE(w.apply("rad", parse(R"({"type":"lock","target":"sur","translation":[true,false,true],"rotation":[true,true,true]})"), 2).ok());
+  ASSERT_TRUE(
+      w.apply(
+           "rad",
+           parse(
+               R"({"type":"lock","target":"sur","translation":[true,false,true],"rotation":[true,true,true]})"),
+           2)
+          .ok());
   const Pose w0 = lensPose(w, "sur");
   // A move along world y, written in the lens frame: rotated back, its world x and z are rounding.
   const glm::dvec3 local = glm::inverse(w0.orientation) * glm::dvec3(0.0, 0.01, 0.0);
@@ -121,7 +142,8 @@ TEST(AuthorityGate, APresetIsAuthorisedForTheSculptPosesItAdds) {
   EXPECT_EQ(r.error->code, ErrorCode::Denied);
   EXPECT_EQ(r.error->rule, "surgeon.sculpt.session");
   EXPECT_TRUE(s.scene().sculpt.saved.empty());
-  EXPECT_EQ(s.scene().findUser("sur")->regions, makeSession().scene().findUser("sur")->regions);  // nothing changed
+  EXPECT_EQ(s.scene().findUser("sur")->regions,
+            makeSession().scene().findUser("sur")->regions);  // nothing changed
   // The radiologist, allowed to sculpt, gets the seeded poses.
   r = s.apply("rad", parse(R"({"type":"set_preset","name":"arbitrary-focus"})"), 20);
   ASSERT_TRUE(r.ok()) << r.error->message;
@@ -132,20 +154,28 @@ TEST(AuthorityGate, TheBirdseyeViewIsAnActionOfItsOwn) {
   const auto deny = authorityRulesFromJson(JsonReader(nlohmann::json::parse(
       R"([{"actor":"surgeon","action":"set_birdseye","target":"session","effect":"deny","why":"the room screen is the radiologist's"}])")));
   Session s = makeSession(AuthorityTable::withOverrides(deny));
-  auto r = s.apply("sur", parse(R"({"type":"viewport","view":"birdseye","width":640,"height":480})"), 10);
+  auto r = s.apply("sur",
+                   parse(R"({"type":"viewport","view":"birdseye","width":640,"height":480})"), 10);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.error->rule, "surgeon.set_birdseye.session");
   EXPECT_EQ(r.error->field, "/view");
-  r = s.apply("sur", parse(R"({"type":"camera","view":"birdseye","eye":[0,-300,0],"target":[0,0,0],"up":[0,0,1]})"), 10);
+  r = s.apply(
+      "sur",
+      parse(
+          R"({"type":"camera","view":"birdseye","eye":[0,-300,0],"target":[0,0,0],"up":[0,0,1]})"),
+      10);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.error->rule, "surgeon.set_birdseye.session");
   // Its own view stays the surgeon's.
   EXPECT_TRUE(s.apply("sur", parse(R"({"type":"viewport","width":640,"height":480})"), 20).ok());
-  EXPECT_TRUE(s.apply("rad", parse(R"({"type":"viewport","view":"birdseye","width":640,"height":480})"), 30).ok());
+  EXPECT_TRUE(
+      s.apply("rad", parse(R"({"type":"viewport","view":"birdseye","width":640,"height":480})"), 30)
+          .ok());
   // A config that still names set_view on the session is told what to write instead.
-  EXPECT_THROW(authorityRulesFromJson(JsonReader(nlohmann::json::parse(
-                   R"([{"actor":"surgeon","action":"set_view","target":"session","effect":"deny"}])"))),
-               JsonPathError);
+  EXPECT_THROW(
+      authorityRulesFromJson(JsonReader(nlohmann::json::parse(
+          R"([{"actor":"surgeon","action":"set_view","target":"session","effect":"deny"}])"))),
+      JsonPathError);
 }
 
 TEST(AuthorityGate, PerUserCostsAreCapped) {
@@ -155,7 +185,8 @@ TEST(AuthorityGate, PerUserCostsAreCapped) {
   limits.maxViewportPixels = 1024 * 768;
   Session s = makeSession(AuthorityTable::defaults(), limits);
   // A viewport over the pixel cap is refused, the bird's-eye one too; at the cap it is accepted.
-  auto r = s.apply("rad", parse(R"({"type":"viewport","view":"birdseye","width":4096,"height":4096})"), 1);
+  auto r = s.apply("rad",
+                   parse(R"({"type":"viewport","view":"birdseye","width":4096,"height":4096})"), 1);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.error->code, ErrorCode::BadField);
   EXPECT_NE(r.error->message.find("max_viewport_pixels"), std::string::npos) << r.error->message;
@@ -163,21 +194,28 @@ TEST(AuthorityGate, PerUserCostsAreCapped) {
   EXPECT_FALSE(s.apply("rad", parse(R"({"type":"viewport","width":1025,"height":768})"), 3).ok());
 
   // An hour of trace at 10 poses/s keeps the whole hour in at most 50 poses.
-  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"trace","span_s":3600,"enabled":true,"paused":false})"), 4).ok());
+  ASSERT_TRUE(
+      s.apply("rad", parse(R"({"type":"trace","span_s":3600,"enabled":true,"paused":false})"), 4)
+          .ok());
   TimeUs t = 10;
   for (int i = 0; i < 4000; ++i) {
     const double x = 0.01 * (i % 100);
-    ASSERT_TRUE(s.apply("rad", parse(R"({"type":"lens_pose","position":[)" + std::to_string(x) + R"(,0,0],"orientation":[1,0,0,0]})"),
-                        t += 1'000'000).ok());
+    ASSERT_TRUE(s.apply("rad",
+                        parse(R"({"type":"lens_pose","position":[)" + std::to_string(x) +
+                              R"(,0,0],"orientation":[1,0,0,0]})"),
+                        t += 1'000'000)
+                    .ok());
   }
   const LensHistory& h = s.scene().findUser("rad")->lensHistory;
   ASSERT_FALSE(h.entries.empty());
   EXPECT_LE(h.entries.size(), 50u);
   EXPECT_LE(h.traceCount(t), 50u);
-  EXPECT_GE(h.entries.back().t - h.entries.front().t, 3000 * kMicrosPerSecond);  // still about an hour long
+  EXPECT_GE(h.entries.back().t - h.entries.front().t,
+            3000 * kMicrosPerSecond);  // still about an hour long
 
   // Undo keeps the newest steps only.
-  for (int i = 0; i < 30; ++i) ASSERT_TRUE(s.apply("rad", parse(R"({"type":"sculpt","action":"save"})"), t += 1000).ok());
+  for (int i = 0; i < 30; ++i)
+    ASSERT_TRUE(s.apply("rad", parse(R"({"type":"sculpt","action":"save"})"), t += 1000).ok());
   EXPECT_EQ(s.undoDepth(), 8u);
   int undone = 0;
   while (s.apply("rad", parse(R"({"type":"sculpt","action":"undo"})"), t += 1000).ok()) ++undone;
@@ -203,7 +241,9 @@ TEST(AuthorityGate, ControlEndsAfterTheGraceWithoutAConnection) {
   ASSERT_EQ(expired.size(), 1u);
   EXPECT_EQ(expired[0], (std::pair<std::string, std::string>{"sur", "rad"}));
   // The server ends it with the holder's own release, which the holder may always send.
-  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"release_control","target":"sur"})"), 55 * kMicrosPerSecond).ok());
+  ASSERT_TRUE(
+      s.apply("rad", parse(R"({"type":"release_control","target":"sur"})"), 55 * kMicrosPerSecond)
+          .ok());
   EXPECT_FALSE(s.controllerOf("sur"));
   EXPECT_FALSE(s.depthOnly("sur"));
   EXPECT_FALSE(s.scene().findUser("sur")->lens.locks.any());
@@ -249,8 +289,10 @@ TEST(AuthorityGate, TokensAreKeptAsDigestsAndMayBeConfiguredAsOne) {
   const std::string token = "correct-horse-battery-staple";
   const std::string hex = toHex(tokenDigest(token));
   // The digest of "abc" (FIPS 180-2's example): the hex a config holds is sha256sum's.
-  EXPECT_EQ(toHex(tokenDigest("abc")), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
-  auto doc = nlohmann::json::parse(R"({"users":[{"id":"sur","role":"surgeon"},{"id":"rad","role":"radiologist","token":"tok-rad-0123456789"}]})");
+  EXPECT_EQ(toHex(tokenDigest("abc")),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  auto doc = nlohmann::json::parse(
+      R"({"users":[{"id":"sur","role":"surgeon"},{"id":"rad","role":"radiologist","token":"tok-rad-0123456789"}]})");
   doc["users"][0]["token_sha256"] = hex;
   ServerConfig c = configFromJson(doc);
   std::ostringstream log;
@@ -260,7 +302,7 @@ TEST(AuthorityGate, TokensAreKeptAsDigestsAndMayBeConfiguredAsOne) {
   ASSERT_NE(s.userByToken(token), nullptr);
   EXPECT_EQ(s.userByToken(token)->id, "sur");
   EXPECT_EQ(s.userByToken("tok-rad-0123456789")->id, "rad");
-  EXPECT_EQ(s.userByToken(hex), nullptr);  // the digest is not a token
+  EXPECT_EQ(s.userByToken(hex), nullptr);                        // the digest is not a token
   for (const auto& u : s.users()) EXPECT_TRUE(u.token.empty());  // no plain token is kept
   doc["users"][0]["token_sha256"] = "not-hex";
   EXPECT_THROW(configFromJson(doc), ConfigError);
@@ -276,7 +318,10 @@ TEST(AuthorityGate, ErrorsQuoteOnlyAShortPrefixOfWhatTheyWereSent) {
   const std::string text = protocol::errorMessage(parsed.error, std::nullopt).dump();
   EXPECT_LT(text.size(), 600u) << text.substr(0, 200);
   Session s = makeSession();
-  const auto r = s.apply("rad", parse(R"({"type":"set_assignment","region":"focus","dataset":")" + std::string(250, 'd') + "\"}"), 1);
+  const auto r = s.apply("rad",
+                         parse(R"({"type":"set_assignment","region":"focus","dataset":")" +
+                               std::string(250, 'd') + "\"}"),
+                         1);
   ASSERT_FALSE(r.ok());
   EXPECT_LT(r.error->message.size(), 120u) << r.error->message;
 }

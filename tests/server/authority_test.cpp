@@ -95,23 +95,33 @@ std::string ruleError(const char* text) {
 TEST(AuthorityConfig, MistakesNameTheEntry) {
   auto startsWith = [](const std::string& s, const char* p) { return s.rfind(p, 0) == 0; };
   const std::pair<const char*, const char*> cases[] = {
-      {R"([{"actor":"janitor","action":"sculpt","target":"session","effect":"allow"}])", "/authority/0/actor:"},
-      {R"([{"actor":"surgeon","action":"fly","target":"self","effect":"allow"}])", "/authority/0/action:"},
-      {R"([{"actor":"surgeon","action":"move_lens","target":"nurse","effect":"allow"}])", "/authority/0/target:"},
-      {R"([{"actor":"surgeon","action":"move_lens","target":"observer","effect":"allow"}])", "/authority/0/target:"},
-      {R"([{"actor":"surgeon","action":"sculpt","target":"surgeon","effect":"allow"}])", "/authority/0/target:"},
-      {R"([{"actor":"surgeon","action":"move_lens","target":"session","effect":"allow"}])", "/authority/0/target:"},
-      {R"([{"actor":"surgeon","action":"move_lens","target":"self","effect":"maybe"}])", "/authority/0/effect:"},
+      {R"([{"actor":"janitor","action":"sculpt","target":"session","effect":"allow"}])",
+       "/authority/0/actor:"},
+      {R"([{"actor":"surgeon","action":"fly","target":"self","effect":"allow"}])",
+       "/authority/0/action:"},
+      {R"([{"actor":"surgeon","action":"move_lens","target":"nurse","effect":"allow"}])",
+       "/authority/0/target:"},
+      {R"([{"actor":"surgeon","action":"move_lens","target":"observer","effect":"allow"}])",
+       "/authority/0/target:"},
+      {R"([{"actor":"surgeon","action":"sculpt","target":"surgeon","effect":"allow"}])",
+       "/authority/0/target:"},
+      {R"([{"actor":"surgeon","action":"move_lens","target":"session","effect":"allow"}])",
+       "/authority/0/target:"},
+      {R"([{"actor":"surgeon","action":"move_lens","target":"self","effect":"maybe"}])",
+       "/authority/0/effect:"},
       {R"([{"actor":"surgeon","action":"move_lens","target":"self","effect":"allow","constraints":["within_locks"]}])",
        "/authority/0/constraints:"},
-      {R"([{"actor":"surgeon","action":"move_lens","target":"self","effect":"constrained"}])", "/authority/0:"},
+      {R"([{"actor":"surgeon","action":"move_lens","target":"self","effect":"constrained"}])",
+       "/authority/0:"},
       {R"([{"actor":"surgeon","action":"take_control","target":"radiologist","effect":"constrained","constraints":["within_locks"]}])",
        "/authority/0/constraints/0:"},
       {R"([{"actor":"surgeon","action":"move_lens","target":"self","effect":"constrained","constraints":["requires_control"]}])",
        "/authority/0/constraints/0:"},
-      {R"([{"actor":"surgeon","action":"move_lens","target":"self","effect":"allow","colour":"red"}])", "/authority/0/colour:"},
+      {R"([{"actor":"surgeon","action":"move_lens","target":"self","effect":"allow","colour":"red"}])",
+       "/authority/0/colour:"},
       {R"([{"actor":"surgeon","action":"move_lens","target":"self","effect":"allow"},
-           {"actor":"surgeon","action":"move_lens","target":"self","effect":"deny"}])", "/authority/1:"},
+           {"actor":"surgeon","action":"move_lens","target":"self","effect":"deny"}])",
+       "/authority/1:"},
   };
   for (const auto& [text, pointer] : cases) {
     const std::string e = ruleError(text);
@@ -144,7 +154,8 @@ TEST(AuthorityConfig, OverridesReplaceInPlaceAndExtensionsAreAdded) {
   const Rule move = t.lookup("surgeon", Action::MoveLens, "radiologist");
   EXPECT_EQ(move.effect, Effect::Constrained);
   EXPECT_EQ(move.constraints, static_cast<unsigned>(kRequiresControl | kWithinLocks));
-  EXPECT_EQ(t.rules().size(), AuthorityTable::defaults().rules().size());  // all three replaced defaults
+  EXPECT_EQ(t.rules().size(),
+            AuthorityTable::defaults().rules().size());  // all three replaced defaults
   // The JSON form reads back to the same rules (the journal header keeps them).
   const auto back = authorityRulesFromJson(JsonReader(authorityRulesToJson(rules), "/authority"));
   EXPECT_EQ(authorityRulesToJson(back), authorityRulesToJson(rules));
@@ -157,9 +168,10 @@ protocol::Body parse(const std::string& text) {
 }
 
 TEST(AuthorityConfig, ConfiguredRulesChangeWhatTheSessionAllows) {
-  const std::vector<SessionUser> users = {{"rad", "Radiologist", "radiologist", "tok-rad-0123456789"},
-                                          {"sur", "Surgeon", "surgeon", "tok-sur-0123456789"},
-                                          {"obs", "Observer", "observer", "tok-obs-0123456789"}};
+  const std::vector<SessionUser> users = {
+      {"rad", "Radiologist", "radiologist", "tok-rad-0123456789"},
+      {"sur", "Surgeon", "surgeon", "tok-sur-0123456789"},
+      {"obs", "Observer", "observer", "tok-obs-0123456789"}};
   Session plain(builtinScene(16, 32), users);
   Session configured(builtinScene(16, 32), users, AuthorityTable::withOverrides(rulesFrom(R"([
     {"actor":"radiologist","action":"take_control","target":"surgeon","effect":"deny","why":"the surgeon keeps the lens"},

@@ -16,8 +16,8 @@
 #include <thread>
 
 #include "renderer/gl/egl_context.h"
-#include "tests/support/test_support.h"
 #include "tests/server/ws_test_util.h"
+#include "tests/support/test_support.h"
 
 namespace lensroom::test {
 namespace {
@@ -66,7 +66,9 @@ class SlowBuilds final : public Renderer {
   ReferenceRenderer reference_;
 };
 
-bool has(const Frame& f, std::uint32_t flag) { return (f.header.flags & flag) != 0; }
+bool has(const Frame& f, std::uint32_t flag) {
+  return (f.header.flags & flag) != 0;
+}
 
 TEST(BackgroundBuilds, AViewWhoseBuildIsSlowGetsPreviewsAndNoOtherViewWaits) {
   auto state = std::make_shared<BuildState>();
@@ -85,7 +87,8 @@ TEST(BackgroundBuilds, AViewWhoseBuildIsSlowGetsPreviewsAndNoOtherViewWaits) {
   // Meanwhile the radiologist moves and every move is drawn, none of them as a preview.
   for (int seq = 2; seq < 6; ++seq) {
     rad.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 1}}, {"seq", seq}});
-    const auto f = rad.waitFrame([&](const Frame& x) { return x.header.viewId == 1 && x.header.lastInputSeq == seq; });
+    const auto f = rad.waitFrame(
+        [&](const Frame& x) { return x.header.viewId == 1 && x.header.lastInputSeq == seq; });
     ASSERT_TRUE(f) << "seq " << seq;
     EXPECT_FALSE(has(*f, protocol::kFramePreview));
   }
@@ -111,8 +114,8 @@ TEST(BackgroundBuilds, AViewWhoseBuildIsSlowGetsPreviewsAndNoOtherViewWaits) {
 
 // A preview is drawn on a thread of its own: while a large one is drawn, the render thread goes on
 // with the other views. The surgeon's first frame is a preview at 700x700 (seconds for the CPU
-// reference on one thread); each of three radiologist moves sent meanwhile is drawn before it arrives. With
-// previews on the render thread the preview came first.
+// reference on one thread); each of three radiologist moves sent meanwhile is drawn before it
+// arrives. With previews on the render thread the preview came first.
 TEST(BackgroundBuilds, APreviewBeingDrawnHoldsUpNoOtherView) {
   auto state = std::make_shared<BuildState>();
   auto srv = startServer(testConfig(), [state] { return std::make_unique<SlowBuilds>(state); });
@@ -129,15 +132,18 @@ TEST(BackgroundBuilds, APreviewBeingDrawnHoldsUpNoOtherView) {
   auto previewArrived = [&] {
     while (sur.pump(1ms)) {
     }
-    return std::any_of(sur.frames.begin(), sur.frames.end(), [](const Frame& f) { return f.header.viewId == 2; });
+    return std::any_of(sur.frames.begin(), sur.frames.end(),
+                       [](const Frame& f) { return f.header.viewId == 2; });
   };
   for (int seq = 2; seq < 5; ++seq) {
     rad.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 1}}, {"seq", seq}});
-    const auto f = rad.waitFrame([&](const Frame& x) { return x.header.viewId == 1 && x.header.lastInputSeq == seq; });
+    const auto f = rad.waitFrame(
+        [&](const Frame& x) { return x.header.viewId == 1 && x.header.lastInputSeq == seq; });
     ASSERT_TRUE(f) << "seq " << seq;
     EXPECT_FALSE(previewArrived()) << "the preview arrived before move " << seq << " was drawn";
   }
-  const auto preview = sur.waitFrame([](const Frame& f) { return f.header.viewId == 2; }, std::chrono::minutes(2));
+  const auto preview =
+      sur.waitFrame([](const Frame& f) { return f.header.viewId == 2; }, std::chrono::minutes(2));
   ASSERT_TRUE(preview);
   EXPECT_TRUE(has(*preview, protocol::kFramePreview));
   EXPECT_EQ(preview->header.width, 700);
@@ -186,8 +192,8 @@ namespace lensroom::test {
 namespace {
 
 TEST(BackgroundBuilds, ShaderCacheDirIsMadePrivateOrRefusedAtStart) {
-  const std::filesystem::path root =
-      std::filesystem::temp_directory_path() / ("lensroom-shader-cache-" + std::to_string(::getpid()));
+  const std::filesystem::path root = std::filesystem::temp_directory_path() /
+                                     ("lensroom-shader-cache-" + std::to_string(::getpid()));
   std::filesystem::remove_all(root);
   {
     server::ServerConfig c = testConfig();

@@ -36,7 +36,9 @@ TEST(Config, MistakesNameTheirPointer) {
   EXPECT_EQ(fails(R"({"listen":{"port":70000}})").rfind("/listen/port:", 0), 0u);
   EXPECT_EQ(fails(R"({"limit":{}})").rfind("/limit:", 0), 0u);
   EXPECT_EQ(fails(R"({"users":[{"id":"a","role":"janitor"}]})").rfind("/users/0/role:", 0), 0u);
-  EXPECT_EQ(fails(R"({"users":[{"id":"a","role":"surgeon","token":"short"}]})").rfind("/users/0/token:", 0), 0u);
+  EXPECT_EQ(fails(R"({"users":[{"id":"a","role":"surgeon","token":"short"}]})")
+                .rfind("/users/0/token:", 0),
+            0u);
   EXPECT_EQ(fails(R"({"renderer":"vulkan"})").rfind("/renderer:", 0), 0u);
 }
 

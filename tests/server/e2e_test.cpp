@@ -19,7 +19,9 @@ using nlohmann::json;
 bool isError(const json& j, const std::string& code, std::int64_t seq) {
   return j.value("type", "") == "error" && j.value("code", "") == code && j.value("seq", -1) == seq;
 }
-bool isAck(const json& j, std::int64_t seq) { return j.value("type", "") == "ack" && j.value("seq", -1) == seq; }
+bool isAck(const json& j, std::int64_t seq) {
+  return j.value("type", "") == "ack" && j.value("seq", -1) == seq;
+}
 
 const json* userIn(const json& state, const std::string& id) {
   for (const auto& u : state["users"]) {
@@ -65,7 +67,8 @@ TEST(ServerE2E, MeetingOfRadiologistSurgeonAndObserver) {
   });
   ASSERT_TRUE(st);
   const json after = srv->inspect([](const server::Session& s) { return s.stateJson(0); });
-  EXPECT_NE((*userIn(after, "sur"))["lens"]["position"], (*userIn(before, "sur"))["lens"]["position"]);
+  EXPECT_NE((*userIn(after, "sur"))["lens"]["position"],
+            (*userIn(before, "sur"))["lens"]["position"]);
 
   // The surgeon tries to move the locked DOF, and the radiologist's lens: both refused, named.
   sur.send({{"type", "lens_nudge"}, {"translate_mm", {5, 0, 0}}, {"seq", 10}});
@@ -108,8 +111,8 @@ TEST(ServerE2E, MeetingOfRadiologistSurgeonAndObserver) {
     EXPECT_EQ(f->header.codec, protocol::Codec::Jpeg);
     const Image got = server::decodeJpeg(f->jpeg.data(), f->jpeg.size());
     ASSERT_EQ(got.width, f->header.width);
-    const FrameSnapshot snap =
-        srv->inspect([&](const server::Session& s) { return s.snapshot(view, f->header.sessionTimeUs); });
+    const FrameSnapshot snap = srv->inspect(
+        [&](const server::Session& s) { return s.snapshot(view, f->header.sessionTimeUs); });
     const Image want = reference.render(snap, srv->renderSettings(true)).image;
     const ImageMetrics m = compareImages(got, want);
     // JPEG q95 4:4:4 of a 32x32 volume rendering: measured about 46 dB here; 32 dB leaves room for
@@ -140,8 +143,8 @@ TEST(ServerE2E, MeetingOfRadiologistSurgeonAndObserver) {
   }
   ASSERT_NE(bird, nullptr);
   const Image got = server::decodeJpeg(bird->jpeg.data(), bird->jpeg.size());
-  const FrameSnapshot withLenses =
-      srv->inspect([&](const server::Session& s) { return s.snapshot(0, bird->header.sessionTimeUs); });
+  const FrameSnapshot withLenses = srv->inspect(
+      [&](const server::Session& s) { return s.snapshot(0, bird->header.sessionTimeUs); });
   EXPECT_EQ(withLenses.scene->findUser(server::kBirdseyeUserId)->showsLensesOf,
             (std::vector<std::string>{"rad", "sur"}));
   auto bare = std::make_shared<Scene>(*withLenses.scene);
@@ -151,8 +154,8 @@ TEST(ServerE2E, MeetingOfRadiologistSurgeonAndObserver) {
   const RenderSettings rs = srv->renderSettings(true);
   const double near = compareImages(got, reference.render(withLenses, rs).image).rgb.psnr;
   const double far = compareImages(got, reference.render(withoutLenses, rs).image).rgb.psnr;
-  EXPECT_GT(near, far + 4.0) << "bird's-eye frame: " << near << " dB to the lensed reference, " << far
-                             << " dB to the context alone";
+  EXPECT_GT(near, far + 4.0) << "bird's-eye frame: " << near << " dB to the lensed reference, "
+                             << far << " dB to the context alone";
   RecordProperty("birdseye_psnr_without_lenses", std::to_string(far));
 }
 
@@ -161,7 +164,8 @@ TEST(ServerE2E, SlowReaderNeitherGrowsMemoryNorDelaysOthers) {
   // A surgeon's client that subscribes and then never reads (a tiny receive buffer fills fast).
   const int stalled = rawWebSocket(srv->port(), 2048);
   ASSERT_GE(stalled, 0);
-  rawWrite(stalled, wsTextFrame(R"({"type":"hello","protocol":1,"token":"token-surgeon-00000001"})"));
+  rawWrite(stalled,
+           wsTextFrame(R"({"type":"hello","protocol":1,"token":"token-surgeon-00000001"})"));
   rawWrite(stalled, wsTextFrame(R"({"type":"viewport","width":256,"height":256})"));
   rawWrite(stalled, wsTextFrame(R"({"type":"subscribe","views":["self","birdseye","rad"]})"));
   TestClient rad(srv->port());
@@ -172,9 +176,12 @@ TEST(ServerE2E, SlowReaderNeitherGrowsMemoryNorDelaysOthers) {
   for (int i = 0; i < 40; ++i) {
     rad.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 0.5}}, {"seq", 100 + i}});
     // Each move reaches the radiologist as a frame carrying its seq, whatever the stalled client.
-    ASSERT_TRUE(rad.waitFrame([&](const Frame& f) { return f.header.viewId == 1 && f.header.lastInputSeq >= 100 + i; }))
-        << "move " << i;
-    for (const auto& c : srv->stats().connections) maxPending = std::max(maxPending, c.pendingBytes);
+    ASSERT_TRUE(rad.waitFrame([&](const Frame& f) {
+      return f.header.viewId == 1 && f.header.lastInputSeq >= 100 + i;
+    })) << "move "
+        << i;
+    for (const auto& c : srv->stats().connections)
+      maxPending = std::max(maxPending, c.pendingBytes);
   }
   const auto stats = srv->stats();
   // Bounded: one slot per subscribed view (3 frames of a 256x256 JPEG, well under 100 KB each)
@@ -193,17 +200,20 @@ TEST(ServerE2E, MemoryBudgetIsCheckedBeforeListening) {
   auto cfg = testConfig();
   cfg.memoryBudgetMb = 16;
   // 170^3 float samples: 18.7 MiB, over the budget.
-  server::RenderServer big(cfg, server::builtinScene(170, 32), [] { return std::make_unique<ReferenceRenderer>(); });
+  server::RenderServer big(cfg, server::builtinScene(170, 32),
+                           [] { return std::make_unique<ReferenceRenderer>(); });
   try {
     big.start();
     ADD_FAILURE() << "a scene over memory_budget_mb was served";
   } catch (const server::ConfigError& e) {
-    EXPECT_EQ(std::string(e.what()), "/memory_budget_mb: the scene's volumes take 19 MiB, over memory_budget_mb 16");
+    EXPECT_EQ(std::string(e.what()),
+              "/memory_budget_mb: the scene's volumes take 19 MiB, over memory_budget_mb 16");
   }
   EXPECT_EQ(big.port(), 0);
   // Within the budget it serves.
   cfg.memoryBudgetMb = 20;
-  server::RenderServer fits(cfg, server::builtinScene(170, 32), [] { return std::make_unique<ReferenceRenderer>(); });
+  server::RenderServer fits(cfg, server::builtinScene(170, 32),
+                            [] { return std::make_unique<ReferenceRenderer>(); });
   fits.start();
   EXPECT_GT(fits.port(), 0);
 }
@@ -231,8 +241,10 @@ TEST(ServerE2E, DisconnectMidFrameLeavesTheSessionIntact) {
   sur.hello("token-surgeon-00000001");
   sur.send({{"type", "subscribe"}, {"views", {"self"}}});
   sur.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 1}}, {"seq", 5}});
-  ASSERT_TRUE(sur.waitFrame([](const Frame& f) { return f.header.viewId == 2 && f.header.lastInputSeq == 5; }));
-  const auto vp = srv->inspect([](const server::Session& s) { return s.scene().findUser("sur")->viewport; });
+  ASSERT_TRUE(sur.waitFrame(
+      [](const Frame& f) { return f.header.viewId == 2 && f.header.lastInputSeq == 5; }));
+  const auto vp =
+      srv->inspect([](const server::Session& s) { return s.scene().findUser("sur")->viewport; });
   EXPECT_EQ(vp.width, 128);  // what the dropped connection set is kept
 }
 
@@ -250,7 +262,8 @@ TEST(ServerE2E, BadInputIsAnsweredAndOthersCarryOn) {
   rad.conn().sendBinary({1, 2, 3});
   ASSERT_TRUE(rad.waitText([](const json& j) { return j.value("code", "") == "bad_message"; }));
   rad.send({{"type", "hello"}, {"protocol", 1}, {"token", "x"}});
-  ASSERT_TRUE(rad.waitText([](const json& j) { return j.value("code", "") == "already_authenticated"; }));
+  ASSERT_TRUE(
+      rad.waitText([](const json& j) { return j.value("code", "") == "already_authenticated"; }));
   // Still connected and working, and so is the surgeon.
   rad.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 8}});
   ASSERT_TRUE(rad.waitText([](const json& j) { return isAck(j, 8); }));
@@ -274,7 +287,8 @@ TEST(ServerE2E, NothingBeforeHelloAndBadTokensAndTimeouts) {
   {
     TestClient c(srv->port());
     c.send({{"type", "sculpt"}, {"action", "save"}});
-    ASSERT_TRUE(c.waitText([](const json& j) { return j.value("code", "") == "not_authenticated"; }));
+    ASSERT_TRUE(
+        c.waitText([](const json& j) { return j.value("code", "") == "not_authenticated"; }));
     while (c.conn().open()) c.pump(100ms);
     EXPECT_EQ(c.conn().closeCode(), 1008);
   }
@@ -305,20 +319,27 @@ TEST(ServerE2E, FloodsAreThrottledNotQueued) {
   auto srv = startServer(cfg);
   TestClient c(srv->port());
   c.hello("token-radiologist-0001");
-  for (int i = 0; i < 400; ++i) c.send({{"type", "set_assignment"}, {"region", "focus"}, {"shading", i % 2 == 0}});
+  for (int i = 0; i < 400; ++i)
+    c.send({{"type", "set_assignment"}, {"region", "focus"}, {"shading", i % 2 == 0}});
   ASSERT_TRUE(c.waitText([](const json& j) { return j.value("code", "") == "rate_limited"; }));
   std::uint64_t dropped = 0;
   for (const auto& s : srv->stats().connections) dropped += s.inputsDropped;
   EXPECT_GT(dropped, 0u);
   // Poses over the rate coalesce: the latest one is applied once tokens return.
   for (int i = 1; i <= 200; ++i) {
-    c.send({{"type", "lens_pose"}, {"position", {0, 0, static_cast<double>(i) * 0.1}}, {"orientation", {1, 0, 0, 0}}});
+    c.send({{"type", "lens_pose"},
+            {"position", {0, 0, static_cast<double>(i) * 0.1}},
+            {"orientation", {1, 0, 0, 0}}});
   }
   bool reached = false;
   for (int k = 0; k < 200 && !reached; ++k) {
     std::this_thread::sleep_for(50ms);
-    reached = srv->inspect([](const server::Session& s) { return s.scene().findUser("rad")->lens.solid.pose.position.z; }) ==
-              200 * 0.1;  // exactly the double the client sent (same expression, JSON round-trips doubles)
+    reached =
+        srv->inspect([](const server::Session& s) {
+          return s.scene().findUser("rad")->lens.solid.pose.position.z;
+        }) ==
+        200 *
+            0.1;  // exactly the double the client sent (same expression, JSON round-trips doubles)
   }
   EXPECT_TRUE(reached);
   c.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 77}});
@@ -344,7 +365,8 @@ TEST(ServerE2E, HostileHttpLeavesTheServerUp) {
   expectAlive();
   {  // an invalid Upgrade value
     const int fd = rawConnect(srv->port());
-    rawWrite(fd, upgradeRequest("Upgrade: \x01\x02garbage, websocket\xff\r\nSec-WebSocket-Version: 13\r\n"));
+    rawWrite(fd, upgradeRequest(
+                     "Upgrade: \x01\x02garbage, websocket\xff\r\nSec-WebSocket-Version: 13\r\n"));
     const std::string r = rawReadAll(fd, 2000ms);
     EXPECT_EQ(r.find("101"), std::string::npos) << r;
     ::close(fd);
@@ -352,7 +374,8 @@ TEST(ServerE2E, HostileHttpLeavesTheServerUp) {
   expectAlive();
   {  // headers far beyond the header buffer
     const int fd = rawConnect(srv->port());
-    rawWrite(fd, upgradeRequest("Upgrade: websocket\r\nX-Big: " + std::string(64 * 1024, 'a') + "\r\n"));
+    rawWrite(
+        fd, upgradeRequest("Upgrade: websocket\r\nX-Big: " + std::string(64 * 1024, 'a') + "\r\n"));
     rawReadAll(fd, 2000ms);
     ::close(fd);
   }
@@ -379,7 +402,10 @@ TEST(ServerE2E, SilentPeerIsPingedThenHungUpWhileAnAnsweringClientStays) {
 
   const int fd = rawWebSocket(srv->port());
   ASSERT_GE(fd, 0);
-  rawWrite(fd, wsTextFrame(json{{"type", "hello"}, {"protocol", 1}, {"token", "token-surgeon-00000001"}}.dump()));
+  rawWrite(
+      fd,
+      wsTextFrame(
+          json{{"type", "hello"}, {"protocol", 1}, {"token", "token-surgeon-00000001"}}.dump()));
   // Server frames are unmasked: opcode in the low bits of byte 0, 7-bit length (126: 16-bit,
   // 127: 64-bit extended length) in byte 1.
   std::string stream;
@@ -413,7 +439,8 @@ TEST(ServerE2E, SilentPeerIsPingedThenHungUpWhileAnAnsweringClientStays) {
       }
       if (stream.size() < at + head + len) break;
       const int opcode = b(0) & 0x0f;
-      if (opcode == 0x1 && stream.substr(at + head, len).find("\"type\":\"welcome\"") != std::string::npos) {
+      if (opcode == 0x1 &&
+          stream.substr(at + head, len).find("\"type\":\"welcome\"") != std::string::npos) {
         welcomed = true;
       }
       if (opcode == 0x9) pinged = true;
@@ -427,7 +454,8 @@ TEST(ServerE2E, SilentPeerIsPingedThenHungUpWhileAnAnsweringClientStays) {
   // The answering client outlived the silent one's hang-up and is still served.
   EXPECT_TRUE(polite.conn().open());
   polite.send({{"type", "subscribe"}, {"views", {"birdseye"}}, {"seq", 9}});
-  EXPECT_TRUE(polite.waitText([](const json& j) { return j.value("type", "") == "ack" && j.value("seq", -1) == 9; }));
+  EXPECT_TRUE(polite.waitText(
+      [](const json& j) { return j.value("type", "") == "ack" && j.value("seq", -1) == 9; }));
 }
 
 TEST(ServerE2E, OriginAllowListRefusesOtherOrigins) {
@@ -436,9 +464,10 @@ TEST(ServerE2E, OriginAllowListRefusesOtherOrigins) {
   auto srv = startServer(cfg);
   auto handshake = [&](const std::string& originHeader) {
     const int fd = rawConnect(srv->port());
-    rawWrite(fd, upgradeRequest("Upgrade: websocket\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
-                                "Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: lensroom.v1\r\n" +
-                                originHeader));
+    rawWrite(fd,
+             upgradeRequest("Upgrade: websocket\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+                            "Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: lensroom.v1\r\n" +
+                            originHeader));
     const std::string r = rawReadAll(fd, 1000ms);
     ::close(fd);
     return r.substr(0, r.find("\r\n"));
@@ -458,13 +487,15 @@ TEST(ServerE2E, ConfiguredAuthorityRuleIsEnforcedAndAnnounced) {
   auto cfg = testConfig();
   cfg.authorityRules = server::authorityRulesFromJson(JsonReader(json::parse(R"([
     {"actor":"radiologist","action":"take_control","target":"surgeon","effect":"deny",
-     "why":"in this theatre the surgeon keeps the lens"}])"), "/authority"));
+     "why":"in this theatre the surgeon keeps the lens"}])"),
+                                                                 "/authority"));
   auto srv = startServer(cfg);
   TestClient rad(srv->port());
   const json w = rad.hello("token-radiologist-0001");
   bool announced = false;
   for (const auto& r : w["authority"]) {
-    announced = announced || (r["rule"] == "radiologist.take_control.surgeon" && r["effect"] == "deny");
+    announced =
+        announced || (r["rule"] == "radiologist.take_control.surgeon" && r["effect"] == "deny");
   }
   EXPECT_TRUE(announced) << w["authority"].dump();
   rad.send({{"type", "take_control"}, {"target", "sur"}, {"seq", 1}});
@@ -484,7 +515,8 @@ class CountingRenderer final : public Renderer {
     ++*n_;
     RenderResult r;
     const int w = std::max(1, static_cast<int>(std::lround(s.viewport.width * st.resolutionScale)));
-    const int h = std::max(1, static_cast<int>(std::lround(s.viewport.height * st.resolutionScale)));
+    const int h =
+        std::max(1, static_cast<int>(std::lround(s.viewport.height * st.resolutionScale)));
     r.image = Image(w, h);
     return r;
   }
@@ -498,7 +530,8 @@ std::size_t residentBytes() {
   std::ifstream in("/proc/self/status");
   std::string line;
   while (std::getline(in, line)) {
-    if (line.rfind("VmRSS:", 0) == 0) return static_cast<std::size_t>(std::stoull(line.substr(6))) * 1024;
+    if (line.rfind("VmRSS:", 0) == 0)
+      return static_cast<std::size_t>(std::stoull(line.substr(6))) * 1024;
   }
   return 0;
 }
@@ -511,7 +544,8 @@ class NoiseRenderer final : public Renderer {
   RenderResult render(const FrameSnapshot& s, const RenderSettings& st) override {
     RenderResult r;
     const int w = std::max(1, static_cast<int>(std::lround(s.viewport.width * st.resolutionScale)));
-    const int h = std::max(1, static_cast<int>(std::lround(s.viewport.height * st.resolutionScale)));
+    const int h =
+        std::max(1, static_cast<int>(std::lround(s.viewport.height * st.resolutionScale)));
     r.image = Image(w, h);
     for (auto& b : r.image.rgba) {
       state_ = state_ * 6364136223846793005ull + 1442695040888963407ull;  // Knuth's LCG, fixed seed
@@ -531,7 +565,8 @@ TEST(ServerE2E, SlowReaderKeepsResidentMemoryFlatWhileOthersMove) {
   // A surgeon's client that subscribes to three views and never reads.
   const int stalled = rawWebSocket(srv->port(), 2048);
   ASSERT_GE(stalled, 0);
-  rawWrite(stalled, wsTextFrame(R"({"type":"hello","protocol":1,"token":"token-surgeon-00000001"})"));
+  rawWrite(stalled,
+           wsTextFrame(R"({"type":"hello","protocol":1,"token":"token-surgeon-00000001"})"));
   rawWrite(stalled, wsTextFrame(R"({"type":"subscribe","views":["self","birdseye","rad"]})"));
   TestClient rad(srv->port()), obs(srv->port());
   rad.hello("token-radiologist-0001");
@@ -544,10 +579,14 @@ TEST(ServerE2E, SlowReaderKeepsResidentMemoryFlatWhileOthersMove) {
   int seq = 100;
   auto moves = [&](int n) {
     for (int i = 0; i < n; ++i, ++seq) {
-      rad.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, (seq % 2 == 0) ? 0.5 : -0.5}}, {"seq", seq}});
+      rad.send({{"type", "lens_nudge"},
+                {"translate_mm", {0, 0, (seq % 2 == 0) ? 0.5 : -0.5}},
+                {"seq", seq}});
       const int want = seq;
-      ASSERT_TRUE(rad.waitFrame([&](const Frame& f) { return f.header.viewId == 1 && f.header.lastInputSeq >= want; }))
-          << "move " << seq;
+      ASSERT_TRUE(rad.waitFrame([&](const Frame& f) {
+        return f.header.viewId == 1 && f.header.lastInputSeq >= want;
+      })) << "move "
+          << seq;
       rad.frames.clear();
       rad.texts.clear();
     }
@@ -582,7 +621,8 @@ TEST(ServerE2E, SlowReaderKeepsResidentMemoryFlatWhileOthersMove) {
   // 320 frames of about 100 KB later: a queue of the stalled client's frames would hold 30 MB
   // (measured: the test's own observer, when it left its inbox unread, grew it by 29.5 MB); the
   // slots (three frames) and malloc's per-thread arenas stay under 12 MiB (measured 0-1 MiB).
-  EXPECT_LT(peak - base, 12u << 20) << "resident memory grew from " << base / 1024 << " KiB to " << peak / 1024 << " KiB";
+  EXPECT_LT(peak - base, 12u << 20)
+      << "resident memory grew from " << base / 1024 << " KiB to " << peak / 1024 << " KiB";
 #endif
 }
 
@@ -609,7 +649,8 @@ TEST(ServerE2E, StaticSceneCostsNoRendersAndMovesRefine) {
   ASSERT_TRUE(fast);
   EXPECT_EQ(fast->header.flags & protocol::kFrameFullQuality, 0u);
   EXPECT_EQ(fast->header.width, 16);
-  const auto full = c.waitFrame([](const Frame& f) { return (f.header.flags & protocol::kFrameFullQuality) != 0; });
+  const auto full = c.waitFrame(
+      [](const Frame& f) { return (f.header.flags & protocol::kFrameFullQuality) != 0; });
   ASSERT_TRUE(full);
   EXPECT_EQ(full->header.width, 32);
   EXPECT_EQ(full->header.lastInputSeq, 3);

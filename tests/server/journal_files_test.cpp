@@ -68,7 +68,8 @@ TEST(JournalFiles, PlantedLinksAreNotFollowed) {
   EXPECT_THROW(server::JournalWriter::create(dir / "linked.lrj", 0, header), server::JournalError);
   EXPECT_THROW(server::JournalWriter::resume(dir / "linked.lrj", 16, 1), server::JournalError);
   fs::create_symlink(root / "absent", dir / "dangling.lrj");
-  EXPECT_THROW(server::JournalWriter::create(dir / "dangling.lrj", 0, header), server::JournalError);
+  EXPECT_THROW(server::JournalWriter::create(dir / "dangling.lrj", 0, header),
+               server::JournalError);
   EXPECT_FALSE(fs::exists(root / "absent"));
 
   // At a new segment's name: the rotation is refused, the journal goes on where it was.
@@ -83,7 +84,8 @@ TEST(JournalFiles, PlantedLinksAreNotFollowed) {
   const fs::path snap = dir / "snapshot.json";
   fs::create_symlink(outside, snap.string() + ".tmp");
   for (int i = 0; i < 2000; ++i) {
-    fs::create_symlink(outside, snap.string() + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(i));
+    fs::create_symlink(
+        outside, snap.string() + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(i));
   }
   for (int i = 0; i < 3; ++i) {
     try {

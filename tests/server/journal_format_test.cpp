@@ -37,8 +37,9 @@ TEST(JournalFormat, RecordsRoundTrip) {
   EXPECT_EQ(j.records[3].timeUs, 300'000);
   EXPECT_EQ(j.records[3].user, "rad");
   EXPECT_EQ(nlohmann::json::parse(j.records[3].json).at("action"), "save");
-  EXPECT_EQ(j.records[3].flags & server::kRecordDurable, server::kRecordDurable);  // a save is durable
-  EXPECT_EQ(j.records[2].flags & server::kRecordDurable, 0);                       // a pose batches
+  EXPECT_EQ(j.records[3].flags & server::kRecordDurable,
+            server::kRecordDurable);                          // a save is durable
+  EXPECT_EQ(j.records[2].flags & server::kRecordDurable, 0);  // a pose batches
 }
 
 TEST(JournalFormat, TruncatedAtEveryByteStopsAtTheTornRecord) {
@@ -50,8 +51,8 @@ TEST(JournalFormat, TruncatedAtEveryByteStopsAtTheTornRecord) {
   const std::uint64_t lastStart = [&] {
     std::uint64_t off = server::kJournalPreambleBytes;
     for (std::size_t i = 0; i + 1 < whole.records.size(); ++i) {
-      off += server::kJournalRecordHeadBytes + server::kJournalFixedPayloadBytes + whole.records[i].user.size() +
-             whole.records[i].json.size();
+      off += server::kJournalRecordHeadBytes + server::kJournalFixedPayloadBytes +
+             whole.records[i].user.size() + whole.records[i].json.size();
     }
     return off;
   }();
@@ -86,7 +87,8 @@ TEST(JournalFormat, EveryBitFlipIsCaughtAtItsRecord) {
   std::uint64_t off = server::kJournalPreambleBytes;
   for (const auto& r : whole.records) {
     starts.push_back(off);
-    off += server::kJournalRecordHeadBytes + server::kJournalFixedPayloadBytes + r.user.size() + r.json.size();
+    off += server::kJournalRecordHeadBytes + server::kJournalFixedPayloadBytes + r.user.size() +
+           r.json.size();
   }
   ASSERT_EQ(starts.size(), 10u);
   const std::uint64_t from = starts.at(1) - 64;
@@ -133,7 +135,8 @@ TEST(JournalFormat, NewerFormatOrProtocolIsRefusedClearly) {
     server::replayJournal(dir / "p2.lrj");
     FAIL() << "a protocol-2 journal was replayed";
   } catch (const JournalError& e) {
-    EXPECT_NE(std::string(e.what()).find("record 0: recorded with protocol 2"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("record 0: recorded with protocol 2"), std::string::npos)
+        << e.what();
   }
   writeBytes(dir / "garbage.lrj", "not a journal at all");
   EXPECT_THROW(readJournal(dir / "garbage.lrj"), JournalError);
@@ -147,7 +150,8 @@ TEST(JournalFormat, AnEditedRecordWithAValidChecksumIsRefusedAtItsNumber) {
   }
   std::vector<server::SessionUser> users;
   for (const auto& u : journalConfig().users) users.push_back({u.id, u.name, u.role, u.token});
-  auto w = server::JournalWriter::create(p, 0, server::journalHeaderJson(journalScene(), ".", users, journalConfig()));
+  auto w = server::JournalWriter::create(
+      p, 0, server::journalHeaderJson(journalScene(), ".", users, journalConfig()));
   w.append(server::RecordKind::Input, 10, "rad", R"({"type":"sculpt","action":"save"})", true);
   // The observer may not sculpt: this input was never accepted, so the journal is not a session.
   w.append(server::RecordKind::Input, 20, "obs", R"({"type":"sculpt","action":"save"})", true);
@@ -156,7 +160,8 @@ TEST(JournalFormat, AnEditedRecordWithAValidChecksumIsRefusedAtItsNumber) {
     server::replayJournal(p);
     FAIL() << "an impossible journal replayed";
   } catch (const JournalError& e) {
-    EXPECT_NE(std::string(e.what()).find("record 2: the recorded sculpt of \"obs\" is refused"), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("record 2: the recorded sculpt of \"obs\" is refused"),
+              std::string::npos)
         << e.what();
   }
 }
@@ -193,7 +198,8 @@ TEST(JournalAuthority, ConfiguredRulesAreRecordedAndMustMatchOnRestart) {
   {
     auto d = server::DurableJournal::open(c, journalScene(), ".", log);
     server::Session s = d->takeSession();
-    EXPECT_EQ(s.table().lookup("observer", server::Action::Sculpt, "session").effect, server::Effect::Allow);
+    EXPECT_EQ(s.table().lookup("observer", server::Action::Sculpt, "session").effect,
+              server::Effect::Allow);
   }
   {
     auto d = server::DurableJournal::open(c, journalScene(), ".", log);  // same rules: resumes

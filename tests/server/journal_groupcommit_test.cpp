@@ -28,7 +28,9 @@ server::ServerConfig fastConfig() {
   return c;
 }
 
-bool isAck(const nlohmann::json& j) { return j.value("type", "") == "ack"; }
+bool isAck(const nlohmann::json& j) {
+  return j.value("type", "") == "ack";
+}
 
 // An observer with no disk: every durable input waits for record = its running number, and the
 // test says when records are "synced".
@@ -58,39 +60,45 @@ struct FakeJournal {
 
 TEST(JournalGroupCommit, AnAckIsHeldUntilItsRecordIsSyncedAndNothingOvertakesIt) {
   FakeJournal fake;
-  server::RenderServer srv(fastConfig(), server::builtinScene(16, 32),
-                           [] { return std::make_unique<ReferenceRenderer>(); }, fake.observer());
+  server::RenderServer srv(
+      fastConfig(), server::builtinScene(16, 32),
+      [] { return std::make_unique<ReferenceRenderer>(); }, fake.observer());
   srv.start();
   TestClient rad(srv.port());
   rad.hello("token-radiologist-0001");
-  rad.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 1}});           // durable: record 1
-  rad.send({{"type", "subscribe"}, {"views", {"self"}}, {"seq", 2}});       // not durable, after it
-  rad.send({{"type", "sculpt"}, {"action", "undo_twice"}, {"seq", 3}});     // an error, after it
+  rad.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 1}});        // durable: record 1
+  rad.send({{"type", "subscribe"}, {"views", {"self"}}, {"seq", 2}});    // not durable, after it
+  rad.send({{"type", "sculpt"}, {"action", "undo_twice"}, {"seq", 3}});  // an error, after it
   // The state message (not an ack) may go before the held ack: the save is applied.
   const auto state = rad.waitText([](const nlohmann::json& j) {
     return j.value("type", "") == "state" && j["sculpt"]["count"] == 1;
   });
   ASSERT_TRUE(state);
-  EXPECT_FALSE(rad.waitText([](const nlohmann::json& j) { return isAck(j) || j.value("type", "") == "error"; },
-                            std::chrono::milliseconds(500)))
+  EXPECT_FALSE(rad.waitText(
+      [](const nlohmann::json& j) { return isAck(j) || j.value("type", "") == "error"; },
+      std::chrono::milliseconds(500)))
       << "an ack or error went before record 1 was synced";
   fake.report(1);
   std::vector<std::int64_t> order;
   for (int i = 0; i < 3; ++i) {
-    const auto m = rad.waitText([](const nlohmann::json& j) { return isAck(j) || j.value("type", "") == "error"; });
+    const auto m = rad.waitText(
+        [](const nlohmann::json& j) { return isAck(j) || j.value("type", "") == "error"; });
     ASSERT_TRUE(m);
     order.push_back((*m)["seq"].get<std::int64_t>());
   }
   EXPECT_EQ(order, (std::vector<std::int64_t>{1, 2, 3}));
   // A failed sync answers the held ack with `internal`, "applied but not durable".
   rad.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 4}});  // record 2
-  ASSERT_TRUE(rad.waitText([](const nlohmann::json& j) { return j.value("type", "") == "state" && j["sculpt"]["count"] == 2; }));
+  ASSERT_TRUE(rad.waitText([](const nlohmann::json& j) {
+    return j.value("type", "") == "state" && j["sculpt"]["count"] == 2;
+  }));
   fake.report(1, "disk on fire");
   const auto err = rad.waitType("error");
   ASSERT_TRUE(err);
   EXPECT_EQ((*err)["seq"], 4);
   EXPECT_EQ((*err)["code"], "internal");
-  EXPECT_NE((*err)["message"].get<std::string>().find("applied but not durable: disk on fire"), std::string::npos)
+  EXPECT_NE((*err)["message"].get<std::string>().find("applied but not durable: disk on fire"),
+            std::string::npos)
       << err->dump();
   srv.stop();
 }
@@ -106,9 +114,9 @@ struct Durable {
     std::ostringstream log;
     journal = server::DurableJournal::open(c, server::builtinScene(16, 32), ".", log);
     if (hook) journal->writerForTest().setSyncHookForTest(std::move(hook));
-    srv = std::make_unique<server::RenderServer>(c, journal->takeSession(), journal->resumeTimeUs(),
-                                                 [] { return std::make_unique<ReferenceRenderer>(); },
-                                                 journal->observer());
+    srv = std::make_unique<server::RenderServer>(
+        c, journal->takeSession(), journal->resumeTimeUs(),
+        [] { return std::make_unique<ReferenceRenderer>(); }, journal->observer());
     srv->start();
   }
   ~Durable() {
@@ -129,12 +137,14 @@ TEST(JournalGroupCommit, ManyDurableInputsGetEveryAckInOrderFromFewerSyncs) {
   const int before = syncs.load();
   constexpr int kSaves = 300;
   for (int i = 0; i < kSaves; ++i) {
-    rad.send({{"type", "lens_pose"}, {"position", {0.01 * i, 0, 0}}, {"orientation", {1, 0, 0, 0}}});
+    rad.send(
+        {{"type", "lens_pose"}, {"position", {0.01 * i, 0, 0}}, {"orientation", {1, 0, 0, 0}}});
     rad.send({{"type", "sculpt"}, {"action", "save"}, {"seq", i}});
   }
   std::vector<std::int64_t> acks;
   while (static_cast<int>(acks.size()) < kSaves) {
-    const auto m = rad.waitText([](const nlohmann::json& j) { return isAck(j) || j.value("type", "") == "error"; });
+    const auto m = rad.waitText(
+        [](const nlohmann::json& j) { return isAck(j) || j.value("type", "") == "error"; });
     ASSERT_TRUE(m) << acks.size() << " acks";
     ASSERT_TRUE(isAck(*m)) << m->dump();
     acks.push_back((*m)["seq"].get<std::int64_t>());

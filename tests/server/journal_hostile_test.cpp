@@ -32,7 +32,10 @@ fs::path journalWithHeader(const fs::path& p, const nlohmann::json& header) {
   return p;
 }
 
-std::string deepArray(int depth) { return std::string(static_cast<std::size_t>(depth), '[') + std::string(static_cast<std::size_t>(depth), ']'); }
+std::string deepArray(int depth) {
+  return std::string(static_cast<std::size_t>(depth), '[') +
+         std::string(static_cast<std::size_t>(depth), ']');
+}
 
 template <typename F>
 std::string errorOf(F&& f) {
@@ -48,9 +51,12 @@ TEST(JournalHostile, AHeaderUserIdThatIsNoUserIdIsRefused) {
   const auto dir = tempDir("jbadid");
   auto users = configUsers();
   users[0].id = "../x";
-  const auto p = journalWithHeader(dir / "bad.lrj", server::journalHeaderJson(journalScene(), ".", users, journalConfig()));
+  const auto p = journalWithHeader(
+      dir / "bad.lrj", server::journalHeaderJson(journalScene(), ".", users, journalConfig()));
   const std::string e = errorOf([&] { server::replayJournal(p); });
-  EXPECT_NE(e.find("record 0: user id \"../x\" is not " + std::string(protocol::kUserIdRule)), std::string::npos) << e;
+  EXPECT_NE(e.find("record 0: user id \"../x\" is not " + std::string(protocol::kUserIdRule)),
+            std::string::npos)
+      << e;
 }
 
 fs::path replayBinary() {
@@ -63,9 +69,10 @@ TEST(JournalHostile, ReplayNeverWritesOutsideItsOutDirectory) {
   fs::create_directories(dir / "a" / "out");
   auto users = configUsers();
   users[0].id = "../x";  // a view named so would be written as out/../x-00000.png
-  const auto p = journalWithHeader(dir / "bad.lrj", server::journalHeaderJson(journalScene(), ".", users, journalConfig()));
-  const std::string cmd = replayBinary().string() + " " + p.string() + " --out " + (dir / "a" / "out").string() + " > " +
-                          (dir / "log").string() + " 2>&1";
+  const auto p = journalWithHeader(
+      dir / "bad.lrj", server::journalHeaderJson(journalScene(), ".", users, journalConfig()));
+  const std::string cmd = replayBinary().string() + " " + p.string() + " --out " +
+                          (dir / "a" / "out").string() + " > " + (dir / "log").string() + " 2>&1";
   const int rc = std::system(cmd.c_str());
   ASSERT_TRUE(WIFEXITED(rc));
   EXPECT_EQ(WEXITSTATUS(rc), 1);
@@ -73,7 +80,8 @@ TEST(JournalHostile, ReplayNeverWritesOutsideItsOutDirectory) {
   EXPECT_NE(log.find("user id \"../x\" is not"), std::string::npos) << log;
   // Nothing beside out/, nothing in it.
   std::vector<std::string> names;
-  for (const auto& e : fs::directory_iterator(dir / "a")) names.push_back(e.path().filename().string());
+  for (const auto& e : fs::directory_iterator(dir / "a"))
+    names.push_back(e.path().filename().string());
   EXPECT_EQ(names, std::vector<std::string>{"out"});
   EXPECT_TRUE(fs::is_empty(dir / "a" / "out"));
 }
@@ -94,7 +102,8 @@ TEST(JournalHostile, DeeplyNestedHeaderOrSnapshotIsRefusedWithoutACrash) {
     for (std::uint32_t v : {1u, 0u}) {
       for (int i = 0; i < 4; ++i) bytes.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
     }
-    const auto rec = server::encodeRecord({0, 0, server::RecordKind::Header, server::kRecordDurable, "", text});
+    const auto rec =
+        server::encodeRecord({0, 0, server::RecordKind::Header, server::kRecordDurable, "", text});
     bytes.insert(bytes.end(), rec.begin(), rec.end());
     writeBytes(p, std::string(bytes.begin(), bytes.end()));
   }
@@ -109,13 +118,16 @@ TEST(JournalHostile, DeeplyNestedHeaderOrSnapshotIsRefusedWithoutACrash) {
   c.journalDir = (dir / "j").string();
   std::ostringstream log;
   { auto d = server::DurableJournal::open(c, journalScene(), ".", log); }
-  writeBytes(dir / "j" / server::kSnapshotFileName,
-             "{\"format\":\"lensroom-snapshot\",\"version\":1,\"record\":0,\"time_us\":0,\"session\":" +
-                 deepArray(1'000'000) + "}");
+  writeBytes(
+      dir / "j" / server::kSnapshotFileName,
+      "{\"format\":\"lensroom-snapshot\",\"version\":1,\"record\":0,\"time_us\":0,\"session\":" +
+          deepArray(1'000'000) + "}");
   std::ostringstream log2;
   { auto d = server::DurableJournal::open(c, journalScene(), ".", log2); }
-  EXPECT_NE(log2.str().find("snapshot.json unreadable"), std::string::npos) << log2.str().substr(0, 300);
-  EXPECT_NE(log2.str().find("nested deeper than 64"), std::string::npos) << log2.str().substr(0, 300);
+  EXPECT_NE(log2.str().find("snapshot.json unreadable"), std::string::npos)
+      << log2.str().substr(0, 300);
+  EXPECT_NE(log2.str().find("nested deeper than 64"), std::string::npos)
+      << log2.str().substr(0, 300);
 }
 
 // A session with two saved poses and its snapshot, to edit.
@@ -124,8 +136,10 @@ struct Saved {
   nlohmann::json doc;
   Saved() {
     for (int i = 0; i < 2; ++i) {
-      const auto pose = protocol::parseClientMessage(
-          nlohmann::json{{"type", "lens_pose"}, {"position", {i, 0, 0}}, {"orientation", {1, 0, 0, 0}}}.dump());
+      const auto pose = protocol::parseClientMessage(nlohmann::json{
+          {"type", "lens_pose"},
+          {"position", {i, 0, 0}},
+          {"orientation", {1, 0, 0, 0}}}.dump());
       EXPECT_TRUE(session.apply("rad", pose.message->body, 10 + i).ok());
       const auto save = protocol::parseClientMessage(R"({"type":"sculpt","action":"save"})");
       EXPECT_TRUE(session.apply("rad", save.message->body, 20 + i).ok());
@@ -159,9 +173,11 @@ TEST(JournalHostile, SnapshotUndoStacksMustFitTheSavedPoses) {
   e = s.restore(d);
   EXPECT_NE(e.find("/undo/0: a save op holds 0 solids"), std::string::npos) << e;
   d = s.doc;
-  d["undo"].push_back({{"kind", "clear"}, {"solids", s.doc["sculpt_saved"]}});  // a clear, then 2 saved
+  d["undo"].push_back(
+      {{"kind", "clear"}, {"solids", s.doc["sculpt_saved"]}});  // a clear, then 2 saved
   e = s.restore(d);
-  EXPECT_NE(e.find("/undo/2: a clear to undo, but 2 poses were saved after it"), std::string::npos) << e;
+  EXPECT_NE(e.find("/undo/2: a clear to undo, but 2 poses were saved after it"), std::string::npos)
+      << e;
   d = s.doc;
   d["redo"].push_back({{"kind", "clear"}, {"solids", {s.doc["sculpt_saved"][0]}}});
   e = s.restore(d);
@@ -180,14 +196,21 @@ TEST(JournalHostile, SnapshotSolidsAreRangeCheckedAndCounted) {
     d["sculpt_saved"][1][member] = value;
     return s.restore(d);
   };
-  EXPECT_NE(with("shape", "dodecahedron").find("/sculpt_saved/1/shape: unknown solid shape"), std::string::npos);
-  EXPECT_NE(with("position", {0, 2e5, 0}).find("/sculpt_saved/1/position/1: beyond 1e5 mm"), std::string::npos);
-  EXPECT_NE(with("position", {0, 0}).find("/sculpt_saved/1/position: wrong length"), std::string::npos);
-  EXPECT_NE(with("position", {0, "x", 0}).find("/sculpt_saved/1/position/1: not a number"), std::string::npos);
-  EXPECT_NE(with("orientation", {2, 0, 0, 0}).find("/sculpt_saved/1/orientation: not a unit quaternion"),
+  EXPECT_NE(with("shape", "dodecahedron").find("/sculpt_saved/1/shape: unknown solid shape"),
             std::string::npos);
-  EXPECT_NE(with("size", {1, 0, 1}).find("/sculpt_saved/1/size/1: not in (0, 1e4] mm"), std::string::npos);
-  EXPECT_NE(with("size", {1, 2e4, 1}).find("/sculpt_saved/1/size/1: not in (0, 1e4] mm"), std::string::npos);
+  EXPECT_NE(with("position", {0, 2e5, 0}).find("/sculpt_saved/1/position/1: beyond 1e5 mm"),
+            std::string::npos);
+  EXPECT_NE(with("position", {0, 0}).find("/sculpt_saved/1/position: wrong length"),
+            std::string::npos);
+  EXPECT_NE(with("position", {0, "x", 0}).find("/sculpt_saved/1/position/1: not a number"),
+            std::string::npos);
+  EXPECT_NE(
+      with("orientation", {2, 0, 0, 0}).find("/sculpt_saved/1/orientation: not a unit quaternion"),
+      std::string::npos);
+  EXPECT_NE(with("size", {1, 0, 1}).find("/sculpt_saved/1/size/1: not in (0, 1e4] mm"),
+            std::string::npos);
+  EXPECT_NE(with("size", {1, 2e4, 1}).find("/sculpt_saved/1/size/1: not in (0, 1e4] mm"),
+            std::string::npos);
   EXPECT_NE(with("size", {-1, 1, 1}).find("/sculpt_saved/1/size/0"), std::string::npos);
   // An orientation off unit by less than the tolerance is a rounding, not an attack.
   EXPECT_EQ(with("orientation", {1.0005, 0, 0, 0}), "(no error)");
@@ -197,7 +220,8 @@ TEST(JournalHostile, SnapshotSolidsAreRangeCheckedAndCounted) {
   d["sculpt_saved"] = nlohmann::json::array();
   for (std::size_t i = 0; i <= server::kMaxSculptPoses; ++i) d["sculpt_saved"].push_back(good);
   const std::string e = s.restore(d);
-  EXPECT_NE(e.find("/sculpt_saved: " + std::to_string(server::kMaxSculptPoses + 1) + " solids, more than"),
+  EXPECT_NE(e.find("/sculpt_saved: " + std::to_string(server::kMaxSculptPoses + 1) +
+                   " solids, more than"),
             std::string::npos)
       << e;
   // A controller that is no user of the session, quoted like a client's string.

@@ -35,7 +35,8 @@ struct ServeProcess {
   explicit ServeProcess(const fs::path& config) {
     int fds[2];
     if (::pipe(fds) != 0) return;
-    const std::string bin = serveBinary().string(), cfg = config.string();  // no allocation after fork
+    const std::string bin = serveBinary().string(),
+                      cfg = config.string();  // no allocation after fork
     pid = ::fork();
     if (pid == 0) {
       ::dup2(fds[1], STDOUT_FILENO);
@@ -91,7 +92,8 @@ fs::path writeConfig(const fs::path& dir) {
       {"users", users},
       {"scene", (dir / "scene.json").string()},
       {"renderer", "cpu"},
-      {"limits", {{"rate_messages_per_s", 1e6}, {"rate_burst", 1e6}, {"max_queued_text_messages", 1 << 16}}},
+      {"limits",
+       {{"rate_messages_per_s", 1e6}, {"rate_burst", 1e6}, {"max_queued_text_messages", 1 << 16}}},
       {"frames", {{"render_threads", 1}}},
       {"journal_dir", (dir / "journal").string()}};
   std::ofstream(dir / "config.json") << cfg.dump(1);
@@ -133,7 +135,8 @@ TEST(JournalRecovery, EveryAcknowledgedSaveSurvivesSigkill) {
     while (acked.size() < kSaves / 4 && rad.pump(std::chrono::milliseconds(5000))) collect();
     ASSERT_GE(acked.size(), static_cast<std::size_t>(kSaves / 4));
     serve.kill9();
-    std::cout << "sent " << sent << " saves, " << acked.size() << " acknowledged at SIGKILL" << std::endl;
+    std::cout << "sent " << sent << " saves, " << acked.size() << " acknowledged at SIGKILL"
+              << std::endl;
     // Acks already on the wire before the kill count too: read what is left.
     while (rad.pump(std::chrono::milliseconds(500))) collect();
     collect();
@@ -148,10 +151,10 @@ TEST(JournalRecovery, EveryAcknowledgedSaveSurvivesSigkill) {
   const auto welcome = rad.hello("token-radiologist-0001");
   const auto count = welcome["state"]["sculpt"]["count"].get<std::int64_t>();
   EXPECT_GE(count, lastAcked + 1) << again.output;  // saves are applied in order: a prefix
-  EXPECT_LT(count, kSaves);  // the burst was cut: the kill landed inside it
+  EXPECT_LT(count, kSaves);                         // the burst was cut: the kill landed inside it
   // What the kill caught (informational: how far the burst got depends on the machine).
-  std::cout << "acknowledged " << acked.size() << " of " << kSaves << " saves before SIGKILL; " << count
-            << " recovered" << std::endl;
+  std::cout << "acknowledged " << acked.size() << " of " << kSaves << " saves before SIGKILL; "
+            << count << " recovered" << std::endl;
   // The server goes on: one more save is acknowledged and journalled after the restart.
   rad.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 10'000}});
   ASSERT_TRUE(rad.waitText([](const nlohmann::json& j) { return j.value("type", "") == "ack"; }));
@@ -167,7 +170,9 @@ TEST(JournalRecovery, EveryAcknowledgedSaveSurvivesSigkill) {
   const auto& saved = r.session->scene().sculpt.saved;
   ASSERT_EQ(static_cast<std::int64_t>(saved.size()), count + 1);
   for (std::int64_t i = 0; i < count; ++i) {
-    EXPECT_DOUBLE_EQ(saved[static_cast<std::size_t>(i)].pose.position.x, 0.01 * static_cast<double>(i)) << i;
+    EXPECT_DOUBLE_EQ(saved[static_cast<std::size_t>(i)].pose.position.x,
+                     0.01 * static_cast<double>(i))
+        << i;
   }
   // The clean stop left a snapshot after the last record; a third start uses it.
   ASSERT_TRUE(fs::exists(dir / "journal" / server::kSnapshotFileName));
@@ -175,7 +180,8 @@ TEST(JournalRecovery, EveryAcknowledgedSaveSurvivesSigkill) {
   ASSERT_GT(third.port, 0) << third.output;
   EXPECT_NE(third.output.find("snapshot after record"), std::string::npos) << third.output;
   TestClient rad3(third.port);
-  EXPECT_EQ(rad3.hello("token-radiologist-0001")["state"]["sculpt"]["count"].get<std::int64_t>(), count + 1);
+  EXPECT_EQ(rad3.hello("token-radiologist-0001")["state"]["sculpt"]["count"].get<std::int64_t>(),
+            count + 1);
 }
 
 TEST(JournalRecovery, ATornTailIsCutAndReported) {
@@ -199,7 +205,8 @@ TEST(JournalRecovery, ATornTailIsCutAndReported) {
   writeBytes(j, bytes + bytes.substr(bytes.size() - 30, 20));
   ServeProcess serve(config);
   ASSERT_GT(serve.port, 0) << serve.output;
-  EXPECT_NE(serve.output.find("the tail is cut at record " + std::to_string(records)), std::string::npos)
+  EXPECT_NE(serve.output.find("the tail is cut at record " + std::to_string(records)),
+            std::string::npos)
       << serve.output;
   EXPECT_TRUE(fs::exists(dir / "journal" / ("journal.lrj.cut-" + std::to_string(records))));
   TestClient rad(serve.port);

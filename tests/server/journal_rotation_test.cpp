@@ -38,7 +38,8 @@ struct Driver {
     ASSERT_TRUE(parsed.message) << msg.dump();
     t += 1000;
     ASSERT_TRUE(session->apply(user, parsed.message->body, t).ok()) << msg.dump();
-    const auto d = journal->onAccepted(server::AcceptedInput{t, user, 1, &*parsed.message, &*session});
+    const auto d =
+        journal->onAccepted(server::AcceptedInput{t, user, 1, &*parsed.message, &*session});
     ASSERT_FALSE(d.error) << d.error->message;
     // A user's pace, not a loop's: a checkpoint waits while the last snapshot is being written.
     if (paced) std::this_thread::sleep_for(std::chrono::milliseconds(2));
@@ -46,7 +47,9 @@ struct Driver {
   bool paced = true;
 };
 
-std::size_t segmentCount(const fs::path& dir) { return server::listSegments(dir).size(); }
+std::size_t segmentCount(const fs::path& dir) {
+  return server::listSegments(dir).size();
+}
 
 TEST(JournalRotation, SegmentsStayBoundedAndARestartRecoversTheSameSession) {
   const auto root = tempDir("jrot");
@@ -67,7 +70,8 @@ TEST(JournalRotation, SegmentsStayBoundedAndARestartRecoversTheSameSession) {
   }
   const auto segs = server::listSegments(dir);
   EXPECT_EQ(segs.size(), 2u);
-  EXPECT_LE(maxSegments, 3u) << "retention did not keep up";  // the newest may exist before its prune
+  EXPECT_LE(maxSegments, 3u)
+      << "retention did not keep up";  // the newest may exist before its prune
   EXPECT_FALSE(fs::exists(dir / server::kJournalFileName)) << "the first segment was kept";
   for (const auto& [base, path] : segs) {
     const auto j = server::readJournal(path);
@@ -76,7 +80,8 @@ TEST(JournalRotation, SegmentsStayBoundedAndARestartRecoversTheSameSession) {
     ASSERT_GE(j.records.size(), 2u);
     EXPECT_EQ(j.records[0].kind, server::RecordKind::Header);
     EXPECT_EQ(j.records[1].kind, server::RecordKind::Checkpoint);
-    EXPECT_LE(j.records.size(), 60u);  // about 10 inputs between snapshots, plus header and checkpoint
+    EXPECT_LE(j.records.size(),
+              60u);  // about 10 inputs between snapshots, plus header and checkpoint
   }
   EXPECT_GT(segs.back().first, 300u) << "few rotations";
   // A restart rebuilds the same session from the retained segments and snapshot.
@@ -111,7 +116,8 @@ TEST(JournalRotation, RetainingMoreSegmentsKeepsMore) {
   std::ostringstream log;
   {
     Driver d(dir, 5, 5, log);
-    for (int i = 0; i < 100; ++i) d.input("rad", {{"type", "sculpt"}, {"action", "save"}, {"seq", i}});
+    for (int i = 0; i < 100; ++i)
+      d.input("rad", {{"type", "sculpt"}, {"action", "save"}, {"seq", i}});
   }
   EXPECT_EQ(segmentCount(dir), 5u);
 }
@@ -131,7 +137,8 @@ TEST(JournalRotation, RecoveryStreamsTheJournal) {
     d.paced = false;
     // Records as large as a slice scroll gets, many of them.
     for (int i = 0; i < 150'000; ++i) {
-      d.input(i % 2 ? "rad" : "sur", {{"type", "slice_scroll"}, {"depth", 0.25 + 0.5 * (i % 1000) / 1000.0}});
+      d.input(i % 2 ? "rad" : "sur",
+              {{"type", "slice_scroll"}, {"depth", 0.25 + 0.5 * (i % 1000) / 1000.0}});
     }
   }
   const auto bytes = fs::file_size(dir / server::kJournalFileName);
@@ -140,7 +147,8 @@ TEST(JournalRotation, RecoveryStreamsTheJournal) {
   std::ostringstream log2;
   Driver again(dir, 1'000'000'000, 2, log2);
   const long grown = maxRssKb() - before;
-  std::cout << "journal " << (bytes >> 10) << " KiB; recovery grew the peak RSS by " << grown << " KiB" << std::endl;
+  std::cout << "journal " << (bytes >> 10) << " KiB; recovery grew the peak RSS by " << grown
+            << " KiB" << std::endl;
   EXPECT_NE(log2.str().find("150000 records applied"), std::string::npos) << log2.str();
   // Holding the file (and its records) would grow the peak by more than the file's size.
   EXPECT_LT(grown * 1024, static_cast<long>(bytes / 2));

@@ -33,7 +33,9 @@ inline server::ServerConfig journalConfig() {
   return c;
 }
 // A 16^3 phantom seen at 48x48: every replay test stays fast.
-inline Scene journalScene() { return server::builtinScene(16, 48); }
+inline Scene journalScene() {
+  return server::builtinScene(16, 48);
+}
 
 class ScriptWriter {
  public:
@@ -74,13 +76,19 @@ inline void writeMeeting(ScriptWriter& w) {
   w.input(300'000, "rad", {{"type", "take_control"}, {"target", "sur"}, {"seq", 1}});
   w.input(400'000, "rad", {{"type", "lock"}, {"target", "sur"}, {"depth_only", true}, {"seq", 2}});
   w.input(500'000, "rad", {{"type", "lens_nudge"}, {"target", "sur"}, {"translate_mm", {0, 0, 3}}});
-  w.input(600'000, "rad", {{"type", "set_assignment"}, {"target", "sur"}, {"region", "focus"}, {"mode", "slice"}, {"seq", 3}});
+  w.input(600'000, "rad",
+          {{"type", "set_assignment"},
+           {"target", "sur"},
+           {"region", "focus"},
+           {"mode", "slice"},
+           {"seq", 3}});
   w.input(700'000, "sur", {{"type", "slice_scroll"}, {"depth", 0.25}});
   w.input(800'000, "rad", {{"type", "copy_lens"}, {"target", "sur"}, {"seq", 4}});
 }
 inline void writeSubvolume(ScriptWriter& w) {
   w.input(100'000, "rad", {{"type", "set_preset"}, {"name", "focus-subvolume"}, {"seq", 1}});
-  for (int i = 0; i <= 10; ++i) w.input(200'000 + i * 50'000, "rad", {{"type", "slice_scroll"}, {"depth", 0.2 + 0.05 * i}});
+  for (int i = 0; i <= 10; ++i)
+    w.input(200'000 + i * 50'000, "rad", {{"type", "slice_scroll"}, {"depth", 0.2 + 0.05 * i}});
 }
 inline void writeTrace(ScriptWriter& w) {
   w.input(100'000, "rad", {{"type", "set_preset"}, {"name", "focus-driven-context"}, {"seq", 1}});
@@ -96,14 +104,24 @@ inline void writeSculpt(ScriptWriter& w) {
   w.input(600'000, "rad", {{"type", "sculpt"}, {"action", "undo"}, {"seq", 4}});
   w.input(700'000, "rad", {{"type", "sculpt"}, {"action", "redo"}, {"seq", 5}});
   w.input(800'000, "rad", pose(0, 0, 40));  // the lens leaves: the carved region is what shows
-  w.input(900'000, "rad", {{"type", "set_assignment"}, {"region", "sculpt"}, {"mode", "volume"}, {"dataset", "head"},
-                           {"transfer_function", "warm"}, {"seq", 6}});  // reveal what was carved
+  w.input(900'000, "rad",
+          {{"type", "set_assignment"},
+           {"region", "sculpt"},
+           {"mode", "volume"},
+           {"dataset", "head"},
+           {"transfer_function", "warm"},
+           {"seq", 6}});  // reveal what was carved
 }
 inline void writeInner(ScriptWriter& w) {
   w.input(100'000, "rad", {{"type", "set_preset"}, {"name", "inner-exploration"}, {"seq", 1}});
   w.input(200'000, "rad", pose(0, 0, 0));
-  w.input(300'000, "rad", {{"type", "camera"}, {"eye", {0, -3, 0}}, {"target", {0, 5, 0}}, {"up", {0, 0, 1}},
-                           {"projection", "perspective"}, {"fov_y_deg", 60}});
+  w.input(300'000, "rad",
+          {{"type", "camera"},
+           {"eye", {0, -3, 0}},
+           {"target", {0, 5, 0}},
+           {"up", {0, 0, 1}},
+           {"projection", "perspective"},
+           {"fov_y_deg", 60}});
   w.input(400'000, "rad", {{"type", "lens_nudge"}, {"rotate_rad", {0, 0.3, 0}}});
   w.input(500'000, "rad", {{"type", "lens_nudge"}, {"translate_mm", {0, 0, 1.5}}});
 }
@@ -125,7 +143,9 @@ inline std::filesystem::path sourceDir() {
   const char* e = std::getenv("LENSROOM_SOURCE_DIR");
   return e ? std::filesystem::path(e) : std::filesystem::current_path();
 }
-inline std::filesystem::path journalsDir() { return sourceDir() / "tests/journals"; }
+inline std::filesystem::path journalsDir() {
+  return sourceDir() / "tests/journals";
+}
 
 inline std::string readBytes(const std::filesystem::path& p) {
   std::ifstream in(p, std::ios::binary | std::ios::ate);
@@ -139,7 +159,8 @@ inline void writeBytes(const std::filesystem::path& p, const std::string& b) {
 }
 
 inline std::filesystem::path tempDir(const std::string& name) {
-  auto d = std::filesystem::temp_directory_path() / ("lensroom-" + name + "-" + std::to_string(::getpid()));
+  auto d = std::filesystem::temp_directory_path() /
+           ("lensroom-" + name + "-" + std::to_string(::getpid()));
   std::filesystem::remove_all(d);
   std::filesystem::create_directories(d);
   return d;

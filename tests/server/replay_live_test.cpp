@@ -21,8 +21,9 @@ TEST(ReplayLive, ReplayGivesTheFramesTheClientsReceived) {
   auto journal = server::DurableJournal::open(c, journalScene(), ".", log);
   std::vector<Frame> full;
   {
-    server::RenderServer srv(c, journal->takeSession(), journal->resumeTimeUs(),
-                             [] { return std::make_unique<ReferenceRenderer>(); }, journal->observer());
+    server::RenderServer srv(
+        c, journal->takeSession(), journal->resumeTimeUs(),
+        [] { return std::make_unique<ReferenceRenderer>(); }, journal->observer());
     srv.start();
     TestClient rad(srv.port());
     rad.hello("token-radiologist-0001");
@@ -40,7 +41,10 @@ TEST(ReplayLive, ReplayGivesTheFramesTheClientsReceived) {
     };
     rad.send({{"type", "set_preset"}, {"name", "arbitrary-focus"}, {"seq", seq++}});
     settle();
-    rad.send({{"type", "lens_pose"}, {"position", {-3, 0, 0}}, {"orientation", {1, 0, 0, 0}}, {"seq", seq++}});
+    rad.send({{"type", "lens_pose"},
+              {"position", {-3, 0, 0}},
+              {"orientation", {1, 0, 0, 0}},
+              {"seq", seq++}});
     settle();
     rad.send({{"type", "sculpt"}, {"action", "save"}, {"seq", seq++}});
     settle();
@@ -75,7 +79,8 @@ TEST(ReplayLive, ReplayGivesTheFramesTheClientsReceived) {
     // state (a lens 1 mm away) falls below 30 dB.
     EXPECT_GT(m.rgb.psnr, 38.0) << "frame at " << f.header.sessionTimeUs << " view " << view;
     // Same pixels, same encoder, same settings: the very bytes the client received.
-    EXPECT_EQ(enc.encode(match->image, c.jpegQuality, c.jpegSubsample), f.jpeg) << f.header.sessionTimeUs;
+    EXPECT_EQ(enc.encode(match->image, c.jpegQuality, c.jpegSubsample), f.jpeg)
+        << f.header.sessionTimeUs;
     ++compared;
   }
   EXPECT_GE(compared, 4);

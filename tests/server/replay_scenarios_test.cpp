@@ -12,7 +12,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path journalOf(const std::string& name) { return journalsDir() / (name + ".lrj"); }
+fs::path journalOf(const std::string& name) {
+  return journalsDir() / (name + ".lrj");
+}
 
 // The committed journals are what the writer writes today (byte for byte), so they never drift.
 TEST(ReplayScenarios, CommittedJournalsMatchTheirScripts) {
@@ -47,7 +49,8 @@ TEST(ReplayScenarios, TwoReplaysGiveIdenticalImages) {
 }
 
 // The frame of `view` at `t` from a replay.
-const server::ReplayFrame& frameAt(const server::ReplayResult& r, const std::string& view, TimeUs t) {
+const server::ReplayFrame& frameAt(const server::ReplayResult& r, const std::string& view,
+                                   TimeUs t) {
   for (const auto& f : r.frames) {
     if (f.viewName == view && f.timeUs == t) return f;
   }
@@ -65,7 +68,9 @@ Image referenceOf(Scene scene, const std::string& user, TimeUs t) {
   return ReferenceRenderer().render(snap, rs).image;
 }
 
-Scene sessionScene() { return server::sessionForConfig(journalConfig(), journalScene()).scene(); }
+Scene sessionScene() {
+  return server::sessionForConfig(journalConfig(), journalScene()).scene();
+}
 
 TEST(ReplayScenarios, MeetingRadiologistDrivesTheSurgeonsLens) {
   const auto r = server::replayJournal(journalOf("meeting"));
@@ -80,12 +85,15 @@ TEST(ReplayScenarios, MeetingRadiologistDrivesTheSurgeonsLens) {
   const Solid& sur = s.scene().findUser("sur")->lens.solid;
   const Solid& rad = s.scene().findUser("rad")->lens.solid;
   EXPECT_EQ(rad.pose.position, glm::dvec3(-2, 0, 0));
-  const auto locked = server::sessionAt(server::readJournal(journalOf("meeting")), 700'000);  // before the copy
+  const auto locked =
+      server::sessionAt(server::readJournal(journalOf("meeting")), 700'000);  // before the copy
   const Pose& surLocked = locked->scene().findUser("sur")->lens.solid.pose;
   const glm::dvec3 surAxis = surLocked.axis(2);
   const glm::dvec3 moved = sur.pose.position - surLocked.position;
-  EXPECT_NEAR(glm::length(moved - glm::dot(moved, surAxis) * surAxis), 0.0, 1e-12);  // along the axis only
-  EXPECT_NEAR(glm::dot(sur.pose.position - rad.pose.position, surAxis), 0.0, 1e-12);  // at the radiologist's depth
+  EXPECT_NEAR(glm::length(moved - glm::dot(moved, surAxis) * surAxis), 0.0,
+              1e-12);  // along the axis only
+  EXPECT_NEAR(glm::dot(sur.pose.position - rad.pose.position, surAxis), 0.0,
+              1e-12);  // at the radiologist's depth
   EXPECT_EQ(sur.pose.orientation, surLocked.orientation);
 
   // Before the copy, the depth-only nudge moved the surgeon's lens 3 mm along its axis (world z
@@ -97,7 +105,8 @@ TEST(ReplayScenarios, MeetingRadiologistDrivesTheSurgeonsLens) {
   const Solid start = h.lens.solid;
   const glm::dvec3 axis = start.pose.orientation * glm::dvec3(0, 0, 1);
   const User& then = *at500->scene().findUser("sur");
-  EXPECT_NEAR(glm::length(then.lens.solid.pose.position - (start.pose.position + 3.0 * axis)), 0.0, 1e-12);
+  EXPECT_NEAR(glm::length(then.lens.solid.pose.position - (start.pose.position + 3.0 * axis)), 0.0,
+              1e-12);
   EXPECT_EQ(then.lens.solid.pose.orientation, start.pose.orientation);
   h = then;  // the histories and locks as they were then, the lens where the facts above put it
   h.lens.solid.pose.position = start.pose.position + 3.0 * axis;
@@ -135,7 +144,7 @@ TEST(ReplayScenarios, TraceFollowsTheLensAndFadesOut) {
   Scene hand = sessionScene();
   const User& replayed = *r.session->scene().findUser("rad");
   User& h = *hand.findUser("rad");
-  h.regions = replayed.regions;   // the preset's assignments and its probe lens's shape and size
+  h.regions = replayed.regions;  // the preset's assignments and its probe lens's shape and size
   h.lens.solid.shape = replayed.lens.solid.shape;
   h.lens.solid.size = replayed.lens.solid.size;
   h.lens.solid.pose = Pose{{-4 + 0.8 * 10, 0, 0}, glm::dquat(1, 0, 0, 0)};  // the last pose sent

@@ -20,10 +20,9 @@ using test::lensPose;
 using test::parse;
 using test::threeUsers;
 
-
-Session makeSession() { return Session(builtinScene(16, 32), threeUsers()); }
-
-
+Session makeSession() {
+  return Session(builtinScene(16, 32), threeUsers());
+}
 
 TEST(Session, UsersGetLensesAndViewsObserversOnlyWatch) {
   const Session s = makeSession();
@@ -66,12 +65,15 @@ TEST(Session, RadiologistTakesControlLocksDepthOnlyAndMoves) {
   EXPECT_TRUE(s.depthOnly("sur"));
 
   const Pose before = lensPose(s, "sur");
-  r = s.apply("rad", parse(R"({"type":"lens_nudge","target":"sur","translate_mm":[0,0,5]})"), t += 1000);
+  r = s.apply("rad", parse(R"({"type":"lens_nudge","target":"sur","translate_mm":[0,0,5]})"),
+              t += 1000);
   ASSERT_TRUE(r.ok()) << r.error->message;
-  EXPECT_EQ(r.dirtyViews, (std::vector<ViewId>{2, kBirdseyeViewId}));  // the bird's-eye view shows it
+  EXPECT_EQ(r.dirtyViews,
+            (std::vector<ViewId>{2, kBirdseyeViewId}));  // the bird's-eye view shows it
   const Pose after = lensPose(s, "sur");
   // 5 mm along the lens axis; the rotation untouched (exactly: nothing rotated it).
-  EXPECT_NEAR(glm::length(after.position - before.position), 5.0, 1e-12);  // rounding of a 5 mm move
+  EXPECT_NEAR(glm::length(after.position - before.position), 5.0,
+              1e-12);  // rounding of a 5 mm move
   EXPECT_NEAR(glm::dot(after.position - before.position, before.axis(2)), 5.0, 1e-12);
   EXPECT_EQ(after.orientation, before.orientation);
 
@@ -83,12 +85,14 @@ TEST(Session, RadiologistTakesControlLocksDepthOnlyAndMoves) {
   EXPECT_EQ(r.error->rule, "surgeon.move_lens.self");
   EXPECT_EQ(lensPose(s, "sur"), after);
   // ... along the axis: allowed.
-  ASSERT_TRUE(s.apply("sur", parse(R"({"type":"lens_nudge","translate_mm":[0,0,-2]})"), t += 1000).ok());
+  ASSERT_TRUE(
+      s.apply("sur", parse(R"({"type":"lens_nudge","translate_mm":[0,0,-2]})"), t += 1000).ok());
   // A tracker pose is projected onto the free axis.
   const Pose p0 = lensPose(s, "sur");
   const glm::dvec3 target = p0.position + glm::dvec3(7.0, 0.0, 0.0) + 4.0 * p0.axis(2);
-  const std::string pose = R"({"type":"lens_pose","target":"sur","position":[)" + std::to_string(target.x) + "," +
-                           std::to_string(target.y) + "," + std::to_string(target.z) + R"(],"orientation":[0,1,0,0]})";
+  const std::string pose = R"({"type":"lens_pose","target":"sur","position":[)" +
+                           std::to_string(target.x) + "," + std::to_string(target.y) + "," +
+                           std::to_string(target.z) + R"(],"orientation":[0,1,0,0]})";
   ASSERT_TRUE(s.apply("sur", parse(pose), t += 1000).ok());
   const Pose p1 = lensPose(s, "sur");
   EXPECT_EQ(p1.orientation, p0.orientation);
@@ -99,7 +103,8 @@ TEST(Session, RadiologistTakesControlLocksDepthOnlyAndMoves) {
 
   // The surgeon never acts on the radiologist's lens.
   const Pose radBefore = lensPose(s, "rad");
-  r = s.apply("sur", parse(R"({"type":"lens_nudge","target":"rad","translate_mm":[1,0,0]})"), t += 1000);
+  r = s.apply("sur", parse(R"({"type":"lens_nudge","target":"rad","translate_mm":[1,0,0]})"),
+              t += 1000);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.error->code, ErrorCode::Denied);
   EXPECT_EQ(r.error->rule, "surgeon.move_lens.radiologist");
@@ -109,13 +114,16 @@ TEST(Session, RadiologistTakesControlLocksDepthOnlyAndMoves) {
   ASSERT_TRUE(s.apply("rad", parse(R"({"type":"release_control","target":"sur"})"), t).ok());
   EXPECT_FALSE(s.controllerOf("sur"));
   EXPECT_FALSE(s.depthOnly("sur"));
-  EXPECT_TRUE(s.apply("sur", parse(R"({"type":"lens_nudge","translate_mm":[3,0,0]})"), t += 1000).ok());
+  EXPECT_TRUE(
+      s.apply("sur", parse(R"({"type":"lens_nudge","translate_mm":[3,0,0]})"), t += 1000).ok());
 }
 
 TEST(Session, WorldAxisLocksRefuseNudgesThatTouchThem) {
   Session s = makeSession();
   ASSERT_TRUE(s.apply("rad", parse(R"({"type":"take_control","target":"sur"})"), 1).ok());
-  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"lock","target":"sur","rotation":[false,false,true]})"), 2).ok());
+  ASSERT_TRUE(
+      s.apply("rad", parse(R"({"type":"lock","target":"sur","rotation":[false,false,true]})"), 2)
+          .ok());
   auto r = s.apply("sur", parse(R"({"type":"lens_nudge","rotate_rad":[0,0,0.1]})"), 3);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.error->field, "/rotate_rad");
@@ -125,14 +133,18 @@ TEST(Session, WorldAxisLocksRefuseNudgesThatTouchThem) {
 TEST(Session, ObserverChangesNothingButMayWatch) {
   Session s = makeSession();
   const auto before = s.stateJson(10);
-  for (const char* m : {R"({"type":"sculpt","action":"save"})", R"({"type":"lens_nudge","target":"sur","translate_mm":[1,0,0]})",
-                        R"({"type":"camera","view":"birdseye","eye":[0,-100,0]})", R"({"type":"take_control","target":"sur"})"}) {
+  for (const char* m : {R"({"type":"sculpt","action":"save"})",
+                        R"({"type":"lens_nudge","target":"sur","translate_mm":[1,0,0]})",
+                        R"({"type":"camera","view":"birdseye","eye":[0,-100,0]})",
+                        R"({"type":"take_control","target":"sur"})"}) {
     const auto r = s.apply("obs", parse(m), 10);
     ASSERT_FALSE(r.ok()) << m;
-    EXPECT_TRUE(r.error->code == ErrorCode::Denied || r.error->code == ErrorCode::UnknownTarget) << m;
+    EXPECT_TRUE(r.error->code == ErrorCode::Denied || r.error->code == ErrorCode::UnknownTarget)
+        << m;
   }
   EXPECT_EQ(s.stateJson(10), before);
-  const auto r = s.apply("obs", parse(R"({"type":"subscribe","views":["birdseye","rad","sur","rad"]})"), 10);
+  const auto r =
+      s.apply("obs", parse(R"({"type":"subscribe","views":["birdseye","rad","sur","rad"]})"), 10);
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(*r.subscription, (std::vector<ViewId>{0, 1, 2}));
   const auto self = s.apply("obs", parse(R"({"type":"subscribe","views":["self"]})"), 10);
@@ -143,7 +155,8 @@ TEST(Session, ObserverChangesNothingButMayWatch) {
 
 TEST(Session, SculptSaveUndoRedoClear) {
   Session s = makeSession();
-  EXPECT_EQ(s.apply("rad", parse(R"({"type":"sculpt","action":"undo"})"), 1).error->code, ErrorCode::Unavailable);
+  EXPECT_EQ(s.apply("rad", parse(R"({"type":"sculpt","action":"undo"})"), 1).error->code,
+            ErrorCode::Unavailable);
   ASSERT_TRUE(s.apply("rad", parse(R"({"type":"sculpt","action":"save"})"), 2).ok());
   ASSERT_TRUE(s.apply("rad", parse(R"({"type":"lens_nudge","translate_mm":[0,0,3]})"), 3).ok());
   const auto r = s.apply("sur", parse(R"({"type":"sculpt","action":"save"})"), 4);
@@ -185,7 +198,8 @@ TEST(Session, ReplayOfTheSameInputsGivesTheSameState) {
   const std::pair<TimeUs, std::string> inputs[] = {
       {100, R"({"type":"take_control","target":"sur"})"},
       {200, R"({"type":"copy_lens","target":"sur"})"},
-      {300, R"({"type":"lens_nudge","target":"sur","translate_mm":[1,2,3],"rotate_rad":[0.1,0,0]})"},
+      {300,
+       R"({"type":"lens_nudge","target":"sur","translate_mm":[1,2,3],"rotate_rad":[0.1,0,0]})"},
       {400, R"({"type":"slice_scroll","delta":0.2})"},
       {500, R"({"type":"sculpt","action":"save"})"},
       {600, R"({"type":"trace","paused":true})"},
@@ -217,13 +231,15 @@ TEST(Session, SnapshotsAreImmutableCopies) {
 TEST(Session, BirdseyeViewShowsEveryLensAndChangesOnlyInsideTheMovedOne) {
   Session s = makeSession();
   const FrameSnapshot before = s.snapshot(kBirdseyeViewId, 1000);
-  EXPECT_EQ(before.scene->findUser(kBirdseyeUserId)->showsLensesOf, (std::vector<std::string>{"rad", "sur"}));
+  EXPECT_EQ(before.scene->findUser(kBirdseyeUserId)->showsLensesOf,
+            (std::vector<std::string>{"rad", "sur"}));
   // Both lenses start where the template put them; rad is listed first and covers sur's there.
   const Solid oldLens = s.scene().findUser("sur")->lens.solid;
   ASSERT_EQ(oldLens, s.scene().findUser("rad")->lens.solid);
   const auto r = s.apply("sur", parse(R"({"type":"lens_nudge","translate_mm":[4,0,0]})"), 1100);
   ASSERT_TRUE(r.ok());
-  EXPECT_NE(std::find(r.dirtyViews.begin(), r.dirtyViews.end(), kBirdseyeViewId), r.dirtyViews.end());
+  EXPECT_NE(std::find(r.dirtyViews.begin(), r.dirtyViews.end(), kBirdseyeViewId),
+            r.dirtyViews.end());
   const Solid newLens = s.scene().findUser("sur")->lens.solid;
   const FrameSnapshot after = s.snapshot(kBirdseyeViewId, 1200);
 
@@ -240,7 +256,8 @@ TEST(Session, BirdseyeViewShowsEveryLensAndChangesOnlyInsideTheMovedOne) {
       if (std::equal(a.pixel(x, y), a.pixel(x, y) + 3, b.pixel(x, y))) continue;
       ++changed;
       const Ray ray = pixelRay(cam, a.width, a.height, x, y);
-      if (intersectSolid(oldLens, ray).empty() && intersectSolid(newLens, ray).empty()) ++changedOutside;
+      if (intersectSolid(oldLens, ray).empty() && intersectSolid(newLens, ray).empty())
+        ++changedOutside;
     }
   }
   EXPECT_GT(changed, 20) << "the moved lens shows in the bird's-eye frame";
@@ -280,7 +297,7 @@ TEST(Scheduler, InputsCoalesceAndRefineAfterInputStops) {
   auto job = sch.next(50, kAll, &wake);
   ASSERT_TRUE(job);
   EXPECT_EQ(job->view, 1u);
-  EXPECT_FALSE(job->fullQuality);  // input is moving
+  EXPECT_FALSE(job->fullQuality);           // input is moving
   EXPECT_FALSE(sch.next(60, kAll, &wake));  // one render per view at a time
   sch.finished(*job, false);
   EXPECT_FALSE(sch.next(100, kAll, &wake));
@@ -321,7 +338,8 @@ TEST(Scheduler, UnsubscribedViewsWaitDirty) {
   Scheduler sch;
   TimeUs wake = 0;
   sch.markDirty(3, 0, false);
-  EXPECT_FALSE(sch.next(1, [](ViewId) { return false; }, &wake));
+  EXPECT_FALSE(sch.next(
+      1, [](ViewId) { return false; }, &wake));
   EXPECT_TRUE(sch.dirty(3));
   EXPECT_TRUE(sch.next(2, kAll, &wake));
 }

@@ -17,7 +17,9 @@
 // LeakSanitizer: OpenSSL's process-wide state, set up by lws's global TLS init, is never freed.
 // It is a constant 36 KB per process (measured: the same with one TLS connection as with six),
 // not memory that grows with connections, so it is not reported; leaks of our own code still are.
-extern "C" const char* __lsan_default_suppressions() { return "leak:libcrypto.so.3\nleak:libssl.so.3\n"; }
+extern "C" const char* __lsan_default_suppressions() {
+  return "leak:libcrypto.so.3\nleak:libssl.so.3\n";
+}
 
 namespace lensroom::test {
 namespace {
@@ -46,9 +48,12 @@ struct CertPair {
 CertPair makeCert(const fs::path& dir, const std::string& name) {
   CertPair c{dir / (name + "-cert.pem"), dir / (name + "-key.pem")};
   int st = -1;
-  const std::string out = run("openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 2"
-                              " -subj /CN=localhost -addext subjectAltName=IP:127.0.0.1,DNS:localhost"
-                              " -keyout " + c.key.string() + " -out " + c.cert.string(), &st);
+  const std::string out =
+      run("openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 2"
+          " -subj /CN=localhost -addext subjectAltName=IP:127.0.0.1,DNS:localhost"
+          " -keyout " +
+              c.key.string() + " -out " + c.cert.string(),
+          &st);
   EXPECT_EQ(st, 0) << out;
   return c;
 }
@@ -158,7 +163,8 @@ TEST_F(Tls, ConfigMistakesAreRefusedAtStartNamingTheMember) {
     }
     return "accepted";
   };
-  EXPECT_TRUE(startsWith(parseError(R"({"tls":{"cert":"c.pem"}})"), "/tls/key:")) << parseError(R"({"tls":{"cert":"c.pem"}})");
+  EXPECT_TRUE(startsWith(parseError(R"({"tls":{"cert":"c.pem"}})"), "/tls/key:"))
+      << parseError(R"({"tls":{"cert":"c.pem"}})");
   EXPECT_TRUE(startsWith(parseError(R"({"tls":{"cert":"","key":"k.pem"}})"), "/tls/cert:"));
   // At start: an unreadable file, a file that is no certificate, a key of another certificate.
   server::ServerConfig c = tlsConfig();
@@ -174,15 +180,20 @@ TEST_F(Tls, ConfigMistakesAreRefusedAtStartNamingTheMember) {
   c = tlsConfig();
   c.tlsCert = junk.string();
   e = startError(c);
-  EXPECT_TRUE(startsWith(e, "/tls/cert:") && e.find("not a PEM certificate") != std::string::npos) << e;
+  EXPECT_TRUE(startsWith(e, "/tls/cert:") && e.find("not a PEM certificate") != std::string::npos)
+      << e;
   c = tlsConfig();
   c.tlsKey = good_.cert.string();  // a certificate where the key should be
   e = startError(c);
-  EXPECT_TRUE(startsWith(e, "/tls/key:") && e.find("not an unencrypted PEM private key") != std::string::npos) << e;
+  EXPECT_TRUE(startsWith(e, "/tls/key:") &&
+              e.find("not an unencrypted PEM private key") != std::string::npos)
+      << e;
   c = tlsConfig();
   c.tlsKey = other_.key.string();
   e = startError(c);
-  EXPECT_TRUE(startsWith(e, "/tls/key:") && e.find("is not the key of the certificate") != std::string::npos) << e;
+  EXPECT_TRUE(startsWith(e, "/tls/key:") &&
+              e.find("is not the key of the certificate") != std::string::npos)
+      << e;
 }
 
 }  // namespace

@@ -59,11 +59,12 @@ struct Frame {
 // One user's connection: sends JSON, and sorts what arrives into text messages and frames.
 class TestClient {
  public:
-  explicit TestClient(int port) : TestClient([port] {
-    client::WsOptions o;
-    o.port = port;
-    return o;
-  }()) {}
+  explicit TestClient(int port)
+      : TestClient([port] {
+          client::WsOptions o;
+          o.port = port;
+          return o;
+        }()) {}
   explicit TestClient(const client::WsOptions& o) {
     std::string err;
     conn_ = client::WsConnection::connect(o, kWait, &err);
@@ -93,7 +94,8 @@ class TestClient {
     }
     return std::nullopt;
   }
-  std::optional<nlohmann::json> waitType(const std::string& type, std::chrono::milliseconds timeout = kWait) {
+  std::optional<nlohmann::json> waitType(const std::string& type,
+                                         std::chrono::milliseconds timeout = kWait) {
     return waitText([&](const nlohmann::json& j) { return j.value("type", "") == type; }, timeout);
   }
   std::optional<Frame> waitFrame(const std::function<bool(const Frame&)>& pred,
@@ -123,7 +125,9 @@ class TestClient {
     std::string why;
     auto h = protocol::decodeFrameHeader(m->data.data(), m->data.size(), &off, &why);
     EXPECT_TRUE(h) << why;
-    if (h) frames.push_back({*h, std::vector<std::uint8_t>(m->data.begin() + static_cast<long>(off), m->data.end())});
+    if (h)
+      frames.push_back(
+          {*h, std::vector<std::uint8_t>(m->data.begin() + static_cast<long>(off), m->data.end())});
     return true;
   }
   nlohmann::json hello(const std::string& token) {

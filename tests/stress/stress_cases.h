@@ -91,9 +91,10 @@ inline Scene loadCase(const std::string& name, const std::filesystem::path& work
 
 // Every value of the case times 255: voxels, TF points and window/level, so the image is the same
 // picture (the reference's pixels are unchanged up to rounding) but an integral 0/1 phantom spans
-// the whole byte range (bench stress_sweep --byte-range). The GL raycaster once stored integral data of a small range
-// in R8, which llvmpipe filters to 8-bit results, so these cases had to be held on byte-range data;
-// it now uses R16 and tests/gl holds the cases as written (docs/stress.md).
+// the whole byte range (bench stress_sweep --byte-range). The GL raycaster once stored integral
+// data of a small range in R8, which llvmpipe filters to 8-bit results, so these cases had to be
+// held on byte-range data; it now uses R16 and tests/gl holds the cases as written
+// (docs/stress.md).
 inline Scene fullByteRange(Scene s) {
   for (Dataset& d : s.datasets) {
     for (auto& f : d.frames) {

@@ -27,7 +27,8 @@ inline std::vector<nlohmann::json::json_pointer> numericFields(const nlohmann::j
 
 // Equal documents, numbers within `tolerance` of each other (a quaternion the parser normalises
 // again may move in its last bits).
-inline bool nearlyEqual(const nlohmann::json& a, const nlohmann::json& b, double tolerance = 1e-12) {
+inline bool nearlyEqual(const nlohmann::json& a, const nlohmann::json& b,
+                        double tolerance = 1e-12) {
   if (a.is_number() && b.is_number()) {
     const double x = a.get<double>(), y = b.get<double>();
     return x == y || (x - y <= tolerance && y - x <= tolerance);

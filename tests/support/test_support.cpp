@@ -19,8 +19,8 @@ std::filesystem::path sharedData(const std::string& relative) {
 
 std::filesystem::path artifactDir(const std::string& testName) {
   const char* b = std::getenv("LENSROOM_ARTIFACT_DIR");
-  std::filesystem::path dir = b != nullptr ? std::filesystem::path(b)
-                                           : sourceDir() / "build" / "test-artifacts";
+  std::filesystem::path dir =
+      b != nullptr ? std::filesystem::path(b) : sourceDir() / "build" / "test-artifacts";
   dir /= testName;
   std::filesystem::create_directories(dir);
   return dir;

@@ -27,14 +27,14 @@ std::string readFile(const std::filesystem::path& p);
 
 // Skips with `msg`, or fails under CI=true, where every package and file a test needs is there.
 #define LENSROOM_SKIP_OR_FAIL_IN_CI(msg)                                   \
-  do {                                                                      \
+  do {                                                                     \
     if (::lensroom::test::inCi()) FAIL() << msg << " (required under CI)"; \
-    GTEST_SKIP() << msg;                                                    \
+    GTEST_SKIP() << msg;                                                   \
   } while (0)
 
 // Skips (or fails under CI) when ../shared/data/<rel> is missing; sets `var` to its path.
-#define LENSROOM_SHARED_DATA_OR_SKIP(var, rel)                                                  \
-  const std::filesystem::path var = ::lensroom::test::sharedData(rel);                          \
+#define LENSROOM_SHARED_DATA_OR_SKIP(var, rel)                                                   \
+  const std::filesystem::path var = ::lensroom::test::sharedData(rel);                           \
   do {                                                                                           \
     if (var.empty()) {                                                                           \
       if (::lensroom::test::inCi()) FAIL() << "missing ../shared/data/" << (rel) << " under CI"; \

@@ -40,12 +40,13 @@ std::size_t bytesPerSample(VoxelType type);
 // (BudgetError) it threw. A child that dies on a signal (a library's assertion, a memory error),
 // exits without a result or runs past 10 minutes becomes a LoadError naming `reader` and the
 // signal. For libraries that may abort, overrun or leak on malformed input (GDCM as Debian builds
-// it, teem): the server that reads a hostile file keeps running, and keeps nothing of the library's. The result is copied back through a memfd, so the
-// load briefly holds its samples twice.
-// The child may allocate what the process holds plus `budgetBytes` plus 512 MiB (RLIMIT_DATA;
-// not under the sanitizers): a corrupt length that a library allocates fails as a LoadError.
-LoadedVolume loadInChildProcess(const std::filesystem::path& path, const char* reader, std::size_t budgetBytes,
-                                const std::function<LoadedVolume()>& load);
+// it, teem): the server that reads a hostile file keeps running, and keeps nothing of the
+// library's. The result is copied back through a memfd, so the load briefly holds its samples
+// twice. The child may allocate what the process holds plus `budgetBytes` plus 512 MiB
+// (RLIMIT_DATA; not under the sanitizers): a corrupt length that a library allocates fails as a
+// LoadError.
+LoadedVolume loadInChildProcess(const std::filesystem::path& path, const char* reader,
+                                std::size_t budgetBytes, const std::function<LoadedVolume()>& load);
 
 LoadedVolume loadNifti(const std::filesystem::path& path, const LoadOptions& options);
 // DICOM, read in a child process (loadInChildProcess) by loadDicomInProcess.

@@ -36,14 +36,15 @@ namespace {
 const gdcm::Tag kSeriesUid(0x0020, 0x000e), kSeriesDescription(0x0008, 0x103e),
     kModality(0x0008, 0x0060), kPosition(0x0020, 0x0032), kOrientation(0x0020, 0x0037),
     kRows(0x0028, 0x0010), kColumns(0x0028, 0x0011), kFrames(0x0028, 0x0008),
-    kMediaStorage(0x0002, 0x0002), kSliceThickness(0x0018, 0x0050),
-    kSpacingBetween(0x0018, 0x0088);
+    kMediaStorage(0x0002, 0x0002), kSliceThickness(0x0018, 0x0050), kSpacingBetween(0x0018, 0x0088);
 // The most one DICOM file may hold (it is read whole, then decoded): 2 GiB, or the memory budget
 // when that is smaller.
 constexpr std::uintmax_t kMaxDicomFileBytes = std::uintmax_t{2} << 30;
 std::string overFileLimit(std::uintmax_t size, std::uintmax_t limit) {
-  return fmt::format("{} bytes, over the limit of {} bytes per DICOM file (2 GiB, or the memory "
-                     "budget when smaller)", size, limit);
+  return fmt::format(
+      "{} bytes, over the limit of {} bytes per DICOM file (2 GiB, or the memory "
+      "budget when smaller)",
+      size, limit);
 }
 const glm::dmat4 kRasFromLps(glm::dvec4(-1, 0, 0, 0), glm::dvec4(0, -1, 0, 0),
                              glm::dvec4(0, 0, 1, 0), glm::dvec4(0, 0, 0, 1));
@@ -103,16 +104,19 @@ std::vector<std::string> filesOfDicomdir(const fs::path& dicomdir, std::uintmax_
     while (std::getline(ss, part, '\\')) {
       part = trim(part.c_str());
       if (part.empty()) continue;
-      if (fs::path(part).has_root_path()) refuse("is an absolute path; it must be relative to the DICOMDIR's folder");
+      if (fs::path(part).has_root_path())
+        refuse("is an absolute path; it must be relative to the DICOMDIR's folder");
       p /= part;
     }
     const fs::path real = fs::canonical(p, ec);
     if (ec) refuse(fmt::format("names {}, which cannot be opened: {}", p.string(), ec.message()));
     const fs::path rel = real.lexically_relative(folder);
     if (rel.empty() || *rel.begin() == "..")
-      refuse(fmt::format("resolves to {}, outside the DICOMDIR's folder {}", real.string(), folder.string()));
+      refuse(fmt::format("resolves to {}, outside the DICOMDIR's folder {}", real.string(),
+                         folder.string()));
     const auto status = fs::status(real, ec);
-    if (ec || !fs::is_regular_file(status)) refuse(fmt::format("resolves to {}, which is not a regular file", real.string()));
+    if (ec || !fs::is_regular_file(status))
+      refuse(fmt::format("resolves to {}, which is not a regular file", real.string()));
     const auto size = fs::file_size(real, ec);
     if (ec || size > maxFileBytes)
       refuse(fmt::format("resolves to {} of {}", real.string(), overFileLimit(size, maxFileBytes)));
@@ -130,17 +134,34 @@ struct Slice {
 
 bool voxelTypeFor(const gdcm::PixelFormat& pf, VoxelType& out) {
   switch (pf.GetScalarType()) {
-    case gdcm::PixelFormat::UINT8: out = VoxelType::UInt8; return true;
-    case gdcm::PixelFormat::INT8: out = VoxelType::Int8; return true;
+    case gdcm::PixelFormat::UINT8:
+      out = VoxelType::UInt8;
+      return true;
+    case gdcm::PixelFormat::INT8:
+      out = VoxelType::Int8;
+      return true;
     case gdcm::PixelFormat::UINT12:
-    case gdcm::PixelFormat::UINT16: out = VoxelType::UInt16; return pf.GetBitsAllocated() == 16;
+    case gdcm::PixelFormat::UINT16:
+      out = VoxelType::UInt16;
+      return pf.GetBitsAllocated() == 16;
     case gdcm::PixelFormat::INT12:
-    case gdcm::PixelFormat::INT16: out = VoxelType::Int16; return pf.GetBitsAllocated() == 16;
-    case gdcm::PixelFormat::UINT32: out = VoxelType::UInt32; return true;
-    case gdcm::PixelFormat::INT32: out = VoxelType::Int32; return true;
-    case gdcm::PixelFormat::FLOAT32: out = VoxelType::Float32; return true;
-    case gdcm::PixelFormat::FLOAT64: out = VoxelType::Float64; return true;
-    default: return false;
+    case gdcm::PixelFormat::INT16:
+      out = VoxelType::Int16;
+      return pf.GetBitsAllocated() == 16;
+    case gdcm::PixelFormat::UINT32:
+      out = VoxelType::UInt32;
+      return true;
+    case gdcm::PixelFormat::INT32:
+      out = VoxelType::Int32;
+      return true;
+    case gdcm::PixelFormat::FLOAT32:
+      out = VoxelType::Float32;
+      return true;
+    case gdcm::PixelFormat::FLOAT64:
+      out = VoxelType::Float64;
+      return true;
+    default:
+      return false;
   }
 }
 
@@ -166,7 +187,8 @@ void checkSamplesPerPixel(const std::string& file) {
   if (!ds.FindDataElement(kSamplesPerPixel)) return;  // absent: GDCM assumes 1
   const gdcm::ByteValue* bv = ds.GetDataElement(kSamplesPerPixel).GetByteValue();
   const char* bytes = bv != nullptr ? bv->GetPointer() : nullptr;
-  if (bytes == nullptr || bv->GetLength() != 2) fail(file, "SamplesPerPixel (0028,0002) is not one 16-bit value");
+  if (bytes == nullptr || bv->GetLength() != 2)
+    fail(file, "SamplesPerPixel (0028,0002) is not one 16-bit value");
   // Either byte order (a big-endian data set keeps its bytes here); 3 and 4 (colour) reach the
   // check after decoding, which names them.
   const auto b0 = static_cast<unsigned char>(bytes[0]), b1 = static_cast<unsigned char>(bytes[1]);
@@ -181,7 +203,9 @@ Decoded decode(const std::string& file, std::vector<float>* dst, std::size_t bud
   checkSamplesPerPixel(file);
   gdcm::ImageReader reader;
   reader.SetFileName(file.c_str());
-  if (!reader.Read()) fail(file, "GDCM cannot read this file as a DICOM image (corrupt, truncated, or no pixel data)");
+  if (!reader.Read())
+    fail(file,
+         "GDCM cannot read this file as a DICOM image (corrupt, truncated, or no pixel data)");
   const gdcm::Image& image = reader.GetImage();
   Decoded d;
   const gdcm::PixelFormat& pf = image.GetPixelFormat();
@@ -189,8 +213,8 @@ Decoded decode(const std::string& file, std::vector<float>* dst, std::size_t bud
     fail(file, fmt::format("{} samples per pixel (colour image): only scalar images are volumes",
                            pf.GetSamplesPerPixel()));
   if (!voxelTypeFor(pf, d.type))
-    fail(file, fmt::format("unsupported pixel format ({} bits allocated, {})", pf.GetBitsAllocated(),
-                           pf.GetScalarTypeAsString()));
+    fail(file, fmt::format("unsupported pixel format ({} bits allocated, {})",
+                           pf.GetBitsAllocated(), pf.GetScalarTypeAsString()));
   d.cols = image.GetDimension(0);
   d.rows = image.GetDimension(1);
   d.frames = image.GetNumberOfDimensions() > 2 ? image.GetDimension(2) : 1;
@@ -253,7 +277,8 @@ class StructureWalker {
       const std::size_t start = at;
       std::uint32_t len;
       if (!header(at, true, false, len)) return error_;
-      if (len == kUndefined) return fmt::format("file meta element at offset {} has undefined length", start);
+      if (len == kUndefined)
+        return fmt::format("file meta element at offset {} has undefined length", start);
       if (len > n_ - at) return truncated(start, len);
       if (u16(start + 2, false) == 0x0010) ts.assign(reinterpret_cast<const char*>(d_ + at), len);
       at += len;
@@ -277,8 +302,10 @@ class StructureWalker {
                : (std::uint32_t{u16(at + 2, false)} << 16 | u16(at, false));
   }
   std::string truncated(std::size_t at, std::uint64_t len) const {
-    return fmt::format("truncated or corrupt: the element at offset {} claims {} bytes but the file "
-                       "ends after {}", at, len, n_);
+    return fmt::format(
+        "truncated or corrupt: the element at offset {} claims {} bytes but the file "
+        "ends after {}",
+        at, len, n_);
   }
   // Reads tag + VR + length at `at`, advancing past them.
   bool header(std::size_t& at, bool isExplicit, bool big, std::uint32_t& len) {
@@ -295,7 +322,8 @@ class StructureWalker {
       return true;
     }
     const char vr[3] = {static_cast<char>(d_[at + 4]), static_cast<char>(d_[at + 5]), 0};
-    static const char* kLong[] = {"OB", "OW", "OF", "SQ", "UT", "UN", "OD", "OL", "OV", "UC", "UR", "SV", "UV"};
+    static const char* kLong[] = {"OB", "OW", "OF", "SQ", "UT", "UN", "OD",
+                                  "OL", "OV", "UC", "UR", "SV", "UV"};
     bool isLong = false;
     for (const char* l : kLong) isLong = isLong || std::strcmp(vr, l) == 0;
     if (isLong) {
@@ -335,9 +363,11 @@ class StructureWalker {
       const std::uint16_t group = u16(at, big_), element = u16(at + 2, big_);
       const std::uint32_t len = u32(at + 4, big_);
       at += 8;
-      if (group != 0xfffe) return (error_ = fmt::format("corrupt sequence: no item tag at offset {}", start)), false;
+      if (group != 0xfffe)
+        return (error_ = fmt::format("corrupt sequence: no item tag at offset {}", start)), false;
       if (element == 0xe0dd) return true;  // sequence delimiter
-      if (element != 0xe000) return (error_ = fmt::format("corrupt sequence item at offset {}", start)), false;
+      if (element != 0xe000)
+        return (error_ = fmt::format("corrupt sequence item at offset {}", start)), false;
       if (len == kUndefined) {
         if (!dataset(at, n_, depth + 1)) return false;
         continue;
@@ -357,8 +387,7 @@ class StructureWalker {
 // make it read forever.
 void checkStructure(const std::string& file, std::uintmax_t maxBytes) {
   const std::uintmax_t size = fileSizeOrFail(file);
-  if (size > maxBytes)
-    fail(file, "file of " + overFileLimit(size, maxBytes));
+  if (size > maxBytes) fail(file, "file of " + overFileLimit(size, maxBytes));
   std::FILE* f = std::fopen(file.c_str(), "rb");
   if (!f) fail(file, "cannot open");
   std::vector<unsigned char> bytes;
@@ -397,7 +426,8 @@ void quietGdcm() {
 // DICOM load runs in a child process so that such a file is a LoadError, not a dead server.
 LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
   quietGdcm();
-  return loadInChildProcess(path, "DICOM reader", options.memoryBudgetBytes, [&] { return loadDicomInProcess(path, options); });
+  return loadInChildProcess(path, "DICOM reader", options.memoryBudgetBytes,
+                            [&] { return loadDicomInProcess(path, options); });
 }
 
 LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options) {
@@ -407,9 +437,11 @@ LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options
     std::vector<std::string> files;
     std::error_code ec;
     std::string source = "directory";
-    const std::uintmax_t maxFileBytes = std::min<std::uintmax_t>(kMaxDicomFileBytes, options.memoryBudgetBytes);
+    const std::uintmax_t maxFileBytes =
+        std::min<std::uintmax_t>(kMaxDicomFileBytes, options.memoryBudgetBytes);
     if (fs::is_directory(path, ec)) {
-      for (auto it = fs::recursive_directory_iterator(path, fs::directory_options::skip_permission_denied, ec);
+      for (auto it = fs::recursive_directory_iterator(
+               path, fs::directory_options::skip_permission_denied, ec);
            it != fs::recursive_directory_iterator(); it.increment(ec)) {
         if (ec) break;
         if (!it->is_regular_file(ec)) continue;
@@ -466,11 +498,13 @@ LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options
     }
     if (bySeries.empty()) {
       if (source == "file")
-        fail(path, notImage ? "DICOM file without an image (no Rows/pixel data: a report, plan or "
-                              "other non-image object)"
-                            : "not a DICOM file GDCM can read (corrupt, truncated or another format)");
+        fail(path, notImage
+                       ? "DICOM file without an image (no Rows/pixel data: a report, plan or "
+                         "other non-image object)"
+                       : "not a DICOM file GDCM can read (corrupt, truncated or another format)");
       fail(path, fmt::format("no DICOM image among {} file(s) ({} not DICOM, {} non-image DICOM, "
-                             "first: {})", files.size(), notDicom, notImage, firstSkipped));
+                             "first: {})",
+                             files.size(), notDicom, notImage, firstSkipped));
     }
 
     LoadedVolume out;
@@ -494,17 +528,20 @@ LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options
       chosen = static_cast<std::size_t>(it - uids.begin());
     } else if (options.seriesIndex) {
       if (*options.seriesIndex < 0 || static_cast<std::size_t>(*options.seriesIndex) >= uids.size())
-        fail(path, fmt::format("series index {} out of range; found {} series: {}",
-                               *options.seriesIndex, uids.size(),
-                               fmt::format("{}", fmt::join(out.series, "; "))));
+        fail(path,
+             fmt::format("series index {} out of range; found {} series: {}", *options.seriesIndex,
+                         uids.size(), fmt::format("{}", fmt::join(out.series, "; "))));
       chosen = static_cast<std::size_t>(*options.seriesIndex);
     }
     out.seriesUid = uids[chosen];
     if (uids.size() > 1)
-      out.notes.push_back(fmt::format("{} series found; loaded series {} ({}); choose another by "
-                                      "UID or index", uids.size(), chosen, uids[chosen]));
+      out.notes.push_back(
+          fmt::format("{} series found; loaded series {} ({}); choose another by "
+                      "UID or index",
+                      uids.size(), chosen, uids[chosen]));
     if (notDicom + notImage > 0)
-      out.notes.push_back(fmt::format("skipped {} non-DICOM and {} non-image file(s)", notDicom, notImage));
+      out.notes.push_back(
+          fmt::format("skipped {} non-DICOM and {} non-image file(s)", notDicom, notImage));
     const std::vector<std::string>& members = bySeries[uids[chosen]];
 
     // 3. Geometry from the headers, before any pixel is decoded.
@@ -538,8 +575,10 @@ LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options
       const bool okCols = parseNumbers(trim(scanner.GetValue(f.c_str(), kColumns)), n, 1);
       const std::int64_t c = okCols ? static_cast<std::int64_t>(n[0]) : 0;
       if (r <= 0 || c <= 0) fail(f, "Rows/Columns missing or not positive");
-      if (rows == 0) { rows = r; cols = c; }
-      else if (r != rows || c != cols)
+      if (rows == 0) {
+        rows = r;
+        cols = c;
+      } else if (r != rows || c != cols)
         fail(path, fmt::format("slices of different sizes: {} is {}x{} but {} is {}x{}",
                                members.front(), cols, rows, f, c, r));
       std::int64_t frames = 1;
@@ -565,19 +604,22 @@ LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options
     const std::size_t peak = checkGrid(path, cols, rows, totalFrames, 1, options);
     const glm::dvec3 normal = glm::cross(rowDir, colDir);
     if (glm::length(normal) < 0.5 || std::abs(glm::dot(rowDir, colDir)) > 1e-3)
-      fail(path, "ImageOrientationPatient rows and columns are not orthonormal: " + orientationText);
+      fail(path,
+           "ImageOrientationPatient rows and columns are not orthonormal: " + orientationText);
 
     // 4. Order along the normal and check the steps.
     glm::dvec3 step(0.0);
     if (slices.size() > 1) {
       for (Slice& s : slices) s.along = glm::dot(s.position, normal);
-      std::sort(slices.begin(), slices.end(), [](const Slice& a, const Slice& b) { return a.along < b.along; });
+      std::sort(slices.begin(), slices.end(),
+                [](const Slice& a, const Slice& b) { return a.along < b.along; });
       std::vector<double> gaps;
       for (std::size_t i = 1; i < slices.size(); ++i) {
         const double g = slices[i].along - slices[i - 1].along;
         if (g < 1e-3)
           fail(path, fmt::format("two slices at the same position ({:.3f} mm along the normal): "
-                                 "{} and {}", slices[i].along, slices[i - 1].file, slices[i].file));
+                                 "{} and {}",
+                                 slices[i].along, slices[i - 1].file, slices[i].file));
         gaps.push_back(g);
       }
       std::vector<double> sorted = gaps;
@@ -594,14 +636,18 @@ LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options
                                  gaps[i], slices[i].file, slices[i + 1].file, typical,
                                  static_cast<int>(std::round(ratio)) - 1));
         fail(path, fmt::format("unequal slice spacing: {:.3f} mm between {} and {} but {:.3f} mm "
-                               "elsewhere", gaps[i], slices[i].file, slices[i + 1].file, typical));
+                               "elsewhere",
+                               gaps[i], slices[i].file, slices[i + 1].file, typical));
       }
       step = (slices.back().position - slices.front().position) /
              static_cast<double>(slices.size() - 1);
-      const double tilt = glm::degrees(std::acos(std::min(1.0, glm::dot(glm::normalize(step), normal))));
+      const double tilt =
+          glm::degrees(std::acos(std::min(1.0, glm::dot(glm::normalize(step), normal))));
       if (tilt > 0.01)
-        out.notes.push_back(fmt::format("gantry tilt of {:.2f} degrees: kept as a sheared "
-                                        "worldFromVoxel (slices at their true positions)", tilt));
+        out.notes.push_back(
+            fmt::format("gantry tilt of {:.2f} degrees: kept as a sheared "
+                        "worldFromVoxel (slices at their true positions)",
+                        tilt));
     }
 
     // 5. Decode, slice by slice in order.
@@ -613,19 +659,23 @@ LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options
       Decoded d = decode(slices[i].file, &vol.voxels, options.memoryBudgetBytes);
       if (d.cols != static_cast<unsigned>(cols) || d.rows != static_cast<unsigned>(rows))
         fail(slices[i].file, "decoded image size differs from its header");
-      if (i == 0) first = d;
+      if (i == 0)
+        first = d;
       else if (d.type != first.type)
-        fail(path, fmt::format("slices of different pixel types: {} is {} but {} is {}",
-                               slices[0].file, voxelTypeName(first.type), slices[i].file,
-                               voxelTypeName(d.type)));
-      else if (!nearlyEqual(glm::dvec3(d.spacing.x, d.spacing.y, 0), glm::dvec3(first.spacing.x, first.spacing.y, 0), 1e-4))
-        fail(path, fmt::format("slices of different pixel spacing: {} and {}", slices[0].file, slices[i].file));
+        fail(path,
+             fmt::format("slices of different pixel types: {} is {} but {} is {}", slices[0].file,
+                         voxelTypeName(first.type), slices[i].file, voxelTypeName(d.type)));
+      else if (!nearlyEqual(glm::dvec3(d.spacing.x, d.spacing.y, 0),
+                            glm::dvec3(first.spacing.x, first.spacing.y, 0), 1e-4))
+        fail(path, fmt::format("slices of different pixel spacing: {} and {}", slices[0].file,
+                               slices[i].file));
       anyScaled = anyScaled || d.slope != 1.0 || d.intercept != 0.0;
     }
     if (vol.voxels.size() != static_cast<std::size_t>(cols * rows * totalFrames))
       fail(path, "decoded fewer samples than the headers promise");
     if (!(first.spacing.x > 0.0) || !(first.spacing.y > 0.0))
-      fail(path, fmt::format("pixel spacing {} x {} is not positive", first.spacing.x, first.spacing.y));
+      fail(path,
+           fmt::format("pixel spacing {} x {} is not positive", first.spacing.x, first.spacing.y));
     if (!hasOrientation) {
       rowDir = first.rowDir;
       colDir = first.colDir;
@@ -641,33 +691,42 @@ LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options
       if (totalFrames == 1) {
         std::vector<double> n;
         const char* f = slices[0].file.c_str();
-        if (parseNumbers(trim(scanner.GetValue(f, kSpacingBetween)), n, 1) && n[0] > 0) dz = n[0];
-        else if (parseNumbers(trim(scanner.GetValue(f, kSliceThickness)), n, 1) && n[0] > 0) dz = n[0];
+        if (parseNumbers(trim(scanner.GetValue(f, kSpacingBetween)), n, 1) && n[0] > 0)
+          dz = n[0];
+        else if (parseNumbers(trim(scanner.GetValue(f, kSliceThickness)), n, 1) && n[0] > 0)
+          dz = n[0];
         else {
           dz = 1.0;
           out.notes.push_back("single slice without SliceThickness: 1 mm assumed along the normal");
         }
       }
-      if (!(dz > 0.0) || !std::isfinite(dz)) fail(path, fmt::format("slice spacing {} is not positive", dz));
+      if (!(dz > 0.0) || !std::isfinite(dz))
+        fail(path, fmt::format("slice spacing {} is not positive", dz));
       lps[2] = glm::dvec4(normal * dz, 0.0);
       lps[3] = glm::dvec4(slices[0].hasPosition ? slices[0].position : first.origin, 1.0);
-      if (!slices[0].hasPosition) out.notes.push_back("no ImagePositionPatient: origin taken as GDCM reports it");
+      if (!slices[0].hasPosition)
+        out.notes.push_back("no ImagePositionPatient: origin taken as GDCM reports it");
       if (totalFrames > 1)
-        out.notes.push_back(fmt::format("multi-frame file: {} frames, {:.3f} mm apart", totalFrames, dz));
+        out.notes.push_back(
+            fmt::format("multi-frame file: {} frames, {:.3f} mm apart", totalFrames, dz));
     }
-    vol.dims = glm::ivec3(static_cast<int>(cols), static_cast<int>(rows), static_cast<int>(totalFrames));
+    vol.dims =
+        glm::ivec3(static_cast<int>(cols), static_cast<int>(rows), static_cast<int>(totalFrames));
     vol.worldFromVoxel = kRasFromLps * lps;
     vol.storedType = first.type;
     vol.updateRange();
     out.notes.push_back(fmt::format("DICOM {} ({} slice file(s)), LPS converted to RAS{}", source,
-                                    slices.size(), anyScaled ? ", RescaleSlope/Intercept applied" : ""));
+                                    slices.size(),
+                                    anyScaled ? ", RescaleSlope/Intercept applied" : ""));
     out.frames.push_back(std::move(vol));
     out.peakBytes = peak;
     return out;
   } catch (const LoadError&) {
     throw;
   } catch (const std::bad_alloc&) {
-    fail(path, "out of memory while GDCM read it: a length in the file claims more than the memory budget allows");
+    fail(path,
+         "out of memory while GDCM read it: a length in the file claims more than the memory "
+         "budget allows");
   } catch (const std::exception& e) {
     fail(path, fmt::format("DICOM reader failed: {}", e.what()));
   }

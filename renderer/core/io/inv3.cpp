@@ -60,7 +60,8 @@ std::vector<double> plistNumbers(const std::string& body, const fs::path& path, 
     const std::string s = body.substr(at, end == std::string::npos ? std::string::npos : end - at);
     char* stop = nullptr;
     const double v = std::strtod(s.c_str(), &stop);
-    if (stop == s.c_str()) fail(path, fmt::format("main.plist: {} entry '{}' is not a number", what, s));
+    if (stop == s.c_str())
+      fail(path, fmt::format("main.plist: {} entry '{}' is not a number", what, s));
     out.push_back(v);
   }
   return out;
@@ -75,7 +76,8 @@ struct MatrixPlan {
   glm::dvec3 spacing{1.0};
 };
 
-MatrixPlan planFromPlist(const fs::path& path, const std::string& plist, const LoadOptions& options) {
+MatrixPlan planFromPlist(const fs::path& path, const std::string& plist,
+                         const LoadOptions& options) {
   const std::string matrixDict = plistValue(plist, "matrix", "dict");
   if (matrixDict.empty()) fail(path, "main.plist has no matrix entry");
   MatrixPlan m;
@@ -85,27 +87,40 @@ MatrixPlan planFromPlist(const fs::path& path, const std::string& plist, const L
   const auto spacing = plistNumbers(plistValue(plist, "spacing", "array"), path, "spacing");
   if (fileName != "matrix.dat")
     fail(path, fmt::format("main.plist names volume file '{}'; matrix.dat expected", fileName));
-  if (shape.size() != 3) fail(path, fmt::format("matrix shape has {} entries, 3 expected", shape.size()));
-  if (spacing.size() != 3) fail(path, fmt::format("spacing has {} entries, 3 expected", spacing.size()));
+  if (shape.size() != 3)
+    fail(path, fmt::format("matrix shape has {} entries, 3 expected", shape.size()));
+  if (spacing.size() != 3)
+    fail(path, fmt::format("spacing has {} entries, 3 expected", spacing.size()));
   for (int d = 0; d < 3; ++d)
-    if (!(spacing[static_cast<std::size_t>(d)] > 0.0) || !std::isfinite(spacing[static_cast<std::size_t>(d)]))
-      fail(path, fmt::format("spacing[{}] is {}: must be a positive finite length", d, spacing[static_cast<std::size_t>(d)]));
+    if (!(spacing[static_cast<std::size_t>(d)] > 0.0) ||
+        !std::isfinite(spacing[static_cast<std::size_t>(d)]))
+      fail(path, fmt::format("spacing[{}] is {}: must be a positive finite length", d,
+                             spacing[static_cast<std::size_t>(d)]));
   for (double n : shape)
     if (!(n >= 1.0 && n <= 2147483647.0) || n != std::floor(n))
       fail(path, fmt::format("matrix shape entry {} is not a positive whole number", n));
-  if (m.dtype == "uint8") m.type = VoxelType::UInt8;
-  else if (m.dtype == "int8") m.type = VoxelType::Int8;
-  else if (m.dtype == "int16") m.type = VoxelType::Int16;
-  else if (m.dtype == "uint16") m.type = VoxelType::UInt16;
-  else if (m.dtype == "int32") m.type = VoxelType::Int32;
-  else if (m.dtype == "float32") m.type = VoxelType::Float32;
-  else if (m.dtype == "float64") m.type = VoxelType::Float64;
-  else fail(path, "unsupported matrix dtype '" + m.dtype + "'");
+  if (m.dtype == "uint8")
+    m.type = VoxelType::UInt8;
+  else if (m.dtype == "int8")
+    m.type = VoxelType::Int8;
+  else if (m.dtype == "int16")
+    m.type = VoxelType::Int16;
+  else if (m.dtype == "uint16")
+    m.type = VoxelType::UInt16;
+  else if (m.dtype == "int32")
+    m.type = VoxelType::Int32;
+  else if (m.dtype == "float32")
+    m.type = VoxelType::Float32;
+  else if (m.dtype == "float64")
+    m.type = VoxelType::Float64;
+  else
+    fail(path, "unsupported matrix dtype '" + m.dtype + "'");
   m.nz = static_cast<std::int64_t>(shape[0]);
   m.ny = static_cast<std::int64_t>(shape[1]);
   m.nx = static_cast<std::int64_t>(shape[2]);
   m.peak = checkGrid(path, m.nx, m.ny, m.nz, 1, options);
-  m.count = static_cast<std::size_t>(m.nx) * static_cast<std::size_t>(m.ny) * static_cast<std::size_t>(m.nz);
+  m.count = static_cast<std::size_t>(m.nx) * static_cast<std::size_t>(m.ny) *
+            static_cast<std::size_t>(m.nz);
   m.bytes = m.count * bytesPerSample(m.type);
   m.spacing = {spacing[0], spacing[1], spacing[2]};
   return m;
@@ -132,15 +147,16 @@ std::string archiveError(archive* a) {
 Volume readMatrix(const fs::path& path, archive* a, archive_entry* entry, const MatrixPlan& m) {
   const la_int64_t claimed = archive_entry_size_is_set(entry) ? archive_entry_size(entry) : -1;
   if (claimed < 0 || static_cast<std::uint64_t>(claimed) != m.bytes)
-    fail(path, fmt::format("matrix.dat claims {} bytes but main.plist's shape {}x{}x{} of {} needs {}",
-                           claimed, m.nz, m.ny, m.nx, m.dtype, m.bytes));
+    fail(path,
+         fmt::format("matrix.dat claims {} bytes but main.plist's shape {}x{}x{} of {} needs {}",
+                     claimed, m.nz, m.ny, m.nx, m.dtype, m.bytes));
   Volume v;
   v.dims = glm::ivec3(static_cast<int>(m.nx), static_cast<int>(m.ny), static_cast<int>(m.nz));
   v.storedType = m.type;
   v.voxels.resize(m.count);
   const std::size_t sample = bytesPerSample(m.type);
   std::vector<char> chunk(std::size_t{1} << 20);  // a multiple of every sample size
-  std::size_t done = 0;  // bytes converted
+  std::size_t done = 0;                           // bytes converted
   while (done < m.bytes) {
     const std::size_t want = std::min(chunk.size(), m.bytes - done);
     std::size_t got = 0;
@@ -152,7 +168,8 @@ Volume readMatrix(const fs::path& path, archive* a, archive_entry* entry, const 
     }
     if (got != want)
       fail(path, fmt::format("matrix.dat is truncated: {} of {} bytes", done + got, m.bytes));
-    convertSamples(m.type, chunk.data(), want / sample, v.voxels.data() + done / sample, false, 1.0, 0.0);
+    convertSamples(m.type, chunk.data(), want / sample, v.voxels.data() + done / sample, false, 1.0,
+                   0.0);
     done += want;
   }
   v.updateRange();
@@ -163,7 +180,8 @@ Volume readMatrix(const fs::path& path, archive* a, archive_entry* entry, const 
 LoadedVolume loadInv3(const fs::path& path, const LoadOptions& options) {
   fileSizeOrFail(path);
   {
-    // A clear refusal for the other compressions (xz, bzip2, zstd...), which openProject cannot read.
+    // A clear refusal for the other compressions (xz, bzip2, zstd...), which openProject cannot
+    // read.
     std::FILE* f = std::fopen(path.string().c_str(), "rb");
     unsigned char head[512] = {};
     const std::size_t n = f ? std::fread(head, 1, sizeof head, f) : 0;
@@ -235,9 +253,10 @@ LoadedVolume loadInv3(const fs::path& path, const LoadOptions& options) {
   LoadedVolume out;
   out.frames.push_back(std::move(v));
   out.peakBytes = plan->peak;
-  out.notes.push_back(fmt::format("InVesalius project, modality {}: no patient position stored, "
-                                  "grid centred on the origin (LAS)",
-                                  plistValue(plist, "modality", "string")));
+  out.notes.push_back(
+      fmt::format("InVesalius project, modality {}: no patient position stored, "
+                  "grid centred on the origin (LAS)",
+                  plistValue(plist, "modality", "string")));
   return out;
 }
 

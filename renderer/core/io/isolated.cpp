@@ -46,12 +46,18 @@ class Writer {
     while (ok_ && n > 0) {
       const ssize_t w = ::write(fd_, c, n);
       if (w < 0 && errno == EINTR) continue;
-      if (w <= 0) { ok_ = false; return; }
+      if (w <= 0) {
+        ok_ = false;
+        return;
+      }
       c += w;
       n -= static_cast<std::size_t>(w);
     }
   }
-  template <typename T> void pod(const T& v) { bytes(&v, sizeof v); }
+  template <typename T>
+  void pod(const T& v) {
+    bytes(&v, sizeof v);
+  }
   void str(const std::string& s) {
     pod<std::uint64_t>(s.size());
     bytes(s.data(), s.size());
@@ -74,7 +80,8 @@ class Reader {
     std::memcpy(dst, p_ + at_, n);
     at_ += n;
   }
-  template <typename T> T pod() {
+  template <typename T>
+  T pod() {
     T v;
     bytes(&v, sizeof v);
     return v;
@@ -82,7 +89,8 @@ class Reader {
   // A count of items of at least `itemBytes` each that must fit in what is left.
   std::uint64_t count(std::size_t itemBytes) {
     const auto c = pod<std::uint64_t>();
-    if (itemBytes > 0 && c > (n_ - at_) / itemBytes) fail(path_, "the isolated reader handed back a corrupt result");
+    if (itemBytes > 0 && c > (n_ - at_) / itemBytes)
+      fail(path_, "the isolated reader handed back a corrupt result");
     return c;
   }
   std::string str() {
@@ -122,7 +130,8 @@ void writeVolume(Writer& w, const LoadedVolume& out) {
   }
 }
 
-void writeError(Writer& w, std::uint32_t kind, std::uint64_t needed, std::uint64_t budget, const std::string& what) {
+void writeError(Writer& w, std::uint32_t kind, std::uint64_t needed, std::uint64_t budget,
+                const std::string& what) {
   w.pod(kMagic);
   w.pod(kind);
   w.pod(needed);
@@ -132,7 +141,8 @@ void writeError(Writer& w, std::uint32_t kind, std::uint64_t needed, std::uint64
 
 LoadedVolume readResult(const unsigned char* p, std::size_t n, const fs::path& path) {
   Reader r(p, n, path);
-  if (r.pod<std::uint32_t>() != kMagic) fail(path, "the isolated reader handed back a corrupt result");
+  if (r.pod<std::uint32_t>() != kMagic)
+    fail(path, "the isolated reader handed back a corrupt result");
   const auto kind = r.pod<std::uint32_t>();
   if (kind == 1 || kind == 2) {
     const auto needed = r.pod<std::uint64_t>();
@@ -168,7 +178,8 @@ LoadedVolume readResult(const unsigned char* p, std::size_t n, const fs::path& p
 }
 
 #if defined(__has_feature)
-#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || __has_feature(memory_sanitizer)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || \
+    __has_feature(memory_sanitizer)
 #define LENSROOM_SANITIZED 1
 #endif
 #endif
@@ -187,7 +198,8 @@ void limitChildMemory(std::size_t budgetBytes) {
   std::size_t size = 0, resident = 0, shared = 0, text = 0, lib = 0, dataPages = 0;
   if (!(statm >> size >> resident >> shared >> text >> lib >> dataPages)) return;
   const std::size_t page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
-  const std::size_t limit = dataPages * page + std::min(budgetBytes, std::size_t{1} << 40) + (std::size_t{512} << 20);
+  const std::size_t limit =
+      dataPages * page + std::min(budgetBytes, std::size_t{1} << 40) + (std::size_t{512} << 20);
   const rlimit r{limit, limit};
   ::setrlimit(RLIMIT_DATA, &r);
 #else
@@ -196,7 +208,8 @@ void limitChildMemory(std::size_t budgetBytes) {
 }
 
 // The child: run the load, write its result, leave without running the parent's exit handlers.
-[[noreturn]] void runChild(int fd, std::size_t budgetBytes, const std::function<LoadedVolume()>& load) {
+[[noreturn]] void runChild(int fd, std::size_t budgetBytes,
+                           const std::function<LoadedVolume()>& load) {
   ::alarm(kChildSeconds);
   limitChildMemory(budgetBytes);
   Writer w(fd);
@@ -208,7 +221,9 @@ void limitChildMemory(std::size_t budgetBytes) {
   } catch (const LoadError& e) {
     writeError(w, 1, 0, 0, e.what());
   } catch (const std::bad_alloc&) {
-    writeError(w, 1, 0, 0, "out of memory: the file claims more than the memory budget allows (corrupt lengths?)");
+    writeError(
+        w, 1, 0, 0,
+        "out of memory: the file claims more than the memory budget allows (corrupt lengths?)");
   } catch (const std::exception& e) {
     writeError(w, 1, 0, 0, e.what());
   } catch (...) {
@@ -226,7 +241,9 @@ std::string signalName(int sig) {
 LoadedVolume loadInChildProcess(const fs::path& path, const char* reader, std::size_t budgetBytes,
                                 const std::function<LoadedVolume()>& load) {
   const int fd = ::memfd_create("lensroom-load", MFD_CLOEXEC);
-  if (fd < 0) fail(path, fmt::format("cannot isolate the {}: memfd_create: {}", reader, std::strerror(errno)));
+  if (fd < 0)
+    fail(path,
+         fmt::format("cannot isolate the {}: memfd_create: {}", reader, std::strerror(errno)));
   const pid_t pid = ::fork();
   if (pid < 0) {
     const int e = errno;
@@ -243,22 +260,29 @@ LoadedVolume loadInChildProcess(const fs::path& path, const char* reader, std::s
     int fd;
     ~Closer() { ::close(fd); }
   } closer{fd};
-  if (got < 0) fail(path, fmt::format("the {} could not be waited for: {}", reader, std::strerror(errno)));
+  if (got < 0)
+    fail(path, fmt::format("the {} could not be waited for: {}", reader, std::strerror(errno)));
   if (WIFSIGNALED(status)) {
     const int sig = WTERMSIG(status);
     if (sig == SIGALRM)
-      fail(path, fmt::format("the {} ran past {} s and was stopped; nothing was loaded", reader, kChildSeconds));
+      fail(path, fmt::format("the {} ran past {} s and was stopped; nothing was loaded", reader,
+                             kChildSeconds));
     fail(path, fmt::format("the {} stopped on {} reading this input (a malformed file the decoding "
-                           "library does not handle); nothing was loaded", reader, signalName(sig)));
+                           "library does not handle); nothing was loaded",
+                           reader, signalName(sig)));
   }
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
-    fail(path, fmt::format("the {} exited with status {} before handing back its result; nothing was loaded",
-                           reader, WIFEXITED(status) ? WEXITSTATUS(status) : -1));
+    fail(path,
+         fmt::format(
+             "the {} exited with status {} before handing back its result; nothing was loaded",
+             reader, WIFEXITED(status) ? WEXITSTATUS(status) : -1));
   struct stat st {};
-  if (::fstat(fd, &st) != 0 || st.st_size <= 0) fail(path, fmt::format("the {} handed back no result", reader));
+  if (::fstat(fd, &st) != 0 || st.st_size <= 0)
+    fail(path, fmt::format("the {} handed back no result", reader));
   const auto size = static_cast<std::size_t>(st.st_size);
   void* map = ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
-  if (map == MAP_FAILED) fail(path, fmt::format("cannot read the {}'s result: {}", reader, std::strerror(errno)));
+  if (map == MAP_FAILED)
+    fail(path, fmt::format("cannot read the {}'s result: {}", reader, std::strerror(errno)));
   struct Unmapper {
     void* p;
     std::size_t n;

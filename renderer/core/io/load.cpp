@@ -35,7 +35,8 @@ std::uintmax_t fileSizeOrFail(const fs::path& path) {
 }
 
 std::size_t checkGrid(const fs::path& path, std::int64_t nx, std::int64_t ny, std::int64_t nz,
-                      std::int64_t frames, const LoadOptions& options, std::size_t rawBytesPerSample) {
+                      std::int64_t frames, const LoadOptions& options,
+                      std::size_t rawBytesPerSample) {
   constexpr std::int64_t kMaxAxis = std::numeric_limits<int>::max();
   if (nx < 1 || ny < 1 || nz < 1 || frames < 1)
     fail(path, fmt::format("invalid dimensions {}x{}x{} ({} frames): every size must be >= 1", nx,
@@ -49,14 +50,15 @@ std::size_t checkGrid(const fs::path& path, std::int64_t nx, std::int64_t ny, st
   const double bytes = floats + samples * static_cast<double>(rawBytesPerSample);
   const double budget = static_cast<double>(options.memoryBudgetBytes);
   if (bytes > budget) {
-    const std::string raw = rawBytesPerSample
-        ? fmt::format(" + {:.1f} MiB of the file's samples while converting",
-                      samples * static_cast<double>(rawBytesPerSample) / kMiB)
-        : std::string();
+    const std::string raw =
+        rawBytesPerSample ? fmt::format(" + {:.1f} MiB of the file's samples while converting",
+                                        samples * static_cast<double>(rawBytesPerSample) / kMiB)
+                          : std::string();
     throw BudgetError(
         fmt::format("{}: {}x{}x{} voxels x {} frame(s) need {:.1f} MiB to load ({:.1f} MiB as "
                     "float{}), over the memory budget of {:.1f} MiB",
-                    path.string(), nx, ny, nz, frames, bytes / kMiB, floats / kMiB, raw, budget / kMiB),
+                    path.string(), nx, ny, nz, frames, bytes / kMiB, floats / kMiB, raw,
+                    budget / kMiB),
         bytes >= 1.8e19 ? std::numeric_limits<std::size_t>::max() : static_cast<std::size_t>(bytes),
         options.memoryBudgetBytes);
   }
@@ -70,16 +72,24 @@ void checkWorldFromVoxel(const fs::path& path, const glm::dmat4& m, const char* 
   const glm::dmat3 a(m);
   const double scale = glm::length(a[0]) * glm::length(a[1]) * glm::length(a[2]);
   if (!(scale > 0.0) || std::abs(glm::determinant(a)) <= 1e-9 * scale)
-    fail(path, fmt::format("{}: singular (an axis has zero length or two axes are parallel)",
-                           where));
+    fail(path,
+         fmt::format("{}: singular (an axis has zero length or two axes are parallel)", where));
 }
 
 std::size_t bytesPerSample(VoxelType type) {
   switch (type) {
-    case VoxelType::UInt8: case VoxelType::Int8: return 1;
-    case VoxelType::UInt16: case VoxelType::Int16: return 2;
-    case VoxelType::UInt32: case VoxelType::Int32: case VoxelType::Float32: return 4;
-    case VoxelType::Float64: return 8;
+    case VoxelType::UInt8:
+    case VoxelType::Int8:
+      return 1;
+    case VoxelType::UInt16:
+    case VoxelType::Int16:
+      return 2;
+    case VoxelType::UInt32:
+    case VoxelType::Int32:
+    case VoxelType::Float32:
+      return 4;
+    case VoxelType::Float64:
+      return 8;
   }
   return 0;
 }
@@ -102,8 +112,8 @@ void convertTyped(const void* src, std::size_t n, float* dst, bool scaled, doubl
   for (std::size_t i = 0; i < n; ++i) {
     T v;
     std::memcpy(&v, bytes + i * sizeof(T), sizeof(T));
-    dst[i] = scaled ? static_cast<float>(static_cast<double>(v) * slope + inter)
-                    : static_cast<float>(v);
+    dst[i] =
+        scaled ? static_cast<float>(static_cast<double>(v) * slope + inter) : static_cast<float>(v);
   }
 }
 }  // namespace
@@ -111,14 +121,22 @@ void convertTyped(const void* src, std::size_t n, float* dst, bool scaled, doubl
 void convertSamples(VoxelType type, const void* src, std::size_t n, float* dst, bool scaled,
                     double slope, double inter) {
   switch (type) {
-    case VoxelType::UInt8: return convertTyped<std::uint8_t>(src, n, dst, scaled, slope, inter);
-    case VoxelType::Int8: return convertTyped<std::int8_t>(src, n, dst, scaled, slope, inter);
-    case VoxelType::UInt16: return convertTyped<std::uint16_t>(src, n, dst, scaled, slope, inter);
-    case VoxelType::Int16: return convertTyped<std::int16_t>(src, n, dst, scaled, slope, inter);
-    case VoxelType::UInt32: return convertTyped<std::uint32_t>(src, n, dst, scaled, slope, inter);
-    case VoxelType::Int32: return convertTyped<std::int32_t>(src, n, dst, scaled, slope, inter);
-    case VoxelType::Float32: return convertTyped<float>(src, n, dst, scaled, slope, inter);
-    case VoxelType::Float64: return convertTyped<double>(src, n, dst, scaled, slope, inter);
+    case VoxelType::UInt8:
+      return convertTyped<std::uint8_t>(src, n, dst, scaled, slope, inter);
+    case VoxelType::Int8:
+      return convertTyped<std::int8_t>(src, n, dst, scaled, slope, inter);
+    case VoxelType::UInt16:
+      return convertTyped<std::uint16_t>(src, n, dst, scaled, slope, inter);
+    case VoxelType::Int16:
+      return convertTyped<std::int16_t>(src, n, dst, scaled, slope, inter);
+    case VoxelType::UInt32:
+      return convertTyped<std::uint32_t>(src, n, dst, scaled, slope, inter);
+    case VoxelType::Int32:
+      return convertTyped<std::int32_t>(src, n, dst, scaled, slope, inter);
+    case VoxelType::Float32:
+      return convertTyped<float>(src, n, dst, scaled, slope, inter);
+    case VoxelType::Float64:
+      return convertTyped<double>(src, n, dst, scaled, slope, inter);
   }
 }
 
@@ -183,16 +201,23 @@ LoadedVolume loadVolume(const fs::path& path, const LoadOptions& options) {
     }
   }
   LoadedVolume out;
-  if (format == "nifti") out = io::loadNifti(path, options);
-  else if (format == "dicom") out = io::loadDicom(path, options);
-  else if (format == "nrrd") out = io::loadNrrd(path, options);
-  else if (format == "stack") out = io::loadStack(path, options);
-  else if (format == "inv3") out = io::loadInv3(path, options);
+  if (format == "nifti")
+    out = io::loadNifti(path, options);
+  else if (format == "dicom")
+    out = io::loadDicom(path, options);
+  else if (format == "nrrd")
+    out = io::loadNrrd(path, options);
+  else if (format == "stack")
+    out = io::loadStack(path, options);
+  else if (format == "inv3")
+    out = io::loadInv3(path, options);
   else
-    io::fail(path, "unknown format (expected .nii, .nii.gz, .nrrd, .nhdr, .inv3, a DICOM file, "
-                   "directory or DICOMDIR, or a directory of PNG/TIFF images)");
+    io::fail(path,
+             "unknown format (expected .nii, .nii.gz, .nrrd, .nhdr, .inv3, a DICOM file, "
+             "directory or DICOMDIR, or a directory of PNG/TIFF images)");
   out.format = format;
-  for (const Volume& v : out.frames) io::checkWorldFromVoxel(path, v.worldFromVoxel, "worldFromVoxel");
+  for (const Volume& v : out.frames)
+    io::checkWorldFromVoxel(path, v.worldFromVoxel, "worldFromVoxel");
   if (!options.registrationFile.empty()) {
     glm::dmat4 referenceFromMoving;
     try {
@@ -207,7 +232,9 @@ LoadedVolume loadVolume(const fs::path& path, const LoadOptions& options) {
   return out;
 }
 
-std::size_t heldBytes(const Volume& v) { return sizeof(Volume) + v.voxels.capacity() * sizeof(float); }
+std::size_t heldBytes(const Volume& v) {
+  return sizeof(Volume) + v.voxels.capacity() * sizeof(float);
+}
 
 std::size_t LoadedVolume::bytes() const {
   std::size_t n = 0;
@@ -215,10 +242,13 @@ std::size_t LoadedVolume::bytes() const {
   return n;
 }
 
-MemoryBudget::MemoryBudget(std::size_t bytes, std::string name) : total_(bytes), name_(std::move(name)) {}
+MemoryBudget::MemoryBudget(std::size_t bytes, std::string name)
+    : total_(bytes), name_(std::move(name)) {}
 
 namespace {
-std::string mib(std::size_t bytes) { return fmt::format("{:.1f} MiB", static_cast<double>(bytes) / (1024.0 * 1024.0)); }
+std::string mib(std::size_t bytes) {
+  return fmt::format("{:.1f} MiB", static_cast<double>(bytes) / (1024.0 * 1024.0));
+}
 }  // namespace
 
 LoadedVolume MemoryBudget::load(const fs::path& path, LoadOptions options) {
@@ -228,9 +258,10 @@ LoadedVolume MemoryBudget::load(const fs::path& path, LoadOptions options) {
   try {
     out = loadVolume(path, options);
   } catch (const BudgetError& e) {
-    throw LoadError(fmt::format("{}: needs {} to load, but earlier datasets hold {} of {} ({}); "
-                                "refused before its data was read",
-                                path.string(), mib(e.needed), mib(used_), name_, mib(total_)));
+    throw LoadError(
+        fmt::format("{}: needs {} to load, but earlier datasets hold {} of {} ({}); "
+                    "refused before its data was read",
+                    path.string(), mib(e.needed), mib(used_), name_, mib(total_)));
   }
   add(path.string(), out.bytes());
   return out;

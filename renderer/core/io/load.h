@@ -1,8 +1,8 @@
 #pragma once
 // Loading volumes from files: one entry point that picks the format from the path
-// (NIfTI .nii/.nii.gz, DICOM directory or DICOMDIR, NRRD .nrrd/.nhdr, image stacks, InVesalius .inv3).
-// Bad input is normal: every failure throws LoadError naming the file and what is wrong, and no
-// partial dataset is ever returned.
+// (NIfTI .nii/.nii.gz, DICOM directory or DICOMDIR, NRRD .nrrd/.nhdr, image stacks, InVesalius
+// .inv3). Bad input is normal: every failure throws LoadError naming the file and what is wrong,
+// and no partial dataset is ever returned.
 #include <cstddef>
 #include <filesystem>
 #include <optional>
@@ -49,11 +49,11 @@ struct LoadOptions {
 };
 
 struct LoadedVolume {
-  std::vector<Volume> frames;           // one for 3D data; several for 4D with allFrames
-  std::string format;                   // "nifti", "dicom", "nrrd", "stack", "inv3"
-  std::vector<std::string> notes;       // what the loader decided ("4D file: loaded volume 0 of 20")
-  std::vector<std::string> series;      // DICOM: every series found (uid and description)
-  std::string seriesUid;                // DICOM: the series that was loaded
+  std::vector<Volume> frames;       // one for 3D data; several for 4D with allFrames
+  std::string format;               // "nifti", "dicom", "nrrd", "stack", "inv3"
+  std::vector<std::string> notes;   // what the loader decided ("4D file: loaded volume 0 of 20")
+  std::vector<std::string> series;  // DICOM: every series found (uid and description)
+  std::string seriesUid;            // DICOM: the series that was loaded
   // The registration applied (referenceFromMoving, RAS mm), when options.registrationFile was set.
   std::optional<glm::dmat4> registration;
   // The most bytes of samples the load held at once (raw and float), as checked against the budget.

@@ -27,15 +27,32 @@ using NiftiPtr = std::unique_ptr<nifti_image, NiftiDeleter>;
 
 bool voxelTypeFor(int datatype, VoxelType& out) {
   switch (datatype) {
-    case DT_UINT8: out = VoxelType::UInt8; return true;
-    case DT_INT8: out = VoxelType::Int8; return true;
-    case DT_UINT16: out = VoxelType::UInt16; return true;
-    case DT_INT16: out = VoxelType::Int16; return true;
-    case DT_UINT32: out = VoxelType::UInt32; return true;
-    case DT_INT32: out = VoxelType::Int32; return true;
-    case DT_FLOAT32: out = VoxelType::Float32; return true;
-    case DT_FLOAT64: out = VoxelType::Float64; return true;
-    default: return false;
+    case DT_UINT8:
+      out = VoxelType::UInt8;
+      return true;
+    case DT_INT8:
+      out = VoxelType::Int8;
+      return true;
+    case DT_UINT16:
+      out = VoxelType::UInt16;
+      return true;
+    case DT_INT16:
+      out = VoxelType::Int16;
+      return true;
+    case DT_UINT32:
+      out = VoxelType::UInt32;
+      return true;
+    case DT_INT32:
+      out = VoxelType::Int32;
+      return true;
+    case DT_FLOAT32:
+      out = VoxelType::Float32;
+      return true;
+    case DT_FLOAT64:
+      out = VoxelType::Float64;
+      return true;
+    default:
+      return false;
   }
 }
 
@@ -47,7 +64,8 @@ glm::dmat4 toGlm(const nifti_dmat44& m) {
 }
 
 bool endsWithGz(const std::string& s) {
-  return s.size() >= 3 && (s.compare(s.size() - 3, 3, ".gz") == 0 || s.compare(s.size() - 3, 3, ".GZ") == 0);
+  return s.size() >= 3 &&
+         (s.compare(s.size() - 3, 3, ".gz") == 0 || s.compare(s.size() - 3, 3, ".GZ") == 0);
 }
 // The header's own pixdim[1..3] and version: libnifti replaces zero or NaN pixdim by 1 when it
 // converts the header, which would hide a broken spacing.
@@ -62,7 +80,8 @@ RawHeader readRawHeader(const fs::path& path) {
   unsigned char h[540] = {};
   const int n = gzread(f, h, sizeof h);
   gzclose_r(f);
-  if (n < 348) fail(path, fmt::format("file of {} bytes is too short for a NIfTI header", n < 0 ? 0 : n));
+  if (n < 348)
+    fail(path, fmt::format("file of {} bytes is too short for a NIfTI header", n < 0 ? 0 : n));
   auto swap = [](unsigned char* p, int size) { std::reverse(p, p + size); };
   std::int32_t size;
   std::memcpy(&size, h, 4);
@@ -115,7 +134,8 @@ LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
                            nim->ndim, nim->nu, nim->nv, nim->nw));
   const std::int64_t nt = nim->nt < 1 ? 1 : nim->nt;
   if (!options.allFrames && (options.frame < 0 || options.frame >= nt))
-    fail(path, fmt::format("frame {} requested but the file holds {} volume(s)", options.frame, nt));
+    fail(path,
+         fmt::format("frame {} requested but the file holds {} volume(s)", options.frame, nt));
   const std::int64_t frames = options.allFrames ? nt : 1;
   // The file's samples are read whole, then converted: both are held at once.
   const std::size_t peak = checkGrid(path, nim->nx, nim->ny, nim->nz, frames, options,
@@ -161,7 +181,8 @@ LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
       // Deflate cannot expand more than 1032:1, so a smaller file cannot hold the data.
       if (dataFile * 1032.0 < needed)
         fail(path, fmt::format("header promises {:.0f} bytes of data but the gzip file of {:.0f} "
-                               "bytes cannot hold them", needed, dataFile));
+                               "bytes cannot hold them",
+                               needed, dataFile));
     } else if (static_cast<double>(nim->iname_offset) + needed > dataFile) {
       fail(path, fmt::format("header promises {:.0f} bytes of data from offset {} but the file "
                              "holds {:.0f} bytes (truncated, or dims larger than the data)",
@@ -172,7 +193,8 @@ LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
   // NIfTI: slope 0 means "not scaled"; slope 1, inter 0 is the identity and costs nothing to skip.
   const bool scaled = nim->scl_slope != 0.0 && !(nim->scl_slope == 1.0 && nim->scl_inter == 0.0);
   if (scaled && (!std::isfinite(nim->scl_slope) || !std::isfinite(nim->scl_inter)))
-    fail(path, fmt::format("scl_slope/scl_inter not finite ({}, {})", nim->scl_slope, nim->scl_inter));
+    fail(path,
+         fmt::format("scl_slope/scl_inter not finite ({}, {})", nim->scl_slope, nim->scl_inter));
 
   LoadedVolume out;
   const std::size_t voxelsPerFrame = static_cast<std::size_t>(nim->nx) *
@@ -180,8 +202,8 @@ LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
                                      static_cast<std::size_t>(nim->nz);
   auto makeFrame = [&](const void* src) {
     Volume v;
-    v.dims = glm::ivec3(static_cast<int>(nim->nx), static_cast<int>(nim->ny),
-                        static_cast<int>(nim->nz));
+    v.dims =
+        glm::ivec3(static_cast<int>(nim->nx), static_cast<int>(nim->ny), static_cast<int>(nim->nz));
     v.worldFromVoxel = worldFromVoxel;
     v.storedType = type;
     v.voxels.resize(voxelsPerFrame);
@@ -236,20 +258,23 @@ LoadedVolume loadNifti(const fs::path& path, const LoadOptions& options) {
     const char* msg = gzerror(f, &err);
     const std::string why = msg && err != Z_OK ? std::string(": ") + msg : std::string();
     const int closed = gzclose_r(f);
-    if (got != wanted || readError || !tailOk || (err != Z_OK && err != Z_STREAM_END) || closed != Z_OK)
-      fail(path, fmt::format("image data truncated or corrupt ({} of {} bytes read{})", got, wanted, why));
+    if (got != wanted || readError || !tailOk || (err != Z_OK && err != Z_STREAM_END) ||
+        closed != Z_OK)
+      fail(path, fmt::format("image data truncated or corrupt ({} of {} bytes read{})", got, wanted,
+                             why));
     if (nim->byteorder != nifti_short_order() && perVoxel > 1)
-      nifti_swap_Nbytes(static_cast<std::int64_t>(wanted / perVoxel), static_cast<int>(perVoxel), bytes.data());
+      nifti_swap_Nbytes(static_cast<std::int64_t>(wanted / perVoxel), static_cast<int>(perVoxel),
+                        bytes.data());
     for (std::int64_t t = 0; t < frames; ++t)
       out.frames.push_back(makeFrame(bytes.data() + static_cast<std::size_t>(t) * frameSize));
   }
   out.peakBytes = peak;
-  out.notes.push_back(fmt::format("NIfTI-{} ({}), world from {}", raw.version,
-                                  nim->byteorder == nifti_short_order() ? "native byte order"
-                                                                        : "byte-swapped",
-                                  space));
+  out.notes.push_back(fmt::format(
+      "NIfTI-{} ({}), world from {}", raw.version,
+      nim->byteorder == nifti_short_order() ? "native byte order" : "byte-swapped", space));
   if (scaled)
-    out.notes.push_back(fmt::format("scaled: value = stored * {} + {}", nim->scl_slope, nim->scl_inter));
+    out.notes.push_back(
+        fmt::format("scaled: value = stored * {} + {}", nim->scl_slope, nim->scl_inter));
   if (nt > 1)
     out.notes.push_back(options.allFrames
                             ? fmt::format("4D file: loaded all {} volumes", nt)

@@ -5,9 +5,9 @@
 
 #include <cstdlib>
 #include <fstream>
-#include <string>
 #include <memory>
 #include <mutex>
+#include <string>
 
 #include <teem/nrrd.h>
 
@@ -37,15 +37,32 @@ std::string biffMessage() {
 
 bool voxelTypeFor(int type, VoxelType& out) {
   switch (type) {
-    case nrrdTypeUChar: out = VoxelType::UInt8; return true;
-    case nrrdTypeChar: out = VoxelType::Int8; return true;
-    case nrrdTypeUShort: out = VoxelType::UInt16; return true;
-    case nrrdTypeShort: out = VoxelType::Int16; return true;
-    case nrrdTypeUInt: out = VoxelType::UInt32; return true;
-    case nrrdTypeInt: out = VoxelType::Int32; return true;
-    case nrrdTypeFloat: out = VoxelType::Float32; return true;
-    case nrrdTypeDouble: out = VoxelType::Float64; return true;
-    default: return false;
+    case nrrdTypeUChar:
+      out = VoxelType::UInt8;
+      return true;
+    case nrrdTypeChar:
+      out = VoxelType::Int8;
+      return true;
+    case nrrdTypeUShort:
+      out = VoxelType::UInt16;
+      return true;
+    case nrrdTypeShort:
+      out = VoxelType::Int16;
+      return true;
+    case nrrdTypeUInt:
+      out = VoxelType::UInt32;
+      return true;
+    case nrrdTypeInt:
+      out = VoxelType::Int32;
+      return true;
+    case nrrdTypeFloat:
+      out = VoxelType::Float32;
+      return true;
+    case nrrdTypeDouble:
+      out = VoxelType::Float64;
+      return true;
+    default:
+      return false;
   }
 }
 // teem copies header lines into fixed-size buffers on the stack: a crafted long line overflows
@@ -68,7 +85,8 @@ void checkHeaderLines(const fs::path& path) {
       continue;
     }
     if (line.size() > kMaxNrrdHeaderLine) {
-      fail(path, fmt::format("NRRD header line {} has {} characters (at most {})", n, line.size(), kMaxNrrdHeaderLine));
+      fail(path, fmt::format("NRRD header line {} has {} characters (at most {})", n, line.size(),
+                             kMaxNrrdHeaderLine));
     }
     if (line.empty() || line == "\r") return;  // the data follow
     if (n > 4096) fail(path, "NRRD header of more than 4096 lines");
@@ -84,7 +102,8 @@ void checkHeaderLines(const fs::path& path) {
 LoadedVolume loadNrrd(const fs::path& path, const LoadOptions& options) {
   fileSizeOrFail(path);
   checkHeaderLines(path);
-  return loadInChildProcess(path, "NRRD reader (teem)", options.memoryBudgetBytes, [&] { return loadNrrdInProcess(path, options); });
+  return loadInChildProcess(path, "NRRD reader (teem)", options.memoryBudgetBytes,
+                            [&] { return loadNrrdInProcess(path, options); });
 }
 
 LoadedVolume loadNrrdInProcess(const fs::path& path, const LoadOptions& options) {
@@ -127,15 +146,22 @@ LoadedVolume loadNrrdInProcess(const fs::path& path, const LoadOptions& options)
     worldFromVoxel[3] = hasOrigin ? glm::dvec4(o[0], o[1], o[2], 1.0) : glm::dvec4(0, 0, 0, 1);
     glm::dmat4 rasFromSpace(1.0);
     switch (h->space) {
-      case nrrdSpaceRightAnteriorSuperior: space = "RAS"; break;
-      case nrrdSpaceLeftAnteriorSuperior: space = "LAS"; rasFromSpace[0][0] = -1; break;
+      case nrrdSpaceRightAnteriorSuperior:
+        space = "RAS";
+        break;
+      case nrrdSpaceLeftAnteriorSuperior:
+        space = "LAS";
+        rasFromSpace[0][0] = -1;
+        break;
       case nrrdSpaceLeftPosteriorSuperior:
       case nrrdSpaceScannerXYZ:
         space = "LPS";
         rasFromSpace[0][0] = -1;
         rasFromSpace[1][1] = -1;
         break;
-      default: space = "unnamed space (taken as RAS)"; break;
+      default:
+        space = "unnamed space (taken as RAS)";
+        break;
     }
     worldFromVoxel = rasFromSpace * worldFromVoxel;
     space = "space directions in " + space + (hasOrigin ? "" : ", no origin (0 assumed)");

@@ -19,7 +19,8 @@ namespace {
 bool naturalLess(const std::string& a, const std::string& b) {
   std::size_t i = 0, j = 0;
   while (i < a.size() && j < b.size()) {
-    if (std::isdigit(static_cast<unsigned char>(a[i])) && std::isdigit(static_cast<unsigned char>(b[j]))) {
+    if (std::isdigit(static_cast<unsigned char>(a[i])) &&
+        std::isdigit(static_cast<unsigned char>(b[j]))) {
       std::size_t i2 = i, j2 = j;
       while (i2 < a.size() && std::isdigit(static_cast<unsigned char>(a[i2]))) ++i2;
       while (j2 < b.size() && std::isdigit(static_cast<unsigned char>(b[j2]))) ++j2;
@@ -42,7 +43,8 @@ bool naturalLess(const std::string& a, const std::string& b) {
 
 LoadedVolume loadStack(const fs::path& path, const LoadOptions& options) {
   if (!options.stackSpacing)
-    fail(path, "an image stack carries no spacing: give it (LoadOptions::stackSpacing, --spacing X,Y,Z)");
+    fail(path,
+         "an image stack carries no spacing: give it (LoadOptions::stackSpacing, --spacing X,Y,Z)");
   const glm::dvec3 s = *options.stackSpacing;
   for (int a = 0; a < 3; ++a)
     if (!(s[a] > 0.0) || !std::isfinite(s[a]))
@@ -77,19 +79,24 @@ LoadedVolume loadStack(const fs::path& path, const LoadOptions& options) {
       height = spec.height;
       format = spec.format;
       peak = checkGrid(path, width, height, static_cast<std::int64_t>(files.size()), 1, options);
-      v.voxels.resize(static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * files.size());
+      v.voxels.resize(static_cast<std::size_t>(width) * static_cast<std::size_t>(height) *
+                      files.size());
     } else if (spec.width != width || spec.height != height || spec.format != format) {
-      fail(file, fmt::format("{}x{} {} differs from the first slice {} ({}x{} {})", spec.width,
-                             spec.height, spec.format.c_str(), files[0], width, height, format.c_str()));
+      fail(file,
+           fmt::format("{}x{} {} differs from the first slice {} ({}x{} {})", spec.width,
+                       spec.height, spec.format.c_str(), files[0], width, height, format.c_str()));
     }
-    float* dst = v.voxels.data() + k * static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+    float* dst =
+        v.voxels.data() + k * static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
     // Channel 0 only, converted to float by OIIO with its value kept (not normalised): read as
     // the native integer type and widen here.
-    std::vector<unsigned char> raw(static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * format.size());
+    std::vector<unsigned char> raw(static_cast<std::size_t>(width) *
+                                   static_cast<std::size_t>(height) * format.size());
     if (!in->read_image(0, 0, 0, 1, format, raw.data()))
       fail(file, "image data could not be read: " + in->geterror());
-    convertSamples(format == OIIO::TypeDesc::UINT8 ? VoxelType::UInt8 : VoxelType::UInt16, raw.data(),
-                   static_cast<std::size_t>(width) * static_cast<std::size_t>(height), dst, false, 1.0, 0.0);
+    convertSamples(format == OIIO::TypeDesc::UINT8 ? VoxelType::UInt8 : VoxelType::UInt16,
+                   raw.data(), static_cast<std::size_t>(width) * static_cast<std::size_t>(height),
+                   dst, false, 1.0, 0.0);
   }
   v.dims = glm::ivec3(width, height, static_cast<int>(files.size()));
   v.storedType = format == OIIO::TypeDesc::UINT8 ? VoxelType::UInt8 : VoxelType::UInt16;
@@ -101,9 +108,10 @@ LoadedVolume loadStack(const fs::path& path, const LoadOptions& options) {
   LoadedVolume out;
   out.frames.push_back(std::move(v));
   out.peakBytes = peak;
-  out.notes.push_back(fmt::format("image stack of {} slices, spacing {} x {} x {} mm given by the "
-                                  "caller, no orientation (axes taken as RAS, origin 0)",
-                                  files.size(), s.x, s.y, s.z));
+  out.notes.push_back(
+      fmt::format("image stack of {} slices, spacing {} x {} x {} mm given by the "
+                  "caller, no orientation (axes taken as RAS, origin 0)",
+                  files.size(), s.x, s.y, s.z));
   return out;
 }
 
