@@ -12,6 +12,10 @@ macro(lensroom_tests_in dir)
   endif()
 endmacro()
 
+# The sources against .clang-format: the fast check, first in the list.
+add_test(NAME format.clang_format COMMAND ${PROJECT_SOURCE_DIR}/deploy/check-format.sh)
+set_tests_properties(format.clang_format PROPERTIES LABELS "cpu;format")
+
 lensroom_tests_in(protocol lensroom_protocol)
 lensroom_tests_in(core lensroom_core)
 lensroom_tests_in(gl lensroom_gl)
