@@ -1,45 +1,15 @@
 #include "renderer/gl/shader_program.h"
 
-#include <cstdio>
-#include <sstream>
-
 #include "shaders/embedded.h"
 
 namespace lensroom::gl {
 
-std::string annotateInfoLog(std::string_view log, std::string_view file) {
-  // "#line 1" precedes the file's text, so driver line numbers are the file's own. (Mesa ignores
-  // the source-string number of "#line 1 1" in its messages, so it is not used to tell them apart.)
-  // Parsed with sscanf rather than std::regex, whose GCC 12 code trips -Wmaybe-uninitialized
-  // under the sanitizer presets.
-  std::ostringstream out;
-  std::istringstream in{std::string(log)};
-  std::string line;
-  while (std::getline(in, line)) {
-    int source = 0, lineNo = 0, column = 0, rest = -1;
-    if (std::sscanf(line.c_str(), " %d:%d(%d): %n", &source, &lineNo, &column, &rest) == 3 &&
-        rest >= 0) {  // Mesa: "0:12(3): error: ..."
-      out << "shaders/" << file << ":" << lineNo << ":" << column << ": " << line.substr(rest)
-          << "\n";
-    } else if (rest = -1; std::sscanf(line.c_str(), " %d(%d) : %n", &source, &lineNo, &rest) == 2 &&
-                          rest >= 0) {  // NVIDIA: "0(12) : error C0000: ..."
-      out << "shaders/" << file << ":" << lineNo << ": " << line.substr(rest) << "\n";
-    } else if (!line.empty()) {
-      out << "shaders/" << file << ": " << line << "\n";
-    }
-  }
-  return out.str();
-}
-
-GLuint compileStage(GLenum type, std::string_view file, std::string_view text,
-                    const std::vector<Define>& defines) {
-  std::string preamble = "#version 450 core\n";
-  for (const Define& d : defines) preamble += "#define " + d.name + " " + d.value + "\n";
-  preamble += "#line 1 1\n";
-  const std::string body(text);
-  const char* parts[] = {preamble.c_str(), body.c_str()};
+GLuint compileStage(GLenum type, const ShaderSource& source, const std::vector<Define>& defines) {
+  // One string: drivers number lines from the start of it, and the line map names their files.
+  const ShaderSource full = withPreamble(source, defines);
+  const char* text = full.text.c_str();
   GLuint shader = glCreateShader(type);
-  glShaderSource(shader, 2, parts, nullptr);
+  glShaderSource(shader, 1, &text, nullptr);
   glCompileShader(shader);
   GLint ok = GL_FALSE;
   glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
@@ -49,9 +19,14 @@ GLuint compileStage(GLenum type, std::string_view file, std::string_view text,
     std::string log(static_cast<std::size_t>(len > 0 ? len : 1), '\0');
     glGetShaderInfoLog(shader, len, nullptr, log.data());
     glDeleteShader(shader);
-    throw ShaderError("GLSL compile error:\n" + annotateInfoLog(log.c_str(), file));
+    throw ShaderError("GLSL compile error:\n" + annotateInfoLog(log.c_str(), full));
   }
   return shader;
+}
+
+GLuint compileStage(GLenum type, std::string_view file, std::string_view text,
+                    const std::vector<Define>& defines) {
+  return compileStage(type, assembleShader(file, text), defines);
 }
 
 ShaderProgram::ShaderProgram(const std::vector<ShaderStage>& stages,
@@ -60,9 +35,13 @@ ShaderProgram::ShaderProgram(const std::vector<ShaderStage>& stages,
   std::string files;
   try {
     for (const ShaderStage& st : stages) {
-      shaders.push_back(compileStage(
-          st.type, st.file,
-          st.text.empty() ? shaders::get(st.file).text : std::string_view(st.text), defines));
+      if (st.assembled) {
+        shaders.push_back(compileStage(st.type, *st.assembled, defines));
+      } else {
+        shaders.push_back(compileStage(
+            st.type, st.file,
+            st.text.empty() ? shaders::get(st.file).text : std::string_view(st.text), defines));
+      }
       files += (files.empty() ? "" : ", ") + st.file;
     }
   } catch (...) {
