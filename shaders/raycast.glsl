@@ -2,7 +2,12 @@
 // reference (renderer/core/renderer.h states the contract; regions.h the segmentation).
 //
 // One source for both stages: LR_COMPUTE selects a compute shader (8x8 work groups writing an
-// rgba8 image), otherwise a fragment shader over a full-screen triangle.
+// rgba8 image), otherwise a fragment shader over a full-screen triangle. This file holds the
+// interface (uniforms, buffers), the regions and main(); the rest is in parts it includes
+// (renderer/gl/shader_source.h assembles them): raycast_geometry.glsl (intersections, depth
+// frames), raycast_walk.glsl (the unions and the walk along the ray) and, from it,
+// raycast_sculpt_field.glsl (the carved field). Functions doing what a function of the reference
+// does carry its name (intersectSolid, intersectAabb, integrate, march, shade, traceWeight, trace).
 //
 // Specialisation. llvmpipe runs 8 lanes in lockstep under execution masks: code inside an `if`
 // that no lane takes can still run (masked), so a per-sample chain of branches over datasets,
@@ -115,45 +120,7 @@ float gOuterA = 0.0;  // opacity in front of a piece composited on its own (trac
 // The reference's early termination: the ray's opacity including the piece being integrated.
 bool done(vec4 acc) { return gOuterA + (1.0 - gOuterA) * acc.a >= uEarly; }
 
-// ---- geometry ---------------------------------------------------------------------------------
-
-// Slab test against [lo, hi] for a ray with the given (not normalised) direction; a ray lying in a
-// face plane counts as inside that slab (IEEE infinities, min/max never see NaN).
-vec2 slab(vec3 o, vec3 d, vec3 lo, vec3 hi) {
-  float t0 = -BIG, t1 = BIG;
-  for (int i = 0; i < 3; ++i) {
-    if (d[i] == 0.0) {
-      if (o[i] < lo[i] || o[i] > hi[i]) return vec2(BIG, -BIG);
-    } else {
-      float inv = 1.0 / d[i];
-      float a = (lo[i] - o[i]) * inv, b = (hi[i] - o[i]) * inv;
-      t0 = max(t0, min(a, b));
-      t1 = min(t1, max(a, b));
-    }
-  }
-  return vec2(t0, t1);
-}
-
-vec2 quadratic(float a, float b, float c) {
-  if (a <= 0.0) return c <= 0.0 ? vec2(-BIG, BIG) : vec2(BIG, -BIG);
-  float disc = b * b - 4.0 * a * c;
-  if (disc < 0.0) return vec2(BIG, -BIG);
-  float sq = sqrt(disc);
-  float q = -0.5 * (b + (b >= 0.0 ? sq : -sq));
-  if (q == 0.0) return vec2(0.0);
-  float t0 = q / a, t1 = c / q;
-  return vec2(min(t0, t1), max(t0, t1));
-}
-
-vec2 intersectUnit(mat4 unitFromWorld, int shape) {
-  vec3 o = (unitFromWorld * vec4(gOrigin, 1.0)).xyz;
-  vec3 d = (unitFromWorld * vec4(gDir, 0.0)).xyz;
-  if (shape == SHAPE_BOX) return slab(o, d, vec3(-1.0), vec3(1.0));
-  if (shape == SHAPE_SPHERE) return quadratic(dot(d, d), 2.0 * dot(o, d), dot(o, o) - 1.0);
-  vec2 radial = quadratic(dot(d.xy, d.xy), 2.0 * dot(o.xy, d.xy), dot(o.xy, o.xy) - 1.0);
-  vec2 axial = slab(vec3(0.0, 0.0, o.z), vec3(0.0, 0.0, d.z), vec3(-1.0), vec3(1.0));
-  return vec2(max(radial.x, axial.x), min(radial.y, axial.y));
-}
+#include "raycast_geometry.glsl"
 
 void composite(inout vec4 acc, vec3 rgb, float a) {
   acc.rgb += (1.0 - acc.a) * a * rgb;
@@ -187,34 +154,6 @@ vec3 phong(vec3 gw, vec3 colour) {
   return len2 < 1e-18 ? colour : colour * (uPhong.x + uPhong.y * diffuse) + uPhong.z * specular;
 }
 #endif
-
-float depthAt(int reg, float t) {
-  return dot(uDepthPlane[reg].xyz, gOrigin + t * gDir) + uDepthPlane[reg].w;
-}
-
-// The ray parameter where the region's depth fraction equals `depth`; BIG when parallel.
-float planeT(int reg, float depth) {
-  float d0 = depthAt(reg, 0.0);
-  float dd = dot(uDepthPlane[reg].xyz, gDir);
-  if (dd == 0.0) return BIG;
-  return (depth - d0) / dd;
-}
-
-// A slice plane's crossing counts when it lies in the piece [a, b], closed and widened by the
-// rounding of its ends (renderer.h): a slice on the region's own face is computed in another frame
-// than the face and lands a few float ulps either side of it (the reference's 1e-12 relative
-// becomes 4 float ulps here).
-float sliceTolerance(float a, float b) {
-  vec3 o = abs(gOrigin);
-  return 5e-7 * (1.0 + max(o.x, max(o.y, o.z)) + abs(a) + abs(b));
-}
-
-// The reference's sliver rule (renderer.h): a piece no longer than the rounding of its ends lies
-// between coincident faces (a lens on the volume box) and contributes nothing, even where an
-// opaque TF would saturate on its one sample. The ends come from different frames (the solid's
-// unit frame, the dataset's voxels) in float, so the reference's 1e-12 relative becomes the
-// slice tolerance above: 5e-7 relative, about 4 float ulps of the largest coordinate involved.
-bool sliver(float a, float b) { return !(b - a > sliceTolerance(a, b)); }
 
 // @region begin
 // ---- region @R: dataset slot @D, transfer function slot @T --------------------------------------
@@ -362,14 +301,14 @@ void sliceSample@R(float t, inout vec4 acc) {
 #endif
 
 // Region @R over the ray segment [a, b]: its dataset's box (and the context clip), then its mode.
-void piece@R(float a, float b, inout vec4 acc) {
+void integrate@R(float a, float b, inout vec4 acc) {
   vec3 o = (uVoxelFromWorld[@D] * vec4(gOrigin, 1.0)).xyz;
   vec3 d = mat3(uVoxelFromWorld[@D]) * gDir;
-  vec2 box = slab(o, d, vec3(-0.5), uDims[@D] - 0.5);
+  vec2 box = intersectAabb(o, d, vec3(-0.5), uDims[@D] - 0.5);
   a = max(a, box.x);
   b = min(b, box.y);
 #if defined(HAS_CLIP) && @R == 0
-  vec2 c = intersectUnit(uClipUnitFromWorld, uClipShape);
+  vec2 c = intersectSolid(uClipUnitFromWorld, uClipShape);
   a = max(a, c.x);
   b = min(b, c.y);
 #endif
@@ -410,42 +349,42 @@ void piece@R(float a, float b, inout vec4 acc) {
 
 // Renders region `reg` over the ray segment [a, b] into acc (regions without an instantiated
 // block contribute nothing: hidden, or absent).
-void renderPiece(int reg, float a, float b, inout vec4 acc) {
+void integrate(int reg, float a, float b, inout vec4 acc) {
 #ifdef R0_MODE
-  if (reg == 0) piece0(a, b, acc);
+  if (reg == 0) integrate0(a, b, acc);
 #endif
 #ifdef R1_MODE
-  if (reg == 1) piece1(a, b, acc);
+  if (reg == 1) integrate1(a, b, acc);
 #endif
 #ifdef R2_MODE
-  if (reg == 2) piece2(a, b, acc);
+  if (reg == 2) integrate2(a, b, acc);
 #endif
 #ifdef R3_MODE
-  if (reg == 3) piece3(a, b, acc);
+  if (reg == 3) integrate3(a, b, acc);
 #endif
 #ifdef R4_MODE
-  if (reg == 4) piece4(a, b, acc);
+  if (reg == 4) integrate4(a, b, acc);
 #endif
 #ifdef R5_MODE
-  if (reg == 5) piece5(a, b, acc);
+  if (reg == 5) integrate5(a, b, acc);
 #endif
 #ifdef R6_MODE
-  if (reg == 6) piece6(a, b, acc);
+  if (reg == 6) integrate6(a, b, acc);
 #endif
 #ifdef R7_MODE
-  if (reg == 7) piece7(a, b, acc);
+  if (reg == 7) integrate7(a, b, acc);
 #endif
 #ifdef R8_MODE
-  if (reg == 8) piece8(a, b, acc);
+  if (reg == 8) integrate8(a, b, acc);
 #endif
 #ifdef R9_MODE
-  if (reg == 9) piece9(a, b, acc);
+  if (reg == 9) integrate9(a, b, acc);
 #endif
 #ifdef R10_MODE
-  if (reg == 10) piece10(a, b, acc);
+  if (reg == 10) integrate10(a, b, acc);
 #endif
 #ifdef R11_MODE
-  if (reg == 11) piece11(a, b, acc);
+  if (reg == 11) integrate11(a, b, acc);
 #endif
 }
 
@@ -461,7 +400,7 @@ float traceWeight() {
 }
 #endif
 
-// One call site of renderPiece: with a second one (for the context piece of trace segments)
+// One call site of integrate(): with a second one (for the context piece of trace segments)
 // Mesa 22.3 llvmpipe rendered rays that never met a trace solid without their context colour.
 #ifdef REGION_MASK
 // Debug output (GlOptions::regionMask): bit r set for every segment of region r the walk meets,
@@ -482,7 +421,7 @@ void renderSegment(int reg, float a, float b, inout vec4 acc) {
     int pr = trace ? (pass == 0 ? CONTEXT : TRACE) : reg;
     vec4 piece = trace ? vec4(0.0) : acc;
     gOuterA = trace ? acc.a : 0.0;
-    renderPiece(pr, a, b, piece);
+    integrate(pr, a, b, piece);
     parts[pass] = piece;
   }
   gOuterA = 0.0;
@@ -495,289 +434,11 @@ void renderSegment(int reg, float a, float b, inout vec4 acc) {
     acc = parts[0];
   }
 #else
-  renderPiece(reg, a, b, acc);
+  integrate(reg, a, b, acc);
 #endif
 }
 
-#if defined(HAS_FOCUS) || defined(HAS_TRACE) || defined(HAS_SCULPT)
-// The ray's trace and sculpt unions as sorted, disjoint closed intervals (index 0 trace, 1
-// sculpt), each exact over [pass start, gFrontier[which]). Each solid's interval is merged in as
-// it is found: one intersection per solid and no per-ray list of all hits. A union that would hold
-// more than MAX_UNION pieces drops its farthest piece and moves its frontier to that piece's start
-// (what lies before the frontier stays exact; later intervals past it are ignored); traceRay()
-// walks up to the frontier and then runs another pass over the solids from there. So a ray may
-// cross any number of pieces, each MAX_UNION more costing one more pass (docs/sculpting.md).
-vec2 gUnion[2][MAX_UNION];
-int gUnionCount[2] = int[2](0, 0);
-float gFrontier[2] = float[2](BIG, BIG);
-
-void unionInsert(int which, vec2 h) {
-  if (h.x >= gFrontier[which]) return;
-  vec2 merged[MAX_UNION + 1];
-  int w = 0;
-  bool placed = false;
-  int n = gUnionCount[which];
-  for (int i = 0; i < n; ++i) {
-    vec2 c = gUnion[which][i];
-    if (c.y < h.x) {
-      merged[w++] = c;
-    } else if (c.x > h.y) {
-      if (!placed) merged[w++] = h;
-      placed = true;
-      merged[w++] = c;
-    } else {
-      // Overlapping or touching (closed intervals: a shared end point joins them).
-      h = vec2(min(h.x, c.x), max(h.y, c.y));
-    }
-  }
-  if (!placed) merged[w++] = h;
-  if (w > MAX_UNION) {
-    gFrontier[which] = merged[MAX_UNION].x;
-    w = MAX_UNION;
-  }
-  for (int i = 0; i < w; ++i) gUnion[which][i] = merged[i];
-  gUnionCount[which] = w;
-}
-
-bool inUnion(int which, float t) {
-  for (int i = 0; i < gUnionCount[which]; ++i) {
-    if (gUnion[which][i].x <= t && t <= gUnion[which][i].y) return true;
-  }
-  return false;
-}
-#endif
-
-#ifdef NUM_SHOWN
-// The shown lenses' intervals along the ray (empty: missed), in precedence order.
-vec2 gShown[NUM_SHOWN];
-
-// The nearest shown-lens end point after t, or `next` when that is nearer.
-float shownNext(float t, float next) {
-  for (int k = 0; k < NUM_SHOWN; ++k) {
-    if (gShown[k].x > t) next = min(next, gShown[k].x);
-    if (gShown[k].y > t) next = min(next, gShown[k].y);
-  }
-  return next;
-}
-
-// The region of the first shown lens containing t (FOCUS + 1 + its index), or -1.
-int shownAt(float t) {
-  for (int k = 0; k < NUM_SHOWN; ++k) {
-    if (gShown[k].x <= t && t <= gShown[k].y) return FOCUS + 1 + k;
-  }
-  return -1;
-}
-#endif
-
-#ifdef SCULPT_FIELD
-// The carved field (renderer/gl/sculpt_field.h): a grid in the context's voxel space holding, per
-// node, min over saved solids of a 1-Lipschitz lower bound of the signed distance in mm (negative
-// inside), clamped. Its trilinear interpolant is within uFieldMarginMm (half the cell diagonal,
-// plus the filter weights' rounding) of it, so stepping by |f| - margin never crosses the surface
-// unseen; closer than that the ray steps by uFieldMinStepMm; a sign change is bracketed within
-// uFieldMinStepMm, bisected to an eighth of it and placed by the secant (bound: sculpt_field.h).
-uniform sampler3D uField;
-uniform mat4 uFieldFromWorld;   // world -> field texture coordinates [0, 1]^3 over the grid box
-uniform vec3 uFieldBoxLo, uFieldBoxHi;  // the grid box in texture coordinates (inner half texels)
-uniform float uFieldMarginMm, uFieldMinStepMm;
-
-float fieldAt(vec3 tc0, vec3 dtc, float t) { return textureLod(uField, tc0 + t * dtc, 0.0).r; }
-
-// The sculpt union's pieces from tFrom on (a pass of traceRay()), up to the union's frontier.
-void fieldIntervals(float tFrom) {
-  vec3 tc0 = (uFieldFromWorld * vec4(gOrigin, 1.0)).xyz;
-  vec3 dtc = mat3(uFieldFromWorld) * gDir;
-  vec2 box = slab(tc0, dtc, uFieldBoxLo, uFieldBoxHi);
-  float t = max(box.x, tFrom), tEnd = box.y;
-  if (!(tEnd > t)) return;
-  float f = fieldAt(tc0, dtc, t);
-  bool inside = f <= 0.0;
-  float start = t;
-  // One fetch per iteration (each texture fetch site costs llvmpipe much compile time): a step
-  // from t, a short retake of a long step that ended across a sign change, or a bisection of the
-  // bracket [a, b] of a sign change (active while b > a; a on the side of `inside`).
-  bool retake = false;
-  float a = 0.0, b = -1.0, fa = 0.0, fb = 0.0;
-  for (int guard = 0; guard < 65536; ++guard) {
-    bool bisecting = b > a;
-    if (!bisecting && !(t < tEnd && t < gFrontier[1])) break;
-    float step = retake ? uFieldMinStepMm : max(abs(f) - uFieldMarginMm, uFieldMinStepMm);
-    float tn = bisecting ? 0.5 * (a + b) : min(t + step, tEnd);
-    float fn = fieldAt(tc0, dtc, tn);
-    bool inN = fn <= 0.0;
-    if (bisecting) {
-      if (inN == inside) {
-        a = tn;
-        fa = fn;
-      } else {
-        b = tn;
-        fb = fn;
-      }
-    } else if (inN != inside && step > uFieldMinStepMm) {
-      retake = true;  // sculpt_field.h: a long step stays on one side of the true union
-      continue;
-    } else {
-      retake = false;
-      if (inN != inside) {
-        a = t;
-        fa = f;
-        b = tn;
-        fb = fn;
-      } else {
-        t = tn;
-        f = fn;
-      }
-    }
-    if (b > a && b - a <= 0.125 * uFieldMinStepMm) {
-      // The crossing: the secant inside the bracket; the walk goes on from the bracket's far end.
-      float tc = a + (b - a) * clamp(fa / (fa - fb), 0.0, 1.0);
-      if (inside) unionInsert(1, vec2(start, tc)); else start = tc;
-      inside = !inside;
-      t = b;
-      f = fb;
-      a = 0.0;
-      b = -1.0;
-    }
-  }
-  if (inside) unionInsert(1, vec2(start, tEnd));
-}
-#endif
-
-vec4 traceRay() {
-  vec4 acc = vec4(0.0);
-#if defined(HAS_FOCUS) && !defined(HAS_TRACE) && !defined(HAS_SCULPT) && !defined(NUM_SHOWN)
-  // Focus only: the maximal segments are context, focus, context. A loop of three constant passes
-  // (unrolled: each call site knows its region) instead of the general walk, whose union code
-  // llvmpipe would run masked even with no union (it cost ~13x this ray's setup).
-  // The focus is solids[0] (gl_raycaster.cpp adds it first).
-  vec2 focus = intersectUnit(solids[0].unitFromWorld, solids[0].shapeRegion.x);
-  focus.x = max(focus.x, 0.0);
-  bool hasFocus = focus.y > focus.x;
-  for (int s = 0; s < 3; ++s) {
-    float a = s == 0 ? 0.0 : (s == 1 ? focus.x : focus.y);
-    float b = s == 0 ? focus.x : (s == 1 ? focus.y : BIG);
-    if (!hasFocus) {
-      a = s == 0 ? 0.0 : BIG;
-      b = s == 0 ? BIG : -BIG;
-    }
-    if (b > a) renderSegment(s == 1 ? FOCUS : CONTEXT, a, b, acc);
-    if (done(acc)) break;
-  }
-#elif defined(HAS_FOCUS) || defined(HAS_TRACE) || defined(HAS_SCULPT)
-  // The focus interval, the trace and sculpt unions (t >= 0), then a walk over their sorted end
-  // points: between two consecutive end points the region is the highest-precedence region
-  // containing the midpoint, and equal neighbours merge into the maximal segments of regions.h
-  // segmentRay().
-  vec2 focus = vec2(BIG, -BIG);
-  float t = 0.0, segStart = 0.0;
-  int segRegion = -1;
-#ifdef NUM_SHOWN
-  for (int k = 0; k < NUM_SHOWN; ++k) gShown[k] = vec2(BIG, -BIG);
-#endif
-#ifdef SCULPT_PARITY
-  // The dissertation's baseline keeps the raw sculpt hits (at most MAX_HITS per ray).
-  vec2 hit[MAX_HITS];
-  int nh = 0;
-  float parity = 0.0;
-#endif
-  // This pixel's tile: only its solids can meet the ray.
-  ivec2 tilePx = gPixel / uTiles.x;
-  int tile = tilePx.y * uTiles.y + tilePx.x;
-  uint tileOffset = tileData[2 * tile], tileCount = tileData[2 * tile + 1];
-  // Passes (unionInsert()): each gathers the unions from t on and walks them up to the nearer
-  // frontier; the open segment carries over, so a pass boundary never splits a segment.
-  for (int pass = 0; ; ++pass) {
-  float tStart = t;
-  gUnionCount = int[2](0, 0);
-  gFrontier = float[2](BIG, BIG);
-  for (uint k = 0u; k < tileCount; ++k) {
-    int i = int(tileData[tileOffset + k]);
-    vec2 h = intersectUnit(solids[i].unitFromWorld, solids[i].shapeRegion.x);
-    h.x = max(h.x, tStart);
-    if (!(h.y > h.x)) continue;
-    int reg = solids[i].shapeRegion.y;
-#ifdef NUM_SHOWN
-    if (reg > FOCUS) {
-      gShown[reg - FOCUS - 1] = h;
-      continue;
-    }
-#endif
-    if (reg == FOCUS) {
-      focus = h;
-    } else if (reg == TRACE) {
-      unionInsert(0, h);
-    } else {
-#ifdef SCULPT_PARITY
-      if (pass == 0 && nh < MAX_HITS) hit[nh++] = h;
-#else
-      unionInsert(1, h);
-#endif
-    }
-  }
-#ifdef SCULPT_FIELD
-  fieldIntervals(tStart);
-#endif
-  float frontier = min(gFrontier[0], gFrontier[1]);
-  for (int guard = 0; guard <= 4 * MAX_UNION + 2 * MAX_HITS + 2 * (NUM_REGIONS - 4) + 4; ++guard) {
-    float next = frontier;
-    if (focus.x > t) next = min(next, focus.x);
-    if (focus.y > t) next = min(next, focus.y);
-#ifdef NUM_SHOWN
-    next = shownNext(t, next);
-#endif
-    for (int w = 0; w < 2; ++w) {
-      for (int i = 0; i < gUnionCount[w]; ++i) {
-        if (gUnion[w][i].x > t) next = min(next, gUnion[w][i].x);
-        if (gUnion[w][i].y > t) next = min(next, gUnion[w][i].y);
-      }
-    }
-#ifdef SCULPT_PARITY
-    for (int i = 0; i < nh; ++i) {
-      if (hit[i].x > t) next = min(next, hit[i].x);
-      if (hit[i].y > t) next = min(next, hit[i].y);
-    }
-    // The dissertation's parity: +c at each front face, -c at each back face (entries first).
-    for (int i = 0; i < nh; ++i) {
-      if (hit[i].x == t) parity += uSculptC;
-    }
-    for (int i = 0; i < nh; ++i) {
-      if (hit[i].y == t) parity -= uSculptC;
-    }
-#endif
-    float mid = next >= BIG ? t + 1.0 : 0.5 * (t + next);
-    int r = CONTEXT;
-    if (focus.x <= mid && mid <= focus.y) {
-      r = FOCUS;
-    } else {
-#ifdef SCULPT_PARITY
-      bool inSculpt = parity > 0.0;
-#else
-      bool inSculpt = inUnion(1, mid);
-#endif
-      if (inSculpt) r = SCULPT; else if (inUnion(0, mid)) r = TRACE;
-    }
-#ifdef NUM_SHOWN
-    // Shown lenses rank below the own lens, above sculpt and trace (regions.h segmentRay()).
-    int shown = r == FOCUS ? -1 : shownAt(mid);
-    if (shown >= 0) r = shown;
-#endif
-    if (r != segRegion) {
-      if (segRegion >= 0 && t > segStart) renderSegment(segRegion, segStart, t, acc);
-      segRegion = r;
-      segStart = t;
-    }
-    if (next >= BIG || done(acc)) break;
-    t = next;
-    if (t >= frontier) break;
-  }
-  if (!(t >= frontier) || done(acc)) break;
-  }
-  if (!done(acc)) renderSegment(segRegion, segStart, BIG, acc);
-#else
-  renderSegment(CONTEXT, 0.0, BIG, acc);
-#endif
-  return acc;
-}
+#include "raycast_walk.glsl"
 
 void main() {
 #ifdef LR_COMPUTE
@@ -804,7 +465,7 @@ void main() {
 #ifdef ANY_SHADING
   for (int l = 0; l < NUM_LIGHTS; ++l) gHalf[l] = normalize(uLightDir[l] - gDir);
 #endif
-  vec4 acc = traceRay();
+  vec4 acc = trace();
   atomicAdd(sampleCount, gSamples);
   vec4 outColour = vec4(acc.rgb + (1.0 - acc.a) * uBackground, 1.0);
 #ifdef REGION_MASK
