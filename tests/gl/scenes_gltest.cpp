@@ -4,7 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cctype>
 #include <filesystem>
+#include <string>
+#include <system_error>
 #include <vector>
 
 #include "renderer/core/reference_renderer.h"
@@ -17,16 +20,16 @@
 namespace lensroom::test {
 namespace {
 
-std::vector<std::filesystem::path> sceneFiles() {
-  std::vector<std::filesystem::path> out;
-  for (const auto& e : std::filesystem::directory_iterator(sourceDir() / "scenes")) {
-    if (e.path().extension() == ".json") out.push_back(e.path());
+// The scenes/ files by name ("default" for scenes/default.json).
+std::vector<std::string> sceneNames() {
+  std::vector<std::string> out;
+  std::error_code ec;  // no scenes/ (a wrong working directory) is the list test's failure
+  for (const auto& e : std::filesystem::directory_iterator(sourceDir() / "scenes", ec)) {
+    if (e.path().extension() == ".json") out.push_back(e.path().stem().string());
   }
   std::sort(out.begin(), out.end());
   return out;
 }
-
-class ScenesGlTest : public GlTest {};
 
 // The regions each pixel's ray meets in the shader's segmentation (GlOptions::regionMask) against
 // renderer/core segmentRay() (region_mask.h), at every pixel whose 3x3 neighbourhood holds one
@@ -46,8 +49,8 @@ int expectRegionMasksAgree(gl::GlRaycaster& glr, const FrameSnapshot& snap) {
       ++interior;
       const std::uint8_t g = gpu.rgba[(static_cast<std::size_t>(y) * w + x) * 4];
       if (g != cpu.at(x, y) && ++wrong <= 3) {
-        ADD_FAILURE() << "region mask at (" << x << ", " << y << "): GL " << int(g) << ", segmentRay "
-                      << int(cpu.at(x, y));
+        ADD_FAILURE() << "region mask at (" << x << ", " << y << "): GL " << int(g)
+                      << ", segmentRay " << int(cpu.at(x, y));
       }
     }
   }
@@ -56,41 +59,49 @@ int expectRegionMasksAgree(gl::GlRaycaster& glr, const FrameSnapshot& snap) {
   return lens;
 }
 
-TEST_F(ScenesGlTest, EverySceneMatchesTheReference) {
-  const auto files = sceneFiles();
-  ASSERT_FALSE(files.empty());
-  gl::GlRaycaster glr;
-  int rendered = 0;
-  for (const auto& f : files) {
-    SCOPED_TRACE(f.filename().string());
-    Scene scene;
-    try {
-      scene = loadSceneFile(f);
-    } catch (const std::exception& e) {
-      // Scene data lives outside the repository (../data); without it the scene cannot render.
-      if (inCi()) ADD_FAILURE() << e.what();
-      continue;
-    }
-    FrameSnapshot snap = makeSnapshot(scene, scene.users.front().id);
-    snap.viewport = {64, 64};
-    RenderSettings settings;  // the default step (0.5 voxels of the finest dataset)
-    // Floor 40 dB: the constructed scenes of gl_raycaster_gltest measure 68-87 dB; real data adds
-    // more texture-filter rounding of llvmpipe at sharp edges, still far above 40 dB, while a
-    // wrong region or mode costs 15-30 dB.
-    // colin-inner-exploration was at 32.7 dB (speckle over the brain) until the shader took the
-    // reference's sliver rule: slivers between the lens and coincident faces were each sampled
-    // once; it now measures 78.6 dB. fmri-focus-context-4d was at 40.1 dB (3 slices: a third of
-    // each ray in the outer half voxel, where the shading texel's gradient was off) until the
-    // shader corrected it; it now matches exactly at this size.
-    const double floorDb = 40.0;
-    compareWithReference(glr, snap, settings, floorDb, "scene_" + f.stem().string());
-    const int lensPixels = expectRegionMasksAgree(glr, snap);
-    if (f.stem() == "default") {
-      EXPECT_GT(lensPixels, 100) << "the default view shows its lens";
-    }
-    ++rendered;
+// One test per scene file, so ctest runs them in parallel.
+class EverySceneGlTest : public GlTest, public ::testing::WithParamInterface<std::string> {};
+
+TEST_P(EverySceneGlTest, MatchesTheReference) {
+  const std::filesystem::path f = sourceDir() / "scenes" / (GetParam() + ".json");
+  Scene scene;
+  try {
+    scene = loadSceneFile(f);
+  } catch (const std::exception& e) {
+    // Scene data lives outside the repository (../data); without it the scene cannot render.
+    if (inCi()) FAIL() << e.what();
+    GTEST_SKIP() << "no scene data here: " << e.what();
   }
-  if (rendered == 0 && !inCi()) GTEST_SKIP() << "no scene data here";
+  gl::GlRaycaster glr;
+  FrameSnapshot snap = makeSnapshot(scene, scene.users.front().id);
+  snap.viewport = {64, 64};
+  RenderSettings settings;  // the default step (0.5 voxels of the finest dataset)
+  // Floor 40 dB: the constructed scenes of gl_raycaster_gltest measure 68-87 dB; real data adds
+  // more texture-filter rounding of llvmpipe at sharp edges, still far above 40 dB, while a
+  // wrong region or mode costs 15-30 dB.
+  const double floorDb = 40.0;
+  compareWithReference(glr, snap, settings, floorDb, "scene_" + f.stem().string());
+  const int lensPixels = expectRegionMasksAgree(glr, snap);
+  if (f.stem() == "default") {
+    EXPECT_GT(lensPixels, 100) << "the default view shows its lens";
+  }
+}
+
+// A test name from the scene's file name ("fmri-focus-context-4d" -> "fmri_focus_context_4d").
+std::string sceneTestName(const ::testing::TestParamInfo<std::string>& info) {
+  std::string name = info.param;
+  for (char& c : name) {
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  }
+  return name;
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, EverySceneGlTest, ::testing::ValuesIn(sceneNames()),
+                         sceneTestName);
+
+TEST(ScenesList, HoldsTheDefaultScene) {
+  const auto names = sceneNames();
+  EXPECT_TRUE(std::find(names.begin(), names.end(), "default") != names.end());
 }
 
 }  // namespace
