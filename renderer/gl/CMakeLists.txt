@@ -1,7 +1,8 @@
 # renderer/gl: EGL context, textures, shaders, the fast raycaster.
-# The shader source assembly needs no GL (no header, no context): a library of its own, which the
-# CPU tests use as renderer/gl does.
-set(LENSROOM_GL_VARIANT_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/shader_source.cpp)
+# The shader variants and their source assembly need no GL (no header, no context): a library of
+# their own, which the CPU tests and the GLSL validation check use as renderer/gl does.
+set(LENSROOM_GL_VARIANT_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/shader_source.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/variant_plan.cpp)
 add_library(lensroom_gl_variants STATIC ${LENSROOM_GL_VARIANT_SOURCES})
 target_include_directories(lensroom_gl_variants PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lensroom_gl_variants
