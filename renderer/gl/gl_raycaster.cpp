@@ -328,6 +328,7 @@ void GlRaycaster::evict() {
   for (auto it = volumes_.begin(); it != volumes_.end();) {
     if (it->second.volume.expired() || frame_ - it->second.lastUse > 64) {
       it = volumes_.erase(it);
+      ++evictions_;
     } else {
       ++it;
     }
@@ -1087,8 +1088,10 @@ bool GlRaycaster::requestBuild(const FrameSnapshot& snapshot, const RenderSettin
       uploads += fmt::format("{}@{};", d.id, static_cast<const void*>(&d.frameAt(snapshot.timeUs)));
     }
     for (const auto& [id, tf] : scene.transferFunctions) uploads += tfKey(tf) + ";";
-    job += fmt::format("|uploads {} {:x}", shadingTexelName(options_.shading),
-                       std::hash<std::string>{}(uploads));
+    // After an eviction the same uploads are a new job: the builder made them once, and the
+    // render thread would otherwise make them again itself while every view waits.
+    job += fmt::format("|uploads {} {:x} #{}", shadingTexelName(options_.shading),
+                       std::hash<std::string>{}(uploads), evictions_);
   }
   if (!builder_) builder_ = std::make_unique<Builder>();
   if (builder_->done(job)) return true;

@@ -193,6 +193,7 @@ class GlRaycaster final : public Renderer {
   SculptField sculptField_;
   int targetW_ = 0, targetH_ = 0;
   std::uint64_t frame_ = 0;
+  std::uint64_t evictions_ = 0;  // volume entries given back so far (names the builder's jobs)
   CompileStats compileStats_;
 };
 

@@ -483,6 +483,55 @@ TEST_F(GlRaycasterGlTest, PrepareBuildsVariantsOnTheBuilderThread) {
   EXPECT_THROW(background.render(bad, {}), std::invalid_argument);
 }
 
+// A volume left unused long enough is evicted; when a frame needs it again, the builder makes its
+// uploads again (the render thread would stop every view for them), though it made them once.
+TEST_F(GlRaycasterGlTest, AnEvictedVolumeComesBackFromTheBuilder) {
+  Scene s = headScene();
+  Dataset other;
+  other.id = "other";
+  other.frames.push_back(std::make_shared<const Volume>(phantoms::sheppLogan(16)));
+  s.datasets.push_back(other);
+  const FrameSnapshot focus = makeSnapshot(s, "main");
+  Scene away = s;
+  away.users[0].lens.enabled = false;
+  away.users[0].regions[Region::Context] = assign("other", "ctx");
+  FrameSnapshot elsewhere = makeSnapshot(away, "main");
+  elsewhere.viewport = {8, 8};
+
+  gl::GlOptions o;
+  o.backgroundBuilds = true;
+  gl::GlRaycaster background(o);
+  std::mutex m;
+  std::condition_variable cv;
+  int built = 0;
+  background.setOnBuilt([&] {
+    std::lock_guard<std::mutex> lock(m);
+    ++built;
+    cv.notify_all();
+  });
+  auto waitForBuilds = [&](int n) {
+    std::unique_lock<std::mutex> lock(m);
+    return cv.wait_for(lock, std::chrono::minutes(5), [&] { return built >= n; });
+  };
+  EXPECT_FALSE(background.prepare(focus, {}));
+  EXPECT_FALSE(background.prepare(elsewhere, {}));
+  ASSERT_TRUE(waitForBuilds(2));
+  ASSERT_TRUE(background.prepare(focus, {}));
+  const RenderResult first = background.render(focus, {});
+  // Long enough away from the head volume for the raycaster to give its textures back.
+  for (int i = 0; i < 70; ++i) {
+    ASSERT_TRUE(background.prepare(elsewhere, {}));
+    (void)background.render(elsewhere, {});
+  }
+  ASSERT_FALSE(background.prepare(focus, {})) << "the head volume's uploads were given back";
+  ASSERT_TRUE(waitForBuilds(3));
+  EXPECT_TRUE(background.prepare(focus, {}));
+  EXPECT_EQ(background.render(focus, {}).image.rgba, first.image.rgba);
+  EXPECT_EQ(background.compileStats().uploads, 0)
+      << "the render thread made uploads itself after the eviction";
+  EXPECT_EQ(background.compileStats().programs, 0);
+}
+
 TEST_F(GlRaycasterGlTest, FragmentPathMatchesComputePath) {
   const FrameSnapshot snap = makeSnapshot(headScene(), "main");
   glr_->options().compute = true;
