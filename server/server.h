@@ -1,6 +1,8 @@
 #pragma once
 // The render server: one session served over WebSockets (libwebsockets 4.1), frames rendered on a
-// render thread and streamed as JPEG.
+// render thread and streamed as JPEG. server.cpp holds its start and stop, service.cpp the service
+// thread, render_loop.cpp the render and preview threads, renderer_factory.cpp the renderer it
+// makes and the frames its views can reach.
 //
 // Threads and what they touch (the contract every member comment below refers to):
 //  * service thread (serviceMain): the ONLY thread that calls libwebsockets, except

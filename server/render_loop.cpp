@@ -1,0 +1,202 @@
+// The render and preview threads (server.h): which view to draw next, drawing it, previews while
+// a GL variant builds, encoding, and publishing each frame to its subscribers.
+#include <algorithm>
+#include <iostream>
+#include <limits>
+
+#include "renderer/core/reference_renderer.h"
+#include "server/jpeg.h"
+#include "server/server.h"
+
+namespace lensroom::server {
+
+using Clock = std::chrono::steady_clock;
+
+// ---- render thread ------------------------------------------------------------------------
+
+void RenderServer::renderMain() {
+  std::unique_ptr<Renderer> renderer;
+  try {
+    renderer = factory_();
+  } catch (const std::exception& e) {
+    std::cerr << "lensroom-serve: cannot create the renderer: " << e.what() << "\n";
+  }
+  // A renderer that builds variants in the background says when one is built: the views drawn
+  // as previews meanwhile render again (full quality).
+  if (renderer) {
+    renderer->setOnBuilt([this] {
+      {
+        std::lock_guard<std::mutex> lock(shared_.mutex);
+        const TimeUs now = sessionNow();
+        ++shared_.buildsFinished;
+        for (ViewId v : shared_.awaitingBuild) shared_.scheduler.markDirty(v, now, false);
+        shared_.awaitingBuild.clear();
+      }
+      shared_.renderWake.notify_all();
+    });
+  }
+  bool prefetched = !renderer;  // at the first moment with nothing to render
+  JpegEncoder encoder;
+  std::unique_lock<std::mutex> lock(shared_.mutex);
+  while (!shared_.stopRender) {
+    const TimeUs now = sessionNow();
+    TimeUs wake = 0;
+    // A view renders only while some subscriber can take a new frame of it. A connection whose
+    // slot for the view still holds an unsent frame (a slow or stalled reader) does not make the
+    // view render again: the view stays dirty and renders, with the newest state, once a slot is
+    // free (the service thread wakes this thread whenever it hands a frame to the socket).
+    auto subscribed = [&](ViewId v) {
+      for (const auto& [id, c] : shared_.conns) {
+        if (!c.userId.empty() && std::find(c.views.begin(), c.views.end(), v) != c.views.end() &&
+            c.slots.find(v) == c.slots.end()) {
+          return true;
+        }
+      }
+      return false;
+    };
+    const std::optional<RenderJob> job =
+        renderer ? shared_.scheduler.next(now, subscribed, &wake) : std::nullopt;
+    if (!job && !prefetched) {
+      prefetched = true;
+      lock.unlock();
+      prepareViews(*renderer);
+      lock.lock();
+      continue;
+    }
+    if (!job) {
+      if (wake == std::numeric_limits<TimeUs>::max() || !renderer) {
+        shared_.renderWake.wait(lock);
+      } else {
+        shared_.renderWake.wait_until(lock, epoch_ + std::chrono::microseconds(wake - startUs_));
+      }
+      continue;
+    }
+    FrameSnapshot snap = shared_.session.snapshot(job->view, job->timeUs);
+    const std::uint64_t buildsBefore = shared_.buildsFinished;
+    auto frame = std::make_shared<OutFrame>();
+    for (const auto& [id, c] : shared_.conns) frame->seqs[id] = c.lastSeq;
+    lock.unlock();
+
+    bool ok = true;
+    try {
+      const RenderSettings settings = renderSettings(job->fullQuality);
+      if (!renderer->prepare(snap, settings)) {
+        // The GL variant of this frame is building on the renderer's builder thread: the preview
+        // thread draws it meanwhile, and this thread goes on with the other views.
+        lock.lock();
+        shared_.previewJobs.push_back({*job, std::move(snap), std::move(frame), buildsBefore});
+        shared_.previewWake.notify_one();
+        continue;
+      }
+      encodeFrame(renderer->render(snap, settings), *job, false, encoder, *frame);
+    } catch (const std::exception& e) {
+      ok = false;
+      std::cerr << "lensroom-serve: render of view " << job->view << " failed: " << e.what()
+                << "\n";
+    }
+    lock.lock();
+    deliverFrame(*job, ok ? std::move(frame) : nullptr, false, buildsBefore);
+    lock.unlock();
+    wakeService();
+    lock.lock();
+  }
+}
+
+void RenderServer::previewMain() {
+  // The exact CPU reference on one thread, leaving the other core to the render and the build.
+  ReferenceRenderer preview;
+  JpegEncoder encoder;
+  std::unique_lock<std::mutex> lock(shared_.mutex);
+  while (true) {
+    shared_.previewWake.wait(lock,
+                             [&] { return shared_.stopRender || !shared_.previewJobs.empty(); });
+    if (shared_.stopRender) break;
+    PreviewJob p = std::move(shared_.previewJobs.front());
+    shared_.previewJobs.pop_front();
+    lock.unlock();
+    bool ok = true;
+    try {
+      RenderSettings settings = renderSettings(false);
+      settings.threads = 1;
+      encodeFrame(preview.render(p.snapshot, settings), p.job, true, encoder, *p.frame);
+    } catch (const std::exception& e) {
+      ok = false;
+      std::cerr << "lensroom-serve: preview of view " << p.job.view << " failed: " << e.what()
+                << "\n";
+    }
+    lock.lock();
+    deliverFrame(p.job, ok ? std::move(p.frame) : nullptr, true, p.buildsBefore);
+    lock.unlock();
+    wakeService();
+    lock.lock();
+  }
+}
+
+void RenderServer::encodeFrame(const RenderResult& result, const RenderJob& job, bool preview,
+                               JpegEncoder& encoder, OutFrame& frame) const {
+  const auto t0 = Clock::now();
+  frame.payload = encoder.encode(result.image, config_.jpegQuality, config_.jpegSubsample);
+  const double encodeMs = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  protocol::FrameHeader& h = frame.header;
+  h.viewId = job.view;
+  h.flags = (job.fullQuality && !preview ? protocol::kFrameFullQuality : 0u) |
+            (result.depth.valid ? protocol::kFrameDepthValid : 0u) |
+            (preview ? protocol::kFramePreview : 0u);
+  h.frameNumber = job.frameNumber;
+  h.sessionTimeUs = job.timeUs;
+  h.renderMs = static_cast<float>(result.stats.ms);
+  h.encodeMs = static_cast<float>(encodeMs);
+  h.contextDepthMm = static_cast<float>(result.depth.contextDepthMm);
+  h.lensStart = static_cast<float>(result.depth.lensStart);
+  h.lensEnd = static_cast<float>(result.depth.lensEnd);
+  h.lensFraction = static_cast<float>(result.depth.lensFraction);
+  h.subvolumeStart = static_cast<float>(result.depth.subvolumeStart);
+  h.subvolumeEnd = static_cast<float>(result.depth.subvolumeEnd);
+  h.width = static_cast<std::uint16_t>(result.image.width);
+  h.height = static_cast<std::uint16_t>(result.image.height);
+  h.codec = protocol::Codec::Jpeg;
+  h.quality = static_cast<std::uint16_t>(config_.jpegQuality);
+  h.payloadBytes = static_cast<std::uint32_t>(frame.payload.size());
+  frame.readyAt = Clock::now();
+}
+
+void RenderServer::deliverFrame(const RenderJob& job, std::shared_ptr<OutFrame> frame, bool preview,
+                                std::uint64_t buildsBefore) {
+  shared_.scheduler.finished(job,
+                             frame != nullptr && shared_.session.animating(job.view, job.timeUs));
+  if (!frame) {
+    ++shared_.rendersFailed;
+    return;
+  }
+  if (preview) {
+    ++shared_.previewFrames;
+    // A build that finished while the preview was drawn may be this view's: look again now.
+    if (shared_.buildsFinished != buildsBefore)
+      shared_.scheduler.markDirty(job.view, sessionNow(), false);
+    else
+      shared_.awaitingBuild.insert(job.view);
+    shared_.renderWake.notify_one();
+  }
+  std::shared_ptr<const OutFrame> out = std::move(frame);
+  shared_.lastFrame[job.view] = out;
+  for (auto& [id, c] : shared_.conns) {
+    if (c.userId.empty() || std::find(c.views.begin(), c.views.end(), job.view) == c.views.end())
+      continue;
+    auto& slot = c.slots[job.view];
+    if (slot) ++c.stats.framesReplaced;  // newest wins: the unsent older frame is dropped
+    slot = out;
+  }
+}
+
+void RenderServer::prepareViews(Renderer& renderer) {
+  std::vector<FrameSnapshot> frames;
+  {
+    std::lock_guard<std::mutex> lock(shared_.mutex);
+    frames = reachableFrames(shared_.session, sessionNow());
+  }
+  for (const FrameSnapshot& f : frames) {
+    for (bool full : {false, true}) renderer.prefetch(f, renderSettings(full));
+  }
+}
+
+}  // namespace lensroom::server
