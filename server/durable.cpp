@@ -247,7 +247,7 @@ std::vector<ViewId> JournalApplier::apply(const JournalRecord& r) {
     dirty = session_.viewIds();  // a restart: every view renders again
   }
   if (roundTrips_.count(r.number) != 0)
-    session_.restoreSnapshot(session_.snapshotJson(), sceneDir_);
+    session_.restoreCheckpoint(session_.checkpointJson(), sceneDir_);
   return dirty;
 }
 
@@ -449,7 +449,7 @@ std::unique_ptr<DurableJournal> DurableJournal::open(const ServerConfig& config,
                << ", before the retained segments: not used";
       } else {
         Session s = sessionFromHeader(h, users, limits);
-        s.restoreSnapshot(snap.at("session"), h.sceneDir);
+        s.restoreCheckpoint(snap.at("session"), h.sceneDir);
         // A newer checkpoint (a segment after the snapshot) is preferred below.
         if (n + 1 >= active.base) {
           session = std::move(s);
@@ -473,7 +473,7 @@ std::unique_ptr<DurableJournal> DurableJournal::open(const ServerConfig& config,
       reader.next(r);
       if (!reader.next(r)) throw JournalError("no checkpoint");
       Session s = sessionFromHeader(h, users, limits);
-      s.restoreSnapshot(parseCheckpoint(r), h.sceneDir);
+      s.restoreCheckpoint(parseCheckpoint(r), h.sceneDir);
       session = std::move(s);
       from = chain[i].base;
       snapRecord = chain[i].base - 1;
@@ -585,7 +585,7 @@ InputDisposition DurableJournal::onAccepted(const AcceptedInput& in) {
 void DurableJournal::checkpoint(const Session& s, TimeUs t) {
   sinceSnapshot_ = 0;
   const std::uint64_t record = writer_->nextNumber() - 1;
-  const std::string session = s.snapshotJson().dump();
+  const std::string session = s.checkpointJson().dump();
   const std::string doc = snapshotDocText(record, t, session);
   try {
     writer_->rotate(dir_ / segmentFileName(record + 1), t, headerText_, doc);
@@ -680,7 +680,7 @@ void DurableJournal::pruneSegments() {
 void DurableJournal::writeSnapshot(const Session& s) {
   // The journal first: a snapshot never covers records that are not on disk.
   const std::uint64_t record = writer_->sync();
-  writeSnapshotFile(record, snapshotDocText(record, lastTimeUs_, s.snapshotJson().dump()));
+  writeSnapshotFile(record, snapshotDocText(record, lastTimeUs_, s.checkpointJson().dump()));
   sinceSnapshot_ = 0;
 }
 

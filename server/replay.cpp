@@ -34,7 +34,7 @@ Prepared prepare(const JournalReadResult& j) {
     if (j.records.size() < 2)
       throw JournalError(rec(j.records.front().number + 1) + "no checkpoint");
     try {
-      p.session->restoreSnapshot(parseCheckpoint(j.records[1]), p.header.sceneDir);
+      p.session->restoreCheckpoint(parseCheckpoint(j.records[1]), p.header.sceneDir);
     } catch (const JournalError&) {
       throw;
     } catch (const std::exception& e) {

@@ -124,12 +124,14 @@ class Session {
   Authorisation authorize(const SessionUser& actor, Action action,
                           const std::optional<std::string>& targetUserId) const;
 
-  // Snapshots (server/snapshot.cpp): everything apply() changes (the scene's users and
+  // Checkpoints (server/session_checkpoint.cpp), the durable session that a journal's snapshot
+  // file and segment headers hold; a FrameSnapshot (snapshot()) is what one frame draws. A
+  // checkpoint is everything apply() changes (the scene's users and
   // sculpt region, the undo/redo stacks, control and locks, the bird's-eye camera) as one JSON
   // document, and its inverse. Datasets are reloaded from the scene document relative to
   // `baseDir`. Throws std::runtime_error for a document that does not fit this session's users.
-  nlohmann::json snapshotJson() const;
-  void restoreSnapshot(const nlohmann::json& doc, const std::filesystem::path& baseDir);
+  nlohmann::json checkpointJson() const;
+  void restoreCheckpoint(const nlohmann::json& doc, const std::filesystem::path& baseDir);
 
  private:
   struct SculptOp {

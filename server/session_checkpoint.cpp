@@ -1,4 +1,4 @@
-// Session snapshots: Session::snapshotJson() and Session::restoreSnapshot().
+// Session checkpoints: Session::checkpointJson() and Session::restoreCheckpoint().
 //
 // The scene part is a scene file (renderer/core/scene_file.h) whose users are the session's lens
 // users plus one reserved user, "__birdseye", carrying the bird's-eye camera and viewport; the
@@ -29,10 +29,10 @@ nlohmann::json solidDoc(const Solid& s) {
           {"size", {s.size.x, s.size.y, s.size.z}}};
 }
 
-// Snapshots are read back like client messages: a hostile or damaged file is refused with what
+// Checkpoints are read back like client messages: a hostile or damaged file is refused with what
 // was wrong, never trusted into the session.
-constexpr double kMaxSnapshotCoordMm = 1e5;
-constexpr double kMaxSnapshotSizeMm = 1e4;
+constexpr double kMaxCheckpointCoordMm = 1e5;
+constexpr double kMaxCheckpointSizeMm = 1e4;
 constexpr double kUnitQuatTolerance = 1e-3;
 
 double finiteAt(const nlohmann::json& a, std::size_t i, const std::string& where) {
@@ -65,7 +65,7 @@ Solid solidFrom(const nlohmann::json& j, const std::string& where) {
   for (std::size_t i = 0; i < 3; ++i) {
     const std::string at = where + "/position/" + std::to_string(i);
     const double v = finiteAt(p, i, at);
-    if (std::abs(v) > kMaxSnapshotCoordMm)
+    if (std::abs(v) > kMaxCheckpointCoordMm)
       throw std::runtime_error("snapshot: " + at + ": beyond 1e5 mm");
     s.pose.position[static_cast<int>(i)] = v;
   }
@@ -80,7 +80,7 @@ Solid solidFrom(const nlohmann::json& j, const std::string& where) {
   for (std::size_t i = 0; i < 3; ++i) {
     const std::string at = where + "/size/" + std::to_string(i);
     const double v = finiteAt(z, i, at);
-    if (!(v > 0.0 && v <= kMaxSnapshotSizeMm))
+    if (!(v > 0.0 && v <= kMaxCheckpointSizeMm))
       throw std::runtime_error("snapshot: " + at + ": not in (0, 1e4] mm");
     s.size[static_cast<int>(i)] = v;
   }
@@ -102,7 +102,7 @@ std::vector<Solid> solidsFrom(const nlohmann::json& a, const std::string& where)
 
 }  // namespace
 
-nlohmann::json Session::snapshotJson() const {
+nlohmann::json Session::checkpointJson() const {
   Scene copy = scene_;
   User b = scene_.users.front();
   b.id = kBirdseyeUserId;
@@ -136,7 +136,7 @@ nlohmann::json Session::snapshotJson() const {
           {"redo", ops(redo_)}};
 }
 
-void Session::restoreSnapshot(const nlohmann::json& doc, const std::filesystem::path& baseDir) {
+void Session::restoreCheckpoint(const nlohmann::json& doc, const std::filesystem::path& baseDir) {
   if (!doc.is_object()) throw std::runtime_error("snapshot: not an object");
   for (const char* m : {"scene", "control", "sculpt_saved", "undo", "redo"}) {
     if (!doc.contains(m)) throw std::runtime_error(std::string("snapshot: no ") + m);

@@ -15,12 +15,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
                              {"sur", "Surgeon", "surgeon", "token-surgeon-00000001"},
                              {"obs", "Observer", "observer", "token-observer-0000001"}});
   Session s = base;
-  const std::string before = s.snapshotJson().dump();
+  const std::string before = s.checkpointJson().dump();
   try {
-    s.restoreSnapshot(*doc, "/nonexistent");
+    s.restoreCheckpoint(*doc, "/nonexistent");
     (void)s.stateJson(0).dump();
   } catch (const std::exception&) {
-    if (s.snapshotJson().dump() != before)
+    if (s.checkpointJson().dump() != before)
       __builtin_trap();  // a refused checkpoint changed the session
   }
   return 0;

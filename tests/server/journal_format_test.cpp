@@ -172,16 +172,16 @@ TEST(JournalFormat, SnapshotRoundTripKeepsTheState) {
   writeSculpt(w);
   const auto& s = w.session();
   server::Session copy = server::sessionForConfig(journalConfig(), journalScene());
-  copy.restoreSnapshot(s.snapshotJson(), ".");
+  copy.restoreCheckpoint(s.checkpointJson(), ".");
   EXPECT_EQ(copy.stateJson(900'000), s.stateJson(900'000));
-  EXPECT_EQ(copy.snapshotJson(), s.snapshotJson());
+  EXPECT_EQ(copy.checkpointJson(), s.checkpointJson());
   EXPECT_EQ(copy.undoDepth(), s.undoDepth());
   EXPECT_EQ(copy.controllerOf("sur"), std::optional<std::string>("rad"));
   EXPECT_TRUE(copy.depthOnly("sur"));
   // A snapshot of other users is refused and changes nothing.
-  auto doc = s.snapshotJson();
+  auto doc = s.checkpointJson();
   doc["scene"]["users"][0]["id"] = "someone";
-  EXPECT_THROW(copy.restoreSnapshot(doc, "."), std::exception);
+  EXPECT_THROW(copy.restoreCheckpoint(doc, "."), std::exception);
   EXPECT_EQ(copy.stateJson(900'000), s.stateJson(900'000));
 }
 

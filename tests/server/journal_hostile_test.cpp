@@ -144,14 +144,14 @@ struct Saved {
       const auto save = protocol::parseClientMessage(R"({"type":"sculpt","action":"save"})");
       EXPECT_TRUE(session.apply("rad", save.message->body, 20 + i).ok());
     }
-    doc = session.snapshotJson();
+    doc = session.checkpointJson();
   }
   std::string restore(const nlohmann::json& d) {
     server::Session s = server::sessionForConfig(journalConfig(), journalScene());
-    const std::string before = s.snapshotJson().dump();
-    const std::string e = errorOf([&] { s.restoreSnapshot(d, "."); });
+    const std::string before = s.checkpointJson().dump();
+    const std::string e = errorOf([&] { s.restoreCheckpoint(d, "."); });
     if (e != "(no error)") {
-      EXPECT_EQ(s.snapshotJson().dump(), before) << "a refused snapshot changed the session";
+      EXPECT_EQ(s.checkpointJson().dump(), before) << "a refused snapshot changed the session";
       return e;
     }
     // Accepted: undo everything it claims, which must not crash.
