@@ -36,9 +36,25 @@ void RenderServer::renderMain() {
     });
   }
   bool prefetched = !renderer;  // at the first moment with nothing to render
+  // Planned between frames, a few at a time, so that no frame waits long for the planning.
+  std::deque<FrameSnapshot> toPrefetch;
+  constexpr int kPrefetchPerTurn = 4;
   JpegEncoder encoder;
   std::unique_lock<std::mutex> lock(shared_.mutex);
   while (!shared_.stopRender) {
+    if (renderer && prefetched && toPrefetch.empty()) {
+      for (FrameSnapshot& f : framesToPrefetch(*renderer, false))
+        toPrefetch.push_back(std::move(f));
+    }
+    if (!toPrefetch.empty()) {
+      lock.unlock();
+      for (int i = 0; i < kPrefetchPerTurn && !toPrefetch.empty(); ++i) {
+        for (bool full : {false, true})
+          renderer->prefetch(toPrefetch.front(), renderSettings(full));
+        toPrefetch.pop_front();
+      }
+      lock.lock();
+    }
     const TimeUs now = sessionNow();
     TimeUs wake = 0;
     // A view renders only while some subscriber can take a new frame of it. A connection whose
@@ -58,11 +74,10 @@ void RenderServer::renderMain() {
         renderer ? shared_.scheduler.next(now, subscribed, &wake) : std::nullopt;
     if (!job && !prefetched) {
       prefetched = true;
-      lock.unlock();
-      prepareViews(*renderer);
-      lock.lock();
+      for (FrameSnapshot& f : framesToPrefetch(*renderer, true)) toPrefetch.push_back(std::move(f));
       continue;
     }
+    if (!job && !toPrefetch.empty()) continue;
     if (!job) {
       if (wake == std::numeric_limits<TimeUs>::max() || !renderer) {
         shared_.renderWake.wait(lock);
@@ -188,15 +203,17 @@ void RenderServer::deliverFrame(const RenderJob& job, std::shared_ptr<OutFrame> 
   }
 }
 
-void RenderServer::prepareViews(Renderer& renderer) {
-  std::vector<FrameSnapshot> frames;
-  {
-    std::lock_guard<std::mutex> lock(shared_.mutex);
-    frames = reachableFrames(shared_.session, sessionNow());
+std::vector<FrameSnapshot> RenderServer::framesToPrefetch(const Renderer& renderer, bool first) {
+  if (first) {
+    shared_.prefetchFor.clear();  // the whole reachable set covers them
+    return reachableFrames(shared_.session, sessionNow());
   }
-  for (const FrameSnapshot& f : frames) {
-    for (bool full : {false, true}) renderer.prefetch(f, renderSettings(full));
-  }
+  // One step ahead of the last change, once the builds the change itself needed are done: a
+  // speculative build cannot be interrupted, so none starts while a frame still waits.
+  if (shared_.prefetchFor.empty() || renderer.buildsPending() > 0) return {};
+  const std::string user = shared_.prefetchFor.front();
+  shared_.prefetchFor.erase(shared_.prefetchFor.begin());
+  return nextFrames(shared_.session, user, sessionNow());
 }
 
 }  // namespace lensroom::server

@@ -38,20 +38,32 @@ RenderSettings renderSettingsFor(const ServerConfig& c, bool fullQuality) {
   return s;
 }
 
+std::vector<FrameSnapshot> nextFrames(const Session& session, const std::string& userId, TimeUs t) {
+  std::vector<protocol::Body> steps;
+  for (const PresetInfo& p : presetList()) steps.push_back(protocol::SetPreset{.name = p.name});
+  for (const char* region : {"focus", "context"}) {
+    for (const std::string& mode : protocol::modeNames())
+      steps.push_back(protocol::SetAssignment{.region = region, .mode = mode});
+  }
+  for (bool on : {true, false}) steps.push_back(protocol::TraceSettings{.enabled = on});
+  steps.push_back(protocol::Sculpt{protocol::Sculpt::Action::Save});
+  steps.push_back(protocol::Sculpt{protocol::Sculpt::Action::Clear});
+  std::vector<FrameSnapshot> frames;
+  for (const protocol::Body& step : steps) {
+    Session trial = session;
+    const ApplyResult r = trial.apply(userId, step, t);
+    if (r.error) continue;  // a role that may not, or a step that changes nothing here
+    for (ViewId v : r.dirtyViews) frames.push_back(trial.snapshot(v, t));
+  }
+  return frames;
+}
+
 std::vector<FrameSnapshot> reachableFrames(const Session& session, TimeUs t) {
   std::vector<FrameSnapshot> frames;
   for (ViewId v : session.viewIds()) frames.push_back(session.snapshot(v, t));
   for (const SessionUser& u : session.users()) {
-    const std::optional<ViewId> view = session.viewOfUser(u.id);
-    if (!view) continue;
-    for (const PresetInfo& p : presetList()) {
-      Session trial = session;
-      protocol::SetPreset m;
-      m.name = p.name;
-      if (trial.apply(u.id, m, t).error) continue;  // a role that may not set its regions
-      frames.push_back(trial.snapshot(*view, t));
-      frames.push_back(trial.snapshot(kBirdseyeViewId, t));
-    }
+    if (!session.viewOfUser(u.id)) continue;
+    for (FrameSnapshot& f : nextFrames(session, u.id, t)) frames.push_back(std::move(f));
   }
   return frames;
 }

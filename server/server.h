@@ -60,9 +60,12 @@ using RendererFactory = std::function<std::unique_ptr<Renderer>()>;
 RendererFactory rendererFactoryFor(const ServerConfig& c);
 // The settings of the server's full-quality or interactive frames.
 RenderSettings renderSettingsFor(const ServerConfig& c, bool fullQuality);
-// Every frame the session's views can show at `t` as it stands, and as every preset would leave
-// each user's view and the bird's-eye view (applied by the user to their own lens, where the
-// user's role may).
+// The frames of every view that one step of `userId`'s would change, as that step leaves them:
+// each preset, each mode of their focus and of their context, trace on and off, a sculpt save and
+// a clear (one key each in the client), applied to their own lens where their role may.
+std::vector<FrameSnapshot> nextFrames(const Session& session, const std::string& userId, TimeUs t);
+// Every frame the session's views can show at `t` as it stands, and nextFrames() of every user
+// with a view.
 std::vector<FrameSnapshot> reachableFrames(const Session& session, TimeUs t);
 // lensroom-serve --warm-shader-cache: builds the GL variants of reachableFrames() at both
 // qualities into the config's shader_cache_dir (a container image's build step), then returns.
@@ -226,6 +229,8 @@ class RenderServer {
     // thread; at most one per view (the scheduler keeps a view busy until its frame is finished).
     std::deque<PreviewJob> previewJobs;
     std::condition_variable previewWake;  // preview thread waits here
+    // Users who changed the session since the render thread last prefetched their next steps.
+    std::vector<std::string> prefetchFor;
     bool stopRender = false;
     Shared(Session s, SchedulerConfig c) : session(std::move(s)), scheduler(c) {}
   };
@@ -242,12 +247,13 @@ class RenderServer {
   // slot. Mutex held.
   void deliverFrame(const RenderJob& job, std::shared_ptr<OutFrame> frame, bool preview,
                     std::uint64_t buildsBefore);
-  // Compile before anyone asks (the first time the render thread has nothing to render): asks the
-  // renderer to prefetch every view as the session stands and
-  // as every preset would leave it (applied by each user to their own lens, with the bird's-eye
-  // view that shows it), at both qualities. With background builds this only queues them (behind
-  // any frame that waits).
-  void prepareViews(Renderer& renderer);
+  // Compile before anyone asks: the frames the renderer is to prefetch, at both qualities. The
+  // first time the render thread has nothing to render, reachableFrames(); after that, each time
+  // the renderer has no build left, the nextFrames() of a user who changed the session. Mutex
+  // held. The render thread hands them to the renderer a few at a time between frames (with
+  // background builds that only plans them and queues their builds behind any that a frame waits
+  // for).
+  std::vector<FrameSnapshot> framesToPrefetch(const Renderer& renderer, bool first);
   // Service thread: one complete message from a connection.
   void handleMessage(std::uint64_t id, ServiceConn& sc);
   void handleParsed(std::uint64_t id, ServiceConn& sc, protocol::ClientMessage msg);

@@ -526,6 +526,12 @@ void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs,
   if (msg.seq) cs.lastSeq = *msg.seq;
   const bool continuous = protocol::isContinuous(msg.body);
   for (ViewId v : r.dirtyViews) shared_.scheduler.markDirty(v, t, continuous);
+  // A change of mode, preset, trace or sculpt: the render thread prefetches this user's next steps.
+  if (!continuous && !r.dirtyViews.empty() && !cs.userId.empty() &&
+      std::find(shared_.prefetchFor.begin(), shared_.prefetchFor.end(), cs.userId) ==
+          shared_.prefetchFor.end()) {
+    shared_.prefetchFor.push_back(cs.userId);
+  }
   if (r.subscription) {
     const std::vector<ViewId> old = cs.views;
     cs.views = *r.subscription;

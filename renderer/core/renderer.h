@@ -103,6 +103,8 @@ class Renderer {
   // Called on a thread of the renderer's each time a background build finishes (a frame that
   // prepare() refused may be ready now). Set it before the first prepare().
   virtual void setOnBuilt(std::function<void()> /*onBuilt*/) {}
+  // Background builds queued or running (prepare()d and prefetched ones).
+  virtual std::size_t buildsPending() const { return 0; }
 };
 
 // The depth-tool numbers for a snapshot (shared by every implementation): the view user's own

@@ -98,7 +98,7 @@ class GlRaycaster final : public Renderer {
   // thread with it). Set before the first prepare().
   void setOnBuilt(std::function<void()> onBuilt) override;
   // Variants queued or building on the builder thread.
-  std::size_t buildsPending() const;
+  std::size_t buildsPending() const override;
   // Gives back every texture, table and program (the builder does when its builds stop coming).
   void releaseCaches();
   std::size_t pending() const { return pending_.size(); }

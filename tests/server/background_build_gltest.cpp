@@ -27,6 +27,8 @@ struct BuildState {
   bool built = false;
   std::function<void()> onBuilt;
   std::atomic<int> surgeonRenders{0}, refusals{0}, prefetches{0};
+  // The radiologist's focus mode and trace switch in each prefetched frame (guarded by mutex).
+  std::vector<std::pair<std::string, bool>> radiologistPrefetched;
 
   void finish() {
     std::function<void()> f;
@@ -51,7 +53,14 @@ class SlowBuilds final : public Renderer {
     ++state_->refusals;
     return false;
   }
-  void prefetch(const FrameSnapshot&, const RenderSettings&) override { ++state_->prefetches; }
+  void prefetch(const FrameSnapshot& s, const RenderSettings&) override {
+    ++state_->prefetches;
+    if (const User* rad = s.scene->findUser("rad")) {
+      std::lock_guard<std::mutex> lock(state_->mutex);
+      state_->radiologistPrefetched.emplace_back(modeName(rad->regions[Region::Focus].mode),
+                                                 rad->lensHistory.enabled);
+    }
+  }
   void setOnBuilt(std::function<void()> f) override {
     std::lock_guard<std::mutex> lock(state_->mutex);
     state_->onBuilt = std::move(f);
@@ -110,6 +119,55 @@ TEST(BackgroundBuilds, AViewWhoseBuildIsSlowGetsPreviewsAndNoOtherViewWaits) {
   EXPECT_EQ(stats.rendersFailed, 0u);
   // At start the server prefetched what its views and presets can reach.
   EXPECT_GT(state->prefetches.load(), 0);
+}
+
+// Compile before anyone asks, one step ahead: after a change the server prefetches the next steps
+// from the new state. Here the radiologist's focus goes to another mode, and the server then
+// prefetches that mode with the trace switched, a state two steps from the start that the
+// prefetch at start does not reach.
+TEST(BackgroundBuilds, AChangePrefetchesTheNextStepsFromTheNewState) {
+  auto state = std::make_shared<BuildState>();
+  state->built = true;  // no frame waits for a build
+  auto srv = startServer(testConfig(), [state] { return std::make_unique<SlowBuilds>(state); });
+  TestClient rad(srv->port());
+  rad.hello("token-radiologist-0001");
+  rad.send({{"type", "subscribe"}, {"views", {"self"}}, {"seq", 1}});
+  ASSERT_TRUE(rad.waitFrame([](const Frame& f) { return f.header.viewId == 1; }));
+  auto prefetched = [&] {
+    std::lock_guard<std::mutex> lock(state->mutex);
+    return state->radiologistPrefetched;
+  };
+  // The prefetch at start: the views as they stand first, then every user's next steps.
+  int stable = 0, last = -1;
+  for (int i = 0; i < 500 && stable < 20; ++i) {
+    const int n = state->prefetches.load();
+    stable = n > 0 && n == last ? stable + 1 : 0;
+    last = n;
+    std::this_thread::sleep_for(10ms);
+  }
+  const auto atStart = prefetched();
+  ASSERT_FALSE(atStart.empty());
+  const auto [mode, trace] = atStart.front();
+  std::string next;
+  for (const std::string& m : protocol::modeNames()) {
+    if (m != mode &&
+        std::find(atStart.begin(), atStart.end(), std::make_pair(m, !trace)) == atStart.end()) {
+      next = m;
+      break;
+    }
+  }
+  ASSERT_FALSE(next.empty()) << "every mode with the trace switched was prefetched at start";
+  rad.send({{"type", "set_assignment"}, {"region", "focus"}, {"mode", next}, {"seq", 2}});
+  ASSERT_TRUE(rad.waitFrame(
+      [](const Frame& f) { return f.header.viewId == 1 && f.header.lastInputSeq == 2; }));
+  bool reached = false;
+  for (int i = 0; i < 1000 && !reached; ++i) {
+    const auto now = prefetched();
+    reached = std::find(now.begin(), now.end(), std::make_pair(next, !trace)) != now.end();
+    if (!reached) std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_TRUE(reached) << "focus " << next << " with the trace " << (trace ? "off" : "on")
+                       << " was never prefetched";
 }
 
 // A preview is drawn on a thread of its own: while a large one is drawn, the render thread goes on
