@@ -7,9 +7,14 @@
 #include <iostream>
 #include <sstream>
 #include <thread>
+#include <vector>
+
+#include <CLI/CLI.hpp>
 
 #define GLFW_INCLUDE_NONE
 #include <GLFW/glfw3.h>
+
+#include "protocol/cli.h"
 
 namespace lensroom::client {
 namespace {
@@ -55,47 +60,76 @@ const json& member(const json& j, const char* k) {
   return j.is_object() && j.contains(k) ? j[k] : kEmpty;
 }
 
-const char* kUsage = R"(Usage: ./lensroom client URL [--token-file FILE | --token T] [options]
+// Where parsed values land before they are checked (the token file is read, the size parsed).
+struct RawArgs {
+  std::string tokenFile, size;
+  bool noHud = false;
+};
 
-Shows one view of a Lensroom session in a window and sends this user's input (protocol v1).
-URL is ws://host[:port][/path] or wss://... (TLS), an IPv6 address in brackets
-(ws://[::1]:8610); the port defaults to 8610 (443 for wss).
-
-  --token-file FILE     read this user's token from FILE (its first line; keep it 0600)
-  --token T             the token on the command line (other users of this machine can read
-                        it in the process list: prefer --token-file or LENSROOM_TOKEN)
-                        Without either, the token is taken from the environment, LENSROOM_TOKEN.
-  --name N              display name sent in hello
-  --ca FILE             wss: trust the CA or self-signed certificate in FILE (PEM) instead of
-                        the system's store (the certificate must name the URL's host)
-  --view V              own (default), birdseye, or a user id: the view shown first
-                        (an observer, who has no own view, starts on birdseye)
-  --room                meeting-room screen: the bird's-eye view large and a tile per user,
-                        with name and role, following users joining and leaving
-  --windowed            room mode in a window of --size instead of fullscreen
-  --fullscreen          fullscreen on the primary monitor
-  --size WxH            window size (default 800x600)
-  --no-hud              no HUD over the frame (F1 still shows the key map)
-  --tracker SRC         drive the lens from a tracker: igtl://host:port (an OpenIGTLink
-                        server, e.g. PLUS: TRANSFORM and POSITION messages) or a pose file
-                        (lines "t_s x y z qw qx qy qz", played back in a loop)
-  --calibration FILE    scene-from-tracker 4x4 matrix, 16 numbers row major (default identity)
-  --tracker-timeout S   no pose for S seconds shows TRACKING LOST (default 0.5)
-  --tracker-device NAME only OpenIGTLink messages of this device name (default any)
-  --help, -h            this text
-  --version             print the program and project version and exit
-
-Keys (also F1 in the window):
-)";
+// The client's command line, shared by the parser and --help so that both say the same.
+std::unique_ptr<CLI::App> clientApp(ClientOptions& o, RawArgs& raw) {
+  auto app = std::make_unique<CLI::App>(
+      "Shows one view of a Lensroom session in a window and sends this user's input (protocol "
+      "v1).",
+      "lensroom-client");
+  cli::addVersion(*app);
+  app->add_option("url", o.url,
+                  "ws://host[:port][/path] or wss://... (TLS), an IPv6 address in brackets "
+                  "(ws://[::1]:8610); the port defaults to 8610 (443 for wss)")
+      ->type_name("URL");
+  app->add_option("--token-file", raw.tokenFile,
+                  "read this user's token from FILE (its first line; keep it 0600)")
+      ->type_name("FILE");
+  app->add_option("--token", o.token,
+                  "the token on the command line (other users of this machine can read it in the "
+                  "process list: prefer --token-file or LENSROOM_TOKEN). Without either, the "
+                  "token is taken from the environment, LENSROOM_TOKEN")
+      ->type_name("T");
+  app->add_option("--name", o.name, "display name sent in hello")->type_name("N");
+  app->add_option("--ca", o.caFile,
+                  "wss: trust the CA or self-signed certificate in FILE (PEM) instead of the "
+                  "system's store (the certificate must name the URL's host)")
+      ->type_name("FILE");
+  app->add_option("--view", o.view,
+                  "own (default), birdseye, or a user id: the view shown first (an observer, who "
+                  "has no own view, starts on birdseye)")
+      ->type_name("V");
+  app->add_flag("--room", o.room,
+                "meeting-room screen: the bird's-eye view large and a tile per user, with name "
+                "and role, following users joining and leaving");
+  app->add_flag("--windowed", o.windowed, "room mode in a window of --size instead of fullscreen");
+  app->add_flag("--fullscreen", o.fullscreen, "fullscreen on the primary monitor");
+  app->add_option("--size", raw.size, "window size WxH, sides 1..4096 (default 800x600)")
+      ->type_name("WxH");
+  app->add_flag("--no-hud", raw.noHud, "no HUD over the frame (F1 still shows the key map)");
+  app->add_option("--tracker", o.tracker,
+                  "drive the lens from a tracker: igtl://host:port (an OpenIGTLink server, e.g. "
+                  "PLUS: TRANSFORM and POSITION messages) or a pose file (lines \"t_s x y z qw qx "
+                  "qy qz\", played back in a loop)")
+      ->type_name("SRC");
+  app->add_option("--calibration", o.calibrationFile,
+                  "scene-from-tracker 4x4 matrix, 16 numbers row major (default identity)")
+      ->type_name("FILE");
+  app->add_option("--tracker-timeout", o.trackerTimeoutS,
+                  "no pose for S seconds shows TRACKING LOST (default 0.5)")
+      ->type_name("S");
+  app->add_option("--tracker-device", o.trackerDevice,
+                  "only OpenIGTLink messages of this device name (default any)")
+      ->type_name("NAME");
+  std::string keys = "Keys (also F1 in the window):\n";
+  for (const auto& l : keyMapLines()) keys += "  " + l + "\n";
+  keys += "\nReconnects with backoff after a dropped connection and restores its subscription.";
+  app->footer(keys);
+  return app;
+}
 
 }  // namespace
 
 const char* clientUsage() {
   static const std::string text = [] {
-    std::string s = kUsage;
-    for (const auto& l : keyMapLines()) s += "  " + l + "\n";
-    s += "\nReconnects with backoff after a dropped connection and restores its subscription.\n";
-    return s;
+    ClientOptions o;
+    RawArgs raw;
+    return clientApp(o, raw)->help();
   }();
   return text.c_str();
 }
@@ -103,77 +137,52 @@ const char* clientUsage() {
 ParsedArgs parseClientArgs(const std::vector<std::string>& args) {
   ParsedArgs r;
   ClientOptions o;
+  RawArgs raw;
   auto fail = [&](const std::string& e) {
     r.error = e;
     return r;
   };
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    auto value = [&](std::string& out) {
-      if (i + 1 >= args.size()) return false;
-      out = args[++i];
-      return true;
-    };
-    std::string v;
-    if (a == "--help" || a == "-h") {
-      r.help = true;
-      return r;
-    } else if (a == "--token") {
-      if (!value(o.token)) return fail("--token needs a value");
-    } else if (a == "--token-file") {
-      if (!value(v) || v.empty()) return fail("--token-file needs a file");
-      std::ifstream in(v);
-      if (!in) return fail("--token-file: cannot read " + v);
-      std::getline(in, o.token);
-      while (!o.token.empty() && (o.token.back() == '\r' || o.token.back() == ' '))
-        o.token.pop_back();
-      if (o.token.empty()) return fail("--token-file: " + v + " holds no token on its first line");
-    } else if (a == "--name") {
-      if (!value(o.name)) return fail("--name needs a value");
-    } else if (a == "--ca") {
-      if (!value(o.caFile) || o.caFile.empty()) return fail("--ca needs a PEM file");
-    } else if (a == "--view") {
-      if (!value(o.view) || o.view.empty())
-        return fail("--view needs a value (own, birdseye or a user id)");
-    } else if (a == "--room") {
-      o.room = true;
-    } else if (a == "--windowed") {
-      o.windowed = true;
-    } else if (a == "--fullscreen") {
-      o.fullscreen = true;
-    } else if (a == "--no-hud") {
-      o.hud = false;
-    } else if (a == "--size") {
-      if (!value(v)) return fail("--size needs WxH");
-      int w = 0, h = 0;
-      char x = 0, extra = 0;
-      if (std::sscanf(v.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || x != 'x' || w < 1 ||
-          h < 1 || w > 4096 || h > 4096) {
-        return fail("--size: WxH with sides 1..4096, not " + v);
-      }
-      o.width = w;
-      o.height = h;
-    } else if (a == "--tracker") {
-      if (!value(o.tracker)) return fail("--tracker needs igtl://host:port or a pose file");
-    } else if (a == "--calibration") {
-      if (!value(o.calibrationFile)) return fail("--calibration needs a file");
-    } else if (a == "--tracker-timeout") {
-      if (!value(v)) return fail("--tracker-timeout needs seconds");
-      char* end = nullptr;
-      o.trackerTimeoutS = std::strtod(v.c_str(), &end);
-      if (end == v.c_str() || *end != '\0' || !(o.trackerTimeoutS > 0) ||
-          !std::isfinite(o.trackerTimeoutS)) {
-        return fail("--tracker-timeout: seconds > 0, not " + v);
-      }
-    } else if (a == "--tracker-device") {
-      if (!value(o.trackerDevice)) return fail("--tracker-device needs a name");
-    } else if (!a.empty() && a[0] == '-') {
-      return fail("unknown option " + a);
-    } else if (o.url.empty()) {
-      o.url = a;
-    } else {
-      return fail("unexpected argument " + a);
+  const auto app = clientApp(o, raw);
+  try {
+    std::vector<std::string> reversed(args.rbegin(), args.rend());  // CLI11 reads it from the back
+    app->parse(reversed);
+  } catch (const CLI::CallForHelp&) {
+    r.help = true;
+    return r;
+  } catch (const CLI::CallForVersion&) {
+    r.version = true;
+    return r;
+  } catch (const CLI::ParseError& e) {
+    return fail(e.what());
+  }
+  o.hud = !raw.noHud;
+  if (app->count("--token-file") > 0 && raw.tokenFile.empty())
+    return fail("--token-file needs a file");
+  if (!raw.tokenFile.empty()) {
+    std::ifstream in(raw.tokenFile);
+    if (!in) return fail("--token-file: cannot read " + raw.tokenFile);
+    std::string token;
+    std::getline(in, token);
+    while (!token.empty() && (token.back() == '\r' || token.back() == ' ')) token.pop_back();
+    if (token.empty())
+      return fail("--token-file: " + raw.tokenFile + " holds no token on its first line");
+    if (o.token.empty()) o.token = token;
+  }
+  if (app->count("--ca") > 0 && o.caFile.empty()) return fail("--ca needs a PEM file");
+  if (app->count("--view") > 0 && o.view.empty())
+    return fail("--view needs a value (own, birdseye or a user id)");
+  if (!raw.size.empty()) {
+    int w = 0, h = 0;
+    char x = 0, extra = 0;
+    if (std::sscanf(raw.size.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || x != 'x' || w < 1 ||
+        h < 1 || w > 4096 || h > 4096) {
+      return fail("--size: WxH with sides 1..4096, not " + raw.size);
     }
+    o.width = w;
+    o.height = h;
+  }
+  if (!(o.trackerTimeoutS > 0) || !std::isfinite(o.trackerTimeoutS)) {
+    return fail("--tracker-timeout: seconds > 0, not " + std::to_string(o.trackerTimeoutS));
   }
   if (o.url.empty()) return fail("no server URL");
   std::string why;

@@ -34,9 +34,12 @@ struct ClientOptions {
   std::string trackerDevice;     // only OpenIGTLink messages of this device name ("": any)
 };
 
+// The command line (CLI11, as every Lensroom program's): --help and --version set their flag,
+// a mistake sets `error`, else `options` holds what to run.
 struct ParsedArgs {
-  std::optional<ClientOptions> options;  // nothing with help or an error
+  std::optional<ClientOptions> options;  // nothing with help, version or an error
   bool help = false;
+  bool version = false;
   std::string error;
 };
 ParsedArgs parseClientArgs(const std::vector<std::string>& args);
