@@ -19,21 +19,13 @@
 #include <unistd.h>
 
 #include "renderer/gl/readback.h"
-#include "shaders/embedded.h"
 
 namespace lensroom::gl {
 namespace {
 
 constexpr int kTfTableSize = 4096;  // piecewise TFs: entries over the span of their points
 constexpr int kMaxLabelTable = 65536;
-constexpr int kMaxLights = 4;
 constexpr int kMaxHitsCap = 64;  // raw sculpt hits one ray keeps in the parity baseline
-// Disjoint pieces of the trace or sculpt union one pass of a ray holds; a ray crossing more runs
-// another pass over the solids per kMaxUnion pieces (shaders/raycast.glsl unionInsert()), exact.
-constexpr int kMaxUnion = 16;
-// Other users' lenses one frame shows (the bird's-eye view): shader regions 4 .. 3 + this.
-constexpr int kMaxShownLenses = 8;
-constexpr int kMaxRegions = 4 + kMaxShownLenses;
 
 // Texture units: datasets 0-3, transfer functions 4-7, the sculpt field 8.
 constexpr int kUnitVolume = 0, kUnitTf = 4, kUnitField = 8;
@@ -48,20 +40,6 @@ std::string indexed(const char* name, int i) {
 
 glm::mat4 toFloat(const glm::dmat4& m) {
   return glm::mat4(m);
-}
-
-int modeCode(Mode m) {
-  switch (m) {
-    case Mode::Volume:
-      return 0;
-    case Mode::Slice:
-      return 1;
-    case Mode::Subvolume:
-      return 2;
-    case Mode::Hidden:
-      return 3;
-  }
-  return 3;
 }
 
 int shapeCode(SolidShape s) {
@@ -138,37 +116,6 @@ double maxOpacityOver(const TransferFunction& tf, double lo, double hi) {
     if (p.value > lo && p.value < hi) m = std::max(m, p.alpha);
   }
   return m;
-}
-
-std::string expandRegions(const std::string& text, const std::vector<RegionInstance>& regions) {
-  const std::string beginMark = "// @region begin", endMark = "// @region end";
-  const std::size_t b = text.find(beginMark), e = text.find(endMark);
-  if (b == std::string::npos || e == std::string::npos || e < b) return text;
-  const std::size_t bodyStart = text.find('\n', b) + 1;
-  const std::size_t afterEnd = text.find('\n', e) + 1;
-  const auto lineOf = [&](std::size_t pos) {
-    return 1 + static_cast<int>(
-                   std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(pos), '\n'));
-  };
-  const std::string body = text.substr(bodyStart, e - bodyStart);
-  std::string out = text.substr(0, bodyStart);
-  for (const RegionInstance& r : regions) {
-    std::string inst = body;
-    const std::pair<const char*, int> subs[] = {
-        {"@R", r.region}, {"@D", r.datasetSlot}, {"@T", r.tfSlot}};
-    for (const auto& [token, value] : subs) {
-      const std::string v = std::to_string(value);
-      for (std::size_t pos = inst.find(token); pos != std::string::npos;
-           pos = inst.find(token, pos + v.size())) {
-        inst.replace(pos, 2, v);
-      }
-    }
-    out += fmt::format("#line {} 1\n", lineOf(bodyStart));
-    out += inst;
-  }
-  out += fmt::format("#line {} 1\n", lineOf(afterEnd));
-  out += text.substr(afterEnd);
-  return out;
 }
 
 GlRaycaster::GlRaycaster(GlOptions options) : options_(options) {
@@ -313,17 +260,6 @@ const VolumeTexture& GlRaycaster::shadingTexture(VolumeEntry& e) {
   }
   return *e.shadingTexture;
 }
-
-namespace {
-std::string programKey(const std::vector<Define>& defines,
-                       const std::vector<RegionInstance>& regions) {
-  std::string key;
-  for (const Define& d : defines) key += d.name + "=" + d.value + ";";
-  for (const RegionInstance& r : regions)
-    key += fmt::format("R{}:{},{};", r.region, r.datasetSlot, r.tfSlot);
-  return key;
-}
-}  // namespace
 
 void GlRaycaster::evict() {
   // Volumes no longer alive, or unused for many frames, give their GPU memory back.
@@ -509,12 +445,11 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     return {};
   }
 
-  // Per-region variant choices (#defines of the instantiated region blocks).
+  // Per-region variant choices (variant_plan.h).
+  VariantPlan plan;
   bool anyShading = false, anyBricks = false;
   bool shadeRegion[kMaxRegions] = {}, bricksRegion[kMaxRegions] = {};
   bool slotGradient[4] = {false, false, false, false};
-  std::vector<RegionInstance> instances;
-  std::vector<Define> regionDefines;
   for (int r = 0; r < nRegions; ++r) {
     if (!marched[r]) continue;
     const Assignment& a = assignmentOf(r);
@@ -527,20 +462,17 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     anyBricks |= bricksRegion[r];
     if (shadeRegion[r] && options_.shading != ShadingTexel::Central)
       slotGradient[regionDs[r]] = true;
-    instances.push_back({r, regionDs[r], regionTf[r]});
-    const auto def = [&](const char* what, int v) {
-      regionDefines.push_back({fmt::format("R{}_{}", r, what), std::to_string(v)});
-    };
-    def("MODE", active[r] ? modeCode(a.mode) : 3);
-    def("SHADE", shadeRegion[r] ? 1 : 0);
-    def("LABELS", labels ? 1 : 0);
-    def("CHROMA", a.mode == Mode::Subvolume && a.chromadepth ? 1 : 0);
-    def("SLICE_TF", a.sliceUsesTf || labels ? 1 : 0);
-    def("BRICKS", bricksRegion[r] ? 1 : 0);
+    plan.regions.push_back({.region = r,
+                            .datasetSlot = regionDs[r],
+                            .tfSlot = regionTf[r],
+                            .mode = active[r] ? a.mode : Mode::Hidden,
+                            .shade = shadeRegion[r],
+                            .labels = labels,
+                            .chroma = a.mode == Mode::Subvolume && a.chromadepth,
+                            .sliceTf = a.sliceUsesTf || labels,
+                            .bricks = bricksRegion[r]});
   }
-  for (std::size_t i = 0; i < ds.size(); ++i) {
-    regionDefines.push_back({fmt::format("D{}_GRADIENT", i), slotGradient[i] ? "1" : "0"});
-  }
+  for (std::size_t i = 0; i < ds.size(); ++i) plan.gradientSlot[i] = slotGradient[i];
 
   std::vector<SolidGpu> solids;
   std::vector<Solid> solidList;  // the same, for binning into screen tiles
@@ -567,29 +499,23 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   }
 
   const int numLights = std::clamp(static_cast<int>(scene.lighting.lights.size()), 1, kMaxLights);
-  std::vector<Define> defines = {
-      {"NUM_DATASETS", std::to_string(ds.size())}, {"NUM_TFS", std::to_string(tfSlots.size())},
-      {"NUM_LIGHTS", std::to_string(numLights)},   {"MAX_HITS", std::to_string(maxHits)},
-      {"MAX_UNION", std::to_string(kMaxUnion)},    {"NUM_REGIONS", std::to_string(nRegions)}};
-  if (options_.compute) defines.push_back({"LR_COMPUTE"});
-  if (present[3] || !shown.empty()) defines.push_back({"HAS_FOCUS"});
-  if (!shown.empty()) defines.push_back({"NUM_SHOWN", std::to_string(shown.size())});
-  if (present[1]) defines.push_back({"HAS_TRACE"});
-  if (present[2]) defines.push_back({"HAS_SCULPT"});
-  if (present[2] && geom.sculptMethod == SculptMethod::ParityFloat)
-    defines.push_back({"SCULPT_PARITY"});
-  if (sculptField) defines.push_back({"SCULPT_FIELD"});
-  if (regions.contextClip && marched[0]) defines.push_back({"HAS_CLIP"});
-  if (anyShading) {
-    defines.push_back({"ANY_SHADING"});
-    const double sh = scene.lighting.shininess;
-    if (sh >= 0.0 && sh <= 256.0 && sh == std::floor(sh)) {
-      defines.push_back({"SHININESS_INT", std::to_string(static_cast<int>(sh))});
-    }
-  }
-  if (options_.regionMask) defines.push_back({"REGION_MASK"});
-  defines.insert(defines.end(), regionDefines.begin(), regionDefines.end());
-  const std::string key = programKey(defines, instances);
+  plan.numDatasets = static_cast<int>(ds.size());
+  plan.numTfs = static_cast<int>(tfSlots.size());
+  plan.numLights = numLights;
+  plan.numShown = static_cast<int>(shown.size());
+  plan.maxHits = maxHits;
+  plan.compute = options_.compute;
+  plan.focus = present[3];
+  plan.trace = present[1];
+  plan.sculpt = present[2];
+  plan.sculptParity = present[2] && geom.sculptMethod == SculptMethod::ParityFloat;
+  plan.sculptField = sculptField;
+  plan.clip = regions.contextClip && marched[0];
+  plan.shading = anyShading;
+  const double sh = scene.lighting.shininess;
+  if (sh >= 0.0 && sh <= 256.0 && sh == std::floor(sh)) plan.shininessInt = static_cast<int>(sh);
+  plan.regionMask = options_.regionMask;
+  const std::string key = variantKey(plan);
   if (planOnly) {
     // What the frame needs besides its program (a new volume's texture, shading texel and brick
     // masks: seconds for a large volume on llvmpipe) is made by whoever renders it first.
@@ -607,7 +533,7 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     return key;
   }
   const bool newProgram = programs_.count(key) == 0;
-  ShaderProgram& prog = program(key, defines, instances);
+  ShaderProgram& prog = program(key, plan);
   const GLuint p = prog.id();
   auto loc = [&](const std::string& n) { return glGetUniformLocation(p, n.c_str()); };
   auto set1i = [&](const std::string& n, int v) { glProgramUniform1i(p, loc(n), v); };
@@ -1003,8 +929,7 @@ class GlRaycaster::Builder {
   std::thread thread_;
 };
 
-ShaderProgram& GlRaycaster::program(const std::string& key, const std::vector<Define>& defines,
-                                    const std::vector<RegionInstance>& regions) {
+ShaderProgram& GlRaycaster::program(const std::string& key, const VariantPlan& plan) {
   auto it = programs_.find(key);
   if (it != programs_.end()) return it->second;
   if (builder_) {
@@ -1012,18 +937,18 @@ ShaderProgram& GlRaycaster::program(const std::string& key, const std::vector<De
       return programs_.emplace(key, std::move(*built)).first->second;
   }
   const bool compute = options_.compute;
-  std::string text = expandRegions(std::string(shaders::get("raycast.glsl").text), regions);
+  ShaderSource source = variantSource(plan);
   std::vector<ShaderStage> stages;
   if (compute) {
-    stages = {{GL_COMPUTE_SHADER, "raycast.glsl", text}};
+    stages = {{GL_COMPUTE_SHADER, "raycast.glsl", "", std::move(source)}};
   } else {
     stages = {{GL_VERTEX_SHADER, "fullscreen.vert.glsl", ""},
-              {GL_FRAGMENT_SHADER, "raycast.glsl", text}};
+              {GL_FRAGMENT_SHADER, "raycast.glsl", "", std::move(source)}};
   }
   // The vertex stage must not see the ray-casting defines it does not declare; they are harmless
   // (#defines only), so one list serves both stages.
   const auto t0 = std::chrono::steady_clock::now();
-  auto [pos, inserted] = programs_.emplace(key, ShaderProgram(stages, defines));
+  auto [pos, inserted] = programs_.emplace(key, ShaderProgram(stages, variantDefines(plan)));
   ++compileStats_.programs;
   const double ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

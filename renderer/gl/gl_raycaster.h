@@ -24,6 +24,7 @@
 #include "renderer/gl/readback.h"
 #include "renderer/gl/sculpt_field.h"
 #include "renderer/gl/shader_program.h"
+#include "renderer/gl/variant_plan.h"
 #include "renderer/gl/volume_texture.h"
 
 namespace lensroom::gl {
@@ -47,14 +48,6 @@ struct GlOptions {
   // sample (the baseline); Texel8/Texel16 = one fetch of a precomputed gradient + scalar texel.
   ShadingTexel shading = ShadingTexel::Texel16;
 };
-
-// Instantiates the "@region begin" .. "@region end" block of `text` once per entry of `regions`
-// ({region, dataset slot, TF slot}: @R, @D, @T replaced), with #line directives so that compile
-// errors keep naming the file's own lines. Text outside the block is kept as it is.
-struct RegionInstance {
-  int region, datasetSlot, tfSlot;
-};
-std::string expandRegions(const std::string& text, const std::vector<RegionInstance>& regions);
 
 // The exact maximum opacity of `tf` over data values [lo, hi]: > 0 where a brick may show.
 double maxOpacityOver(const TransferFunction& tf, double lo, double hi);
@@ -152,8 +145,7 @@ class GlRaycaster final : public Renderer {
   const std::vector<std::uint8_t>& brickMask(VolumeEntry& e, const TransferFunction& tf);
   bool hasBrickMask(const VolumeEntry& e, const TransferFunction& tf) const;
   const VolumeTexture& shadingTexture(VolumeEntry& e);
-  ShaderProgram& program(const std::string& key, const std::vector<Define>& defines,
-                         const std::vector<RegionInstance>& regions);
+  ShaderProgram& program(const std::string& key, const VariantPlan& plan);
   // submit() up to the choice of variant; with `planOnly` it stops there, uploads nothing and
   // returns the variant's key ("" when the frame needs no pass), with `uploadsReady` false when a
   // texture, shading texel or brick mask the frame needs is not here yet; else it queues the frame

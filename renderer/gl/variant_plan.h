@@ -1,8 +1,8 @@
 #pragma once
 // The shader variant of a frame without GL: what the GL raycaster compiles into its program (the
 // #defines of shaders/raycast.glsl, whose header lists them, and the regions its "@region" blocks
-// are instantiated for), its cache key and its source, for tests and the GLSL validation check
-// (tests/gl/glsl_variants_test.cpp) as for the raycaster.
+// are instantiated for), its cache key and its source. GlRaycaster fills a VariantPlan from the
+// frame; tests and the GLSL validation check (tests/gl/glsl_variants_test.cpp) build them directly.
 #include <array>
 #include <string>
 #include <vector>
