@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <thread>
 
+#include "renderer/core/frame_plan.h"
+
 namespace lensroom {
 
 FrameSnapshot makeSnapshot(const Scene& scene, const std::string& userId) {
@@ -69,32 +71,11 @@ struct Sampler {
   }
 };
 
-// The axis along which slice depths and sub-volume planes are measured.
-struct Frame {
-  glm::dmat4 localFromWorld{1.0};
-  double z0 = 0.0, z1 = 1.0;  // local z at depth 0 and depth 1
-  // Ray parameter where the ray crosses the plane at `depth` (NaN when parallel).
-  double planeT(const Ray& r, double depth) const {
-    const Ray l = transformRayAffine(localFromWorld, r);
-    const double z = z0 + depth * (z1 - z0);
-    if (l.direction.z == 0.0) return std::nan("");
-    return (z - l.origin.z) / l.direction.z;
-  }
-  double depthOf(const glm::dvec3& world) const {
-    const double z = transformPoint(localFromWorld, world).z;
-    return (z - z0) / (z1 - z0);
-  }
-};
-
-Frame frameOfSolid(const Solid& s) {
-  return {s.pose.localFromWorld(), -0.5 * s.size.z, 0.5 * s.size.z};
-}
-
 struct RegionPlan {
   Assignment a;
   const TransferFunction* tf = nullptr;
   Sampler sampler;
-  Frame frame;
+  DepthFrame frame;
 };
 
 struct Rgba {
@@ -126,6 +107,7 @@ struct Plan {
   std::vector<glm::dvec3> lightDirWorld;
   std::vector<glm::dvec3> lightColour;
   glm::dvec3 lensCentre{0.0};
+  int width = 1, height = 1;
 };
 
 Sampler makeSampler(const Dataset& d, TimeUs t, const TransferFunction& tf) {
@@ -139,57 +121,31 @@ Sampler makeSampler(const Dataset& d, TimeUs t, const TransferFunction& tf) {
 }
 
 Plan makePlan(const FrameSnapshot& snap, const RenderSettings& settings) {
-  if (!snap.scene) throw std::invalid_argument("snapshot has no scene");
-  if (!(settings.step > 0.0) || !std::isfinite(settings.step)) {
-    throw std::invalid_argument("step must be a finite number > 0");
-  }
-  if (!(settings.resolutionScale > 0.0) || !std::isfinite(settings.resolutionScale)) {
-    throw std::invalid_argument("resolution scale must be a finite number > 0");
-  }
-  const Scene& scene = *snap.scene;
-  const std::string problem = scene.validate();
-  if (!problem.empty()) throw std::invalid_argument(problem);
+  const FramePlan fp = planFrame(snap, settings);
+  const Scene& scene = *fp.scene;
   Plan p;
   p.scene = &scene;
-  p.user = scene.findUser(snap.userId);
-  if (p.user == nullptr) throw std::invalid_argument("unknown user \"" + snap.userId + "\"");
+  p.user = fp.user;
   p.settings = settings;
   p.camera = p.user->camera;
-  p.geometry = regionGeometryAt(scene, *p.user, snap.timeUs);
-  p.regions = resolvedRegionsAt(*p.user, snap.timeUs);
+  p.geometry = fp.geometry;
+  p.regions = fp.regions;
   p.contextClip = p.regions.contextClip;
   p.stepMm = settings.step * scene.finestSpacingMm();
   p.refMm = scene.opacityReferenceMm;
   p.lensCentre = p.user->lens.solid.pose.position;
-  const Frame lensFrame = frameOfSolid(p.user->lens.solid);
-  for (Region r : {Region::Context, Region::Trace, Region::Sculpt, Region::Focus}) {
-    RegionPlan& rp = p.region[static_cast<int>(r)];
-    rp.a = p.regions[r];
-    rp.frame = lensFrame;
-    if (rp.a.mode == Mode::Hidden) continue;
-    const Dataset* d = scene.findDataset(rp.a.dataset);
-    rp.tf = scene.findTransferFunction(rp.a.transferFunction);
-    rp.sampler = makeSampler(*d, snap.timeUs, *rp.tf);
-    if (r == Region::Context) {
-      if (p.contextClip) {
-        rp.frame = frameOfSolid(*p.contextClip);
-      } else {
-        const Volume& v = *rp.sampler.vol;
-        rp.frame = {rp.sampler.voxelFromWorld, -0.5, v.dims.z - 0.5};
-      }
-    }
-  }
-  // Another user's lens renders as that user's focus: its assignment, its lens as the frame.
-  for (const ShownLens& l : shownLensesAt(scene, *p.user, snap.timeUs)) {
+  p.width = fp.width;
+  p.height = fp.height;
+  auto samplerPlan = [&](const PlannedRegion& pr) {
     RegionPlan rp;
-    rp.a = l.assignment;
-    rp.frame = frameOfSolid(l.solid);
-    if (rp.a.mode != Mode::Hidden) {
-      rp.tf = scene.findTransferFunction(rp.a.transferFunction);
-      rp.sampler = makeSampler(*scene.findDataset(rp.a.dataset), snap.timeUs, *rp.tf);
-    }
-    p.shown.push_back(rp);
-  }
+    rp.a = pr.assignment;
+    rp.frame = pr.frame;
+    rp.tf = pr.tf;
+    if (pr.dataset != nullptr) rp.sampler = makeSampler(*pr.dataset, snap.timeUs, *pr.tf);
+    return rp;
+  };
+  for (int r = 0; r < 4; ++r) p.region[r] = samplerPlan(fp.region[static_cast<std::size_t>(r)]);
+  for (std::size_t k = 4; k < fp.region.size(); ++k) p.shown.push_back(samplerPlan(fp.region[k]));
   // The context region's extent comes from the context dataset even when it is hidden.
   p.hasContext = p.regions[Region::Context].mode != Mode::Hidden;
   const glm::dmat4 worldFromView = p.camera.worldFromView();
@@ -367,10 +323,6 @@ struct Tracer {
   }
 };
 
-int scaled(int n, double scale) {
-  return std::max(1, static_cast<int>(std::lround(n * scale)));
-}
-
 std::uint8_t to8(double v) {
   return static_cast<std::uint8_t>(std::lround(std::clamp(v, 0.0, 1.0) * 255.0));
 }
@@ -409,8 +361,7 @@ RenderResult ReferenceRenderer::render(const FrameSnapshot& snapshot,
                                        const RenderSettings& settings) {
   const auto start = std::chrono::steady_clock::now();
   const Plan plan = makePlan(snapshot, settings);
-  const int w = scaled(snapshot.viewport.width, settings.resolutionScale);
-  const int h = scaled(snapshot.viewport.height, settings.resolutionScale);
+  const int w = plan.width, h = plan.height;
   RenderResult result;
   result.image = Image(w, h);
   const int tile = std::max(1, settings.tileSize);
