@@ -1,7 +1,7 @@
 // The walk along a ray (part of raycast.glsl): the solids' intervals merged into the trace and
 // sculpt unions, then the sorted end points walked into the maximal segments of regions.h
-// segmentRay(), each handed to renderSegment() as the reference's trace() hands them to
-// integrate().
+// segmentRay(), each handed to renderSegment() (raycast_region.glsl) as the reference's trace()
+// hands them to integrate().
 
 #if defined(HAS_FOCUS) || defined(HAS_TRACE) || defined(HAS_SCULPT)
 // The ray's trace and sculpt unions as sorted, disjoint closed intervals (index 0 trace, 1

@@ -110,9 +110,11 @@ TEST(VariantPlanTest, EveryRegionUpToTheMaximumGetsItsBlockAndItsDispatch) {
     const std::string call = "integrate" + std::to_string(r) + "(a, b, acc);";
     EXPECT_NE(s.text.find(call), std::string::npos) << call;
   }
-  // A region not sampled has no block.
+  // A region not sampled has no block and no call.
   p.regions.erase(p.regions.begin() + 2);
-  EXPECT_EQ(gl::variantSource(p).text.find("void integrate2("), std::string::npos);
+  const std::string without2 = gl::variantSource(p).text;
+  EXPECT_EQ(without2.find("void integrate2("), std::string::npos);
+  EXPECT_EQ(without2.find("integrate2(a, b, acc);"), std::string::npos);
 }
 
 }  // namespace
