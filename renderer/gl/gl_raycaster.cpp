@@ -18,6 +18,7 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include "renderer/core/frame_plan.h"
 #include "renderer/gl/readback.h"
 
 namespace lensroom::gl {
@@ -52,27 +53,6 @@ int shapeCode(SolidShape s) {
       return 2;
   }
   return 0;
-}
-
-// World -> the solid's unit frame (local / (size / 2)), as lens.cpp's intersections use it.
-glm::dmat4 unitFromWorld(const Solid& s) {
-  glm::dmat4 scale(1.0);
-  for (int i = 0; i < 3; ++i) scale[i][i] = 2.0 / s.size[i];
-  return scale * s.pose.localFromWorld();
-}
-
-// Depth fraction of a world point as dot(a, p) + b for the frame of a solid (its local z from
-// -size.z/2 at depth 0 to +size.z/2 at depth 1).
-glm::dvec4 depthPlaneOfSolid(const Solid& s) {
-  const glm::dvec3 axis = s.pose.axis(2);
-  return {axis / s.size.z, 0.5 - glm::dot(axis, s.pose.position) / s.size.z};
-}
-
-// The context's grid frame: depth = (k + 0.5) / dims.z with k the voxel coordinate.
-glm::dvec4 depthPlaneOfGrid(const glm::dmat4& voxelFromWorld, int dimsZ) {
-  const glm::dvec4 row(voxelFromWorld[0][2], voxelFromWorld[1][2], voxelFromWorld[2][2],
-                       voxelFromWorld[3][2]);
-  return {glm::dvec3(row) / static_cast<double>(dimsZ), (row.w + 0.5) / dimsZ};
 }
 
 struct SolidGpu {
@@ -328,23 +308,14 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   if (builder_) adoptUploads();
   bool ready = true;  // in planOnly: everything the frame samples is uploaded
   const auto start = std::chrono::steady_clock::now();
-  if (!snapshot.scene) throw std::invalid_argument("snapshot has no scene");
-  if (!(settings.step > 0.0) || !std::isfinite(settings.step)) {
-    throw std::invalid_argument("step must be a finite number > 0");
-  }
-  if (!(settings.resolutionScale > 0.0) || !std::isfinite(settings.resolutionScale)) {
-    throw std::invalid_argument("resolution scale must be a finite number > 0");
-  }
-  const Scene& scene = *snapshot.scene;
-  const std::string problem = scene.validate();
-  if (!problem.empty()) throw std::invalid_argument(problem);
-  const User* user = scene.findUser(snapshot.userId);
-  if (user == nullptr) throw std::invalid_argument("unknown user \"" + snapshot.userId + "\"");
+  const FramePlan fp = planFrame(snapshot, settings);
+  const Scene& scene = *fp.scene;
+  const User* user = fp.user;
   if (!planOnly) ++frame_;
-  const TimeUs now = snapshot.timeUs;
-  const RegionGeometry geom = regionGeometryAt(scene, *user, now);
-  const RegionSet regions = resolvedRegionsAt(*user, now);
-  const std::vector<ShownLens> shown = shownLensesAt(scene, *user, now);
+  const TimeUs now = fp.timeUs;
+  const RegionGeometry& geom = fp.geometry;
+  const RegionSet& regions = fp.regions;
+  const std::vector<ShownLens>& shown = fp.shown;
   if (shown.size() > static_cast<std::size_t>(kMaxShownLenses)) {
     throw std::invalid_argument(
         fmt::format("GL raycaster: {} other users' lenses in one frame, at most {}", shown.size(),
@@ -352,15 +323,11 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   }
   // Regions 0-3 are the user's own (context .. focus), 4.. the shown lenses with their owners'
   // focus.
-  const int nRegions = 4 + static_cast<int>(shown.size());
+  const int nRegions = static_cast<int>(fp.region.size());
   auto assignmentOf = [&](int r) -> const Assignment& {
-    return r < 4 ? regions.assignment[static_cast<std::size_t>(r)]
-                 : shown[static_cast<std::size_t>(r - 4)].assignment;
+    return fp.region[static_cast<std::size_t>(r)].assignment;
   };
-  const int W = std::max(
-      1, static_cast<int>(std::lround(snapshot.viewport.width * settings.resolutionScale)));
-  const int H = std::max(
-      1, static_cast<int>(std::lround(snapshot.viewport.height * settings.resolutionScale)));
+  const int W = fp.width, H = fp.height;
 
   bool present[kMaxRegions] = {true, !geom.trace.empty(), !geom.sculpt.empty(),
                                geom.focus.has_value()};
@@ -615,18 +582,7 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   for (int r = 0; r < nRegions; ++r) {
     const Assignment& a = assignmentOf(r);
     const auto idx = static_cast<int>(r);
-    // A shown lens's slice and sub-volume planes are measured along its owner's lens.
-    glm::dvec4 plane =
-        depthPlaneOfSolid(r < 4 ? lens : shown[static_cast<std::size_t>(r - 4)].solid);
-    if (r == 0 && marched[0]) {
-      if (regions.contextClip) {
-        plane = depthPlaneOfSolid(*regions.contextClip);
-      } else {
-        plane =
-            depthPlaneOfGrid(glm::inverse(ds[static_cast<std::size_t>(regionDs[0])].worldFromVoxel),
-                             ds[static_cast<std::size_t>(regionDs[0])].volume->dims.z);
-      }
-    }
+    const glm::dvec4 plane = fp.region[static_cast<std::size_t>(r)].frame.plane();
     glProgramUniform4f(p, loc(indexed("uDepthPlane", idx)), static_cast<float>(plane.x),
                        static_cast<float>(plane.y), static_cast<float>(plane.z),
                        static_cast<float>(plane.w));
