@@ -300,17 +300,38 @@ void GlRaycaster::submit(const FrameSnapshot& snapshot, const RenderSettings& se
   (void)submitOrPlan(snapshot, settings, false);
 }
 
-std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const RenderSettings& settings,
-                                      bool planOnly, bool* uploadsReady) {
-  if (!planOnly && pending_.size() >= static_cast<std::size_t>(kMaxInFlight)) {
-    throw std::logic_error("GlRaycaster::submit(): kMaxInFlight frames pending, collect() first");
-  }
-  if (builder_) adoptUploads();
-  bool ready = true;  // in planOnly: everything the frame samples is uploaded
-  const auto start = std::chrono::steady_clock::now();
-  const FramePlan fp = planFrame(snapshot, settings);
+// The GL side of one frame, planned before anything is drawn: the frame plan, where the frame's
+// datasets and TFs sit (slots), which regions the shader marches, the variant and the solids.
+struct GlRaycaster::GlFrame {
+  FramePlan fp;
+  struct DsSlot {
+    std::string id;
+    std::shared_ptr<const Volume> volume;
+    glm::dmat4 worldFromVoxel;
+    VolumeEntry* entry;  // nullptr in planOnly when the volume is not uploaded
+  };
+  std::vector<DsSlot> ds;
+  std::vector<std::size_t> tfSlots;  // indices into tfs_ (stable until evict() at the end)
+  int regionDs[kMaxRegions] = {}, regionTf[kMaxRegions] = {};
+  bool present[kMaxRegions] = {};
+  bool marched[kMaxRegions] = {};  // regions whose datasets the shader reads
+  bool bricksRegion[kMaxRegions] = {};
+  bool slotGradient[4] = {};
+  bool anyBricks = false;
+  const Dataset* contextDs = nullptr;
+  VariantPlan variant;
+  std::string key;
+  std::vector<SolidGpu> solids;
+  std::vector<Solid> solidList;  // the same, for binning into screen tiles
+  bool uploaded = true;          // every dataset slot has its volume entry
+};
+
+GlRaycaster::GlFrame GlRaycaster::planGl(const FrameSnapshot& snapshot,
+                                         const RenderSettings& settings, bool planOnly) {
+  GlFrame f;
+  f.fp = planFrame(snapshot, settings);
+  const FramePlan& fp = f.fp;
   const Scene& scene = *fp.scene;
-  const User* user = fp.user;
   if (!planOnly) ++frame_;
   const TimeUs now = fp.timeUs;
   const RegionGeometry& geom = fp.geometry;
@@ -327,24 +348,22 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   auto assignmentOf = [&](int r) -> const Assignment& {
     return fp.region[static_cast<std::size_t>(r)].assignment;
   };
-  const int W = fp.width, H = fp.height;
 
-  bool present[kMaxRegions] = {true, !geom.trace.empty(), !geom.sculpt.empty(),
-                               geom.focus.has_value()};
+  auto& present = f.present;
+  present[0] = true;
+  present[1] = !geom.trace.empty();
+  present[2] = !geom.sculpt.empty();
+  present[3] = geom.focus.has_value();
   for (int r = 4; r < nRegions; ++r) present[r] = true;
 
   // Datasets and TFs the frame samples, in slots.
-  struct DsSlot {
-    std::string id;
-    std::shared_ptr<const Volume> volume;
-    glm::dmat4 worldFromVoxel;
-    VolumeEntry* entry;
-  };
-  std::vector<DsSlot> ds;
-  std::vector<std::size_t> tfSlots;  // indices into tfs_ (stable until evict() at the end)
-  int regionDs[kMaxRegions] = {}, regionTf[kMaxRegions] = {};
+  auto& ds = f.ds;
+  auto& tfSlots = f.tfSlots;
+  auto& regionDs = f.regionDs;
+  auto& regionTf = f.regionTf;
   bool active[kMaxRegions] = {};
-  bool marched[kMaxRegions] = {};  // regions whose datasets the shader reads
+  auto& marched = f.marched;
+  bool& ready = f.uploaded;
   for (int r = 0; r < nRegions; ++r) {
     const Assignment& a = assignmentOf(r);
     active[r] = present[r] && a.mode != Mode::Hidden;
@@ -386,37 +405,15 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   auto slotTf = [&](int slot) -> const TfEntry& {
     return tfs_[tfSlots[static_cast<std::size_t>(slot)]];
   };
-
-  RenderResult result;
-  result.stats.width = W;
-  result.stats.height = H;
-  result.depth = depthToolFor(snapshot);
-  const glm::dvec3 bg = scene.background;
-  if (ds.empty()) {
-    if (planOnly) return {};
-    // Nothing visible anywhere: the background, no pass at all.
-    result.image = Image(W, H);
-    for (int i = 0; i < W * H; ++i) {
-      std::uint8_t* px = &result.image.rgba[static_cast<std::size_t>(i) * 4];
-      for (int c = 0; c < 3; ++c) {
-        px[c] = static_cast<std::uint8_t>(std::lround(std::clamp(bg[c], 0.0, 1.0) * 255.0));
-      }
-      px[3] = 255;
-    }
-    evict();
-    Pending done;
-    done.result = std::move(result);
-    done.submitMs =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    pending_.push_back(std::move(done));
-    return {};
-  }
+  if (ds.empty()) return f;
 
   // Per-region variant choices (variant_plan.h).
-  VariantPlan plan;
-  bool anyShading = false, anyBricks = false;
-  bool shadeRegion[kMaxRegions] = {}, bricksRegion[kMaxRegions] = {};
-  bool slotGradient[4] = {false, false, false, false};
+  VariantPlan& plan = f.variant;
+  bool anyShading = false;
+  bool& anyBricks = f.anyBricks;
+  bool shadeRegion[kMaxRegions] = {};
+  auto& bricksRegion = f.bricksRegion;
+  auto& slotGradient = f.slotGradient;
   for (int r = 0; r < nRegions; ++r) {
     if (!marched[r]) continue;
     const Assignment& a = assignmentOf(r);
@@ -441,8 +438,8 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   }
   for (std::size_t i = 0; i < ds.size(); ++i) plan.gradientSlot[i] = slotGradient[i];
 
-  std::vector<SolidGpu> solids;
-  std::vector<Solid> solidList;  // the same, for binning into screen tiles
+  auto& solids = f.solids;
+  auto& solidList = f.solidList;
   auto addSolid = [&](const Solid& s, int region) {
     solids.push_back({toFloat(unitFromWorld(s)), glm::ivec4(shapeCode(s.shape), region, 0, 0)});
     solidList.push_back(s);
@@ -450,7 +447,7 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   if (geom.focus) addSolid(*geom.focus, static_cast<int>(Region::Focus));
   for (std::size_t k = 0; k < shown.size(); ++k) addSolid(shown[k].solid, 4 + static_cast<int>(k));
   // The field method reads the sculpt union from the carved field, not from the solids.
-  const Dataset* contextDs = scene.findDataset(regions[Region::Context].dataset);
+  const Dataset* contextDs = f.contextDs = scene.findDataset(regions[Region::Context].dataset);
   const bool sculptField =
       present[2] && geom.sculptMethod == SculptMethod::Field && contextDs != nullptr;
   if (!sculptField) {
@@ -482,26 +479,41 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   const double sh = scene.lighting.shininess;
   if (sh >= 0.0 && sh <= 256.0 && sh == std::floor(sh)) plan.shininessInt = static_cast<int>(sh);
   plan.regionMask = options_.regionMask;
-  const std::string key = variantKey(plan);
-  if (planOnly) {
-    // What the frame needs besides its program (a new volume's texture, shading texel and brick
-    // masks: seconds for a large volume on llvmpipe) is made by whoever renders it first.
-    for (std::size_t i = 0; i < ds.size() && ready; ++i) {
-      const VolumeEntry& e = *ds[i].entry;
-      if (slotGradient[i]) ready &= e.shadingTexture && e.shadingKind == options_.shading;
-    }
-    for (int r = 0; r < nRegions && ready; ++r) {
-      if (marched[r] && bricksRegion[r]) {
-        ready &=
-            hasBrickMask(*ds[static_cast<std::size_t>(regionDs[r])].entry, slotTf(regionTf[r]).tf);
-      }
-    }
-    if (uploadsReady != nullptr) *uploadsReady = ready;
-    return key;
-  }
-  const bool newProgram = programs_.count(key) == 0;
-  ShaderProgram& prog = program(key, plan);
-  const GLuint p = prog.id();
+  f.key = variantKey(plan);
+  return f;
+}
+
+void GlRaycaster::setUniforms(const GlFrame& f, GLuint p, const RenderSettings& settings) {
+  const FramePlan& fp = f.fp;
+  const Scene& scene = *fp.scene;
+  const User* user = fp.user;
+  const TimeUs now = fp.timeUs;
+  const RegionGeometry& geom = fp.geometry;
+  const RegionSet& regions = fp.regions;
+  const std::vector<ShownLens>& shown = fp.shown;
+  const int nRegions = static_cast<int>(fp.region.size());
+  auto assignmentOf = [&](int r) -> const Assignment& {
+    return fp.region[static_cast<std::size_t>(r)].assignment;
+  };
+  const int W = fp.width, H = fp.height;
+  const auto& ds = f.ds;
+  const auto& tfSlots = f.tfSlots;
+  const auto& regionDs = f.regionDs;
+  const auto& regionTf = f.regionTf;
+  const auto& present = f.present;
+  const auto& marched = f.marched;
+  const auto& bricksRegion = f.bricksRegion;
+  const auto& slotGradient = f.slotGradient;
+  const auto& solids = f.solids;
+  const auto& solidList = f.solidList;
+  const bool anyBricks = f.anyBricks, anyShading = f.variant.shading;
+  const bool sculptField = f.variant.sculptField;
+  const Dataset* contextDs = f.contextDs;
+  const int numLights = f.variant.numLights;
+  const glm::dvec3 bg = scene.background;
+  auto slotTf = [&](int slot) -> const TfEntry& {
+    return tfs_[tfSlots[static_cast<std::size_t>(slot)]];
+  };
   auto loc = [&](const std::string& n) { return glGetUniformLocation(p, n.c_str()); };
   auto set1i = [&](const std::string& n, int v) { glProgramUniform1i(p, loc(n), v); };
   auto set1f = [&](const std::string& n, double v) {
@@ -667,6 +679,62 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   const GLuint zero[4] = {0, 0, 0, 0};
   glNamedBufferSubData(counters_.id(), 0, sizeof(zero), zero);
   glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 2, counters_.id());
+}
+
+std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const RenderSettings& settings,
+                                      bool planOnly, bool* uploadsReady) {
+  if (!planOnly && pending_.size() >= static_cast<std::size_t>(kMaxInFlight)) {
+    throw std::logic_error("GlRaycaster::submit(): kMaxInFlight frames pending, collect() first");
+  }
+  if (builder_) adoptUploads();
+  const auto start = std::chrono::steady_clock::now();
+  const GlFrame f = planGl(snapshot, settings, planOnly);
+  const int W = f.fp.width, H = f.fp.height;
+  RenderResult result;
+  result.stats.width = W;
+  result.stats.height = H;
+  result.depth = depthToolFor(snapshot);
+  const glm::dvec3 bg = f.fp.scene->background;
+  if (f.ds.empty()) {
+    if (planOnly) return {};
+    // Nothing visible anywhere: the background, no pass at all.
+    result.image = Image(W, H);
+    for (int i = 0; i < W * H; ++i) {
+      std::uint8_t* px = &result.image.rgba[static_cast<std::size_t>(i) * 4];
+      for (int c = 0; c < 3; ++c) {
+        px[c] = static_cast<std::uint8_t>(std::lround(std::clamp(bg[c], 0.0, 1.0) * 255.0));
+      }
+      px[3] = 255;
+    }
+    evict();
+    Pending done;
+    done.result = std::move(result);
+    done.submitMs =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    pending_.push_back(std::move(done));
+    return {};
+  }
+
+  if (planOnly) {
+    // What the frame needs besides its program (a new volume's texture, shading texel and brick
+    // masks: seconds for a large volume on llvmpipe) is made by whoever renders it first.
+    bool ready = f.uploaded;
+    for (std::size_t i = 0; i < f.ds.size() && ready; ++i) {
+      const VolumeEntry& e = *f.ds[i].entry;
+      if (f.slotGradient[i]) ready &= e.shadingTexture && e.shadingKind == options_.shading;
+    }
+    for (std::size_t r = 0; r < f.fp.region.size() && ready; ++r) {
+      if (f.marched[r] && f.bricksRegion[r]) {
+        ready &= hasBrickMask(*f.ds[static_cast<std::size_t>(f.regionDs[r])].entry,
+                              tfs_[f.tfSlots[static_cast<std::size_t>(f.regionTf[r])]].tf);
+      }
+    }
+    if (uploadsReady != nullptr) *uploadsReady = ready;
+    return f.key;
+  }
+  const bool newProgram = programs_.count(f.key) == 0;
+  ShaderProgram& prog = program(f.key, f.variant);
+  setUniforms(f, prog.id(), settings);
 
   // Target image.
   if (W != targetW_ || H != targetH_ || !target_) {
@@ -693,22 +761,23 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   }
   // The frame's sample count and pixels are copied out on the GPU's timeline, so the next
   // submit() may reset the counter and redraw the target before this frame is collected.
-  Pending f;
-  f.newProgram = newProgram;
-  f.counterSlot = nextCounter_;
+  Pending out;
+  out.newProgram = newProgram;
+  out.counterSlot = nextCounter_;
   nextCounter_ = (nextCounter_ + 1) % kMaxInFlight;
   glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
-  glCopyNamedBufferSubData(counters_.id(), sampleCounts_[f.counterSlot].id(), 0, 0, sizeof(GLuint));
+  glCopyNamedBufferSubData(counters_.id(), sampleCounts_[out.counterSlot].id(), 0, 0,
+                           sizeof(GLuint));
   const GLenum err = glGetError();
   if (err != GL_NO_ERROR)
     throw std::runtime_error(fmt::format("GL raycaster: GL error 0x{:x}", err));
   readback_.start(fbo_.id(), W, H);
   evict();
-  f.result = std::move(result);
-  f.readback = true;
-  f.submitMs =
+  out.result = std::move(result);
+  out.readback = true;
+  out.submitMs =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  pending_.push_back(std::move(f));
+  pending_.push_back(std::move(out));
   return {};
 }
 

@@ -150,6 +150,10 @@ class GlRaycaster final : public Renderer {
   // returns the variant's key ("" when the frame needs no pass), with `uploadsReady` false when a
   // texture, shading texel or brick mask the frame needs is not here yet; else it queues the frame
   // and returns "".
+  // A frame's slots, variant and solids (planGl()), then its uniforms (setUniforms()).
+  struct GlFrame;
+  GlFrame planGl(const FrameSnapshot& snapshot, const RenderSettings& settings, bool planOnly);
+  void setUniforms(const GlFrame& f, GLuint program, const RenderSettings& settings);
   std::string submitOrPlan(const FrameSnapshot& snapshot, const RenderSettings& settings,
                            bool planOnly, bool* uploadsReady = nullptr);
   bool requestBuild(const FrameSnapshot& snapshot, const RenderSettings& settings, bool urgent);
