@@ -14,6 +14,7 @@
 #define GLFW_INCLUDE_NONE
 #include <GLFW/glfw3.h>
 
+#include "client/outline.h"
 #include "protocol/cli.h"
 
 namespace lensroom::client {
@@ -56,6 +57,9 @@ const json* userIn(const json& state, const std::string& id) {
   return nullptr;
 }
 const json kEmpty = json::object();
+double aspectOf(const DecodedImage& img) {
+  return img.height > 0 ? static_cast<double>(img.width) / img.height : 1.0;
+}
 const json& member(const json& j, const char* k) {
   return j.is_object() && j.contains(k) ? j[k] : kEmpty;
 }
@@ -505,6 +509,11 @@ void ClientApp::draw() {
     if (const auto id = session_->viewId(shownView_)) {
       if (const ViewFrame* f = session_->frame(*id)) {
         w.drawImage(0, f->image, f->count, 0, 0, static_cast<float>(W), static_cast<float>(H));
+        if (shownView_ == "birdseye") {
+          appendOutlines(overlay,
+                         lensOutlines(session_->state(), aspectOf(f->image),
+                                      Rect{0, 0, static_cast<float>(W), static_cast<float>(H)}));
+        }
         if (f->count != lastShownCount_) {
           lastShownCount_ = f->count;
           shown_.push_back(Clock::now());
@@ -523,6 +532,8 @@ void ClientApp::draw() {
       if (const ViewFrame* f = session_->frame(*id)) {
         const Rect r = fit(l.birdseye, f->image);
         w.drawImage(0, f->image, f->count, r.x, r.y, r.w, r.h);
+        appendOutlines(overlay, lensOutlines(session_->state(), aspectOf(f->image), r), 2.0f,
+                       l.labelHeight >= 20 ? 2.0f : 1.0f);
         if (f->count != lastShownCount_) {
           lastShownCount_ = f->count;
           shown_.push_back(Clock::now());

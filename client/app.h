@@ -47,9 +47,6 @@ const char* clientUsage();
 
 // Room mode: the bird's-eye view large on the left, one tile per user on the right (a column or
 // a grid), each tile keeping room for its label below the image.
-struct Rect {
-  float x = 0, y = 0, w = 0, h = 0;
-};
 struct RoomLayout {
   Rect birdseye;
   std::vector<Rect> tiles;  // image rectangles, one per user

@@ -21,6 +21,10 @@ struct HudVertex {
 struct Rgba {
   float r, g, b, a;
 };
+// A rectangle in window pixels (origin top left, y down).
+struct Rect {
+  float x = 0, y = 0, w = 0, h = 0;
+};
 inline constexpr Rgba kPieContext{0.85f, 0.85f, 0.85f, 0.85f};  // the whole context depth
 inline constexpr Rgba kPieLens{0.35f, 0.35f, 0.35f, 0.95f};     // dark grey: the lens
 inline constexpr Rgba kPieSubvolume{0.1f, 0.8f, 0.2f, 1.0f};    // green: the sub-volume
