@@ -335,8 +335,8 @@ Body parseBody(const std::string& type, const JsonReader& r, const Limits& limit
     return l;
   }
   if (type == "copy_lens") {
-    r.allowOnly({"type", "seq", "target"});
-    return CopyLens{f.id("target")};
+    r.allowOnly({"type", "seq", "target", "assignment"});
+    return CopyLens{f.id("target"), f.optBool("assignment").value_or(false)};
   }
   req(r, "type").fail("unknown message type " + quoteClient(type));
 }
@@ -529,7 +529,10 @@ struct ToJson {
       j["rotation"] = bool3(l.rotation);
     }
   }
-  void operator()(const CopyLens& c) const { j["target"] = c.target; }
+  void operator()(const CopyLens& c) const {
+    j["target"] = c.target;
+    if (c.assignment) j["assignment"] = true;
+  }
 };
 
 }  // namespace

@@ -192,6 +192,9 @@ struct LockDof {
 // "Start where I am": copies the sender's lens pose, shape and size onto the target's lens.
 struct CopyLens {
   std::string target{};
+  // Also the sender's focus assignment (dataset, transfer function, mode, slice and sub-volume
+  // settings): the target starts with the same rendering as well as the same pose.
+  bool assignment = false;
   bool operator==(const CopyLens&) const = default;
 };
 

@@ -365,9 +365,11 @@ ApplyResult Session::applyCopy(const SessionUser& a, const protocol::CopyLens& m
   const auto lens = actOnLens(a, m.target, Action::CopyLens, &r);
   if (!lens) return r;
   // The copy is a move (and a resize) of the target's lens: the gate holds it to the move rule
-  // and the target's locks like any other move.
+  // and the target's locks like any other move; the assignment, to the set_regions rule.
   Proposal p;
-  p.lens(*this, lens->id).lens.solid = mine->lens.solid;
+  User& target = p.lens(*this, lens->id);
+  target.lens.solid = mine->lens.solid;
+  if (m.assignment) target.regions[Region::Focus] = mine->regions[Region::Focus];
   if (auto refused = gate(a, p)) return *refused;
   return commit(std::move(p), t);
 }

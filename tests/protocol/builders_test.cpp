@@ -80,6 +80,7 @@ TEST(Builders, EveryMessageWithEveryMemberRoundTrips) {
                           .depthOnly = false});
   expectRoundTrip(LockDof{.target = "sur", .translation = {}, .rotation = {}, .depthOnly = true});
   expectRoundTrip(CopyLens{.target = "sur"});
+  expectRoundTrip(CopyLens{.target = "sur", .assignment = true});
 }
 
 TEST(Builders, MembersAtTheirDefaultsAreLeftOut) {

@@ -118,6 +118,41 @@ TEST(Session, RadiologistTakesControlLocksDepthOnlyAndMoves) {
       s.apply("sur", parse(R"({"type":"lens_nudge","translate_mm":[3,0,0]})"), t += 1000).ok());
 }
 
+// "Start where I am": copy_lens puts the radiologist's lens pose, shape and size on the surgeon's
+// lens, and with "assignment" the radiologist's focus rendering too, under set_regions.
+TEST(Session, CopyLensCarriesTheFocusAssignmentWhenAsked) {
+  Session s = makeSession();
+  TimeUs t = 1000;
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"set_assignment","region":"focus","mode":"subvolume",
+                                "chromadepth":true})"),
+                      t)
+                  .ok());
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"lens_nudge","translate_mm":[3,0,0]})"), t).ok());
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"take_control","target":"sur"})"), t).ok());
+  const Assignment surFocus = s.scene().findUser("sur")->regions[Region::Focus];
+  const Assignment radFocus = s.scene().findUser("rad")->regions[Region::Focus];
+  ASSERT_NE(surFocus, radFocus);
+  // Pose only (the default, as recorded sessions have it).
+  auto r = s.apply("rad", parse(R"({"type":"copy_lens","target":"sur"})"), t += 1000);
+  ASSERT_TRUE(r.ok()) << r.error->message;
+  EXPECT_EQ(s.scene().findUser("sur")->lens.solid, s.scene().findUser("rad")->lens.solid);
+  EXPECT_EQ(s.scene().findUser("sur")->regions[Region::Focus], surFocus);
+  // With the assignment.
+  r = s.apply("rad", parse(R"({"type":"copy_lens","target":"sur","assignment":true})"), t += 1000);
+  ASSERT_TRUE(r.ok()) << r.error->message;
+  EXPECT_EQ(s.scene().findUser("sur")->regions[Region::Focus], radFocus);
+  EXPECT_EQ(s.stateJson(t)["users"][1]["regions"]["focus"]["mode"], "subvolume");
+  // A role that may not set the target's regions copies nothing at all.
+  Session denied = makeSession();
+  ASSERT_TRUE(
+      denied.apply("rad", parse(R"({"type":"set_assignment","region":"focus","mode":"slice"})"), t)
+          .ok());
+  const Solid radLens = denied.scene().findUser("rad")->lens.solid;
+  r = denied.apply("sur", parse(R"({"type":"copy_lens","target":"rad","assignment":true})"), t);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(denied.scene().findUser("rad")->lens.solid, radLens);
+}
+
 TEST(Session, WorldAxisLocksRefuseNudgesThatTouchThem) {
   Session s = makeSession();
   ASSERT_TRUE(s.apply("rad", parse(R"({"type":"take_control","target":"sur"})"), 1).ok());
