@@ -41,6 +41,8 @@ include(GoogleTest)
 include(cmake/LensroomTargets.cmake)
 
 # Dependencies point one way: protocol <- renderer/core <- renderer/gl <- server; client -> protocol.
+# renderer/core also builds lensroom_io (the files: loaders, scene files, images) on the core, which
+# the server, the tools and the tests that read files link.
 add_subdirectory(protocol)
 add_subdirectory(renderer/core)
 add_subdirectory(shaders)

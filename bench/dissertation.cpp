@@ -17,6 +17,7 @@
 
 #include "bench/error_time_util.h"
 #include "protocol/cli.h"
+#include "renderer/core/io/image_file.h"
 #include "renderer/core/presets.h"
 #include "renderer/core/scene_file.h"
 #include "renderer/gl/gl_raycaster.h"

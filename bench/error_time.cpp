@@ -22,6 +22,7 @@
 
 #include "bench/error_time_util.h"
 #include "protocol/cli.h"
+#include "renderer/core/io/image_file.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/core/scene_file.h"
 #include "renderer/gl/gl_objects.h"

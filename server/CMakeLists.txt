@@ -7,7 +7,7 @@ if(LENSROOM_SERVER_SOURCES)
   add_library(lensroom_server STATIC ${LENSROOM_SERVER_SOURCES})
   target_include_directories(lensroom_server PUBLIC ${PROJECT_SOURCE_DIR})
   target_link_libraries(lensroom_server
-    PUBLIC lensroom_gl lensroom_core lensroom_protocol websockets_shared
+    PUBLIC lensroom_gl lensroom_io lensroom_protocol websockets_shared
            libjpeg-turbo::turbojpeg Threads::Threads ZLIB::ZLIB OpenSSL::Crypto
     PRIVATE lensroom_options fmt::fmt)
 endif()

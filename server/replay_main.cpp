@@ -9,6 +9,7 @@
 #include "protocol/cli.h"
 #include "protocol/messages.h"
 #include "renderer/core/image.h"
+#include "renderer/core/io/image_file.h"
 #include "renderer/gl/gl_raycaster.h"
 #include "server/replay.h"
 

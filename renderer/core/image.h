@@ -1,6 +1,6 @@
 #pragma once
 // RGBA8 images (what every renderer produces) and the one metrics module that tests, benchmarks
-// and `lensroom compare` share.
+// and `lensroom compare` share. Image files: renderer/core/io/image_file.h.
 #include <array>
 #include <cstdint>
 #include <filesystem>
@@ -27,11 +27,6 @@ class ImageError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
-
-// PNG (or any format OpenImageIO writes, chosen by extension). Throws ImageError naming the file.
-void writeImage(const std::filesystem::path& path, const Image& image);
-// Reads 1-4 channel 8/16-bit images into RGBA8. Throws ImageError naming the file.
-Image readImage(const std::filesystem::path& path);
 
 struct ChannelMetrics {
   double rmse = 0;  // in 8-bit units

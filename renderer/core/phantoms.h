@@ -41,12 +41,3 @@ Volume slab(int size = 64, int kBegin = 16, int kEnd = 48, float density = 1.0f)
 Volume sphere(int size = 64, double radius = 24.0, float value = 1.0f);
 
 }  // namespace lensroom::phantoms
-
-namespace lensroom {
-
-// Writes a volume as NIfTI-1 (.nii or .nii.gz) through libnifti2: uint8 when every sample is an
-// integer in 0..255, int16 when in -32768..32767, else float32; sform and qform both hold
-// worldFromVoxel (code 1, scanner). Throws std::runtime_error naming the file on failure.
-void writeNifti(const Volume& volume, const std::filesystem::path& path);
-
-}  // namespace lensroom

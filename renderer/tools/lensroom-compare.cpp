@@ -6,6 +6,7 @@
 
 #include "protocol/cli.h"
 #include "renderer/core/image.h"
+#include "renderer/core/io/image_file.h"
 
 using namespace lensroom;
 

@@ -2,6 +2,7 @@
 #include <fmt/core.h>
 
 #include "protocol/cli.h"
+#include "renderer/core/io/nifti_write.h"
 #include "renderer/core/phantoms.h"
 
 using namespace lensroom;

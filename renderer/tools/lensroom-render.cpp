@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "protocol/cli.h"
+#include "renderer/core/io/image_file.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/core/scene_file.h"
 #include "renderer/gl/gl_raycaster.h"

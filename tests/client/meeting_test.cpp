@@ -14,6 +14,7 @@
 #include "client/jpeg_decoder.h"
 #include "client/meeting/contact_sheet.h"
 #include "renderer/core/image.h"
+#include "renderer/core/io/image_file.h"
 #include "tests/support/test_support.h"
 
 namespace lensroom::test {

@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "renderer/core/io/image_file.h"
 #include "tests/support/test_support.h"
 
 namespace lensroom {

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "renderer/core/io/load.h"
+#include "renderer/core/io/nifti_write.h"
 #include "renderer/core/phantoms.h"
 #include "tests/core/io_test_writers.h"
 #include "tests/support/test_support.h"

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "renderer/core/io/load.h"
+#include "renderer/core/io/nifti_write.h"
 #include "renderer/core/phantoms.h"
 #include "tests/core/io_test_writers.h"
 

@@ -8,6 +8,7 @@
 #include <mutex>
 #include <set>
 
+#include "renderer/core/io/image_file.h"
 #include "renderer/core/presets.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/core/scene_file.h"

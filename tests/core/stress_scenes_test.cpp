@@ -10,6 +10,7 @@
 #include <fmt/core.h>
 
 #include "renderer/core/image.h"
+#include "renderer/core/io/image_file.h"
 #include "tests/stress/stress_cases.h"
 #include "tests/support/test_support.h"
 

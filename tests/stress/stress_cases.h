@@ -12,6 +12,7 @@
 
 #include <unistd.h>
 
+#include "renderer/core/io/nifti_write.h"
 #include "renderer/core/phantoms.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/core/scene_file.h"
