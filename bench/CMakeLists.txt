@@ -3,7 +3,7 @@
 file(GLOB LENSROOM_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 foreach(src IN LISTS LENSROOM_BENCH_SOURCES)
   get_filename_component(name ${src} NAME_WE)
-  lensroom_add_tool(bench-${name} ${src} LIBS lensroom_gl lensroom_io fmt::fmt CLI11::CLI11)
+  lensroom_add_tool(bench-${name} ${src} LIBS lensroom_gl lensroom_testkit_io fmt::fmt CLI11::CLI11)
 endforeach()
 # The server under load drives a real lensroom-serve through the client's own connection.
 foreach(name server_load live)

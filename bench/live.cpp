@@ -155,9 +155,9 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir,
   RunResult r;
   r.name = name;
   const auto t0 = Clock::now();
-  const int port = bench::freePort();
-  bench::ServerProcess server(o.serve, dir / "config.json", port,
-                              {"--scene", o.scene, "--renderer", "gl"});
+  const auto server =
+      bench::startServe(o.serve, dir / "config.json", {"--scene", o.scene, "--renderer", "gl"});
+  const int port = server->port();
   r.startS = msBetween(t0, Clock::now()) / 1000.0;
   Conn rad(bench::connectAs(port, "bench-live-radiologist", "radiologist"));
   Conn sur(bench::connectAs(port, "bench-live-surgeon-000", "surgeon"));

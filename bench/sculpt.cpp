@@ -2,7 +2,7 @@
 //                       [--quick] [--out DIR]
 // Sculpting at 1 .. 10^4 saved poses (docs/sculpting.md): for every count and method (paper =
 // SculptMethod::ParityFloat, the dissertation's float parity; exact; field) on the GL raycaster,
-//  - misclassified pixels of the mask scene (tests/gl/sculpt_cases.h: each pixel measures the
+//  - misclassified pixels of the mask scene (testkit/sculpt_cases.h: each pixel measures the
 //    length of its ray inside the union) against the CPU reference's exact union, away from a
 //    one-pixel edge band, in three views: outside, orthographic with rays along lens faces, and the
 //    camera inside the carved region; for the field also against its stated bound (the reference's
@@ -29,7 +29,7 @@
 #include "protocol/cli.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/gl/gl_raycaster.h"
-#include "tests/gl/sculpt_cases.h"
+#include "testkit/sculpt_cases.h"
 
 using namespace lensroom;
 using nlohmann::json;

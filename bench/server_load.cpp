@@ -53,11 +53,10 @@ using namespace std::chrono_literals;
 namespace {
 
 using bench::connectAs;
-using bench::freePort;
 using bench::median;
 using bench::percentile;
 using bench::ProcSample;
-using bench::ServerProcess;
+using bench::startServe;
 using bench::tcpConnect;
 
 // A string member of a server message, "" when it is missing or not a string (through at():
@@ -385,8 +384,8 @@ CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& pa
   const fs::path config = dir / "config.json";
   std::ofstream(config) << cfg.dump(2);
 
-  const int port = freePort();
-  ServerProcess server(o.serve, config, port, {"--scene", o.scene, "--renderer", o.renderer});
+  const auto server = startServe(o.serve, config, {"--scene", o.scene, "--renderer", o.renderer});
+  const int port = server->port();
   std::vector<std::unique_ptr<LoadClient>> clients;
   for (int i = 0; i < n; ++i)
     clients.push_back(
@@ -405,7 +404,7 @@ CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& pa
   r.stalled = stalled;
   r.watcher = watching;
   const int birdseye0 = watcher ? watcher->birdseyeFrames() : 0;
-  const ProcSample s0 = server.sample();
+  const ProcSample s0 = server->sample();
   r.rssStartMb = r.rssMaxMb = s0.rssMb;
   std::atomic<bool> sampling{true};
   std::mutex m;
@@ -413,7 +412,7 @@ CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& pa
   const auto tCase = Clock::now();
   std::thread sampler([&] {
     while (sampling) {
-      ProcSample s = server.sample();
+      ProcSample s = server->sample();
       s.tS = std::chrono::duration<double>(Clock::now() - tCase).count();
       {
         std::lock_guard<std::mutex> lock(m);
@@ -437,16 +436,16 @@ CaseResult runCase(const Options& o, const std::vector<client::RecordedPose>& pa
     });
   }
   sync.arrive_and_wait();
-  const ProcSample sMoved = server.sample();
+  const ProcSample sMoved = server->sample();
   if (watcher) r.birdseyeFps = (watcher->birdseyeFrames() - birdseye0) / o.seconds;
   const auto tSettle = Clock::now();
   sync.arrive_and_wait();
   r.settleS = std::chrono::duration<double>(Clock::now() - tSettle).count();
   r.unrefined = unrefined;
-  const ProcSample sStatic0 = server.sample();
+  const ProcSample sStatic0 = server->sample();
   const auto tStatic = Clock::now();
   for (auto& t : threads) t.join();
-  const ProcSample sEnd = server.sample();
+  const ProcSample sEnd = server->sample();
   const double staticWall = std::chrono::duration<double>(Clock::now() - tStatic).count();
   sampling = false;
   sampler.join();

@@ -25,7 +25,7 @@
 #include "renderer/core/image.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/gl/gl_raycaster.h"
-#include "tests/stress/stress_cases.h"
+#include "testkit/stress_cases.h"
 
 using namespace lensroom;
 namespace fs = std::filesystem;

@@ -1,5 +1,6 @@
-# Test tiers by file name: *_test.cpp is pure CPU, *_gltest.cpp needs an EGL context.
-# Each folder holds the tests of one part and links that part.
+# Test tiers by file name: *_test.cpp is pure CPU, *_gltest.cpp needs an EGL context. Each folder
+# holds the tests of one part and links that part; the scene builders, the stress and sculpt cases
+# and the server child process they share with the benchmarks are the test kit (testkit/).
 add_library(lensroom_testsupport STATIC support/test_support.cpp)
 target_include_directories(lensroom_testsupport PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lensroom_testsupport PUBLIC GTest::gtest PRIVATE lensroom_options)
@@ -17,19 +18,19 @@ add_test(NAME format.clang_format COMMAND ${PROJECT_SOURCE_DIR}/deploy/check-for
 set_tests_properties(format.clang_format PROPERTIES LABELS "cpu;format")
 
 lensroom_tests_in(protocol lensroom_protocol)
-lensroom_tests_in(core lensroom_core)
+lensroom_tests_in(core lensroom_core lensroom_testkit)
 # The core tests that read or write files (volumes, scene files, the stress cases, images) link the
 # loaders; the others link none of their libraries (GDCM, OpenImageIO, teem, libarchive).
 foreach(test birdseye_test image_test io_budget_test io_corrupt_test io_dicom_test io_formats_test
              io_inv3_test io_nifti_test phantom_scenes_test scene_file_test scenes_test
              stress_numerics_test stress_regions_test stress_scene_values_test stress_scenes_test
              stress_time_test)
-  target_link_libraries(${test} PRIVATE lensroom_io)
+  target_link_libraries(${test} PRIVATE lensroom_testkit_io)
 endforeach()
-lensroom_tests_in(gl lensroom_gl lensroom_io)
+lensroom_tests_in(gl lensroom_gl lensroom_testkit_io)
 if(TARGET lensroom_server)
   # The server's end-to-end tests talk to it through the client's WebSocket connection.
-  lensroom_tests_in(server lensroom_server lensroom_client)
+  lensroom_tests_in(server lensroom_server lensroom_client lensroom_testkit)
 endif()
 if(TARGET lensroom_client)
   # The client's end-to-end tests start a real server on loopback; the screenshot check reads

@@ -8,7 +8,7 @@
 
 #include "renderer/core/reference_renderer.h"
 #include "renderer/core/scene_file.h"
-#include "tests/core/scene_fixtures.h"
+#include "testkit/scenes.h"
 
 using namespace lensroom;
 using nlohmann::json;

@@ -5,7 +5,7 @@
 #include <random>
 
 #include "renderer/core/presets.h"
-#include "tests/core/scene_fixtures.h"
+#include "testkit/scenes.h"
 #include "tests/support/test_support.h"
 
 using namespace lensroom;

@@ -7,7 +7,7 @@
 
 #include "renderer/core/presets.h"
 #include "renderer/core/scene_file.h"
-#include "tests/core/scene_fixtures.h"
+#include "testkit/scenes.h"
 
 using namespace lensroom;
 using nlohmann::json;

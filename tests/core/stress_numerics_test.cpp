@@ -7,9 +7,10 @@
 #include <limits>
 #include <random>
 
+#include "renderer/core/phantoms.h"
 #include "renderer/core/scene_file.h"
-#include "tests/core/scene_fixtures.h"
-#include "tests/stress/stress_cases.h"
+#include "testkit/scenes.h"
+#include "testkit/stress_cases.h"
 #include "tests/support/test_support.h"
 
 using namespace lensroom;

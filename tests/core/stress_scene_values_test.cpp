@@ -8,7 +8,7 @@
 #include <set>
 
 #include "renderer/core/scene_file.h"
-#include "tests/stress/stress_cases.h"
+#include "testkit/stress_cases.h"
 #include "tests/support/json_numbers.h"
 #include "tests/support/test_support.h"
 

@@ -11,7 +11,7 @@
 
 #include "renderer/core/image.h"
 #include "renderer/core/io/image_file.h"
-#include "tests/stress/stress_cases.h"
+#include "testkit/stress_cases.h"
 #include "tests/support/test_support.h"
 
 using namespace lensroom;

@@ -6,8 +6,8 @@
 #include <cmath>
 
 #include "renderer/core/scene_file.h"
-#include "tests/core/scene_fixtures.h"
-#include "tests/stress/stress_cases.h"
+#include "testkit/scenes.h"
+#include "testkit/stress_cases.h"
 #include "tests/support/test_support.h"
 
 using namespace lensroom;

@@ -1,8 +1,8 @@
 #pragma once
 // The stress suite's cases (tests/stress/*.json, docs/stress.md): loading them, the volumes too
 // large to commit (generated at run time as NIfTI and read back through loadVolume), and the
-// per-pixel checks shared by the CPU tests, the GL tests and bench/stress_sweep. No gtest here, so
-// the benchmark can use it too.
+// per-pixel checks shared by the CPU tests, the GL tests and bench/stress_sweep. The part of the
+// kit that loads files (lensroom_testkit_io).
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -13,9 +13,9 @@
 #include <unistd.h>
 
 #include "renderer/core/io/nifti_write.h"
-#include "renderer/core/phantoms.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/core/scene_file.h"
+#include "testkit/scenes.h"
 
 namespace lensroom::stress {
 
@@ -36,22 +36,7 @@ inline std::vector<std::string> caseNames() {
   return names;
 }
 
-// A volume of 1 mm voxels centred on the origin, filled by f(i, j, k).
-template <typename F>
-Volume gridVolume(glm::ivec3 dims, F f) {
-  Volume v;
-  v.dims = dims;
-  v.worldFromVoxel = glm::dmat4(1.0);
-  v.worldFromVoxel[3] = glm::dvec4(-(glm::dvec3(dims) - 1.0) * 0.5, 1.0);
-  v.voxels.resize(v.voxelCount());
-  for (int k = 0; k < dims.z; ++k) {
-    for (int j = 0; j < dims.y; ++j) {
-      for (int i = 0; i < dims.x; ++i) v.voxels[v.index(i, j, k)] = static_cast<float>(f(i, j, k));
-    }
-  }
-  v.updateRange();
-  return v;
-}
+using test::gridVolume;
 
 // The generated volumes the cases name as "generated/<stem>.nii". Smooth fields in [0, 1], so the
 // convergence checks see a continuous signal.

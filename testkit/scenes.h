@@ -1,5 +1,6 @@
 #pragma once
-// Small in-memory scenes for the renderer tests: a volume, transfer functions and one user.
+// Small in-memory scenes for the renderer tests and benchmarks: volumes, transfer functions and
+// one user.
 #include <cmath>
 #include <cstdint>
 #include <memory>
@@ -10,21 +11,27 @@
 
 namespace lensroom::test {
 
-// A dims^3 volume of 1 mm voxels centred on the origin, filled by f(i, j, k).
+// A volume of 1 mm voxels centred on the origin, filled by f(i, j, k).
 template <typename F>
-Volume makeVolume(int n, F f) {
+Volume gridVolume(glm::ivec3 dims, F f) {
   Volume v;
-  v.dims = glm::ivec3(n);
+  v.dims = dims;
   v.worldFromVoxel = glm::dmat4(1.0);
-  v.worldFromVoxel[3] = glm::dvec4(glm::dvec3(-(n - 1) * 0.5), 1.0);
+  v.worldFromVoxel[3] = glm::dvec4(-(glm::dvec3(dims) - 1.0) * 0.5, 1.0);
   v.voxels.resize(v.voxelCount());
-  for (int k = 0; k < n; ++k) {
-    for (int j = 0; j < n; ++j) {
-      for (int i = 0; i < n; ++i) v.voxels[v.index(i, j, k)] = static_cast<float>(f(i, j, k));
+  for (int k = 0; k < dims.z; ++k) {
+    for (int j = 0; j < dims.y; ++j) {
+      for (int i = 0; i < dims.x; ++i) v.voxels[v.index(i, j, k)] = static_cast<float>(f(i, j, k));
     }
   }
   v.updateRange();
   return v;
+}
+
+// The n^3 gridVolume.
+template <typename F>
+Volume makeVolume(int n, F f) {
+  return gridVolume(glm::ivec3(n), f);
 }
 
 inline Dataset makeDataset(const std::string& id, Volume v) {
