@@ -1,7 +1,9 @@
 # Helpers so that each part's CMakeLists stays a few lines.
 
-# lensroom_add_tests(<library> <dir>): every <dir>/*_test.cpp is a pure CPU test, every
-# <dir>/*_gltest.cpp needs EGL (label "gl"). One executable per file, discovered by CTest.
+# lensroom_add_tests(SOURCES ... LIBS ... LABELS ...): every *_test.cpp is a pure CPU test (label
+# "cpu"), every *_gltest.cpp needs EGL (label "gl"), every *_xtest.cpp an X server (label "x11": the
+# client's window tests, each under an Xvfb of its own). One executable per file, discovered by
+# CTest.
 function(lensroom_add_tests)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   foreach(src IN LISTS ARG_SOURCES)
@@ -13,6 +15,8 @@ function(lensroom_add_tests)
     set(labels ${ARG_LABELS})
     if(name MATCHES "_gltest$")
       list(APPEND labels gl)
+    elseif(name MATCHES "_xtest$")
+      list(APPEND labels x11)
     else()
       list(APPEND labels cpu)
     endif()

@@ -1,13 +1,15 @@
-# Test tiers by file name: *_test.cpp is pure CPU, *_gltest.cpp needs an EGL context. Each folder
-# holds the tests of one part and links that part; the scene builders, the stress and sculpt cases
-# and the server child process they share with the benchmarks are the test kit (testkit/).
+# Test tiers by file name: *_test.cpp is pure CPU, *_gltest.cpp needs an EGL context, *_xtest.cpp
+# an X server (cmake/LensroomTargets.cmake). Each folder holds the tests of one part and links that
+# part; the scene builders, the stress and sculpt cases and the server child process they share
+# with the benchmarks are the test kit (testkit/).
 add_library(lensroom_testsupport STATIC support/test_support.cpp)
 target_include_directories(lensroom_testsupport PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lensroom_testsupport PUBLIC GTest::gtest PRIVATE lensroom_options)
 
 macro(lensroom_tests_in dir)
   file(GLOB _srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*_test.cpp
-       ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*_gltest.cpp)
+       ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*_gltest.cpp
+       ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*_xtest.cpp)
   if(_srcs)
     lensroom_add_tests(SOURCES ${_srcs} LIBS ${ARGN} LABELS ${dir})
   endif()
