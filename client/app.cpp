@@ -302,6 +302,8 @@ InputContext ClientApp::context() const {
   if (const json* u = userIn(st, target)) {
     const json& lens = member(*u, "lens");
     c.lensOrientation = quat(lens, "orientation");
+    c.lensShape = str(lens, "shape", c.lensShape);
+    c.lensSizeMm = vec3(lens, "size", c.lensSizeMm);
     const json& regions = member(*u, "regions");
     c.focusMode = str(member(regions, "focus"), "mode", "volume");
     c.contextMode = str(member(regions, "context"), "mode", "volume");

@@ -115,6 +115,27 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
       msg(m);
       break;
     }
+    case GLFW_KEY_COMMA:
+    case GLFW_KEY_PERIOD: {
+      // Smaller / larger by sizeStep; with Shift along the lens axis (its depth) only.
+      const double f = key == GLFW_KEY_COMMA ? 1.0 - tuning_.sizeStep : 1.0 + tuning_.sizeStep;
+      glm::dvec3 size = ctx.lensSizeMm;
+      if (shift) {
+        size.z *= f;
+      } else {
+        size *= f;
+      }
+      msg(proto::LensShape{.target = t, .sizeMm = glm::clamp(size, 0.1, 1e4)});
+      break;
+    }
+    case GLFW_KEY_B:
+      msg(proto::LensShape{.target = t,
+                           .shape = cycle(proto::shapeNames(), ctx.lensShape, shift ? -1 : 1)});
+      break;
+    case GLFW_KEY_K:
+      // My lens onto the one acted on (Shift: with my focus assignment too).
+      if (!target_.empty()) msg(proto::CopyLens{.target = target_, .assignment = shift});
+      break;
     case GLFW_KEY_V:
     case GLFW_KEY_TAB:
       if (!ctx.viewNames.empty()) {
@@ -236,10 +257,13 @@ std::vector<std::string> keyMapLines() {
       "s  z  y  shift+x    sculpt: save pose, undo, redo, clear",
       "t / space           trace on-off / pause",
       "[ ]  - =            trace span -/+ 0.5 s, w_user -/+ 0.1",
+      ", / .               lens 10 % smaller / larger (shift: depth only)",
+      "b / shift+b         next / previous lens shape (box, cylinder, sphere)",
       "v / shift+v, tab    next / previous view",
       "1..9 / 0            act on another user's lens / on mine",
       "c / shift+c         take / release control of that lens",
       "l / shift+l         lock it to depth only / unlock",
+      "k / shift+k         copy my lens onto that lens (shift: with my focus rendering)",
       "h  f1  esc          hud on-off, this key map, quit",
   };
 }

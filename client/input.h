@@ -34,7 +34,9 @@ struct InputContext {
   // The acted-on lens (the target's, or one's own) and the shown view's camera.
   glm::dquat lensOrientation{1.0, 0.0, 0.0, 0.0};
   glm::dvec3 cameraRight{1, 0, 0}, cameraUp{0, 0, 1};
-  double mmPerPixel = 0.25;          // of the shown view at the window's size
+  double mmPerPixel = 0.25;            // of the shown view at the window's size
+  std::string lensShape = "cylinder";  // the acted-on lens's shape and size (mm)
+  glm::dvec3 lensSizeMm{20.0, 20.0, 40.0};
   std::string focusMode = "volume";  // the acted-on lens's focus region mode
   std::string contextMode = "volume";
   bool traceEnabled = true, tracePaused = false;
@@ -49,6 +51,7 @@ struct InputTuning {
   double sliceStep = 0.05;      // Up/Down: fraction of the lens depth per key press
   double spanStepS = 0.5;       // [ and ]: trace span
   double wUserStep = 0.1;       // - and =: trace weight w_user
+  double sizeStep = 0.1;        // , and .: the lens 10 % smaller / larger
 };
 
 // Local UI actions the window handles itself (no message).

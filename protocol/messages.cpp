@@ -62,7 +62,7 @@ namespace {
 constexpr const char* kTypeNames[] = {"hello",           "lens_pose",  "lens_nudge", "slice_scroll",
                                       "set_assignment",  "set_preset", "trace",      "sculpt",
                                       "camera",          "viewport",   "subscribe",  "take_control",
-                                      "release_control", "lock",       "copy_lens"};
+                                      "release_control", "lock",       "copy_lens",  "lens_shape"};
 static_assert(std::size(kTypeNames) == std::variant_size_v<Body>);
 }  // namespace
 
@@ -94,6 +94,10 @@ std::string quoteClient(std::string_view s, std::size_t maxBytes) {
 
 const std::vector<std::string>& regionNames() {
   static const std::vector<std::string> n = {"context", "trace", "sculpt", "focus"};
+  return n;
+}
+const std::vector<std::string>& shapeNames() {
+  static const std::vector<std::string> n = {"box", "cylinder", "sphere"};
   return n;
 }
 const std::vector<std::string>& modeNames() {
@@ -338,6 +342,16 @@ Body parseBody(const std::string& type, const JsonReader& r, const Limits& limit
     r.allowOnly({"type", "seq", "target", "assignment"});
     return CopyLens{f.id("target"), f.optBool("assignment").value_or(false)};
   }
+  if (type == "lens_shape") {
+    r.allowOnly({"type", "seq", "target", "shape", "size_mm"});
+    LensShape l;
+    l.target = f.target();
+    if (auto v = r.find("shape")) l.shape = v->oneOf(shapeNames(), "shape");
+    // Below a tenth of a millimetre a lens shows nothing; the upper bound is the lens limit.
+    if (auto v = r.find("size_mm")) l.sizeMm = v->vec3(0.1, limits.maxLensSizeMm);
+    if (!l.shape && !l.sizeMm) r.fail("needs shape or size_mm");
+    return l;
+  }
   req(r, "type").fail("unknown message type " + quoteClient(type));
 }
 
@@ -528,6 +542,11 @@ struct ToJson {
       j["translation"] = bool3(l.translation);
       j["rotation"] = bool3(l.rotation);
     }
+  }
+  void operator()(const LensShape& l) const {
+    putTarget(j, l.target);
+    if (l.shape) j["shape"] = *l.shape;
+    if (l.sizeMm) j["size_mm"] = vec3(*l.sizeMm);
   }
   void operator()(const CopyLens& c) const {
     j["target"] = c.target;

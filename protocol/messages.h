@@ -72,6 +72,7 @@ inline constexpr double kQuaternionTolerance = 1e-3;
 // Region and mode names as the wire spells them (the order of renderer/core's enums).
 const std::vector<std::string>& regionNames();  // context, trace, sculpt, focus
 const std::vector<std::string>& modeNames();    // volume, slice, subvolume, hidden
+const std::vector<std::string>& shapeNames();   // box, cylinder, sphere
 inline constexpr const char* kBirdseyeView = "birdseye";
 
 // "target" absent: the sender's own lens / view.
@@ -189,6 +190,14 @@ struct LockDof {
   bool depthOnly = false;
   bool operator==(const LockDof&) const = default;
 };
+// The lens's shape and size (mm along its local x, y, z; a cylinder's and a sphere's x and y are
+// diameters): at least one of the two.
+struct LensShape {
+  Target target{};
+  std::optional<std::string> shape{};
+  std::optional<glm::dvec3> sizeMm{};
+  bool operator==(const LensShape&) const = default;
+};
 // "Start where I am": copies the sender's lens pose, shape and size onto the target's lens.
 struct CopyLens {
   std::string target{};
@@ -200,7 +209,7 @@ struct CopyLens {
 
 using Body = std::variant<Hello, LensPose, LensNudge, SliceScroll, SetAssignment, SetPreset,
                           TraceSettings, Sculpt, CameraSet, ViewportSet, Subscribe, TakeControl,
-                          ReleaseControl, LockDof, CopyLens>;
+                          ReleaseControl, LockDof, CopyLens, LensShape>;
 // The wire "type" of a message body ("lens_pose", ...).
 const char* messageTypeName(const Body& b);
 

@@ -207,6 +207,7 @@ class Session {
   ApplyResult applyLock(const SessionUser& a, const protocol::LockDof& m, TimeUs t);
   ApplyResult releaseControl(const std::string& lensUserId);
   ApplyResult applyCopy(const SessionUser& a, const protocol::CopyLens& m, TimeUs t);
+  ApplyResult applyShape(const SessionUser& a, const protocol::LensShape& m, TimeUs t);
 
   Scene scene_;
   std::vector<SessionUser> users_;

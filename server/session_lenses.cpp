@@ -357,6 +357,28 @@ ApplyResult Session::applyLock(const SessionUser& a, const protocol::LockDof& m,
   return commit(std::move(p), t);
 }
 
+ApplyResult Session::applyShape(const SessionUser& a, const protocol::LensShape& m, TimeUs t) {
+  ApplyResult r;
+  const auto lens = actOnLens(a, m.target, Action::MoveLens, &r);
+  if (!lens) return r;
+  SolidShape shape = SolidShape::Box;
+  const bool newShape = m.shape && parseSolidShape(*m.shape, &shape);
+  Proposal p;
+  Solid& solid = p.lens(*this, lens->id).lens.solid;
+  if (newShape) solid.shape = shape;
+  if (m.sizeMm) solid.size = *m.sizeMm;
+  if (auto refused = gate(a, p)) return *refused;
+  // A lock the actor is held to keeps the shape and size (the gate put them back): say so rather
+  // than acknowledge a change that did not happen.
+  if ((newShape && solid.shape != shape) || (m.sizeMm && solid.size != *m.sizeMm)) {
+    return refuse(
+        ErrorCode::DofLocked, m.sizeMm ? "/size_mm" : "/shape",
+        lens->rule + ": the lens of \"" + lens->id + "\" is locked: its shape and size are fixed",
+        lens->rule);
+  }
+  return commit(std::move(p), t);
+}
+
 ApplyResult Session::applyCopy(const SessionUser& a, const protocol::CopyLens& m, TimeUs t) {
   ApplyResult r;
   const User* mine = lensUser(a.id);

@@ -165,6 +165,36 @@ TEST(ClientInput, SculptTraceAndControlKeys) {
   EXPECT_FALSE(m.flush()[0].contains("target"));
 }
 
+TEST(ClientInput, LensSizeShapeAndCopyKeys) {
+  InputMapper m;
+  InputContext c = ctx();
+  c.lensShape = "cylinder";
+  c.lensSizeMm = {20, 20, 40};
+  auto larger = m.key(GLFW_KEY_PERIOD, 0, c).messages;
+  ASSERT_EQ(larger.size(), 1u);
+  expectValid(larger[0]);
+  EXPECT_EQ(larger[0]["type"], "lens_shape");
+  EXPECT_DOUBLE_EQ(larger[0]["size_mm"][0].get<double>(), 22.0);
+  EXPECT_DOUBLE_EQ(larger[0]["size_mm"][2].get<double>(), 44.0);
+  const auto deeper = m.key(GLFW_KEY_COMMA, kModShift, c).messages[0];
+  EXPECT_DOUBLE_EQ(deeper["size_mm"][0].get<double>(), 20.0) << "shift: depth only";
+  EXPECT_DOUBLE_EQ(deeper["size_mm"][2].get<double>(), 36.0);
+  EXPECT_EQ(m.key(GLFW_KEY_B, 0, c).messages[0]["shape"], "sphere");
+  EXPECT_EQ(m.key(GLFW_KEY_B, kModShift, c).messages[0]["shape"], "box");
+  c.lensSizeMm = {0.1, 0.1, 0.1};
+  expectValid(m.key(GLFW_KEY_COMMA, 0, c).messages[0]);  // never below the protocol's 0.1 mm
+  // Copy needs another user's lens to act on.
+  EXPECT_TRUE(m.key(GLFW_KEY_K, 0, c).messages.empty());
+  m.key(GLFW_KEY_1, 0, c);
+  const auto copy = m.key(GLFW_KEY_K, kModShift, c).messages;
+  ASSERT_EQ(copy.size(), 1u);
+  expectValid(copy[0]);
+  EXPECT_EQ(copy[0]["type"], "copy_lens");
+  EXPECT_EQ(copy[0]["target"], "sur");
+  EXPECT_EQ(copy[0]["assignment"], true);
+  EXPECT_EQ(m.key(GLFW_KEY_PERIOD, 0, c).messages[0]["target"], "sur");
+}
+
 TEST(ClientInput, ViewSwitchAndUiKeys) {
   InputMapper m;
   const InputContext c = ctx();

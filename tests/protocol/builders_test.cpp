@@ -81,6 +81,8 @@ TEST(Builders, EveryMessageWithEveryMemberRoundTrips) {
   expectRoundTrip(LockDof{.target = "sur", .translation = {}, .rotation = {}, .depthOnly = true});
   expectRoundTrip(CopyLens{.target = "sur"});
   expectRoundTrip(CopyLens{.target = "sur", .assignment = true});
+  expectRoundTrip(LensShape{.shape = "box"});
+  expectRoundTrip(LensShape{.target = "sur", .shape = "sphere", .sizeMm = glm::dvec3(4, 5, 6)});
 }
 
 TEST(Builders, MembersAtTheirDefaultsAreLeftOut) {

@@ -145,6 +145,16 @@ TEST(Messages, EveryTypeParses) {
   const auto l = accepted<LockDof>(R"({"type":"lock","target":"surgeon","depth_only":true})");
   EXPECT_TRUE(l.depthOnly);
   accepted<CopyLens>(R"({"type":"copy_lens","target":"surgeon"})");
+  EXPECT_TRUE(accepted<CopyLens>(R"({"type":"copy_lens","target":"surgeon","assignment":true})")
+                  .assignment);
+  const auto shape =
+      accepted<LensShape>(R"({"type":"lens_shape","shape":"sphere","size_mm":[10,12,30]})");
+  EXPECT_EQ(shape.shape, "sphere");
+  EXPECT_EQ(shape.sizeMm, glm::dvec3(10, 12, 30));
+  EXPECT_EQ(refused(R"({"type":"lens_shape"})").message, "/: needs shape or size_mm");
+  EXPECT_EQ(refused(R"({"type":"lens_shape","shape":"cube"})").field, "/shape");
+  EXPECT_EQ(refused(R"({"type":"lens_shape","size_mm":[10,0,10]})").field, "/size_mm/1");
+  EXPECT_EQ(refused(R"({"type":"lens_shape","size_mm":[10,1e5,10]})").field, "/size_mm/1");
   EXPECT_EQ(refused(R"({"type":"lock","target":"s","depth_only":true,"rotation":[true,true,true]})")
                 .field,
             "/depth_only");

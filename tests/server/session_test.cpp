@@ -153,6 +153,47 @@ TEST(Session, CopyLensCarriesTheFocusAssignmentWhenAsked) {
   EXPECT_EQ(denied.scene().findUser("rad")->lens.solid, radLens);
 }
 
+// Size and shape at run time: the owner changes them; a lock fixes them for whoever is held to
+// it (by default the surgeon and the radiologist in control); the controller lifts the lock and
+// resizes; an observer changes nothing.
+TEST(Session, LensShapeAndSizeUnderAuthorityAndLocks) {
+  Session s = makeSession();
+  TimeUs t = 1000;
+  auto r = s.apply("sur", parse(R"({"type":"lens_shape","shape":"box","size_mm":[12,14,30]})"), t);
+  ASSERT_TRUE(r.ok()) << r.error->message;
+  const Solid& sur = s.scene().findUser("sur")->lens.solid;
+  EXPECT_EQ(sur.shape, SolidShape::Box);
+  EXPECT_EQ(sur.size, glm::dvec3(12, 14, 30));
+  EXPECT_NE(std::find(r.dirtyViews.begin(), r.dirtyViews.end(), kBirdseyeViewId),
+            r.dirtyViews.end());
+  EXPECT_EQ(s.stateJson(t)["users"][1]["lens"]["shape"], "box");
+  // Locked by the radiologist: the surgeon's resize is refused, the radiologist's goes through.
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"take_control","target":"sur"})"), t).ok());
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"lock","target":"sur","depth_only":true})"), t).ok());
+  r = s.apply("sur", parse(R"({"type":"lens_shape","size_mm":[40,40,40]})"), t);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error->code, ErrorCode::DofLocked);
+  EXPECT_EQ(r.error->field, "/size_mm");
+  EXPECT_EQ(s.scene().findUser("sur")->lens.solid.size, glm::dvec3(12, 14, 30));
+  // The controller is held to the locks too (radiologist.move_lens.surgeon: within the locks);
+  // it lifts them, and resizes.
+  r = s.apply("rad", parse(R"({"type":"lens_shape","target":"sur","size_mm":[8,8,20]})"), t);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error->code, ErrorCode::DofLocked);
+  EXPECT_EQ(r.error->rule, "radiologist.move_lens.surgeon");
+  ASSERT_TRUE(
+      s.apply("rad", parse(R"({"type":"lock","target":"sur","depth_only":false})"), t).ok());
+  r = s.apply("rad", parse(R"({"type":"lens_shape","target":"sur","size_mm":[8,8,20]})"), t);
+  ASSERT_TRUE(r.ok()) << r.error->message;
+  EXPECT_EQ(s.scene().findUser("sur")->lens.solid.size, glm::dvec3(8, 8, 20));
+  // Nobody acts on a radiologist's lens; an observer has none of its own.
+  EXPECT_FALSE(
+      s.apply("sur", parse(R"({"type":"lens_shape","target":"rad","shape":"sphere"})"), t).ok());
+  EXPECT_FALSE(s.apply("obs", parse(R"({"type":"lens_shape","shape":"sphere"})"), t).ok());
+  EXPECT_EQ(s.scene().findUser("rad")->lens.solid.shape,
+            makeSession().scene().findUser("rad")->lens.solid.shape);
+}
+
 TEST(Session, WorldAxisLocksRefuseNudgesThatTouchThem) {
   Session s = makeSession();
   ASSERT_TRUE(s.apply("rad", parse(R"({"type":"take_control","target":"sur"})"), 1).ok());
