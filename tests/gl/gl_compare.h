@@ -10,6 +10,7 @@
 #include <fmt/core.h>
 
 #include "renderer/core/image.h"
+#include "renderer/core/io/image_file.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/gl/gl_raycaster.h"
 #include "tests/support/test_support.h"

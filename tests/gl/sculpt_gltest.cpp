@@ -11,8 +11,8 @@
 
 #include "renderer/core/reference_renderer.h"
 #include "renderer/gl/gl_raycaster.h"
+#include "testkit/sculpt_cases.h"
 #include "tests/gl/gl_fixture.h"
-#include "tests/gl/sculpt_cases.h"
 
 namespace lensroom::test {
 namespace {

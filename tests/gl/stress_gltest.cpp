@@ -5,9 +5,9 @@
 
 #include <cstdlib>
 
+#include "testkit/stress_cases.h"
 #include "tests/gl/gl_compare.h"
 #include "tests/gl/gl_fixture.h"
-#include "tests/stress/stress_cases.h"
 
 using namespace lensroom;
 

@@ -13,6 +13,7 @@
 
 #include "renderer/core/scene_file.h"
 #include "server/replay.h"
+#include "testkit/server_process.h"
 #include "tests/server/journal_util.h"
 #include "tests/server/ws_test_util.h"
 
@@ -26,59 +27,11 @@ fs::path serveBinary() {
   return fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "bin/lensroom-serve";
 }
 
-// A lensroom-serve child; its stdout is read until it says where it listens.
-struct ServeProcess {
-  pid_t pid = -1;
-  int port = 0;
-  std::string output;
-
-  explicit ServeProcess(const fs::path& config) {
-    int fds[2];
-    if (::pipe(fds) != 0) return;
-    const std::string bin = serveBinary().string(),
-                      cfg = config.string();  // no allocation after fork
-    pid = ::fork();
-    if (pid == 0) {
-      ::dup2(fds[1], STDOUT_FILENO);
-      ::close(fds[0]);
-      ::close(fds[1]);
-      ::execl(bin.c_str(), bin.c_str(), "--config", cfg.c_str(), static_cast<char*>(nullptr));
-      ::_exit(127);
-    }
-    ::close(fds[1]);
-    FILE* f = ::fdopen(fds[0], "r");
-    char line[4096];
-    while (std::fgets(line, sizeof line, f) != nullptr) {
-      output += line;
-      const char* at = std::strstr(line, "ws://127.0.0.1:");
-      if (at != nullptr) {
-        port = std::atoi(at + std::strlen("ws://127.0.0.1:"));
-        break;
-      }
-    }
-    // Keep draining the child's stdout so it never blocks on a full pipe.
-    std::thread([f] {
-      char buf[4096];
-      while (std::fgets(buf, sizeof buf, f) != nullptr) {
-      }
-      std::fclose(f);
-    }).detach();
-  }
-  void kill9() {
-    if (pid > 0) {
-      ::kill(pid, SIGKILL);
-      ::waitpid(pid, nullptr, 0);
-      pid = -1;
-    }
-  }
-  void terminate() {
-    if (pid > 0) {
-      ::kill(pid, SIGTERM);
-      ::waitpid(pid, nullptr, 0);
-      pid = -1;
-    }
-  }
-  ~ServeProcess() { kill9(); }
+// lensroom-serve on `config`, its output in server.log beside it.
+struct ServeProcess : ServerProcess {
+  explicit ServeProcess(const fs::path& config)
+      : ServerProcess(serveBinary(), {"--config", config.string()},
+                      config.parent_path() / "server.log") {}
 };
 
 fs::path writeConfig(const fs::path& dir) {
@@ -108,8 +61,8 @@ TEST(JournalRecovery, EveryAcknowledgedSaveSurvivesSigkill) {
   std::set<std::int64_t> acked;
   {
     ServeProcess serve(config);
-    ASSERT_GT(serve.port, 0) << serve.output;
-    TestClient rad(serve.port);
+    ASSERT_GT(serve.port(), 0) << serve.output();
+    TestClient rad(serve.port());
     ASSERT_TRUE(rad.ok());
     rad.hello("token-radiologist-0001");
     // The burst: a pose then a save, each save at its own x, so every save is identifiable. Acks
@@ -145,20 +98,20 @@ TEST(JournalRecovery, EveryAcknowledgedSaveSurvivesSigkill) {
   const std::int64_t lastAcked = *acked.rbegin();
 
   ServeProcess again(config);
-  ASSERT_GT(again.port, 0) << again.output;
-  EXPECT_NE(again.output.find("journal: "), std::string::npos) << again.output;
-  TestClient rad(again.port);
+  ASSERT_GT(again.port(), 0) << again.output();
+  EXPECT_NE(again.output().find("journal: "), std::string::npos) << again.output();
+  TestClient rad(again.port());
   const auto welcome = rad.hello("token-radiologist-0001");
   const auto count = welcome["state"]["sculpt"]["count"].get<std::int64_t>();
-  EXPECT_GE(count, lastAcked + 1) << again.output;  // saves are applied in order: a prefix
-  EXPECT_LT(count, kSaves);                         // the burst was cut: the kill landed inside it
+  EXPECT_GE(count, lastAcked + 1) << again.output();  // saves are applied in order: a prefix
+  EXPECT_LT(count, kSaves);  // the burst was cut: the kill landed inside it
   // What the kill caught (informational: how far the burst got depends on the machine).
   std::cout << "acknowledged " << acked.size() << " of " << kSaves << " saves before SIGKILL; "
             << count << " recovered" << std::endl;
   // The server goes on: one more save is acknowledged and journalled after the restart.
   rad.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 10'000}});
   ASSERT_TRUE(rad.waitText([](const nlohmann::json& j) { return j.value("type", "") == "ack"; }));
-  again.terminate();
+  again.stop(std::chrono::seconds(60));
 
   // The journal (with its restore marker) replays to the same saves, each at its own pose.
   const auto r = server::replayJournal(dir / "journal" / server::kJournalFileName, [] {
@@ -177,9 +130,9 @@ TEST(JournalRecovery, EveryAcknowledgedSaveSurvivesSigkill) {
   // The clean stop left a snapshot after the last record; a third start uses it.
   ASSERT_TRUE(fs::exists(dir / "journal" / server::kSnapshotFileName));
   ServeProcess third(config);
-  ASSERT_GT(third.port, 0) << third.output;
-  EXPECT_NE(third.output.find("snapshot after record"), std::string::npos) << third.output;
-  TestClient rad3(third.port);
+  ASSERT_GT(third.port(), 0) << third.output();
+  EXPECT_NE(third.output().find("snapshot after record"), std::string::npos) << third.output();
+  TestClient rad3(third.port());
   EXPECT_EQ(rad3.hello("token-radiologist-0001")["state"]["sculpt"]["count"].get<std::int64_t>(),
             count + 1);
 }
@@ -189,8 +142,8 @@ TEST(JournalRecovery, ATornTailIsCutAndReported) {
   const auto config = writeConfig(dir);
   {
     ServeProcess serve(config);
-    ASSERT_GT(serve.port, 0) << serve.output;
-    TestClient rad(serve.port);
+    ASSERT_GT(serve.port(), 0) << serve.output();
+    TestClient rad(serve.port());
     rad.hello("token-radiologist-0001");
     for (int i = 0; i < 3; ++i) {
       rad.send({{"type", "sculpt"}, {"action", "save"}, {"seq", i}});
@@ -204,12 +157,12 @@ TEST(JournalRecovery, ATornTailIsCutAndReported) {
   const auto records = server::readJournal(j).records.size();
   writeBytes(j, bytes + bytes.substr(bytes.size() - 30, 20));
   ServeProcess serve(config);
-  ASSERT_GT(serve.port, 0) << serve.output;
-  EXPECT_NE(serve.output.find("the tail is cut at record " + std::to_string(records)),
+  ASSERT_GT(serve.port(), 0) << serve.output();
+  EXPECT_NE(serve.output().find("the tail is cut at record " + std::to_string(records)),
             std::string::npos)
-      << serve.output;
+      << serve.output();
   EXPECT_TRUE(fs::exists(dir / "journal" / ("journal.lrj.cut-" + std::to_string(records))));
-  TestClient rad(serve.port);
+  TestClient rad(serve.port());
   EXPECT_EQ(rad.hello("token-radiologist-0001")["state"]["sculpt"]["count"], 3);
 }
 
