@@ -322,6 +322,14 @@ InputContext ClientApp::context() const {
     cam = &member(*u, "camera");
   }
   if (cam && cam->is_object()) {
+    c.cameraView = shownView_;
+    c.camera.orthographic = str(*cam, "projection") == "orthographic";
+    c.camera.eye = vec3(*cam, "eye", c.camera.eye);
+    c.camera.target = vec3(*cam, "target", c.camera.target);
+    c.camera.up = vec3(*cam, "up", c.camera.up);
+    c.camera.fovYDeg = num(*cam, "fov_y_deg", c.camera.fovYDeg);
+    c.camera.orthoHeightMm = num(*cam, "ortho_height_mm", c.camera.orthoHeightMm);
+    c.initialCamera = initialCameras_.try_emplace(shownView_, c.camera).first->second;
     const glm::dvec3 eye = vec3(*cam, "eye", {0, -100, 0}), at = vec3(*cam, "target", {0, 0, 0});
     const glm::dvec3 up = vec3(*cam, "up", {0, 0, 1});
     const glm::dvec3 fwd = at - eye;

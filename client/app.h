@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdint>
 #include <deque>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -110,6 +111,8 @@ class ClientApp {
   std::vector<HudVertex> lastOverlay_;
   std::deque<Clock::time_point> shown_;  // when frames were drawn (the display fps)
   std::uint64_t lastShownCount_ = 0;
+  // Each view's camera as this client first saw it (R resets the shown view to it).
+  mutable std::map<std::string, ViewCameraState> initialCameras_;
   std::string trackerWarned_;
 };
 

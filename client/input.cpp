@@ -32,9 +32,87 @@ proto::Target InputMapper::messageTarget() const {
   return target_.empty() ? proto::Target() : proto::Target(target_);
 }
 
+ViewCameraState& InputMapper::cameraFor(const InputContext& ctx) {
+  const bool sentByUs =
+      std::find(sentCameras_.begin(), sentCameras_.end(), ctx.camera) != sentCameras_.end();
+  if (!camera_ || cameraView_ != ctx.cameraView ||
+      !(ctx.camera == baseline_ || ctx.camera == *camera_ || sentByUs)) {
+    camera_ = ctx.camera;
+    baseline_ = ctx.camera;
+    cameraView_ = ctx.cameraView;
+    sentCameras_.clear();
+  }
+  return *camera_;
+}
+
+void InputMapper::orbit(double yaw, double pitch) {
+  ViewCameraState& c = *camera_;
+  const glm::dvec3 offset = c.eye - c.target;
+  if (glm::length(offset) < 1e-9 || glm::length(c.up) < 1e-9) return;
+  const glm::dvec3 up = glm::normalize(c.up);
+  const glm::dvec3 right = glm::cross(-offset, up);
+  if (glm::length(right) < 1e-9) return;
+  // A turntable: about the camera's up (around the target), then about its right (from above or
+  // below), short of looking along the up axis, so the horizon stays level.
+  const glm::dvec3 turned = glm::angleAxis(yaw, up) * offset;
+  const glm::dvec3 tilted = glm::angleAxis(pitch, glm::normalize(glm::cross(-turned, up))) * turned;
+  const double along = std::fabs(glm::dot(glm::normalize(tilted), up));
+  c.eye = c.target + (along < 0.995 ? tilted : turned);
+  cameraDirty_ = true;
+}
+
+void InputMapper::pan(double dxPixels, double dyPixels, double mmPerPixel) {
+  ViewCameraState& c = *camera_;
+  const glm::dvec3 fwd = c.target - c.eye;
+  const glm::dvec3 right = glm::cross(fwd, c.up);
+  if (glm::length(fwd) < 1e-9 || glm::length(right) < 1e-9) return;
+  const glm::dvec3 r = glm::normalize(right), u = glm::normalize(glm::cross(r, fwd));
+  // The scene follows the cursor: the camera moves the other way (window y grows downwards).
+  const glm::dvec3 move = (-r * dxPixels + u * dyPixels) * mmPerPixel;
+  c.eye += move;
+  c.target += move;
+  cameraDirty_ = true;
+}
+
+void InputMapper::zoom(double factor) {
+  ViewCameraState& c = *camera_;
+  if (c.orthographic) {
+    c.orthoHeightMm = std::clamp(c.orthoHeightMm * factor, 1e-2, 1e4);
+  } else {
+    const glm::dvec3 offset = c.eye - c.target;
+    const double d = glm::length(offset);
+    if (d < 1e-9) return;
+    c.eye = c.target + offset * (std::clamp(d * factor, 1.0, 1e4) / d);
+  }
+  cameraDirty_ = true;
+}
+
 InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
   InputResult r;
   const bool shift = (mods & kModShift) != 0;
+  const bool arrow =
+      key == GLFW_KEY_LEFT || key == GLFW_KEY_RIGHT || key == GLFW_KEY_UP || key == GLFW_KEY_DOWN;
+  if ((mods & kModControl) != 0 && arrow) {
+    // Ctrl + arrows turn the shown view's camera about its target; with Shift, up and down zoom.
+    cameraFor(ctx);
+    const double a = tuning_.orbitKeyRad;
+    if (shift && (key == GLFW_KEY_UP || key == GLFW_KEY_DOWN)) {
+      zoom(key == GLFW_KEY_UP ? tuning_.zoomKeyFactor : 1.0 / tuning_.zoomKeyFactor);
+    } else if (key == GLFW_KEY_LEFT || key == GLFW_KEY_RIGHT) {
+      orbit(key == GLFW_KEY_LEFT ? a : -a, 0.0);
+    } else {
+      orbit(0.0, key == GLFW_KEY_UP ? a : -a);
+    }
+    return r;
+  }
+  if (key == GLFW_KEY_R) {
+    // Reset the shown view's camera to the one it had when this client first saw it.
+    if (ctx.initialCamera) {
+      cameraFor(ctx) = *ctx.initialCamera;
+      cameraDirty_ = true;
+    }
+    return r;
+  }
   auto msg = [&](const proto::Body& b) { r.messages.push_back(proto::toJson(b)); };
   const proto::Target t = messageTarget();
   auto trace = [&] { return proto::TraceSettings{.target = t}; };
@@ -182,13 +260,34 @@ void InputMapper::setViewIndex(int index) {
 }
 
 void InputMapper::mouseButton(int button, bool pressed, int /*mods*/) {
-  if (button != GLFW_MOUSE_BUTTON_LEFT) return;
-  leftDown_ = pressed;
+  if (button == GLFW_MOUSE_BUTTON_LEFT) {
+    leftDown_ = pressed;
+  } else if (button == GLFW_MOUSE_BUTTON_RIGHT) {
+    rightDown_ = pressed;
+  } else {
+    return;
+  }
   if (!pressed) lastCursor_.reset();
 }
 
 void InputMapper::mouseMove(double x, double y, int mods, const InputContext& ctx) {
   const glm::dvec2 p(x, y);
+  if (rightDown_ && !leftDown_) {
+    // The shown view's camera: orbit; Ctrl: pan; Shift: zoom (drag up: closer).
+    if (lastCursor_) {
+      const glm::dvec2 d = p - *lastCursor_;
+      cameraFor(ctx);
+      if (mods & kModControl) {
+        pan(d.x, d.y, ctx.mmPerPixel);
+      } else if (mods & kModShift) {
+        zoom(std::exp(d.y * tuning_.zoomPerPixel));
+      } else {
+        orbit(-d.x * tuning_.orbitRadPerPixel, -d.y * tuning_.orbitRadPerPixel);
+      }
+    }
+    lastCursor_ = p;
+    return;
+  }
   if (!leftDown_) {
     lastCursor_ = p;
     return;
@@ -238,6 +337,22 @@ std::vector<json> InputMapper::flush() {
     out.push_back(proto::toJson(proto::SliceScroll{.target = messageTarget(),
                                                    .delta = std::clamp(pendingSlice_, -1.0, 1.0)}));
   }
+  if (cameraDirty_ && camera_) {
+    const ViewCameraState& c = *camera_;
+    const double m = 1e5;  // the protocol's coordinate range
+    const auto inRange = [&](const glm::dvec3& v) { return glm::clamp(v, -m, m); };
+    out.push_back(proto::toJson(
+        proto::CameraSet{.view = cameraView_,
+                         .projection = c.orthographic ? "orthographic" : "perspective",
+                         .eye = inRange(c.eye),
+                         .target = inRange(c.target),
+                         .up = c.up,
+                         .fovYDeg = std::clamp(c.fovYDeg, 1.0, 170.0),
+                         .orthoHeightMm = std::clamp(c.orthoHeightMm, 1e-3, m)}));
+    sentCameras_.push_back(c);
+    if (sentCameras_.size() > 8) sentCameras_.pop_front();
+    cameraDirty_ = false;
+  }
   pendingTranslate_ = glm::dvec3(0.0);
   pendingRotate_ = glm::dvec3(0.0);
   pendingSlice_ = 0.0;
@@ -264,6 +379,8 @@ std::vector<std::string> keyMapLines() {
       "c / shift+c         take / release control of that lens",
       "l / shift+l         lock it to depth only / unlock",
       "k / shift+k         copy my lens onto that lens (shift: with my focus rendering)",
+      "right drag          turn the view about its target (ctrl: pan, shift: zoom)",
+      "ctrl + arrows       turn the view (ctrl+shift+up/down: zoom), r: reset it",
       "h  f1  esc          hud on-off, this key map, quit",
   };
 }

@@ -7,6 +7,7 @@
 // which the window calls once per displayed frame: poses go out at most at the display rate.
 // Discrete actions (modes, presets, sculpt, trace, control) are returned at once.
 // Sequence numbers are added by the connection (ClientSession::send), not here.
+#include <deque>
 #include <optional>
 #include <string>
 #include <vector>
@@ -24,6 +25,14 @@ enum Mod : int { kModShift = 0x1, kModControl = 0x2, kModAlt = 0x4 };
 // Keys use GLFW's key codes (GLFW_KEY_*: printable keys are their upper-case ASCII codes).
 // Mouse buttons: 0 left, 1 right, 2 middle (GLFW_MOUSE_BUTTON_*).
 
+// A view's camera (the state's "camera").
+struct ViewCameraState {
+  bool orthographic = false;
+  glm::dvec3 eye{0.0, -400.0, 0.0}, target{0.0}, up{0.0, 0.0, 1.0};
+  double fovYDeg = 30.0, orthoHeightMm = 250.0;
+  bool operator==(const ViewCameraState&) const = default;
+};
+
 // What the mapping needs to know about the session (from welcome and the latest state).
 struct InputContext {
   std::string selfId;                  // this user's id ("" before welcome)
@@ -34,7 +43,12 @@ struct InputContext {
   // The acted-on lens (the target's, or one's own) and the shown view's camera.
   glm::dquat lensOrientation{1.0, 0.0, 0.0, 0.0};
   glm::dvec3 cameraRight{1, 0, 0}, cameraUp{0, 0, 1};
-  double mmPerPixel = 0.25;            // of the shown view at the window's size
+  double mmPerPixel = 0.25;  // of the shown view at the window's size
+  // The shown view's camera as the state gives it, the view as a camera message names it
+  // ("self", "birdseye" or a user id), and the camera it had when this client first saw it.
+  ViewCameraState camera;
+  std::string cameraView = "self";
+  std::optional<ViewCameraState> initialCamera;
   std::string lensShape = "cylinder";  // the acted-on lens's shape and size (mm)
   glm::dvec3 lensSizeMm{20.0, 20.0, 40.0};
   std::string focusMode = "volume";  // the acted-on lens's focus region mode
@@ -46,12 +60,16 @@ struct InputContext {
 
 // Tunables of the mapping (the key map in the README and the F1 overlay states them).
 struct InputTuning {
-  double wheelMmPerStep = 2.0;  // one wheel notch moves the lens this far along its axis
-  double radPerPixel = 0.01;    // Shift-drag (tilt) and Ctrl-drag (twist) rotation
-  double sliceStep = 0.05;      // Up/Down: fraction of the lens depth per key press
-  double spanStepS = 0.5;       // [ and ]: trace span
-  double wUserStep = 0.1;       // - and =: trace weight w_user
-  double sizeStep = 0.1;        // , and .: the lens 10 % smaller / larger
+  double wheelMmPerStep = 2.0;      // one wheel notch moves the lens this far along its axis
+  double radPerPixel = 0.01;        // Shift-drag (tilt) and Ctrl-drag (twist) rotation
+  double sliceStep = 0.05;          // Up/Down: fraction of the lens depth per key press
+  double spanStepS = 0.5;           // [ and ]: trace span
+  double wUserStep = 0.1;           // - and =: trace weight w_user
+  double sizeStep = 0.1;            // , and .: the lens 10 % smaller / larger
+  double orbitRadPerPixel = 0.005;  // right drag: the camera about its target
+  double orbitKeyRad = 0.05;        // Ctrl + arrows
+  double zoomPerPixel = 0.005;      // Shift + right drag: distance (or view height) x e^(dy k)
+  double zoomKeyFactor = 0.9;       // Ctrl + Shift + up / down
 };
 
 // Local UI actions the window handles itself (no message).
@@ -75,8 +93,8 @@ class InputMapper {
   // Wheel notches (positive away from the user: deeper).
   void scroll(double dy, const InputContext& ctx);
 
-  // The accumulated continuous input as at most one lens_nudge and one slice_scroll (in that
-  // order); nothing when nothing moved. Call once per displayed frame.
+  // The accumulated continuous input as at most one lens_nudge, one slice_scroll and one camera
+  // message (in that order); nothing when nothing moved. Call once per displayed frame.
   std::vector<nlohmann::json> flush();
 
   // The lens acted on: "" (one's own) or another user's id, chosen with the number keys.
@@ -97,6 +115,19 @@ class InputMapper {
   double pendingSlice_ = 0.0;
   int presetIndex_ = -1;  // the preset last chosen with P (-1: none yet)
   int viewIndex_ = 0;
+  // Camera manipulation (right drag orbits, Ctrl + right drag pans, Shift + right drag zooms):
+  // the camera this client is moving, kept while the state shows it or one this client sent, and
+  // taken from the state again when someone else moved it or another view is shown.
+  bool rightDown_ = false;
+  std::optional<ViewCameraState> camera_;
+  ViewCameraState baseline_;  // the state's camera when camera_ was taken from it
+  std::string cameraView_;
+  std::deque<ViewCameraState> sentCameras_;  // the last few this client sent
+  bool cameraDirty_ = false;
+  ViewCameraState& cameraFor(const InputContext& ctx);
+  void orbit(double yaw, double pitch);
+  void pan(double dxPixels, double dyPixels, double mmPerPixel);
+  void zoom(double factor);
 };
 
 // Cycles through `list` from `current` by `step` (wrapping); the first entry when `current` is not

@@ -195,6 +195,72 @@ TEST(ClientInput, LensSizeShapeAndCopyKeys) {
   EXPECT_EQ(m.key(GLFW_KEY_PERIOD, 0, c).messages[0]["target"], "sur");
 }
 
+glm::dvec3 v3(const json& a) {
+  return {a[0].get<double>(), a[1].get<double>(), a[2].get<double>()};
+}
+
+// Right drag orbits the shown view's camera about its target, Ctrl + right drag pans it, Shift +
+// right drag zooms; Ctrl + arrows and Ctrl + Shift + up / down do the same from the keyboard;
+// R resets the view. One camera message per flush, for the view shown.
+TEST(ClientInput, RightDragAndCtrlArrowsTurnPanAndZoomTheView) {
+  InputMapper m;
+  InputContext c = ctx();
+  c.cameraView = "birdseye";
+  c.camera.eye = {0, -300, 0};
+  c.camera.target = {10, 0, 5};
+  c.camera.up = {0, 0, 1};
+  c.initialCamera = c.camera;
+  const double dist = glm::length(c.camera.eye - c.camera.target);
+  m.mouseButton(GLFW_MOUSE_BUTTON_RIGHT, true, 0);
+  m.mouseMove(100, 100, 0, c);
+  m.mouseMove(160, 100, 0, c);
+  auto out = m.flush();
+  ASSERT_EQ(out.size(), 1u);
+  expectValid(out[0]);
+  EXPECT_EQ(out[0]["type"], "camera");
+  EXPECT_EQ(out[0]["view"], "birdseye");
+  const glm::dvec3 eye = v3(out[0]["eye"]), target = v3(out[0]["target"]);
+  EXPECT_EQ(target, c.camera.target) << "an orbit keeps the target";
+  EXPECT_NEAR(glm::length(eye - target), dist, 1e-9) << "and the distance";
+  EXPECT_GT(glm::length(eye - c.camera.eye), 1.0);
+  EXPECT_NEAR(eye.z, c.camera.eye.z, 1e-9) << "a horizontal drag turns about the up axis";
+  // The state has not caught up yet: the next drag goes on from the camera this client sent.
+  m.mouseMove(220, 100, 0, c);
+  const glm::dvec3 eye2 = v3(m.flush()[0]["eye"]);
+  EXPECT_GT(glm::length(eye2 - c.camera.eye), glm::length(eye - c.camera.eye));
+  // Ctrl: pan; both eye and target move, by the view's mm per pixel.
+  m.mouseMove(230, 100, kModControl, c);
+  const auto pan = m.flush()[0];
+  EXPECT_NEAR(glm::length(v3(pan["target"]) - c.camera.target), 10 * c.mmPerPixel, 1e-9);
+  // Shift: zoom; a drag up comes closer.
+  m.mouseMove(230, 50, kModShift, c);
+  const auto closer = m.flush()[0];
+  EXPECT_LT(glm::length(v3(closer["eye"]) - v3(closer["target"])), dist);
+  m.mouseButton(GLFW_MOUSE_BUTTON_RIGHT, false, 0);
+  EXPECT_TRUE(m.flush().empty()) << "nothing moved";
+  // Someone else moved the camera: the next turn starts from theirs.
+  c.camera.eye = {300, 0, 0};
+  EXPECT_TRUE(m.key(GLFW_KEY_LEFT, kModControl, c).messages.empty()) << "a continuous input";
+  const auto turned = m.flush()[0];
+  EXPECT_NEAR(glm::length(v3(turned["eye"]) - glm::dvec3(300, 0, 0)), 0.05 * 290.17, 1.0);
+  // R: back to the camera this client first saw.
+  m.key(GLFW_KEY_R, 0, c);
+  const auto reset = m.flush()[0];
+  EXPECT_EQ(v3(reset["eye"]), glm::dvec3(0, -300, 0));
+  // An orthographic view zooms by its height.
+  c.camera.orthographic = true;
+  c.camera.orthoHeightMm = 200;
+  c.cameraView = "self";
+  m.key(GLFW_KEY_UP, kModControl | kModShift, c);
+  const auto ortho = m.flush()[0];
+  expectValid(ortho);
+  EXPECT_EQ(ortho["view"], "self");
+  EXPECT_DOUBLE_EQ(ortho["ortho_height_mm"].get<double>(), 180.0);
+  // Up / down without Ctrl still scroll the slice.
+  EXPECT_TRUE(m.key(GLFW_KEY_UP, 0, c).messages.empty());
+  EXPECT_EQ(m.flush()[0]["type"], "slice_scroll");
+}
+
 TEST(ClientInput, ViewSwitchAndUiKeys) {
   InputMapper m;
   const InputContext c = ctx();
