@@ -307,9 +307,14 @@ InputContext ClientApp::context() const {
     const json& regions = member(*u, "regions");
     c.focusMode = str(member(regions, "focus"), "mode", "volume");
     c.contextMode = str(member(regions, "context"), "mode", "volume");
+    c.focusChromadepth = flag(member(regions, "focus"), "chromadepth", false);
+    const json& sub = member(member(regions, "focus"), "subvolume");
+    if (sub.is_array() && sub.size() == 2 && sub[0].is_number() && sub[1].is_number())
+      c.focusSubvolume = {sub[0].get<double>(), sub[1].get<double>()};
     const json& tr = member(*u, "trace");
     c.traceEnabled = flag(tr, "enabled", true);
     c.tracePaused = flag(tr, "paused", false);
+    c.traceDistanceWeight = flag(tr, "distance_weight", true);
     c.traceSpanS = num(tr, "span_s", 3.0);
     c.traceWUser = num(tr, "w_user", 0.5);
     c.controlsTarget = str(*u, "controller") == c.selfId;

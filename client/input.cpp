@@ -188,9 +188,41 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
     case GLFW_KEY_MINUS:
     case GLFW_KEY_EQUAL: {
       auto m = trace();
-      const double step = key == GLFW_KEY_MINUS ? -tuning_.wUserStep : tuning_.wUserStep;
+      const double s = shift ? tuning_.wUserFineStep : tuning_.wUserStep;
+      const double step = key == GLFW_KEY_MINUS ? -s : s;
       m.wUser = std::clamp(ctx.traceWUser + step, 0.0, 1.0);
       msg(m);
+      break;
+    }
+    case GLFW_KEY_G:
+      msg(proto::SetAssignment{
+          .target = t, .region = "focus", .chromadepth = !ctx.focusChromadepth});
+      break;
+    case GLFW_KEY_D: {
+      auto m = trace();
+      m.distanceWeight = !ctx.traceDistanceWeight;
+      msg(m);
+      break;
+    }
+    case GLFW_KEY_KP_9:
+    case GLFW_KEY_KP_3:
+    case GLFW_KEY_KP_8:
+    case GLFW_KEY_KP_2: {
+      // The sub-volume's front (9 / 3) and back (8 / 2) planes, each on its own: 8 and 9 move a
+      // plane towards the viewer. The planes are set explicitly, no longer from the slice history.
+      const bool front = key == GLFW_KEY_KP_9 || key == GLFW_KEY_KP_3;
+      const double step =
+          key == GLFW_KEY_KP_9 || key == GLFW_KEY_KP_8 ? -tuning_.planeStep : tuning_.planeStep;
+      double f = ctx.focusSubvolume.x, b = ctx.focusSubvolume.y;
+      if (front) {
+        f = std::clamp(f + step, 0.0, b);
+      } else {
+        b = std::clamp(b + step, f, 1.0);
+      }
+      msg(proto::SetAssignment{.target = t,
+                               .region = "focus",
+                               .subvolume = std::array<double, 2>{f, b},
+                               .subvolumeFromHistory = false});
       break;
     }
     case GLFW_KEY_COMMA:
@@ -371,7 +403,9 @@ std::vector<std::string> keyMapLines() {
       "p / shift+p         next / previous preset",
       "s  z  y  shift+x    sculpt: save pose, undo, redo, clear",
       "t / space           trace on-off / pause",
-      "[ ]  - =            trace span -/+ 0.5 s, w_user -/+ 0.1",
+      "[ ]  - =            trace span -/+ 0.5 s, w_user -/+ 0.1 (shift: 0.01)",
+      "d / g               trace distance falloff on-off / chromadepth on-off",
+      "keypad 9 3 / 8 2    sub-volume front / back plane nearer, farther",
       ", / .               lens 10 % smaller / larger (shift: depth only)",
       "b / shift+b         next / previous lens shape (box, cylinder, sphere)",
       "v / shift+v, tab    next / previous view",

@@ -53,19 +53,23 @@ struct InputContext {
   glm::dvec3 lensSizeMm{20.0, 20.0, 40.0};
   std::string focusMode = "volume";  // the acted-on lens's focus region mode
   std::string contextMode = "volume";
-  bool traceEnabled = true, tracePaused = false;
+  bool focusChromadepth = false;
+  glm::dvec2 focusSubvolume{0.0, 1.0};  // front and back plane (fractions of the lens depth)
+  bool traceEnabled = true, tracePaused = false, traceDistanceWeight = true;
   double traceSpanS = 3.0, traceWUser = 0.5;
   bool controlsTarget = false;  // this user holds control of the target's lens
 };
 
 // Tunables of the mapping (the key map in the README and the F1 overlay states them).
 struct InputTuning {
-  double wheelMmPerStep = 2.0;      // one wheel notch moves the lens this far along its axis
-  double radPerPixel = 0.01;        // Shift-drag (tilt) and Ctrl-drag (twist) rotation
-  double sliceStep = 0.05;          // Up/Down: fraction of the lens depth per key press
-  double spanStepS = 0.5;           // [ and ]: trace span
-  double wUserStep = 0.1;           // - and =: trace weight w_user
-  double sizeStep = 0.1;            // , and .: the lens 10 % smaller / larger
+  double wheelMmPerStep = 2.0;  // one wheel notch moves the lens this far along its axis
+  double radPerPixel = 0.01;    // Shift-drag (tilt) and Ctrl-drag (twist) rotation
+  double sliceStep = 0.05;      // Up/Down: fraction of the lens depth per key press
+  double spanStepS = 0.5;       // [ and ]: trace span
+  double wUserStep = 0.1;       // - and =: trace weight w_user (Shift: wUserFineStep)
+  double wUserFineStep = 0.01;
+  double planeStep = 0.05;  // numeric pad 9/3 and 8/2: the sub-volume's front and back plane
+  double sizeStep = 0.1;    // , and .: the lens 10 % smaller / larger
   double orbitRadPerPixel = 0.005;  // right drag: the camera about its target
   double orbitKeyRad = 0.05;        // Ctrl + arrows
   double zoomPerPixel = 0.005;      // Shift + right drag: distance (or view height) x e^(dy k)

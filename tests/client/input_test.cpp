@@ -261,6 +261,37 @@ TEST(ClientInput, RightDragAndCtrlArrowsTurnPanAndZoomTheView) {
   EXPECT_EQ(m.flush()[0]["type"], "slice_scroll");
 }
 
+// The studies' conditions from the keyboard: chromadepth, the trace's distance falloff, w_user
+// to two decimals (Tr1 0.35, Tr2 0.05), and the sub-volume's front and back planes on their own
+// (FCP, FBCP).
+TEST(ClientInput, StudyConditionKeys) {
+  InputMapper m;
+  InputContext c = ctx();
+  c.focusChromadepth = false;
+  const auto g = m.key(GLFW_KEY_G, 0, c).messages[0];
+  expectValid(g);
+  EXPECT_EQ(g["region"], "focus");
+  EXPECT_EQ(g["chromadepth"], true);
+  c.traceDistanceWeight = true;
+  EXPECT_EQ(m.key(GLFW_KEY_D, 0, c).messages[0]["distance_weight"], false);
+  c.traceWUser = 0.4;
+  const auto fine = m.key(GLFW_KEY_MINUS, kModShift, c).messages[0];
+  expectValid(fine);
+  EXPECT_NEAR(fine["w_user"].get<double>(), 0.39, 1e-12);
+  c.focusSubvolume = {0.2, 0.6};
+  const auto back = m.key(GLFW_KEY_KP_2, 0, c).messages[0];
+  expectValid(back);
+  EXPECT_NEAR(back["subvolume"][0].get<double>(), 0.2, 1e-12) << "the front plane stays";
+  EXPECT_NEAR(back["subvolume"][1].get<double>(), 0.65, 1e-12);
+  EXPECT_EQ(back["subvolume_from_history"], false);
+  const auto front = m.key(GLFW_KEY_KP_9, 0, c).messages[0];
+  EXPECT_NEAR(front["subvolume"][0].get<double>(), 0.15, 1e-12);
+  EXPECT_NEAR(front["subvolume"][1].get<double>(), 0.6, 1e-12) << "the back plane stays";
+  c.focusSubvolume = {0.5, 0.5};
+  const auto past = m.key(GLFW_KEY_KP_3, 0, c).messages[0];
+  EXPECT_NEAR(past["subvolume"][0].get<double>(), 0.5, 1e-12) << "never behind the back plane";
+}
+
 TEST(ClientInput, ViewSwitchAndUiKeys) {
   InputMapper m;
   const InputContext c = ctx();
