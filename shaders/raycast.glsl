@@ -27,7 +27,7 @@
 //   NUM_DATASETS, NUM_TFS, NUM_LIGHTS, NUM_REGIONS (4 + shown lenses), NUM_SHOWN (shown lenses,
 //   regions 4 .. 3 + NUM_SHOWN, at most 8; HAS_FOCUS is defined with them), HAS_FOCUS, HAS_TRACE,
 //   HAS_SCULPT, HAS_CLIP, SCULPT_PARITY,
-//   ANY_SHADING,
+//   ANY_SHADING, SHININESS_INT (an integer shininess, compiled in), REGION_MASK (debug output),
 //   MAX_UNION (pieces of the trace or sculpt union along one ray), MAX_HITS (raw sculpt hits of
 //   the parity baseline), SCULPT_FIELD (the sculpt union from the carved field)
 
