@@ -20,11 +20,23 @@ function(lensroom_add_tests)
     else()
       list(APPEND labels cpu)
     endif()
-    gtest_discover_tests(${name}
+    gtest_discover_tests(${name} TEST_LIST ${name}_TESTS
       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
-      PROPERTIES LABELS "${labels}" ENVIRONMENT "LENSROOM_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+      PROPERTIES ENVIRONMENT "LENSROOM_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
       DISCOVERY_TIMEOUT 60)
+    lensroom_test_labels(${name} ${labels})
   endforeach()
+endfunction()
+
+# lensroom_test_labels(<target> <label>...): the labels of every test gtest_discover_tests found in
+# <target> (called with TEST_LIST <target>_TESTS). Not through its PROPERTIES: a list passed there
+# reaches the discovery script split, which keeps the first label and loses the rest (and the
+# properties after them).
+function(lensroom_test_labels target)
+  set(file ${CMAKE_CURRENT_BINARY_DIR}/${target}_labels.cmake)
+  file(WRITE ${file} "if(${target}_TESTS)\n"
+       "  set_tests_properties(\${${target}_TESTS} PROPERTIES LABELS \"${ARGN}\")\nendif()\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${file})
 endfunction()
 
 # lensroom_add_tool(<name> <source> LIBS ...): an executable build/<preset>/bin/lensroom-<name>,

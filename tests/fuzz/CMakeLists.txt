@@ -11,10 +11,11 @@ foreach(src IN LISTS _fuzz_sources)
   target_compile_definitions(${replay} PRIVATE LENSROOM_FUZZ_TARGET="${target}")
   target_link_libraries(${replay} PRIVATE lensroom_server lensroom_client GTest::gtest_main lensroom_options)
   set_target_properties(${replay} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
-  gtest_discover_tests(${replay} TEST_PREFIX "${target}."
+  gtest_discover_tests(${replay} TEST_PREFIX "${target}." TEST_LIST ${replay}_TESTS
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
-    PROPERTIES LABELS "fuzz;cpu" ENVIRONMENT "LENSROOM_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+    PROPERTIES ENVIRONMENT "LENSROOM_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
     DISCOVERY_TIMEOUT 60)
+  lensroom_test_labels(${replay} fuzz cpu)
   if(LENSROOM_FUZZ)
     add_executable(lensroom-fuzz-${target} ${src})
     target_link_libraries(lensroom-fuzz-${target} PRIVATE lensroom_server lensroom_client lensroom_options)
