@@ -15,8 +15,6 @@
 #include <utility>
 
 #include <fmt/core.h>
-#include <sys/resource.h>
-#include <unistd.h>
 
 #include "renderer/core/frame_plan.h"
 #include "renderer/gl/readback.h"
@@ -867,7 +865,6 @@ class GlRaycaster::Builder {
   // The builder's share of the uploads (textures, shading texels, brick masks: seconds to make
   // for a large volume on llvmpipe) is kept while builds come within this of each other.
   static constexpr std::chrono::seconds kKeepCachesFor{30};
-  static constexpr int kBuilderNice = 10;
   struct Job {
     std::string key, programKey;
     FrameSnapshot snapshot;
@@ -876,10 +873,6 @@ class GlRaycaster::Builder {
   };
 
   void run() {
-    // Below the render thread: a build (the compile, and making uploads) takes the cores that the
-    // views being drawn leave, and a view whose frame waits for it has a preview meanwhile.
-    // Lowering one's own priority needs no privilege; if it fails, builds run as before.
-    (void)setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), kBuilderNice);
     std::unique_ptr<GlRaycaster> glr;
     if (context_) {
       try {
