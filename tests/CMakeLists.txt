@@ -30,16 +30,10 @@ foreach(test birdseye_test image_test io_budget_test io_corrupt_test io_dicom_te
   target_link_libraries(${test} PRIVATE lensroom_testkit_io)
 endforeach()
 lensroom_tests_in(gl lensroom_gl lensroom_testkit_io)
-if(TARGET lensroom_server)
-  # The server's end-to-end tests talk to it through the client's WebSocket connection.
-  lensroom_tests_in(server lensroom_server lensroom_client lensroom_testkit)
-endif()
-if(TARGET lensroom_client)
-  # The client's end-to-end tests start a real server on loopback; the screenshot check reads
-  # the X root window through Xlib.
-  find_package(X11 REQUIRED)
-  lensroom_tests_in(client lensroom_client lensroom_server X11::X11)
-endif()
-if(TARGET lensroom_server AND TARGET lensroom_client)
-  add_subdirectory(fuzz)
-endif()
+# The server's end-to-end tests talk to it through the client's WebSocket connection.
+lensroom_tests_in(server lensroom_server lensroom_client lensroom_testkit)
+# The client's end-to-end tests start a real server on loopback; the screenshot check reads the X
+# root window through Xlib.
+find_package(X11 REQUIRED)
+lensroom_tests_in(client lensroom_client lensroom_server X11::X11)
+add_subdirectory(fuzz)

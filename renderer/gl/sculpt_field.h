@@ -9,14 +9,14 @@
 // ellipsoid (|local / r| - 1) min(r) (r = half sizes: local -> local / r is (1 / min r)-Lipschitz),
 // for an elliptic cylinder the same radial bound in the product. The union's field is the min.
 //
-// The shader (SCULPT_FIELD in shaders/raycast.glsl) interpolates trilinearly. Trilinear weights
-// average the nodes of a cell, each within its distance of a 1-Lipschitz function, so the
-// interpolant is within half the cell diagonal of the function (plus |spacing| sqrt(3) / 256 for
-// 8-bit filter weights): marginMm. The ray steps by max(|f| - marginMm, minStepMm), minStepMm =
-// a sixth of a voxel. A step longer than minStepMm stays on one side of the true union (outside,
-// |f| - margin is at most the distance to it; inside, at most the depth), and one that ends
-// across a sign change is taken again as a minStepMm step, so every sign change is bracketed
-// within minStepMm and then bisected to minStepMm / 8 and placed by the secant.
+// The shader (SCULPT_FIELD in shaders/raycast_sculpt_field.glsl) interpolates trilinearly.
+// Trilinear weights average the nodes of a cell, each within its distance of a 1-Lipschitz
+// function, so the interpolant is within half the cell diagonal of the function (plus |spacing|
+// sqrt(3) / 256 for 8-bit filter weights): marginMm. The ray steps by max(|f| - marginMm,
+// minStepMm), minStepMm = a sixth of a voxel. A step longer than minStepMm stays on one side of the
+// true union (outside, |f| - margin is at most the distance to it; inside, at most the depth), and
+// one that ends across a sign change is taken again as a minStepMm step, so every sign change is
+// bracketed within minStepMm and then bisected to minStepMm / 8 and placed by the secant.
 //
 // Bound (boundMm()): with g = the smallest |grad| of the solids' bounds (1 for boxes, balls and
 // round cylinders; min r / max r for ellipsoids and elliptic cylinders), the interpolant is
