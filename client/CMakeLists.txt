@@ -11,7 +11,7 @@ target_include_directories(lensroom_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(lensroom_client SYSTEM PUBLIC ${OPENIGTLINK_INCLUDE_DIR} ${STB_INCLUDE_DIR})
 target_compile_definitions(lensroom_client PUBLIC GL_GLEXT_PROTOTYPES)
 target_link_libraries(lensroom_client
-  PUBLIC lensroom_protocol glfw OpenGL::OpenGL websockets_shared libjpeg-turbo::turbojpeg
+  PUBLIC lensroom_protocol glfw OpenGL::OpenGL websockets_shared libjpeg-turbo::turbojpeg PNG::PNG
          Threads::Threads
          ${OPENIGTLINK_LIBRARY}
   PRIVATE lensroom_options)

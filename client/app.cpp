@@ -15,6 +15,7 @@
 #include <GLFW/glfw3.h>
 
 #include "client/outline.h"
+#include "client/still.h"
 #include "protocol/cli.h"
 
 namespace lensroom::client {
@@ -106,6 +107,10 @@ std::unique_ptr<CLI::App> clientApp(ClientOptions& o, RawArgs& raw) {
   app->add_option("--size", raw.size, "window size WxH, sides 1..4096 (default 800x600)")
       ->type_name("WxH");
   app->add_flag("--no-hud", raw.noHud, "no HUD over the frame (F1 still shows the key map)");
+  app->add_option("--stills", o.stillsDir,
+                  "F12 saves the shown view there as PNG with a caption (default: the current "
+                  "directory)")
+      ->type_name("DIR");
   app->add_option("--tracker", o.tracker,
                   "drive the lens from a tracker: igtl://host:port (an OpenIGTLink server, e.g. "
                   "PLUS: TRANSFORM and POSITION messages) or a pose file (lines \"t_s x y z qw qx "
@@ -366,6 +371,9 @@ void ClientApp::handle(const InputResult& r) {
     case UiAction::ToggleHud:
       showHud_ = !showHud_;
       break;
+    case UiAction::SaveStill:
+      saveStill();
+      break;
     case UiAction::Quit:
       quit_ = true;
       break;
@@ -373,6 +381,31 @@ void ClientApp::handle(const InputResult& r) {
       break;
   }
   if (r.switchView) switchView(*r.switchView);
+}
+
+bool ClientApp::saveStill(std::filesystem::path* written) {
+  // Room mode saves the large bird's-eye view.
+  const std::string view = options_.room ? "birdseye" : shownView_;
+  const auto id = session_->viewId(view);
+  const ViewFrame* f = id ? session_->frame(*id) : nullptr;
+  std::string why = "no frame of view " + view + " yet";
+  std::filesystem::path path;
+  bool ok = false;
+  if (f != nullptr) {
+    const json& you = member(session_->welcome(), "you");
+    const StillInfo info{.userId = session_->selfId(),
+                         .userName = str(you, "name", options_.name),
+                         .role = str(you, "role"),
+                         .view = view,
+                         .header = f->header,
+                         .chromaSubsampled = f->image.chromaSubsampled};
+    ok = client::saveStill(options_.stillsDir, f->image, info, &path, &why);
+  }
+  notice_ = ok ? "saved " + path.string() : "still not saved: " + why;
+  noticeAt_ = Clock::now();
+  std::cerr << "lensroom-client: " << notice_ << "\n";
+  if (written && ok) *written = path;
+  return ok;
 }
 
 void ClientApp::switchView(const std::string& name) {
@@ -512,6 +545,7 @@ HudInfo ClientApp::hudInfo() const {
   if (!session_->lastError().empty() && now - session_->lastErrorAt() < std::chrono::seconds(5))
     h.error = session_->lastError();
   if (tracker_) h.tracker = tracker_->status(TrackerClock::now());
+  if (!notice_.empty() && now - noticeAt_ < std::chrono::seconds(5)) h.notice = notice_;
   return h;
 }
 

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdint>
 #include <deque>
+#include <filesystem>
 #include <map>
 #include <memory>
 #include <optional>
@@ -33,6 +34,7 @@ struct ClientOptions {
   std::string calibrationFile;   // 4x4 scene-from-tracker matrix, row major, 16 numbers
   double trackerTimeoutS = 0.5;  // no pose for this long: tracking lost
   std::string trackerDevice;     // only OpenIGTLink messages of this device name ("": any)
+  std::string stillsDir = ".";   // F12 saves the shown view here (client/still.h)
 };
 
 // The command line (CLI11, as every Lensroom program's): --help and --version set their flag,
@@ -89,6 +91,9 @@ class ClientApp {
   std::string trackerStatus() const;
   // What the HUD shows now (from the welcome, the newest state and frame, the session's counters).
   HudInfo hudInfo() const;
+  // F12: the shown view's newest frame (room mode: the bird's-eye view) as a captioned PNG in
+  // --stills; the HUD says where it went or why not. *written names the file.
+  bool saveStill(std::filesystem::path* written = nullptr);
 
  private:
   void handle(const InputResult& r);
@@ -114,6 +119,8 @@ class ClientApp {
   // Each view's camera as this client first saw it (R resets the shown view to it).
   mutable std::map<std::string, ViewCameraState> initialCameras_;
   std::string trackerWarned_;
+  std::string notice_;  // "saved FILE" or why not, on the HUD for 5 s
+  Clock::time_point noticeAt_{};
 };
 
 // Runs the client until the window closes; the process exit code.

@@ -135,6 +135,7 @@ std::vector<HudVertex> buildHud(const HudInfo& info, int width, int height) {
   if (!info.tracker.empty()) {
     lines.push_back({info.tracker, info.tracker.find("LOST") != std::string::npos ? kWarn : kText});
   }
+  if (!info.notice.empty()) lines.push_back({info.notice, kText});
   if (!info.error.empty()) lines.push_back({"error: " + info.error, kWarn});
   float panelW = 0;
   for (const auto& [t, c] : lines) panelW = std::max(panelW, textWidth(t, scale));

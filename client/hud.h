@@ -60,6 +60,7 @@ struct HudInfo {
   double latencyMs = -1;             // input to frame showing it (-1: none measured yet)
   std::uint64_t decodeFailures = 0;
   std::string error;    // the last server error (shown for a while)
+  std::string notice;   // the last local action's outcome ("saved FILE"), shown for a while
   std::string tracker;  // "", "tracking", "TRACKING LOST (2.1 s)"
 };
 

@@ -127,6 +127,9 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
     case GLFW_KEY_ESCAPE:
       r.ui = UiAction::Quit;
       break;
+    case GLFW_KEY_F12:
+      r.ui = UiAction::SaveStill;
+      break;
     case GLFW_KEY_UP:
     case GLFW_KEY_PAGE_UP:
       pendingSlice_ -= tuning_.sliceStep;
@@ -415,6 +418,7 @@ std::vector<std::string> keyMapLines() {
       "k / shift+k         copy my lens onto that lens (shift: with my focus rendering)",
       "right drag          turn the view about its target (ctrl: pan, shift: zoom)",
       "ctrl + arrows       turn the view (ctrl+shift+up/down: zoom), r: reset it",
+      "f12                 save the view as PNG with a caption (--stills DIR)",
       "h  f1  esc          hud on-off, this key map, quit",
   };
 }

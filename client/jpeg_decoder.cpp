@@ -46,6 +46,7 @@ bool JpegDecoder::decode(const std::uint8_t* data, std::size_t size, DecodedImag
   out.width = w;
   out.height = hgt;
   out.rgba = std::move(pixels);
+  out.chromaSubsampled = subsamp != TJSAMP_444 && subsamp != TJSAMP_GRAY;
   return true;
 }
 

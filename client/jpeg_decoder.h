@@ -9,6 +9,7 @@ namespace lensroom::client {
 struct DecodedImage {
   int width = 0, height = 0;
   std::vector<std::uint8_t> rgba;  // rows top to bottom, alpha 255
+  bool chromaSubsampled = false;   // a JPEG with subsampled chroma (4:2:0, 4:2:2, ...)
 };
 
 class JpegDecoder {

@@ -7,6 +7,7 @@
 #include <iostream>
 #include <limits>
 
+#include "client/png_codec.h"
 #include "protocol/json_reader.h"
 #include "protocol/messages.h"
 
@@ -351,7 +352,7 @@ void ClientSession::onFrame(const std::vector<std::uint8_t>& data) {
     return;
   }
   DecodedImage img;
-  if (h->codec != protocol::Codec::Jpeg) {
+  if (h->codec != protocol::Codec::Jpeg && h->codec != protocol::Codec::Png) {
     ++decodeFailures_;
     log("frame dropped: unknown codec " + std::to_string(static_cast<int>(h->codec)));
     return;
@@ -363,9 +364,13 @@ void ClientSession::onFrame(const std::vector<std::uint8_t>& data) {
         " pixels (1.." + std::to_string(protocol::kMaxFrameSide) + " per side)");
     return;
   }
-  // The decoder checks the JPEG's own size against the header's before it allocates anything.
-  if (!decoder_.decode(data.data() + offset, data.size() - offset, img, &why, h->width,
-                       h->height)) {
+  // The decoders check the image's own size against the header's before they allocate anything.
+  const std::uint8_t* payload = data.data() + offset;
+  const std::size_t bytes = data.size() - offset;
+  const bool decoded = h->codec == protocol::Codec::Png
+                           ? decodePng(payload, bytes, img, &why, h->width, h->height)
+                           : decoder_.decode(payload, bytes, img, &why, h->width, h->height);
+  if (!decoded) {
     ++decodeFailures_;
     log("frame of view " + std::to_string(h->viewId) + " dropped: " + why);
     return;

@@ -9,6 +9,8 @@ find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
 find_package(glfw3 3.3 CONFIG REQUIRED)
 find_package(GTest CONFIG REQUIRED)
 find_package(libjpeg-turbo CONFIG REQUIRED)
+# libpng: lossless stills (frames.still_codec "png") and the client's saved views.
+find_package(PNG REQUIRED)
 find_package(PkgConfig REQUIRED)
 
 # libwebsockets: the plain target pulls the static library; link the shared one.

@@ -16,7 +16,8 @@ inline constexpr std::size_t kFrameHeaderBytes = 96;  // v1 size
 // and a client refuses a frame beyond it before decoding (the header's u16 could say 65535).
 inline constexpr int kMaxFrameSide = 16384;
 
-enum class Codec : std::uint16_t { Jpeg = 1 };
+// 1: baseline JPEG (libjpeg-turbo), quality 1..100; 2: PNG, 8-bit RGB, lossless (quality 0).
+enum class Codec : std::uint16_t { Jpeg = 1, Png = 2 };
 
 enum FrameFlags : std::uint32_t {
   kFrameFullQuality = 1u << 0,  // rendered at full quality (else interactive: lower res / step)
@@ -38,7 +39,7 @@ struct FrameHeader {
   float subvolumeStart = 0, subvolumeEnd = 0;
   std::uint16_t width = 0, height = 0;
   Codec codec = Codec::Jpeg;
-  std::uint16_t quality = 0;  // the codec's quality setting (JPEG 1..100)
+  std::uint16_t quality = 0;  // the codec's quality setting (JPEG 1..100; PNG 0)
   std::uint32_t payloadBytes = 0;
 };
 

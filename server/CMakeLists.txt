@@ -7,7 +7,7 @@ add_library(lensroom_server STATIC ${LENSROOM_SERVER_SOURCES})
 target_include_directories(lensroom_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lensroom_server
   PUBLIC lensroom_gl lensroom_io lensroom_protocol websockets_shared
-         libjpeg-turbo::turbojpeg Threads::Threads ZLIB::ZLIB OpenSSL::Crypto
+         libjpeg-turbo::turbojpeg PNG::PNG Threads::Threads ZLIB::ZLIB OpenSSL::Crypto
   PRIVATE lensroom_options fmt::fmt)
 lensroom_add_tool(serve main.cpp LIBS lensroom_server)
 lensroom_add_tool(replay replay_main.cpp LIBS lensroom_server)

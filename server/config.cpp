@@ -107,11 +107,23 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
     if (auto v = r.find("memory_budget_mb"))
       c.memoryBudgetMb = static_cast<std::size_t>(v->integer(16, 1 << 24));
     if (auto f = r.find("frames")) {
-      f->allowOnly({"jpeg_quality", "jpeg_subsample", "step", "interactive_step_factor",
-                    "interactive_scale", "refine_delay_ms", "animation_fps", "render_threads",
-                    "background_builds"});
+      f->allowOnly({"jpeg_quality", "jpeg_subsample", "still_codec", "step",
+                    "interactive_step_factor", "interactive_scale", "refine_delay_ms",
+                    "animation_fps", "render_threads", "background_builds"});
       if (auto v = f->find("jpeg_quality")) c.jpegQuality = static_cast<int>(v->integer(1, 100));
       if (auto v = f->find("jpeg_subsample")) c.jpegSubsample = v->boolean();
+      if (auto v = f->find("still_codec")) {
+        const std::string name = v->string();
+        using S = ServerConfig::StillCodec;
+        bool known = false;
+        for (S k : {S::Jpeg, S::Jpeg100, S::Png}) {
+          if (name == stillCodecName(k)) {
+            c.stillCodec = k;
+            known = true;
+          }
+        }
+        if (!known) v->fail("\"" + name + "\" is not one of jpeg, jpeg100, png");
+      }
       if (auto v = f->find("step")) c.step = v->number(0.01, 16.0);
       if (auto v = f->find("interactive_step_factor"))
         c.interactiveStepFactor = v->number(1.0, 16.0);
@@ -131,6 +143,18 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
     throw ConfigError(e.what());
   }
   return c;
+}
+
+const char* stillCodecName(ServerConfig::StillCodec c) {
+  switch (c) {
+    case ServerConfig::StillCodec::Jpeg100:
+      return "jpeg100";
+    case ServerConfig::StillCodec::Png:
+      return "png";
+    case ServerConfig::StillCodec::Jpeg:
+      break;
+  }
+  return "jpeg";
 }
 
 ServerConfig loadConfigFile(const std::filesystem::path& path) {

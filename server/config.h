@@ -59,7 +59,12 @@ struct ServerConfig {
   std::size_t memoryBudgetMb = 4096;             // the scene's volumes must fit in it
   // frames
   int jpegQuality = 85;
-  bool jpegSubsample = true;           // 4:2:0 (else 4:4:4)
+  bool jpegSubsample = true;  // 4:2:0 (else 4:4:4)
+  // "still_codec": how full-quality frames (flag bit 0) are encoded; interactive frames and
+  // previews stay JPEG at jpegQuality. Jpeg: the same settings as interactive frames; Jpeg100:
+  // quality 100, 4:4:4; Png: lossless, the renderer's exact pixels (for diagnostic reading).
+  enum class StillCodec { Jpeg, Jpeg100, Png };
+  StillCodec stillCodec = StillCodec::Jpeg;
   double step = 0.5;                   // full-quality step (voxels of the finest dataset)
   double interactiveStepFactor = 2.0;  // interactive step = step * this
   double interactiveScale = 0.5;       // interactive resolution scale
@@ -82,6 +87,8 @@ struct ServerConfig {
 // Parses a config document; throws ConfigError "<json pointer>: <message>".
 ServerConfig configFromJson(const nlohmann::json& doc);
 ServerConfig loadConfigFile(const std::filesystem::path& path);
+// "jpeg", "jpeg100", "png".
+const char* stillCodecName(ServerConfig::StillCodec c);
 
 // Default users when none are configured, and a generated token (server/token.h) for every user
 // without a token or a token hash; each generated token is printed on `log` (the operator hands

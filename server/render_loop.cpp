@@ -6,6 +6,7 @@
 
 #include "renderer/core/reference_renderer.h"
 #include "server/jpeg.h"
+#include "server/png.h"
 #include "server/server.h"
 
 namespace lensroom::server {
@@ -150,11 +151,21 @@ void RenderServer::previewMain() {
 void RenderServer::encodeFrame(const RenderResult& result, const RenderJob& job, bool preview,
                                JpegEncoder& encoder, OutFrame& frame) const {
   const auto t0 = Clock::now();
-  frame.payload = encoder.encode(result.image, config_.jpegQuality, config_.jpegSubsample);
+  // Stills (full-quality frames) by still_codec; interactive frames and previews stay small.
+  using S = ServerConfig::StillCodec;
+  const bool still = job.fullQuality && !preview;
+  const S codec = still ? config_.stillCodec : S::Jpeg;
+  if (codec == S::Png) {
+    frame.payload = encodePng(result.image);
+  } else if (codec == S::Jpeg100) {
+    frame.payload = encoder.encode(result.image, 100, false);
+  } else {
+    frame.payload = encoder.encode(result.image, config_.jpegQuality, config_.jpegSubsample);
+  }
   const double encodeMs = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   protocol::FrameHeader& h = frame.header;
   h.viewId = job.view;
-  h.flags = (job.fullQuality && !preview ? protocol::kFrameFullQuality : 0u) |
+  h.flags = (still ? protocol::kFrameFullQuality : 0u) |
             (result.depth.valid ? protocol::kFrameDepthValid : 0u) |
             (preview ? protocol::kFramePreview : 0u);
   h.frameNumber = job.frameNumber;
@@ -169,8 +180,10 @@ void RenderServer::encodeFrame(const RenderResult& result, const RenderJob& job,
   h.subvolumeEnd = static_cast<float>(result.depth.subvolumeEnd);
   h.width = static_cast<std::uint16_t>(result.image.width);
   h.height = static_cast<std::uint16_t>(result.image.height);
-  h.codec = protocol::Codec::Jpeg;
-  h.quality = static_cast<std::uint16_t>(config_.jpegQuality);
+  h.codec = codec == S::Png ? protocol::Codec::Png : protocol::Codec::Jpeg;
+  h.quality = static_cast<std::uint16_t>(codec == S::Png       ? 0
+                                         : codec == S::Jpeg100 ? 100
+                                                               : config_.jpegQuality);
   h.payloadBytes = static_cast<std::uint32_t>(frame.payload.size());
   frame.readyAt = Clock::now();
 }

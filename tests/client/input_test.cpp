@@ -302,6 +302,9 @@ TEST(ClientInput, ViewSwitchAndUiKeys) {
   EXPECT_EQ(m.key(GLFW_KEY_F1, 0, c).ui, UiAction::ToggleKeyMap);
   EXPECT_EQ(m.key(GLFW_KEY_H, 0, c).ui, UiAction::ToggleHud);
   EXPECT_EQ(m.key(GLFW_KEY_ESCAPE, 0, c).ui, UiAction::Quit);
+  const InputResult still = m.key(GLFW_KEY_F12, 0, c);
+  EXPECT_EQ(still.ui, UiAction::SaveStill);
+  EXPECT_TRUE(still.messages.empty()) << "a still is saved locally; nothing goes to the server";
 }
 
 TEST(ClientInput, HugeDragsStayInsideTheProtocolRanges) {

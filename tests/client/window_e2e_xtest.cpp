@@ -1,6 +1,8 @@
 // The client end to end under Xvfb: the real server on loopback (CPU reference renderer), a GLFW
 // window of the client's own, and test code that plays a radiologist through the client's input
 // layer (and a surgeon through a plain test connection for the room screen).
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
 #include <iostream>
@@ -12,6 +14,7 @@
 #include "client/app.h"
 #include "renderer/core/image.h"
 #include "server/jpeg.h"
+#include "server/png.h"
 #include "tests/client/xvfb_util.h"
 #include "tests/server/ws_test_util.h"
 #include "tests/support/test_support.h"
@@ -440,6 +443,54 @@ TEST(ClientWindowE2E, RoomModeShowsOneTilePerConnectedUser) {
   sur.reset();  // the surgeon leaves
   EXPECT_TRUE(stepUntil(room, [&] { return room.roomUsers() == std::vector<std::string>{"rad"}; }))
       << "a leaving user's tile goes";
+}
+
+// Tried as a radiologist would before a reading: with the server's stills lossless, F12 saves
+// the view shown, and the saved file holds the renderer's exact image above its caption.
+TEST(ClientWindowE2E, F12SavesTheShownViewLosslessWithACaption) {
+  std::string why;
+  auto window = openWindow(64, 48, &why);
+  if (!window) LENSROOM_SKIP_OR_FAIL_IN_CI("no X display for the client window: " + why);
+  auto cfg = server::ServerConfig(testConfig());
+  cfg.stillCodec = server::ServerConfig::StillCodec::Png;
+  auto srv = startServer(cfg);
+  ClientOptions o = optionsFor(srv->port(), "token-radiologist-0001");
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("lensroom-f12-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  o.stillsDir = dir.string();
+  o.hud = true;  // the HUD is drawn over the window, never into the still
+  ClientApp app(o, std::move(window));
+  ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() == client::Link::Connected; }))
+      << app.session().linkText();
+  const std::int64_t traceSeq = app.session().send({{"type", "trace"}, {"enabled", false}});
+  ASSERT_TRUE(stepUntil(app, [&] {
+    const client::ViewFrame* f = ownFrame(app);
+    return f && f->header.lastInputSeq >= traceSeq &&
+           (f->header.flags & protocol::kFrameFullQuality) && f->image.width == 64 &&
+           f->image.height == 48;
+  })) << "no full-quality 64x48 frame";
+  const client::ViewFrame shown = *ownFrame(app);
+  EXPECT_EQ(shown.header.codec, protocol::Codec::Png);
+  app.key(GLFW_KEY_F12, 0);
+  const std::filesystem::path path =
+      dir / ("lensroom-rad-self-" + std::to_string(shown.header.sessionTimeUs / 1000) + ".png");
+  ASSERT_TRUE(std::filesystem::exists(path)) << "F12 wrote nothing at " << path;
+  EXPECT_EQ(app.hudInfo().notice, "saved " + path.string());
+  const std::string bytes = readFile(path);
+  const Image saved =
+      server::decodePng(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size());
+  ASSERT_EQ(saved.width, 64);
+  ASSERT_GT(saved.height, 48);
+  Image top(64, 48);
+  std::copy(saved.rgba.begin(), saved.rgba.begin() + top.rgba.size(), top.rgba.begin());
+  const FrameSnapshot snap = srv->inspect([&](const server::Session& s) {
+    return s.snapshot(shown.header.viewId, shown.header.sessionTimeUs);
+  });
+  const Image want = ReferenceRenderer().render(snap, srv->renderSettings(true)).image;
+  EXPECT_EQ(top.rgba, want.rgba) << "the still is the reference's exact image";
+  EXPECT_NE(bytes.find("full quality, PNG lossless"), std::string::npos) << "caption text chunk";
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -22,6 +22,7 @@ TEST(Config, TheDeployExampleLoads) {
   EXPECT_EQ(c.users[2].role, "observer");
   EXPECT_TRUE(c.users[2].token.empty());
   EXPECT_EQ(c.journalDir, "/var/lib/lensroom/journal");
+  EXPECT_EQ(c.stillCodec, ServerConfig::StillCodec::Jpeg);
 }
 
 TEST(Config, MistakesNameTheirPointer) {
@@ -40,6 +41,12 @@ TEST(Config, MistakesNameTheirPointer) {
                 .rfind("/users/0/token:", 0),
             0u);
   EXPECT_EQ(fails(R"({"renderer":"vulkan"})").rfind("/renderer:", 0), 0u);
+  EXPECT_EQ(fails(R"({"frames":{"still_codec":"webp"}})"),
+            "/frames/still_codec: \"webp\" is not one of jpeg, jpeg100, png");
+  for (const char* name : {"jpeg", "jpeg100", "png"}) {
+    const auto doc = nlohmann::json{{"frames", {{"still_codec", name}}}};
+    EXPECT_STREQ(stillCodecName(configFromJson(doc).stillCodec), name);
+  }
 }
 
 TEST(Config, MissingUsersAndTokensAreGeneratedAndPrinted) {

@@ -6,9 +6,11 @@
 
 #include <gtest/gtest.h>
 
+#include "client/jpeg_decoder.h"
 #include "protocol/json_reader.h"
 #include "renderer/core/image.h"
 #include "server/jpeg.h"
+#include "server/png.h"
 #include "ws_test_util.h"
 
 namespace lensroom::test {
@@ -658,6 +660,63 @@ TEST(ServerE2E, StaticSceneCostsNoRendersAndMovesRefine) {
   const int refined = renders.load();
   EXPECT_FALSE(c.waitFrame([](const Frame&) { return true; }, 500ms));
   EXPECT_EQ(renders.load(), refined);
+}
+
+// Stills for diagnostic reading (frames.still_codec): full-quality frames lossless PNG (the
+// reference's exact pixels) or JPEG at quality 100 with 4:4:4, while moving frames stay JPEG at
+// the configured quality.
+TEST(ServerE2E, StillCodecEncodesFullQualityFramesAsConfigured) {
+  using S = server::ServerConfig::StillCodec;
+  for (const S codec : {S::Png, S::Jpeg100}) {
+    SCOPED_TRACE(server::stillCodecName(codec));
+    auto cfg = testConfig();
+    cfg.jpegQuality = 70;
+    cfg.jpegSubsample = true;
+    cfg.stillCodec = codec;
+    cfg.refineDelayMs = 300;
+    auto srv = startServer(cfg);
+    TestClient c(srv->port());
+    c.hello("token-radiologist-0001");
+    c.send({{"type", "trace"}, {"enabled", false}, {"seq", 1}});
+    c.send({{"type", "subscribe"}, {"views", {"self"}}, {"seq", 2}});
+    c.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 1}}, {"seq", 3}});
+    const auto moving = c.waitFrame([](const Frame& f) {
+      return f.header.lastInputSeq == 3 && !(f.header.flags & protocol::kFrameFullQuality);
+    });
+    ASSERT_TRUE(moving) << "no interactive frame after the move";
+    EXPECT_EQ(moving->header.codec, protocol::Codec::Jpeg);
+    EXPECT_EQ(moving->header.quality, 70);
+    const auto still = c.waitFrame([](const Frame& f) {
+      return f.header.lastInputSeq == 3 && (f.header.flags & protocol::kFrameFullQuality);
+    });
+    ASSERT_TRUE(still) << "no full-quality frame after the move";
+    const FrameSnapshot snap = srv->inspect(
+        [&](const server::Session& s) { return s.snapshot(1, still->header.sessionTimeUs); });
+    const Image want = ReferenceRenderer().render(snap, srv->renderSettings(true)).image;
+    if (codec == S::Png) {
+      EXPECT_EQ(still->header.codec, protocol::Codec::Png);
+      EXPECT_EQ(still->header.quality, 0);
+      const Image got = server::decodePng(still->jpeg.data(), still->jpeg.size());
+      EXPECT_EQ(got.width, want.width);
+      EXPECT_EQ(got.rgba, want.rgba) << "a PNG still is the renderer's exact image";
+    } else {
+      EXPECT_EQ(still->header.codec, protocol::Codec::Jpeg);
+      EXPECT_EQ(still->header.quality, 100);
+      client::JpegDecoder decoder;
+      client::DecodedImage got;
+      std::string why;
+      ASSERT_TRUE(decoder.decode(still->jpeg.data(), still->jpeg.size(), got, &why, want.width,
+                                 want.height))
+          << why;
+      EXPECT_FALSE(got.chromaSubsampled) << "quality 100 stills are 4:4:4";
+      Image im(got.width, got.height);
+      im.rgba = got.rgba;
+      // q100 4:4:4 of this 32x32 rendering: measured 57.6 dB.
+      const ImageMetrics m = compareImages(im, want);
+      EXPECT_GT(m.rgb.psnr, 50.0) << "rmse " << m.rgb.rmse;
+      RecordProperty("jpeg100_psnr_db", std::to_string(m.rgb.psnr));
+    }
+  }
 }
 
 }  // namespace
