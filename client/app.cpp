@@ -312,6 +312,7 @@ InputContext ClientApp::context() const {
     const json& regions = member(*u, "regions");
     c.focusMode = str(member(regions, "focus"), "mode", "volume");
     c.contextMode = str(member(regions, "context"), "mode", "volume");
+    c.sculptMode = str(member(regions, "sculpt"), "mode", "hidden");
     c.focusChromadepth = flag(member(regions, "focus"), "chromadepth", false);
     const json& sub = member(member(regions, "focus"), "subvolume");
     if (sub.is_array() && sub.size() == 2 && sub[0].is_number() && sub[1].is_number())

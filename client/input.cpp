@@ -156,6 +156,15 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
                              .name = ctx.presets[static_cast<std::size_t>(presetIndex_)]});
       }
       break;
+    case GLFW_KEY_O:
+      // Reveal what was carved (the sculpted region shown as a volume) or carve it again;
+      // Shift cycles the region's modes.
+      msg(proto::SetAssignment{.target = t,
+                               .region = "sculpt",
+                               .mode = shift ? cycle(modes, ctx.sculptMode, 1)
+                                       : ctx.sculptMode == "hidden" ? std::string("volume")
+                                                                    : std::string("hidden")});
+      break;
     case GLFW_KEY_S:
       msg(proto::Sculpt{proto::Sculpt::Action::Save});
       break;
@@ -405,6 +414,7 @@ std::vector<std::string> keyMapLines() {
       "n / shift+n         next / previous context mode",
       "p / shift+p         next / previous preset",
       "s  z  y  shift+x    sculpt: save pose, undo, redo, clear",
+      "o / shift+o         reveal the carved region / carve it again (shift: next mode)",
       "t / space           trace on-off / pause",
       "[ ]  - =            trace span -/+ 0.5 s, w_user -/+ 0.1 (shift: 0.01)",
       "d / g               trace distance falloff on-off / chromadepth on-off",

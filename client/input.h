@@ -53,6 +53,7 @@ struct InputContext {
   glm::dvec3 lensSizeMm{20.0, 20.0, 40.0};
   std::string focusMode = "volume";  // the acted-on lens's focus region mode
   std::string contextMode = "volume";
+  std::string sculptMode = "hidden";  // the sculpted region's mode (hidden: carved out)
   bool focusChromadepth = false;
   glm::dvec2 focusSubvolume{0.0, 1.0};  // front and back plane (fractions of the lens depth)
   bool traceEnabled = true, tracePaused = false, traceDistanceWeight = true;

@@ -129,6 +129,17 @@ TEST(ClientInput, SculptTraceAndControlKeys) {
   EXPECT_EQ(m.key(GLFW_KEY_Y, 0, c).messages[0]["action"], "redo");
   EXPECT_TRUE(m.key(GLFW_KEY_X, 0, c).messages.empty()) << "clear needs Shift";
   EXPECT_EQ(m.key(GLFW_KEY_X, kModShift, c).messages[0]["action"], "clear");
+  // O reveals what was carved (the sculpted region as a volume), and carves it again.
+  c.sculptMode = "hidden";
+  const json reveal = m.key(GLFW_KEY_O, 0, c).messages.at(0);
+  EXPECT_EQ(reveal["type"], "set_assignment");
+  EXPECT_EQ(reveal["region"], "sculpt");
+  EXPECT_EQ(reveal["mode"], "volume");
+  expectValid(reveal);
+  c.sculptMode = "slice";
+  EXPECT_EQ(m.key(GLFW_KEY_O, 0, c).messages.at(0)["mode"], "hidden");
+  EXPECT_EQ(m.key(GLFW_KEY_O, kModShift, c).messages.at(0)["mode"], "subvolume")
+      << "Shift: the next mode";
 
   c.traceEnabled = true;
   EXPECT_EQ(m.key(GLFW_KEY_T, 0, c).messages[0]["enabled"], false);
