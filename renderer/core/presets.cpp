@@ -44,6 +44,11 @@ const std::vector<PresetInfo>& presetList() {
       {"arbitrary-focus", "3-2", "Arbitrary focus region definition (sculpting)",
        "context volume; cylinder lens, volume; sculpt hidden (carved); when nothing is saved yet, "
        "saves 6 poses drilling from the front towards the centre"},
+      {"opaque-drill", "3-2",
+       "Arbitrary focus region definition (sculpting), with the drill rendered opaque (Figure "
+       "3-10a; the drilling study's OD)",
+       "as arbitrary-focus, the lens drawn as an opaque white solid: a slice at its front face "
+       "whose window maps every value to white, so nothing it would remove shows"},
       {"inner-exploration", "3-2", "Inner sub-volume exploration",
        "context hidden; box lens of 40 % at the centre, volume; camera may be inside"},
   };
@@ -217,7 +222,7 @@ void applyPreset(Scene& scene, const std::string& userId, const std::string& nam
     lh.enabled = true;
     lh.paused = false;
     r.traceBlend = TraceBlend{};
-  } else if (name == "arbitrary-focus") {
+  } else if (name == "arbitrary-focus" || name == "opaque-drill") {
     lens.solid.shape = SolidShape::Cylinder;
     lens.solid.size = glm::dvec3(0.15 * cmin, 0.15 * cmin, 0.2 * cmin);
     if (scene.sculpt.saved.empty()) {
@@ -234,6 +239,22 @@ void applyPreset(Scene& scene, const std::string& userId, const std::string& nam
   } else if (name == "inner-exploration") {
     r[Region::Context].mode = Mode::Hidden;
     boxLens(0.4);
+  }
+  if (name == "opaque-drill") {
+    // The opaque drill of the drilling study, in the framework's terms: the lens shows one
+    // opaque sample at its front face (the drill's end that faces the viewer; the lens looks
+    // along the camera), white for every value (a window of 1 below the data's minimum), so
+    // what lies inside the drill, the part a cut would remove, is hidden. The context's dataset
+    // and TF, whose window is set here (a label map focus would show its colours in a slice).
+    Assignment& f = r[Region::Focus];
+    const Volume& v = C->frameAt(t);
+    f.dataset = in.contextDataset;
+    f.transferFunction = in.contextTf;
+    f.mode = Mode::Slice;
+    f.sliceDepth = 0.0;
+    f.subvolumeFromHistory = false;
+    f.sliceUsesTf = false;
+    f.windowLevel = {1.0, static_cast<double>(v.minValue) - 1.0};
   }
   u->regions = r;
   u->lens = lens;
