@@ -49,8 +49,36 @@ std::vector<std::string> stillCaption(const StillInfo& info) {
   };
 }
 
-DecodedImage withCaption(const DecodedImage& frame, const std::vector<std::string>& lines) {
+namespace {
+// The lines broken at spaces so that each fits `width` pixels where it can (a word longer than
+// the width stays whole and is cut at the edge).
+std::vector<std::string> wrapped(const std::vector<std::string>& lines, float width, float scale) {
+  std::vector<std::string> out;
+  for (const std::string& l : lines) {
+    std::string cur;
+    std::size_t at = 0;
+    while (at <= l.size()) {
+      const std::size_t sp = std::min(l.find(' ', at), l.size());
+      const std::string word = l.substr(at, sp - at);
+      const std::string next = cur.empty() ? word : cur + " " + word;
+      if (!cur.empty() && textWidth(next, scale) > width) {
+        out.push_back(cur);
+        cur = word;
+      } else {
+        cur = next;
+      }
+      at = sp + 1;
+    }
+    out.push_back(cur);
+  }
+  return out;
+}
+}  // namespace
+
+DecodedImage withCaption(const DecodedImage& frame, const std::vector<std::string>& caption) {
   const float scale = frame.width >= 384 ? 2.0f : 1.0f;
+  const std::vector<std::string> lines =
+      wrapped(caption, static_cast<float>(frame.width) - 6 * scale, scale);
   const int line = static_cast<int>(10.0f * scale);
   const int strip = line * static_cast<int>(lines.size()) + static_cast<int>(6 * scale);
   DecodedImage out;

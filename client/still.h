@@ -24,9 +24,9 @@ std::string formatSessionTime(std::int64_t us);
 // The caption's lines: who (name, id, role), the view, session time and frame number, and the
 // encoding ("full quality, PNG lossless", or "interactive, JPEG q85 4:2:0 (lossy)").
 std::vector<std::string> stillCaption(const StillInfo& info);
-// The frame with a dark strip below it holding `lines` in white (the HUD's font, at twice its
-// size from 384 pixels wide); text wider than the image is cut at its right edge.
-DecodedImage withCaption(const DecodedImage& frame, const std::vector<std::string>& lines);
+// The frame with a dark strip below it holding the caption in white (the HUD's font, at twice
+// its size from 384 pixels wide), each line broken at spaces to fit the frame's width.
+DecodedImage withCaption(const DecodedImage& frame, const std::vector<std::string>& caption);
 // "lensroom-<user>-<view>-<session time in ms>.png", the names reduced to [A-Za-z0-9_-].
 std::string stillFileName(const StillInfo& info);
 // Writes withCaption(frame) to dir / stillFileName(info) (dir made when missing). False (and

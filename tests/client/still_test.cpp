@@ -127,6 +127,16 @@ TEST(Stills, CaptionNamesTheUserTheViewTheTimeAndTheEncoding) {
   info.chromaSubsampled = true;
   EXPECT_EQ(stillCaption(info)[2], "interactive quality, JPEG q85 4:2:0 (lossy)");
   EXPECT_EQ(stillFileName(info), "lensroom-rad-self-83456.png");
+  // Lines too wide for a narrow frame are broken at spaces: one line at 1000 pixels, five at 64.
+  DecodedImage narrow, wide;
+  narrow.width = 64;
+  narrow.height = wide.height = 8;
+  wide.width = 1000;
+  narrow.rgba.assign(64 * 8 * 4, 0);
+  wide.rgba.assign(1000 * 8 * 4, 0);
+  const std::vector<std::string> one = {"view birdseye  session time 0:00:01.250"};
+  EXPECT_EQ(withCaption(wide, one).height, 8 + 2 * 10 + 12) << "one line at scale 2";
+  EXPECT_EQ(withCaption(narrow, one).height, 8 + 5 * 10 + 6) << "five lines at scale 1";
   info.view = "../etc";
   EXPECT_EQ(stillFileName(info), "lensroom-rad-___etc-83456.png") << "no path from a name";
 }
