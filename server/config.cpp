@@ -114,15 +114,8 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
       if (auto v = f->find("jpeg_subsample")) c.jpegSubsample = v->boolean();
       if (auto v = f->find("still_codec")) {
         const std::string name = v->string();
-        using S = ServerConfig::StillCodec;
-        bool known = false;
-        for (S k : {S::Jpeg, S::Jpeg100, S::Png}) {
-          if (name == stillCodecName(k)) {
-            c.stillCodec = k;
-            known = true;
-          }
-        }
-        if (!known) v->fail("\"" + name + "\" is not one of jpeg, jpeg100, png");
+        if (!parseStillCodec(name, &c.stillCodec))
+          v->fail("\"" + name + "\" is not one of jpeg, jpeg100, png");
       }
       if (auto v = f->find("step")) c.step = v->number(0.01, 16.0);
       if (auto v = f->find("interactive_step_factor"))
@@ -155,6 +148,17 @@ const char* stillCodecName(ServerConfig::StillCodec c) {
       break;
   }
   return "jpeg";
+}
+
+bool parseStillCodec(const std::string& name, ServerConfig::StillCodec* out) {
+  using S = ServerConfig::StillCodec;
+  for (S k : {S::Jpeg, S::Jpeg100, S::Png}) {
+    if (name == stillCodecName(k)) {
+      *out = k;
+      return true;
+    }
+  }
+  return false;
 }
 
 ServerConfig loadConfigFile(const std::filesystem::path& path) {

@@ -87,8 +87,9 @@ struct ServerConfig {
 // Parses a config document; throws ConfigError "<json pointer>: <message>".
 ServerConfig configFromJson(const nlohmann::json& doc);
 ServerConfig loadConfigFile(const std::filesystem::path& path);
-// "jpeg", "jpeg100", "png".
+// "jpeg", "jpeg100", "png", and back (false for another name).
 const char* stillCodecName(ServerConfig::StillCodec c);
+bool parseStillCodec(const std::string& name, ServerConfig::StillCodec* out);
 
 // Default users when none are configured, and a generated token (server/token.h) for every user
 // without a token or a token hash; each generated token is printed on `log` (the operator hands

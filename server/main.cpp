@@ -41,7 +41,7 @@ fs::path sourceRoot() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string configPath, scenePath, rendererName;
+  std::string configPath, scenePath, rendererName, stillCodec;
   bool warmCache = false;
   int portValue = 0;
   CLI::App app{kAbout, "lensroom-serve"};
@@ -60,6 +60,10 @@ int main(int argc, char** argv) {
   app.add_option("--renderer", rendererName,
                  "gl (default; falls back to cpu without EGL) or cpu (the reference raycaster)")
       ->check(CLI::IsMember({"gl", "cpu"}));
+  app.add_option("--still-codec", stillCodec,
+                 "full-quality frames as jpeg (the interactive settings), jpeg100 (quality 100, "
+                 "4:4:4) or png (lossless); overrides the config's frames.still_codec")
+      ->check(CLI::IsMember({"jpeg", "jpeg100", "png"}));
   app.add_flag(
       "--warm-shader-cache", warmCache,
       "build the GL shader variants the session's views and presets can reach into the config's "
@@ -72,6 +76,7 @@ int main(int argc, char** argv) {
     if (port->count() > 0) config.port = portValue;
     if (!scenePath.empty()) config.scene = scenePath;
     if (!rendererName.empty()) config.renderer = rendererName;
+    if (!stillCodec.empty()) server::parseStillCodec(stillCodec, &config.stillCodec);
     server::completeUsers(config, std::cout);
 
     Scene scene;
