@@ -63,6 +63,20 @@ bool writeContactSheet(const std::string& path, const SheetLayout& layout,
       if (!OIIO::ImageBufAlgo::paste(sheet, layout.cellX(c), layout.cellY(r), 0, 0, thumb)) {
         return fail("contact sheet: " + sheet.geterror());
       }
+      for (const SheetLine& l : cell.lines) {
+        const float colour[3] = {l.r, l.g, l.b};
+        OIIO::ImageBufAlgo::render_line(sheet, layout.cellX(c) + static_cast<int>(l.x0),
+                                        layout.cellY(r) + static_cast<int>(l.y0),
+                                        layout.cellX(c) + static_cast<int>(l.x1),
+                                        layout.cellY(r) + static_cast<int>(l.y1), colour, false,
+                                        OIIO::ROI(layout.cellX(c), layout.cellX(c) + layout.thumb,
+                                                  layout.cellY(r), layout.cellY(r) + layout.thumb));
+      }
+      for (const SheetLabel& l : cell.labels) {
+        const float colour[3] = {l.r, l.g, l.b};
+        text(layout.cellX(c) + static_cast<int>(l.x), layout.cellY(r) + static_cast<int>(l.y),
+             l.text, 10, colour, 1);
+      }
       if (cell.unchanged)
         text(layout.cellX(c) + 3, layout.cellY(r) + layout.thumb - 4, "unchanged", 10, note, 1);
     }

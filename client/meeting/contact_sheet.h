@@ -19,9 +19,22 @@ struct SheetLayout {
   int cellY(int row) const { return kHeader + row * (kCaption + thumb + kPad) + kCaption; }
 };
 
+// A line drawn over a cell (the bird's-eye view's lens outlines), in the cell's pixels.
+struct SheetLine {
+  float x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  float r = 1, g = 1, b = 1;
+};
+struct SheetLabel {
+  float x = 0, y = 0;
+  std::string text;
+  float r = 1, g = 1, b = 1;
+};
+
 struct SheetCell {
   std::string file;        // an image (JPEG or PNG); empty: no frame of that view yet
   bool unchanged = false;  // the frame is the previous step's (the step did not change this view)
+  std::vector<SheetLine> lines = {};  // over the thumbnail
+  std::vector<SheetLabel> labels = {};
 };
 
 struct SheetRow {

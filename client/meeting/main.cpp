@@ -21,11 +21,14 @@ port and runs a scripted meeting through protocol v1. A radiologist and a surgeo
 radiologist scrolls a 2D slice and opens a sub-volume with pseudo-chromadepth; the surgeon moves
 the lens with the trace on; the radiologist saves sculpt poses and undoes one, takes control of
 the surgeon's lens, locks it to depth only and moves it, and the surgeon's refused attempt is
-logged; the meeting-room screen (the observer) records every view, the bird's-eye view included.)";
+logged; then the radiologist makes the lens a larger box, turns the view about its target and
+saves a lossless still of it. The meeting-room screen (the observer) records every view, the
+bird's-eye view with every lens's outline drawn as the client draws it.)";
 
 const char* kFooter =
-    R"(Writes to the output directory: frames/sNN-VIEW-FRAME.jpg (every frame as received, NN the step),
-contact-sheet.png (a row per step, a column per view), summary.json, meeting.log, server.log.
+    R"(Writes to the output directory: frames/sNN-VIEW-FRAME.jpg or .png (every frame as received, NN the
+step), stills/ (the saved still, captioned), contact-sheet.png (a row per step, a column per view),
+summary.json, meeting.log, server.log.
 
 Exit status: 0 when the meeting went as scripted; 1 when a step failed (listed) or the meeting
 could not start (the server did not start, a participant could not join); 2 on a bad command line.)";
@@ -70,6 +73,10 @@ int main(int argc, char** argv) {
   app.add_option("--renderer", o.renderer,
                  "gl or cpu (default: the server's, gl with a cpu fallback)")
       ->check(CLI::IsMember({"gl", "cpu"}));
+  app.add_option("--still-codec", o.stillCodec,
+                 "the server's full-quality frames: png (lossless), jpeg100 or jpeg")
+      ->check(CLI::IsMember({"jpeg", "jpeg100", "png"}))
+      ->capture_default_str();
   app.add_option("--serve", o.serveBinary,
                  "the lensroom-serve binary (default: beside this program)");
   app.add_option("--step-timeout", o.stepTimeoutS, "seconds a step may take to settle")

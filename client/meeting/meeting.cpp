@@ -31,7 +31,10 @@
 
 #include "client/jpeg_decoder.h"
 #include "client/meeting/contact_sheet.h"
+#include "client/outline.h"
+#include "client/png_codec.h"
 #include "client/session.h"
+#include "client/still.h"
 #include "client/ws_connection.h"
 #include "protocol/frame_header.h"
 #include "protocol/messages.h"
@@ -65,6 +68,7 @@ class ServeProcess {
     std::vector<std::string> args{o.serveBinary, "--port", "0"};
     if (!o.scene.empty()) args.insert(args.end(), {"--scene", o.scene});
     if (!o.renderer.empty()) args.insert(args.end(), {"--renderer", o.renderer});
+    if (!o.stillCodec.empty()) args.insert(args.end(), {"--still-codec", o.stillCodec});
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
@@ -250,6 +254,8 @@ class Participant {
       v[e.value("id", 0u)] = e.value("name", "");
     return v;
   }
+  const json& state() const { return state_; }
+  const json& welcome() const { return welcome_; }
   std::optional<std::uint32_t> ownView() const {
     const auto you = welcome_.find("you");  // checked: an object with a "view" member
     if (you == welcome_.end()) return std::nullopt;
@@ -277,6 +283,7 @@ struct Sent {
   Participant* who;
   std::int64_t seq;
   std::string type;
+  bool continuous = false;  // not acknowledged (frame headers echo it); only errors come back
   std::string expectError;  // "": must be accepted; "*": must be refused (any code); else that code
 };
 
@@ -292,6 +299,7 @@ struct StepRecord {
   json errors = json::array();
   json frameList = json::array();  // every frame the screen received in this step
   std::vector<std::string> problems;
+  json state;  // the session's state at the end of the step (the bird's-eye outlines)
 };
 
 class Meeting {
@@ -448,11 +456,94 @@ class Meeting {
          rad,
          {},
          [this, S] { send(*rad_, protocol::ReleaseControl{S}); }},
+        {"radiologist: a box lens, 40 % larger (lens_shape)",
+         rad,
+         {"birdseye", R},
+         [this] {
+           glm::dvec3 size(20.0, 20.0, 40.0);
+           const json& lens = userOf(rad_->state(), rad_->id()).value("lens", json::object());
+           if (lens.contains("size") && lens["size"].is_array() && lens["size"].size() == 3)
+             size = {lens["size"][0].get<double>(), lens["size"][1].get<double>(),
+                     lens["size"][2].get<double>()};
+           send(*rad_, protocol::LensShape{.shape = "box", .sizeMm = size * 1.4});
+         }},
+        {"radiologist: turns the view 40 degrees about its target (orbit)",
+         rad,
+         {R},
+         [this] {
+           const ViewCamera cam = ViewCamera::fromJson(
+               userOf(rad_->state(), rad_->id()).value("camera", json::object()));
+           const glm::dquat turn = glm::angleAxis(glm::radians(40.0), glm::normalize(cam.up));
+           send(*rad_, protocol::CameraSet{.eye = cam.target + turn * (cam.eye - cam.target)});
+         }},
+        {"radiologist: saves a lossless still of the view (F12)", rad, {}, [this] { saveStill(); }},
     };
   }
 
+  static const json& userOf(const json& state, const std::string& id) {
+    static const json kNone = json::object();
+    if (!state.is_object() || !state.contains("users") || !state["users"].is_array()) return kNone;
+    for (const auto& u : state["users"]) {
+      if (u.is_object() && u.value("id", "") == id) return u;
+    }
+    return kNone;
+  }
+
+  // What F12 does in the client: the view's newest frame, captioned, to stills/.
+  void saveStill() {
+    const std::string v = rad_->id();
+    const auto it = latest_.find(v);
+    if (it == latest_.end()) return problem("no frame of " + v + " to save as a still");
+    const ReceivedFrame& f = it->second;
+    if (o_.stillCodec == "png" && f.header.codec != protocol::Codec::Png)
+      problem("the newest frame of " + v + " is not lossless (codec " +
+              std::to_string(static_cast<int>(f.header.codec)) + ")");
+    const fs::path dir = o_.outDir;
+    std::ifstream in(dir / f.file, std::ios::binary);
+    const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
+                                          std::istreambuf_iterator<char>());
+    DecodedImage img;
+    std::string why;
+    JpegDecoder jpeg;
+    const bool ok = f.header.codec == protocol::Codec::Png
+                        ? decodePng(bytes.data(), bytes.size(), img, &why)
+                        : jpeg.decode(bytes.data(), bytes.size(), img, &why);
+    if (!ok) return problem(f.file + " does not decode: " + why);
+    const StillInfo info{.userId = rad_->id(),
+                         .userName = rad_->welcome().value("you", json::object()).value("name", ""),
+                         .role = rad_->role(),
+                         .view = "self",
+                         .header = f.header,
+                         .chromaSubsampled = img.chromaSubsampled};
+    fs::path path;
+    if (!client::saveStill(dir / "stills", img, info, &path, &why))
+      return problem("the still was not saved: " + why);
+    stillOf_[v] = fs::relative(path, dir).string();
+    say("  saved " + path.string());
+  }
+
+  // The bird's-eye outlines as the client draws them, over a frame letterboxed into the thumb.
+  void outlinesInto(SheetCell& cell, const json& state, int thumb) const {
+    const double w = o_.width, h = o_.height, k = std::min(thumb / w, thumb / h);
+    const Rect rect{static_cast<float>((thumb - w * k) / 2),
+                    static_cast<float>((thumb - h * k) / 2), static_cast<float>(w * k),
+                    static_cast<float>(h * k)};
+    for (const LensOutline& o : lensOutlines(state, w / h, rect)) {
+      if (!o.visible) continue;
+      for (std::size_t i = 0; i + 1 < o.segments.size(); i += 2) {
+        cell.lines.push_back(
+            {static_cast<float>(o.segments[i].x), static_cast<float>(o.segments[i].y),
+             static_cast<float>(o.segments[i + 1].x), static_cast<float>(o.segments[i + 1].y),
+             o.colour.r, o.colour.g, o.colour.b});
+      }
+      cell.labels.push_back({static_cast<float>(o.anchor.x) + 4, static_cast<float>(o.anchor.y) - 4,
+                             o.owner, o.colour.r, o.colour.g, o.colour.b});
+    }
+  }
+
   void send(Participant& p, const protocol::Body& m, const std::string& expectError = "") {
-    sent_.push_back({&p, p.send(protocol::toJson(m)), protocol::messageTypeName(m), expectError});
+    sent_.push_back({&p, p.send(protocol::toJson(m)), protocol::messageTypeName(m),
+                     protocol::isContinuous(m), expectError});
   }
 
   // Keeps every connection read while the script waits between inputs.
@@ -488,7 +579,8 @@ class Meeting {
     std::ostringstream file;
     file << "frames/s" << std::setw(2) << std::setfill('0') << current_->number << "-"
          << name->second << "-" << std::setw(6) << h->frameNumber
-         << (h->flags & protocol::kFrameFullQuality ? "" : "-interactive") << ".jpg";
+         << (h->flags & protocol::kFrameFullQuality ? "" : "-interactive")
+         << (h->codec == protocol::Codec::Png ? ".png" : ".jpg");
     std::ofstream(fs::path(o_.outDir) / file.str(), std::ios::binary)
         .write(reinterpret_cast<const char*>(data.data() + offset),
                static_cast<std::streamsize>(data.size() - offset));
@@ -525,9 +617,7 @@ class Meeting {
       for (std::size_t i = firstSent; i < sent_.size(); ++i) {
         const Sent& m = sent_[i];
         // Continuous inputs are not acknowledged (frame headers echo them); only errors come back.
-        const bool continuous =
-            m.type == "lens_nudge" || m.type == "slice_scroll" || m.type == "lens_pose";
-        if ((!continuous || !m.expectError.empty()) && !m.who->replies.count(m.seq)) return false;
+        if ((!m.continuous || !m.expectError.empty()) && !m.who->replies.count(m.seq)) return false;
       }
       return true;
     };
@@ -603,6 +693,13 @@ class Meeting {
       if (it != latest_.end()) rec.shown[v] = it->second.file;
       if (!rec.frames.count(v)) rec.unchanged.insert(v);
     }
+    rec.state = screen_->state();
+    // A step that saved a still shows it in the saver's column.
+    for (const auto& [v, file] : stillOf_) {
+      rec.shown[v] = file;
+      rec.unchanged.erase(v);
+    }
+    stillOf_.clear();
     std::ostringstream line;
     line << "step " << rec.number << ": " << rec.title << "  [";
     for (std::size_t i = 0; i < views_.size(); ++i) {
@@ -627,7 +724,9 @@ class Meeting {
       f.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
       DecodedImage img;
       std::string why;
-      if (!decoder.decode(bytes.data(), bytes.size(), img, &why)) {
+      const bool png = e.path().extension() == ".png";
+      if (!(png ? decodePng(bytes.data(), bytes.size(), img, &why)
+                : decoder.decode(bytes.data(), bytes.size(), img, &why))) {
         ++undecodable;
         say("PROBLEM: " + e.path().string() + " does not decode: " + why);
       }
@@ -642,8 +741,10 @@ class Meeting {
       r.caption = std::to_string(s.number) + "  " + s.title;
       for (const auto& v : views_) {
         auto it = s.shown.find(v);
-        r.cells.push_back(
-            {it == s.shown.end() ? "" : (dir / it->second).string(), s.unchanged.count(v) > 0});
+        SheetCell cell{it == s.shown.end() ? "" : (dir / it->second).string(),
+                       s.unchanged.count(v) > 0};
+        if (v == "birdseye" && it != s.shown.end()) outlinesInto(cell, s.state, layout.thumb);
+        r.cells.push_back(std::move(cell));
       }
       rows.push_back(std::move(r));
     }
@@ -698,7 +799,7 @@ class Meeting {
     say("");
     say("frames per view: birdseye " + total["birdseye"].dump() + ", " + rad_->id() + " " +
         total[rad_->id()].dump() + ", " + sur_->id() + " " + total[sur_->id()].dump() +
-        " (JPEG as received; sNN = step number)");
+        " (as received; sNN = step number)");
     say("wrote " + (dir / "frames").string() + "/, " + sheet.string() + " (" +
         std::to_string(layout.width()) + "x" + std::to_string(layout.height()) + "), " +
         (dir / "summary.json").string() + ", " + (dir / "meeting.log").string() + ", " +
@@ -740,6 +841,7 @@ class Meeting {
   std::vector<StepRecord> steps_;
   StepRecord* current_ = nullptr;
   std::map<std::string, ReceivedFrame> latest_;
+  std::map<std::string, std::string> stillOf_;  // view -> still saved in the running step
   std::map<std::string, int> totalFrames_;
   Clock::time_point lastFrameAt_{};
   bool lost_ = false;  // a connection closed: the rest of the script cannot run

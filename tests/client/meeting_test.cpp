@@ -13,6 +13,8 @@
 
 #include "client/jpeg_decoder.h"
 #include "client/meeting/contact_sheet.h"
+#include "client/outline.h"
+#include "client/png_codec.h"
 #include "renderer/core/image.h"
 #include "renderer/core/io/image_file.h"
 #include "tests/support/test_support.h"
@@ -58,15 +60,30 @@ int run(const std::vector<std::string>& args, const fs::path& log) {
   return WEXITSTATUS(status);
 }
 
+// A frame file as a client decodes it: PNG (the lossless stills) or JPEG.
 client::DecodedImage decode(const fs::path& p) {
   const std::string bytes = readFile(p);
+  const auto* data = reinterpret_cast<const std::uint8_t*>(bytes.data());
   client::JpegDecoder d;
   client::DecodedImage img;
   std::string why;
-  EXPECT_TRUE(
-      d.decode(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size(), img, &why))
+  EXPECT_TRUE(p.extension() == ".png" ? client::decodePng(data, bytes.size(), img, &why)
+                                      : d.decode(data, bytes.size(), img, &why))
       << p << ": " << why;
   return img;
+}
+
+// Pixels of a contact-sheet cell within 12 levels of a colour.
+int pixelsNear(const Image& sheet, int x0, int y0, int side, client::Rgba c) {
+  int n = 0;
+  for (int y = y0; y < y0 + side; ++y) {
+    for (int x = x0; x < x0 + side; ++x) {
+      const std::uint8_t* p = sheet.pixel(x, y);
+      n += std::abs(p[0] - c.r * 255) < 12 && std::abs(p[1] - c.g * 255) < 12 &&
+           std::abs(p[2] - c.b * 255) < 12;
+    }
+  }
+  return n;
 }
 
 TEST(Meeting, HeadlessDemoRecordsEveryViewEveryChangeAndTheRefusal) {
@@ -110,9 +127,12 @@ TEST(Meeting, HeadlessDemoRecordsEveryViewEveryChangeAndTheRefusal) {
           << f;
     }
   }
-  std::size_t onDisk = 0;
-  for (const auto& e : fs::directory_iterator(dir / "frames"))
-    onDisk += e.path().extension() == ".jpg";
+  std::size_t onDisk = 0, lossless = 0;
+  for (const auto& e : fs::directory_iterator(dir / "frames")) {
+    onDisk += e.path().extension() == ".jpg" || e.path().extension() == ".png";
+    lossless += e.path().extension() == ".png";
+  }
+  EXPECT_GT(lossless, 0u) << "the demo's server sends lossless full-quality frames";
   EXPECT_EQ(onDisk, files) << "frames/ holds exactly the frames summary.json lists";
 
   // Where a step changed a view, that view's frame at the end of the step differs from the one
@@ -156,6 +176,20 @@ TEST(Meeting, HeadlessDemoRecordsEveryViewEveryChangeAndTheRefusal) {
   EXPECT_NE(readFile(dir / "meeting.log").find("refused by the server: dof_locked"),
             std::string::npos);
 
+  // The last step saved a lossless still of the radiologist's view: the frame's exact pixels (a
+  // PNG frame as received) above a caption, shown in its row of the contact sheet.
+  const json& last = steps.back();
+  EXPECT_NE(last["title"].get<std::string>().find("still"), std::string::npos) << last["title"];
+  const std::string still = last["shown"]["radiologist"];
+  EXPECT_EQ(still.rfind("stills/lensroom-radiologist-self-", 0), 0u) << still;
+  const std::string from = steps[steps.size() - 2]["shown"]["radiologist"];
+  EXPECT_EQ(fs::path(from).extension(), ".png") << "the still's frame is lossless";
+  const client::DecodedImage stillImage = decode(dir / still), frame = decode(dir / from);
+  ASSERT_EQ(stillImage.width, 64);
+  ASSERT_GT(stillImage.height, 64);
+  EXPECT_TRUE(std::equal(frame.rgba.begin(), frame.rgba.end(), stillImage.rgba.begin()))
+      << "the still holds the frame's pixels exactly";
+
   // The contact sheet: a row per step, a column per view, at the size of its layout.
   client::meeting::SheetLayout layout;
   layout.thumb = kThumb;
@@ -170,6 +204,14 @@ TEST(Meeting, HeadlessDemoRecordsEveryViewEveryChangeAndTheRefusal) {
       sheet.pixel(layout.cellX(1) + kThumb / 2, layout.cellY(0) + kThumb / 2);
   EXPECT_GT(int(centre[0]) + int(centre[1]) + int(centre[2]), 3 * 40)
       << "the radiologist's first thumbnail is empty";
+  // The bird's-eye cells carry the lens outlines the client draws, in each owner's colour (the
+  // surgeon's cyan, which the scene's rendering has next to nowhere): the bird's-eye cell of the
+  // last row has them, the radiologist's view beside it does not.
+  const int row = layout.rows - 1;
+  const client::Rgba surgeon = client::ownerColour(1);
+  const int outlined = pixelsNear(sheet, layout.cellX(0), layout.cellY(row), kThumb, surgeon);
+  EXPECT_GT(outlined, 10) << "no surgeon's outline in the bird's-eye cell";
+  EXPECT_LT(pixelsNear(sheet, layout.cellX(1), layout.cellY(row), kThumb, surgeon) * 5, outlined);
   fs::remove_all(dir);
 }
 
