@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <iostream>
 #include <thread>
 
@@ -12,6 +13,7 @@
 #include <gtest/gtest.h>
 
 #include "client/app.h"
+#include "client/outline.h"
 #include "renderer/core/image.h"
 #include "server/jpeg.h"
 #include "server/png.h"
@@ -491,6 +493,140 @@ TEST(ClientWindowE2E, F12SavesTheShownViewLosslessWithACaption) {
   EXPECT_EQ(top.rgba, want.rgba) << "the still is the reference's exact image";
   EXPECT_NE(bytes.find("full quality, PNG lossless"), std::string::npos) << "caption text chunk";
   std::filesystem::remove_all(dir);
+}
+
+// Tried as a radiologist would in a meeting, through the window's own input: resize and reshape
+// the lens, reveal what was carved, chromadepth and the sub-volume's front plane, turn the view,
+// copy the lens onto the surgeon's, then the bird's-eye view with every lens's outline on the
+// screen where its pose projects.
+TEST(ClientWindowE2E, MeetingKeysReachTheServerAndTheBirdseyeOutlinesAreOnScreen) {
+  constexpr int kW = 96, kH = 96;
+  std::string why;
+  auto window = openWindow(kW, kH, &why);
+  if (!window) LENSROOM_SKIP_OR_FAIL_IN_CI("no X display for the client window: " + why);
+  GLFWwindow* handle = window->handle();
+  auto srv = startServer();
+  ClientApp app(optionsFor(srv->port(), "token-radiologist-0001"), std::move(window));
+  app.keepPixels(true);
+  ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() == client::Link::Connected; }))
+      << app.session().linkText();
+  const std::int64_t traceSeq = app.session().send({{"type", "trace"}, {"enabled", false}});
+  auto settled = [&](std::int64_t seq) {
+    const client::ViewFrame* f = ownFrame(app);
+    return f && f->header.lastInputSeq >= seq && (f->header.flags & protocol::kFrameFullQuality) &&
+           f->image.width == kW;
+  };
+  ASSERT_TRUE(stepUntil(app, [&] { return settled(traceSeq); }));
+  ASSERT_TRUE(stepUntil(app, [&] { return !app.context().traceEnabled; }));
+  // A key, then the server's state and the client's copy of it both show its effect.
+  auto press = [&](int key, int mods, const std::function<bool(const json& rad)>& done) {
+    app.key(key, mods);
+    return stepUntil(app, [&] {
+      return done(userOf(*srv, "rad")) && done(*[&] {
+               for (const auto& u : app.session().state()["users"])
+                 if (u["id"] == "rad") return &u;
+               static const json none;
+               return &none;
+             }());
+    });
+  };
+  const json before = userOf(*srv, "rad");
+  const double side = before["lens"]["size"][0].get<double>();
+  EXPECT_TRUE(press(GLFW_KEY_PERIOD, 0, [&](const json& u) {
+    return u["lens"]["size"].is_array() &&
+           std::abs(u["lens"]["size"][0].get<double>() - 1.1 * side) < 1e-3;
+  })) << ". : the lens 10 % larger";
+  const std::string shape = before["lens"]["shape"];
+  EXPECT_TRUE(press(GLFW_KEY_B, 0, [&](const json& u) { return u["lens"]["shape"] != shape; }))
+      << "b: the next shape";
+  EXPECT_TRUE(press(GLFW_KEY_O, 0, [&](const json& u) {
+    return u["regions"]["sculpt"]["mode"] == "volume";
+  })) << "o: reveal the carved region";
+  EXPECT_TRUE(press(GLFW_KEY_G, 0, [&](const json& u) {
+    return u["regions"]["focus"]["chromadepth"] == true;
+  })) << "g: chromadepth";
+  EXPECT_TRUE(press(GLFW_KEY_KP_3, 0, [&](const json& u) {
+    return u["regions"]["focus"]["subvolume"].is_array() &&
+           std::abs(u["regions"]["focus"]["subvolume"][0].get<double>() - 0.05) < 1e-9;
+  })) << "keypad 3: the front plane 5 % farther";
+
+  // A right drag turns the view about its target; the next frame shows the model turned.
+  const json eye = userOf(*srv, "rad")["camera"]["eye"];
+  const std::vector<std::uint8_t> unturned = ownFrame(app)->image.rgba;
+  app.mouseButton(GLFW_MOUSE_BUTTON_RIGHT, true, 0);
+  app.mouseMove(40, 40, 0);
+  app.mouseMove(80, 40, 0);
+  app.mouseButton(GLFW_MOUSE_BUTTON_RIGHT, false, 0);
+  app.step();
+  const std::int64_t turnSeq = app.session().lastSeqSent();
+  ASSERT_TRUE(stepUntil(app, [&] { return settled(turnSeq); })) << "no frame includes the turn";
+  EXPECT_NE(userOf(*srv, "rad")["camera"]["eye"], eye);
+  EXPECT_GT(maxAbsDiff(ownFrame(app)->image.rgba, unturned), 40);
+
+  // 1 acts on the surgeon's lens, c takes control of it, k copies mine onto it (pose, shape and
+  // size).
+  app.key(GLFW_KEY_1, 0);
+  ASSERT_TRUE(press(GLFW_KEY_C, 0, [&](const json&) {
+    return userOf(*srv, "sur")["controller"] == "rad";
+  })) << "c: control of the surgeon's lens";
+  app.session().send(
+      {{"type", "lens_nudge"}, {"target", "sur"}, {"translate_mm", {15.0, 0.0, 0.0}}});
+  ASSERT_TRUE(stepUntil(app, [&] {
+    return userOf(*srv, "sur")["lens"]["position"] != userOf(*srv, "rad")["lens"]["position"];
+  }));
+  app.key(GLFW_KEY_K, 0);
+  ASSERT_TRUE(stepUntil(app, [&] {
+    const json sur = userOf(*srv, "sur")["lens"], rad = userOf(*srv, "rad")["lens"];
+    return sur["position"] == rad["position"] && sur["shape"] == rad["shape"] &&
+           sur["size"] == rad["size"];
+  })) << "k: the surgeon's lens where mine is, of my shape and size";
+  // The surgeon's lens moved beside mine (its side and a half along its x), for the outlines.
+  app.session().send(
+      {{"type", "lens_nudge"}, {"target", "sur"}, {"translate_mm", {1.65 * side, 0.0, 0.0}}});
+  app.key(GLFW_KEY_0, 0);
+
+  // v: the bird's-eye view, with the outlines drawn over it on the screen.
+  app.key(GLFW_KEY_V, 0);
+  ASSERT_EQ(app.shownView(), "birdseye");
+  ASSERT_TRUE(stepUntil(app, [&] {
+    const auto id = app.session().viewId("birdseye");
+    const client::ViewFrame* f = id ? app.session().frame(*id) : nullptr;
+    return f && (f->header.flags & protocol::kFrameFullQuality) && f->image.width == kW &&
+           f->header.lastInputSeq >= app.session().lastSeqSent();
+  })) << "no full-quality bird's-eye frame after the nudge";
+  app.step();
+  app.step();
+  int wx = 0, wy = 0;
+  glfwGetWindowPos(handle, &wx, &wy);
+  const std::vector<std::uint8_t> screen = rootScreenshot(wx, wy, kW, kH, &why);
+  ASSERT_EQ(screen.size(), static_cast<std::size_t>(kW * kH * 4)) << why;
+  const auto outlines =
+      client::lensOutlines(app.session().state(), 1.0, client::Rect{0, 0, float(kW), float(kH)});
+  ASSERT_EQ(outlines.size(), 2u) << "two lenses: the radiologist's and the surgeon's";
+  for (const client::LensOutline& o : outlines) {
+    int inside = 0, coloured = 0;
+    for (std::size_t i = 0; i + 1 < o.segments.size(); i += 2) {
+      const glm::dvec2 m = 0.5 * (o.segments[i] + o.segments[i + 1]);
+      const int x = static_cast<int>(m.x), y = static_cast<int>(m.y);
+      if (x < 2 || y < 2 || x >= kW - 2 || y >= kH - 2) continue;
+      ++inside;
+      bool near = false;  // a 2-pixel line: the owner's colour within a pixel of the midpoint
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          const std::uint8_t* p = &screen[(static_cast<std::size_t>(y + dy) * kW + x + dx) * 4];
+          near |= std::abs(p[0] - o.colour.r * 255) < 40 &&
+                  std::abs(p[1] - o.colour.g * 255) < 40 && std::abs(p[2] - o.colour.b * 255) < 40;
+        }
+      }
+      coloured += near;
+    }
+    // The segments' midpoints on the screen are in the owner's colour, but where the other
+    // lens's lines or a name label cross them (measured: 75 % of the radiologist's sphere, whose
+    // edge-on ellipses lie under the surgeon's label; none without outlines).
+    EXPECT_GT(inside, 4) << o.owner << "'s outline is off the screen";
+    EXPECT_GE(coloured * 10, inside * 6) << o.owner << ": " << coloured << " of " << inside
+                                         << " segment midpoints in the owner's colour";
+  }
 }
 
 }  // namespace

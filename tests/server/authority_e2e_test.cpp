@@ -75,6 +75,51 @@ TEST(AuthorityE2E, ControlEndsAfterTheGraceWhenItsHolderIsGone) {
   for (const auto& t : sur.texts) EXPECT_NE(t.value("code", ""), "dof_locked") << t.dump();
 }
 
+// The meeting's lens and copy messages under control and locks, over the socket: a controller
+// resizes the surgeon's lens and copies its own lens and rendering onto it; a lock fixes the
+// size; the surgeon cannot copy onto the radiologist's lens.
+TEST(AuthorityE2E, LensShapeAndCopyLensFollowControlAndLocks) {
+  auto srv = startServer();
+  TestClient rad(srv->port()), sur(srv->port());
+  rad.hello("token-radiologist-0001");
+  sur.hello("token-surgeon-00000001");
+  auto isError = [](const json& j, std::int64_t seq, const char* code) {
+    return j.value("type", "") == "error" && j.value("seq", -1) == seq &&
+           j.value("code", "") == code;
+  };
+  rad.send({{"type", "lens_shape"}, {"target", "sur"}, {"size_mm", {9, 9, 9}}, {"seq", 1}});
+  ASSERT_TRUE(rad.waitText([&](const json& j) { return isError(j, 1, "not_in_control"); }));
+  rad.send({{"type", "take_control"}, {"target", "sur"}, {"seq", 2}});
+  rad.send({{"type", "lens_shape"},
+            {"target", "sur"},
+            {"shape", "box"},
+            {"size_mm", {9, 9, 9}},
+            {"seq", 3}});
+  ASSERT_TRUE(rad.waitText([](const json& j) { return isAck(j, 3); }));
+  json u = latestUser(sur, "sur");
+  EXPECT_EQ(u["lens"]["shape"], "box") << "every client sees the new shape";
+  EXPECT_EQ(u["lens"]["size"], json({9.0, 9.0, 9.0}));
+  // Locked (depth only): the size is fixed.
+  rad.send({{"type", "lock"}, {"target", "sur"}, {"depth_only", true}, {"seq", 4}});
+  rad.send({{"type", "lens_shape"}, {"target", "sur"}, {"size_mm", {12, 12, 12}}, {"seq", 5}});
+  const auto locked = rad.waitText([&](const json& j) { return isError(j, 5, "dof_locked"); });
+  ASSERT_TRUE(locked);
+  EXPECT_EQ((*locked)["field"], "/size_mm");
+  rad.send({{"type", "lock"}, {"target", "sur"}, {"depth_only", false}, {"seq", 6}});
+  // Copy with the assignment: the surgeon's lens and focus rendering become the radiologist's.
+  rad.send({{"type", "set_assignment"}, {"region", "focus"}, {"mode", "slice"}, {"seq", 7}});
+  rad.send({{"type", "copy_lens"}, {"target", "sur"}, {"assignment", true}, {"seq", 8}});
+  ASSERT_TRUE(rad.waitText([](const json& j) { return isAck(j, 8); }));
+  const json r = latestUser(sur, "rad");
+  u = latestUser(sur, "sur");
+  EXPECT_EQ(u["lens"]["position"], r["lens"]["position"]);
+  EXPECT_EQ(u["lens"]["shape"], r["lens"]["shape"]);
+  EXPECT_EQ(u["regions"]["focus"]["mode"], "slice");
+  // The surgeon may not do the same to the radiologist.
+  sur.send({{"type", "copy_lens"}, {"target", "rad"}, {"seq", 9}});
+  ASSERT_TRUE(sur.waitText([&](const json& j) { return isError(j, 9, "denied"); }));
+}
+
 TEST(AuthorityE2E, ASecondConnectionOfAUserReplacesTheFirst) {
   auto srv = startServer();
   TestClient first(srv->port());
