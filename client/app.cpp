@@ -323,6 +323,7 @@ InputContext ClientApp::context() const {
     c.traceDistanceWeight = flag(tr, "distance_weight", true);
     c.traceSpanS = num(tr, "span_s", 3.0);
     c.traceWUser = num(tr, "w_user", 0.5);
+    c.sliceSpanS = num(member(*u, "slice_history"), "span_s", 2.0);
     c.controlsTarget = str(*u, "controller") == c.selfId;
   }
   // The camera of the view shown.

@@ -191,8 +191,13 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
     }
     case GLFW_KEY_LEFT_BRACKET:
     case GLFW_KEY_RIGHT_BRACKET: {
-      auto m = trace();
       const double step = key == GLFW_KEY_LEFT_BRACKET ? -tuning_.spanStepS : tuning_.spanStepS;
+      if (shift) {  // { and }: the slice history's span
+        msg(proto::SliceHistorySettings{.target = t,
+                                        .spanS = std::clamp(ctx.sliceSpanS + step, 0.0, 3600.0)});
+        break;
+      }
+      auto m = trace();
       m.spanS = std::clamp(ctx.traceSpanS + step, 0.0, 3600.0);
       msg(m);
       break;
@@ -417,6 +422,7 @@ std::vector<std::string> keyMapLines() {
       "o / shift+o         reveal the carved region / carve it again (shift: next mode)",
       "t / space           trace on-off / pause",
       "[ ]  - =            trace span -/+ 0.5 s, w_user -/+ 0.1 (shift: 0.01)",
+      "{ }                 slice history span -/+ 0.5 s (the sub-volume from history)",
       "d / g               trace distance falloff on-off / chromadepth on-off",
       "keypad 9 3 / 8 2    sub-volume front / back plane nearer, farther",
       ", / .               lens 10 % smaller / larger (shift: depth only)",

@@ -58,6 +58,7 @@ struct InputContext {
   glm::dvec2 focusSubvolume{0.0, 1.0};  // front and back plane (fractions of the lens depth)
   bool traceEnabled = true, tracePaused = false, traceDistanceWeight = true;
   double traceSpanS = 3.0, traceWUser = 0.5;
+  double sliceSpanS = 2.0;      // the slice history's span (the sub-volume from history)
   bool controlsTarget = false;  // this user holds control of the target's lens
 };
 
@@ -66,7 +67,7 @@ struct InputTuning {
   double wheelMmPerStep = 2.0;  // one wheel notch moves the lens this far along its axis
   double radPerPixel = 0.01;    // Shift-drag (tilt) and Ctrl-drag (twist) rotation
   double sliceStep = 0.05;      // Up/Down: fraction of the lens depth per key press
-  double spanStepS = 0.5;       // [ and ]: trace span
+  double spanStepS = 0.5;       // [ and ]: trace span (Shift: the slice history's)
   double wUserStep = 0.1;       // - and =: trace weight w_user (Shift: wUserFineStep)
   double wUserFineStep = 0.01;
   double planeStep = 0.05;  // numeric pad 9/3 and 8/2: the sub-volume's front and back plane

@@ -59,10 +59,10 @@ const char* errorCodeName(ErrorCode c) {
 
 namespace {
 // The wire types in the variant's order (protocol/messages.h).
-constexpr const char* kTypeNames[] = {"hello",           "lens_pose",  "lens_nudge", "slice_scroll",
-                                      "set_assignment",  "set_preset", "trace",      "sculpt",
-                                      "camera",          "viewport",   "subscribe",  "take_control",
-                                      "release_control", "lock",       "copy_lens",  "lens_shape"};
+constexpr const char* kTypeNames[] = {
+    "hello",           "lens_pose", "lens_nudge", "slice_scroll", "set_assignment", "set_preset",
+    "trace",           "sculpt",    "camera",     "viewport",     "subscribe",      "take_control",
+    "release_control", "lock",      "copy_lens",  "lens_shape",   "slice_history"};
 static_assert(std::size(kTypeNames) == std::variant_size_v<Body>);
 }  // namespace
 
@@ -273,6 +273,13 @@ Body parseBody(const std::string& type, const JsonReader& r, const Limits& limit
     t.wUser = f.optNum("w_user", 0.0, 1.0);
     t.distanceWeight = f.optBool("distance_weight");
     return t;
+  }
+  if (type == "slice_history") {
+    r.allowOnly({"type", "seq", "target", "span_s"});
+    SliceHistorySettings h;
+    h.target = f.target();
+    h.spanS = req(r, "span_s").number(0.0, 3600.0);
+    return h;
   }
   if (type == "sculpt") {
     r.allowOnly({"type", "seq", "action"});
@@ -512,6 +519,10 @@ struct ToJson {
     put(j, "enabled", t.enabled);
     put(j, "w_user", t.wUser);
     put(j, "distance_weight", t.distanceWeight);
+  }
+  void operator()(const SliceHistorySettings& h) const {
+    putTarget(j, h.target);
+    j["span_s"] = h.spanS;
   }
   void operator()(const Sculpt& s) const {
     static constexpr const char* kActions[] = {"save", "undo", "redo", "clear"};

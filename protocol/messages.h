@@ -198,6 +198,13 @@ struct LensShape {
   std::optional<glm::dvec3> sizeMm{};
   bool operator==(const LensShape&) const = default;
 };
+// The span of the user's slice history: the sub-volume from history reaches from the oldest
+// slice viewed within it to the newest (the studies' FCP and FBCP conditions set it).
+struct SliceHistorySettings {
+  Target target{};
+  double spanS = 2.0;  // [0, 3600]
+  bool operator==(const SliceHistorySettings&) const = default;
+};
 // "Start where I am": copies the sender's lens pose, shape and size onto the target's lens.
 struct CopyLens {
   std::string target{};
@@ -209,7 +216,7 @@ struct CopyLens {
 
 using Body = std::variant<Hello, LensPose, LensNudge, SliceScroll, SetAssignment, SetPreset,
                           TraceSettings, Sculpt, CameraSet, ViewportSet, Subscribe, TakeControl,
-                          ReleaseControl, LockDof, CopyLens, LensShape>;
+                          ReleaseControl, LockDof, CopyLens, LensShape, SliceHistorySettings>;
 // The wire "type" of a message body ("lens_pose", ...).
 const char* messageTypeName(const Body& b);
 

@@ -295,6 +295,8 @@ ApplyResult Session::apply(const std::string& actorId, const protocol::Body& inp
           return applyLock(*actor, m, t);
         } else if constexpr (std::is_same_v<M, protocol::LensShape>) {
           return applyShape(*actor, m, t);
+        } else if constexpr (std::is_same_v<M, protocol::SliceHistorySettings>) {
+          return applySliceHistory(*actor, m, t);
         } else {
           static_assert(std::is_same_v<M, protocol::CopyLens>);
           return applyCopy(*actor, m, t);

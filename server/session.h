@@ -197,6 +197,8 @@ class Session {
   ApplyResult applyAssignment(const SessionUser& a, const protocol::SetAssignment& m, TimeUs t);
   ApplyResult applyPresetMsg(const SessionUser& a, const protocol::SetPreset& m, TimeUs t);
   ApplyResult applyTrace(const SessionUser& a, const protocol::TraceSettings& m, TimeUs t);
+  ApplyResult applySliceHistory(const SessionUser& a, const protocol::SliceHistorySettings& m,
+                                TimeUs t);
   ApplyResult applySculpt(const SessionUser& a, const protocol::Sculpt& m);
   ApplyResult applyCamera(const SessionUser& a, const protocol::CameraSet& m, TimeUs t);
   ApplyResult applyViewport(const SessionUser& a, const protocol::ViewportSet& m, TimeUs t);

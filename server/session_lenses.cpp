@@ -238,6 +238,19 @@ ApplyResult Session::applyTrace(const SessionUser& a, const protocol::TraceSetti
   return commit(std::move(p), t);
 }
 
+ApplyResult Session::applySliceHistory(const SessionUser& a,
+                                       const protocol::SliceHistorySettings& m, TimeUs t) {
+  ApplyResult r;
+  const auto lens = actOnLens(a, m.target, Action::SetRegions, &r);
+  if (!lens) return r;
+  Proposal p;
+  User& u = p.lens(*this, lens->id);
+  u.sliceHistory.spanUs = secondsToUs(m.spanS);
+  u.sliceHistory.expire(t);
+  if (auto refused = gate(a, p)) return *refused;
+  return commit(std::move(p), t);
+}
+
 ApplyResult Session::applySculpt(const SessionUser& a, const protocol::Sculpt& m) {
   Proposal p;
   p.sculpt = true;

@@ -73,6 +73,8 @@ nlohmann::json Session::stateJson(TimeUs t) const {
                   {"w_user", u->regions.traceBlend.wUser},
                   {"distance_weight", u->regions.traceBlend.distanceWeight},
                   {"poses", u->lensHistory.traceCount(t)}};
+    j["slice_history"] = {{"span_s", static_cast<double>(u->sliceHistory.spanUs) / 1e6},
+                          {"slices", u->sliceHistory.entries.size()}};
     j["camera"] = cameraJson(u->camera);
     j["viewport"] = {{"width", u->viewport.width}, {"height", u->viewport.height}};
     users.push_back(std::move(j));

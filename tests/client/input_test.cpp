@@ -149,6 +149,16 @@ TEST(ClientInput, SculptTraceAndControlKeys) {
   EXPECT_DOUBLE_EQ(m.key(GLFW_KEY_LEFT_BRACKET, 0, c).messages[0]["span_s"].get<double>(), 0.0)
       << "clamped at 0";
   EXPECT_DOUBLE_EQ(m.key(GLFW_KEY_RIGHT_BRACKET, 0, c).messages[0]["span_s"].get<double>(), 0.7);
+  // With Shift ({ and }): the slice history's span, not the trace's.
+  c.sliceSpanS = 2.0;
+  const json slice = m.key(GLFW_KEY_RIGHT_BRACKET, kModShift, c).messages.at(0);
+  EXPECT_EQ(slice["type"], "slice_history");
+  EXPECT_DOUBLE_EQ(slice["span_s"].get<double>(), 2.5);
+  expectValid(slice);
+  c.sliceSpanS = 0.3;
+  EXPECT_DOUBLE_EQ(
+      m.key(GLFW_KEY_LEFT_BRACKET, kModShift, c).messages.at(0)["span_s"].get<double>(), 0.0)
+      << "clamped at 0";
   c.traceWUser = 0.95;
   EXPECT_DOUBLE_EQ(m.key(GLFW_KEY_EQUAL, 0, c).messages[0]["w_user"].get<double>(), 1.0)
       << "clamped at 1";

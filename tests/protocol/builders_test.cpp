@@ -82,6 +82,8 @@ TEST(Builders, EveryMessageWithEveryMemberRoundTrips) {
   expectRoundTrip(CopyLens{.target = "sur"});
   expectRoundTrip(CopyLens{.target = "sur", .assignment = true});
   expectRoundTrip(LensShape{.shape = "box"});
+  expectRoundTrip(SliceHistorySettings{.spanS = 0.0});
+  expectRoundTrip(SliceHistorySettings{.target = "sur", .spanS = 6.5});
   expectRoundTrip(LensShape{.target = "sur", .shape = "sphere", .sizeMm = glm::dvec3(4, 5, 6)});
 }
 

@@ -155,6 +155,13 @@ TEST(Messages, EveryTypeParses) {
   EXPECT_EQ(refused(R"({"type":"lens_shape","shape":"cube"})").field, "/shape");
   EXPECT_EQ(refused(R"({"type":"lens_shape","size_mm":[10,0,10]})").field, "/size_mm/1");
   EXPECT_EQ(refused(R"({"type":"lens_shape","size_mm":[10,1e5,10]})").field, "/size_mm/1");
+  EXPECT_EQ(
+      accepted<SliceHistorySettings>(R"({"type":"slice_history","target":"sur","span_s":4.5})")
+          .spanS,
+      4.5);
+  EXPECT_EQ(refused(R"({"type":"slice_history"})").field, "/span_s");
+  EXPECT_EQ(refused(R"({"type":"slice_history","span_s":-1})").field, "/span_s");
+  EXPECT_EQ(refused(R"({"type":"slice_history","span_s":2,"entries":[]})").field, "/entries");
   EXPECT_EQ(refused(R"({"type":"lock","target":"s","depth_only":true,"rotation":[true,true,true]})")
                 .field,
             "/depth_only");

@@ -354,6 +354,31 @@ TEST(Session, SliceScrollAnimatesUntilTheSubvolumeShrinks) {
   EXPECT_FALSE(s.animating(1, 1'000'000 + span + 1));  // the old entry expired: one slice left
 }
 
+TEST(Session, SliceHistorySpanSetsWhichSlicesTheSubvolumeSpans) {
+  Session s = makeSession();
+  ASSERT_TRUE(s.apply("rad", parse(R"({"type":"trace","enabled":false})"), 0).ok());
+  auto r = s.apply("rad", parse(R"({"type":"slice_history","span_s":0.5})"), 10);
+  ASSERT_TRUE(r.ok()) << r.error->message;
+  EXPECT_EQ(s.scene().findUser("rad")->sliceHistory.spanUs, 500'000);
+  EXPECT_EQ(s.stateJson(10)["users"][0]["slice_history"]["span_s"], 0.5);
+  // Slices 0.4 s apart: with a 0.5 s span the sub-volume at 1.3 s reaches back to the second.
+  for (const auto& [t, d] : {std::pair{1'000'000, 0.2}, {1'400'000, 0.5}, {1'800'000, 0.7}}) {
+    ASSERT_TRUE(
+        s.apply("rad", parse(nlohmann::json{{"type", "slice_scroll"}, {"depth", d}}.dump()), t)
+            .ok());
+  }
+  const auto sub = s.scene().findUser("rad")->sliceHistory.subvolume(1'800'000);
+  ASSERT_TRUE(sub);
+  EXPECT_DOUBLE_EQ(sub->first, 0.5);
+  EXPECT_DOUBLE_EQ(sub->second, 0.7);
+  // A set_regions effect: the surgeon may not set the radiologist's, nor the observer its own.
+  r = s.apply("sur", parse(R"({"type":"slice_history","target":"rad","span_s":9})"), 20);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error->code, ErrorCode::Denied);
+  EXPECT_FALSE(s.apply("obs", parse(R"({"type":"slice_history","span_s":9})"), 20).ok());
+  EXPECT_EQ(s.scene().findUser("rad")->sliceHistory.spanUs, 500'000);
+}
+
 // ---- scheduler ----------------------------------------------------------------------------
 
 const auto kAll = [](ViewId) { return true; };
