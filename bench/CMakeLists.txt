@@ -10,3 +10,5 @@ foreach(name server_load live)
   target_link_libraries(lensroom-bench-${name} PRIVATE lensroom_server lensroom_client)
   add_dependencies(lensroom-bench-${name} lensroom-serve)
 endforeach()
+# The variants' first-time costs over the server's reachable set.
+target_link_libraries(lensroom-bench-shaders PRIVATE lensroom_server)

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Every table of bench/README.md in one run: error_time, vtk, dissertation, raycast, sculpt, server_load, live.
+# Every table of bench/README.md in one run: error_time, vtk, dissertation, raycast, sculpt, shaders, server_load, live.
 # Usage: ./lensroom bench all [--quick]   (output also kept in out/bench/all.txt)
 set -euo pipefail
 : "${LENSROOM_BIN:?run through ./lensroom bench all}"
@@ -19,6 +19,7 @@ mkdir -p out/bench
   "$LENSROOM_BIN/lensroom-bench-dissertation" "${quick[@]}"
   "$LENSROOM_BIN/lensroom-bench-raycast" --size 256
   "$LENSROOM_BIN/lensroom-bench-sculpt" "${quick[@]}"
+  "$LENSROOM_BIN/lensroom-bench-shaders"
   "$LENSROOM_BIN/lensroom-bench-server_load" "${quick[@]}"
   "$LENSROOM_BIN/lensroom-bench-live"
   echo "# load average at end: $(cut -d' ' -f1-3 /proc/loadavg)"

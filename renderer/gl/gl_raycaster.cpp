@@ -481,6 +481,13 @@ GlRaycaster::GlFrame GlRaycaster::planGl(const FrameSnapshot& snapshot,
   return f;
 }
 
+GlRaycaster::Variant GlRaycaster::variantOf(const FrameSnapshot& snapshot,
+                                            const RenderSettings& settings) {
+  GlFrame f = planGl(snapshot, settings, true);
+  if (f.ds.empty()) return {};
+  return {std::move(f.variant), std::move(f.key)};
+}
+
 void GlRaycaster::setUniforms(const GlFrame& f, GLuint p, const RenderSettings& settings) {
   const FramePlan& fp = f.fp;
   const Scene& scene = *fp.scene;

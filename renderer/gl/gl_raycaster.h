@@ -113,6 +113,13 @@ class GlRaycaster final : public Renderer {
     int uploads = 0;
   };
   const CompileStats& compileStats() const { return compileStats_; }
+  // The shader variant a frame is drawn with, planned as submit() plans it but nothing uploaded
+  // or drawn (its key is "" when the frame needs no ray pass). Measurements name variants by it.
+  struct Variant {
+    VariantPlan plan;
+    std::string key;
+  };
+  Variant variantOf(const FrameSnapshot& snapshot, const RenderSettings& settings);
 
  private:
   // What a volume needs on the GPU and beside it. Shared with the builder's raycaster, which makes
