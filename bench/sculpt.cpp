@@ -10,7 +10,7 @@
 //  - time per frame (median over --frames, 1 frame at 10^4 poses) of the carving scene (head
 //    context, lens, the sculpt region hidden) from outside, with the reference's own time;
 //  - then 100 thin discs along the grazing rays: more pieces per ray than one pass of the exact
-//    method holds (16) and than the paper method keeps (64 hits).
+//    method holds (4) and than the paper method keeps (64 hits).
 // The first frame of each configuration is not timed (shader compilation, the field's update).
 // Prints the table, writes DIR/sculpt.csv and DIR/sculpt.json.
 #include <fmt/core.h>

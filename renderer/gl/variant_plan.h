@@ -20,8 +20,9 @@ constexpr int kMaxDatasetSlots = 4, kMaxTfSlots = 4;
 constexpr int kMaxLights = 4;
 // Disjoint pieces of the trace or sculpt union one pass of a ray holds; a ray crossing more runs
 // another pass over the solids per kMaxUnion pieces (shaders/raycast_walk.glsl unionInsert()),
-// exact.
-constexpr int kMaxUnion = 16;
+// exact. Small on purpose: llvmpipe's first-draw code for these per-pixel-indexed arrays grows
+// fast with their length (docs/sculpting.md: 4 pieces, not 16, cut it 2.5x and ran faster).
+constexpr int kMaxUnion = 4;
 
 // One instantiated region: the R<r>_* defines and the slots of its block.
 struct RegionVariant {

@@ -92,7 +92,7 @@ TEST_F(SculptGlTest, CameraInsideTheCarvedRegionSeesItsExit) {
 
 TEST_F(SculptGlTest, MorePiecesAlongARayThanOnePassHolds) {
   // 40 discs 0.7 mm thick, 1.5 mm apart along the grazing view's rays: the rays through them cross
-  // 40 disjoint pieces of the union, more than MAX_UNION (16). The exact method runs further passes
+  // 40 disjoint pieces of the union, more than MAX_UNION (4). The exact method runs further passes
   // and must see every gap (a merged gap would add up to 0.8 mm per disc to the length).
   Scene s = sc::maskScene(sc::headScene(kSize));
   sc::setView(s, sc::View::Grazing);

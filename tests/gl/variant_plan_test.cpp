@@ -38,7 +38,7 @@ std::string definesOf(const gl::VariantPlan& p) {
 
 TEST(VariantPlanTest, DefinesFollowThePlanInTheShadersOrder) {
   EXPECT_EQ(definesOf(focusAndShownLens()),
-            "NUM_DATASETS=2;NUM_TFS=2;NUM_LIGHTS=2;MAX_HITS=1;MAX_UNION=16;NUM_REGIONS=5;"
+            "NUM_DATASETS=2;NUM_TFS=2;NUM_LIGHTS=2;MAX_HITS=1;MAX_UNION=4;NUM_REGIONS=5;"
             "HAS_FOCUS=1;NUM_SHOWN=1;ANY_SHADING=1;SHININESS_INT=20;"
             "R0_MODE=0;R0_SHADE=1;R0_LABELS=0;R0_CHROMA=0;R0_SLICE_TF=0;R0_BRICKS=1;"
             "R3_MODE=1;R3_SHADE=0;R3_LABELS=1;R3_CHROMA=0;R3_SLICE_TF=1;R3_BRICKS=0;"
@@ -49,7 +49,7 @@ TEST(VariantPlanTest, DefinesFollowThePlanInTheShadersOrder) {
   p.maxHits = 8;
   p.regions = {{.region = 0, .mode = Mode::Subvolume, .chroma = true}};
   EXPECT_EQ(definesOf(p),
-            "NUM_DATASETS=1;NUM_TFS=1;NUM_LIGHTS=1;MAX_HITS=8;MAX_UNION=16;NUM_REGIONS=4;"
+            "NUM_DATASETS=1;NUM_TFS=1;NUM_LIGHTS=1;MAX_HITS=8;MAX_UNION=4;NUM_REGIONS=4;"
             "LR_COMPUTE=1;HAS_TRACE=1;HAS_SCULPT=1;SCULPT_PARITY=1;HAS_CLIP=1;REGION_MASK=1;"
             "R0_MODE=2;R0_SHADE=0;R0_LABELS=0;R0_CHROMA=1;R0_SLICE_TF=0;R0_BRICKS=0;"
             "D0_GRADIENT=0;");
