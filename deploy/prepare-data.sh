@@ -35,3 +35,11 @@ for name in $("$TOOL" --list); do
     "$TOOL" "$name" --out "$out" >/dev/null
   fi
 done
+
+# The stress suite's generated volumes beside its cases (tests/stress/generated/, git-ignored), so
+# that every scene file there renders as given (the tests generate their own copies).
+STRESS="$ROOT/tests/stress/generated"
+if [[ ! -f "$STRESS/.written" || "$TOOL" -nt "$STRESS/.written" ]]; then
+  "$TOOL" --stress-dir "$STRESS" >/dev/null
+  touch "$STRESS/.written"
+fi

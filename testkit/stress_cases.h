@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include "renderer/core/io/nifti_write.h"
+#include "renderer/core/phantoms.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/core/scene_file.h"
 #include "testkit/scenes.h"
@@ -38,24 +39,10 @@ inline std::vector<std::string> caseNames() {
 
 using test::gridVolume;
 
-// The generated volumes the cases name as "generated/<stem>.nii". Smooth fields in [0, 1], so the
-// convergence checks see a continuous signal.
-inline Volume generatedVolume(const std::string& stem) {
-  if (stem == "flat-512x512x2") {
-    return gridVolume({512, 512, 2}, [](int i, int j, int k) {
-      return 0.5 + 0.4 * std::sin(i / 23.0) * std::cos(j / 31.0) + 0.1 * k;
-    });
-  }
-  if (stem == "needle-4x4x2000") {
-    return gridVolume({4, 4, 2000}, [](int i, int j, int k) {
-      return 0.5 + 0.3 * std::sin(k / 40.0) + 0.05 * (i + j);
-    });
-  }
-  throw std::invalid_argument("no generated volume \"" + stem + "\"");
-}
-
-// Loads "generated/<stem>.nii" by writing the volume into workDir first (through a temporary name
-// and a rename, so parallel test processes never read half a file); other paths as usual.
+// Loads "generated/<stem>.nii" (phantoms::stressVolume(), which ./lensroom data writes beside the
+// cases) by writing the volume into workDir first (through a temporary name and a rename, so
+// parallel test processes never read half a file), so the tests need no prepared data; other
+// paths as usual.
 inline DatasetLoader stressLoader(const std::filesystem::path& workDir) {
   return [workDir](const std::filesystem::path& path, const LoadOptions& options) {
     if (path.parent_path().filename() != "generated") return defaultDatasetLoader()(path, options);
@@ -64,7 +51,7 @@ inline DatasetLoader stressLoader(const std::filesystem::path& workDir) {
     if (!std::filesystem::exists(file)) {
       const std::filesystem::path tmp =
           workDir / (path.stem().string() + "." + std::to_string(::getpid()) + ".tmp.nii");
-      writeNifti(generatedVolume(path.stem().string()), tmp);
+      writeNifti(phantoms::stressVolume(path.stem().string()), tmp);
       std::filesystem::rename(tmp, file);
     }
     return loadVolume(file, options).frames;

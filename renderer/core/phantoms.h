@@ -28,6 +28,15 @@ namespace lensroom::phantoms {
 
 std::vector<std::string> names();
 
+// The stress suite's volumes too large to commit (tests/stress/*.json name them as
+// "generated/<name>.nii"; ./lensroom data writes them there): smooth fields in [0, 1] on 1 mm grids
+// centred on the origin.
+//   flat-512x512x2    a box 256 times wider than it is deep
+//   needle-4x4x2000   two thousand samples along one axis, four across
+std::vector<std::string> stressNames();
+// Throws std::invalid_argument for an unknown name.
+Volume stressVolume(const std::string& name);
+
 // `size` 0 keeps the default grid (see the table); otherwise a cubic grid of that many voxels per
 // axis with every object scaled by size / default. Throws std::invalid_argument for an unknown
 // name or a size below 8.

@@ -237,4 +237,35 @@ TEST_P(StressScene, FiniteConvergentAndRegionMasksExact) {
 INSTANTIATE_TEST_SUITE_P(Cases, StressScene, ::testing::ValuesIn(stress::caseNames()),
                          caseTestName);
 
+// Every case file renders as given, outside the tests too, once its generated volumes are beside
+// it (./lensroom data writes them): the file loaded with the plain loader from a directory holding
+// the case and generated/NAME.nii renders what the tests' own generated copy renders.
+TEST(StressSceneFiles, RenderAsGivenWithTheirGeneratedVolumesBeside) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / fmt::format("lensroom-stress-files-{}", ::getpid());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir / "generated");
+  for (const auto& n : phantoms::stressNames()) {
+    writeNifti(phantoms::stressVolume(n), dir / "generated" / (n + ".nii"));
+    std::filesystem::copy_file(stress::caseDir() / (n + ".json"), dir / (n + ".json"));
+    const Scene asGiven = loadSceneFile(dir / (n + ".json"));
+    const Scene tests = stress::loadCase(n, dir / "work");
+    FrameSnapshot a = makeSnapshot(asGiven, asGiven.users.front().id);
+    FrameSnapshot b = makeSnapshot(tests, tests.users.front().id);
+    a.viewport = b.viewport = {32, 32};
+    RenderSettings settings;
+    settings.step = 1.0;
+    EXPECT_EQ(ReferenceRenderer().render(a, settings).image.rgba,
+              ReferenceRenderer().render(b, settings).image.rgba)
+        << n;
+  }
+  std::filesystem::remove_all(dir);
+  // Where ./lensroom test prepared the data (CI), the checkout's own case files load as they are.
+  if (test::inCi()) {
+    for (const auto& n : phantoms::stressNames()) {
+      EXPECT_NO_THROW(loadSceneFile(stress::caseDir() / (n + ".json"))) << n;
+    }
+  }
+}
+
 }  // namespace
