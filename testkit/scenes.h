@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 
+#include "renderer/core/phantoms.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/core/scene.h"
 
@@ -14,18 +15,7 @@ namespace lensroom::test {
 // A volume of 1 mm voxels centred on the origin, filled by f(i, j, k).
 template <typename F>
 Volume gridVolume(glm::ivec3 dims, F f) {
-  Volume v;
-  v.dims = dims;
-  v.worldFromVoxel = glm::dmat4(1.0);
-  v.worldFromVoxel[3] = glm::dvec4(-(glm::dvec3(dims) - 1.0) * 0.5, 1.0);
-  v.voxels.resize(v.voxelCount());
-  for (int k = 0; k < dims.z; ++k) {
-    for (int j = 0; j < dims.y; ++j) {
-      for (int i = 0; i < dims.x; ++i) v.voxels[v.index(i, j, k)] = static_cast<float>(f(i, j, k));
-    }
-  }
-  v.updateRange();
-  return v;
+  return phantoms::fromFunction(dims, f);
 }
 
 // The n^3 gridVolume.

@@ -52,36 +52,18 @@ std::vector<std::string> names() {
   return {"gap-cubes", "distractors", "sculpt", "shepp-logan", "slab", "sphere"};
 }
 
-namespace {
-template <typename F>
-Volume grid(glm::ivec3 dims, F f) {
-  Volume v;
-  v.dims = dims;
-  v.worldFromVoxel = glm::dmat4(1.0);
-  v.worldFromVoxel[3] = glm::dvec4(-(glm::dvec3(dims) - 1.0) * 0.5, 1.0);
-  v.voxels.resize(v.voxelCount());
-  for (int k = 0; k < dims.z; ++k) {
-    for (int j = 0; j < dims.y; ++j) {
-      for (int i = 0; i < dims.x; ++i) v.voxels[v.index(i, j, k)] = static_cast<float>(f(i, j, k));
-    }
-  }
-  v.updateRange();
-  return v;
-}
-}  // namespace
-
 std::vector<std::string> stressNames() {
   return {"flat-512x512x2", "needle-4x4x2000"};
 }
 
 Volume stressVolume(const std::string& name) {
   if (name == "flat-512x512x2") {
-    return grid({512, 512, 2}, [](int i, int j, int k) {
+    return fromFunction({512, 512, 2}, [](int i, int j, int k) {
       return 0.5 + 0.4 * std::sin(i / 23.0) * std::cos(j / 31.0) + 0.1 * k;
     });
   }
   if (name == "needle-4x4x2000") {
-    return grid({4, 4, 2000}, [](int i, int j, int k) {
+    return fromFunction({4, 4, 2000}, [](int i, int j, int k) {
       return 0.5 + 0.3 * std::sin(k / 40.0) + 0.05 * (i + j);
     });
   }

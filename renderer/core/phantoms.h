@@ -34,6 +34,22 @@ std::vector<std::string> names();
 //   flat-512x512x2    a box 256 times wider than it is deep
 //   needle-4x4x2000   two thousand samples along one axis, four across
 std::vector<std::string> stressNames();
+// A volume of `dims` on a 1 mm grid centred on the origin with voxel (i, j, k) = f(i, j, k).
+template <typename F>
+Volume fromFunction(glm::ivec3 dims, F f) {
+  Volume v;
+  v.dims = dims;
+  v.worldFromVoxel = glm::dmat4(1.0);
+  v.worldFromVoxel[3] = glm::dvec4(-(glm::dvec3(dims) - 1.0) * 0.5, 1.0);
+  v.voxels.resize(v.voxelCount());
+  for (int k = 0; k < dims.z; ++k) {
+    for (int j = 0; j < dims.y; ++j) {
+      for (int i = 0; i < dims.x; ++i) v.voxels[v.index(i, j, k)] = static_cast<float>(f(i, j, k));
+    }
+  }
+  v.updateRange();
+  return v;
+}
 // Throws std::invalid_argument for an unknown name.
 Volume stressVolume(const std::string& name);
 

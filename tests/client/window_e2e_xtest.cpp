@@ -68,6 +68,13 @@ const client::ViewFrame* ownFrame(ClientApp& app) {
   return id ? app.session().frame(*id) : nullptr;
 }
 
+// The own view's newest frame is at full quality, w x h, and includes input `seq`.
+bool settledAt(ClientApp& app, std::int64_t seq, int w, int h) {
+  const client::ViewFrame* f = ownFrame(app);
+  return f && f->header.lastInputSeq >= seq && (f->header.flags & protocol::kFrameFullQuality) &&
+         f->image.width == w && f->image.height == h;
+}
+
 Image toImage(const std::vector<std::uint8_t>& rgba, int w, int h) {
   Image im(w, h);
   im.rgba = rgba;
@@ -104,11 +111,7 @@ TEST(ClientWindowE2E, WindowShowsTheServersFrameAndADragMovesTheLens) {
   // No trace: the view settles as soon as input stops (a trace animates for seconds).
   const std::int64_t traceSeq = app.session().send({{"type", "trace"}, {"enabled", false}});
   ASSERT_GE(traceSeq, 0);
-  auto settled = [&](std::int64_t seq) {
-    const client::ViewFrame* f = ownFrame(app);
-    return f && f->header.lastInputSeq >= seq && (f->header.flags & protocol::kFrameFullQuality) &&
-           f->image.width == 64 && f->image.height == 48;
-  };
+  auto settled = [&](std::int64_t seq) { return settledAt(app, seq, 64, 48); };
   ASSERT_TRUE(stepUntil(app, [&] { return settled(traceSeq); })) << "no full-quality 64x48 frame";
   app.step();  // draw it
   const client::ViewFrame first = *ownFrame(app);
@@ -242,11 +245,8 @@ TEST(ClientWindowE2E, TheXScreenShowsTheServersFrameOutsideTheHud) {
   ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() == client::Link::Connected; }))
       << app.session().linkText();
   const std::int64_t seq = app.session().send({{"type", "trace"}, {"enabled", false}});
-  ASSERT_TRUE(stepUntil(app, [&] {
-    const client::ViewFrame* f = ownFrame(app);
-    return f && f->header.lastInputSeq >= seq && (f->header.flags & protocol::kFrameFullQuality) &&
-           f->image.width == kW && f->image.height == kH;
-  })) << "no full-quality frame of the window's size";
+  ASSERT_TRUE(stepUntil(app, [&] { return settledAt(app, seq, kW, kH); }))
+      << "no full-quality frame of the window's size";
   // Two draws: the second swap leaves the frame on screen whichever buffer was shown before.
   app.step();
   app.step();
@@ -314,12 +314,8 @@ TEST(ClientWindowE2E, AKeyAndTheWheelReachTheServerAndAResizeResizesTheViewport)
   ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() == client::Link::Connected; }))
       << app.session().linkText();
   const std::int64_t traceSeq = app.session().send({{"type", "trace"}, {"enabled", false}});
-  auto settledAt = [&](std::int64_t seq, int w, int h) {
-    const client::ViewFrame* f = ownFrame(app);
-    return f && f->header.lastInputSeq >= seq && (f->header.flags & protocol::kFrameFullQuality) &&
-           f->image.width == w && f->image.height == h;
-  };
-  ASSERT_TRUE(stepUntil(app, [&] { return settledAt(traceSeq, 64, 48); }));
+  auto settled = [&](std::int64_t seq) { return settledAt(app, seq, 64, 48); };
+  ASSERT_TRUE(stepUntil(app, [&] { return settled(traceSeq); }));
   // The state that the key acts on must have reached the client (the key maps the current mode).
   ASSERT_TRUE(stepUntil(app, [&] { return app.context().focusMode == "volume"; }));
   const std::vector<std::uint8_t> before = ownFrame(app)->image.rgba;
@@ -329,8 +325,7 @@ TEST(ClientWindowE2E, AKeyAndTheWheelReachTheServerAndAResizeResizesTheViewport)
   app.key(GLFW_KEY_M, 0);
   const std::int64_t keySeq = app.session().lastSeqSent();
   ASSERT_GT(keySeq, traceSeq) << "the key sent nothing";
-  ASSERT_TRUE(stepUntil(app, [&] { return settledAt(keySeq, 64, 48); }))
-      << "no frame includes the key";
+  ASSERT_TRUE(stepUntil(app, [&] { return settled(keySeq); })) << "no frame includes the key";
   EXPECT_EQ(modeBefore, "volume");
   EXPECT_EQ(userOf(*srv, "rad")["regions"]["focus"]["mode"], "slice") << "m: the next focus mode";
   EXPECT_GT(maxAbsDiff(ownFrame(app)->image.rgba, before), 40)
@@ -342,8 +337,7 @@ TEST(ClientWindowE2E, AKeyAndTheWheelReachTheServerAndAResizeResizesTheViewport)
   app.step();  // flushes the nudge
   const std::int64_t wheelSeq = app.session().lastSeqSent();
   ASSERT_GT(wheelSeq, keySeq) << "the wheel sent nothing";
-  ASSERT_TRUE(stepUntil(app, [&] { return settledAt(wheelSeq, 64, 48); }))
-      << "no frame includes the wheel";
+  ASSERT_TRUE(stepUntil(app, [&] { return settled(wheelSeq); })) << "no frame includes the wheel";
   const json lensAfter = lensOf(*srv, "rad");
   const auto& q = lensBefore["orientation"];
   const glm::dquat orientation(q[0].get<double>(), q[1].get<double>(), q[2].get<double>(),
@@ -466,12 +460,8 @@ TEST(ClientWindowE2E, F12SavesTheShownViewLosslessWithACaption) {
   ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() == client::Link::Connected; }))
       << app.session().linkText();
   const std::int64_t traceSeq = app.session().send({{"type", "trace"}, {"enabled", false}});
-  ASSERT_TRUE(stepUntil(app, [&] {
-    const client::ViewFrame* f = ownFrame(app);
-    return f && f->header.lastInputSeq >= traceSeq &&
-           (f->header.flags & protocol::kFrameFullQuality) && f->image.width == 64 &&
-           f->image.height == 48;
-  })) << "no full-quality 64x48 frame";
+  ASSERT_TRUE(stepUntil(app, [&] { return settledAt(app, traceSeq, 64, 48); }))
+      << "no full-quality 64x48 frame";
   const client::ViewFrame shown = *ownFrame(app);
   EXPECT_EQ(shown.header.codec, protocol::Codec::Png);
   app.key(GLFW_KEY_F12, 0);
@@ -511,11 +501,7 @@ TEST(ClientWindowE2E, MeetingKeysReachTheServerAndTheBirdseyeOutlinesAreOnScreen
   ASSERT_TRUE(stepUntil(app, [&] { return app.session().link() == client::Link::Connected; }))
       << app.session().linkText();
   const std::int64_t traceSeq = app.session().send({{"type", "trace"}, {"enabled", false}});
-  auto settled = [&](std::int64_t seq) {
-    const client::ViewFrame* f = ownFrame(app);
-    return f && f->header.lastInputSeq >= seq && (f->header.flags & protocol::kFrameFullQuality) &&
-           f->image.width == kW;
-  };
+  auto settled = [&](std::int64_t seq) { return settledAt(app, seq, kW, kH); };
   ASSERT_TRUE(stepUntil(app, [&] { return settled(traceSeq); }));
   ASSERT_TRUE(stepUntil(app, [&] { return !app.context().traceEnabled; }));
   // A key, then the server's state and the client's copy of it both show its effect.
