@@ -263,8 +263,8 @@ Body parseBody(const std::string& type, const JsonReader& r, const Limits& limit
     return p;
   }
   if (type == "trace") {
-    r.allowOnly(
-        {"type", "seq", "target", "span_s", "paused", "enabled", "w_user", "distance_weight"});
+    r.allowOnly({"type", "seq", "target", "span_s", "paused", "enabled", "w_user",
+                 "distance_weight", "distance_falloff_mm"});
     TraceSettings t;
     t.target = f.target();
     t.spanS = f.optNum("span_s", 0.0, 3600.0);
@@ -272,6 +272,7 @@ Body parseBody(const std::string& type, const JsonReader& r, const Limits& limit
     t.enabled = f.optBool("enabled");
     t.wUser = f.optNum("w_user", 0.0, 1.0);
     t.distanceWeight = f.optBool("distance_weight");
+    t.distanceFalloffMm = f.optNum("distance_falloff_mm", 1e-3, 1e5);
     return t;
   }
   if (type == "slice_history") {
@@ -519,6 +520,7 @@ struct ToJson {
     put(j, "enabled", t.enabled);
     put(j, "w_user", t.wUser);
     put(j, "distance_weight", t.distanceWeight);
+    put(j, "distance_falloff_mm", t.distanceFalloffMm);
   }
   void operator()(const SliceHistorySettings& h) const {
     putTarget(j, h.target);

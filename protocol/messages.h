@@ -147,6 +147,7 @@ struct TraceSettings {
   std::optional<bool> enabled{};
   std::optional<double> wUser{};
   std::optional<bool> distanceWeight{};
+  std::optional<double> distanceFalloffMm{};  // (0, 1e5]: where the distance weight reaches 1
   bool operator==(const TraceSettings&) const = default;
 };
 struct Sculpt {

@@ -231,6 +231,7 @@ ApplyResult Session::applyTrace(const SessionUser& a, const protocol::TraceSetti
   if (m.paused) u.lensHistory.setPaused(*m.paused, t);
   if (m.wUser) u.regions.traceBlend.wUser = *m.wUser;
   if (m.distanceWeight) u.regions.traceBlend.distanceWeight = *m.distanceWeight;
+  if (m.distanceFalloffMm) u.regions.traceBlend.distanceFalloffMm = *m.distanceFalloffMm;
   u.lensHistory.maxEntries = limits_.maxTracePoses;
   u.lensHistory.expire(t);
   while (u.lensHistory.entries.size() > limits_.maxTracePoses) u.lensHistory.entries.pop_front();

@@ -72,6 +72,7 @@ nlohmann::json Session::stateJson(TimeUs t) const {
                   {"enabled", u->lensHistory.enabled},
                   {"w_user", u->regions.traceBlend.wUser},
                   {"distance_weight", u->regions.traceBlend.distanceWeight},
+                  {"distance_falloff_mm", u->regions.traceBlend.distanceFalloffMm},
                   {"poses", u->lensHistory.traceCount(t)}};
     j["slice_history"] = {{"span_s", static_cast<double>(u->sliceHistory.spanUs) / 1e6},
                           {"slices", u->sliceHistory.entries.size()}};

@@ -57,7 +57,8 @@ TEST(Builders, EveryMessageWithEveryMemberRoundTrips) {
                                 .paused = true,
                                 .enabled = false,
                                 .wUser = 0.35,
-                                .distanceWeight = true});
+                                .distanceWeight = true,
+                                .distanceFalloffMm = 80.0});
   for (auto a :
        {Sculpt::Action::Save, Sculpt::Action::Undo, Sculpt::Action::Redo, Sculpt::Action::Clear}) {
     expectRoundTrip(Sculpt{.action = a});

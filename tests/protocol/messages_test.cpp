@@ -136,6 +136,10 @@ TEST(Messages, EveryTypeParses) {
   accepted<SetPreset>(R"({"type":"set_preset","name":"focus-context"})");
   accepted<TraceSettings>(
       R"({"type":"trace","span_s":2,"paused":true,"enabled":true,"w_user":0.3,"distance_weight":false})");
+  EXPECT_EQ(
+      accepted<TraceSettings>(R"({"type":"trace","distance_falloff_mm":80})").distanceFalloffMm,
+      80.0);
+  EXPECT_EQ(refused(R"({"type":"trace","distance_falloff_mm":0})").field, "/distance_falloff_mm");
   accepted<Sculpt>(R"({"type":"sculpt","action":"undo"})");
   accepted<CameraSet>(R"({"type":"camera","view":"birdseye","eye":[0,-300,0],"target":[0,0,0]})");
   accepted<ViewportSet>(R"({"type":"viewport","width":64,"height":48})");

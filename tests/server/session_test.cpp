@@ -379,6 +379,17 @@ TEST(Session, SliceHistorySpanSetsWhichSlicesTheSubvolumeSpans) {
   EXPECT_EQ(s.scene().findUser("rad")->sliceHistory.spanUs, 500'000);
 }
 
+TEST(Session, TraceFalloffDistanceIsSetAndShown) {
+  Session s = makeSession();
+  const auto r = s.apply("rad", parse(R"({"type":"trace","distance_falloff_mm":80})"), 10);
+  ASSERT_TRUE(r.ok()) << r.error->message;
+  EXPECT_EQ(s.scene().findUser("rad")->regions.traceBlend.distanceFalloffMm, 80.0);
+  EXPECT_EQ(s.stateJson(10)["users"][0]["trace"]["distance_falloff_mm"], 80.0);
+  EXPECT_FALSE(
+      s.apply("sur", parse(R"({"type":"trace","target":"rad","distance_falloff_mm":5})"), 11).ok());
+  EXPECT_EQ(s.scene().findUser("rad")->regions.traceBlend.distanceFalloffMm, 80.0);
+}
+
 // ---- scheduler ----------------------------------------------------------------------------
 
 const auto kAll = [](ViewId) { return true; };
