@@ -1,11 +1,16 @@
 // The input layer as a pure mapping: synthetic events in, protocol messages out.
+#include <algorithm>
 #include <cmath>
+#include <map>
+#include <optional>
+#include <regex>
 
 #include <GLFW/glfw3.h>
 #include <gtest/gtest.h>
 
 #include "client/input.h"
 #include "protocol/messages.h"
+#include "tests/support/test_support.h"
 
 namespace lensroom::client {
 namespace {
@@ -349,6 +354,299 @@ TEST(ClientInput, CycleAndKeyMap) {
   EXPECT_EQ(cycle({"a", "b"}, "zzz", 1), "a");
   EXPECT_EQ(cycle({}, "a", 1), "");
   EXPECT_GE(keyMapLines().size(), 10u);
+}
+
+// ---- The shared case table (tests/web/input_cases.json), which web/input.js runs as well. ----
+
+// GLFW's key names without GLFW_KEY_ (the table's), as key codes; -1 for a name not known here.
+int keyOf(const std::string& name) {
+  static const std::map<std::string, int> named = {
+      {"SPACE", GLFW_KEY_SPACE},
+      {"TAB", GLFW_KEY_TAB},
+      {"ESCAPE", GLFW_KEY_ESCAPE},
+      {"ENTER", GLFW_KEY_ENTER},
+      {"BACKSPACE", GLFW_KEY_BACKSPACE},
+      {"INSERT", GLFW_KEY_INSERT},
+      {"DELETE", GLFW_KEY_DELETE},
+      {"HOME", GLFW_KEY_HOME},
+      {"END", GLFW_KEY_END},
+      {"UP", GLFW_KEY_UP},
+      {"DOWN", GLFW_KEY_DOWN},
+      {"LEFT", GLFW_KEY_LEFT},
+      {"RIGHT", GLFW_KEY_RIGHT},
+      {"PAGE_UP", GLFW_KEY_PAGE_UP},
+      {"PAGE_DOWN", GLFW_KEY_PAGE_DOWN},
+      {"LEFT_BRACKET", GLFW_KEY_LEFT_BRACKET},
+      {"RIGHT_BRACKET", GLFW_KEY_RIGHT_BRACKET},
+      {"MINUS", GLFW_KEY_MINUS},
+      {"EQUAL", GLFW_KEY_EQUAL},
+      {"COMMA", GLFW_KEY_COMMA},
+      {"PERIOD", GLFW_KEY_PERIOD},
+      {"SLASH", GLFW_KEY_SLASH},
+      {"BACKSLASH", GLFW_KEY_BACKSLASH},
+      {"SEMICOLON", GLFW_KEY_SEMICOLON},
+      {"APOSTROPHE", GLFW_KEY_APOSTROPHE},
+      {"GRAVE_ACCENT", GLFW_KEY_GRAVE_ACCENT},
+  };
+  if (const auto it = named.find(name); it != named.end()) return it->second;
+  std::smatch m;
+  if (name.size() == 1 && name[0] >= 'A' && name[0] <= 'Z') return GLFW_KEY_A + (name[0] - 'A');
+  if (name.size() == 1 && name[0] >= '0' && name[0] <= '9') return GLFW_KEY_0 + (name[0] - '0');
+  static const std::regex kp("KP_([0-9])"), f("F([1-9]|1[0-9]|2[0-5])");
+  if (std::regex_match(name, m, kp)) return GLFW_KEY_KP_0 + std::stoi(m[1]);
+  if (std::regex_match(name, m, f)) return GLFW_KEY_F1 + std::stoi(m[1]) - 1;
+  return -1;
+}
+
+const char* uiName(UiAction a) {
+  switch (a) {
+    case UiAction::None:
+      return "none";
+    case UiAction::ToggleKeyMap:
+      return "toggleKeyMap";
+    case UiAction::ToggleHud:
+      return "toggleHud";
+    case UiAction::SaveStill:
+      return "saveStill";
+    case UiAction::Quit:
+      return "quit";
+  }
+  return "?";
+}
+
+glm::dvec3 vec3Of(const json& j) {
+  if (!j.is_array() || j.size() != 3) throw std::runtime_error("not [x, y, z]: " + j.dump());
+  return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()};
+}
+
+std::vector<std::string> stringsOf(const json& j) {
+  return j.get<std::vector<std::string>>();
+}
+
+// A partial camera over the default one (unknown members throw).
+ViewCameraState cameraOf(const json& j) {
+  ViewCameraState c;
+  for (const auto& [k, v] : j.items()) {
+    if (k == "orthographic") {
+      c.orthographic = v.get<bool>();
+    } else if (k == "eye") {
+      c.eye = vec3Of(v);
+    } else if (k == "target") {
+      c.target = vec3Of(v);
+    } else if (k == "up") {
+      c.up = vec3Of(v);
+    } else if (k == "fovYDeg") {
+      c.fovYDeg = v.get<double>();
+    } else if (k == "orthoHeightMm") {
+      c.orthoHeightMm = v.get<double>();
+    } else {
+      throw std::runtime_error("unknown camera member " + k);
+    }
+  }
+  return c;
+}
+
+// A case's partial context over InputContext's defaults, its members named as web/input.js's
+// emptyContext() names them (unknown members throw: a misspelt one would test nothing).
+InputContext contextOf(const json& j) {
+  InputContext c;
+  for (const auto& [k, v] : j.items()) {
+    if (k == "selfId") {
+      c.selfId = v.get<std::string>();
+    } else if (k == "role") {
+      c.role = v.get<std::string>();
+    } else if (k == "userIds") {
+      c.userIds = stringsOf(v);
+    } else if (k == "presets") {
+      c.presets = stringsOf(v);
+    } else if (k == "viewNames") {
+      c.viewNames = stringsOf(v);
+    } else if (k == "lensOrientation") {
+      if (!v.is_array() || v.size() != 4) throw std::runtime_error("not [w, x, y, z]");
+      c.lensOrientation = glm::dquat(v[0].get<double>(), v[1].get<double>(), v[2].get<double>(),
+                                     v[3].get<double>());
+    } else if (k == "cameraRight") {
+      c.cameraRight = vec3Of(v);
+    } else if (k == "cameraUp") {
+      c.cameraUp = vec3Of(v);
+    } else if (k == "mmPerPixel") {
+      c.mmPerPixel = v.get<double>();
+    } else if (k == "camera") {
+      c.camera = cameraOf(v);
+    } else if (k == "cameraView") {
+      c.cameraView = v.get<std::string>();
+    } else if (k == "initialCamera") {
+      if (v.is_null()) {
+        c.initialCamera.reset();
+      } else {
+        c.initialCamera = cameraOf(v);
+      }
+    } else if (k == "lensShape") {
+      c.lensShape = v.get<std::string>();
+    } else if (k == "lensSizeMm") {
+      c.lensSizeMm = vec3Of(v);
+    } else if (k == "focusMode") {
+      c.focusMode = v.get<std::string>();
+    } else if (k == "contextMode") {
+      c.contextMode = v.get<std::string>();
+    } else if (k == "sculptMode") {
+      c.sculptMode = v.get<std::string>();
+    } else if (k == "focusChromadepth") {
+      c.focusChromadepth = v.get<bool>();
+    } else if (k == "focusSubvolume") {
+      if (!v.is_array() || v.size() != 2) throw std::runtime_error("not [front, back]");
+      c.focusSubvolume = {v[0].get<double>(), v[1].get<double>()};
+    } else if (k == "traceEnabled") {
+      c.traceEnabled = v.get<bool>();
+    } else if (k == "tracePaused") {
+      c.tracePaused = v.get<bool>();
+    } else if (k == "traceDistanceWeight") {
+      c.traceDistanceWeight = v.get<bool>();
+    } else if (k == "traceSpanS") {
+      c.traceSpanS = v.get<double>();
+    } else if (k == "traceWUser") {
+      c.traceWUser = v.get<double>();
+    } else if (k == "sliceSpanS") {
+      c.sliceSpanS = v.get<double>();
+    } else if (k == "controlsTarget") {
+      c.controlsTarget = v.get<bool>();
+    } else {
+      throw std::runtime_error("unknown context member " + k);
+    }
+  }
+  return c;
+}
+
+// The first difference of `got` from `want` as "path: what", or nothing when they agree: objects
+// by members in any order, arrays in order, numbers within 1e-9 (relative above 1).
+std::optional<std::string> difference(const json& want, const json& got, const std::string& path) {
+  const std::string at = path.empty() ? "/" : path;
+  if (want.is_number()) {
+    if (!got.is_number()) return at + ": expected " + want.dump() + ", got " + got.dump();
+    const double a = want.get<double>(), b = got.get<double>();
+    if (std::fabs(a - b) <= 1e-9 * std::max({1.0, std::fabs(a), std::fabs(b)})) return std::nullopt;
+    return at + ": expected " + want.dump() + ", got " + got.dump();
+  }
+  if (want.is_array()) {
+    if (!got.is_array() || got.size() != want.size())
+      return at + ": expected " + want.dump() + ", got " + got.dump();
+    for (std::size_t i = 0; i < want.size(); ++i) {
+      if (auto d = difference(want[i], got[i], path + "/" + std::to_string(i))) return d;
+    }
+    return std::nullopt;
+  }
+  if (want.is_object()) {
+    if (!got.is_object()) return at + ": expected an object, got " + got.dump();
+    for (const auto& [k, v] : want.items()) {
+      if (!got.contains(k)) return path + "/" + k + ": missing";
+    }
+    for (const auto& [k, v] : got.items()) {
+      if (!want.contains(k)) return path + "/" + k + ": not expected (" + v.dump() + ")";
+    }
+    for (const auto& [k, v] : want.items()) {
+      if (auto d = difference(v, got[k], path + "/" + k)) return d;
+    }
+    return std::nullopt;
+  }
+  if (want == got) return std::nullopt;
+  return at + ": expected " + want.dump() + ", got " + got.dump();
+}
+
+// One case: nothing when it maps as listed, else what differed.
+std::optional<std::string> runCase(const json& c) {
+  const InputContext ctx = contextOf(c.value("context", json::object()));
+  InputMapper m;
+  std::vector<json> got;
+  UiAction ui = UiAction::None;
+  std::optional<std::string> switchView;
+  for (const json& e : c.at("events")) {
+    const int mods = e.value("mods", 0);
+    if (e.contains("key")) {
+      const int key = keyOf(e["key"].get<std::string>());
+      if (key < 0) return "unknown key name " + e["key"].dump();
+      InputResult r = m.key(key, mods, ctx);
+      got.insert(got.end(), r.messages.begin(), r.messages.end());
+      if (r.ui != UiAction::None) ui = r.ui;
+      if (r.switchView) switchView = r.switchView;
+    } else if (e.contains("button")) {
+      m.mouseButton(e["button"].get<int>(), e.at("pressed").get<bool>(), mods);
+    } else if (e.contains("move")) {
+      m.mouseMove(e["move"].at(0).get<double>(), e["move"].at(1).get<double>(), mods, ctx);
+    } else if (e.contains("scroll")) {
+      m.scroll(e["scroll"].get<double>(), ctx);
+    } else if (e.contains("flush")) {
+      for (auto& j : m.flush()) got.push_back(std::move(j));
+    } else {
+      return "unknown event " + e.dump();
+    }
+  }
+  // Whatever the table says, every message the mapper sends is valid protocol v1.
+  for (const json& j : got) {
+    const auto parsed = protocol::parseClientMessage(j.dump());
+    if (!parsed.message) return "sent an invalid message " + j.dump() + ": " + parsed.error.message;
+  }
+  const json& want = c.at("expect");
+  if (got.size() != want.size()) {
+    return "expected " + std::to_string(want.size()) + " messages, got " +
+           std::to_string(got.size()) + ": " + json(got).dump();
+  }
+  for (std::size_t i = 0; i < want.size(); ++i) {
+    if (auto d = difference(want[i], got[i], "")) {
+      return "message " + std::to_string(i) + " (" + want[i].value("type", "?") + ") " + *d;
+    }
+  }
+  const std::string wantUi = c.value("ui", "none");
+  if (uiName(ui) != wantUi) return "ui: expected " + wantUi + ", got " + uiName(ui);
+  const std::string wantView = c.value("switch_view", "");
+  if (switchView.value_or("") != wantView || switchView.has_value() != c.contains("switch_view")) {
+    return "switch_view: expected " + (c.contains("switch_view") ? wantView : "none") + ", got " +
+           switchView.value_or("none");
+  }
+  const std::string wantTarget = c.value("target", "");
+  if (m.target() != wantTarget)
+    return "target: expected \"" + wantTarget + "\", got \"" + m.target() + "\"";
+  return std::nullopt;
+}
+
+json inputCases() {
+  const auto path = test::sourceDir() / "tests" / "web" / "input_cases.json";
+  const std::string text = test::readFile(path);
+  if (text.empty()) throw std::runtime_error("cannot read " + path.string());
+  return json::parse(text);
+}
+
+// The GLFW client and the browser viewer (web/input.js, tests/web/input_cases.js) are held to one
+// table of cases: each maps every case as the table lists it.
+TEST(InputCases, EveryCaseOfTheSharedTableMapsAsListed) {
+  const json table = inputCases();
+  ASSERT_TRUE(table.contains("cases") && table["cases"].is_array());
+  EXPECT_GE(table["cases"].size(), 30u);
+  int passed = 0;
+  for (const json& c : table["cases"]) {
+    const std::string name = c.value("name", "(unnamed)");
+    std::optional<std::string> why;
+    try {
+      why = runCase(c);
+    } catch (const std::exception& e) {
+      why = std::string("threw ") + e.what();
+    }
+    if (why) {
+      ADD_FAILURE() << name << ": " << *why;
+    } else {
+      ++passed;
+    }
+  }
+  std::cout << passed << " of " << table["cases"].size() << " cases map as listed\n";
+}
+
+TEST(InputCases, TheKeyMapLinesAreTheTablesLines) {
+  const json table = inputCases();
+  ASSERT_TRUE(table.contains("keymap_lines"));
+  const auto want = table["keymap_lines"].get<std::vector<std::string>>();
+  const std::vector<std::string> got = keyMapLines();
+  ASSERT_EQ(got.size(), want.size()) << "web/input.js's keyMapLines() prints the same lines";
+  for (std::size_t i = 0; i < got.size(); ++i)
+    EXPECT_EQ(got[i], want[i]) << "line " << i << " (web/input.js's keyMapLines() prints the same)";
 }
 
 }  // namespace
