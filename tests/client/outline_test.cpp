@@ -5,7 +5,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <iostream>
 #include <set>
+#include <sstream>
 
 #include <glm/gtc/quaternion.hpp>
 
@@ -13,6 +18,7 @@
 #include "renderer/core/camera.h"
 #include "server/default_scene.h"
 #include "server/server.h"
+#include "tests/support/test_support.h"
 
 namespace lensroom::client {
 namespace {
@@ -160,6 +166,147 @@ TEST(LensOutlines, SkipWhatCannotBeShown) {
         R"({"users":[{"id":"x","lens":{"size":"big"}}],"birdseye":{"camera":{}}})"}) {
     SCOPED_TRACE(bad);
     EXPECT_NO_THROW((void)lensOutlines(nlohmann::json::parse(bad), 1.0, Rect{0, 0, 8, 8}));
+  }
+}
+
+// The table of cases that web/outline.js is held to as well (tests/web/outline_cases.json, run in
+// the browser by tests/web/outline_cases.js): each case's state, aspect and rect, and the outlines
+// drawn from them. LENSROOM_WRITE_OUTLINE_CASES=1 rewrites every case's expect from this drawer.
+using Ordered = nlohmann::ordered_json;
+
+constexpr double kCaseTolerancePx = 1e-6;
+
+Ordered caseJson(const LensOutline& o) {
+  Ordered segments = Ordered::array();
+  for (const glm::dvec2& p : o.segments) segments.push_back({p.x, p.y});
+  return Ordered{{"owner", o.owner},
+                 {"label", o.label},
+                 {"colour", {o.colour.r, o.colour.g, o.colour.b, o.colour.a}},
+                 {"visible", o.visible},
+                 {"anchor", {o.anchor.x, o.anchor.y}},
+                 {"segments", segments}};
+}
+
+// JSON on one line: [1, 2], {"x": 0, "y": 0}.
+std::string inlineJson(const Ordered& j) {
+  if (!j.is_structured()) return j.dump();
+  std::string s = j.is_array() ? "[" : "{";
+  bool first = true;
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (!first) s += ", ";
+    first = false;
+    if (j.is_object()) s += Ordered(it.key()).dump() + ": ";
+    s += inlineJson(it.value());
+  }
+  return s + (j.is_array() ? "]" : "}");
+}
+
+// The table as people edit it: what fits stays on one line, a list of points has two a line (the
+// segments' pairs).
+void writeJson(std::ostream& os, const Ordered& j, int indent) {
+  const std::string one = inlineJson(j);
+  if (!j.is_structured() || j.empty() || indent + one.size() <= 100) {
+    os << one;
+    return;
+  }
+  const std::string pad(indent, ' '), in(indent + 2, ' ');
+  const bool points = j.is_array() && std::all_of(j.begin(), j.end(), [](const Ordered& e) {
+                        return e.is_array() && e.size() == 2 && e[0].is_number();
+                      });
+  os << (j.is_array() ? "[\n" : "{\n");
+  std::size_t i = 0;
+  for (auto it = j.begin(); it != j.end(); ++it, ++i) {
+    if (i > 0) os << (points && i % 2 == 1 ? ", " : ",\n");
+    if (!(points && i % 2 == 1)) os << in;
+    if (j.is_object()) os << Ordered(it.key()).dump() << ": ";
+    writeJson(os, it.value(), indent + 2);
+  }
+  os << "\n" << pad << (j.is_array() ? "]" : "}");
+}
+
+// A window point as the table writes it, every digit (a failure shows what differed).
+std::string pointJson(const glm::dvec2& p) {
+  return inlineJson(Ordered{p.x, p.y});
+}
+
+bool near(const Ordered& expect, double actual) {
+  return expect.is_number() && std::abs(expect.get<double>() - actual) <= kCaseTolerancePx;
+}
+bool nearPoint(const Ordered& expect, const glm::dvec2& actual) {
+  return expect.is_array() && expect.size() == 2 && near(expect[0], actual.x) &&
+         near(expect[1], actual.y);
+}
+
+TEST(OutlineCases, EveryCaseOfTheSharedTableIsDrawnAsListed) {
+  const std::filesystem::path path = test::sourceDir() / "tests" / "web" / "outline_cases.json";
+  const std::string text = test::readFile(path);
+  ASSERT_FALSE(text.empty()) << path << " cannot be read (LENSROOM_SOURCE_DIR?)";
+  Ordered table = Ordered::parse(text);
+  ASSERT_TRUE(table.contains("cases") && table["cases"].is_array()) << path;
+  EXPECT_GE(table["cases"].size(), 8u);
+  const char* w = std::getenv("LENSROOM_WRITE_OUTLINE_CASES");
+  const bool write = w != nullptr && std::strcmp(w, "1") == 0;
+  std::set<std::string> names;
+  for (Ordered& c : table["cases"]) {
+    const std::string name = c.value("name", "");
+    SCOPED_TRACE(name);
+    EXPECT_TRUE(names.insert(name).second) << name << ": a second case of this name";
+    const Ordered& r = c.at("rect");
+    for (const char* k : {"x", "y", "w", "h"}) {
+      const double v = r.at(k).get<double>();
+      EXPECT_EQ(static_cast<double>(static_cast<float>(v)), v)
+          << name << ": rect." << k << " is no float (the client's Rect is), so the drawers differ";
+    }
+    const Rect rect{r.at("x").get<float>(), r.at("y").get<float>(), r.at("w").get<float>(),
+                    r.at("h").get<float>()};
+    const auto outlines = lensOutlines(nlohmann::json::parse(c.at("state").dump()),
+                                       c.at("aspect").get<double>(), rect);
+    if (write) {
+      Ordered expect = Ordered::array();
+      for (const LensOutline& o : outlines) expect.push_back(caseJson(o));
+      c["expect"] = expect;
+      continue;
+    }
+    const Ordered& expect = c.at("expect");
+    if (outlines.size() != expect.size()) {
+      ADD_FAILURE() << name << ": " << outlines.size() << " outlines, the table lists "
+                    << expect.size();
+      continue;
+    }
+    for (std::size_t i = 0; i < outlines.size(); ++i) {
+      const LensOutline& o = outlines[i];
+      const Ordered& e = expect[i];
+      const std::string what = name + ": outline " + std::to_string(i) + " (" + o.owner + ")";
+      EXPECT_EQ(o.owner, e.value("owner", "")) << what;
+      EXPECT_EQ(o.label, e.value("label", "")) << what;
+      EXPECT_EQ(o.visible, e.value("visible", !o.visible)) << what;
+      const Ordered colour = e.value("colour", Ordered());
+      EXPECT_TRUE(colour.is_array() && colour.size() == 4 && near(colour[0], o.colour.r) &&
+                  near(colour[1], o.colour.g) && near(colour[2], o.colour.b) &&
+                  near(colour[3], o.colour.a))
+          << what << ": colour " << inlineJson(colour);
+      EXPECT_TRUE(nearPoint(e.value("anchor", Ordered()), o.anchor))
+          << what << ": anchor " << pointJson(o.anchor) << ", the table lists "
+          << inlineJson(e.value("anchor", Ordered()));
+      const Ordered segments = e.value("segments", Ordered::array());
+      if (segments.size() != o.segments.size()) {
+        ADD_FAILURE() << what << ": " << o.segments.size() << " segment ends, the table lists "
+                      << segments.size();
+        continue;
+      }
+      for (std::size_t k = 0; k < segments.size(); ++k) {
+        EXPECT_TRUE(nearPoint(segments[k], o.segments[k]))
+            << what << ": segment end " << k << " " << pointJson(o.segments[k])
+            << ", the table lists " << inlineJson(segments[k]);
+      }
+    }
+  }
+  if (write) {
+    std::ostringstream os;
+    writeJson(os, table, 0);
+    os << "\n";
+    std::ofstream(path, std::ios::binary) << os.str();
+    std::cout << "rewrote the expected outlines of " << path << "\n";
   }
 }
 
