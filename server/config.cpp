@@ -16,7 +16,7 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
     r.requireObject();
     r.allowOnly({"listen", "tls", "allowed_origins", "scene", "users", "renderer", "authority",
                  "limits", "memory_budget_mb", "frames", "journal_dir", "journal_retain_segments",
-                 "shader_cache_dir"});
+                 "shader_cache_dir", "web_viewer"});
     if (auto l = r.find("listen")) {
       l->allowOnly({"address", "port"});
       if (auto v = l->find("address")) c.listenAddress = v->string();
@@ -39,6 +39,7 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
     if (auto o = r.find("allowed_origins")) {
       for (const auto& e : o->array()) c.allowedOrigins.push_back(e.string());
     }
+    if (auto v = r.find("web_viewer")) c.webViewer = v->boolean();
     if (auto v = r.find("scene")) c.scene = v->string();
     if (auto u = r.find("users")) {
       for (const auto& e : u->array()) {

@@ -33,9 +33,12 @@ struct UserConfig {
 struct ServerConfig {
   // listen
   std::string listenAddress = "127.0.0.1";
-  int port = 8610;                          // 0: any free port (tests)
-  std::string tlsCert, tlsKey;              // both or neither; none: plain WebSocket
-  std::vector<std::string> allowedOrigins;  // empty: any Origin (or none) is accepted
+  int port = 8610;              // 0: any free port (tests)
+  std::string tlsCert, tlsKey;  // both or neither; none: plain WebSocket
+  // Empty: with the viewer served, a browser's Origin must be the server's own (server/web.h
+  // originAllowed); without it, any Origin (or none) is accepted.
+  std::vector<std::string> allowedOrigins;
+  bool webViewer = true;  // "web_viewer": serve the browser viewer (web/) at / on this port
   // session
   std::string scene;              // scene file; "" = scenes/default.json or built-in
   std::vector<UserConfig> users;  // empty: radiologist, surgeon, observer, tokens generated

@@ -123,6 +123,11 @@ int main(int argc, char** argv) {
               << protocol::kProtocolVersion << ", " << (config.tlsCert.empty() ? "ws" : "wss")
               << "://" << config.listenAddress << ":" << srv.port() << "/ (renderer "
               << config.renderer << ")" << std::endl;
+    if (config.webViewer) {
+      // The browser viewer on the same port; the token goes in the fragment, never to a server.
+      std::cout << "browser viewer: " << (config.tlsCert.empty() ? "http" : "https") << "://"
+                << config.listenAddress << ":" << srv.port() << "/#token=TOKEN" << std::endl;
+    }
     int sig = 0;
     sigwait(&set, &sig);
     std::cout << "stopping (signal " << sig << ")" << std::endl;

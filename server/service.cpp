@@ -9,6 +9,7 @@
 
 #include "protocol/version.h"
 #include "server/audit.h"
+#include "server/http.h"
 #include "server/server.h"
 
 namespace lensroom::server {
@@ -31,6 +32,7 @@ struct TickSul {
 
 struct PerSession {
   std::uint64_t id;
+  HttpReply http;  // a plain HTTP request's reply in progress (server/http.h)
 };
 
 int callbackThunk(lws* wsi, enum lws_callback_reasons reason, void* user, void* in, size_t len) {
@@ -261,17 +263,37 @@ int RenderServer::onCallback(lws* wsi, int reasonInt, void* user, void* in, std:
         if (n <= 0 || strcasecmp(up, "websocket") != 0) return -1;
         return 0;
       }
+      // The browser viewer's files (server/http.h); nothing else is served over plain HTTP. lws
+      // calls these without per-session data for a connection it gave up on early (a header
+      // larger than its buffer, say).
       case LWS_CALLBACK_HTTP:
-        // No HTTP content here: this port speaks WebSocket only.
-        if (lws_return_http_status(wsi, HTTP_STATUS_NOT_FOUND, nullptr)) return -1;
-        return -1;
+        if (user == nullptr) return -1;
+        return beginHttpReply(wsi, static_cast<const char*>(in), config_.webViewer,
+                              static_cast<PerSession*>(user)->http);
+      case LWS_CALLBACK_HTTP_WRITEABLE:
+        if (user == nullptr) return -1;
+        return continueHttpReply(wsi, static_cast<PerSession*>(user)->http);
+      case LWS_CALLBACK_CLOSED_HTTP:
+        if (user != nullptr) static_cast<PerSession*>(user)->http = HttpReply{};
+        return 0;
       case LWS_CALLBACK_FILTER_PROTOCOL_CONNECTION: {
-        if (config_.allowedOrigins.empty()) return 0;
         char origin[256] = {0};
-        if (lws_hdr_copy(wsi, origin, sizeof(origin), WSI_TOKEN_ORIGIN) <= 0) return 1;
-        for (const auto& o : config_.allowedOrigins) {
-          if (o == origin) return 0;
+        const int n = lws_hdr_copy(wsi, origin, sizeof(origin), WSI_TOKEN_ORIGIN);
+        if (!config_.allowedOrigins.empty()) {
+          if (n <= 0) return 1;
+          for (const auto& o : config_.allowedOrigins) {
+            if (o == origin) return 0;
+          }
+          return 1;
         }
+        if (!config_.webViewer || n <= 0) return 0;
+        // Serving the viewer: a browser page may connect only from the server's own origin.
+        char host[256] = {0};
+        lws_hdr_copy(wsi, host, sizeof(host), WSI_TOKEN_HOST);
+        if (originAllowed(origin, host)) return 0;
+        char peer[128] = {0};
+        lws_get_peer_simple(wsi, peer, sizeof(peer));
+        audit("refused_connection", {{"peer", peer}, {"why", "origin"}, {"origin", origin}});
         return 1;
       }
       case LWS_CALLBACK_ESTABLISHED: {

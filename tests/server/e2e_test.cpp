@@ -382,9 +382,9 @@ TEST(ServerE2E, HostileHttpLeavesTheServerUp) {
     ::close(fd);
   }
   expectAlive();
-  {  // plain HTTP
+  {  // plain HTTP to a path that serves nothing
     const int fd = rawConnect(srv->port());
-    rawWrite(fd, "GET / HTTP/1.1\r\nHost: x\r\n\r\n");
+    rawWrite(fd, "GET /nothing-here HTTP/1.1\r\nHost: x\r\n\r\n");
     EXPECT_NE(rawReadAll(fd, 2000ms).find("404"), std::string::npos);
     ::close(fd);
   }
