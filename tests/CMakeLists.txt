@@ -36,4 +36,6 @@ lensroom_tests_in(server lensroom_server lensroom_client lensroom_testkit)
 # root window through Xlib.
 find_package(X11 REQUIRED)
 lensroom_tests_in(client lensroom_client lensroom_server X11::X11)
+# The browser viewer in Debian's headless chromium, over the DevTools protocol.
+lensroom_tests_in(web lensroom_server lensroom_client lensroom_testkit)
 add_subdirectory(fuzz)
