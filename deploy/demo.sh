@@ -73,6 +73,8 @@ rad=$(token radiologist); sur=$(token surgeon); obs=$(token observer)
 echo "demo: server $url on $SCENE"
 echo "demo: tokens  radiologist $rad  surgeon $sur  observer $obs"
 echo "demo: join from elsewhere with ./lensroom client $url --token TOKEN"
+web="http${url#ws}"
+echo "demo: or in a browser: ${web}#token=TOKEN (the meeting-room screen: ${web}#room=1&token=$obs)"
 "$BIN/lensroom-client" "$url" --token "$obs" --room --windowed --size 960x540 --name "Meeting room" &
 pids+=($!)
 "$BIN/lensroom-client" "$url" --token "$rad" --name Radiologist --size 512x512 &

@@ -377,7 +377,9 @@ export class Viewer {
       name: you.name ?? s.name,
       role: you.role ?? '?',
       view: this.room ? 'room' : this.shownView,
-      acting: this.mapper.target ? `lens of ${this.mapper.target}` : 'own lens',
+      // An observer has no lens of its own to act on.
+      acting: this.mapper.target ? `lens of ${this.mapper.target}`
+        : s.viewId('self') !== undefined ? 'own lens' : '',
       control: controlLines(s.state),
       connection: s.linkText(),
       fps: this.shownTimes.length,
