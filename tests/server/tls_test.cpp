@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "server/tls.h"
+#include "tests/support/shell.h"
 #include "ws_test_util.h"
 
 // LeakSanitizer: OpenSSL's process-wide state, set up by lws's global TLS init, is never freed.
@@ -26,37 +27,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
-
-// Runs a shell command, returning its stdout and stderr together (and the exit status).
-std::string run(const std::string& cmd, int* status = nullptr) {
-  std::string out;
-  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
-  if (p == nullptr) return "popen failed";
-  char buf[4096];
-  std::size_t n = 0;
-  while ((n = std::fread(buf, 1, sizeof(buf), p)) > 0) out.append(buf, n);
-  const int st = ::pclose(p);
-  if (status) *status = st;
-  return out;
-}
-
-struct CertPair {
-  fs::path cert, key;
-};
-
-// A self-signed P-256 certificate for 127.0.0.1 and localhost, valid two days.
-CertPair makeCert(const fs::path& dir, const std::string& name) {
-  CertPair c{dir / (name + "-cert.pem"), dir / (name + "-key.pem")};
-  int st = -1;
-  const std::string out =
-      run("openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 2"
-          " -subj /CN=localhost -addext subjectAltName=IP:127.0.0.1,DNS:localhost"
-          " -keyout " +
-              c.key.string() + " -out " + c.cert.string(),
-          &st);
-  EXPECT_EQ(st, 0) << out;
-  return c;
-}
 
 class Tls : public ::testing::Test {
  protected:
@@ -134,10 +104,10 @@ TEST_F(Tls, AlpnNeverNegotiatesHttp2) {
   const std::string base = "openssl s_client -connect 127.0.0.1:" + std::to_string(srv->port()) +
                            " -CAfile " + good_.cert.string() + " -verify_return_error";
   // A client offering h2 first gets http/1.1 (the positive control: ALPN is answered at all).
-  const std::string both = run(base + " -alpn h2,http/1.1 </dev/null");
+  const std::string both = runCommand(base + " -alpn h2,http/1.1 </dev/null");
   EXPECT_NE(both.find("ALPN protocol: http/1.1"), std::string::npos) << both;
   // A client offering only h2 gets no h2 (no ALPN, or the handshake refused).
-  const std::string h2 = run(base + " -alpn h2 </dev/null");
+  const std::string h2 = runCommand(base + " -alpn h2 </dev/null");
   EXPECT_EQ(h2.find("ALPN protocol: h2"), std::string::npos) << h2;
   TestClient c(wss(srv->port(), good_.cert));
   ASSERT_TRUE(c.ok());

@@ -26,8 +26,10 @@ namespace lensroom::test {
 
 class Chromium {
  public:
-  // Starts the browser with a window of width x height CSS pixels and an empty profile.
-  Chromium(int width, int height) : width_(width), height_(height) {
+  // Starts the browser with pages of width x height CSS pixels and an empty profile; `extraArgs`
+  // go on its command line.
+  Chromium(int width, int height, const std::vector<std::string>& extraArgs = {})
+      : width_(width), height_(height) {
     profile_ =
         std::filesystem::temp_directory_path() /
         ("lensroom-chromium-" + std::to_string(::getpid()) + "-" + std::to_string(counter()++));
@@ -55,6 +57,7 @@ class Chromium {
         "--password-store=basic",
         "--use-mock-keychain",
         "about:blank"};
+    args.insert(args.end() - 1, extraArgs.begin(), extraArgs.end());
     if (::geteuid() == 0) args.insert(args.begin() + 1, "--no-sandbox");  // root cannot sandbox
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
