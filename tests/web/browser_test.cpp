@@ -180,6 +180,22 @@ TEST(BrowserViewer, ShowsTheServersFrameAsTheReferenceRendersIt) {
   const std::string hud = browser.eval(page, "document.getElementById('hud').textContent");
   EXPECT_NE(hud.find("Radiologist (radiologist)  view self"), std::string::npos) << hud;
   EXPECT_NE(hud.find("connected"), std::string::npos) << hud;
+  // The depth tool lies bottom right on the overlay: the context's light grey and, for this lens,
+  // the dark grey of the lens share or the green of the sub-volume's.
+  const json pie = browser.eval(page, R"js((() => {
+    const c = document.getElementById('overlay');
+    const r = Math.min(48, Math.max(12, Math.min(c.width, c.height) * 0.08));
+    const d = c.getContext('2d').getImageData(c.width - 2 * r - 10, c.height - 2 * r - 10, 2 * r, 2 * r).data;
+    let light = 0, lens = 0;
+    for (let i = 0; i < d.length; i += 4) {
+      if (d[i + 3] < 100) continue;
+      if (d[i] > 180 && d[i + 1] > 180) ++light;
+      else if ((d[i] < 120 && d[i + 1] < 120) || (d[i + 1] > 150 && d[i] < 80)) ++lens;
+    }
+    return {light, lens};
+  })())js");
+  EXPECT_GT(pie["light"].get<int>(), 50) << pie;
+  EXPECT_GT(pie["lens"].get<int>(), 50) << pie;
   // An inline script is refused by the page's Content-Security-Policy.
   browser.eval(page,
                "(() => { const e = document.createElement('script'); e.textContent = "
@@ -314,6 +330,15 @@ TEST(BrowserViewer, RoomModeShowsOneTilePerUserFollowingJoinsAndLeaves) {
             "Surgeon (surgeon)");
   const json shot = browser.call("Page.captureScreenshot", {{"format", "png"}}, page);
   savePng("BrowserViewer", "room.png", shot["data"]);
+  // A refused action is shown and nothing else happens: an observer may not sculpt.
+  browser.call("Input.dispatchKeyEvent",
+               {{"type", "keyDown"}, {"code", "KeyS"}, {"key", "s"}, {"windowsVirtualKeyCode", 83}},
+               page);
+  ASSERT_TRUE(browser.waitFor(
+      page,
+      "document.getElementById('hud').textContent.includes('error: denied: observer.sculpt')"))
+      << browser.eval(page, "document.getElementById('hud').textContent");
+  EXPECT_EQ(browser.eval(page, "window.lensroom.session.link"), "connected");
   rad.reset();  // leaves
   ASSERT_TRUE(browser.waitFor(page, tiles + " === 'sur'")) << browser.eval(page, tiles);
 }
