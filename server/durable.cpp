@@ -653,6 +653,10 @@ InputObserver DurableJournal::observer() {
     std::lock_guard<std::mutex> lock(listenerM_);
     listener_ = std::move(l);
   };
+  o.counters = [this] {
+    const auto [records, bytes] = writer_->written();
+    return JournalCounters{records, bytes};
+  };
   return o;
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -43,27 +44,55 @@ int writeHeaders(lws* wsi, unsigned status, std::string_view contentType, std::s
 
 }  // namespace
 
-int beginHttpReply(lws* wsi, const char* path, bool serveViewer, HttpReply& reply) {
-  reply = HttpReply{};
-  if (lws_hdr_total_length(wsi, WSI_TOKEN_GET_URI) <= 0) {
-    // POST, PUT, OPTIONS, ...: nothing here takes a body.
-    lws_return_http_status(wsi, HTTP_STATUS_METHOD_NOT_ALLOWED, nullptr);
-    return -1;
-  }
-  if (serveViewer && path != nullptr) reply.file = findWebFile(path);
-  if (!reply.file) {
-    lws_return_http_status(wsi, HTTP_STATUS_NOT_FOUND, nullptr);
-    return -1;  // an error reply closes the connection
-  }
-  if (writeHeaders(wsi, HTTP_STATUS_OK, reply.file->contentType, reply.file->body.size()) != 0)
-    return -1;
+namespace {
+
+bool isGet(lws* wsi) {
+  return lws_hdr_total_length(wsi, WSI_TOKEN_GET_URI) > 0;
+}
+
+int refuse(lws* wsi, unsigned status) {
+  lws_return_http_status(wsi, status, nullptr);
+  return -1;  // an error reply closes the connection
+}
+
+int start(lws* wsi, unsigned status, std::string_view contentType, HttpReply& reply) {
+  reply.active = true;
+  reply.sent = 0;
+  if (writeHeaders(wsi, status, contentType, reply.body.size()) != 0) return -1;
   lws_callback_on_writable(wsi);
   return 0;
 }
 
+}  // namespace
+
+void endHttpReply(HttpReply& reply) {
+  delete reply.owned;
+  reply = HttpReply{};
+}
+
+int beginHttpReply(lws* wsi, const char* path, bool serveViewer, HttpReply& reply) {
+  endHttpReply(reply);
+  // POST, PUT, OPTIONS, ...: nothing here takes a body.
+  if (!isGet(wsi)) return refuse(wsi, HTTP_STATUS_METHOD_NOT_ALLOWED);
+  const std::optional<WebFile> file =
+      serveViewer && path != nullptr ? findWebFile(path) : std::nullopt;
+  if (!file) return refuse(wsi, HTTP_STATUS_NOT_FOUND);
+  reply.body = file->body;
+  return start(wsi, HTTP_STATUS_OK, file->contentType, reply);
+}
+
+int beginHttpReply(lws* wsi, HttpStatus status, std::string body, HttpReply& reply,
+                   std::string_view contentType) {
+  endHttpReply(reply);
+  if (!isGet(wsi)) return refuse(wsi, HTTP_STATUS_METHOD_NOT_ALLOWED);
+  reply.owned = new std::string(std::move(body));
+  reply.body = *reply.owned;
+  return start(wsi, static_cast<unsigned>(status), contentType, reply);
+}
+
 int continueHttpReply(lws* wsi, HttpReply& reply) {
-  if (!reply.file) return -1;
-  const std::string_view body = reply.file->body;
+  if (!reply.active) return -1;
+  const std::string_view body = reply.body;
   const std::size_t n = std::min(kPiece, body.size() - reply.sent);
   const bool last = reply.sent + n == body.size();
   std::vector<unsigned char> buf(LWS_PRE + n);
@@ -76,7 +105,7 @@ int continueHttpReply(lws* wsi, HttpReply& reply) {
     lws_callback_on_writable(wsi);
     return 0;
   }
-  reply = HttpReply{};
+  endHttpReply(reply);
   return lws_http_transaction_completed(wsi) ? -1 : 0;
 }
 

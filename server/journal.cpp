@@ -238,6 +238,7 @@ struct JournalWriter::State {
   bool dirPending = false;    // a segment was created: the directory needs a sync
   std::vector<int> retiring;  // older segments' fds, closed once synced
   std::function<void()> hook;
+  std::uint64_t recordsWritten = 0, bytesWritten = 0;
 
   void writeAll(int f, const std::vector<std::uint8_t>& bytes, const std::filesystem::path& p) {
     std::size_t done = 0;
@@ -257,8 +258,11 @@ struct JournalWriter::State {
       throw JournalError("journal " + path.string() + " failed earlier; nothing more is recorded");
     JournalRecord r{next, timeUs, kind, static_cast<std::uint8_t>(durable ? kRecordDurable : 0),
                     user, json};
-    writeAll(fd, encodeRecord(r), path);
+    const std::vector<std::uint8_t> bytes = encodeRecord(r);
+    writeAll(fd, bytes, path);
     ++next;
+    ++recordsWritten;
+    bytesWritten += bytes.size();
     return r.number;
   }
 };
@@ -361,6 +365,8 @@ void JournalWriter::rotate(const std::filesystem::path& path, std::int64_t timeU
   bytes.insert(bytes.end(), c.begin(), c.end());
   try {
     s.writeAll(fd, bytes, path);
+    s.recordsWritten += 2;
+    s.bytesWritten += bytes.size();
   } catch (...) {
     ::close(fd);
     ::unlink(path.c_str());
@@ -431,6 +437,11 @@ std::uint64_t JournalWriter::syncedThrough() const {
 std::uint64_t JournalWriter::nextNumber() const {
   std::lock_guard<std::mutex> lock(st_->m);
   return st_->next;
+}
+
+std::pair<std::uint64_t, std::uint64_t> JournalWriter::written() const {
+  std::lock_guard<std::mutex> lock(st_->m);
+  return {st_->recordsWritten, st_->bytesWritten};
 }
 std::filesystem::path JournalWriter::path() const {
   std::lock_guard<std::mutex> lock(st_->m);

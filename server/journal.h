@@ -148,6 +148,8 @@ class JournalWriter {
   std::uint64_t sync();
   std::uint64_t syncedThrough() const;  // the last record known durable
   std::uint64_t nextNumber() const;
+  // Records and bytes this writer wrote (segment headers included), for the server's metrics.
+  std::pair<std::uint64_t, std::uint64_t> written() const;
   std::filesystem::path path() const;  // the segment appended to
   // Tests only: runs on the syncing thread before each fdatasync (e.g. to make a sync slow).
   void setSyncHookForTest(std::function<void()> hook);

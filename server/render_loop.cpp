@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "renderer/core/reference_renderer.h"
+#include "renderer/gl/gl_raycaster.h"
 #include "server/jpeg.h"
 #include "server/png.h"
 #include "server/server.h"
@@ -24,6 +25,10 @@ void RenderServer::renderMain() {
   }
   // A renderer that builds variants in the background says when one is built: the views drawn
   // as previews meanwhile render again (full quality).
+  if (renderer) {
+    std::lock_guard<std::mutex> lock(shared_.mutex);
+    shared_.rendererUp = true;
+  }
   if (renderer) {
     renderer->setOnBuilt([this] {
       {
@@ -110,7 +115,16 @@ void RenderServer::renderMain() {
       std::cerr << "lensroom-serve: render of view " << job->view << " failed: " << e.what()
                 << "\n";
     }
+    // Read before the lock: the builder takes its own lock, and calls back into ours.
+    std::optional<gl::GlRaycaster::CompileStats> compiles;
+    if (const auto* gl = dynamic_cast<const gl::GlRaycaster*>(renderer.get()))
+      compiles = gl->buildStats();
     lock.lock();
+    if (compiles) {
+      shared_.shaderPrograms = static_cast<std::uint64_t>(compiles->programs);
+      shared_.shaderCompileSeconds = compiles->ms / 1000.0;
+      shared_.shaderFirstDrawSeconds = compiles->firstDrawMs / 1000.0;
+    }
     deliverFrame(*job, ok ? std::move(frame) : nullptr, false, buildsBefore);
     lock.unlock();
     wakeService();
@@ -194,8 +208,16 @@ void RenderServer::deliverFrame(const RenderJob& job, std::shared_ptr<OutFrame> 
                              frame != nullptr && shared_.session.animating(job.view, job.timeUs));
   if (!frame) {
     ++shared_.rendersFailed;
+    metrics_.add("lensroom_render_failures_total");
     return;
   }
+  const char* quality = preview ? "preview" : job.fullQuality ? "full" : "interactive";
+  metrics_.add("lensroom_frames_rendered_total",
+               {{"quality", quality}, {"view", std::to_string(job.view)}});
+  metrics_.observe("lensroom_render_seconds", {{"quality", quality}},
+                   frame->header.renderMs / 1000.0);
+  metrics_.observe("lensroom_encode_seconds", {{"quality", quality}},
+                   frame->header.encodeMs / 1000.0);
   if (preview) {
     ++shared_.previewFrames;
     // A build that finished while the preview was drawn may be this view's: look again now.
@@ -211,7 +233,10 @@ void RenderServer::deliverFrame(const RenderJob& job, std::shared_ptr<OutFrame> 
     if (c.userId.empty() || std::find(c.views.begin(), c.views.end(), job.view) == c.views.end())
       continue;
     auto& slot = c.slots[job.view];
-    if (slot) ++c.stats.framesReplaced;  // newest wins: the unsent older frame is dropped
+    if (slot) {  // newest wins: the unsent older frame is dropped
+      ++c.stats.framesReplaced;
+      metrics_.add("lensroom_frames_dropped_total", {{"view", std::to_string(job.view)}});
+    }
     slot = out;
   }
 }

@@ -3,6 +3,8 @@
 // the server makes and the frames it prefetches in renderer_factory.cpp.
 #include "server/server.h"
 
+#include "protocol/version.h"
+
 #include <future>
 #include <set>
 #include <stdexcept>
@@ -61,6 +63,91 @@ RenderServer::RenderServer(ServerConfig config, Session session, TimeUs startUs,
               SchedulerConfig{static_cast<TimeUs>(config_.refineDelayMs) * 1000,
                               static_cast<TimeUs>(1e6 / config_.animationFps)}) {
   shared_.session.resetPresence(startUs_);
+  declareServerMetrics(metrics_);
+}
+
+void declareServerMetrics(Metrics& m) {
+  using T = Metrics::Type;
+  const auto seconds = Metrics::secondsBuckets();
+  m.declare("lensroom_build_info", T::Gauge, "The server's version and protocol (value 1).");
+  m.declare("lensroom_ready", T::Gauge, "1 while GET /readyz answers ready.");
+  m.declare("lensroom_connections", T::Gauge, "Open WebSocket connections (authenticated or not).");
+  m.declare("lensroom_users_connected", T::Gauge, "Users with a connection, by role.");
+  m.declare("lensroom_frames_rendered_total", T::Counter,
+            "Frames rendered, by view and quality (full, interactive, preview).");
+  m.declare("lensroom_frames_sent_total", T::Counter, "Frames handed to a socket, by view.");
+  m.declare("lensroom_frames_dropped_total", T::Counter,
+            "Frames replaced by a newer one of their view before a slow reader took them.");
+  m.declare("lensroom_render_failures_total", T::Counter, "Renders that failed.");
+  m.declare("lensroom_render_seconds", T::Histogram, "Render time per frame, by quality.", seconds);
+  m.declare("lensroom_encode_seconds", T::Histogram, "Encode time per frame, by quality.", seconds);
+  m.declare("lensroom_frame_queue_seconds", T::Histogram,
+            "From a frame encoded to handed to a socket.", seconds);
+  m.declare("lensroom_inputs_total", T::Counter, "Inputs applied, by message type.");
+  m.declare("lensroom_inputs_dropped_total", T::Counter, "Messages dropped over the rate limit.");
+  m.declare("lensroom_refusals_total", T::Counter, "Errors sent to clients, by error code.");
+  m.declare("lensroom_journal_records_total", T::Counter, "Journal records written.");
+  m.declare("lensroom_journal_bytes_total", T::Counter, "Journal bytes written.");
+  m.declare("lensroom_journal_sync_failures_total", T::Counter, "Journal syncs that failed.");
+  m.declare("lensroom_resident_memory_bytes", T::Gauge, "The process's resident set size.");
+  m.declare("lensroom_shader_programs", T::Gauge, "Shader variants compiled (GL renderer).");
+  m.declare("lensroom_shader_compile_seconds", T::Gauge,
+            "Time spent compiling and linking shader variants (GL renderer).");
+  m.declare("lensroom_shader_first_draw_seconds", T::Gauge,
+            "Time spent in the first draw of each new variant: the driver's code generation.");
+  // The counters without labels read 0 from the start, so that their rates start at once.
+  for (const char* c : {"lensroom_render_failures_total", "lensroom_inputs_dropped_total",
+                        "lensroom_journal_records_total", "lensroom_journal_bytes_total",
+                        "lensroom_journal_sync_failures_total"})
+    m.add(c, {}, 0);
+}
+
+bool RenderServer::ready(std::string* why) const {
+  std::lock_guard<std::mutex> lock(shared_.mutex);
+  std::string w;
+  if (stopService_.load()) {
+    w = "stopping";
+  } else if (!shared_.rendererUp) {
+    w = "the renderer is starting";
+  } else if (shared_.journalError) {
+    w = "the journal is not writable: " + *shared_.journalError;
+  }
+  if (why) *why = w;
+  return w.empty();
+}
+
+std::string RenderServer::metricsText() const {
+  std::string why;
+  const bool isReady = ready(&why);
+  {
+    std::lock_guard<std::mutex> lock(shared_.mutex);
+    metrics_.set("lensroom_connections", static_cast<double>(shared_.conns.size()));
+    std::map<std::string, int> byRole{{"radiologist", 0}, {"surgeon", 0}, {"observer", 0}};
+    for (const auto& [id, c] : shared_.conns) {
+      if (c.userId.empty() || c.closing) continue;
+      if (const SessionUser* u = shared_.session.user(c.userId)) ++byRole[u->role];
+    }
+    for (const auto& [role, n] : byRole)
+      metrics_.set("lensroom_users_connected", {{"role", role}}, n);
+    metrics_.set("lensroom_shader_programs", static_cast<double>(shared_.shaderPrograms));
+    metrics_.set("lensroom_shader_compile_seconds", shared_.shaderCompileSeconds);
+    metrics_.set("lensroom_shader_first_draw_seconds", shared_.shaderFirstDrawSeconds);
+  }
+  metrics_.set("lensroom_build_info",
+               {{"protocol", std::to_string(protocol::kProtocolVersion)},
+                {"version", std::string(protocol::projectVersion())}},
+               1);
+  metrics_.set("lensroom_ready", isReady ? 1 : 0);
+  metrics_.set("lensroom_resident_memory_bytes", static_cast<double>(residentMemoryBytes()));
+  if (observer_.counters) {
+    const JournalCounters j = observer_.counters();
+    // Counters from the journal's own totals: set through a delta, so the series only grows.
+    metrics_.add("lensroom_journal_records_total", {},
+                 static_cast<double>(j.records) - metrics_.value("lensroom_journal_records_total"));
+    metrics_.add("lensroom_journal_bytes_total", {},
+                 static_cast<double>(j.bytes) - metrics_.value("lensroom_journal_bytes_total"));
+  }
+  return metrics_.text();
 }
 
 RenderServer::~RenderServer() {

@@ -43,6 +43,7 @@
 #include "renderer/core/renderer.h"
 #include "renderer/core/scene_file.h"
 #include "server/config.h"
+#include "server/metrics.h"
 #include "server/scheduler.h"
 #include "server/session.h"
 
@@ -93,6 +94,11 @@ struct SyncReport {
   std::optional<std::string> error;
 };
 using SyncListener = std::function<void(const SyncReport&)>;
+// What a journal has written so far (the server's /metrics).
+struct JournalCounters {
+  std::uint64_t records = 0;
+  std::uint64_t bytes = 0;
+};
 struct InputObserver {
   // Called on the service thread with Shared::mutex held, after the input changed the session and
   // before its acknowledgement is queued. It must not wait for the disk: a journal only appends
@@ -101,6 +107,8 @@ struct InputObserver {
   // The server registers its listener here at start and clears it (nullptr) at stop; clearing
   // returns once no report is running.
   std::function<void(SyncListener)> listen;
+  // Optional, any thread: the journal's counters.
+  std::function<JournalCounters()> counters;
   explicit operator bool() const { return static_cast<bool>(accept); }
 };
 
@@ -111,6 +119,9 @@ void checkMemoryBudget(const ServerConfig& c, const Scene& scene);
 // A scene-file loader whose datasets share memory_budget_mb: each is refused from its header,
 // before its data is read, when what it needs to load and what the earlier ones hold exceed it.
 DatasetLoader budgetedDatasetLoader(const ServerConfig& c);
+
+// Declares every metric the server keeps (docs/operations.md lists them).
+void declareServerMetrics(Metrics& m);
 
 // The session a config describes: its users (with their tokens) in `scene`.
 Session sessionForConfig(const ServerConfig& c, Scene scene);
@@ -154,6 +165,12 @@ class RenderServer {
   TimeUs sessionNow() const;
   RenderSettings renderSettings(bool fullQuality) const;
   const ServerConfig& config() const { return config_; }
+  // GET /readyz: the renderer is up (the volumes are loaded before the server starts) and the
+  // journal, if any, is writable; otherwise false and *why says what is not.
+  bool ready(std::string* why = nullptr) const;
+  // GET /metrics: the registry (server/metrics.h) with the gauges read now.
+  std::string metricsText() const;
+  const Metrics& metrics() const { return metrics_; }
   // Runs f(const Session&) under the lock (tests and tools).
   template <typename F>
   auto inspect(F&& f) const {
@@ -232,6 +249,11 @@ class RenderServer {
     // Users who changed the session since the render thread last prefetched their next steps.
     std::vector<std::string> prefetchFor;
     bool stopRender = false;
+    // Published by the render thread: its renderer exists, and what it spent on shader variants.
+    bool rendererUp = false;
+    std::uint64_t shaderPrograms = 0;
+    double shaderCompileSeconds = 0, shaderFirstDrawSeconds = 0;
+    std::optional<std::string> journalError;  // the last failed sync (not ready while set)
     Shared(Session s, SchedulerConfig c) : session(std::move(s)), scheduler(c) {}
   };
 
@@ -275,6 +297,7 @@ class RenderServer {
   void onJournalSynced(const SyncReport& r);
 
   const ServerConfig config_;
+  mutable Metrics metrics_;  // thread-safe on its own
   RendererFactory factory_;
   InputObserver observer_;
   const std::chrono::steady_clock::time_point epoch_;  // the steady clock at session time startUs_

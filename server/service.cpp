@@ -200,6 +200,7 @@ void RenderServer::takeOverRate(std::uint64_t id, ServiceConn& sc) {
       std::lock_guard<std::mutex> lock(shared_.mutex);
       auto it = shared_.conns.find(id);
       if (it != shared_.conns.end()) ++it->second.stats.inputsDropped;
+      metrics_.add("lensroom_inputs_dropped_total");
     }
     const auto now = Clock::now();
     if (now - sc.lastRateError > std::chrono::seconds(1)) {
@@ -266,15 +267,32 @@ int RenderServer::onCallback(lws* wsi, int reasonInt, void* user, void* in, std:
       // The browser viewer's files (server/http.h); nothing else is served over plain HTTP. lws
       // calls these without per-session data for a connection it gave up on early (a header
       // larger than its buffer, say).
-      case LWS_CALLBACK_HTTP:
+      case LWS_CALLBACK_HTTP: {
         if (user == nullptr) return -1;
-        return beginHttpReply(wsi, static_cast<const char*>(in), config_.webViewer,
-                              static_cast<PerSession*>(user)->http);
+        HttpReply& reply = static_cast<PerSession*>(user)->http;
+        const std::string_view path = in ? static_cast<const char*>(in) : "";
+        // The operators' endpoints are for the probes and scrapers that reach the instance
+        // itself: a request that came through a proxy (it carries X-Forwarded-For, which the
+        // deploy kit's nginx and an ingress add) is answered as any unknown path.
+        const bool operatorPath = path == "/healthz" || path == "/readyz" || path == "/metrics";
+        if (operatorPath && lws_hdr_total_length(wsi, WSI_TOKEN_X_FORWARDED_FOR) > 0)
+          return beginHttpReply(wsi, nullptr, false, reply);
+        if (path == "/healthz") return beginHttpReply(wsi, HttpStatus::Ok, "ok\n", reply);
+        if (path == "/readyz") {
+          std::string why;
+          return ready(&why) ? beginHttpReply(wsi, HttpStatus::Ok, "ready\n", reply)
+                             : beginHttpReply(wsi, HttpStatus::Unavailable,
+                                              "not ready: " + why + "\n", reply);
+        }
+        if (path == "/metrics")
+          return beginHttpReply(wsi, HttpStatus::Ok, metricsText(), reply, kMetricsContentType);
+        return beginHttpReply(wsi, static_cast<const char*>(in), config_.webViewer, reply);
+      }
       case LWS_CALLBACK_HTTP_WRITEABLE:
         if (user == nullptr) return -1;
         return continueHttpReply(wsi, static_cast<PerSession*>(user)->http);
       case LWS_CALLBACK_CLOSED_HTTP:
-        if (user != nullptr) static_cast<PerSession*>(user)->http = HttpReply{};
+        if (user != nullptr) endHttpReply(static_cast<PerSession*>(user)->http);
         return 0;
       case LWS_CALLBACK_FILTER_PROTOCOL_CONNECTION: {
         char origin[256] = {0};
@@ -442,6 +460,7 @@ void RenderServer::handleMessage(std::uint64_t id, ServiceConn& sc) {
       auto it = shared_.conns.find(id);
       if (it != shared_.conns.end() && (sc.overRate || !sc.authenticated))
         ++it->second.stats.inputsDropped;
+      metrics_.add("lensroom_inputs_dropped_total");
     }
     if (sc.authenticated) sc.overRate = std::move(sc.rx);
     return;
@@ -540,6 +559,7 @@ void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs,
     queueText(cs, protocol::errorMessage(*r.error, msg.seq));
     return;
   }
+  metrics_.add("lensroom_inputs_total", {{"type", protocol::messageTypeName(msg.body)}});
   // The journal appends here and syncs on its own thread: nothing under this lock waits for the
   // disk.
   InputDisposition disposition;
@@ -591,6 +611,8 @@ void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs,
 void RenderServer::onJournalSynced(const SyncReport& r) {
   {
     std::lock_guard<std::mutex> lock(shared_.mutex);
+    shared_.journalError = r.error;
+    if (r.error) metrics_.add("lensroom_journal_sync_failures_total");
     for (auto& [id, cs] : shared_.conns) {
       while (!cs.held.empty()) {
         ConnShared::HeldText& h = cs.held.front();
@@ -598,6 +620,7 @@ void RenderServer::onJournalSynced(const SyncReport& r) {
           if (!r.error) break;  // later entries wait behind this one
           h.text = dumpJson(protocol::errorMessage(
               {ErrorCode::Internal, "", "applied but not durable: " + *r.error, ""}, h.seq));
+          metrics_.add("lensroom_refusals_total", {{"code", "internal"}});
         }
         if (cs.text.size() < config_.maxQueuedTextMessages) {
           cs.text.push_back(std::move(h.text));
@@ -612,6 +635,8 @@ void RenderServer::onJournalSynced(const SyncReport& r) {
 }
 
 void RenderServer::queueText(ConnShared& cs, const nlohmann::json& j) {
+  if (const auto type = j.find("type"); type != j.end() && *type == "error")
+    metrics_.add("lensroom_refusals_total", {{"code", j.value("code", "")}});
   if (cs.text.size() + cs.held.size() >= config_.maxQueuedTextMessages) {
     ++cs.stats.textDropped;  // the client is not reading: drop rather than grow
     return;
@@ -677,6 +702,8 @@ int RenderServer::writeOne(std::uint64_t id, lws* wsi) {
       std::memcpy(buf.data() + LWS_PRE + hdr.size(), f->payload.data(), f->payload.size());
       kind = LWS_WRITE_BINARY;
       ++cs.stats.framesSent;
+      metrics_.add("lensroom_frames_sent_total", {{"view", std::to_string(h.viewId)}});
+      metrics_.observe("lensroom_frame_queue_seconds", h.queueMs / 1000.0);
     } else {
       return 0;
     }

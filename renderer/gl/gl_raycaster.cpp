@@ -791,6 +791,8 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
 // A thread with an EGL context and a GlRaycaster of its own that renders each queued frame at 8x8,
 // which builds its variant and leaves it in the driver's shader cache.
 class GlRaycaster::Builder {
+  using CompileStats = GlRaycaster::CompileStats;
+
  public:
   // On the render thread: the builder's context shares that thread's current one, so the programs
   // it builds (and llvmpipe's machine code for them, made at their first draw) serve the render
@@ -849,6 +851,11 @@ class GlRaycaster::Builder {
     std::lock_guard<std::mutex> lock(mutex_);
     return queued_.size();
   }
+  // The builder's own raycaster's compile counts, as of its last finished job.
+  CompileStats stats() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return stats_;
+  }
   void setOnBuilt(std::function<void()> f) {
     std::lock_guard<std::mutex> lock(mutex_);
     onBuilt_ = std::move(f);
@@ -872,6 +879,7 @@ class GlRaycaster::Builder {
   // The builder's share of the uploads (textures, shading texels, brick masks: seconds to make
   // for a large volume on llvmpipe) is kept while builds come within this of each other.
   static constexpr std::chrono::seconds kKeepCachesFor{30};
+  CompileStats stats_;  // guarded by mutex_
   struct Job {
     std::string key, programKey;
     FrameSnapshot snapshot;
@@ -924,6 +932,7 @@ class GlRaycaster::Builder {
         }
       }
       lock.lock();
+      if (glr) stats_ = glr->compileStats();
       queued_.erase(job.key);
       done_.insert(job.key);
       done_.insert(job.programKey);  // built (or failed) with the job's uploads
@@ -1064,6 +1073,18 @@ void GlRaycaster::setOnBuilt(std::function<void()> onBuilt) {
 
 std::size_t GlRaycaster::buildsPending() const {
   return builder_ ? builder_->pending() : 0;
+}
+
+GlRaycaster::CompileStats GlRaycaster::buildStats() const {
+  CompileStats s = compileStats_;
+  if (builder_) {
+    const CompileStats b = builder_->stats();
+    s.programs += b.programs;
+    s.ms += b.ms;
+    s.firstDrawMs += b.firstDrawMs;
+    s.uploads += b.uploads;
+  }
+  return s;
 }
 
 }  // namespace lensroom::gl

@@ -113,6 +113,8 @@ class GlRaycaster final : public Renderer {
     int uploads = 0;
   };
   const CompileStats& compileStats() const { return compileStats_; }
+  // compileStats() with the builder thread's added (what this raycaster cost in compiles in all).
+  CompileStats buildStats() const;
   // The shader variant a frame is drawn with, planned as submit() plans it but nothing uploaded
   // or drawn (its key is "" when the frame needs no ray pass). Measurements name variants by it.
   struct Variant {

@@ -130,10 +130,16 @@ TEST(NginxSite, TheClientAndTheBrowserViewerReachACaseOverTlsAtItsPath) {
     return browser.eval(page, "fetch('" + path + "').then((r) => r.status)").get<int>();
   };
   EXPECT_EQ(status("/case/case-17/app.js"), 200);
-  EXPECT_EQ(status("/case/case-17/metrics"), 404);
+  EXPECT_EQ(status("/case/case-17/metrics"), 404);  // the instance itself serves it (below)
   EXPECT_EQ(status("/case/case-17/healthz"), 404);
   EXPECT_EQ(status("/case/other/"), 404);
   EXPECT_EQ(status("/"), 404);
+  {
+    const int m = rawConnect(srv->port());
+    rawWrite(m, "GET /metrics HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n");
+    EXPECT_NE(rawReadAll(m, 2000ms).find("lensroom_connections"), std::string::npos);
+    ::close(m);
+  }
   // The proxy passes the browser's Host on, so a page of another origin is still refused by the
   // server behind it.
   const int fd = rawConnect(srv->port());
