@@ -25,7 +25,9 @@ const char* kAbout =
 const char* kFooter =
     R"(Users without a token (or token_sha256) in the config get a generated one, printed at start;
 configured tokens are never printed. Audit lines (connects, authentication, refusals, control and
-lock changes) go to stderr. Stop with Ctrl-C (or SIGTERM).
+lock changes) go to stderr. The same port serves the browser viewer at / and GET /healthz,
+/readyz and /metrics (docs/operations.md). Stop with Ctrl-C, SIGTERM or SIGHUP: the journal is
+synced and a snapshot written.
 
 Exit status: 0; 1 on an error (it names it); 2 on a bad command line.)";
 
@@ -98,6 +100,7 @@ int main(int argc, char** argv) {
     sigemptyset(&set);
     sigaddset(&set, SIGINT);
     sigaddset(&set, SIGTERM);
+    sigaddset(&set, SIGHUP);
     pthread_sigmask(SIG_BLOCK, &set, nullptr);
     std::signal(SIGPIPE, SIG_IGN);
 

@@ -92,19 +92,20 @@ ProcSample ServerProcess::sample() const {
   return s;
 }
 
-void ServerProcess::stop(std::chrono::seconds grace) {
-  if (pid_ <= 0) return;
-  ::kill(pid_, SIGINT);
+int ServerProcess::stop(std::chrono::seconds grace, int signal) {
+  if (pid_ <= 0) return -1;
+  ::kill(pid_, signal);
   const auto end = std::chrono::steady_clock::now() + grace;
   while (std::chrono::steady_clock::now() < end) {
     int status = 0;
     if (::waitpid(pid_, &status, WNOHANG) == pid_) {
       pid_ = -1;
-      return;
+      return status;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   kill9();
+  return -1;
 }
 
 void ServerProcess::kill9() {

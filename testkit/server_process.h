@@ -4,6 +4,8 @@
 // time and memory read from /proc, stopped cleanly or killed.
 #include <sys/types.h>
 
+#include <csignal>
+
 #include <chrono>
 #include <filesystem>
 #include <string>
@@ -36,8 +38,9 @@ class ServerProcess {
   std::string output() const;
   ProcSample sample() const;
 
-  // SIGINT, the server's clean stop (a journal writes its snapshot); SIGKILL after `grace`.
-  void stop(std::chrono::seconds grace);
+  // `signal` (SIGINT, SIGTERM, SIGHUP: the server's clean stop, a journal writes its snapshot);
+  // SIGKILL after `grace`. The exit status (as waitpid gives it; -1 when it had to be killed).
+  int stop(std::chrono::seconds grace, int signal = SIGINT);
   // SIGKILL: the server stops where it is.
   void kill9();
 

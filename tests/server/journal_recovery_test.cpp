@@ -137,6 +137,34 @@ TEST(JournalRecovery, EveryAcknowledgedSaveSurvivesSigkill) {
             count + 1);
 }
 
+// A service manager stops the server with SIGTERM (systemd, Kubernetes) or SIGHUP (a closed
+// terminal): each is a clean stop, exit status 0, with the journal's snapshot written.
+TEST(JournalRecovery, SigtermAndSighupStopCleanlyWithASnapshot) {
+  ASSERT_TRUE(fs::exists(serveBinary())) << serveBinary();
+  for (const int sig : {SIGTERM, SIGHUP}) {
+    const auto dir = tempDir("jsignal-" + std::to_string(sig));
+    const auto config = writeConfig(dir);
+    ServeProcess srv(config);
+    ASSERT_GT(srv.port(), 0) << srv.output();
+    {
+      TestClient rad(srv.port());
+      rad.hello("token-radiologist-0001");
+      rad.send({{"type", "sculpt"}, {"action", "save"}, {"seq", 1}});
+      ASSERT_TRUE(
+          rad.waitText([](const nlohmann::json& j) { return j.value("type", "") == "ack"; }));
+    }
+    const int status = srv.stop(std::chrono::seconds(60), sig);
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
+        << "signal " << sig << ": " << status;
+    EXPECT_NE(srv.output().find("stopping (signal " + std::to_string(sig) + ")"), std::string::npos)
+        << srv.output();
+    EXPECT_TRUE(fs::exists(dir / "journal" / server::kSnapshotFileName)) << "signal " << sig;
+    ServeProcess again(config);
+    ASSERT_GT(again.port(), 0) << again.output();
+    EXPECT_NE(again.output().find("snapshot after record"), std::string::npos) << again.output();
+  }
+}
+
 TEST(JournalRecovery, ATornTailIsCutAndReported) {
   const auto dir = tempDir("jtorn");
   const auto config = writeConfig(dir);
