@@ -40,9 +40,11 @@ function(lensroom_test_labels target)
 endfunction()
 
 # lensroom_add_tool(<name> <source> LIBS ...): an executable build/<preset>/bin/lensroom-<name>,
-# which ./lensroom <name> runs.
+# which ./lensroom <name> runs, installed to <prefix>/bin.
 function(lensroom_add_tool name src)
   cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
   add_executable(lensroom-${name} ${src})
   target_link_libraries(lensroom-${name} PRIVATE ${ARG_LIBS} lensroom_options)
+  # `cmake --install build/<preset>` puts every program in <prefix>/bin (deploy/systemd/).
+  install(TARGETS lensroom-${name} RUNTIME DESTINATION bin)
 endfunction()

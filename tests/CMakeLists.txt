@@ -36,6 +36,13 @@ lensroom_tests_in(server lensroom_server lensroom_client lensroom_testkit)
 # root window through Xlib.
 find_package(X11 REQUIRED)
 lensroom_tests_in(client lensroom_client lensroom_server X11::X11)
+# The deploy kit's systemd unit, checked by systemd-analyze verify ...
+add_test(NAME deploy.systemd_verify
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/deploy/systemd-verify.sh $<TARGET_FILE:lensroom-serve>)
+set_tests_properties(deploy.systemd_verify PROPERTIES LABELS "cpu;deploy")
+# ... and its Kubernetes overlay, built by kubectl kustomize (skipped without kubectl).
+add_test(NAME deploy.k8s_kustomize COMMAND ${PROJECT_SOURCE_DIR}/tests/deploy/k8s-check.sh)
+set_tests_properties(deploy.k8s_kustomize PROPERTIES LABELS "cpu;deploy" SKIP_RETURN_CODE 77)
 # The browser viewer in Debian's headless chromium, over the DevTools protocol.
 lensroom_tests_in(web lensroom_server lensroom_client lensroom_testkit)
 add_subdirectory(fuzz)

@@ -1,5 +1,6 @@
 // The server's config file: the deploy example loads, mistakes are named, tokens are generated.
 #include <cstdlib>
+#include <fstream>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -23,6 +24,45 @@ TEST(Config, TheDeployExampleLoads) {
   EXPECT_TRUE(c.users[2].token.empty());
   EXPECT_EQ(c.journalDir, "/var/lib/lensroom/journal");
   EXPECT_EQ(c.stillCodec, ServerConfig::StillCodec::Jpeg);
+}
+
+TEST(Config, TheKubernetesCaseExampleLoads) {
+  // A pod's server listens on every address, so that the probes and the service reach it.
+  const ServerConfig c = loadConfigFile(sourceDir() + "/deploy/k8s/case.example.json");
+  EXPECT_EQ(c.listenAddress, "0.0.0.0");
+  EXPECT_EQ(c.journalDir, "/var/lib/lensroom/journal");
+  ASSERT_EQ(c.users.size(), 3u);
+  for (const auto& u : c.users) EXPECT_EQ(u.tokenSha256.size(), 64u) << u.id;
+  EXPECT_TRUE(c.webViewer);
+}
+
+// docs/config.md names every member the parser reads: each quoted name of server/config.cpp's
+// allowOnly() lists appears there in backquotes.
+TEST(Config, TheReferencePageNamesEveryMember) {
+  auto read = [](const std::string& rel) {
+    std::ifstream f(sourceDir() + "/" + rel);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    return ss.str();
+  };
+  const std::string parser = read("server/config.cpp"), page = read("docs/config.md");
+  ASSERT_FALSE(page.empty());
+  std::size_t names = 0;
+  for (std::size_t at = parser.find("allowOnly({"); at != std::string::npos;
+       at = parser.find("allowOnly({", at + 1)) {
+    const std::string list = parser.substr(at, parser.find("})", at) - at);
+    for (std::size_t q = list.find('"'); q != std::string::npos; q = list.find('"', q + 1)) {
+      const std::size_t e = list.find('"', q + 1);
+      const std::string name = list.substr(q + 1, e - q - 1);
+      ++names;
+      EXPECT_NE(page.find("`" + name) == std::string::npos ? page.find("." + name + "`")
+                                                           : page.find("`" + name),
+                std::string::npos)
+          << name << " is not in docs/config.md";
+      q = e;
+    }
+  }
+  EXPECT_GT(names, 40u);
 }
 
 TEST(Config, MistakesNameTheirPointer) {
