@@ -1,8 +1,7 @@
 #include "server/audit.h"
 
-#include <chrono>
-#include <ctime>
-#include <iostream>
+#include "server/log.h"
+
 #include <mutex>
 
 #include <fmt/format.h>
@@ -40,33 +39,24 @@ std::string quoted(std::string_view v) {
   return out + "\"";
 }
 
-std::string utcNow() {
-  const auto now = std::chrono::system_clock::now();
-  const std::time_t s = std::chrono::system_clock::to_time_t(now);
-  const auto ms =
-      std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
-  std::tm tm{};
-  gmtime_r(&s, &tm);
-  return fmt::format("{:04}-{:02}-{:02}T{:02}:{:02}:{:02}.{:03}Z", tm.tm_year + 1900, tm.tm_mon + 1,
-                     tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec, ms);
-}
-
 }  // namespace
 
 void audit(std::string_view event, std::initializer_list<AuditField> fields) {
-  std::string line = "audit " + utcNow() + " " + std::string(event);
+  std::string line = "audit " + std::string(event);
   for (const auto& [key, value] : fields) {
     line += " ";
     line += key;
     line += "=";
     line += quoted(value);
   }
-  std::lock_guard<std::mutex> lock(gMutex);
-  if (gSink != nullptr) {
-    gSink(line);
-  } else {
-    std::cerr << line << "\n";
+  {
+    std::lock_guard<std::mutex> lock(gMutex);
+    if (gSink != nullptr) {
+      gSink(line);
+      return;
+    }
   }
+  logger().info(line);
 }
 
 void setAuditSink(void (*sink)(const std::string& line)) {

@@ -1,4 +1,5 @@
 #include "server/durable.h"
+#include "server/log.h"
 
 #include <algorithm>
 #include <fstream>
@@ -591,7 +592,7 @@ void DurableJournal::checkpoint(const Session& s, TimeUs t) {
     writer_->rotate(dir_ / segmentFileName(record + 1), t, headerText_, doc);
   } catch (const std::exception& e) {
     // The segment appended to goes on; the next checkpoint tries again.
-    std::cerr << "lensroom-serve: journal: cannot start a new segment (" << e.what() << ")\n";
+    logger().error("journal: cannot start a new segment ({})", e.what());
   }
   {
     std::lock_guard<std::mutex> lock(syncM_);
@@ -635,8 +636,7 @@ void DurableJournal::syncMain() {
         writeSnapshotFile(snap->first, snap->second);
         pruneSegments();
       } catch (const std::exception& e) {
-        std::cerr << "lensroom-serve: journal: snapshot after record " << snap->first
-                  << " failed: " << e.what() << "\n";
+        logger().error("journal: snapshot after record {} failed: {}", snap->first, e.what());
       }
     }
     lock.lock();
@@ -675,9 +675,7 @@ void DurableJournal::pruneSegments() {
     if (segs[i].second == active) break;
     std::error_code ec;
     fs::remove(segs[i].second, ec);
-    if (ec)
-      std::cerr << "lensroom-serve: journal: cannot remove " << segs[i].second << ": "
-                << ec.message() << "\n";
+    if (ec) logger().warn("journal: cannot remove {}: {}", segs[i].second.string(), ec.message());
   }
 }
 

@@ -1,10 +1,13 @@
 // lensroom-serve: the render server (`./lensroom serve --help`).
 #include <unistd.h>
+#include <chrono>
 #include <csignal>
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <string>
+
+#include <fmt/format.h>
 
 #include "protocol/cli.h"
 #include "protocol/version.h"
@@ -12,7 +15,10 @@
 #include "server/config.h"
 #include "server/default_scene.h"
 #include "server/durable.h"
+#include "server/log.h"
 #include "server/server.h"
+#include "server/startup.h"
+#include "server/tls.h"
 
 namespace fs = std::filesystem;
 using namespace lensroom;
@@ -43,7 +49,7 @@ fs::path sourceRoot() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string configPath, scenePath, rendererName, stillCodec;
+  std::string configPath, scenePath, rendererName, stillCodec, logLevel = "info";
   bool warmCache = false;
   int portValue = 0;
   CLI::App app{kAbout, "lensroom-serve"};
@@ -66,12 +72,20 @@ int main(int argc, char** argv) {
                  "full-quality frames as jpeg (the interactive settings), jpeg100 (quality 100, "
                  "4:4:4) or png (lossless); overrides the config's frames.still_codec")
       ->check(CLI::IsMember({"jpeg", "jpeg100", "png"}));
+  app.add_option("--log-level", logLevel,
+                 "trace, debug, info (default), warn, error, critical or off: the lines on stderr "
+                 "(audit lines are info; libwebsockets' notices come from debug)")
+      ->check(
+          CLI::IsMember({"trace", "debug", "info", "warn", "warning", "error", "critical", "off"}));
   app.add_flag(
       "--warm-shader-cache", warmCache,
       "build the GL shader variants the session's views and presets can reach into the config's "
       "shader_cache_dir (a container image's build step), then exit");
   app.footer(kFooter);
   if (const auto rc = cli::parse(app, argc, argv)) return *rc;
+  spdlog::level::level_enum level = spdlog::level::info;
+  server::parseLogLevel(logLevel, &level);
+  server::setLogLevel(level);
   try {
     server::ServerConfig config;
     if (!configPath.empty()) config = server::loadConfigFile(configPath);
@@ -80,6 +94,21 @@ int main(int argc, char** argv) {
     if (!rendererName.empty()) config.renderer = rendererName;
     if (!stillCodec.empty()) server::parseStillCodec(stillCodec, &config.stillCodec);
     server::completeUsers(config, std::cout);
+
+    // The port opens at once: while the session is prepared it answers /healthz, and /readyz
+    // says what is being done (server/startup.h).
+    std::unique_ptr<server::StartupListener> starting;
+    if (!warmCache) {
+      server::checkTlsFiles(config);
+      starting = std::make_unique<server::StartupListener>(config);
+      config.port = starting->port();  // the RenderServer takes the same port over
+      std::cout << "starting on port " << starting->port() << " (GET /readyz: not ready yet)"
+                << std::endl;
+    }
+    auto status = [&](const std::string& s) {
+      server::logger().info("{}", s);
+      if (starting) starting->setStatus(s);
+    };
 
     Scene scene;
     fs::path sceneFile = config.scene;
@@ -90,8 +119,20 @@ int main(int argc, char** argv) {
       std::cout << "scene: built-in Shepp-Logan phantom\n";
       scene = server::builtinScene();
     } else {
-      std::cout << "scene: " << sceneFile.string() << "\n";
-      scene = loadSceneFile(sceneFile, server::budgetedDatasetLoader(config));
+      std::cout << "scene: " << sceneFile.string() << std::endl;
+      // Each dataset's load is announced, and its time logged when it is in.
+      const DatasetLoader budgeted = server::budgetedDatasetLoader(config);
+      int n = 0;
+      scene = loadSceneFile(sceneFile, [&](const fs::path& path, const LoadOptions& options) {
+        const std::string what = "dataset " + std::to_string(++n) + ": " + path.filename().string();
+        status("loading " + what);
+        const auto t0 = std::chrono::steady_clock::now();
+        std::vector<Volume> v = budgeted(path, options);
+        status(fmt::format(
+            "loaded {} in {:.1f} s", what,
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()));
+        return v;
+      });
     }
     server::checkMemoryBudget(config, scene);  // before a journal is opened for it
     if (warmCache) return server::warmShaderCache(config, std::move(scene), std::cout);
@@ -109,6 +150,7 @@ int main(int argc, char** argv) {
     std::unique_ptr<server::DurableJournal> journal;
     std::unique_ptr<server::RenderServer> owned;
     if (!config.journalDir.empty()) {
+      status("opening the journal " + config.journalDir);
       journal = server::DurableJournal::open(
           config, std::move(scene),
           fs::absolute(sceneFile.empty() ? fs::current_path() : sceneFile.parent_path()),
@@ -121,6 +163,7 @@ int main(int argc, char** argv) {
                                                      server::rendererFactoryFor(config));
     }
     server::RenderServer& srv = *owned;
+    if (starting) starting->close();
     srv.start();
     std::cout << "lensroom-serve " << protocol::projectVersion() << ": protocol "
               << protocol::kProtocolVersion << ", " << (config.tlsCert.empty() ? "ws" : "wss")

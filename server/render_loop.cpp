@@ -7,6 +7,7 @@
 #include "renderer/core/reference_renderer.h"
 #include "renderer/gl/gl_raycaster.h"
 #include "server/jpeg.h"
+#include "server/log.h"
 #include "server/png.h"
 #include "server/server.h"
 
@@ -21,7 +22,7 @@ void RenderServer::renderMain() {
   try {
     renderer = factory_();
   } catch (const std::exception& e) {
-    std::cerr << "lensroom-serve: cannot create the renderer: " << e.what() << "\n";
+    logger().critical("cannot create the renderer: {}", e.what());
   }
   // A renderer that builds variants in the background says when one is built: the views drawn
   // as previews meanwhile render again (full quality).
@@ -112,8 +113,7 @@ void RenderServer::renderMain() {
       encodeFrame(renderer->render(snap, settings), *job, false, encoder, *frame);
     } catch (const std::exception& e) {
       ok = false;
-      std::cerr << "lensroom-serve: render of view " << job->view << " failed: " << e.what()
-                << "\n";
+      logger().error("render of view {} failed: {}", job->view, e.what());
     }
     // Read before the lock: the builder takes its own lock, and calls back into ours.
     std::optional<gl::GlRaycaster::CompileStats> compiles;
@@ -151,8 +151,7 @@ void RenderServer::previewMain() {
       encodeFrame(preview.render(p.snapshot, settings), p.job, true, encoder, *p.frame);
     } catch (const std::exception& e) {
       ok = false;
-      std::cerr << "lensroom-serve: preview of view " << p.job.view << " failed: " << e.what()
-                << "\n";
+      logger().error("preview of view {} failed: {}", p.job.view, e.what());
     }
     lock.lock();
     deliverFrame(p.job, ok ? std::move(p.frame) : nullptr, true, p.buildsBefore);

@@ -7,6 +7,7 @@
 #include "renderer/core/presets.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/gl/gl_raycaster.h"
+#include "server/log.h"
 #include "server/server.h"
 
 namespace lensroom::server {
@@ -22,8 +23,7 @@ RendererFactory rendererFactoryFor(const ServerConfig& c) {
       try {
         return gl::GlRaycaster::createWithContext(options);
       } catch (const std::exception& e) {
-        std::cerr << "lensroom-serve: GL renderer unavailable (" << e.what()
-                  << "); using the CPU reference\n";
+        logger().warn("GL renderer unavailable ({}); using the CPU reference", e.what());
       }
     }
     return std::make_unique<ReferenceRenderer>();

@@ -10,6 +10,7 @@
 #include "protocol/version.h"
 #include "server/audit.h"
 #include "server/http.h"
+#include "server/log.h"
 #include "server/server.h"
 
 namespace lensroom::server {
@@ -91,7 +92,7 @@ std::string dumpJson(const nlohmann::json& j) {
 // ---- service thread -----------------------------------------------------------------------
 
 void RenderServer::serviceMain(std::promise<int>* started) {
-  lws_set_log_level(LLL_ERR, nullptr);
+  logLibwebsockets();  // lws's own lines through the server's logger, at its level
   lws_retry_bo_t retry{};
   retry.secs_since_valid_ping = static_cast<uint16_t>(config_.pingIdleS);
   retry.secs_since_valid_hangup = static_cast<uint16_t>(config_.hangupIdleS);
@@ -182,7 +183,7 @@ void RenderServer::onTick() {
       if (pending) lws_callback_on_writable(sc.wsi);
     }
   } catch (const std::exception& e) {
-    std::cerr << "lensroom-serve: tick: " << e.what() << "\n";
+    logger().error("tick: {}", e.what());
   }
   auto* tick = static_cast<TickSul*>(tickSul_);
   lws_sul_schedule(ctx, 0, &tick->sul, tickThunk, kTickUs);
@@ -418,10 +419,10 @@ int RenderServer::onCallback(lws* wsi, int reasonInt, void* user, void* in, std:
     }
   } catch (const std::exception& e) {
     // A bug or an allocation failure: this connection goes, the server and the others stay.
-    std::cerr << "lensroom-serve: callback " << reasonInt << ": " << e.what() << "\n";
+    logger().error("callback {}: {}", reasonInt, e.what());
     return -1;
   } catch (...) {
-    std::cerr << "lensroom-serve: callback " << reasonInt << ": unknown exception\n";
+    logger().error("callback {}: unknown exception", reasonInt);
     return -1;
   }
 }

@@ -26,7 +26,10 @@ std::string authorityWithPort(std::string_view authority, std::string_view defau
   const std::size_t close = a.rfind(']');
   const std::size_t colon = a.rfind(':');
   const bool hasPort = colon != std::string::npos && (close == std::string::npos || colon > close);
-  if (!hasPort) a += ":" + std::string(defaultPort);
+  if (!hasPort) {
+    a.push_back(':');
+    a.append(defaultPort);
+  }
   return a;
 }
 

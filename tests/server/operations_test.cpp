@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "server/durable.h"
+#include "server/startup.h"
 #include "tests/server/journal_util.h"
 #include "tests/server/ws_test_util.h"
 
@@ -75,6 +76,38 @@ TEST(Operations, HealthAndReadinessAnswerOnTheServersPort) {
            "POST /healthz HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\nConnection: close\r\n\r\n");
   EXPECT_NE(rawReadAll(fd, 2000ms).find(" 405"), std::string::npos);
   ::close(fd);
+}
+
+// The port while the session is prepared (lensroom-serve opens it before loading the volumes):
+// alive, not ready with the reason, nothing else; then the server takes the same port over.
+TEST(Operations, ThePortAnswersWhileTheSessionIsPrepared) {
+  auto cfg = testConfig();
+  auto starting = std::make_unique<server::StartupListener>(cfg);
+  const int port = starting->port();
+  ASSERT_GT(port, 0);
+  starting->setStatus("loading dataset 2: brain.nii.gz");
+  EXPECT_EQ(get(port, "/healthz").body, "ok\n");
+  const Reply r = get(port, "/readyz");
+  EXPECT_NE(r.status.find(" 503"), std::string::npos) << r.status;
+  EXPECT_EQ(r.body, "not ready: loading dataset 2: brain.nii.gz\n");
+  EXPECT_NE(get(port, "/metrics").status.find(" 503"), std::string::npos);
+  EXPECT_NE(get(port, "/").status.find(" 503"), std::string::npos);
+  // No WebSocket yet (a client's backoff brings it back), and no h2c either.
+  for (const char* upgrade : {"websocket", "h2c"}) {
+    const int fd = rawConnect(port);
+    rawWrite(fd, upgradeRequest(std::string("Upgrade: ") + upgrade +
+                                "\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+                                "Sec-WebSocket-Version: 13\r\n"));
+    EXPECT_EQ(rawReadAll(fd, 1000ms).find(" 101 "), std::string::npos) << upgrade;
+    ::close(fd);
+  }
+  starting->close();
+  cfg.port = port;
+  auto srv = startServer(cfg);
+  EXPECT_EQ(srv->port(), port);
+  ASSERT_TRUE(waitReady(port));
+  TestClient rad(port);
+  rad.hello("token-radiologist-0001");
 }
 
 TEST(Operations, AJournalThatCannotSyncMakesTheServerNotReady) {

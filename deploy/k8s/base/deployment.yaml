@@ -48,7 +48,7 @@ spec:
             limits:
               memory: 8Gi
               nvidia.com/gpu: 1
-          # The port opens once the volumes are loaded; a large study takes a while.
+          # The port opens at once; /readyz stays 503 while a large study loads.
           startupProbe:
             httpGet: {path: /healthz, port: http}
             periodSeconds: 5
