@@ -6,7 +6,7 @@ foreach(src IN LISTS LENSROOM_BENCH_SOURCES)
   lensroom_add_tool(bench-${name} ${src} LIBS lensroom_gl lensroom_testkit_io fmt::fmt CLI11::CLI11)
 endforeach()
 # The server under load drives a real lensroom-serve through the client's own connection.
-foreach(name server_load live)
+foreach(name server_load live soak)
   target_link_libraries(lensroom-bench-${name} PRIVATE lensroom_server lensroom_client)
   add_dependencies(lensroom-bench-${name} lensroom-serve)
 endforeach()
