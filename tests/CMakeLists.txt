@@ -43,6 +43,12 @@ set_tests_properties(deploy.systemd_verify PROPERTIES LABELS "cpu;deploy")
 # ... and its Kubernetes overlay, built by kubectl kustomize (skipped without kubectl).
 add_test(NAME deploy.k8s_kustomize COMMAND ${PROJECT_SOURCE_DIR}/tests/deploy/k8s-check.sh)
 set_tests_properties(deploy.k8s_kustomize PROPERTIES LABELS "cpu;deploy" SKIP_RETURN_CODE 77)
+# ... and a real lensroom-serve as the operators' tools see it: /readyz during a slow load, and
+# /metrics while a client moves, parsed by the Prometheus project's parser.
+add_test(NAME deploy.metrics_scrape
+         COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tests/deploy/metrics_scrape.py
+                 $<TARGET_FILE:lensroom-serve> $<TARGET_FILE:lensroom-phantom>)
+set_tests_properties(deploy.metrics_scrape PROPERTIES LABELS "cpu;deploy")
 # The browser viewer in Debian's headless chromium, over the DevTools protocol.
 lensroom_tests_in(web lensroom_server lensroom_client lensroom_testkit)
 add_subdirectory(fuzz)
