@@ -19,12 +19,14 @@
 #include <thread>
 
 #include <gtest/gtest.h>
+
 #include <igtlOSUtil.h>
 #include <igtlPositionMessage.h>
 #include <igtlServerSocket.h>
 #include <igtlTransformMessage.h>
 #include <igtl_header.h>
 #include <igtl_util.h>
+#include "tests/server/ws_test_util.h"
 
 #include "client/app.h"
 #include "client/tracker.h"
@@ -111,18 +113,6 @@ TEST(ClientTracker, WatchReportsLostWithoutAnyPose) {
   w.last = now;
   EXPECT_FALSE(w.lost(now + 100ms));
   EXPECT_TRUE(w.lost(now + 600ms));
-}
-
-int freePort() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a));
-  socklen_t len = sizeof(a);
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  ::close(fd);
-  return ntohs(a.sin_port);
 }
 
 // A raw OpenIGTLink message as a sender puts it on the wire: the 58-byte header, whose body size
@@ -255,7 +245,7 @@ TEST(ClientTracker, MalformedOpenIgtLinkMessagesAreDroppedAndCountedAndNoPoseCom
 
 TEST(ClientTrackerE2E, AnOpenIgtLinkSenderDrivesTheLens) {
   auto srv = test::startServer();
-  const int igtlPort = freePort();
+  const int igtlPort = test::freePort();
   igtl::ServerSocket::Pointer server = igtl::ServerSocket::New();
   ASSERT_EQ(server->CreateServer(igtlPort), 0);
   // Calibration: the tracker's origin sits 10 mm along the scene's x.

@@ -17,22 +17,8 @@ namespace {
 
 using nlohmann::json;
 
-struct Reply {
-  std::string status, headers, body;
-};
-
-Reply get(int port, const std::string& path) {
-  const int fd = rawConnect(port);
-  rawWrite(fd, "GET " + path + " HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n");
-  const std::string r = rawReadAll(fd, 3000ms);
-  ::close(fd);
-  Reply out;
-  const auto eol = r.find("\r\n"), end = r.find("\r\n\r\n");
-  if (eol == std::string::npos || end == std::string::npos) return out;
-  out.status = r.substr(0, eol);
-  out.headers = r.substr(eol + 2, end - eol - 2);
-  out.body = r.substr(end + 4);
-  return out;
+HttpReply get(int port, const std::string& path) {
+  return httpGet(port, path);
 }
 
 // The value of one sample line "NAME{LABELS} VALUE" of a metrics text (-1: absent).
@@ -54,7 +40,7 @@ bool waitReady(int port) {
 
 TEST(Operations, HealthAndReadinessAnswerOnTheServersPort) {
   auto srv = startServer();
-  const Reply health = get(srv->port(), "/healthz");
+  const HttpReply health = get(srv->port(), "/healthz");
   EXPECT_NE(health.status.find(" 200"), std::string::npos) << health.status;
   EXPECT_EQ(health.body, "ok\n");
   ASSERT_TRUE(waitReady(srv->port()));
@@ -87,7 +73,7 @@ TEST(Operations, ThePortAnswersWhileTheSessionIsPrepared) {
   ASSERT_GT(port, 0);
   starting->setStatus("loading dataset 2: brain.nii.gz");
   EXPECT_EQ(get(port, "/healthz").body, "ok\n");
-  const Reply r = get(port, "/readyz");
+  const HttpReply r = get(port, "/readyz");
   EXPECT_NE(r.status.find(" 503"), std::string::npos) << r.status;
   EXPECT_EQ(r.body, "not ready: loading dataset 2: brain.nii.gz\n");
   EXPECT_NE(get(port, "/metrics").status.find(" 503"), std::string::npos);
@@ -130,7 +116,7 @@ TEST(Operations, AJournalThatCannotSyncMakesTheServerNotReady) {
     std::lock_guard<std::mutex> lock(m);
     listener(server::SyncReport{0, std::string("fdatasync: No space left on device")});
   }
-  const Reply r = get(srv->port(), "/readyz");
+  const HttpReply r = get(srv->port(), "/readyz");
   EXPECT_NE(r.status.find(" 503"), std::string::npos) << r.status;
   EXPECT_EQ(r.body, "not ready: the journal is not writable: fdatasync: No space left on device\n");
   EXPECT_EQ(sample(get(srv->port(), "/metrics").body, "lensroom_ready"), 0);
@@ -152,7 +138,7 @@ TEST(Operations, MetricsCountWhatAClientDid) {
   ASSERT_TRUE(rad.waitText([](const json& j) { return j.value("type", "") == "error"; }));
   TestClient sur(srv->port());
   sur.hello("token-surgeon-00000001");
-  const Reply r = get(srv->port(), "/metrics");
+  const HttpReply r = get(srv->port(), "/metrics");
   EXPECT_NE(r.status.find(" 200"), std::string::npos);
   EXPECT_NE(r.headers.find("text/plain; version=0.0.4"), std::string::npos) << r.headers;
   const std::string& t = r.body;

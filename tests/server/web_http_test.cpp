@@ -15,25 +15,9 @@ namespace {
 
 using server::originAllowed;
 
-struct Reply {
-  std::string status, headers, body;
-};
-
-Reply httpGet(int port, const std::string& request) {
-  const int fd = rawConnect(port);
-  EXPECT_GE(fd, 0);
-  rawWrite(fd, request);
-  const std::string r = rawReadAll(fd, 3000ms);
-  ::close(fd);
-  Reply out;
-  const auto eol = r.find("\r\n");
-  const auto end = r.find("\r\n\r\n");
-  if (eol == std::string::npos || end == std::string::npos) return out;
-  out.status = r.substr(0, eol);
-  out.headers = r.substr(eol + 2, end - eol - 2);
-  for (char& c : out.headers) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  out.body = r.substr(end + 4);
-  return out;
+// A request's reply, headers in lower case.
+HttpReply send(int port, const std::string& request) {
+  return httpRequest(port, request, true);
 }
 
 std::string get(const std::string& path) {
@@ -84,7 +68,7 @@ TEST(WebFiles, EveryFileUnderWebIsEmbeddedWithItsType) {
 
 TEST(WebHttp, ServesTheViewerWithItsSecurityHeadersAndNothingElse) {
   auto srv = startServer();
-  const Reply index = httpGet(srv->port(), get("/"));
+  const HttpReply index = send(srv->port(), get("/"));
   EXPECT_NE(index.status.find(" 200"), std::string::npos) << index.status;
   EXPECT_NE(index.headers.find("content-type: text/html; charset=utf-8"), std::string::npos);
   EXPECT_NE(index.headers.find("content-security-policy: default-src 'none'; script-src 'self';"),
@@ -95,29 +79,29 @@ TEST(WebHttp, ServesTheViewerWithItsSecurityHeadersAndNothingElse) {
   EXPECT_EQ(index.body, sourceFile("web/index.html"));
   // No inline script anywhere: the policy would refuse it.
   EXPECT_EQ(index.body.find("<script>"), std::string::npos);
-  const Reply app = httpGet(srv->port(), get("/app.js"));
+  const HttpReply app = send(srv->port(), get("/app.js"));
   EXPECT_NE(app.headers.find("content-type: text/javascript"), std::string::npos);
   EXPECT_EQ(app.body, sourceFile("web/app.js"));
   // Larger than one piece of the reply: written across several writable callbacks.
   for (const auto& f : server::webFiles()) {
-    const Reply r = httpGet(srv->port(), get(f.path));
+    const HttpReply r = send(srv->port(), get(f.path));
     EXPECT_EQ(r.body.size(), std::string_view(f.body).size()) << f.path;
   }
   for (const char* path : {"/nothing", "/../server/main.cpp", "/%2e%2e/CMakeLists.txt",
                            "/web/index.html", "/input.js/x"}) {
-    const Reply r = httpGet(srv->port(), get(path));
+    const HttpReply r = send(srv->port(), get(path));
     EXPECT_NE(r.status.find(" 404"), std::string::npos) << path << ": " << r.status;
     EXPECT_EQ(r.body.find("<!doctype"), std::string::npos) << path;
   }
   // lws takes the query off and resolves dot segments before the table is asked: whatever such a
   // path names, it is one of the viewer's files or nothing.
   for (const char* path : {"/index.html?x=1/../../etc/passwd", "/x/../../../app.js", "/./"}) {
-    const Reply r = httpGet(srv->port(), get(path));
+    const HttpReply r = send(srv->port(), get(path));
     bool known = r.status.find(" 404") != std::string::npos;
     for (const auto& f : server::webFiles()) known = known || r.body == f.body;
     EXPECT_TRUE(known) << path << ": " << r.status;
   }
-  const Reply post = httpGet(
+  const HttpReply post = send(
       srv->port(),
       "POST / HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Length: 5\r\nConnection: close\r\n\r\nhello");
   EXPECT_NE(post.status.find(" 405"), std::string::npos) << post.status;
@@ -130,8 +114,8 @@ TEST(WebHttp, TheViewerCanBeSwitchedOff) {
   auto cfg = testConfig();
   cfg.webViewer = false;
   auto srv = startServer(cfg);
-  EXPECT_NE(httpGet(srv->port(), get("/")).status.find(" 404"), std::string::npos);
-  EXPECT_NE(httpGet(srv->port(), get("/app.js")).status.find(" 404"), std::string::npos);
+  EXPECT_NE(send(srv->port(), get("/")).status.find(" 404"), std::string::npos);
+  EXPECT_NE(send(srv->port(), get("/app.js")).status.find(" 404"), std::string::npos);
 }
 
 TEST(WebOrigin, ABrowserPageOfAnotherSiteCannotOpenTheSocket) {

@@ -7,6 +7,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <chrono>
 #include <functional>
 #include <memory>
@@ -148,6 +149,19 @@ class TestClient {
 
 // ---- raw TCP ------------------------------------------------------------------------------
 
+// A port free right now on loopback (the kernel's choice; the caller binds it a moment later).
+inline int freePort() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a));
+  socklen_t len = sizeof(a);
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+  ::close(fd);
+  return ntohs(a.sin_port);
+}
+
 inline int rawConnect(int port, int rcvbuf = 0) {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
   if (rcvbuf > 0) ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof(rcvbuf));
@@ -229,6 +243,39 @@ inline int rawWebSocket(int port, int rcvbuf = 0) {
     return -1;
   }
   return fd;
+}
+
+// ---- plain HTTP --------------------------------------------------------------------------
+
+// An HTTP reply as read off a raw socket: the status line, the headers (lower case when
+// `lowerHeaders`), the body.
+struct HttpReply {
+  std::string status, headers, body;
+};
+
+inline HttpReply httpRequest(int port, const std::string& request, bool lowerHeaders = false) {
+  const int fd = rawConnect(port);
+  EXPECT_GE(fd, 0);
+  rawWrite(fd, request);
+  const std::string r = rawReadAll(fd, std::chrono::milliseconds(3000));
+  ::close(fd);
+  HttpReply out;
+  const auto eol = r.find("\r\n"), end = r.find("\r\n\r\n");
+  if (eol == std::string::npos || end == std::string::npos) return out;
+  out.status = r.substr(0, eol);
+  out.headers = r.substr(eol + 2, end - eol - 2);
+  if (lowerHeaders) {
+    for (char& c : out.headers) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  }
+  out.body = r.substr(end + 4);
+  return out;
+}
+
+// GET `path` on loopback, one request per connection.
+inline HttpReply httpGet(int port, const std::string& path, bool lowerHeaders = false) {
+  return httpRequest(port,
+                     "GET " + path + " HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n",
+                     lowerHeaders);
 }
 
 }  // namespace lensroom::test
