@@ -265,9 +265,9 @@ int RenderServer::onCallback(lws* wsi, int reasonInt, void* user, void* in, std:
         if (n <= 0 || strcasecmp(up, "websocket") != 0) return -1;
         return 0;
       }
-      // The browser viewer's files (server/http.h); nothing else is served over plain HTTP. lws
-      // calls these without per-session data for a connection it gave up on early (a header
-      // larger than its buffer, say).
+      // Plain HTTP (server/http.h): the operators' endpoints and the browser viewer's files,
+      // nothing else. lws calls these without per-session data for a connection it gave up on
+      // early (a header larger than its buffer, say).
       case LWS_CALLBACK_HTTP: {
         if (user == nullptr) return -1;
         HttpReply& reply = static_cast<PerSession*>(user)->http;
@@ -459,9 +459,11 @@ void RenderServer::handleMessage(std::uint64_t id, ServiceConn& sc) {
     {
       std::lock_guard<std::mutex> lock(shared_.mutex);
       auto it = shared_.conns.find(id);
-      if (it != shared_.conns.end() && (sc.overRate || !sc.authenticated))
-        ++it->second.stats.inputsDropped;
-      metrics_.add("lensroom_inputs_dropped_total");
+      // The message in the slot (or this one, before hello) is the one dropped.
+      if (sc.overRate || !sc.authenticated) {
+        if (it != shared_.conns.end()) ++it->second.stats.inputsDropped;
+        metrics_.add("lensroom_inputs_dropped_total");
+      }
     }
     if (sc.authenticated) sc.overRate = std::move(sc.rx);
     return;
