@@ -417,7 +417,13 @@ void ClientApp::switchView(const std::string& name) {
 }
 
 void ClientApp::key(int k, int mods) {
-  handle(input_.key(k, mods, context()));
+  const InputContext c = context();
+  // V and Tab step from the view shown now (it may have been chosen by --view, or the list may
+  // have changed as users came and went).
+  const auto shown = std::find(c.viewNames.begin(), c.viewNames.end(), shownView_);
+  if (shown != c.viewNames.end())
+    input_.setViewIndex(static_cast<int>(shown - c.viewNames.begin()));
+  handle(input_.key(k, mods, c));
 }
 void ClientApp::mouseButton(int b, bool pressed, int mods) {
   input_.mouseButton(b, pressed, mods);

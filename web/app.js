@@ -132,7 +132,11 @@ export class Viewer {
     // Ctrl, Alt or Meta with anything but an arrow is the browser's (reload, close, copy, ...).
     const arrow = ev.code.startsWith('Arrow');
     if ((ev.ctrlKey && !arrow) || ev.altKey || ev.metaKey) return;
-    const result = this.mapper.key(ev.code, modsOf(ev), this.context());
+    const ctx = this.context();
+    // V and Tab step from the view shown now (chosen by the link, or the list changed since).
+    const shown = ctx.viewNames.indexOf(this.shownView);
+    if (shown >= 0) this.mapper.setViewIndex(shown);
+    const result = this.mapper.key(ev.code, modsOf(ev), ctx);
     const handled = result.messages.length || result.ui !== 'none' || result.switchView ||
       ['Tab', 'Space', 'ArrowUp', 'ArrowDown', 'ArrowLeft', 'ArrowRight', 'PageUp', 'PageDown',
         'F1', 'F12', 'Slash'].includes(ev.code);

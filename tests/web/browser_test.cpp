@@ -361,6 +361,13 @@ TEST(BrowserViewer, ADroppedConnectionReconnectsAndRestoresItsSubscription) {
       page, "window.lensroom.session.connects === 2 && " + std::string(settled("birdseye"))))
       << browser.eval(page, "window.lensroom.session.linkText()");
   EXPECT_EQ(browser.eval(page, "window.lensroom.shownView"), "birdseye");
+  // v steps on from the view shown (the link chose the bird's-eye view): to the next one.
+  browser.call("Input.dispatchKeyEvent",
+               {{"type", "keyDown"}, {"code", "KeyV"}, {"key", "v"}, {"windowsVirtualKeyCode", 86}},
+               page);
+  ASSERT_TRUE(browser.waitFor(page, "window.lensroom.shownView === 'sur'"))
+      << browser.eval(page, "window.lensroom.shownView");
+  ASSERT_TRUE(browser.waitFor(page, settled("sur")));
   // Replaced by another connection of the same user: the viewer says so and stays away.
   TestClient other(port);
   other.hello("token-radiologist-0001");
