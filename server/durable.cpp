@@ -64,19 +64,26 @@ JournalHeader parseJournalHeader(const JournalRecord& r) {
   JournalHeader h;
   try {
     const auto doc = parseJournalJson(r.json);
-    if (!doc.is_object() || doc.value("type", "") != "lensroom-journal") {
+    // A string member or a fallback (find and get_ref: json::value() trips GCC 12's
+    // -Wnull-dereference here).
+    auto text = [&doc](const char* key, const char* fallback) {
+      const auto it = doc.find(key);
+      return it != doc.end() && it->is_string() ? it->get_ref<const std::string&>()
+                                                : std::string(fallback);
+    };
+    if (!doc.is_object() || text("type", "") != "lensroom-journal") {
       throw JournalError(rec(r.number) + "not a Lensroom session header");
     }
     h.protocol = doc.at("protocol").get<int>();
     if (h.protocol > protocol::kProtocolVersion) {
       throw JournalError(rec(r.number) + "recorded with protocol " + std::to_string(h.protocol) +
-                         " (server " + doc.value("server", "?") + "); this build speaks protocol " +
+                         " (server " + text("server", "?") + "); this build speaks protocol " +
                          std::to_string(protocol::kProtocolVersion));
     }
     if (h.protocol < 1)
       throw JournalError(rec(r.number) + "protocol " + std::to_string(h.protocol) +
                          " does not exist");
-    h.server = doc.value("server", "");
+    h.server = text("server", "");
     h.scene = doc.at("scene");
     h.sceneDir = doc.at("scene_dir").get<std::string>();
     for (const auto& u : doc.at("users")) {
