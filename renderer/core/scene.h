@@ -11,6 +11,7 @@
 #include "renderer/core/camera.h"
 #include "renderer/core/lens.h"
 #include "renderer/core/regions.h"
+#include "renderer/core/study_info.h"
 #include "renderer/core/time.h"
 #include "renderer/core/transfer_function.h"
 #include "renderer/core/volume.h"
@@ -32,6 +33,7 @@ struct Dataset {
   TimeUs startUs = 0;
   bool loop = true;
   bool allFrames = false;  // file option: load every frame of a 4D file
+  StudyInfo study;         // from the file (DICOM); not part of the scene document
 
   int frameIndexAt(TimeUs t) const;
   const Volume& frameAt(TimeUs t) const;

@@ -12,6 +12,7 @@
 
 #include <glm/glm.hpp>
 
+#include "renderer/core/study_info.h"
 #include "renderer/core/volume.h"
 
 namespace lensroom {
@@ -54,6 +55,7 @@ struct LoadedVolume {
   std::vector<std::string> notes;   // what the loader decided ("4D file: loaded volume 0 of 20")
   std::vector<std::string> series;  // DICOM: every series found (uid and description)
   std::string seriesUid;            // DICOM: the series that was loaded
+  StudyInfo study;                  // DICOM: patient, study and series of the loaded series
   // The registration applied (referenceFromMoving, RAS mm), when options.registrationFile was set.
   std::optional<glm::dmat4> registration;
   // The most bytes of samples the load held at once (raw and float), as checked against the budget.
