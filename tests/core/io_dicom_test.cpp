@@ -68,6 +68,42 @@ TEST(DicomPydicom, CtSeriesOfFiveSlices) {
   EXPECT_EQ(v.minValue, 136.0f - 1024.0f);
   EXPECT_EQ(v.maxValue, 1109.0f - 1024.0f);
   EXPECT_EQ(lv.series.size(), 1u);
+  // The study attributes, read with pydicom from every slice of CT5N (the same in all five):
+  // Modality, PatientName, PatientID, StudyDate, StudyDescription (present, empty),
+  // SeriesDescription, StudyInstanceUID, SeriesInstanceUID, FrameOfReferenceUID.
+  StudyInfo want;
+  want.modality = "CT";
+  want.patientName = "Doe^Peter";
+  want.patientId = "98890234";
+  want.studyDate = "20010101";
+  want.studyDescription = "";
+  want.seriesDescription = "SmartScore - Gated 0.5 sec";
+  want.studyInstanceUid = "1.3.6.1.4.1.5962.1.1.0.0.0.1194734704.16302.0.1";
+  want.seriesInstanceUid = "1.3.6.1.4.1.5962.1.1.0.0.0.1194734704.16302.0.6";
+  want.frameOfReferenceUid = "1.3.6.1.4.1.5962.1.1.0.0.0.1194734704.16302.0.4";
+  EXPECT_EQ(lv.study, want);
+  EXPECT_EQ(lv.seriesUid, want.seriesInstanceUid);
+}
+
+// The study attributes come from the series chosen, not from whichever file was read first.
+TEST(DicomWritten, StudyInfoIsTheChosenSeries) {
+  const fs::path dir = test::scratchDir("dicom-study-info");
+  writeSeries(dir / "a", {"0\\0\\0", "0\\0\\1"});
+  test::DicomSlice other;
+  other.seriesUid = "1.2.826.0.1.3680043.2.1125.2";
+  other.pixels.assign(12, 7);
+  test::writeBytes(dir / "b", test::dicom(other, 1));
+  LoadOptions o;
+  o.seriesUid = other.seriesUid;
+  const LoadedVolume lv = loadVolume(dir, o);
+  // What tests/core/io_test_writers.h writes: Modality CT, its fixed study UID, no patient.
+  EXPECT_EQ(lv.study.modality, "CT");
+  EXPECT_EQ(lv.study.studyInstanceUid, "1.2.826.0.1.3680043.2.1125.7");
+  EXPECT_EQ(lv.study.seriesInstanceUid, other.seriesUid);
+  EXPECT_EQ(lv.study.patientName, "");
+  o.seriesUid = "1.2.826.0.1.3680043.2.1125.1";
+  EXPECT_EQ(loadVolume(dir, o).study.seriesInstanceUid, o.seriesUid);
+  fs::remove_all(dir);
 }
 
 TEST(DicomPydicom, SingleCtSliceInHounsfieldUnits) {
@@ -297,6 +333,8 @@ TEST(DicomIsolated, TheChildHandsBackExactlyWhatTheReaderLoaded) {
     EXPECT_EQ(there.series, here.series);
     EXPECT_EQ(there.seriesUid, here.seriesUid);
     EXPECT_EQ(there.peakBytes, here.peakBytes);
+    EXPECT_EQ(there.study, here.study);
+    EXPECT_FALSE(there.study.seriesInstanceUid.empty());
   }
   // Errors keep their type and figures across the process boundary.
   LoadOptions tiny;

@@ -36,7 +36,10 @@ namespace {
 const gdcm::Tag kSeriesUid(0x0020, 0x000e), kSeriesDescription(0x0008, 0x103e),
     kModality(0x0008, 0x0060), kPosition(0x0020, 0x0032), kOrientation(0x0020, 0x0037),
     kRows(0x0028, 0x0010), kColumns(0x0028, 0x0011), kFrames(0x0028, 0x0008),
-    kMediaStorage(0x0002, 0x0002), kSliceThickness(0x0018, 0x0050), kSpacingBetween(0x0018, 0x0088);
+    kMediaStorage(0x0002, 0x0002), kSliceThickness(0x0018, 0x0050), kSpacingBetween(0x0018, 0x0088),
+    kPatientName(0x0010, 0x0010), kPatientId(0x0010, 0x0020), kStudyDate(0x0008, 0x0020),
+    kStudyDescription(0x0008, 0x1030), kStudyUid(0x0020, 0x000d),
+    kFrameOfReferenceUid(0x0020, 0x0052);
 // The most one DICOM file may hold (it is read whole, then decoded): 2 GiB, or the memory budget
 // when that is smaller.
 constexpr std::uintmax_t kMaxDicomFileBytes = std::uintmax_t{2} << 30;
@@ -476,8 +479,10 @@ LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options
 
     // 2. Headers only, grouped by series.
     gdcm::Scanner scanner;
-    for (const gdcm::Tag& t : {kSeriesUid, kSeriesDescription, kModality, kPosition, kOrientation,
-                               kRows, kColumns, kFrames, kSliceThickness, kSpacingBetween})
+    for (const gdcm::Tag& t :
+         {kSeriesUid, kSeriesDescription, kModality, kPosition, kOrientation, kRows, kColumns,
+          kFrames, kSliceThickness, kSpacingBetween, kPatientName, kPatientId, kStudyDate,
+          kStudyDescription, kStudyUid, kFrameOfReferenceUid})
       scanner.AddTag(t);
     if (!scanner.Scan(files)) fail(path, "GDCM could not scan the files");
     std::map<std::string, std::vector<std::string>> bySeries;
@@ -543,6 +548,21 @@ LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options
       out.notes.push_back(
           fmt::format("skipped {} non-DICOM and {} non-image file(s)", notDicom, notImage));
     const std::vector<std::string>& members = bySeries[uids[chosen]];
+    // Who and what: from the series' first file (these attributes are the same in every slice of
+    // a series; the scanner keeps each file's own values, so nothing is mixed across series).
+    {
+      const char* f = members.front().c_str();
+      auto value = [&](const gdcm::Tag& t) { return trim(scanner.GetValue(f, t)); };
+      out.study.modality = value(kModality);
+      out.study.patientName = value(kPatientName);
+      out.study.patientId = value(kPatientId);
+      out.study.studyDate = value(kStudyDate);
+      out.study.studyDescription = value(kStudyDescription);
+      out.study.seriesDescription = value(kSeriesDescription);
+      out.study.studyInstanceUid = value(kStudyUid);
+      out.study.seriesInstanceUid = uids[chosen];
+      out.study.frameOfReferenceUid = value(kFrameOfReferenceUid);
+    }
 
     // 3. Geometry from the headers, before any pixel is decoded.
     std::vector<double> v;

@@ -13,6 +13,7 @@
 
 #include <fmt/core.h>
 
+#include <array>
 #include <cerrno>
 #include <cstring>
 #include <fstream>
@@ -29,7 +30,8 @@ namespace lensroom::io {
 namespace {
 // Layout (native byte order: the file never leaves the machine or outlives the load):
 //   u32 magic, u32 kind (0 volume, 1 LoadError, 2 BudgetError)
-//   kind 0: u64 peakBytes, strings seriesUid, notes, series; u64 frame count; per frame
+//   kind 0: u64 peakBytes, strings seriesUid, notes, series, study (9 strings in StudyInfo's
+//           order); u64 frame count; per frame
 //           i32 dims[3], f64 worldFromVoxel[16], i32 storedType, f32 min, f32 max, f32 samples
 //   kind 1, 2: u64 needed, u64 budget, string message
 // A string is u64 length + bytes; a string list is u64 count + strings.
@@ -111,6 +113,14 @@ class Reader {
   const fs::path& path_;
 };
 
+// StudyInfo's strings in one fixed order, for writing and reading alike.
+template <typename Study>
+auto studyFields(Study& s) {
+  return std::array{&s.modality,         &s.patientName,       &s.patientId,
+                    &s.studyDate,        &s.studyDescription,  &s.seriesDescription,
+                    &s.studyInstanceUid, &s.seriesInstanceUid, &s.frameOfReferenceUid};
+}
+
 void writeVolume(Writer& w, const LoadedVolume& out) {
   w.pod(kMagic);
   w.pod<std::uint32_t>(0);
@@ -118,6 +128,7 @@ void writeVolume(Writer& w, const LoadedVolume& out) {
   w.str(out.seriesUid);
   w.strs(out.notes);
   w.strs(out.series);
+  for (const std::string* s : studyFields(out.study)) w.str(*s);
   w.pod<std::uint64_t>(out.frames.size());
   for (const Volume& v : out.frames) {
     w.bytes(&v.dims, sizeof v.dims);
@@ -157,6 +168,7 @@ LoadedVolume readResult(const unsigned char* p, std::size_t n, const fs::path& p
   out.seriesUid = r.str();
   out.notes = r.strs();
   out.series = r.strs();
+  for (std::string* s : studyFields(out.study)) *s = r.str();
   const std::size_t frameBytes = sizeof(glm::ivec3) + sizeof(glm::dmat4) + 4 + 8 + 8;
   out.frames.resize(r.count(frameBytes));
   for (Volume& v : out.frames) {
