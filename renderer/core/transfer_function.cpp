@@ -40,6 +40,12 @@ glm::dvec3 hsv(double h, double s, double v) {
       return {v, p, q};
   }
 }
+// The fixed labels preset's colour for an id: golden-ratio hues, so neighbouring ids differ.
+glm::dvec3 fixedLabelColour(std::int64_t id) {
+  return hsv(static_cast<double>(id) * 0.6180339887498949, 0.65, 0.95);
+}
+// Opacity of a label at full alpha, per Scene::opacityReferenceMm.
+constexpr double kLabelOpacity = 0.5;
 }  // namespace
 
 glm::dvec4 TransferFunction::evaluate(double value) const {
@@ -86,10 +92,7 @@ TransferFunction transferFunctionPreset(const std::string& name, double lo, doub
   } else if (name == "labels") {
     tf.kind = TransferFunction::Kind::Labels;
     tf.otherLabel = {0, 0, 0, 0};
-    for (int id = 1; id <= 255; ++id) {
-      const glm::dvec3 c = hsv(id * 0.6180339887498949, 0.65, 0.95);
-      tf.labels[id] = {c, 0.5};
-    }
+    for (int id = 1; id <= 255; ++id) tf.labels[id] = {fixedLabelColour(id), kLabelOpacity};
   } else if (name == "pet-hot-iron") {
     tf.colour = {{at(0.0), {0, 0, 0}},
                  {at(0.35), {0.9, 0, 0}},
@@ -101,6 +104,21 @@ TransferFunction transferFunctionPreset(const std::string& name, double lo, doub
     for (const auto& n : transferFunctionPresetNames()) list += (list.empty() ? "" : ", ") + n;
     throw std::invalid_argument("unknown transfer function preset \"" + name +
                                 "\" (expected one of: " + list + ")");
+  }
+  return tf;
+}
+
+TransferFunction labelTransferFunction(const LabelTable& table) {
+  TransferFunction tf;
+  tf.kind = TransferFunction::Kind::Labels;
+  tf.otherLabel = {0, 0, 0, 0};
+  for (const auto& [id, l] : table.labels) {
+    if (id == 0) continue;
+    if (!l.hasColour) {
+      tf.labels[id] = {fixedLabelColour(id), kLabelOpacity};
+      continue;
+    }
+    tf.labels[id] = {l.r / 255.0, l.g / 255.0, l.b / 255.0, kLabelOpacity * (l.a / 255.0)};
   }
   return tf;
 }

@@ -8,15 +8,19 @@
 
 #include <glm/glm.hpp>
 
+#include "renderer/core/label_table.h"
+
 namespace lensroom {
 
 struct ColourPoint {
   double value = 0.0;
   glm::dvec3 rgb{0.0};  // linear 0..1
+  bool operator==(const ColourPoint&) const = default;
 };
 struct OpacityPoint {
   double value = 0.0;
   double alpha = 0.0;  // opacity of a slab Scene::opacityReferenceMm thick
+  bool operator==(const OpacityPoint&) const = default;
 };
 
 // kind Piecewise: colour and opacity are piecewise linear in the data value through their points
@@ -47,6 +51,12 @@ struct TransferFunction {
 const std::vector<std::string>& transferFunctionPresetNames();
 // Throws std::invalid_argument naming the preset when unknown.
 TransferFunction transferFunctionPreset(const std::string& name, double rangeMin, double rangeMax);
+
+// The labels preset coloured by a dataset's label table: each id of the table but 0 (the
+// background) in the table's colour with opacity 0.5 x its alpha (the fixed table's 0.5 for an
+// opaque entry); an id the table names without a colour keeps the fixed table's colour; ids absent
+// from the table, and 0, are transparent.
+TransferFunction labelTransferFunction(const LabelTable& table);
 
 // Grey for a slice: clamp((value - (level - window/2)) / window, 0, 1). window > 0.
 struct WindowLevel {
