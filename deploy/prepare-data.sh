@@ -9,7 +9,10 @@ MRICRON=/usr/share/mricron/templates
 INV3=/usr/share/doc/invesalius-examples/examples/Cranium.inv3
 
 mkdir -p "$OUT"
-for f in ch2.nii.gz ch2bet.nii.gz brodmann.nii.gz; do
+# The atlases' colour tables (.lut) and names (.nii.txt) sit beside them, where a scene finds them
+# (docs/scene-format.md, "Label tables").
+for f in ch2.nii.gz ch2bet.nii.gz brodmann.nii.gz brodmann.nii.lut aal.nii.gz aal.nii.lut \
+         aal.nii.txt; do
   [[ -f "$MRICRON/$f" ]] || { echo "prepare-data: $MRICRON/$f missing (is mricron-data installed?)" >&2; exit 1; }
   ln -sfn "$MRICRON/$f" "$OUT/$f"
 done
