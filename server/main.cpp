@@ -127,7 +127,7 @@ int main(int argc, char** argv) {
         const std::string what = "dataset " + std::to_string(++n) + ": " + path.filename().string();
         status("loading " + what);
         const auto t0 = std::chrono::steady_clock::now();
-        std::vector<Volume> v = budgeted(path, options);
+        LoadedDataset v = budgeted(path, options);
         status(fmt::format(
             "loaded {} in {:.1f} s", what,
             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()));

@@ -38,7 +38,7 @@ DatasetLoader budgetedDatasetLoader(const ServerConfig& c) {
   auto budget = std::make_shared<MemoryBudget>(
       c.memoryBudgetMb * 1024 * 1024, "memory_budget_mb " + std::to_string(c.memoryBudgetMb));
   return [budget](const std::filesystem::path& path, const LoadOptions& options) {
-    return budget->load(path, options).frames;
+    return LoadedDataset(budget->load(path, options));
   };
 }
 

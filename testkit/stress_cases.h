@@ -54,7 +54,7 @@ inline DatasetLoader stressLoader(const std::filesystem::path& workDir) {
       writeNifti(phantoms::stressVolume(path.stem().string()), tmp);
       std::filesystem::rename(tmp, file);
     }
-    return loadVolume(file, options).frames;
+    return LoadedDataset(loadVolume(file, options));
   };
 }
 

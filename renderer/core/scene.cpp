@@ -21,6 +21,28 @@ const Volume& Dataset::frameAt(TimeUs t) const {
   return *frames[static_cast<std::size_t>(frameIndexAt(t))];
 }
 
+std::optional<LabelHit> labelAt(const Dataset& d, const glm::dvec3& world, TimeUs t) {
+  if (d.frames.empty()) return std::nullopt;
+  const Volume& v = d.frameAt(t);
+  const glm::dvec3 p = glm::dvec3(glm::inverse(d.worldFromVoxel(t)) * glm::dvec4(world, 1.0));
+  if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) return std::nullopt;
+  const glm::dvec3 nearest = glm::floor(p + 0.5);
+  for (int a = 0; a < 3; ++a) {
+    if (nearest[a] < 0.0 || nearest[a] > v.dims[a] - 1) return std::nullopt;
+  }
+  const double value =
+      v.at(static_cast<int>(nearest.x), static_cast<int>(nearest.y), static_cast<int>(nearest.z));
+  if (!std::isfinite(value)) return std::nullopt;
+  const double rounded = std::round(value);
+  if (rounded < 1.0 || rounded > kMaxLabelId) return std::nullopt;
+  LabelHit hit;
+  hit.id = static_cast<int>(rounded);
+  if (d.labels) {
+    if (const Label* l = d.labels->find(hit.id)) hit.name = l->name;
+  }
+  return hit;
+}
+
 const Dataset* Scene::findDataset(const std::string& id) const {
   for (const auto& d : datasets) {
     if (d.id == id) return &d;

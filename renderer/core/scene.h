@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "renderer/core/camera.h"
+#include "renderer/core/label_table.h"
 #include "renderer/core/lens.h"
 #include "renderer/core/regions.h"
 #include "renderer/core/study_info.h"
@@ -29,16 +30,41 @@ struct Dataset {
   int frame = 0;        // file option: which frame of a 4D file (without allFrames)
   std::vector<std::shared_ptr<const Volume>> frames;
   glm::dmat4 registration{1.0};  // applied after the file's worldFromVoxel (world <- file world)
+  std::string registrationFile;  // as written in the scene file, when `registration` came from one
   double frameRateHz = 1.0;
   TimeUs startUs = 0;
   bool loop = true;
   bool allFrames = false;  // file option: load every frame of a 4D file
   StudyInfo study;         // from the file (DICOM); not part of the scene document
+  // File options: the DICOM series by SeriesInstanceUID or by its index in the listing; the voxel
+  // spacing (mm) of an image stack, which carries none.
+  std::string seriesUid;
+  std::optional<int> seriesIndex;
+  std::optional<glm::dvec3> spacing;
+  // Label names and colours (labelAt, the labels TF preset); null when there is none. From the
+  // scene's `labels` files (labelFiles, as written; labelsGiven even when the list is empty), else
+  // from the file itself (the loader's), else from files found beside the volume.
+  std::shared_ptr<const LabelTable> labels;
+  std::vector<std::string> labelFiles;
+  bool labelsGiven = false;
+  // What the load decided (the loader's notes, label files found beside the volume); not saved.
+  std::vector<std::string> notes;
 
   int frameIndexAt(TimeUs t) const;
   const Volume& frameAt(TimeUs t) const;
   glm::dmat4 worldFromVoxel(TimeUs t) const { return registration * frameAt(t).worldFromVoxel; }
 };
+
+// The label of a dataset at a world point (mm, RAS) at session time t: the id of the nearest voxel
+// (ties round half up, as the labels TF samples) and its name from the dataset's label table (""
+// when the table names none, or there is no table). Nothing outside the grid, for id 0 (the
+// background), for negative, non-finite or non-integer-range samples.
+struct LabelHit {
+  int id = 0;
+  std::string name;
+  bool operator==(const LabelHit&) const = default;
+};
+std::optional<LabelHit> labelAt(const Dataset& d, const glm::dvec3& world, TimeUs t);
 
 // Phong lighting; directions in VIEW space pointing towards the light (default: a headlight).
 struct Light {

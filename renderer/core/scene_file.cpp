@@ -1,22 +1,30 @@
 #include "renderer/core/scene_file.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <limits>
 #include <sstream>
 
 #include "protocol/json_reader.h"
+#include "renderer/core/io/label_table_file.h"
 #include "renderer/core/phantoms.h"
 #include "renderer/core/presets.h"
+#include "renderer/core/transform_io.h"
 
 namespace lensroom {
 
 using nlohmann::json;
 
+LoadedDataset::LoadedDataset(LoadedVolume loaded)
+    : frames(std::move(loaded.frames)),
+      study(std::move(loaded.study)),
+      notes(std::move(loaded.notes)) {}
+
 DatasetLoader defaultDatasetLoader() {
   return [](const std::filesystem::path& path, const LoadOptions& options) {
-    return loadVolume(path, options).frames;
+    return LoadedDataset(loadVolume(path, options));
   };
 }
 
@@ -321,13 +329,19 @@ TransferFunction parseTransferFunction(const JsonReader& r, const Scene& scene) 
       auto a = range->array(2, 2);
       lo = dataValue(a[0]);
       hi = dataValue(a[1]);
-    } else if (auto d = r.find("dataset")) {
-      const Dataset* ds = scene.findDataset(d->string());
+    }
+    const Dataset* ds = nullptr;
+    if (auto d = r.find("dataset")) {
+      ds = scene.findDataset(d->string());
       if (ds == nullptr) d->fail("unknown dataset \"" + d->string() + "\"");
-      lo = ds->frames.front()->minValue;
-      hi = ds->frames.front()->maxValue;
+      if (!r.has("range")) {
+        lo = ds->frames.front()->minValue;
+        hi = ds->frames.front()->maxValue;
+      }
     }
     const std::string name = p->oneOf(transferFunctionPresetNames(), "transfer function preset");
+    // A label map's own table colours it; without one, the fixed colours.
+    if (name == "labels" && ds != nullptr && ds->labels) return labelTransferFunction(*ds->labels);
     return transferFunctionPreset(name, lo, hi);
   }
   TransferFunction tf;
@@ -357,15 +371,101 @@ TransferFunction parseTransferFunction(const JsonReader& r, const Scene& scene) 
   return tf;
 }
 
+// "dicomweb://host/...": a URL, which the loader takes as written (never joined to the scene's
+// directory). Any RFC 3986 scheme followed by "//".
+bool isUrl(const std::string& path) {
+  const std::size_t colon = path.find("://");
+  if (colon == std::string::npos || colon == 0) return false;
+  if (!std::isalpha(static_cast<unsigned char>(path[0]))) return false;
+  for (std::size_t i = 1; i < colon; ++i) {
+    const char c = path[i];
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '+' && c != '-' && c != '.') {
+      return false;
+    }
+  }
+  return true;
+}
+
+std::filesystem::path resolved(const std::string& path, const std::filesystem::path& baseDir) {
+  std::filesystem::path p(path);
+  return p.is_relative() && !isUrl(path) ? baseDir / p : p;
+}
+
+// The format a dataset's path names, for the members that only some formats take.
+std::string datasetFormat(const std::string& written, const std::filesystem::path& p) {
+  if (isUrl(written)) {
+    return written.rfind("dicomweb://", 0) == 0 || written.rfind("dicomwebs://", 0) == 0 ? "dicom"
+                                                                                         : "";
+  }
+  const std::string f = guessFormat(p);
+  return f == "dicomweb" ? "dicom" : f;
+}
+
+std::string formatWords(const std::string& format) {
+  if (format == "dicom") return "DICOM data";
+  if (format == "stack") return "an image stack";
+  if (format.empty()) return "a file of no known format";
+  return "a " + format + " file";
+}
+
+// "labels": a file or a list of files, relative to the scene's directory, merged in order.
+std::shared_ptr<const LabelTable> parseLabels(const JsonReader& r,
+                                              const std::filesystem::path& baseDir, Dataset& d) {
+  std::vector<JsonReader> items;
+  if (r.raw().is_string()) {
+    items.push_back(r);
+  } else if (r.raw().is_array()) {
+    items = r.array(0, 16);
+  } else {
+    r.fail("expected a label file or an array of label files");
+  }
+  d.labelsGiven = true;
+  if (items.empty()) return nullptr;  // [] : no table, not even one found beside the volume
+  LabelTable table;
+  for (const auto& item : items) {
+    const std::string file = item.string();
+    if (file.empty()) item.fail("label file name must not be empty");
+    d.labelFiles.push_back(file);
+    try {
+      mergeLabelTable(table, loadLabelTable(resolved(file, baseDir)));
+    } catch (const std::exception& e) {
+      item.fail(e.what());
+    }
+  }
+  return std::make_shared<const LabelTable>(std::move(table));
+}
+
 Dataset parseDataset(const JsonReader& r, const std::filesystem::path& baseDir,
                      const DatasetLoader& loader) {
   r.allowOnly({"id", "path", "phantom", "phantom_size", "registration", "frame", "all_frames",
-               "frame_rate_hz", "start_us", "loop"});
+               "frame_rate_hz", "start_us", "loop", "series", "spacing", "labels"});
   Dataset d;
   d.id = r.at("id").string();
   if (d.id.empty()) r.at("id").fail("dataset id must not be empty");
   if (auto v = r.find("registration")) {
-    d.registration = registrationMatrix(*v);
+    if (v->raw().is_string()) {
+      // A file (JSON matrix or ITK .tfm/.txt, transform_io.h), named again when saved.
+      d.registrationFile = v->string();
+      if (d.registrationFile.empty()) v->fail("registration file name must not be empty");
+      try {
+        d.registration = loadTransform(resolved(d.registrationFile, baseDir));
+      } catch (const std::exception& e) {
+        v->fail(e.what());
+      }
+      // The same bound as an inline matrix's entries.
+      for (int c = 0; c < 4; ++c) {
+        for (int row = 0; row < 4; ++row) {
+          if (std::fabs(d.registration[c][row]) > kMaxCoordinateMm) {
+            v->fail("registration entry (row " + std::to_string(row) + ", column " +
+                    std::to_string(c) + ") beyond 1e7");
+          }
+        }
+      }
+    } else if (v->raw().is_array()) {
+      d.registration = registrationMatrix(*v);
+    } else {
+      v->fail("expected a 4x4 matrix (rows) or the name of a transform file");
+    }
     if (std::fabs(glm::determinant(d.registration)) < 1e-12) v->fail("registration is singular");
   }
   if (auto v = r.find("frame")) d.frame = static_cast<int>(v->integer(0, 1 << 20));
@@ -373,10 +473,28 @@ Dataset parseDataset(const JsonReader& r, const std::filesystem::path& baseDir,
   if (auto v = r.find("frame_rate_hz")) d.frameRateHz = v->number(1e-6, 1e4);
   if (auto v = r.find("start_us")) d.startUs = timeUs(*v);
   if (auto v = r.find("loop")) d.loop = v->boolean();
+  if (auto v = r.find("series")) {
+    if (v->raw().is_string()) {
+      d.seriesUid = v->string();
+      if (d.seriesUid.empty()) v->fail("series UID must not be empty");
+    } else if (v->raw().is_number()) {
+      d.seriesIndex = static_cast<int>(v->integer(0, 1 << 20));
+    } else {
+      v->fail("expected a SeriesInstanceUID (string) or an index in the series listing (integer)");
+    }
+  }
+  // 1 um to 10 m: the spacings of microscopy to whole-body stacks, all well inside the bounds on
+  // coordinates.
+  if (auto v = r.find("spacing")) d.spacing = v->vec3(1e-3, 1e4);
   const bool hasPath = r.has("path"), hasPhantom = r.has("phantom");
   if (hasPath == hasPhantom) r.fail("a dataset needs exactly one of \"path\" and \"phantom\"");
+  if (auto v = r.find("labels")) d.labels = parseLabels(*v, baseDir, d);
   if (hasPhantom) {
     d.phantom = r.at("phantom").string();
+    for (const char* k : {"series", "spacing"}) {
+      if (r.has(k))
+        r.at(k).fail("a phantom takes no \"" + std::string(k) + "\" (it is a 1 mm grid)");
+    }
     if (auto v = r.find("phantom_size")) d.phantomSize = static_cast<int>(v->integer(8, 1024));
     try {
       d.frames.push_back(std::make_shared<const Volume>(phantoms::make(d.phantom, d.phantomSize)));
@@ -386,19 +504,53 @@ Dataset parseDataset(const JsonReader& r, const std::filesystem::path& baseDir,
     return d;
   }
   d.path = r.at("path").string();
-  std::filesystem::path p(d.path);
-  if (p.is_relative()) p = baseDir / p;
+  if (d.path.empty()) r.at("path").fail("dataset path must not be empty");
+  const std::filesystem::path p = resolved(d.path, baseDir);
+  const std::string format = datasetFormat(d.path, p);
+  if (auto v = r.find("series"); v && format != "dicom" && !format.empty()) {
+    v->fail("only DICOM datasets have series (this path is " + formatWords(format) + ")");
+  }
+  if (auto v = r.find("spacing"); v && format != "stack") {
+    v->fail("only image stacks take a spacing (this path is " + formatWords(format) +
+            ", which carries its own)");
+  }
+  if (format == "stack" && !d.spacing) {
+    r.at("path").fail("an image stack carries no voxel spacing: give \"spacing\": [x, y, z] in mm");
+  }
   LoadOptions opt;
   opt.frame = d.frame;
   opt.allFrames = d.allFrames;
-  std::vector<Volume> frames;
+  opt.seriesUid = d.seriesUid;
+  opt.seriesIndex = d.seriesIndex;
+  opt.stackSpacing = d.spacing;
+  LoadedDataset loaded;
   try {
-    frames = loader(p, opt);
+    loaded = loader(p, opt);
   } catch (const std::exception& e) {
     r.at("path").fail(e.what());
   }
-  if (frames.empty()) r.at("path").fail("the file holds no volume");
-  for (auto& f : frames) d.frames.push_back(std::make_shared<const Volume>(std::move(f)));
+  if (loaded.frames.empty()) r.at("path").fail("the file holds no volume");
+  for (auto& f : loaded.frames) d.frames.push_back(std::make_shared<const Volume>(std::move(f)));
+  d.study = std::move(loaded.study);
+  d.notes = std::move(loaded.notes);
+  if (!d.labelsGiven) {
+    if (loaded.labels) {
+      d.labels = std::move(loaded.labels);
+    } else if (!isUrl(d.path)) {
+      const auto found = labelFilesBeside(p);
+      if (!found.empty()) {
+        try {
+          d.labels = std::make_shared<const LabelTable>(loadLabelTables(found));
+        } catch (const std::exception& e) {
+          r.at("path").fail(std::string(e.what()) +
+                            " (a label table found beside the volume; \"labels\": [] loads none)");
+        }
+        std::string names;
+        for (const auto& f : found) names += (names.empty() ? "" : ", ") + f.filename().string();
+        d.notes.push_back("labels from " + names + " (found beside the volume)");
+      }
+    }
+  }
   return d;
 }
 
@@ -608,7 +760,15 @@ json sceneToJson(const Scene& s) {
     } else {
       e["path"] = d.path;
     }
-    e["registration"] = jsonMat4RowMajor(d.registration);
+    if (!d.registrationFile.empty()) {
+      e["registration"] = d.registrationFile;
+    } else {
+      e["registration"] = jsonMat4RowMajor(d.registration);
+    }
+    if (!d.seriesUid.empty()) e["series"] = d.seriesUid;
+    if (d.seriesIndex) e["series"] = *d.seriesIndex;
+    if (d.spacing) e["spacing"] = jsonVec3(*d.spacing);
+    if (d.labelsGiven) e["labels"] = d.labelFiles;
     e["frame"] = d.frame;
     e["all_frames"] = d.allFrames;
     e["frame_rate_hz"] = d.frameRateHz;

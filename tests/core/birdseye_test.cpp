@@ -201,7 +201,7 @@ DatasetLoader rampLoader() {
   return [](const std::filesystem::path&, const LoadOptions&) {
     std::vector<Volume> v;
     v.push_back(test::makeVolume(8, [](int i, int, int) { return i * 10.0; }));
-    return v;
+    return LoadedDataset(std::move(v));
   };
 }
 

@@ -87,7 +87,7 @@ TEST(MemoryBudget, SceneDatasetsShareOneBudget) {
     "datasets": [{"id": "head", "path": "a.nii.gz"}, {"id": "brain", "path": "b.nii.gz"}]})");
   MemoryBudget budget(std::size_t{2} << 20, "memory_budget_mb 2");
   const DatasetLoader loader = [&](const fs::path& p, const LoadOptions& o) {
-    return budget.load(p, o).frames;
+    return LoadedDataset(budget.load(p, o));
   };
   std::string e = "(loaded)";
   try {

@@ -29,14 +29,14 @@ std::vector<std::filesystem::path> sceneFiles() {
 
 // Loads each file once for all scenes (Colin27 is shared by many of them).
 DatasetLoader cachingLoader() {
-  static std::map<std::string, std::vector<Volume>> cache;
+  static std::map<std::string, LoadedDataset> cache;
   static std::mutex m;
   return [](const std::filesystem::path& p, const LoadOptions& o) {
     const std::string key = std::filesystem::weakly_canonical(p).string() + "#" +
                             std::to_string(o.frame) + (o.allFrames ? "all" : "");
     std::lock_guard<std::mutex> lock(m);
     auto it = cache.find(key);
-    if (it == cache.end()) it = cache.emplace(key, loadVolume(p, o).frames).first;
+    if (it == cache.end()) it = cache.emplace(key, LoadedDataset(loadVolume(p, o))).first;
     return it->second;
   };
 }

@@ -11,7 +11,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (!doc) return 0;
   const lensroom::DatasetLoader loader = [](const std::filesystem::path&,
                                             const lensroom::LoadOptions&) {
-    return std::vector<lensroom::Volume>{lensroom::phantoms::make("sphere", 8)};
+    return lensroom::LoadedDataset(
+        std::vector<lensroom::Volume>{lensroom::phantoms::make("sphere", 8)});
   };
   try {
     const lensroom::Scene s = lensroom::sceneFromJson(*doc, "/nonexistent", loader);
