@@ -9,13 +9,15 @@ target_link_libraries(lensroom_core
   PRIVATE lensroom_options fmt::fmt)
 
 # lensroom_io: files. The volume loaders (io/: NIfTI, DICOM through GDCM, NRRD through teem, image
-# stacks through OpenImageIO, InVesalius archives through libarchive), NIfTI and image files
-# written, and scene files (which load their datasets). A library apart, so that what reads no
-# file (the renderers' tests) links none of these libraries.
+# stacks through OpenImageIO, InVesalius archives through libarchive, DICOMweb through libcurl),
+# NIfTI, image and DICOM Secondary Capture files written, and scene files (which load their
+# datasets). A library apart, so that what reads no file (the renderers' tests) links none of
+# these libraries.
+find_package(CURL REQUIRED)
 file(GLOB LENSROOM_IO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/io/*.cpp)
 add_library(lensroom_io STATIC ${LENSROOM_IO_SOURCES} scene_file.cpp)
 target_include_directories(lensroom_io PRIVATE ${TEEM_INCLUDE_DIR})
 target_link_libraries(lensroom_io
   PUBLIC lensroom_core
   PRIVATE lensroom_options lensroom_nifti gdcmMSFF PkgConfig::OIIO ${TEEM_LIBRARY}
-          LibArchive::LibArchive ZLIB::ZLIB fmt::fmt)
+          LibArchive::LibArchive ZLIB::ZLIB CURL::libcurl fmt::fmt)

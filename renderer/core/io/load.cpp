@@ -9,6 +9,7 @@
 #include <system_error>
 
 #include "renderer/core/io/detail.h"
+#include "renderer/core/io/dicomweb.h"
 #include "renderer/core/transform_io.h"
 
 namespace fs = std::filesystem;
@@ -170,6 +171,7 @@ bool isStackDirectory(const fs::path& dir) {
 }  // namespace
 
 std::string guessFormat(const fs::path& path) {
+  if (isDicomwebUrl(path.string())) return "dicomweb";
   const std::string name = lower(path.filename().string());
   auto endsWith = [&](const char* suffix) {
     const std::size_t n = std::strlen(suffix);
@@ -188,8 +190,8 @@ std::string guessFormat(const fs::path& path) {
 
 LoadedVolume loadVolume(const fs::path& path, const LoadOptions& options) {
   std::error_code ec;
-  if (!fs::exists(path, ec)) io::fail(path, "no such file or directory");
   std::string format = guessFormat(path);
+  if (format != "dicomweb" && !fs::exists(path, ec)) io::fail(path, "no such file or directory");
   if (format.empty() && fs::is_regular_file(path, ec)) {
     // Extension-less files are common for DICOM (every slice of CT5N): look for the DICM magic.
     std::FILE* f = std::fopen(path.string().c_str(), "rb");
@@ -205,6 +207,8 @@ LoadedVolume loadVolume(const fs::path& path, const LoadOptions& options) {
     out = io::loadNifti(path, options);
   else if (format == "dicom")
     out = io::loadDicom(path, options);
+  else if (format == "dicomweb")
+    out = io::loadDicomweb(path.string(), options);
   else if (format == "nrrd")
     out = io::loadNrrd(path, options);
   else if (format == "stack")
@@ -214,7 +218,7 @@ LoadedVolume loadVolume(const fs::path& path, const LoadOptions& options) {
   else
     io::fail(path,
              "unknown format (expected .nii, .nii.gz, .nrrd, .nhdr, .inv3, a DICOM file, "
-             "directory or DICOMDIR, or a directory of PNG/TIFF images)");
+             "directory or DICOMDIR, a directory of PNG/TIFF images, or a dicomweb:// URL)");
   out.format = format;
   for (const Volume& v : out.frames)
     io::checkWorldFromVoxel(path, v.worldFromVoxel, "worldFromVoxel");

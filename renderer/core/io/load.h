@@ -1,8 +1,10 @@
 #pragma once
 // Loading volumes from files: one entry point that picks the format from the path
 // (NIfTI .nii/.nii.gz, DICOM directory or DICOMDIR, NRRD .nrrd/.nhdr, image stacks, InVesalius
-// .inv3). Bad input is normal: every failure throws LoadError naming the file and what is wrong,
-// and no partial dataset is ever returned.
+// .inv3), or a DICOM series retrieved from a PACS over DICOMweb (dicomweb://, see dicomweb.h and
+// docs/dicomweb.md). Bad input is normal: every failure throws LoadError naming the file and what
+// is wrong, and no partial dataset is ever returned.
+#include <chrono>
 #include <cstddef>
 #include <filesystem>
 #include <optional>
@@ -30,6 +32,18 @@ class BudgetError : public LoadError {
   std::size_t needed, budget;
 };
 
+// Credentials for a DICOMweb server, given by the configuration (never in a URL). They apply to
+// the requests under `urlPrefix` ("dicomweb://pacs.example:8042/dicom-web", or the same with
+// dicomwebs://, http:// or https://): same scheme, host and port, and a path under the prefix's
+// path at a '/' boundary; the longest matching prefix wins. HTTP Basic when `user` is set, else
+// `Authorization: Bearer` when `bearerToken` is set, else nothing is sent. Never shown in errors,
+// notes or logs.
+struct DicomwebCredential {
+  std::string urlPrefix;
+  std::string user, password;
+  std::string bearerToken;
+};
+
 struct LoadOptions {
   // 4D files: which volume to load (default the first), or all of them.
   int frame = 0;
@@ -47,11 +61,16 @@ struct LoadOptions {
   // Optional registration (4x4 JSON matrix or ITK affine .tfm/.txt, see transform_io.h): when set,
   // every frame's worldFromVoxel becomes referenceFromMoving * worldFromVoxel.
   std::filesystem::path registrationFile;
+  // DICOMweb (dicomweb:// and dicomwebs:// paths): credentials by URL prefix, and per request the
+  // time to connect and the time for the whole request (answer included).
+  std::vector<DicomwebCredential> dicomwebCredentials;
+  std::chrono::milliseconds dicomwebConnectTimeout{10'000};
+  std::chrono::milliseconds dicomwebTimeout{600'000};
 };
 
 struct LoadedVolume {
   std::vector<Volume> frames;       // one for 3D data; several for 4D with allFrames
-  std::string format;               // "nifti", "dicom", "nrrd", "stack", "inv3"
+  std::string format;               // "nifti", "dicom", "dicomweb", "nrrd", "stack", "inv3"
   std::vector<std::string> notes;   // what the loader decided ("4D file: loaded volume 0 of 20")
   std::vector<std::string> series;  // DICOM: every series found (uid and description)
   std::string seriesUid;            // DICOM: the series that was loaded
@@ -87,7 +106,8 @@ class MemoryBudget {
 };
 
 // The formats loadVolume recognises, from the path alone (no file is read): "nifti", "nrrd",
-// "inv3", "dicom" (directory, DICOMDIR or .dcm), "stack" (directory of PNG/TIFF), or "" if unknown.
+// "inv3", "dicom" (directory, DICOMDIR or .dcm), "stack" (directory of PNG/TIFF), "dicomweb"
+// (a dicomweb:// or dicomwebs:// URL; nothing is requested), or "" if unknown.
 std::string guessFormat(const std::filesystem::path& path);
 
 LoadedVolume loadVolume(const std::filesystem::path& path, const LoadOptions& options = {});
