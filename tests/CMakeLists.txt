@@ -23,12 +23,15 @@ lensroom_tests_in(protocol lensroom_protocol)
 lensroom_tests_in(core lensroom_core lensroom_testkit)
 # The core tests that read or write files (volumes, scene files, the stress cases, images) link the
 # loaders; the others link none of their libraries (GDCM, OpenImageIO, teem, libarchive).
-foreach(test birdseye_test image_test io_budget_test io_corrupt_test io_dicom_test io_formats_test
-             io_inv3_test io_nifti_test label_at_test label_table_test phantom_scenes_test
-             scene_file_test scenes_test stress_numerics_test stress_regions_test
-             stress_scene_values_test stress_scenes_test stress_time_test)
+foreach(test birdseye_test image_test io_budget_test io_corrupt_test io_dicom_test io_dicomweb_test
+             io_formats_test io_inv3_test io_nifti_test label_at_test label_table_test
+             phantom_scenes_test scene_file_test scenes_test stress_numerics_test
+             stress_regions_test stress_scene_values_test stress_scenes_test stress_time_test)
   target_link_libraries(${test} PRIVATE lensroom_testkit_io)
 endforeach()
+# The DICOMweb tests talk to a real Orthanc through libcurl and read stored objects back with GDCM.
+find_package(CURL REQUIRED)
+target_link_libraries(io_dicomweb_test PRIVATE CURL::libcurl gdcmMSFF)
 lensroom_tests_in(gl lensroom_gl lensroom_testkit_io)
 # The server's end-to-end tests talk to it through the client's WebSocket connection.
 lensroom_tests_in(server lensroom_server lensroom_client lensroom_testkit)
