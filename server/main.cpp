@@ -13,6 +13,7 @@
 #include "protocol/version.h"
 #include "renderer/core/scene_file.h"
 #include "server/config.h"
+#include "server/data_scene.h"
 #include "server/default_scene.h"
 #include "server/durable.h"
 #include "server/log.h"
@@ -49,7 +50,8 @@ fs::path sourceRoot() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string configPath, scenePath, rendererName, stillCodec, logLevel = "info";
+  std::string configPath, scenePath, rendererName, stillCodec, logLevel = "info", writeScene;
+  server::DataSceneArgs data;
   bool warmCache = false;
   int portValue = 0;
   CLI::App app{kAbout, "lensroom-serve"};
@@ -65,6 +67,19 @@ int main(int argc, char** argv) {
       "--scene", scenePath,
       "scene file to serve (overrides the config). Default: scenes/default.json of the source tree "
       "when it exists, else a built-in Shepp-Logan phantom scene");
+  app.add_option("PATH", data.paths,
+                 "serve these datasets instead of a scene file (README \"Your own data\"): the "
+                 "first as the context, the second as the focus; transfer functions by modality, "
+                 "the camera framing them all. NIfTI, DICOM directory, NRRD, .inv3, dicomweb://");
+  app.add_option("--focus", data.focus, "the focus dataset (instead of a second PATH)");
+  app.add_option("--labels", data.labels,
+                 "a label map (its colour table and names from the files beside it); the focus "
+                 "when no focus is given");
+  app.add_option("--registration", data.registrations,
+                 "DATASET=FILE: a registration (JSON 4x4 or ITK .tfm/.txt) for a dataset named by "
+                 "its id, its PATH or its number 1..n; may be repeated");
+  app.add_option("--write-scene", writeScene,
+                 "save the scene built from PATH... as a scene file for editing, then serve it");
   app.add_option("--renderer", rendererName,
                  "gl (default; falls back to cpu without EGL) or cpu (the reference raycaster)")
       ->check(CLI::IsMember({"gl", "cpu"}));
@@ -83,6 +98,15 @@ int main(int argc, char** argv) {
       "shader_cache_dir (a container image's build step), then exit");
   app.footer(kFooter);
   if (const auto rc = cli::parse(app, argc, argv)) return *rc;
+  const bool fromData = !data.paths.empty() || !data.focus.empty() || !data.labels.empty();
+  if (!fromData && (!data.registrations.empty() || !writeScene.empty())) {
+    std::cerr << "lensroom-serve: --registration and --write-scene need PATH...\n";
+    return cli::kUsage;
+  }
+  if (fromData && !scenePath.empty()) {
+    std::cerr << "lensroom-serve: give either --scene or PATH..., not both\n";
+    return cli::kUsage;
+  }
   spdlog::level::level_enum level = spdlog::level::info;
   server::parseLogLevel(logLevel, &level);
   server::setLogLevel(level);
@@ -111,28 +135,38 @@ int main(int argc, char** argv) {
     };
 
     Scene scene;
-    fs::path sceneFile = config.scene;
-    if (sceneFile.empty() && fs::exists(sourceRoot() / "scenes/default.json")) {
+    fs::path sceneFile = fromData ? fs::path() : fs::path(config.scene);
+    if (!fromData && sceneFile.empty() && fs::exists(sourceRoot() / "scenes/default.json")) {
       sceneFile = sourceRoot() / "scenes/default.json";
     }
-    if (sceneFile.empty()) {
+    // Each dataset's load is announced, and its time logged when it is in.
+    const DatasetLoader budgeted = server::budgetedDatasetLoader(config);
+    int n = 0;
+    const DatasetLoader announced = [&](const fs::path& path, const LoadOptions& options) {
+      const std::string what = "dataset " + std::to_string(++n) + ": " + path.filename().string();
+      status("loading " + what);
+      const auto t0 = std::chrono::steady_clock::now();
+      LoadedDataset v = budgeted(path, options);
+      status(fmt::format(
+          "loaded {} in {:.1f} s", what,
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()));
+      return v;
+    };
+    if (fromData) {
+      server::DataScene built = server::sceneFromData(data, announced);
+      std::cout << "scene: built from the data\n";
+      for (const auto& note : built.notes) std::cout << "  " << note << "\n";
+      if (!writeScene.empty()) {
+        server::writeSceneDocument(writeScene, built.document);
+        std::cout << "wrote the scene to " << writeScene << std::endl;
+      }
+      scene = std::move(built.scene);
+    } else if (sceneFile.empty()) {
       std::cout << "scene: built-in Shepp-Logan phantom\n";
       scene = server::builtinScene();
     } else {
       std::cout << "scene: " << sceneFile.string() << std::endl;
-      // Each dataset's load is announced, and its time logged when it is in.
-      const DatasetLoader budgeted = server::budgetedDatasetLoader(config);
-      int n = 0;
-      scene = loadSceneFile(sceneFile, [&](const fs::path& path, const LoadOptions& options) {
-        const std::string what = "dataset " + std::to_string(++n) + ": " + path.filename().string();
-        status("loading " + what);
-        const auto t0 = std::chrono::steady_clock::now();
-        LoadedDataset v = budgeted(path, options);
-        status(fmt::format(
-            "loaded {} in {:.1f} s", what,
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()));
-        return v;
-      });
+      scene = loadSceneFile(sceneFile, announced);
     }
     server::checkMemoryBudget(config, scene);  // before a journal is opened for it
     if (warmCache) return server::warmShaderCache(config, std::move(scene), std::cout);
