@@ -4,7 +4,6 @@
 #include <map>
 #include <stdexcept>
 
-#include "protocol/json_reader.h"
 #include "renderer/core/auto_scene.h"
 #include "renderer/core/io/label_table_file.h"
 #include "renderer/core/transform_io.h"
@@ -89,16 +88,6 @@ DataScene sceneFromData(const DataSceneArgs& args, const DatasetLoader& loader) 
   std::vector<AutoDataset> datasets;
   for (const Entry& e : entries) datasets.push_back(e.d);
   AutoScene built = autoSceneDocument(datasets);
-  // The document names each registration by its matrix: the scene reader applies it after the
-  // file's own worldFromVoxel.
-  for (auto& d : built.document["datasets"]) {
-    for (const Entry& e : entries) {
-      if (d["id"] == e.d.id && !e.d.registration.empty()) {
-        d["registration"] = jsonMat4RowMajor(e.d.registrationMatrix);
-      }
-    }
-  }
-
   // The scene reader loads each dataset again from the frames loaded above.
   std::map<std::string, LoadedDataset> loaded;
   for (Entry& e : entries) loaded[e.d.path] = std::move(e.loaded);
@@ -119,9 +108,11 @@ DataScene sceneFromData(const DataSceneArgs& args, const DatasetLoader& loader) 
 void writeSceneDocument(const fs::path& file, nlohmann::json document) {
   const fs::path dir = fs::absolute(file).parent_path();
   for (auto& d : document["datasets"]) {
-    auto p = d.find("path");
-    if (p != d.end() && p->is_string() && !isUrl(p->get_ref<const std::string&>())) {
-      *p = fs::path(p->get_ref<const std::string&>()).lexically_relative(dir).string();
+    for (const char* member : {"path", "registration"}) {
+      auto p = d.find(member);
+      if (p != d.end() && p->is_string() && !isUrl(p->get_ref<const std::string&>())) {
+        *p = fs::path(p->get_ref<const std::string&>()).lexically_relative(dir).string();
+      }
     }
   }
   std::ofstream out(file);

@@ -205,14 +205,23 @@ TEST(DataScene, TheWrittenSceneLoadsBackToTheSameScene) {
   server::DataSceneArgs args;
   args.paths = {ch2.string()};
   args.labels = brodmann.string();
+  fs::create_directories(dir / "reg");
+  std::ofstream(dir / "reg/shift.json")
+      << R"({"matrix": [[1,0,0,2],[0,1,0,3],[0,0,1,4],[0,0,0,1]]})";
+  args.registrations = {"brodmann=" + (dir / "reg/shift.json").string()};
   const server::DataScene s = server::sceneFromData(args, defaultDatasetLoader());
   server::writeSceneDocument(dir / "mine.json", s.document);
   const json written = json::parse(readFile(dir / "mine.json"));
   EXPECT_TRUE(fs::path(written["datasets"][0]["path"].get<std::string>()).is_relative());
+  EXPECT_EQ(written["datasets"][1]["registration"], "reg/shift.json");
   const Scene back = loadSceneFile(dir / "mine.json");
+  EXPECT_EQ(back.datasets[1].registration[3], glm::dvec4(2, 3, 4, 1));
   json a = sceneToJson(s.scene), b = sceneToJson(back);
   for (json* doc : {&a, &b}) {
-    for (auto& d : (*doc)["datasets"]) d.erase("path");  // absolute there, relative here
+    for (auto& d : (*doc)["datasets"]) {  // absolute there, relative here
+      d.erase("path");
+      d.erase("registration");
+    }
   }
   EXPECT_EQ(a, b);
 }
