@@ -16,6 +16,7 @@
 
 #include "client/outline.h"
 #include "client/still.h"
+#include "client/study_text.h"
 #include "protocol/cli.h"
 
 namespace lensroom::client {
@@ -505,6 +506,8 @@ HudInfo ClientApp::hudInfo() const {
   h.view = shownView_;
   h.acting = input_.target().empty() ? "own lens" : "lens of " + input_.target();
   const json& st = session_->state();
+  h.patient = patientLine(session_->welcome());
+  h.label = labelLine(st, input_.target().empty() ? str(you, "id") : input_.target());
   if (st.contains("users") && st["users"].is_array()) {
     for (const auto& u : st["users"]) {
       const std::string controller = str(u, "controller");

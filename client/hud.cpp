@@ -125,7 +125,9 @@ std::vector<HudVertex> buildHud(const HudInfo& info, int width, int height) {
   // Top left: who and what.
   std::vector<std::pair<std::string, Rgba>> lines;
   lines.push_back({info.name + " (" + info.role + ")  view " + info.view, kText});
+  if (!info.patient.empty()) lines.push_back({info.patient, kText});
   if (!info.acting.empty()) lines.push_back({"acting on " + info.acting, kText});
+  if (!info.label.empty()) lines.push_back({info.label, kText});
   for (const auto& c : info.control) lines.push_back({c, kText});
   std::string perf = fixed(info.fps, 1) + " fps";
   perf += info.latencyMs >= 0 ? "  latency " + fixed(info.latencyMs, 0) + " ms" : "  latency -";

@@ -55,6 +55,8 @@ struct HudInfo {
   std::string view;                  // the view shown
   std::string acting;                // "own lens" or "lens of sur"
   std::vector<std::string> control;  // "rad controls sur (locked: depth only)", ...
+  std::string patient;  // "patient DOE, JANE (12345)  2024-01-31 ..." (client/study_text.h)
+  std::string label;    // "label 17: Brodmann area 17" under the acted-on lens's centre
   std::string connection;            // "connected", "reconnecting in 2 s", ...
   double fps = 0;                    // frames shown per second
   double latencyMs = -1;             // input to frame showing it (-1: none measured yet)

@@ -1,5 +1,6 @@
 #include "server/config.h"
 
+#include <algorithm>
 #include <fstream>
 #include <ostream>
 
@@ -16,7 +17,7 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
     r.requireObject();
     r.allowOnly({"listen", "tls", "allowed_origins", "scene", "users", "renderer", "authority",
                  "limits", "memory_budget_mb", "frames", "journal_dir", "journal_retain_segments",
-                 "shader_cache_dir", "web_viewer"});
+                 "shader_cache_dir", "web_viewer", "patient_info_roles"});
     if (auto l = r.find("listen")) {
       l->allowOnly({"address", "port"});
       if (auto v = l->find("address")) c.listenAddress = v->string();
@@ -40,6 +41,16 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
       for (const auto& e : o->array()) c.allowedOrigins.push_back(e.string());
     }
     if (auto v = r.find("web_viewer")) c.webViewer = v->boolean();
+    if (auto v = r.find("patient_info_roles")) {
+      c.patientInfoRoles.clear();
+      for (const auto& e : v->array(0, 3)) {
+        const std::string role = e.oneOf({"radiologist", "surgeon", "observer"}, "role");
+        if (std::find(c.patientInfoRoles.begin(), c.patientInfoRoles.end(), role) !=
+            c.patientInfoRoles.end())
+          e.fail("role \"" + role + "\" listed twice");
+        c.patientInfoRoles.push_back(role);
+      }
+    }
     if (auto v = r.find("scene")) c.scene = v->string();
     if (auto u = r.find("users")) {
       for (const auto& e : u->array()) {

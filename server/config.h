@@ -38,6 +38,9 @@ struct ServerConfig {
   // Empty: with the viewer served, a browser's Origin must be the server's own (server/web.h
   // originAllowed); without it, any Origin (or none) is accepted.
   std::vector<std::string> allowedOrigins;
+  // "patient_info_roles": the roles whose welcome carries the patient, study and series of the
+  // datasets (DICOM attributes); the others never receive them.
+  std::vector<std::string> patientInfoRoles{"radiologist", "surgeon", "observer"};
   bool webViewer = true;  // "web_viewer": serve the browser viewer (web/) at / on this port
   // session
   std::string scene;              // scene file; "" = scenes/default.json or built-in

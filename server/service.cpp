@@ -537,7 +537,12 @@ void RenderServer::handleParsed(std::uint64_t id, ServiceConn& sc, protocol::Cli
     shared_.session.setConnected(u->id, true, t);
     audit("auth",
           {{"peer", sc.peer}, {"conn", std::to_string(id)}, {"user", u->id}, {"role", u->role}});
-    queueText(it->second, shared_.session.welcomeJson(u->id, t));
+    nlohmann::json welcome = shared_.session.welcomeJson(u->id, t);
+    const auto& seeing = config_.patientInfoRoles;
+    if (std::find(seeing.begin(), seeing.end(), u->role) != seeing.end()) {
+      if (auto study = shared_.session.studyJson(); !study.is_null()) welcome["study"] = study;
+    }
+    queueText(it->second, welcome);
     markAllStateDirty();
     it->second.stateDirty = false;  // the welcome carries the state
     return;

@@ -97,6 +97,10 @@ class Session {
 
   nlohmann::json stateJson(TimeUs t) const;
   nlohmann::json welcomeJson(const std::string& userId, TimeUs t) const;
+  // The patient (the first dataset that names one) and every DICOM series of the scene, for
+  // welcome.study; null when no dataset carries study attributes. The server adds it only for
+  // the roles of its config's patient_info_roles.
+  nlohmann::json studyJson() const;
 
   // The user whose token digest equals the presented token's, compared in constant time against
   // every user (no early exit).

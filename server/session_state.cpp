@@ -32,6 +32,24 @@ nlohmann::json bool3(const std::array<bool, 3>& b) {
   return {b[0], b[1], b[2]};
 }
 
+bool isLabelDataset(const Scene& scene, const Dataset& d, const std::string& tf) {
+  if (d.labels) return true;
+  const auto it = scene.transferFunctions.find(tf);
+  return it != scene.transferFunctions.end() && it->second.kind == TransferFunction::Kind::Labels;
+}
+
+// The dataset whose label a lens's centre names: the lens's own focus dataset when it is a label
+// map (a table, or shown with a labels TF), else the scene's first dataset with a label table;
+// null when the scene has none.
+const Dataset* labelDatasetFor(const Scene& scene, const Assignment& focus) {
+  const Dataset* first = nullptr;
+  for (const auto& d : scene.datasets) {
+    if (d.id == focus.dataset && isLabelDataset(scene, d, focus.transferFunction)) return &d;
+    if (!first && d.labels) first = &d;
+  }
+  return first;
+}
+
 }  // namespace
 
 nlohmann::json Session::stateJson(TimeUs t) const {
@@ -67,6 +85,12 @@ nlohmann::json Session::stateJson(TimeUs t) const {
                                 {"shading", a.shading}};
     }
     j["regions"] = std::move(regions);
+    if (const Dataset* ld = labelDatasetFor(scene_, resolved[Region::Focus])) {
+      const auto hit = labelAt(*ld, u->lens.solid.pose.position, t);
+      j["label"] = {{"dataset", ld->id},
+                    {"id", hit ? hit->id : 0},
+                    {"name", hit ? hit->name : std::string()}};
+    }
     j["trace"] = {{"span_s", static_cast<double>(u->lensHistory.spanUs) / 1e6},
                   {"paused", u->lensHistory.paused},
                   {"enabled", u->lensHistory.enabled},
@@ -90,6 +114,27 @@ nlohmann::json Session::stateJson(TimeUs t) const {
         {"viewport", {{"width", birdseyeViewport_.width}, {"height", birdseyeViewport_.height}}}}},
       {"sculpt",
        {{"count", scene_.sculpt.saved.size()}, {"undo", undo_.size()}, {"redo", redo_.size()}}}};
+}
+
+nlohmann::json Session::studyJson() const {
+  nlohmann::json patient = nullptr, series = nlohmann::json::array();
+  for (const auto& d : scene_.datasets) {
+    const StudyInfo& s = d.study;
+    if (s.empty()) continue;
+    series.push_back({{"dataset", d.id},
+                      {"modality", s.modality},
+                      {"series_description", s.seriesDescription},
+                      {"series_instance_uid", s.seriesInstanceUid}});
+    if (patient.is_null() && !(s.patientName.empty() && s.patientId.empty())) {
+      patient = {{"name", s.patientName},
+                 {"id", s.patientId},
+                 {"study_date", s.studyDate},
+                 {"study_description", s.studyDescription},
+                 {"study_instance_uid", s.studyInstanceUid}};
+    }
+  }
+  if (series.empty()) return nullptr;
+  return {{"patient", std::move(patient)}, {"series", std::move(series)}};
 }
 
 nlohmann::json Session::welcomeJson(const std::string& userId, TimeUs t) const {

@@ -12,6 +12,7 @@ import { drawOutlines, lensOutlines } from './outline.js';
 import { FLAG_DEPTH_VALID } from './protocol.js';
 import { Session, defaultServerUrl } from './session.js';
 import { controlLines, drawPie, hudLines } from './hud.js';
+import { labelLine, patientLine } from './study.js';
 
 const STORED_TOKEN = 'lensroom.token';
 const $ = (id) => document.getElementById(id);
@@ -367,6 +368,8 @@ export class Viewer {
       const u = (s.state?.users ?? []).find((x) => x.id === id);
       let label = u ? `${u.name ?? id} (${u.role ?? ''})` : id;
       if (u?.controller) label += ` \u2190 ${u.controller}`;
+      const under = labelLine(s.state, id);
+      if (under) label += ` \u00b7 ${under}`;
       if (t.label.textContent !== label) t.label.textContent = label;
     }
   }
@@ -385,6 +388,8 @@ export class Viewer {
       acting: this.mapper.target ? `lens of ${this.mapper.target}`
         : s.viewId('self') !== undefined ? 'own lens' : '',
       control: controlLines(s.state),
+      patient: patientLine(s.welcome),
+      label: labelLine(s.state, this.mapper.target || you.id || ''),
       connection: s.linkText(),
       fps: this.shownTimes.length,
       latencyMs: s.latencyMs,

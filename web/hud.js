@@ -1,7 +1,7 @@
 // The HUD over the view, as the GLFW client draws it (client/hud.cpp): the depth tool (a pie whose
 // full turn is the context depth along the view axis, the lens's share dark grey, the
 // sub-volume's green) and the text lines: who and where, the lens acted on, controllers and
-// locks, the connection, frame rate and input-to-frame latency, the last error.
+// locks, the patient and the label under the lens (study.js), the connection, frame rate and input-to-frame latency, the last error.
 
 const clamp01 = (v) => Math.min(1, Math.max(0, v));
 
@@ -82,7 +82,9 @@ export function controlLines(state) {
 export function hudLines(info) {
   const lines = [];
   lines.push({ text: `${info.name} (${info.role})  view ${info.view}`, warn: false });
+  if (info.patient) lines.push({ text: info.patient, warn: false });
   if (info.acting) lines.push({ text: `acting on ${info.acting}`, warn: false });
+  if (info.label) lines.push({ text: info.label, warn: false });
   for (const c of info.control) lines.push({ text: c, warn: false });
   lines.push({ text: info.connection, warn: info.connection !== 'connected' });
   let perf = `${info.fps.toFixed(1)} fps`;

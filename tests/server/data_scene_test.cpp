@@ -259,9 +259,106 @@ TEST(DataScene, ServeWithPathsServesTheDataOnARealSocket) {
   EXPECT_TRUE(rad.waitFrame([](const Frame&) { return true; }, std::chrono::seconds(60)));
 }
 
+fs::path serveBinary() {
+  return fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "bin/lensroom-serve";
+}
+
+// A config with a radiologist and an observer; patient information for `patientRoles` only.
+fs::path writeConfig(const fs::path& dir, const json& patientRoles) {
+  const json cfg = {{"listen", {{"address", "127.0.0.1"}, {"port", 0}}},
+                    {"users",
+                     {{{"id", "rad"}, {"role", "radiologist"}, {"token", "token-radiologist-0001"}},
+                      {{"id", "obs"}, {"role", "observer"}, {"token", "token-observer-00001"}}}},
+                    {"renderer", "cpu"},
+                    {"patient_info_roles", patientRoles}};
+  std::ofstream(dir / "config.json") << cfg.dump();
+  return dir / "config.json";
+}
+
+const json* userIn(const json& state, const std::string& id) {
+  for (const auto& u : state["users"]) {
+    if (u["id"] == id) return &u;
+  }
+  return nullptr;
+}
+
+// Who is on the screen: a DICOM series' patient and study reach the roles allowed to see them, and
+// nobody else.
+TEST(DataScene, ThePatientGoesOnlyToTheRolesAllowedToSeeIt) {
+  const fs::path ct5n =
+      "/usr/lib/python3/dist-packages/pydicom/data/test_files/dicomdirtests/98892001/CT5N";
+  if (!fs::exists(ct5n)) LENSROOM_SKIP_OR_FAIL_IN_CI(ct5n << " missing (python3-pydicom)");
+  const fs::path dir = tempDir("patient");
+  ServerProcess proc(serveBinary(),
+                     {"--config", writeConfig(dir, {"radiologist"}).string(), ct5n.string()},
+                     dir / "server.log");
+  ASSERT_GT(proc.port(), 0) << proc.output();
+  TestClient rad(proc.port()), obs(proc.port());
+  const json w = rad.hello("token-radiologist-0001");
+  // The values of CT5N (tests/core/io_dicom_test.cpp, read with pydicom).
+  ASSERT_TRUE(w.contains("study")) << w.dump();
+  EXPECT_EQ(w["study"]["patient"]["name"], "Doe^Peter");
+  EXPECT_EQ(w["study"]["patient"]["id"], "98890234");
+  EXPECT_EQ(w["study"]["patient"]["study_date"], "20010101");
+  ASSERT_EQ(w["study"]["series"].size(), 1u);
+  EXPECT_EQ(w["study"]["series"][0]["modality"], "CT");
+  EXPECT_EQ(w["study"]["series"][0]["series_description"], "SmartScore - Gated 0.5 sec");
+  const json o = obs.hello("token-observer-00001");
+  EXPECT_FALSE(o.contains("study")) << o.dump();
+  EXPECT_EQ(o.dump().find("Doe^Peter"), std::string::npos);
+}
+
+// The label under the lens centre, in the state every client gets: moved onto a voxel of a known
+// Brodmann area, the state names that area's id.
+TEST(DataScene, TheStateNamesTheLabelUnderTheLensCentre) {
+  DEFAULT_DATA_OR_SKIP(ch2, "ch2.nii.gz");
+  DEFAULT_DATA_OR_SKIP(brodmann, "brodmann.nii.gz");
+  // A voxel inside an area, away from its edges: its 3x3x3 neighbourhood has one id.
+  const Volume v = loadVolume(brodmann).frames.at(0);
+  glm::ivec3 at(-1);
+  for (int k = 1; k + 1 < v.dims.z && at.x < 0; k += 3) {
+    for (int j = 1; j + 1 < v.dims.y && at.x < 0; j += 3) {
+      for (int i = 1; i + 1 < v.dims.x && at.x < 0; i += 3) {
+        const float id = v.at(i, j, k);
+        if (id <= 0) continue;
+        bool same = true;
+        for (int n = 0; n < 27 && same; ++n)
+          same = v.at(i + n % 3 - 1, j + n / 3 % 3 - 1, k + n / 9 - 1) == id;
+        if (same) at = {i, j, k};
+      }
+    }
+  }
+  ASSERT_GE(at.x, 0);
+  const int want = static_cast<int>(v.at(at.x, at.y, at.z));
+  const glm::dvec3 p(v.worldFromVoxel * glm::dvec4(glm::dvec3(at), 1.0));
+  const fs::path dir = tempDir("label");
+  ServerProcess proc(serveBinary(),
+                     {"--config", writeConfig(dir, json::array()).string(), ch2.string(),
+                      "--labels", brodmann.string()},
+                     dir / "server.log");
+  ASSERT_GT(proc.port(), 0) << proc.output();
+  TestClient rad(proc.port()), obs(proc.port());
+  const json w = rad.hello("token-radiologist-0001");
+  EXPECT_FALSE(w.contains("study"));  // NIfTI carries no patient
+  const json* u = userIn(w["state"], "rad");
+  ASSERT_NE(u, nullptr);
+  ASSERT_TRUE(u->contains("label")) << u->dump();
+  EXPECT_EQ((*u)["label"]["dataset"], "brodmann");
+  obs.hello("token-observer-00001");
+  rad.send({{"type", "lens_pose"}, {"position", {p.x, p.y, p.z}}, {"orientation", {1, 0, 0, 0}}});
+  // Every client's state follows, the observer's too (the bird's-eye view's HUD).
+  for (TestClient* c : {&rad, &obs}) {
+    const auto st = c->waitText([&](const json& j) {
+      if (j.value("type", "") != "state") return false;
+      const json* r = userIn(j, "rad");
+      return r && r->contains("label") && (*r)["label"]["id"] == want;
+    });
+    EXPECT_TRUE(st) << "no state naming label " << want;
+  }
+}
+
 TEST(DataScene, BadCommandLinesAreRefused) {
-  const fs::path serve =
-      fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "bin/lensroom-serve";
+  const fs::path serve = serveBinary();
   const fs::path dir = tempDir("usage");
   ServerProcess both(serve, {"--scene", "x.json", "y.nii"}, dir / "both.log",
                      std::chrono::seconds(20));

@@ -377,7 +377,7 @@ TEST(BrowserViewer, ADroppedConnectionReconnectsAndRestoresItsSubscription) {
   EXPECT_TRUE(other.conn().open());
 }
 
-TEST(BrowserViewer, TheSharedKeyAndOutlineTablesHoldInTheBrowser) {
+TEST(BrowserViewer, TheSharedKeyOutlineAndStudyTablesHoldInTheBrowser) {
   auto srv = startServer();
   Chromium browser(kWidth, kHeight);
   const std::string page = browser.open(pageUrl(srv->port(), ""));
@@ -396,6 +396,10 @@ TEST(BrowserViewer, TheSharedKeyAndOutlineTablesHoldInTheBrowser) {
       run("tests/web/input_cases.js", "runInputCases", "/input.js", "tests/web/input_cases.json");
   EXPECT_GT(input["passed"].get<int>(), 30);
   EXPECT_TRUE(input["failures"].empty()) << input["failures"].dump(1);
+  const json study =
+      run("tests/web/study_cases.js", "runStudyCases", "/study.js", "tests/web/study_cases.json");
+  EXPECT_GT(study["passed"].get<int>(), 20);
+  EXPECT_TRUE(study["failures"].empty()) << study["failures"].dump(1);
   if (std::filesystem::exists(sourceDir() / "tests/web/outline_cases.js")) {
     const json outline = run("tests/web/outline_cases.js", "runOutlineCases", "/outline.js",
                              "tests/web/outline_cases.json");
