@@ -174,7 +174,12 @@ TEST(NiftiWritten, EveryDatatypeInBothByteOrders) {
             break;
         }
       }
-      const fs::path p = dir / ("t" + std::to_string(c.code) + (big ? "be" : "le") + ".nii");
+      // Appended piece by piece: GCC 12 reads "t" + std::string(...) as an overlapping memcpy
+      // (-Wrestrict).
+      std::string name = "t";
+      name += std::to_string(c.code);
+      name += big ? "be.nii" : "le.nii";
+      const fs::path p = dir / name;
       test::writeBytes(p, test::nifti1(s, data.b));
       SCOPED_TRACE(p.string());
       const Volume v = loadVolume(p).frames[0];
