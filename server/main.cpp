@@ -146,7 +146,10 @@ int main(int argc, char** argv) {
       const std::string what = "dataset " + std::to_string(++n) + ": " + path.filename().string();
       status("loading " + what);
       const auto t0 = std::chrono::steady_clock::now();
-      LoadedDataset v = budgeted(path, options);
+      // A large series says how far it is, in the log and in /readyz.
+      LoadOptions o = options;
+      o.progress = [&](const std::string& line) { status("loading " + what + ": " + line); };
+      LoadedDataset v = budgeted(path, o);
       status(fmt::format(
           "loaded {} in {:.1f} s", what,
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()));

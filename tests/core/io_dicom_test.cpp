@@ -362,3 +362,19 @@ TEST(DicomIsolated, ALengthClaimingGigabytesFailsInsideTheBudget) {
   EXPECT_NE(e.find(bad.string()), std::string::npos) << e;
   EXPECT_EQ(e.find("(loaded)"), std::string::npos) << e;
 }
+
+// A long series says how far its decoding is (LoadOptions::progress; the server logs it and shows
+// it in /readyz): from the child process, ending with the whole count.
+TEST(DicomWritten, ProgressLinesCountTheDecodedFiles) {
+  std::vector<std::string> positions;
+  for (int s = 0; s < 12; ++s) positions.push_back("0\\0\\" + std::to_string(s));
+  const fs::path dir = writeSeries(test::scratchDir("dicom-progress"), positions);
+  std::vector<std::string> lines;
+  LoadOptions o;
+  o.progress = [&](const std::string& l) { lines.push_back(l); };
+  const LoadedVolume lv = loadVolume(dir, o);
+  EXPECT_EQ(lv.frames.at(0).dims.z, 12);
+  ASSERT_FALSE(lines.empty());
+  EXPECT_EQ(lines.back(), "decoding DICOM files: 12 of 12 (100 %)");
+  EXPECT_LE(lines.size(), 3u);  // about one a second, and the last
+}

@@ -45,8 +45,19 @@ std::size_t bytesPerSample(VoxelType type);
 // twice. The child may allocate what the process holds plus `budgetBytes` plus 512 MiB
 // (RLIMIT_DATA; not under the sanitizers): a corrupt length that a library allocates fails as a
 // LoadError.
+// `progress` (LoadOptions::progress) hears, about once a second, what the child reported with
+// reportProgress().
 LoadedVolume loadInChildProcess(const std::filesystem::path& path, const char* reader,
-                                std::size_t budgetBytes, const std::function<LoadedVolume()>& load);
+                                std::size_t budgetBytes, const std::function<LoadedVolume()>& load,
+                                const std::function<void(const std::string&)>& progress = {});
+
+// A long step's progress: `done` of `total` units of `what` ("decoding DICOM files"). In a child
+// of loadInChildProcess it goes to the page the parent reads; otherwise to `progress` directly,
+// at most about once a second (and always for the last unit of a known total).
+void reportProgress(const std::function<void(const std::string&)>& progress, const char* what,
+                    std::uint64_t done, std::uint64_t total);
+// "what: done of total (P %)", the line both report.
+std::string progressLine(const char* what, std::uint64_t done, std::uint64_t total);
 
 LoadedVolume loadNifti(const std::filesystem::path& path, const LoadOptions& options);
 // DICOM, read in a child process (loadInChildProcess) by loadDicomInProcess.

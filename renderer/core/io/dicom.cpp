@@ -429,8 +429,9 @@ void quietGdcm() {
 // DICOM load runs in a child process so that such a file is a LoadError, not a dead server.
 LoadedVolume loadDicom(const fs::path& path, const LoadOptions& options) {
   quietGdcm();
-  return loadInChildProcess(path, "DICOM reader", options.memoryBudgetBytes,
-                            [&] { return loadDicomInProcess(path, options); });
+  return loadInChildProcess(
+      path, "DICOM reader", options.memoryBudgetBytes,
+      [&] { return loadDicomInProcess(path, options); }, options.progress);
 }
 
 LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options) {
@@ -677,6 +678,7 @@ LoadedVolume loadDicomInProcess(const fs::path& path, const LoadOptions& options
     bool anyScaled = false;
     for (std::size_t i = 0; i < slices.size(); ++i) {
       Decoded d = decode(slices[i].file, &vol.voxels, options.memoryBudgetBytes);
+      reportProgress(options.progress, "decoding DICOM files", i + 1, slices.size());
       if (d.cols != static_cast<unsigned>(cols) || d.rows != static_cast<unsigned>(rows))
         fail(slices[i].file, "decoded image size differs from its header");
       if (i == 0)

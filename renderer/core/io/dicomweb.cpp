@@ -772,7 +772,8 @@ class PartWriter {
 
 // WADO-RS: every instance of the series, as files in `dir`. Returns the bytes received.
 std::uint64_t retrieveSeries(Session& session, const DicomwebUrl& url, const std::string& seriesUid,
-                             const fs::path& dir, std::size_t budget, std::size_t& instances) {
+                             const fs::path& dir, std::size_t budget, std::size_t& instances,
+                             const std::function<void(const std::string&)>& progress) {
   Transfer t;
   t.what = "WADO-RS";
   t.url = url.httpBase() + "/studies/" + url.studyUid + "/series/" + seriesUid;
@@ -780,7 +781,9 @@ std::uint64_t retrieveSeries(Session& session, const DicomwebUrl& url, const std
   const std::string over = fmt::format(
       "the series download is over the memory budget of {} (LoadOptions::memoryBudgetBytes)",
       sizeText(budget));
+  std::uint64_t announced = 0;  // MiB, 0: not announced
   t.onContentLength = [&](std::uint64_t length) {
+    announced = (length + (1 << 20) - 1) >> 20;
     if (length > budget)
       throw LoadError(fmt::format("{}: the answer announces {}; refused before downloading", over,
                                   sizeText(length)));
@@ -803,6 +806,7 @@ std::uint64_t retrieveSeries(Session& session, const DicomwebUrl& url, const std
                                    [&] { writer.end(); }});
     }
     reader->feed(p, n);
+    reportProgress(progress, "receiving the series (MiB)", t.received >> 20, announced);
   };
   session.perform(t);
   const std::string noSeries =
@@ -881,8 +885,8 @@ LoadedVolume loadDicomweb(const std::string& urlText, const LoadOptions& options
   }
   const PrivateTempDir& dir = *made;
   std::size_t instances = 0;
-  const std::uint64_t bytes =
-      retrieveSeries(session, url, seriesUid, dir.path(), options.memoryBudgetBytes, instances);
+  const std::uint64_t bytes = retrieveSeries(
+      session, url, seriesUid, dir.path(), options.memoryBudgetBytes, instances, options.progress);
 
   // 3. Decode with the disk loader (its child process), naming the URL in its errors.
   LoadOptions disk = options;

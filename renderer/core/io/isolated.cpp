@@ -14,11 +14,14 @@
 #include <fmt/core.h>
 
 #include <array>
+#include <atomic>
 #include <cerrno>
+#include <chrono>
 #include <cstring>
 #include <fstream>
 #include <new>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "renderer/core/io/detail.h"
@@ -244,14 +247,59 @@ void limitChildMemory(std::size_t budgetBytes) {
   ::_exit(w.ok() ? 0 : 3);
 }
 
+// What a child's load reports (reportProgress), in a page shared with the parent, which reads it
+// while it waits. Set in the child only.
+struct ProgressPage {
+  std::atomic<std::uint64_t> done{0}, total{0};
+  std::array<char, 64> what{};
+};
+ProgressPage* g_childProgress = nullptr;
+
 std::string signalName(int sig) {
   const char* d = ::sigdescr_np(sig);
   return fmt::format("signal {} ({})", sig, d ? d : "unknown");
 }
 }  // namespace
 
+std::string progressLine(const char* what, std::uint64_t done, std::uint64_t total) {
+  if (total == 0) return fmt::format("{}: {}", what, done);
+  return fmt::format("{}: {} of {} ({} %)", what, done, total, done * 100 / total);
+}
+
+void reportProgress(const std::function<void(const std::string&)>& progress, const char* what,
+                    std::uint64_t done, std::uint64_t total) {
+  if (g_childProgress) {
+    ProgressPage& p = *g_childProgress;
+    std::strncpy(p.what.data(), what, p.what.size() - 1);
+    p.done.store(done);
+    p.total.store(total);
+    return;
+  }
+  if (!progress) return;
+  thread_local std::chrono::steady_clock::time_point last{};
+  const auto now = std::chrono::steady_clock::now();
+  const bool lastUnit = total > 0 && done >= total;
+  if (!lastUnit && now - last < std::chrono::seconds(1)) return;
+  last = now;
+  progress(progressLine(what, done, total));
+}
+
 LoadedVolume loadInChildProcess(const fs::path& path, const char* reader, std::size_t budgetBytes,
-                                const std::function<LoadedVolume()>& load) {
+                                const std::function<LoadedVolume()>& load,
+                                const std::function<void(const std::string&)>& progress) {
+  // The child's progress page (reportProgress), shared across the fork.
+  void* shared = ::mmap(nullptr, sizeof(ProgressPage), PROT_READ | PROT_WRITE,
+                        MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+  if (shared == MAP_FAILED)
+    fail(path, fmt::format("cannot isolate the {}: mmap: {}", reader, std::strerror(errno)));
+  ProgressPage* page = new (shared) ProgressPage();
+  struct PageUnmapper {
+    void* p;
+    bool done = false;
+    ~PageUnmapper() {
+      if (!done) ::munmap(p, sizeof(ProgressPage));
+    }
+  } pageGuard{shared};
   const int fd = ::memfd_create("lensroom-load", MFD_CLOEXEC);
   if (fd < 0)
     fail(path,
@@ -262,12 +310,40 @@ LoadedVolume loadInChildProcess(const fs::path& path, const char* reader, std::s
     ::close(fd);
     fail(path, fmt::format("cannot isolate the {}: fork: {}", reader, std::strerror(e)));
   }
-  if (pid == 0) runChild(fd, budgetBytes, load);
+  if (pid == 0) {
+    g_childProgress = page;
+    runChild(fd, budgetBytes, load);
+  }
 
+  // Without a listener the parent just waits; with one it looks at the child's page every 50 ms
+  // and passes it on about once a second.
   int status = 0;
   pid_t got;
-  while ((got = ::waitpid(pid, &status, 0)) < 0 && errno == EINTR) {
+  auto lastReport = std::chrono::steady_clock::now();
+  std::uint64_t reportedDone = 0;
+  while (true) {
+    got = ::waitpid(pid, &status, progress ? WNOHANG : 0);
+    if (got < 0 && errno == EINTR) continue;
+    if (got != 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    const auto now = std::chrono::steady_clock::now();
+    const std::uint64_t done = page->done.load(), total = page->total.load();
+    if (total > 0 && done != reportedDone && now - lastReport >= std::chrono::seconds(1)) {
+      lastReport = now;
+      reportedDone = done;
+      std::array<char, 64> what = page->what;
+      what.back() = '\0';
+      progress(progressLine(what.data(), done, total));
+    }
   }
+  // The child's last word, however quick it was: "decoding DICOM files: 512 of 512 (100 %)".
+  if (progress && page->total.load() > 0 && page->done.load() != reportedDone) {
+    std::array<char, 64> what = page->what;
+    what.back() = '\0';
+    progress(progressLine(what.data(), page->done.load(), page->total.load()));
+  }
+  pageGuard.done = true;
+  ::munmap(page, sizeof(ProgressPage));
   struct Closer {
     int fd;
     ~Closer() { ::close(fd); }

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstddef>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -66,6 +67,10 @@ struct LoadOptions {
   std::vector<DicomwebCredential> dicomwebCredentials;
   std::chrono::milliseconds dicomwebConnectTimeout{10'000};
   std::chrono::milliseconds dicomwebTimeout{600'000};
+  // What a long load is doing, a line at a time ("decoding DICOM files: 120 of 512 (23 %)"), at
+  // most about once a second, from the loading thread (DICOM decoding also from its child
+  // process's progress). Unset: nothing is reported.
+  std::function<void(const std::string& line)> progress;
 };
 
 struct LoadedVolume {
