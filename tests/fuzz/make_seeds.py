@@ -157,3 +157,15 @@ with tarfile.open(fileobj=buf, mode="w:gz") as t:
         info.mtime = 0
         t.addfile(info, io.BytesIO(data))
 put("inv3", "int16-4x4x4.inv3", buf.getvalue())
+
+# WADO-RS answers: the boundary, a line end, one byte choosing the piece size, the body.
+def multipart(boundary, parts, close=True, lf=b"\r\n"):
+    s = b""
+    for p in parts:
+        s += b"--" + boundary + lf + b"Content-Type: application/dicom" + lf + lf + p + lf
+    if close:
+        s += b"--" + boundary + b"--" + lf
+    return s
+put("multipart", "two-parts", b"abc123\n\x07" + multipart(b"abc123", [b"DICM" * 8, bytes(40)]))
+put("multipart", "cut-off", b"abc123\n\x00" + multipart(b"abc123", [b"DICM" * 8], close=False)[:-5])
+put("multipart", "bare-lf", b"b\n\x02" + multipart(b"b", [b"x--b y"], lf=b"\n"))
