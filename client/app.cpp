@@ -377,6 +377,10 @@ void ClientApp::handle(const InputResult& r) {
     case UiAction::SaveStill:
       saveStill();
       break;
+    case UiAction::StoreView:
+      // The server renders the view at full quality and answers `stored` (or an error).
+      session_->send({{"type", "store_view"}, {"view", options_.room ? "birdseye" : shownView_}});
+      break;
     case UiAction::Quit:
       quit_ = true;
       break;
@@ -557,6 +561,9 @@ HudInfo ClientApp::hudInfo() const {
     h.error = session_->lastError();
   if (tracker_) h.tracker = tracker_->status(TrackerClock::now());
   if (!notice_.empty() && now - noticeAt_ < std::chrono::seconds(5)) h.notice = notice_;
+  if (!session_->lastStored().empty() && now - session_->lastStoredAt() < std::chrono::seconds(5) &&
+      session_->lastStoredAt() > noticeAt_)
+    h.notice = session_->lastStored();
   return h;
 }
 

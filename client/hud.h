@@ -55,11 +55,11 @@ struct HudInfo {
   std::string view;                  // the view shown
   std::string acting;                // "own lens" or "lens of sur"
   std::vector<std::string> control;  // "rad controls sur (locked: depth only)", ...
-  std::string patient;  // "patient DOE, JANE (12345)  2024-01-31 ..." (client/study_text.h)
-  std::string label;    // "label 17: Brodmann area 17" under the acted-on lens's centre
-  std::string connection;            // "connected", "reconnecting in 2 s", ...
-  double fps = 0;                    // frames shown per second
-  double latencyMs = -1;             // input to frame showing it (-1: none measured yet)
+  std::string patient;     // "patient DOE, JANE (12345)  2024-01-31 ..." (client/study_text.h)
+  std::string label;       // "label 17: Brodmann area 17" under the acted-on lens's centre
+  std::string connection;  // "connected", "reconnecting in 2 s", ...
+  double fps = 0;          // frames shown per second
+  double latencyMs = -1;   // input to frame showing it (-1: none measured yet)
   std::uint64_t decodeFailures = 0;
   std::string error;    // the last server error (shown for a while)
   std::string notice;   // the last local action's outcome ("saved FILE"), shown for a while

@@ -130,6 +130,9 @@ InputResult InputMapper::key(int key, int mods, const InputContext& ctx) {
     case GLFW_KEY_F12:
       r.ui = UiAction::SaveStill;
       break;
+    case GLFW_KEY_F9:
+      r.ui = UiAction::StoreView;  // the app sends store_view for the view it shows
+      break;
     case GLFW_KEY_UP:
     case GLFW_KEY_PAGE_UP:
       pendingSlice_ -= tuning_.sliceStep;
@@ -435,6 +438,7 @@ std::vector<std::string> keyMapLines() {
       "right drag          turn the view about its target (ctrl: pan, shift: zoom)",
       "ctrl + arrows       turn the view (ctrl+shift+up/down: zoom), r: reset it",
       "f12                 save the view as PNG with a caption (--stills DIR)",
+      "f9                  store the view in the patient's study in the PACS",
       "h  f1  esc          hud on-off, this key map, quit",
   };
 }

@@ -79,7 +79,7 @@ struct InputTuning {
 };
 
 // Local UI actions the window handles itself (no message).
-enum class UiAction { None, ToggleKeyMap, ToggleHud, SaveStill, Quit };
+enum class UiAction { None, ToggleKeyMap, ToggleHud, SaveStill, StoreView, Quit };
 
 struct InputResult {
   std::vector<nlohmann::json> messages;  // discrete messages to send now (protocol::toJson)

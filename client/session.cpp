@@ -323,6 +323,15 @@ void ClientSession::onText(const std::string& text) {
       linkWhy_ = lastError_;
     }
   }
+  if (type == "stored") {
+    auto member = [&](const char* k) {
+      const auto it = j.find(k);
+      return it != j.end() && it->is_string() ? it->get<std::string>() : std::string("?");
+    };
+    lastStored_ = "stored " + member("view") + " in the PACS (" + member("sop_instance_uid") + ")";
+    lastStoredAt_ = Clock::now();
+    log(lastStored_);
+  }
   // ack: nothing to do (discrete inputs show their effect in the next state).
 }
 

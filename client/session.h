@@ -112,6 +112,9 @@ class ClientSession {
   std::uint64_t connects() const { return connects_; }  // welcomes received
   double latencyMs() const { return latencyMs_; }       // the last measured; -1 before any
   std::int64_t lastSeqSent() const { return seq_ - 1; }
+  // The last `stored` answer (store_view): "stored VIEW in the PACS (SOP instance UID)".
+  const std::string& lastStored() const { return lastStored_; }
+  Clock::time_point lastStoredAt() const { return lastStoredAt_; }
   // The newest server error ("code: message") and when it came.
   const std::string& lastError() const { return lastError_; }
   Clock::time_point lastErrorAt() const { return lastErrorAt_; }
@@ -145,6 +148,8 @@ class ClientSession {
   std::map<std::uint32_t, ViewFrame> frames_;
   JpegDecoder decoder_;
   std::int64_t seq_ = 1;
+  std::string lastStored_;
+  Clock::time_point lastStoredAt_{};
   std::map<std::int64_t, Clock::time_point> sentAt_;  // seq -> when sent (bounded)
   std::int64_t latencySeq_ = -1;
   double latencyMs_ = -1;

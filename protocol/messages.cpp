@@ -51,6 +51,8 @@ const char* errorCodeName(ErrorCode c) {
       return "unavailable";
     case ErrorCode::Replaced:
       return "replaced";
+    case ErrorCode::StoreFailed:
+      return "store_failed";
     case ErrorCode::Internal:
       return "internal";
   }
@@ -62,7 +64,7 @@ namespace {
 constexpr const char* kTypeNames[] = {
     "hello",           "lens_pose", "lens_nudge", "slice_scroll", "set_assignment", "set_preset",
     "trace",           "sculpt",    "camera",     "viewport",     "subscribe",      "take_control",
-    "release_control", "lock",      "copy_lens",  "lens_shape",   "slice_history"};
+    "release_control", "lock",      "copy_lens",  "lens_shape",   "slice_history",  "store_view"};
 static_assert(std::size(kTypeNames) == std::variant_size_v<Body>);
 }  // namespace
 
@@ -326,6 +328,13 @@ Body parseBody(const std::string& type, const JsonReader& r, const Limits& limit
     }
     return s;
   }
+  if (type == "store_view") {
+    r.allowOnly({"type", "seq", "view"});
+    StoreView s;
+    s.view = f.optStr("view").value_or("self");
+    if (s.view.empty()) req(r, "view").fail("must not be empty");
+    return s;
+  }
   if (type == "take_control") {
     r.allowOnly({"type", "seq", "target"});
     return TakeControl{f.id("target")};
@@ -546,6 +555,7 @@ struct ToJson {
   }
   void operator()(const Subscribe& s) const { j["views"] = s.views; }
   void operator()(const TakeControl& c) const { j["target"] = c.target; }
+  void operator()(const StoreView& s) const { j["view"] = s.view; }
   void operator()(const ReleaseControl& c) const { j["target"] = c.target; }
   void operator()(const LockDof& l) const {
     j["target"] = l.target;

@@ -41,6 +41,7 @@ enum class ErrorCode {
   UnknownName,           // no such dataset, transfer function or preset
   Unavailable,           // nothing to undo / redo, control already held by someone else
   Replaced,              // another connection of the same user authenticated (then closed, 4001)
+  StoreFailed,           // store_view: the PACS did not store the view (its answer is named)
   Internal,              // a server bug; the message changed nothing
 };
 const char* errorCodeName(ErrorCode c);
@@ -215,9 +216,17 @@ struct CopyLens {
   bool operator==(const CopyLens&) const = default;
 };
 
-using Body = std::variant<Hello, LensPose, LensNudge, SliceScroll, SetAssignment, SetPreset,
-                          TraceSettings, Sculpt, CameraSet, ViewportSet, Subscribe, TakeControl,
-                          ReleaseControl, LockDof, CopyLens, LensShape, SliceHistorySettings>;
+// Stores the view's current full-quality image in the study it shows, as a DICOM Secondary
+// Capture sent to the PACS (STOW-RS). Answered by a `stored` message, or an error, when done.
+struct StoreView {
+  std::string view = "self";
+  bool operator==(const StoreView&) const = default;
+};
+
+using Body =
+    std::variant<Hello, LensPose, LensNudge, SliceScroll, SetAssignment, SetPreset, TraceSettings,
+                 Sculpt, CameraSet, ViewportSet, Subscribe, TakeControl, ReleaseControl, LockDof,
+                 CopyLens, LensShape, SliceHistorySettings, StoreView>;
 // The wire "type" of a message body ("lens_pose", ...).
 const char* messageTypeName(const Body& b);
 

@@ -29,6 +29,8 @@ const char* actionName(Action a) {
       return "release_control";
     case Action::Sculpt:
       return "sculpt";
+    case Action::StoreView:
+      return "store_view";
   }
   return "unknown";
 }
@@ -36,7 +38,7 @@ const char* actionName(Action a) {
 std::optional<Action> actionFromName(const std::string& name) {
   for (Action a : {Action::MoveLens, Action::SetRegions, Action::SetView, Action::SetBirdseye,
                    Action::WatchView, Action::LockDof, Action::CopyLens, Action::TakeControl,
-                   Action::ReleaseControl, Action::Sculpt}) {
+                   Action::ReleaseControl, Action::Sculpt, Action::StoreView}) {
     if (name == actionName(a)) return a;
   }
   return std::nullopt;
@@ -83,6 +85,7 @@ AuthorityTable AuthorityTable::defaults() {
       {"radiologist", A::MoveLens, "radiologist", N, 0, "nobody acts on a radiologist's lens"},
       {"radiologist", A::TakeControl, "radiologist", N, 0, "nobody acts on a radiologist's lens"},
       {"radiologist", A::Sculpt, "session", Y, 0, "shared sculpt region"},
+      {"radiologist", A::StoreView, "session", Y, 0, "views go into the patient's study"},
       {"radiologist", A::SetBirdseye, "session", Y, 0, "bird's-eye camera and viewport"},
       {"radiologist", A::WatchView, "session", Y, 0, "bird's-eye view"},
       // Surgeon: own lens within the locks its controller set; watches others; never acts on them.
@@ -100,6 +103,7 @@ AuthorityTable AuthorityTable::defaults() {
       {"surgeon", A::WatchView, "radiologist", Y, 0, "views may be watched"},
       {"surgeon", A::WatchView, "surgeon", Y, 0, "views may be watched"},
       {"surgeon", A::Sculpt, "session", Y, 0, "shared sculpt region"},
+      {"surgeon", A::StoreView, "session", Y, 0, "views go into the patient's study"},
       {"surgeon", A::SetBirdseye, "session", Y, 0, "bird's-eye camera and viewport"},
       {"surgeon", A::WatchView, "session", Y, 0, "bird's-eye view"},
       // Observer: watches every view, changes nothing.
@@ -107,6 +111,7 @@ AuthorityTable AuthorityTable::defaults() {
       {"observer", A::WatchView, "surgeon", Y, 0, "observers watch"},
       {"observer", A::WatchView, "session", Y, 0, "observers watch"},
       {"observer", A::Sculpt, "session", N, 0, "observers only watch"},
+      {"observer", A::StoreView, "session", N, 0, "observers only watch"},
       {"observer", A::SetBirdseye, "session", N, 0, "observers only watch"},
   };
   return AuthorityTable(std::move(r));
@@ -156,7 +161,7 @@ std::vector<Rule> authorityRulesFromJson(const JsonReader& array) {
       e.at("action").fail(
           "unknown action " + protocol::quoteClient(action) +
           " (move_lens, set_regions, set_view, set_birdseye, watch_view, lock_dof, copy_lens, "
-          "take_control, release_control, sculpt)");
+          "take_control, release_control, sculpt, store_view)");
     }
     r.action = *a;
     r.target = e.at("target").oneOf(
@@ -164,7 +169,8 @@ std::vector<Rule> authorityRulesFromJson(const JsonReader& array) {
     // A rule for a triple no input can ask about would never apply: refuse it rather than let an
     // operator believe it does.
     if (r.target == "observer") e.at("target").fail("observers have no lens and no view to act on");
-    const bool sessionAction = r.action == Action::Sculpt || r.action == Action::SetBirdseye;
+    const bool sessionAction = r.action == Action::Sculpt || r.action == Action::SetBirdseye ||
+                               r.action == Action::StoreView;
     const bool either = r.action == Action::WatchView;
     if (sessionAction && r.target != kTargetSession) {
       e.at("target").fail(std::string(actionName(r.action)) + " acts on the session only");

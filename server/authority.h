@@ -27,7 +27,8 @@ enum class Action {
   CopyLens,     // copy_lens (the actor's lens onto the target's)
   TakeControl,
   ReleaseControl,
-  Sculpt,  // sculpt save / undo / redo / clear (target: the session)
+  Sculpt,     // sculpt save / undo / redo / clear (target: the session)
+  StoreView,  // store_view: a view's image into the study in the PACS (target: the session)
 };
 const char* actionName(Action a);
 std::optional<Action> actionFromName(const std::string& name);

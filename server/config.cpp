@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <fstream>
 #include <ostream>
+#include <sstream>
 
 #include "protocol/frame_header.h"
 #include "protocol/json_reader.h"
+#include "renderer/core/io/dicomweb.h"
 #include "server/token.h"
 
 namespace lensroom::server {
@@ -17,7 +19,7 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
     r.requireObject();
     r.allowOnly({"listen", "tls", "allowed_origins", "scene", "users", "renderer", "authority",
                  "limits", "memory_budget_mb", "frames", "journal_dir", "journal_retain_segments",
-                 "shader_cache_dir", "web_viewer", "patient_info_roles"});
+                 "shader_cache_dir", "web_viewer", "patient_info_roles", "dicomweb"});
     if (auto l = r.find("listen")) {
       l->allowOnly({"address", "port"});
       if (auto v = l->find("address")) c.listenAddress = v->string();
@@ -41,6 +43,65 @@ ServerConfig configFromJson(const nlohmann::json& doc) {
       for (const auto& e : o->array()) c.allowedOrigins.push_back(e.string());
     }
     if (auto v = r.find("web_viewer")) c.webViewer = v->boolean();
+    if (auto w = r.find("dicomweb")) {
+      w->allowOnly(
+          {"credentials", "store_url", "series_description", "connect_timeout_s", "timeout_s"});
+      DicomwebConfig& d = c.dicomweb;
+      // A secret from the config or from a file beside it (a mounted secret); never echoed.
+      auto secret = [](const JsonReader& e, const char* inline_, const char* file) {
+        if (e.has(inline_) && e.has(file)) {
+          e.at(file).fail(std::string("give ") + inline_ + " or " + file + ", not both");
+        }
+        if (auto v = e.find(inline_)) return v->string();
+        if (auto v = e.find(file)) {
+          std::ifstream in(v->string(), std::ios::binary);
+          if (!in) v->fail("cannot read the file it names");
+          std::ostringstream bytes;
+          bytes << in.rdbuf();
+          std::string text = bytes.str();
+          while (!text.empty() && (text.back() == '\n' || text.back() == '\r')) text.pop_back();
+          if (text.empty()) v->fail("the file it names is empty");
+          return text;
+        }
+        return std::string();
+      };
+      if (auto list = w->find("credentials")) {
+        for (const auto& e : list->array(0, 64)) {
+          e.allowOnly({"url_prefix", "user", "password", "password_file", "bearer_token",
+                       "bearer_token_file"});
+          DicomwebCredential cred;
+          cred.urlPrefix = e.at("url_prefix").string();
+          if (auto u = e.find("user")) cred.user = u->string();
+          cred.password = secret(e, "password", "password_file");
+          cred.bearerToken = secret(e, "bearer_token", "bearer_token_file");
+          if (cred.user.empty() == cred.bearerToken.empty()) {
+            e.fail("a credential needs a user (and its password) or a bearer token, not both");
+          }
+          if (!cred.user.empty() && cred.password.empty()) {
+            e.fail("a user needs a password (or password_file)");
+          }
+          d.credentials.push_back(std::move(cred));
+        }
+      }
+      if (auto v = w->find("store_url")) {
+        d.storeUrl = v->string();
+        if (!d.storeUrl.empty()) {
+          if (!isDicomwebUrl(d.storeUrl)) v->fail("must be a dicomweb:// or dicomwebs:// URL");
+          try {
+            parseDicomwebUrl(d.storeUrl);
+          } catch (const std::exception& e) {
+            v->fail(e.what());
+          }
+        }
+      }
+      if (auto v = w->find("series_description")) {
+        d.seriesDescription = v->string();
+        if (d.seriesDescription.empty() || d.seriesDescription.size() > 64)
+          v->fail("1 to 64 characters (a DICOM LO)");
+      }
+      if (auto v = w->find("connect_timeout_s")) d.connectTimeoutS = v->number(0.1, 600);
+      if (auto v = w->find("timeout_s")) d.timeoutS = v->number(1, 86400);
+    }
     if (auto v = r.find("patient_info_roles")) {
       c.patientInfoRoles.clear();
       for (const auto& e : v->array(0, 3)) {

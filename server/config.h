@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "protocol/messages.h"
+#include "renderer/core/io/load.h"
 #include "server/authority.h"
 #include "server/session.h"
 
@@ -30,6 +31,14 @@ struct UserConfig {
       {};  // "token_sha256": lowercase hex SHA-256 of the token, instead of it
 };
 
+// "dicomweb": PACS access for dicomweb:// datasets and store_view (docs/dicomweb.md).
+struct DicomwebConfig {
+  std::vector<DicomwebCredential> credentials;  // secrets: never printed or logged
+  std::string storeUrl;  // where store_view sends; empty: the stored study's own dicomweb:// URL
+  std::string seriesDescription = "Lensroom views";
+  double connectTimeoutS = 10.0, timeoutS = 600.0;
+};
+
 struct ServerConfig {
   // listen
   std::string listenAddress = "127.0.0.1";
@@ -41,7 +50,8 @@ struct ServerConfig {
   // "patient_info_roles": the roles whose welcome carries the patient, study and series of the
   // datasets (DICOM attributes); the others never receive them.
   std::vector<std::string> patientInfoRoles{"radiologist", "surgeon", "observer"};
-  bool webViewer = true;  // "web_viewer": serve the browser viewer (web/) at / on this port
+  bool webViewer = true;
+  DicomwebConfig dicomweb;  // "web_viewer": serve the browser viewer (web/) at / on this port
   // session
   std::string scene;              // scene file; "" = scenes/default.json or built-in
   std::vector<UserConfig> users;  // empty: radiologist, surgeon, observer, tokens generated

@@ -62,6 +62,12 @@ void RenderServer::renderMain() {
       }
       lock.lock();
     }
+    // A store_view first: its user is waiting for the answer.
+    if (renderer && !shared_.storeJobs.empty() &&
+        shared_.storeJobs.front().waitingForBuild != shared_.buildsFinished) {
+      renderStore(*renderer, lock);
+      continue;
+    }
     const TimeUs now = sessionNow();
     TimeUs wake = 0;
     // A view renders only while some subscriber can take a new frame of it. A connection whose
@@ -129,6 +135,39 @@ void RenderServer::renderMain() {
     lock.unlock();
     wakeService();
     lock.lock();
+  }
+}
+
+void RenderServer::renderStore(Renderer& renderer, std::unique_lock<std::mutex>& lock) {
+  StoreJob job = std::move(shared_.storeJobs.front());
+  shared_.storeJobs.pop_front();
+  // The view as it is now, at full quality: what its user sees once the input stops.
+  const FrameSnapshot snap = shared_.session.snapshot(job.view, sessionNow());
+  const std::uint64_t builds = shared_.buildsFinished;
+  lock.unlock();
+  std::optional<Image> image;
+  std::string error;
+  try {
+    const RenderSettings settings = renderSettings(true);
+    if (renderer.prepare(snap, settings)) image = renderer.render(snap, settings).image;
+  } catch (const std::exception& e) {
+    error = e.what();
+  }
+  lock.lock();
+  if (image) {
+    storeWorker_->submit(std::move(job), std::move(*image));
+  } else if (!error.empty()) {
+    logger().error("render of view {} for store_view failed: {}", job.viewName, error);
+    StoreOutcome failed;
+    failed.error = "the view could not be rendered: " + error;
+    finishStore(job, failed);
+    lock.unlock();
+    wakeService();
+    lock.lock();
+  } else {
+    // Its GL variant is building: taken again when a build finishes (onBuilt wakes this thread).
+    job.waitingForBuild = builds;
+    shared_.storeJobs.push_front(std::move(job));
   }
 }
 

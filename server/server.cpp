@@ -37,8 +37,15 @@ void checkMemoryBudget(const ServerConfig& c, const Scene& scene) {
 DatasetLoader budgetedDatasetLoader(const ServerConfig& c) {
   auto budget = std::make_shared<MemoryBudget>(
       c.memoryBudgetMb * 1024 * 1024, "memory_budget_mb " + std::to_string(c.memoryBudgetMb));
-  return [budget](const std::filesystem::path& path, const LoadOptions& options) {
-    return LoadedDataset(budget->load(path, options));
+  // dicomweb:// datasets with the config's credentials and timeouts.
+  const DicomwebConfig dw = c.dicomweb;
+  return [budget, dw](const std::filesystem::path& path, const LoadOptions& options) {
+    LoadOptions o = options;
+    o.dicomwebCredentials = dw.credentials;
+    o.dicomwebConnectTimeout =
+        std::chrono::milliseconds(static_cast<std::int64_t>(dw.connectTimeoutS * 1000));
+    o.dicomwebTimeout = std::chrono::milliseconds(static_cast<std::int64_t>(dw.timeoutS * 1000));
+    return LoadedDataset(budget->load(path, o));
   };
 }
 
@@ -86,6 +93,8 @@ void declareServerMetrics(Metrics& m) {
   m.declare("lensroom_inputs_total", T::Counter, "Inputs applied, by message type.");
   m.declare("lensroom_inputs_dropped_total", T::Counter, "Messages dropped over the rate limit.");
   m.declare("lensroom_refusals_total", T::Counter, "Errors sent to clients, by error code.");
+  m.declare("lensroom_stores_total", T::Counter,
+            "store_view requests answered, by result (stored, failed, refused).");
   m.declare("lensroom_journal_records_total", T::Counter, "Journal records written.");
   m.declare("lensroom_journal_bytes_total", T::Counter, "Journal bytes written.");
   m.declare("lensroom_journal_sync_failures_total", T::Counter, "Journal syncs that failed.");
@@ -183,6 +192,21 @@ void RenderServer::start() {
   }
   port_ = port;
   if (observer_.listen) observer_.listen([this](const SyncReport& r) { onJournalSynced(r); });
+  StoreSettings store;
+  store.credentials = config_.dicomweb.credentials;
+  store.seriesDescription = config_.dicomweb.seriesDescription;
+  store.connectTimeout =
+      std::chrono::milliseconds(static_cast<std::int64_t>(config_.dicomweb.connectTimeoutS * 1000));
+  store.timeout =
+      std::chrono::milliseconds(static_cast<std::int64_t>(config_.dicomweb.timeoutS * 1000));
+  storeWorker_ = std::make_unique<StoreWorker>(
+      std::move(store), [this](const StoreJob& job, const StoreOutcome& out) {
+        {
+          std::lock_guard<std::mutex> lock(shared_.mutex);
+          finishStore(job, out);
+        }
+        wakeService();
+      });
   renderThread_ = std::thread([this] { renderMain(); });
   previewThread_ = std::thread([this] { previewMain(); });
   started_ = true;
@@ -198,6 +222,7 @@ void RenderServer::stop() {
   shared_.previewWake.notify_all();
   renderThread_.join();
   previewThread_.join();
+  storeWorker_.reset();  // a store in flight finishes; its answer still reaches the service
   stopService_ = true;
   wakeService();
   serviceThread_.join();

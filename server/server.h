@@ -46,6 +46,7 @@
 #include "server/metrics.h"
 #include "server/scheduler.h"
 #include "server/session.h"
+#include "server/store.h"
 
 struct lws;
 struct lws_context;
@@ -208,7 +209,8 @@ class RenderServer {
     bool closing = false;  // close after the queued text is written
     int closeCode = 1000;
     std::string closeReason;
-    ViewId nextView = 0;  // round robin over slots
+    ViewId nextView = 0;        // round robin over slots
+    bool storePending = false;  // a store_view of this connection is being rendered or sent
     ConnectionStats stats;
   };
   // Service thread only.
@@ -246,6 +248,8 @@ class RenderServer {
     // thread; at most one per view (the scheduler keeps a view busy until its frame is finished).
     std::deque<PreviewJob> previewJobs;
     std::condition_variable previewWake;  // preview thread waits here
+    // store_view requests for the render thread (server/store.h), in order.
+    std::deque<StoreJob> storeJobs;
     // Users who changed the session since the render thread last prefetched their next steps.
     std::vector<std::string> prefetchFor;
     bool stopRender = false;
@@ -293,6 +297,12 @@ class RenderServer {
   void takeOverRate(std::uint64_t id, ServiceConn& sc);
   void countParse(std::uint64_t id);
   void wakeService();
+  // store_view (server/store.h): a request checked and queued for the render thread (mutex held);
+  // the render thread's turn for the first queued one (mutex held, released while it renders);
+  // the answer to the client (mutex held).
+  void requestStore(std::uint64_t id, ConnShared& cs, ViewId view, std::optional<std::int64_t> seq);
+  void renderStore(Renderer& renderer, std::unique_lock<std::mutex>& lock);
+  void finishStore(const StoreJob& job, const StoreOutcome& out);
   // The observer's report (any thread, no lock held): releases the held acks it covers.
   void onJournalSynced(const SyncReport& r);
 
@@ -311,6 +321,7 @@ class RenderServer {
   std::mutex contextMutex_;
   lws_context* context_ = nullptr;  // guarded by contextMutex_
   std::thread serviceThread_, renderThread_, previewThread_;
+  std::unique_ptr<StoreWorker> storeWorker_;  // from start() to stop()
   bool started_ = false;
 
   // Service thread only.

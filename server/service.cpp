@@ -568,6 +568,10 @@ void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs,
     return;
   }
   metrics_.add("lensroom_inputs_total", {{"type", protocol::messageTypeName(msg.body)}});
+  if (r.store) {  // changes nothing: not journalled, answered when stored (server/store.h)
+    requestStore(id, cs, *r.store, msg.seq);
+    return;
+  }
   // The journal appends here and syncs on its own thread: nothing under this lock waits for the
   // disk.
   InputDisposition disposition;
@@ -614,6 +618,53 @@ void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs,
     queueText(cs, protocol::ackMessage(*msg.seq));
   }
   shared_.renderWake.notify_one();
+}
+
+void RenderServer::requestStore(std::uint64_t id, ConnShared& cs, ViewId view,
+                                std::optional<std::int64_t> seq) {
+  auto refuse = [&](const std::string& field, const std::string& why) {
+    metrics_.add("lensroom_stores_total", {{"result", "refused"}});
+    queueText(cs, protocol::errorMessage({ErrorCode::Unavailable, field, why, ""}, seq));
+  };
+  if (cs.storePending) return refuse("/type", "a store_view of this connection is in progress");
+  const Session& s = shared_.session;
+  const std::string name = s.viewName(view);
+  auto target = storeTargetFor(s.scene(), view == kBirdseyeViewId ? std::string() : name,
+                               config_.dicomweb.storeUrl);
+  if (const auto* why = std::get_if<std::string>(&target)) return refuse("/view", *why);
+  StoreJob job;
+  job.conn = id;
+  job.seq = seq;
+  job.view = view;
+  job.viewName = name;
+  job.target = std::get<StoreTarget>(std::move(target));
+  cs.storePending = true;
+  shared_.storeJobs.push_back(std::move(job));
+  shared_.renderWake.notify_one();
+}
+
+void RenderServer::finishStore(const StoreJob& job, const StoreOutcome& out) {
+  metrics_.add("lensroom_stores_total", {{"result", out.error.empty() ? "stored" : "failed"}});
+  audit("store", {{"conn", std::to_string(job.conn)},
+                  {"view", job.viewName},
+                  {"study", job.target.study.studyInstanceUid},
+                  {"result", out.error.empty() ? "stored " + out.sopInstanceUid : "failed"}});
+  auto it = shared_.conns.find(job.conn);
+  if (it == shared_.conns.end()) return;  // the connection has gone; the log says what happened
+  it->second.storePending = false;
+  if (!out.error.empty()) {
+    queueText(it->second,
+              protocol::errorMessage({ErrorCode::StoreFailed, "/view", out.error, ""}, job.seq));
+    return;
+  }
+  nlohmann::json stored = {{"type", "stored"},
+                           {"view", job.viewName},
+                           {"dataset", job.target.dataset},
+                           {"study_instance_uid", job.target.study.studyInstanceUid},
+                           {"series_instance_uid", out.seriesInstanceUid},
+                           {"sop_instance_uid", out.sopInstanceUid}};
+  if (job.seq) stored["seq"] = *job.seq;
+  queueText(it->second, stored);
 }
 
 void RenderServer::onJournalSynced(const SyncReport& r) {

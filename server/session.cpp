@@ -287,6 +287,8 @@ ApplyResult Session::apply(const std::string& actorId, const protocol::Body& inp
           return applyViewport(*actor, m, t);
         } else if constexpr (std::is_same_v<M, protocol::Subscribe>) {
           return applySubscribe(*actor, m);
+        } else if constexpr (std::is_same_v<M, protocol::StoreView>) {
+          return applyStoreView(*actor, m);
         } else if constexpr (std::is_same_v<M, protocol::TakeControl>) {
           return applyTake(*actor, m);
         } else if constexpr (std::is_same_v<M, protocol::ReleaseControl>) {

@@ -50,6 +50,7 @@ struct ApplyResult {
   std::vector<ViewId> dirtyViews;                   // views whose image may have changed
   bool stateChanged = false;                        // the state message changed (broadcast it)
   std::optional<std::vector<ViewId>> subscription;  // subscribe: the views, in order, no repeats
+  std::optional<ViewId> store;                      // store_view: the view to store (allowed)
   bool ok() const { return !error.has_value(); }
 };
 
@@ -208,6 +209,7 @@ class Session {
   ApplyResult applyViewport(const SessionUser& a, const protocol::ViewportSet& m, TimeUs t);
   std::optional<ApplyResult> checkViewport(const Viewport& vp) const;
   ApplyResult applySubscribe(const SessionUser& a, const protocol::Subscribe& m) const;
+  ApplyResult applyStoreView(const SessionUser& a, const protocol::StoreView& m) const;
   ApplyResult applyTake(const SessionUser& a, const protocol::TakeControl& m);
   ApplyResult applyRelease(const SessionUser& a, const protocol::ReleaseControl& m);
   ApplyResult applyLock(const SessionUser& a, const protocol::LockDof& m, TimeUs t);

@@ -118,6 +118,21 @@ ApplyResult Session::applySubscribe(const SessionUser& a, const protocol::Subscr
   return r;
 }
 
+// Storing a view sends its image out of the session: the actor must be allowed to watch the
+// view and to store into the study (both rules named when refused). Nothing changes here; the
+// server renders and stores (server/store.h).
+ApplyResult Session::applyStoreView(const SessionUser& a, const protocol::StoreView& m) const {
+  ApplyResult refused;
+  const auto view = actOnView(a, m.view, Action::WatchView, "/view", &refused);
+  if (!view) return refused;
+  const Authorisation auth = authorize(a, Action::StoreView, std::nullopt);
+  if (auth.error)
+    return refuse(auth.error->code, auth.error->field, auth.error->message, auth.rule);
+  ApplyResult r;
+  r.store = *view;
+  return r;
+}
+
 // ---- frames -------------------------------------------------------------------------------
 
 FrameSnapshot Session::snapshot(ViewId view, TimeUs t) const {

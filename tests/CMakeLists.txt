@@ -35,6 +35,8 @@ target_link_libraries(io_dicomweb_test PRIVATE CURL::libcurl gdcmMSFF)
 lensroom_tests_in(gl lensroom_gl lensroom_testkit_io)
 # The server's end-to-end tests talk to it through the client's WebSocket connection.
 lensroom_tests_in(server lensroom_server lensroom_client lensroom_testkit)
+# store_view against a real Orthanc (the same fixture as io_dicomweb_test).
+target_link_libraries(store_view_test PRIVATE CURL::libcurl gdcmMSFF)
 # The client's end-to-end tests start a real server on loopback; the screenshot check reads the X
 # root window through Xlib.
 find_package(X11 REQUIRED)

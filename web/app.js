@@ -140,13 +140,17 @@ export class Viewer {
     const result = this.mapper.key(ev.code, modsOf(ev), ctx);
     const handled = result.messages.length || result.ui !== 'none' || result.switchView ||
       ['Tab', 'Space', 'ArrowUp', 'ArrowDown', 'ArrowLeft', 'ArrowRight', 'PageUp', 'PageDown',
-        'F1', 'F12', 'Slash'].includes(ev.code);
+        'F1', 'F9', 'F12', 'Slash'].includes(ev.code);
     if (handled) ev.preventDefault();
     for (const m of result.messages) this.session.send(m);
     switch (result.ui) {
       case 'toggleKeyMap': this.showKeyMap = !this.showKeyMap; break;
       case 'toggleHud': this.showHud = !this.showHud; break;
       case 'saveStill': this.saveStill(); break;
+      case 'storeView':
+        // The server renders the view at full quality and answers `stored` (or an error).
+        this.session.send({ type: 'store_view', view: this.room ? 'birdseye' : this.shownView });
+        break;
       case 'quit': this.leave(); break;
       default: break;
     }
@@ -394,7 +398,8 @@ export class Viewer {
       fps: this.shownTimes.length,
       latencyMs: s.latencyMs,
       decodeFailures: s.decodeFailures,
-      notice: now - this.noticeAt < 5000 ? this.notice : '',
+      notice: s.lastStoredAt > this.noticeAt && now - s.lastStoredAt < 5000 ? s.lastStored
+        : now - this.noticeAt < 5000 ? this.notice : '',
       error: now - s.lastErrorAt < 5000 ? s.lastError : '',
     });
     const html = lines.map((l) => (l.warn ? `<span class="warn">${escapeHtml(l.text)}</span>` : escapeHtml(l.text)));

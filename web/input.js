@@ -322,6 +322,9 @@ export class InputMapper {
       case 'F12':
         r.ui = 'saveStill';
         break;
+      case 'F9':
+        r.ui = 'storeView'; // app.js sends store_view for the view it shows
+        break;
       case 'ArrowUp':
       case 'PageUp':
         this._pendingSlice -= tu.sliceStep; // towards the lens's front
@@ -641,6 +644,7 @@ export function keyMapLines() {
     'right drag          turn the view about its target (ctrl: pan, shift: zoom)',
     'ctrl + arrows       turn the view (ctrl+shift+up/down: zoom), r: reset it',
     'f12                 save the view as PNG with a caption (--stills DIR)',
+    "f9                  store the view in the patient's study in the PACS",
     'h  f1  esc          hud on-off, this key map, quit',
   ];
 }

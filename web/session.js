@@ -35,6 +35,8 @@ export class Session extends EventTarget {
     this.failures = 0;
     this.nextAttempt = 0;
     this.seq = 0;
+    this.lastStored = ''; // the last `stored` answer (store_view), shown as a notice
+    this.lastStoredAt = -Infinity;
     this.sentAt = new Map(); // seq -> performance.now() when sent
     this.latencySeq = -1;
     this.latencyMs = -1;
@@ -216,6 +218,11 @@ export class Session extends EventTarget {
         this.linkWhy = text;
       }
       this.showError(text);
+    } else if (j.type === 'stored') {
+      this.lastStored = `stored ${j.view} in the PACS (${j.sop_instance_uid})`;
+      this.lastStoredAt = performance.now();
+      this.log(this.lastStored);
+      this.changed();
     }
     // ack: discrete inputs show their effect in the next state.
   }

@@ -408,6 +408,8 @@ const char* uiName(UiAction a) {
       return "toggleHud";
     case UiAction::SaveStill:
       return "saveStill";
+    case UiAction::StoreView:
+      return "storeView";
     case UiAction::Quit:
       return "quit";
   }

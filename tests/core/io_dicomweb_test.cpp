@@ -828,12 +828,12 @@ TEST_F(DicomwebOrthanc, ASecondaryCaptureStoredIntoTheStudyIsFoundThereWithItsPi
       << all;
 
   // Orthanc's own view of it.
-  const test::HttpReply lookup = pacs().post("/tools/lookup", sc.sopInstanceUid);
+  const test::PacsReply lookup = pacs().post("/tools/lookup", sc.sopInstanceUid);
   ASSERT_EQ(lookup.status, 200) << lookup.body;
   const auto found = nlohmann::json::parse(lookup.body);
   ASSERT_EQ(found.size(), 1u) << lookup.body;
   const std::string id = found[0].at("ID").get<std::string>();
-  const test::HttpReply tags = pacs().get("/instances/" + id + "/simplified-tags");
+  const test::PacsReply tags = pacs().get("/instances/" + id + "/simplified-tags");
   ASSERT_EQ(tags.status, 200);
   const auto t = nlohmann::json::parse(tags.body);
   EXPECT_EQ(t.at("StudyInstanceUID").get<std::string>(), kCt5nStudy);
@@ -841,7 +841,7 @@ TEST_F(DicomwebOrthanc, ASecondaryCaptureStoredIntoTheStudyIsFoundThereWithItsPi
   EXPECT_EQ(t.at("Modality").get<std::string>(), "OT");
   EXPECT_EQ(t.at("PatientID").get<std::string>(), "98890234");
   // The stored file, as Orthanc gives it back: the same pixels and attributes.
-  const test::HttpReply file = pacs().get("/instances/" + id + "/file");
+  const test::PacsReply file = pacs().get("/instances/" + id + "/file");
   ASSERT_EQ(file.status, 200);
   expectCaptureOf(file.body, im, ct.study, sc, "Lensroom lens view");
 

@@ -37,18 +37,18 @@ extern char** environ;
 
 namespace lensroom::test {
 
-struct HttpReply {
+struct PacsReply {
   long status = 0;    // 0 when no answer came
   std::string body;   // the answer's body
   std::string error;  // libcurl's message when no answer came
 };
 
 // One request with HTTP Basic credentials (none when user is empty).
-inline HttpReply httpRequest(const std::string& method, const std::string& url,
+inline PacsReply httpRequest(const std::string& method, const std::string& url,
                              const std::string& user, const std::string& password,
                              const std::string& body = {},
                              const std::vector<std::string>& headers = {}) {
-  HttpReply reply;
+  PacsReply reply;
   CURL* h = curl_easy_init();
   if (!h) return (reply.error = "curl_easy_init failed"), reply;
   curl_slist* list = nullptr;
@@ -194,16 +194,16 @@ class Orthanc {
   // The DICOMweb root as Lensroom names it.
   std::string dicomweb() const { return fmt::format("dicomweb://127.0.0.1:{}/dicom-web", port_); }
   DicomwebCredential credential() const { return {dicomweb(), kUser, password_, ""}; }
-  HttpReply get(const std::string& path) const {
+  PacsReply get(const std::string& path) const {
     return httpRequest("GET", rest(path), kUser, password_);
   }
-  HttpReply post(const std::string& path, const std::string& body) const {
+  PacsReply post(const std::string& path, const std::string& body) const {
     return httpRequest("POST", rest(path), kUser, password_, body);
   }
 
   // POST /instances: one DICOM file in; returns Orthanc's ID for it, throws when refused.
   std::string upload(const std::filesystem::path& file) const {
-    const HttpReply r = post("/instances", readFile(file));
+    const PacsReply r = post("/instances", readFile(file));
     if (r.status != 200)
       throw std::runtime_error(fmt::format("Orthanc refused {} (HTTP {}, {}): {}", file.string(),
                                            r.status, r.error, r.body));

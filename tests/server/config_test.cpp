@@ -101,5 +101,53 @@ TEST(Config, MissingUsersAndTokensAreGeneratedAndPrinted) {
   EXPECT_NE(c.users[0].token, c.users[1].token);
 }
 
+// The PACS section: secrets inline or from a file, never echoed in an error.
+TEST(Config, DicomwebCredentialsAndTheirMistakes) {
+  const std::string secretFile = ::testing::TempDir() + "/lensroom-pacs-secret";
+  std::ofstream(secretFile) << "s3cret-from-file\n";
+  const ServerConfig c = configFromJson(nlohmann::json::parse(
+      R"({"dicomweb": {"credentials": [
+            {"url_prefix": "dicomweb://pacs:8042/dicom-web", "user": "lensroom",
+             "password_file": ")" +
+      secretFile + R"("},
+            {"url_prefix": "dicomwebs://other/dw", "bearer_token": "tok-123"}],
+          "store_url": "dicomweb://pacs:8042/dicom-web", "timeout_s": 30}})"));
+  ASSERT_EQ(c.dicomweb.credentials.size(), 2u);
+  EXPECT_EQ(c.dicomweb.credentials[0].password, "s3cret-from-file");
+  EXPECT_EQ(c.dicomweb.credentials[1].bearerToken, "tok-123");
+  EXPECT_EQ(c.dicomweb.storeUrl, "dicomweb://pacs:8042/dicom-web");
+  EXPECT_EQ(c.dicomweb.timeoutS, 30.0);
+  EXPECT_EQ(c.patientInfoRoles.size(), 3u);
+  auto fails = [](const std::string& text) {
+    try {
+      configFromJson(nlohmann::json::parse(text));
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  const std::string both = fails(
+      R"({"dicomweb":{"credentials":[{"url_prefix":"dicomweb://h/x","user":"u","password":"pw-visible","bearer_token":"tk-visible"}]}})");
+  EXPECT_EQ(both.rfind("/dicomweb/credentials/0:", 0), 0u) << both;
+  EXPECT_EQ(both.find("visible"), std::string::npos) << both;
+  EXPECT_EQ(fails(R"({"dicomweb":{"credentials":[{"url_prefix":"dicomweb://h/x","user":"u"}]}})")
+                .rfind("/dicomweb/credentials/0:", 0),
+            0u);
+  EXPECT_EQ(fails(R"({"dicomweb":{"store_url":"http://pacs/dicom-web"}})")
+                .rfind("/dicomweb/store_url:", 0),
+            0u);
+  EXPECT_EQ(
+      fails(
+          R"({"dicomweb":{"credentials":[{"url_prefix":"x","user":"u","password_file":"/nonexistent/pw"}]}})")
+          .rfind("/dicomweb/credentials/0/password_file:", 0),
+      0u);
+  EXPECT_EQ(
+      fails(R"({"patient_info_roles":["surgeon","surgeon"]})").rfind("/patient_info_roles/1:", 0),
+      0u);
+  EXPECT_EQ(
+      configFromJson(nlohmann::json::parse(R"({"patient_info_roles":[]})")).patientInfoRoles.size(),
+      0u);
+}
+
 }  // namespace
 }  // namespace lensroom::server
