@@ -141,7 +141,29 @@ void Session::restoreCheckpoint(const nlohmann::json& doc, const std::filesystem
   for (const char* m : {"scene", "control", "sculpt_saved", "undo", "redo"}) {
     if (!doc.contains(m)) throw std::runtime_error(std::string("snapshot: no ") + m);
   }
-  Scene scene = sceneFromJson(doc.at("scene"), baseDir);
+  // The datasets are the session's own (a checkpoint never changes them): taken from memory, not
+  // read again, so a restore needs neither the files nor a PACS's credentials, and costs no I/O.
+  // A dataset the session does not hold (a snapshot of another scene) is loaded from its file.
+  const DatasetLoader fromSession = [this, &baseDir](const std::filesystem::path& path,
+                                                     const LoadOptions& o) {
+    for (const Dataset& d : scene_.datasets) {
+      if (d.path.empty()) continue;  // a phantom
+      const std::filesystem::path written(d.path);
+      const bool url = d.path.find("://") != std::string::npos;
+      const std::filesystem::path at = written.is_relative() && !url ? baseDir / written : written;
+      if (at != path || d.frame != o.frame || d.allFrames != o.allFrames ||
+          d.seriesUid != o.seriesUid || d.seriesIndex != o.seriesIndex ||
+          d.spacing != o.stackSpacing)
+        continue;
+      LoadedDataset same;
+      for (const auto& f : d.frames) same.frames.push_back(*f);
+      same.study = d.study;
+      if (!d.labelsGiven) same.labels = d.labels;  // as found beside it then
+      return same;
+    }
+    return defaultDatasetLoader()(path, o);
+  };
+  Scene scene = sceneFromJson(doc.at("scene"), baseDir, fromSession);
   const User* b = scene.findUser(kBirdseyeUserId);
   if (b == nullptr) throw std::runtime_error("snapshot: no bird's-eye camera");
   const Camera birdCamera = b->camera;

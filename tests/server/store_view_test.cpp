@@ -126,6 +126,26 @@ TEST(StoreView, AViewGoesIntoTheStudyItShowsWithThePixelsItsUserSaw) {
   EXPECT_TRUE(rad.waitFrame([](const Frame&) { return true; }));
 }
 
+// A durable session restores its checkpoints (a restart, a replay) from the datasets it holds:
+// a series from a PACS that wants credentials is not fetched again (the default loader has none).
+TEST(StoreView, ACheckpointOfAPacsSessionRestoresWithoutThePacs) {
+  if (!Orthanc::available()) LENSROOM_SKIP_OR_FAIL_IN_CI("Debian's orthanc and orthanc-dicomweb");
+  if (!fs::exists(kCt5n)) LENSROOM_SKIP_OR_FAIL_IN_CI(kCt5n << " missing (python3-pydicom)");
+  auto pacs = std::make_unique<Orthanc>();
+  pacs->uploadAll(kCt5n);
+  server::ServerConfig cfg = testConfig();
+  cfg.dicomweb.credentials = {pacs->credential()};
+  server::DataSceneArgs args;
+  args.paths = {pacs->dicomweb() + "/studies/" + kStudy};
+  server::Session s = server::sessionForConfig(
+      cfg, server::sceneFromData(args, server::budgetedDatasetLoader(cfg)).scene);
+  const json before = s.checkpointJson();
+  pacs.reset();  // gone: a restore that fetched the series again would fail
+  s.restoreCheckpoint(before, fs::current_path());
+  EXPECT_EQ(s.checkpointJson(), before);
+  EXPECT_EQ(s.scene().datasets.at(0).study.studyInstanceUid, kStudy);
+}
+
 TEST(StoreView, WithoutADicomStudyThereIsNothingToStoreInto) {
   auto srv = startServer();  // a phantom: no study, no PACS
   TestClient rad(srv->port());
