@@ -77,7 +77,10 @@ int main(int argc, char** argv) {
                  "when no focus is given");
   app.add_option("--registration", data.registrations,
                  "DATASET=FILE: a registration (JSON 4x4 or ITK .tfm/.txt) for a dataset named by "
-                 "its id, its PATH or its number 1..n; may be repeated");
+                 "its id, its PATH or its number 1..n; may be repeated")
+      ->expected(1)  // one value each time: a PATH after it stays a PATH
+      ->allow_extra_args(false)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   app.add_option("--write-scene", writeScene,
                  "save the scene built from PATH... as a scene file for editing, then serve it");
   app.add_option("--renderer", rendererName,

@@ -242,13 +242,17 @@ TEST(DataScene, ServeWithPathsServesTheDataOnARealSocket) {
   std::ofstream(dir / "config.json") << cfg.dump();
   const fs::path serve =
       fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "bin/lensroom-serve";
+  // A registration before the PATH takes one value: the PATH stays the context.
+  std::ofstream(dir / "shift.json") << R"({"matrix": [[1,0,0,5],[0,1,0,0],[0,0,1,0],[0,0,0,1]]})";
   ServerProcess proc(serve,
-                     {"--config", (dir / "config.json").string(), ch2.string(), "--labels",
+                     {"--config", (dir / "config.json").string(), "--registration",
+                      "brodmann=" + (dir / "shift.json").string(), ch2.string(), "--labels",
                       brodmann.string(), "--write-scene", (dir / "built.json").string()},
                      dir / "server.log");
   ASSERT_GT(proc.port(), 0) << proc.output();
   EXPECT_NE(proc.output().find("scene: built from the data"), std::string::npos);
-  EXPECT_TRUE(fs::exists(dir / "built.json"));
+  ASSERT_TRUE(fs::exists(dir / "built.json"));
+  EXPECT_EQ(json::parse(readFile(dir / "built.json"))["datasets"][1]["registration"], "shift.json");
   TestClient rad(proc.port());
   const json w = rad.hello("token-radiologist-0001");
   ASSERT_EQ(w["datasets"].size(), 2u) << w.dump();
