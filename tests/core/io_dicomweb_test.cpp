@@ -518,7 +518,7 @@ TEST(DicomwebScripted, TimeoutsAndRefusedConnections) {
   for (int f : fillers) ::close(f);
   ::close(full);
   // Nothing listening.
-  const int port = test::freeLoopbackPort();
+  const int port = test::freePort();
   const std::string r =
       errorOf("dicomweb://127.0.0.1:" + std::to_string(port) + "/dicom-web/studies/1.2.3");
   EXPECT_TRUE(contains(r, "cannot connect to 127.0.0.1:" + std::to_string(port))) << r;

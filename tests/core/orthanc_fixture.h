@@ -85,19 +85,6 @@ inline PacsReply httpRequest(const std::string& method, const std::string& url,
   return reply;
 }
 
-// A loopback port free right now (the kernel's choice; Orthanc binds it a moment later).
-inline int freeLoopbackPort() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a));
-  socklen_t len = sizeof(a);
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  ::close(fd);
-  return ntohs(a.sin_port);
-}
-
 class Orthanc {
  public:
   static constexpr const char* kBinary = "/usr/sbin/Orthanc";
@@ -114,7 +101,7 @@ class Orthanc {
     dir_ = tmpl;
     std::random_device rd;
     for (int i = 0; i < 3; ++i) password_ += fmt::format("{:08x}", rd());
-    port_ = freeLoopbackPort();
+    port_ = freePort();
     const nlohmann::json config = {{"Name", "lensroom-test"},
                                    {"StorageDirectory", (dir_ / "db").string()},
                                    {"IndexDirectory", (dir_ / "db").string()},

@@ -23,6 +23,7 @@
 #include "renderer/core/reference_renderer.h"
 #include "server/default_scene.h"
 #include "server/server.h"
+#include "tests/support/test_support.h"
 
 namespace lensroom::test {
 
@@ -148,19 +149,6 @@ class TestClient {
 };
 
 // ---- raw TCP ------------------------------------------------------------------------------
-
-// A port free right now on loopback (the kernel's choice; the caller binds it a moment later).
-inline int freePort() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a));
-  socklen_t len = sizeof(a);
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  ::close(fd);
-  return ntohs(a.sin_port);
-}
 
 inline int rawConnect(int port, int rcvbuf = 0) {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);

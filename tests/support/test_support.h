@@ -23,6 +23,10 @@ bool inCi();
 // The whole file as bytes; empty when it cannot be read.
 std::string readFile(const std::filesystem::path& p);
 
+// A port free right now on loopback (the kernel's choice; the caller, or the server it starts,
+// binds it a moment later).
+int freePort();
+
 }  // namespace lensroom::test
 
 // Skips with `msg`, or fails under CI=true, where every package and file a test needs is there.
