@@ -353,8 +353,10 @@ TEST(BrowserViewer, ADroppedConnectionReconnectsAndRestoresItsSubscription) {
   ASSERT_TRUE(browser.waitFor(page, settled("birdseye")));
   srv.reset();  // the server goes away ...
   ASSERT_TRUE(browser.waitFor(page, "window.lensroom.session.link === 'waiting'"));
-  const std::string hud = browser.eval(page, "document.getElementById('hud').textContent");
-  EXPECT_NE(hud.find("disconnected"), std::string::npos) << hud;
+  // The HUD is redrawn on the next animation frame, not at the moment the link changes.
+  EXPECT_TRUE(
+      browser.waitFor(page, "document.getElementById('hud').textContent.includes('disconnected')"))
+      << browser.eval(page, "document.getElementById('hud').textContent");
   cfg.port = port;  // ... and comes back on the same port
   srv = startServer(cfg);
   ASSERT_TRUE(browser.waitFor(
