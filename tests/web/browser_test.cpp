@@ -326,8 +326,10 @@ TEST(BrowserViewer, RoomModeShowsOneTilePerUserFollowingJoinsAndLeaves) {
   ASSERT_TRUE(
       browser.waitFor(page, "[...window.lensroom.tiles.values()].every((t) => t.count >= 0) && " +
                                 std::string(settled("birdseye"))));
-  EXPECT_EQ(browser.eval(page, "window.lensroom.tiles.get('sur').label.textContent"),
-            "Surgeon (surgeon)");
+  // Labels are drawn on the animation frame after the state that names the user.
+  EXPECT_TRUE(browser.waitFor(
+      page, "window.lensroom.tiles.get('sur').label.textContent === 'Surgeon (surgeon)'"))
+      << browser.eval(page, "window.lensroom.tiles.get('sur').label.textContent");
   const json shot = browser.call("Page.captureScreenshot", {{"format", "png"}}, page);
   savePng("BrowserViewer", "room.png", shot["data"]);
   // A refused action is shown and nothing else happens: an observer may not sculpt.
