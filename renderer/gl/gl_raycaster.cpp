@@ -1,11 +1,16 @@
 #include "renderer/gl/gl_raycaster.h"
 #include "renderer/gl/solid_tiles.h"
 
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
+#include <cstdlib>
 #include <deque>
 #include <mutex>
 #include <optional>
@@ -118,7 +123,9 @@ std::unique_ptr<GlRaycaster> GlRaycaster::createWithContext(GlOptions options) {
 }
 
 GlRaycaster::~GlRaycaster() {
-  builder_.reset();  // its thread and context first
+  prefetcher_.reset();  // their threads and contexts first
+  builder_.reset();
+  if (buildShared_) buildShared_->made.clear();
   // GL objects must go before the context that owns them.
   programs_.clear();
   volumes_.clear();
@@ -789,15 +796,28 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
 // ---- background builds ---------------------------------------------------------------------
 
 // A thread with an EGL context and a GlRaycaster of its own that renders each queued frame at 8x8,
-// which builds its variant and leaves it in the driver's shader cache.
+// which builds its variant and leaves it in the driver's shader cache. A raycaster has two: one
+// for the frames a view waits for, one for the speculative ones, so that a wanted variant never
+// queues behind a guess (a build cannot be interrupted, and a cold one takes seconds).
 class GlRaycaster::Builder {
   using CompileStats = GlRaycaster::CompileStats;
+  using Clock = std::chrono::steady_clock;
 
  public:
   // On the render thread: the builder's context shares that thread's current one, so the programs
   // it builds (and llvmpipe's machine code for them, made at their first draw) serve the render
-  // thread as they are.
-  Builder() {
+  // thread as they are. `niceness` is added to the builder thread's scheduling priority (the
+  // speculative builder yields the cores to the render thread and to wanted builds).
+  // `yieldTo`: a builder whose queue goes first (this one takes a job only while that one has
+  // none); both share `shared`, whose mutex guards them both.
+  Builder(const char* name, int niceness, std::shared_ptr<BuildShared> shared,
+          const Builder* yieldTo)
+      : name_(name),
+        niceness_(niceness),
+        shared_(std::move(shared)),
+        mutex_(shared_->mutex),
+        changed_(shared_->changed),
+        yieldTo_(yieldTo) {
     try {
       context_ = EglContext::createSharingCurrent();
     } catch (const EglError&) {
@@ -810,7 +830,7 @@ class GlRaycaster::Builder {
       std::lock_guard<std::mutex> lock(mutex_);
       stop_ = true;
     }
-    wake_.notify_all();
+    changed_.notify_all();
     thread_.join();
   }
 
@@ -819,11 +839,40 @@ class GlRaycaster::Builder {
     std::lock_guard<std::mutex> lock(mutex_);
     return broken_ || done_.count(key) > 0;
   }
-  // An urgent build (a frame someone waits for) goes before the prefetched ones. `key` names the
-  // job (the variant's key, with the uploads it makes when they are what is missing),
-  // `programKey` the variant the job leaves to take().
+  // Queued or building here.
+  bool has(const std::string& key) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return queued_.count(key) > 0;
+  }
+  // Being built now.
+  bool building(const std::string& key) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return building_ == key;
+  }
+  // Takes a queued job back (it is wanted now, by the other builder); false when it is not queued
+  // or is building.
+  bool withdraw(const std::string& key) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = std::find_if(jobs_.begin(), jobs_.end(), [&](const Job& j) { return j.key == key; });
+    if (it == jobs_.end()) return false;
+    jobs_.erase(it);
+    queued_.erase(key);
+    return true;
+  }
+  // Waits until `key` is done, at most until `deadline`; true when it is.
+  bool waitDone(const std::string& key, Clock::time_point deadline) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    return changed_.wait_until(lock, deadline, [&] {
+      return broken_ || stop_ || done_.count(key) > 0;
+    }) && !stop_;
+  }
+  // An urgent build (a frame someone waits for) goes before the others. `key` names the job (the
+  // variant's key, with the uploads it makes when they are what is missing), `programKey` the
+  // variant the job leaves to take(). `seed`: the volumes' uploads the render thread has, which
+  // the build uses instead of making them again.
   void request(const std::string& key, const std::string& programKey, FrameSnapshot snapshot,
-               const RenderSettings& settings, GlOptions options, bool urgent) {
+               const RenderSettings& settings, GlOptions options, bool urgent,
+               std::map<const Volume*, VolumeEntry> seed) {
     std::lock_guard<std::mutex> lock(mutex_);
     if (broken_ || done_.count(key) > 0) return;
     if (!queued_.insert(key).second) {
@@ -840,12 +889,13 @@ class GlRaycaster::Builder {
     RenderSettings s = settings;
     s.resolutionScale = 1.0;
     options.backgroundBuilds = false;
-    Job job{key, programKey, std::move(snapshot), s, options};
+    Job job{key,     programKey,      std::move(snapshot), s,
+            options, std::move(seed), Clock::now(),        urgent};
     if (urgent)
       jobs_.push_front(std::move(job));
     else
       jobs_.push_back(std::move(job));
-    wake_.notify_all();
+    changed_.notify_all();
   }
   std::size_t pending() {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -869,11 +919,6 @@ class GlRaycaster::Builder {
     built_.erase(it);
     return p;
   }
-  // The volumes' uploads made by the builds so far, handed over once.
-  std::map<const Volume*, VolumeEntry> takeUploads() {
-    std::lock_guard<std::mutex> lock(mutex_);
-    return std::exchange(uploads_, {});
-  }
 
  private:
   // The builder's share of the uploads (textures, shading texels, brick masks: seconds to make
@@ -885,9 +930,40 @@ class GlRaycaster::Builder {
     FrameSnapshot snapshot;
     RenderSettings settings;
     GlOptions options;
+    std::map<const Volume*, VolumeEntry> seed;
+    Clock::time_point queuedAt;
+    bool urgent = false;
   };
 
+  // The render thread's uploads go into the builder's raycaster where it lacks them.
+  static void plant(GlRaycaster& glr, std::map<const Volume*, VolumeEntry>& seed) {
+    for (auto& [v, made] : seed) {
+      const auto volume = made.volume.lock();
+      if (!volume) continue;
+      VolumeEntry* e = glr.findVolumeEntry(volume);
+      if (e == nullptr) {
+        made.lastUse = glr.frame_;
+        glr.volumes_[v] = std::move(made);
+        continue;
+      }
+      if (!e->texture) e->texture = made.texture;
+      if (made.shadingTexture && (!e->shadingTexture || e->shadingKind != made.shadingKind)) {
+        e->shadingTexture = made.shadingTexture;
+        e->shadingKind = made.shadingKind;
+      }
+      if (!e->bricks) e->bricks = made.bricks;
+      if (e->bricks == made.bricks) e->masks.insert(made.masks.begin(), made.masks.end());
+    }
+  }
+
   void run() {
+    if (niceness_ != 0) {
+      // Linux: a thread's nice value is its own (the rest of the process keeps its priority).
+      errno = 0;
+      const int now = ::getpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()));
+      if (errno == 0)
+        (void)::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), now + niceness_);
+    }
     std::unique_ptr<GlRaycaster> glr;
     if (context_) {
       try {
@@ -898,27 +974,35 @@ class GlRaycaster::Builder {
         broken_ = true;
       }
     }
+    const bool trace = std::getenv("LENSROOM_BUILD_LOG") != nullptr;
     std::unique_lock<std::mutex> lock(mutex_);
     bool holding = false;  // textures of the last builds, kept while builds keep coming
     while (true) {
       if (holding) {
-        if (!wake_.wait_for(lock, kKeepCachesFor, [&] { return stop_ || !jobs_.empty(); })) {
+        if (!changed_.wait_for(lock, kKeepCachesFor, [&] { return stop_ || canStart(); })) {
           glr->releaseCaches();
           holding = false;
           continue;
         }
       } else {
-        wake_.wait(lock, [&] { return stop_ || !jobs_.empty(); });
+        changed_.wait(lock, [&] { return stop_ || canStart(); });
       }
       if (stop_) break;
       Job job = std::move(jobs_.front());
       jobs_.pop_front();
+      building_ = job.key;
+      const std::size_t left = jobs_.size();
+      // Starts from every upload made so far (the render thread's, with the job, and the builds').
+      for (const auto& [v, e] : shared_->made) job.seed.try_emplace(v, e);
       lock.unlock();
+      const auto jobStart = Clock::now();
+      const CompileStats before = glr ? glr->compileStats() : CompileStats{};
       std::optional<ShaderProgram> program;
       std::map<const Volume*, VolumeEntry> uploads;
       if (glr) {
         try {
           glr->options() = job.options;
+          plant(*glr, job.seed);
           (void)glr->render(job.snapshot, job.settings);  // waits for the frame: built and drawn
           glFinish();  // every upload complete before another context binds it
           auto it = glr->programs_.find(job.programKey);
@@ -931,15 +1015,32 @@ class GlRaycaster::Builder {
           // The render thread's own build of this frame says what is wrong.
         }
       }
+      if (trace && glr) {
+        // LENSROOM_BUILD_LOG: one line per build on stderr (docs/gl-raycaster.md).
+        const CompileStats after = glr->compileStats();
+        auto ms = [](Clock::duration d) {
+          return std::chrono::duration<double, std::milli>(d).count();
+        };
+        std::fprintf(stderr,
+                     "lensroom: %s build%s%s: queued %.0f ms, took %.0f ms (link %.0f ms, first "
+                     "draw %.0f ms, %d uploads), %zu queued; variant %zx\n",
+                     name_, job.urgent ? " (urgent)" : "",
+                     job.key == job.programKey ? "" : " with uploads", ms(jobStart - job.queuedAt),
+                     ms(Clock::now() - jobStart), after.ms - before.ms,
+                     after.firstDrawMs - before.firstDrawMs, after.uploads - before.uploads, left,
+                     std::hash<std::string>{}(job.programKey));
+      }
       lock.lock();
+      for (auto& [v, e] : uploads) shared_->made[v] = std::move(e);
       if (glr) stats_ = glr->compileStats();
+      building_.clear();
       queued_.erase(job.key);
       done_.insert(job.key);
       done_.insert(job.programKey);  // built (or failed) with the job's uploads
       if (program) built_.emplace(job.programKey, std::move(*program));
-      for (auto& [v, e] : uploads) uploads_[v] = std::move(e);
       holding = glr != nullptr;
       const std::function<void()> onBuilt = onBuilt_;
+      changed_.notify_all();
       lock.unlock();
       if (onBuilt) onBuilt();
       lock.lock();
@@ -949,14 +1050,23 @@ class GlRaycaster::Builder {
     context_.reset();
   }
 
-  std::mutex mutex_;
-  std::condition_variable wake_;
+  // A job may start: there is one, and the builder this one yields to has none.
+  bool canStart() const {
+    return !jobs_.empty() && (yieldTo_ == nullptr || yieldTo_->queued_.empty());
+  }
+
+  const char* name_;
+  const int niceness_;
+  const std::shared_ptr<BuildShared> shared_;
+  std::mutex& mutex_;                 // shared_->mutex
+  std::condition_variable& changed_;  // shared_->changed: a job queued, started or done
+  const Builder* const yieldTo_;
   std::deque<Job> jobs_;
   std::set<std::string> queued_, done_;
+  std::string building_;
   // Built and not yet taken; those never taken go with the builder, on the render thread (the
   // share group outlives the builder's context).
   std::map<std::string, ShaderProgram> built_;
-  std::map<const Volume*, VolumeEntry> uploads_;  // made and not yet taken
   std::function<void()> onBuilt_;
   bool stop_ = false, broken_ = false;
   std::unique_ptr<EglContext> context_;  // made here, current on the builder's thread only
@@ -966,9 +1076,9 @@ class GlRaycaster::Builder {
 ShaderProgram& GlRaycaster::program(const std::string& key, const VariantPlan& plan) {
   auto it = programs_.find(key);
   if (it != programs_.end()) return it->second;
-  if (builder_) {
-    if (auto built = builder_->take(key))
-      return programs_.emplace(key, std::move(*built)).first->second;
+  for (Builder* b : {builder_.get(), prefetcher_.get()}) {
+    if (b == nullptr) continue;
+    if (auto built = b->take(key)) return programs_.emplace(key, std::move(*built)).first->second;
   }
   const bool compute = options_.compute;
   ShaderSource source = variantSource(plan);
@@ -1012,7 +1122,12 @@ void GlRaycaster::prefetch(const FrameSnapshot& snapshot, const RenderSettings& 
 }
 
 void GlRaycaster::adoptUploads() {
-  for (auto& [v, made] : builder_->takeUploads()) {
+  std::map<const Volume*, VolumeEntry> madeThere;
+  {
+    std::lock_guard<std::mutex> lock(buildShared_->mutex);
+    madeThere = std::exchange(buildShared_->made, {});
+  }
+  for (auto& [v, made] : madeThere) {
     const auto volume = made.volume.lock();
     if (!volume) continue;
     VolumeEntry* e = findVolumeEntry(volume);
@@ -1059,26 +1174,56 @@ bool GlRaycaster::requestBuild(const FrameSnapshot& snapshot, const RenderSettin
     job += fmt::format("|uploads {} {:x} #{}", shadingTexelName(options_.shading),
                        std::hash<std::string>{}(uploads), evictions_);
   }
-  if (!builder_) builder_ = std::make_unique<Builder>();
-  if (builder_->done(job)) return true;
-  builder_->request(job, key, snapshot, settings, options_, urgent);
-  return false;
+  startBuilders();
+  if (builder_->done(job) || prefetcher_->done(job)) return true;
+  if (!urgent) {
+    // A guess: behind the other guesses, never in front of a wanted build.
+    if (!builder_->has(job)) {
+      prefetcher_->request(job, key, snapshot, settings, options_, false, volumes_);
+    }
+    return false;
+  }
+  const auto deadline = std::chrono::steady_clock::now() +
+                        std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                            std::chrono::duration<double, std::milli>(options_.buildWaitMs));
+  // Wanted now: taken from the guesses unless it is building there already.
+  Builder* where = builder_.get();
+  if (prefetcher_->building(job)) {
+    where = prefetcher_.get();
+  } else {
+    (void)prefetcher_->withdraw(job);
+    builder_->request(job, key, snapshot, settings, options_, true, volumes_);
+  }
+  // A variant the driver's cache has builds in tens of milliseconds: waiting that long is
+  // cheaper than a preview (docs/gl-raycaster.md, "Variants built in the background").
+  return options_.buildWaitMs > 0 && where->waitDone(job, deadline);
+}
+
+void GlRaycaster::startBuilders() {
+  if (!buildShared_) buildShared_ = std::make_shared<BuildShared>();
+  if (!builder_) builder_ = std::make_unique<Builder>("wanted", 0, buildShared_, nullptr);
+  if (!prefetcher_) {
+    prefetcher_ = std::make_unique<Builder>("speculative", kSpeculativeNiceness, buildShared_,
+                                            builder_.get());
+  }
 }
 
 void GlRaycaster::setOnBuilt(std::function<void()> onBuilt) {
   if (!options_.backgroundBuilds) return;
-  if (!builder_) builder_ = std::make_unique<Builder>();
-  builder_->setOnBuilt(std::move(onBuilt));
+  startBuilders();
+  builder_->setOnBuilt(onBuilt);
+  prefetcher_->setOnBuilt(std::move(onBuilt));
 }
 
 std::size_t GlRaycaster::buildsPending() const {
-  return builder_ ? builder_->pending() : 0;
+  return (builder_ ? builder_->pending() : 0) + (prefetcher_ ? prefetcher_->pending() : 0);
 }
 
 GlRaycaster::CompileStats GlRaycaster::buildStats() const {
   CompileStats s = compileStats_;
-  if (builder_) {
-    const CompileStats b = builder_->stats();
+  for (Builder* builder : {builder_.get(), prefetcher_.get()}) {
+    if (builder == nullptr) continue;
+    const CompileStats b = builder->stats();
     s.programs += b.programs;
     s.ms += b.ms;
     s.firstDrawMs += b.firstDrawMs;

@@ -10,10 +10,12 @@
 //
 // Threading: one GlRaycaster per GL context; all calls on the thread where that context is current.
 #include <chrono>
+#include <condition_variable>
 #include <deque>
 #include <functional>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -34,6 +36,10 @@ struct GlOptions {
   // Shader variants a frame needs and this raycaster has not built are built on a thread of their
   // own (see GlRaycaster::prepare), so the thread that renders need not wait for a compile.
   bool backgroundBuilds = false;
+  // With background builds: how long prepare() waits for the build of a frame it has just queued
+  // before it says the frame is not ready (a variant in the driver's shader cache builds in tens
+  // of milliseconds; a new one in seconds). 0: it never waits.
+  double buildWaitMs = 0.0;
   bool brickSkipping = true;    // empty-space skipping over the brick masks
   bool segmentSkipping = true;  // hidden pieces cost nothing (off: marched and discarded)
   // Compute shader (8x8 groups, lanes as 4x2 pixel blocks) or fragment shader (the default): on
@@ -171,7 +177,18 @@ class GlRaycaster final : public Renderer {
   GlOptions options_;
   std::unique_ptr<EglContext> ownedContext_;
   class Builder;
-  std::unique_ptr<Builder> builder_;
+  // What the two builders share: one mutex over both, and the volumes' uploads they made that
+  // this raycaster has not taken yet (each build starts from these).
+  struct BuildShared {
+    std::mutex mutex;
+    std::condition_variable changed;
+    std::map<const Volume*, VolumeEntry> made;
+  };
+  std::shared_ptr<BuildShared> buildShared_;
+  // The frames views wait for, and the guesses (prefetch()), each on a thread of its own.
+  std::unique_ptr<Builder> builder_, prefetcher_;
+  static constexpr int kSpeculativeNiceness = 10;
+  void startBuilders();
   std::map<const Volume*, VolumeEntry> volumes_;
   std::vector<TfEntry> tfs_;
   std::map<std::string, ShaderProgram> programs_;

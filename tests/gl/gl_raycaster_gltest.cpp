@@ -2,10 +2,15 @@
 // the skipping switches on and off. Small images (64-96 px) so the suite stays fast on llvmpipe.
 #include <gtest/gtest.h>
 
+#include <random>
+#include <set>
+#include <thread>
+
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <mutex>
+#include <random>
 
 #include "renderer/core/phantoms.h"
 #include "renderer/core/reference_renderer.h"
@@ -530,6 +535,72 @@ TEST_F(GlRaycasterGlTest, AnEvictedVolumeComesBackFromTheBuilder) {
   EXPECT_EQ(background.compileStats().uploads, 0)
       << "the render thread made uploads itself after the eviction";
   EXPECT_EQ(background.compileStats().programs, 0);
+}
+
+// A frame someone waits for (prepare()) never queues behind guesses (prefetch()): a build cannot
+// be interrupted and takes seconds when it is cold or has a large volume to upload, so guesses
+// have a builder of their own, which starts one only while no wanted build is queued. prepare()
+// waits buildWaitMs for the build it queued.
+TEST_F(GlRaycasterGlTest, AWantedBuildDoesNotQueueBehindGuesses) {
+  Scene s = headScene(32);
+  // The first guess shows a large volume that nothing has uploaded yet: its build makes that
+  // volume's texture, shading texel and bricks (seconds on llvmpipe), whatever the driver's
+  // shader cache holds. The wanted frame needs only the head, already uploaded.
+  Dataset big;
+  big.id = "big";
+  big.frames.push_back(std::make_shared<const Volume>(phantoms::sheppLogan(192)));
+  s.datasets.push_back(big);
+  std::vector<FrameSnapshot> guesses;
+  for (Mode m : {Mode::Volume, Mode::Slice, Mode::Subvolume, Mode::Hidden}) {
+    Scene g = s;
+    g.users[0].regions[Region::Focus].mode = m;
+    if (guesses.empty()) g.users[0].regions[Region::Focus].dataset = "big";
+    guesses.push_back(makeSnapshot(g, "main"));
+  }
+  Scene w = s;
+  w.users[0].lens.enabled = false;
+  w.users[0].regions[Region::Context].mode = Mode::Slice;
+  const FrameSnapshot wanted = makeSnapshot(w, "main");
+  // The head's uploads first, so that the wanted build is a compile only.
+  Scene c = s;
+  c.users[0].lens.enabled = false;
+  const FrameSnapshot first = makeSnapshot(c, "main");
+  std::set<std::string> keys = {glr_->variantOf(first, {}).key, glr_->variantOf(wanted, {}).key};
+  for (const FrameSnapshot& g : guesses) keys.insert(glr_->variantOf(g, {}).key);
+  ASSERT_GE(keys.size(), 5u) << "the wanted frame and each guess have variants of their own";
+
+  gl::GlOptions o;
+  o.backgroundBuilds = true;
+  o.buildWaitMs = 5 * 60 * 1000.0;  // prepare() returns when the build is done
+  gl::GlRaycaster background(o);
+  std::mutex m;
+  std::condition_variable cv;
+  int built = 0;
+  background.setOnBuilt([&] {
+    std::lock_guard<std::mutex> lock(m);
+    ++built;
+    cv.notify_all();
+  });
+  ASSERT_TRUE(background.prepare(first, {}));
+  {
+    std::unique_lock<std::mutex> lock(m);
+    ASSERT_TRUE(cv.wait_for(lock, std::chrono::minutes(1), [&] { return built == 1; }));
+    built = 0;
+  }
+  for (const FrameSnapshot& g : guesses) background.prefetch(g, {});
+  EXPECT_EQ(background.buildsPending(), guesses.size());
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the first guess has started
+  ASSERT_TRUE(background.prepare(wanted, {})) << "built within the wait";
+  // Every guess is still queued or building: the wanted build did not wait for the one being
+  // built (a second of uploads), nor did another start before it.
+  EXPECT_EQ(background.buildsPending(), guesses.size());
+  EXPECT_EQ(background.render(wanted, {}).image.rgba, glr_->render(wanted, {}).image.rgba);
+  // A guess still queued that becomes wanted is built next, on the wanted builder.
+  ASSERT_TRUE(background.prepare(guesses.back(), {}));
+  EXPECT_EQ(background.render(guesses.back(), {}).image.rgba,
+            glr_->render(guesses.back(), {}).image.rgba);
+  EXPECT_EQ(background.compileStats().programs, 0) << "nothing was built on this thread";
+  EXPECT_EQ(background.compileStats().uploads, 0);
 }
 
 TEST_F(GlRaycasterGlTest, FragmentPathMatchesComputePath) {
