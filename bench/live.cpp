@@ -93,6 +93,9 @@ struct Conn {
 struct StepRow {
   std::string title;
   double firstMs = NAN, fullMs = NAN;
+  // What the server spent drawing and encoding those two frames (their headers): the rest of
+  // firstMs and fullMs is waiting.
+  double firstRenderMs = NAN, fullRenderMs = NAN;
   int previews = 0;
   double surgeonGapMs = NAN, birdseyeGapMs = NAN;
   std::string error;
@@ -233,23 +236,33 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir,
     std::int64_t seq = -1;
     for (const protocol::Body& m : s.inputs) seq = rad.send(m);
     const auto sent = Clock::now();
-    auto firstOf = [&](bool full) -> std::optional<Clock::time_point> {
+    auto firstOf = [&](bool full) -> const Conn::Got* {
       for (std::size_t i = radFrom; i < rad.frames.size(); ++i) {
         const auto& f = rad.frames[i];
         if (f.header.viewId != radView || f.header.lastInputSeq < seq) continue;
         const bool isFull = (f.header.flags & protocol::kFrameFullQuality) &&
                             !(f.header.flags & protocol::kFramePreview);
-        if (!full || isFull) return f.at;
+        if (!full || isFull) return &f;
       }
-      return std::nullopt;
+      return nullptr;
     };
-    if (!wait([&] { return firstOf(true).has_value(); }, o.timeoutS)) {
+    if (!wait([&] { return firstOf(true) != nullptr; }, o.timeoutS)) {
       row.error = fmt::format("no full-quality frame of the radiologist's view within {:.0f} s",
                               o.timeoutS);
     }
-    if (const auto f = firstOf(false)) row.firstMs = msBetween(sent, *f);
-    const auto full = firstOf(true);
-    if (full) row.fullMs = msBetween(sent, *full);
+    auto drawnMs = [](const Conn::Got& f) {
+      return static_cast<double>(f.header.renderMs) + static_cast<double>(f.header.encodeMs);
+    };
+    if (const Conn::Got* f = firstOf(false)) {
+      row.firstMs = msBetween(sent, f->at);
+      row.firstRenderMs = drawnMs(*f);
+    }
+    std::optional<Clock::time_point> full;
+    if (const Conn::Got* f = firstOf(true)) {
+      full = f->at;
+      row.fullMs = msBetween(sent, f->at);
+      row.fullRenderMs = drawnMs(*f);
+    }
     const auto until = full.value_or(Clock::now());
     for (std::size_t i = radFrom; i < rad.frames.size(); ++i) {
       if (rad.frames[i].header.viewId == radView &&
@@ -329,16 +342,17 @@ int main(int argc, char** argv) {
         "variants built on the render thread: %d, slow first draws there: %d\n",
         r.surgeonIntervalMs, r.birdseyeIntervalMs, r.renderThreadBuilds, r.slowFirstDraws);
     std::printf(
-        "| step | first frame ms | full-quality GL frame ms | previews | largest gap ms: surgeon / "
-        "bird's-eye |\n");
+        "| step | first frame ms (its render) | full-quality GL frame ms (its render) | previews | "
+        "largest gap ms: surgeon / bird's-eye |\n");
     std::printf("|---|---|---|---|---|\n");
     json steps = json::array();
     for (const StepRow& s : r.steps) {
       const auto num = [](double v) {
         return std::isnan(v) ? std::string("none") : fmt::format("{:.0f}", v);
       };
-      std::printf("| %s | %s | %s | %d | %s / %s |%s\n", s.title.c_str(), num(s.firstMs).c_str(),
-                  num(s.fullMs).c_str(), s.previews, num(s.surgeonGapMs).c_str(),
+      std::printf("| %s | %s (%s) | %s (%s) | %d | %s / %s |%s\n", s.title.c_str(),
+                  num(s.firstMs).c_str(), num(s.firstRenderMs).c_str(), num(s.fullMs).c_str(),
+                  num(s.fullRenderMs).c_str(), s.previews, num(s.surgeonGapMs).c_str(),
                   num(s.birdseyeGapMs).c_str(),
                   s.error.empty() ? "" : (" ERROR: " + s.error).c_str());
       failed |= !s.error.empty() || std::isnan(s.firstMs);
@@ -346,6 +360,8 @@ int main(int argc, char** argv) {
       steps.push_back({{"step", s.title},
                        {"first_ms", jnum(s.firstMs)},
                        {"full_ms", jnum(s.fullMs)},
+                       {"first_render_ms", jnum(s.firstRenderMs)},
+                       {"full_render_ms", jnum(s.fullRenderMs)},
                        {"previews", s.previews},
                        {"surgeon_gap_ms", jnum(s.surgeonGapMs)},
                        {"birdseye_gap_ms", jnum(s.birdseyeGapMs)},

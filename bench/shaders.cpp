@@ -85,12 +85,19 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(8, 2048))
       ->capture_default_str();
   app.add_option("--out", out, "where shaders.json goes")->capture_default_str();
+  std::string cacheDir;
+  app.add_option("--cache-dir", cacheDir,
+                 "use and keep this shader cache directory (run twice: the second run is what a "
+                 "restarted server pays); default: a new empty one, removed after");
   if (const auto rc = cli::parse(app, argc, argv)) return *rc;
 
-  // A new empty cache: nothing this process builds was built before.
+  // A new empty cache unless one is named: nothing this process builds was built before.
+  const bool keepCache = !cacheDir.empty();
   const fs::path cache =
-      fs::temp_directory_path() / fmt::format("lensroom-bench-shaders-{}", ::getpid());
-  fs::remove_all(cache);
+      keepCache ? fs::path(cacheDir)
+                : fs::temp_directory_path() / fmt::format("lensroom-bench-shaders-{}", ::getpid());
+  if (!keepCache) fs::remove_all(cache);
+  const bool cacheWasEmpty = !fs::exists(cache) || fs::is_empty(cache);
   fs::create_directories(cache);
   gl::useShaderCacheDir(cache.string());
 
@@ -103,8 +110,9 @@ int main(int argc, char** argv) {
   gl::GlOptions options;
   options.backgroundBuilds = false;
   auto glr = gl::GlRaycaster::createWithContext(options);
-  std::cout << fmt::format("{}: {} reachable frames, {}x{}, {} (shader cache: {}, empty)\n",
-                           scenePath, frames.size(), size, size, glr->glRenderer(), cache.string());
+  std::cout << fmt::format("{}: {} reachable frames, {}x{}, {} (shader cache: {}, {})\n", scenePath,
+                           frames.size(), size, size, glr->glRenderer(), cache.string(),
+                           cacheWasEmpty ? "empty" : "kept from an earlier run");
 
   std::vector<Row> rows;
   std::set<std::string> seen;
@@ -138,7 +146,7 @@ int main(int argc, char** argv) {
     }
   }
   const double wallS = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  fs::remove_all(cache);
+  if (!keepCache) fs::remove_all(cache);
 
   std::sort(rows.begin(), rows.end(),
             [](const Row& a, const Row& b) { return a.totalMs() > b.totalMs(); });
