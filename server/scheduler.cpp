@@ -10,7 +10,10 @@ void Scheduler::markDirty(ViewId view, TimeUs t, bool continuous) {
   if (!v.dirty) v.dirtySinceUs = t;
   v.dirty = true;
   v.notBeforeUs = 0;  // input renders as soon as possible; only animation is paced
-  if (continuous) v.lastContinuousUs = t;
+  if (continuous)
+    v.lastContinuousUs = t;
+  else
+    v.discrete = true;
 }
 
 std::optional<RenderJob> Scheduler::next(TimeUs now, const std::function<bool(ViewId)>& subscribed,
@@ -18,6 +21,7 @@ std::optional<RenderJob> Scheduler::next(TimeUs now, const std::function<bool(Vi
   *wakeAtUs = std::numeric_limits<TimeUs>::max();
   ViewId best = 0;
   TimeUs bestSince = std::numeric_limits<TimeUs>::max();
+  bool bestDiscrete = false;
   bool found = false;
   for (auto& [id, v] : views_) {
     if (v.rendering || !subscribed(id)) continue;
@@ -42,8 +46,10 @@ std::optional<RenderJob> Scheduler::next(TimeUs now, const std::function<bool(Vi
       *wakeAtUs = std::min(*wakeAtUs, due);
       continue;
     }
-    if (since < bestSince) {
+    const bool discrete = v.dirty && v.discrete;
+    if (!found || (discrete && !bestDiscrete) || (discrete == bestDiscrete && since < bestSince)) {
       bestSince = since;
+      bestDiscrete = discrete;
       best = id;
       found = true;
     }
@@ -58,6 +64,7 @@ std::optional<RenderJob> Scheduler::next(TimeUs now, const std::function<bool(Vi
   job.timeUs = now;
   job.frameNumber = ++v.frames;
   v.dirty = false;
+  v.discrete = false;
   v.rendering = true;
   return job;
 }

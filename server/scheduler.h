@@ -10,6 +10,9 @@
 //  * An animating view (trace fading, sub-volume shrinking, 4D playing) stays dirty until the
 //    session says it has stopped, re-rendering at most every `animationIntervalUs`.
 //  * At most one render per view at a time.
+//  * A view changed by a discrete input (a mode, a preset, a sculpt step: not continuous) goes
+//    before views that only moved, so that a change is on screen one frame after it; among
+//    equals, the oldest request first. Moving views wait at most one frame per discrete change.
 //
 // Threading: not thread-safe; the server guards it with Shared::mutex (server/server.h).
 #include <cstdint>
@@ -58,6 +61,7 @@ class Scheduler {
     bool rendering = false;
     bool needsRefine = false;  // the last frame was interactive
     bool animating = false;
+    bool discrete = false;  // dirtied by a discrete input since its last render began
     TimeUs dirtySinceUs = 0;
     TimeUs lastContinuousUs = INT64_MIN;
     TimeUs notBeforeUs = 0;  // animation pacing

@@ -465,5 +465,28 @@ TEST(Scheduler, OldestRequestFirst) {
   EXPECT_EQ(sch.next(30, kAll, &wake)->view, 1u);
 }
 
+// A mode or preset change is on screen one frame after it, though other views have moved for
+// longer: a discrete change goes first, then the oldest request again.
+TEST(Scheduler, ADiscreteChangeGoesBeforeOlderMotion) {
+  Scheduler sch;
+  TimeUs wake = 0;
+  sch.markDirty(1, 10, true);   // the surgeon moving
+  sch.markDirty(3, 15, true);   // the bird's-eye view, following the surgeon
+  sch.markDirty(2, 20, false);  // the radiologist's preset
+  sch.markDirty(3, 20, false);  // ... which the bird's-eye view shows too
+  auto a = sch.next(30, kAll, &wake);
+  auto b = sch.next(30, kAll, &wake);
+  auto c = sch.next(30, kAll, &wake);
+  ASSERT_TRUE(a && b && c);
+  EXPECT_EQ(a->view, 3u) << "discrete, and dirty since 15";
+  EXPECT_EQ(b->view, 2u);
+  EXPECT_EQ(c->view, 1u);
+  // Once drawn, the next change of the same view is motion again: the oldest first.
+  for (const auto& j : {*a, *b, *c}) sch.finished(j, false);
+  sch.markDirty(1, 40, true);
+  sch.markDirty(2, 50, true);
+  EXPECT_EQ(sch.next(60, kAll, &wake)->view, 1u);
+}
+
 }  // namespace
 }  // namespace lensroom::server
