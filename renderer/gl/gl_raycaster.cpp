@@ -11,6 +11,7 @@
 #include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <deque>
 #include <mutex>
 #include <optional>
@@ -36,6 +37,14 @@ constexpr int kUnitVolume = 0, kUnitTf = 4, kUnitField = 8;
 // A first draw with a program the builder drew before that takes longer than this was generated
 // again on the render thread (logged).
 constexpr double kSlowFirstDrawMs = 1000.0;
+
+// CPU time of the calling thread: llvmpipe generates a shader's code on the thread that draws
+// with it, and rasterises on threads of its own, so a slow draw with much of it here is codegen.
+double threadCpuMs() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
 
 // "name[i]" (fmt: GCC 12 warns falsely on chained std::string operator+ here).
 std::string indexed(const char* name, int i) {
@@ -271,6 +280,7 @@ RenderResult GlRaycaster::render(const FrameSnapshot& snapshot, const RenderSett
 RenderResult GlRaycaster::collect() {
   if (pending_.empty()) throw std::logic_error("GlRaycaster::collect() with no frame submitted");
   const auto start = std::chrono::steady_clock::now();
+  const double cpuStart = threadCpuMs();
   Pending f = std::move(pending_.front());
   pending_.pop_front();
   RenderResult result = std::move(f.result);
@@ -290,12 +300,12 @@ RenderResult GlRaycaster::collect() {
     compileStats_.firstDrawMs += result.stats.ms;
     if (builder_ && result.stats.ms > kSlowFirstDrawMs) {
       // The builder drew this variant first, so the driver should have found its code in its
-      // shader cache; it generated it again here, while every other view waited.
+      // shader cache; it generated it again here, while every other view waited (if this
+      // thread's CPU time says so; otherwise the draw waited for the cores or a lock).
       std::fprintf(stderr,
                    "lensroom: GL raycaster: the first draw of a variant built in the background "
-                   "took %.0f ms "
-                   "on the render thread\n",
-                   result.stats.ms);
+                   "took %.0f ms on the render thread (%.0f ms of its CPU); variant %zx\n",
+                   result.stats.ms, f.submitCpuMs + threadCpuMs() - cpuStart, f.variant);
     }
   }
   return result;
@@ -700,6 +710,7 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   }
   if (builder_) adoptUploads();
   const auto start = std::chrono::steady_clock::now();
+  const double cpuStart = threadCpuMs();
   const GlFrame f = planGl(snapshot, settings, planOnly);
   const int W = f.fp.width, H = f.fp.height;
   RenderResult result;
@@ -789,6 +800,8 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   out.readback = true;
   out.submitMs =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  out.submitCpuMs = threadCpuMs() - cpuStart;
+  out.variant = std::hash<std::string>{}(f.key);
   pending_.push_back(std::move(out));
   return {};
 }
