@@ -44,6 +44,7 @@ const float BIG = 1e30;
 
 // Camera: ray = origin + t * normalize(direction), t in world mm (camera.h pixelRay()).
 uniform ivec2 uSize;
+uniform ivec2 uOrigin;  // fragment path: the image's lower left corner in the framebuffer
 uniform int uOrtho;
 uniform vec3 uEye;       // perspective: the eye; orthographic: the view centre
 uniform vec3 uRight;     // perspective: right * tan(fov/2) * aspect; ortho: right * h/2 * aspect
@@ -136,7 +137,7 @@ void main() {
              ivec2(int((li & 3u) | (((li >> 3) & 1u) << 2)), int(((li >> 2) & 1u) | ((li >> 4) << 1)));
   if (px.x >= uSize.x || px.y >= uSize.y) return;
 #else
-  ivec2 px = ivec2(gl_FragCoord.xy);
+  ivec2 px = ivec2(gl_FragCoord.xy) - uOrigin;
 #endif
   gPixel = px;
   // Image row 0 is the top row; GL row 0 is the bottom one.

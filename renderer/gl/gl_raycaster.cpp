@@ -46,6 +46,18 @@ double threadCpuMs() {
   return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
 }
 
+// Where the fragment path draws a W x H image in its framebuffer. llvmpipe bins a draw into
+// 64x64 screen tiles, each rasterised by one thread: an image of one tile (the server's 64x64
+// interactive frames) would run on one core. Placed across a tile corner it spans four tiles
+// of equal size, and every rasteriser thread gets a share. Images of four tiles or more stay at
+// the corner of the framebuffer.
+glm::ivec2 binOrigin(int W, int H) {
+  constexpr int kBin = 64;
+  const int bins = ((W + kBin - 1) / kBin) * ((H + kBin - 1) / kBin);
+  if (bins >= 4) return {0, 0};
+  return {W <= kBin ? kBin - W / 2 : 0, H <= kBin ? kBin - H / 2 : 0};
+}
+
 // "name[i]" (fmt: GCC 12 warns falsely on chained std::string operator+ here).
 std::string indexed(const char* name, int i) {
   return fmt::format("{}[{}]", name, i);
@@ -552,6 +564,8 @@ void GlRaycaster::setUniforms(const GlFrame& f, GLuint p, const RenderSettings& 
   const glm::dvec3 right(wv[0]), up(wv[1]), eye(wv[3]);
   const double aspect = static_cast<double>(W) / H;
   glProgramUniform2i(p, loc("uSize"), W, H);
+  const glm::ivec2 origin = options_.compute ? glm::ivec2(0) : binOrigin(W, H);
+  glProgramUniform2i(p, loc("uOrigin"), origin.x, origin.y);
   if (cam.projection == Projection::Perspective) {
     const double th = std::tan(glm::radians(cam.fovYDegrees) * 0.5);
     set1i("uOrtho", 0);
@@ -759,13 +773,15 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   ShaderProgram& prog = program(f.key, f.variant);
   setUniforms(f, prog.id(), settings);
 
-  // Target image.
-  if (W != targetW_ || H != targetH_ || !target_) {
+  // Target image, the image at `origin` in it.
+  const glm::ivec2 origin = options_.compute ? glm::ivec2(0) : binOrigin(W, H);
+  const int targetW = origin.x + W, targetH = origin.y + H;
+  if (targetW != targetW_ || targetH != targetH_ || !target_) {
     target_ = makeTexture(GL_TEXTURE_2D);
-    glTextureStorage2D(target_.id(), 1, GL_RGBA8, W, H);
+    glTextureStorage2D(target_.id(), 1, GL_RGBA8, targetW, targetH);
     glNamedFramebufferTexture(fbo_.id(), GL_COLOR_ATTACHMENT0, target_.id(), 0);
-    targetW_ = W;
-    targetH_ = H;
+    targetW_ = targetW;
+    targetH_ = targetH;
   }
   prog.use();
   if (options_.compute) {
@@ -775,7 +791,7 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
                     GL_BUFFER_UPDATE_BARRIER_BIT);
   } else {
     glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo_.id());
-    glViewport(0, 0, W, H);
+    glViewport(origin.x, origin.y, W, H);
     glDisable(GL_DEPTH_TEST);
     glDisable(GL_BLEND);
     glBindVertexArray(vao_.id());
@@ -794,7 +810,7 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   const GLenum err = glGetError();
   if (err != GL_NO_ERROR)
     throw std::runtime_error(fmt::format("GL raycaster: GL error 0x{:x}", err));
-  readback_.start(fbo_.id(), W, H);
+  readback_.start(fbo_.id(), origin.x, origin.y, W, H);
   evict();
   out.result = std::move(result);
   out.readback = true;

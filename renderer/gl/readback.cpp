@@ -27,7 +27,7 @@ AsyncReadback::~AsyncReadback() {
   for (InFlight& f : inFlight_) glDeleteSync(f.fence);
 }
 
-void AsyncReadback::start(GLuint fbo, int width, int height) {
+void AsyncReadback::start(GLuint fbo, int x, int y, int width, int height) {
   if (inFlight_.size() == slots_.size()) {
     // Every PBO is busy: drop the oldest frame (the newer one supersedes it).
     glDeleteSync(inFlight_.front().fence);
@@ -45,7 +45,7 @@ void AsyncReadback::start(GLuint fbo, int width, int height) {
   glNamedFramebufferReadBuffer(fbo, GL_COLOR_ATTACHMENT0);
   glBindBuffer(GL_PIXEL_PACK_BUFFER, s.pbo.id());
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadPixels(0, 0, width, height, GL_RGBA, GL_UNSIGNED_BYTE, nullptr);
+  glReadPixels(x, y, width, height, GL_RGBA, GL_UNSIGNED_BYTE, nullptr);
   glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
   GLsync fence = glFenceSync(GL_SYNC_GPU_COMMANDS_COMPLETE, 0);
   glFlush();

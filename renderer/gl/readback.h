@@ -21,9 +21,10 @@ class AsyncReadback {
   AsyncReadback(const AsyncReadback&) = delete;
   AsyncReadback& operator=(const AsyncReadback&) = delete;
 
-  // Queues a copy of framebuffer `fbo`'s colour attachment 0 (w x h, bottom row first in GL). If
-  // every PBO is in flight, the oldest is finished first and dropped (newest wins).
-  void start(GLuint fbo, int width, int height);
+  // Queues a copy of framebuffer `fbo`'s colour attachment 0 (w x h from (x, y), bottom row first
+  // in GL). If every PBO is in flight, the oldest is finished first and dropped (newest wins).
+  void start(GLuint fbo, int x, int y, int width, int height);
+  void start(GLuint fbo, int width, int height) { start(fbo, 0, 0, width, height); }
   // The oldest queued frame, or nothing when none is queued. Blocks until that copy is done.
   std::optional<Image> finish();
   // True when the oldest queued copy has completed (finish() would not wait).

@@ -603,17 +603,26 @@ TEST_F(GlRaycasterGlTest, AWantedBuildDoesNotQueueBehindGuesses) {
   EXPECT_EQ(background.compileStats().uploads, 0);
 }
 
+// Also for images the fragment path draws across a corner of llvmpipe's 64x64 bins (one bin or
+// less wide or high: 64x64, 40x24, 72x64) and ones it draws at the framebuffer's corner (96x96).
 TEST_F(GlRaycasterGlTest, FragmentPathMatchesComputePath) {
-  const FrameSnapshot snap = makeSnapshot(headScene(), "main");
-  glr_->options().compute = true;
-  const RenderResult c = glr_->render(snap, {});
-  glr_->options().compute = false;
-  const RenderResult f = glr_->render(snap, {});
-  ASSERT_GT(c.stats.samples, 0u);
-  const ImageMetrics m = compareImages(c.image, f.image);
-  // The same shader code on the same rasteriser: identical up to one 8-bit level (fragment and
-  // compute may evaluate derivatives-free float expressions with different fusing).
-  EXPECT_LE(m.rgb.maxAbs, 1);
+  for (const Viewport v :
+       {Viewport{72, 64}, Viewport{64, 64}, Viewport{40, 24}, Viewport{96, 96}}) {
+    FrameSnapshot snap = makeSnapshot(headScene(), "main");
+    snap.viewport = v;
+    glr_->options().compute = true;
+    const RenderResult c = glr_->render(snap, {});
+    glr_->options().compute = false;
+    const RenderResult f = glr_->render(snap, {});
+    ASSERT_GT(c.stats.samples, 0u);
+    ASSERT_EQ(f.image.width, v.width);
+    ASSERT_EQ(f.image.height, v.height);
+    EXPECT_EQ(f.stats.samples, c.stats.samples) << v.width << "x" << v.height;
+    const ImageMetrics m = compareImages(c.image, f.image);
+    // The same shader code on the same rasteriser: identical up to one 8-bit level (fragment and
+    // compute may evaluate derivatives-free float expressions with different fusing).
+    EXPECT_LE(m.rgb.maxAbs, 1) << v.width << "x" << v.height;
+  }
 }
 
 }  // namespace
