@@ -316,8 +316,9 @@ RenderResult GlRaycaster::collect() {
       // thread's CPU time says so; otherwise the draw waited for the cores or a lock).
       std::fprintf(stderr,
                    "lensroom: GL raycaster: the first draw of a variant built in the background "
-                   "took %.0f ms on the render thread (%.0f ms of its CPU); variant %zx\n",
-                   result.stats.ms, f.submitCpuMs + threadCpuMs() - cpuStart, f.variant);
+                   "took %.0f ms on the render thread (%.0f ms of its CPU, %d uploads made there); "
+                   "variant %zx\n",
+                   result.stats.ms, f.submitCpuMs + threadCpuMs() - cpuStart, f.uploads, f.variant);
     }
   }
   return result;
@@ -725,6 +726,7 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   if (builder_) adoptUploads();
   const auto start = std::chrono::steady_clock::now();
   const double cpuStart = threadCpuMs();
+  const int uploadsBefore = compileStats_.uploads;
   const GlFrame f = planGl(snapshot, settings, planOnly);
   const int W = f.fp.width, H = f.fp.height;
   RenderResult result;
@@ -818,6 +820,7 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   out.submitCpuMs = threadCpuMs() - cpuStart;
   out.variant = std::hash<std::string>{}(f.key);
+  out.uploads = compileStats_.uploads - uploadsBefore;
   pending_.push_back(std::move(out));
   return {};
 }

@@ -206,6 +206,7 @@ class GlRaycaster final : public Renderer {
     double submitMs = 0.0;
     double submitCpuMs = 0.0;  // the calling thread's CPU time in submit()
     std::size_t variant = 0;   // std::hash of the variant's key (logs name it by that)
+    int uploads = 0;           // textures, shading texels and brick masks submit() made
     bool readback = false;
     std::size_t counterSlot = 0;
     bool newProgram = false;  // the first frame drawn with its program
