@@ -46,7 +46,9 @@ std::optional<RenderJob> Scheduler::next(TimeUs now, const std::function<bool(Vi
       *wakeAtUs = std::min(*wakeAtUs, due);
       continue;
     }
-    const bool discrete = v.dirty && v.discrete;
+    const bool discrete = v.dirty && v.discrete &&
+                          (v.lastPriorityUs == INT64_MIN ||
+                           now - v.lastPriorityUs >= config_.discretePriorityIntervalUs);
     if (!found || (discrete && !bestDiscrete) || (discrete == bestDiscrete && since < bestSince)) {
       bestSince = since;
       bestDiscrete = discrete;
@@ -63,6 +65,7 @@ std::optional<RenderJob> Scheduler::next(TimeUs now, const std::function<bool(Vi
   job.fullQuality = !moving;
   job.timeUs = now;
   job.frameNumber = ++v.frames;
+  if (bestDiscrete) v.lastPriorityUs = now;
   v.dirty = false;
   v.discrete = false;
   v.rendering = true;

@@ -11,8 +11,8 @@
 //    session says it has stopped, re-rendering at most every `animationIntervalUs`.
 //  * At most one render per view at a time.
 //  * A view changed by a discrete input (a mode, a preset, a sculpt step: not continuous) goes
-//    before views that only moved, so that a change is on screen one frame after it; among
-//    equals, the oldest request first. Moving views wait at most one frame per discrete change.
+//    before views that only moved, so that a change is on screen one frame after it, at most once
+//    per `discretePriorityIntervalUs`; otherwise, and among equals, the oldest request first.
 //
 // Threading: not thread-safe; the server guards it with Shared::mutex (server/server.h).
 #include <cstdint>
@@ -28,6 +28,9 @@ namespace lensroom::server {
 struct SchedulerConfig {
   TimeUs refineDelayUs = 150'000;       // full quality this long after the last continuous input
   TimeUs animationIntervalUs = 33'333;  // animations re-render at most at 30 frames/s
+  // A view goes before the others for a discrete change at most this often: a client sending
+  // discrete inputs without pause gains one frame per interval, never the render thread.
+  TimeUs discretePriorityIntervalUs = 1'000'000;
 };
 
 struct RenderJob {
@@ -61,7 +64,8 @@ class Scheduler {
     bool rendering = false;
     bool needsRefine = false;  // the last frame was interactive
     bool animating = false;
-    bool discrete = false;  // dirtied by a discrete input since its last render began
+    bool discrete = false;              // dirtied by a discrete input since its last render began
+    TimeUs lastPriorityUs = INT64_MIN;  // when it last went first for a discrete change
     TimeUs dirtySinceUs = 0;
     TimeUs lastContinuousUs = INT64_MIN;
     TimeUs notBeforeUs = 0;  // animation pacing

@@ -488,5 +488,24 @@ TEST(Scheduler, ADiscreteChangeGoesBeforeOlderMotion) {
   EXPECT_EQ(sch.next(60, kAll, &wake)->view, 1u);
 }
 
+// A client sending discrete inputs without pause (tried as a hostile client would) does not
+// take the render thread from the others: its view goes first at most once a second.
+TEST(Scheduler, DiscreteInputsWithoutPauseGoFirstOnceASecond) {
+  Scheduler sch;  // discretePriorityIntervalUs: 1 s
+  TimeUs wake = 0;
+  int moverFrames = 0;
+  for (TimeUs t = 0; t < 2'000'000; t += 50'000) {  // 20 frames a second
+    sch.markDirty(1, t, true);                      // a user moving
+    sch.markDirty(2, t + 1, false);                 // the flood, newer each time
+    auto job = sch.next(t + 2, kAll, &wake);
+    ASSERT_TRUE(job);
+    if (job->view == 1) ++moverFrames;
+    sch.finished(*job, false);
+  }
+  // Oldest first, the two alternate: the moving view gets half of the 40 frames (none if the
+  // flood always went first).
+  EXPECT_GE(moverFrames, 19);
+}
+
 }  // namespace
 }  // namespace lensroom::server
