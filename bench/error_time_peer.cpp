@@ -152,8 +152,10 @@ int compare(const fs::path& scenePath, const fs::path& vtkDir, const bench::Comm
       if (run.at("size").get<int>() != size) continue;
       const Image img = readImage(vtkDir / run.at("png").get<std::string>());
       const ImageMetrics m = bench::errorAgainst(img, truth.image);
+      // VTK's image sample distance d casts a ray every d pixels: our resolution scale 1 / d.
+      const double isd = run.value("image_sample_distance", 1.0);
       rows.push_back({"vtk " + run.at("mapper").get<std::string>(), size,
-                      run.at("step_mm").get<double>(), 1, run.at("median_ms").get<double>(),
+                      run.at("step_mm").get<double>(), 1.0 / isd, run.at("median_ms").get<double>(),
                       run.at("min_ms").get<double>(), run.at("max_ms").get<double>(), m.rgb.psnr,
                       m.rgb.rmse, m.rgb.maxAbs, -1});
     }
@@ -168,15 +170,15 @@ int compare(const fs::path& scenePath, const fs::path& vtkDir, const bench::Comm
       "warm-up\n\n",
       0.125 * finest, args.frames, args.warmup);
   fmt::print(
-      "| renderer | size | step mm | ms median | ms min | ms max | PSNR dB | RMSE | max | "
-      "samples/s |\n");
-  fmt::print("|---|---|---|---|---|---|---|---|---|---|\n");
+      "| renderer | size | step mm | resolution scale (VTK: 1 / image sample distance) | ms "
+      "median | ms min | ms max | PSNR dB | RMSE | max | samples/s |\n");
+  fmt::print("|---|---|---|---|---|---|---|---|---|---|---|\n");
   json jrows = json::array();
   for (const Row& r : rows) {
     const std::string sps =
         r.samples < 0 ? "-" : fmt::format("{:.0f} M", r.samples / (r.medianMs * 1e-3) / 1e6);
-    fmt::print("| {} | {} | {} | {:.0f} | {:.0f} | {:.0f} | {} | {:.2f} | {} | {} |\n", r.renderer,
-               r.size, r.stepMm, r.medianMs, r.minMs, r.maxMs,
+    fmt::print("| {} | {} | {} | {:g} | {:.0f} | {:.0f} | {:.0f} | {} | {:.2f} | {} | {} |\n",
+               r.renderer, r.size, r.stepMm, r.scale, r.medianMs, r.minMs, r.maxMs,
                std::isfinite(r.psnr) ? bench::psnrText(r.psnr) : std::string("truth"), r.rmse,
                r.maxAbs, sps);
     jrows.push_back({{"renderer", r.renderer},
@@ -199,10 +201,8 @@ int compare(const fs::path& scenePath, const fs::path& vtkDir, const bench::Comm
   fmt::print("|---|---|---|---|---|---|---|---|---|\n");
   json jeq = json::array();
   for (int size : sizes) {
-    const Row* fastestVtk = nullptr;
     for (const Row& v : rows) {
       if (v.size != size || v.renderer.rfind("vtk", 0) != 0) continue;
-      if (fastestVtk == nullptr || v.medianMs < fastestVtk->medianMs) fastestVtk = &v;
       const Row* best = nullptr;
       const Row* sameStep = nullptr;
       for (const Row& o : rows) {
@@ -227,20 +227,63 @@ int compare(const fs::path& scenePath, const fs::path& vtkDir, const bench::Comm
                      {"ours_step_mm", best ? best->stepMm : -1},
                      {"ours_same_step_ms", sameStep ? sameStep->medianMs : -1}});
     }
-    if (fastestVtk != nullptr) {
-      for (const auto& e : jeq) {
-        if (e["size"] == size && e["vtk"] == fastestVtk->renderer &&
-            e["ours_ms"].get<double>() > 0) {
-          fmt::print(
-              "\nheadline {}x{}: ours {:.2f}x the speed of VTK's fastest mapper here ({}, {:.0f} "
-              "ms) at equal error; {:.2f}x at its step\n",
-              size, size, fastestVtk->medianMs / e["ours_ms"].get<double>(), fastestVtk->renderer,
-              fastestVtk->medianMs,
-              e["ours_same_step_ms"].get<double>() > 0
-                  ? fastestVtk->medianMs / e["ours_same_step_ms"].get<double>()
-                  : 0.0);
+  }
+
+  // Fronts against fronts: at each error level, the fastest row of each side that reaches it
+  // (both sides swept over their own step and image-resolution knobs). The headline is the worst
+  // ratio over the levels both reach, not the best.
+  json jfront = json::array();
+  for (int size : sizes) {
+    auto fastest = [&](const std::string& prefix, double level) -> const Row* {
+      const Row* best = nullptr;
+      for (const Row& r : rows) {
+        if (r.size != size || r.renderer.rfind(prefix, 0) != 0 || !(r.psnr >= level)) continue;
+        if (best == nullptr || r.medianMs < best->medianMs) best = &r;
+      }
+      return best;
+    };
+    auto describe = [](const Row* r) {
+      return r ? fmt::format("{:.0f} ms ({} mm, scale {:g}, {} dB)", r->medianMs, r->stepMm,
+                             r->scale, bench::psnrText(r->psnr))
+               : std::string("not reached");
+    };
+    fmt::print(
+        "\n{}x{}: the fastest row at or above each error level\n| PSNR level dB | ours | VTK GPU "
+        "mapper | VTK fixed-point mapper | VTK's fastest / ours |\n|---|---|---|---|---|\n",
+        size, size);
+    double worst = INFINITY, bestRatio = 0, worstAt = 0, bestAt = 0;
+    for (double level = 35.0; level <= 55.0 + 1e-9; level += 2.5) {
+      const Row* o = fastest("ours gl", level);
+      const Row* g = fastest("vtk gpu", level);
+      const Row* f = fastest("vtk fixed", level);
+      const Row* v = g && (!f || g->medianMs <= f->medianMs) ? g : f;
+      const double ratio = o && v ? v->medianMs / o->medianMs : NAN;
+      if (std::isfinite(ratio)) {
+        if (ratio < worst) {
+          worst = ratio;
+          worstAt = level;
+        }
+        if (ratio > bestRatio) {
+          bestRatio = ratio;
+          bestAt = level;
         }
       }
+      fmt::print("| {:g} | {} | {} | {} | {} |\n", level, describe(o), describe(g), describe(f),
+                 std::isfinite(ratio) ? fmt::format("{:.2f}x", ratio) : std::string("-"));
+      jfront.push_back({{"size", size},
+                        {"level_db", level},
+                        {"ours_ms", o ? o->medianMs : -1},
+                        {"vtk_gpu_ms", g ? g->medianMs : -1},
+                        {"vtk_fixed_ms", f ? f->medianMs : -1},
+                        {"ratio", std::isfinite(ratio) ? json(ratio) : json(nullptr)}});
+    }
+    if (std::isfinite(worst)) {
+      fmt::print(
+          "\nheadline {}x{}: ours at worst {:.2f}x the speed of VTK's fastest mapper over the "
+          "levels both reach (at {:g} dB), at best {:.2f}x (at {:g} dB)\n",
+          size, size, worst, worstAt, bestRatio, bestAt);
+    } else {
+      fmt::print("\nheadline {}x{}: no error level both reach\n", size, size);
     }
   }
   std::ofstream(args.outDir + "/vtk-compare.json") << json{{"scene", scenePath.string()},
@@ -248,7 +291,8 @@ int compare(const fs::path& scenePath, const fs::path& vtkDir, const bench::Comm
                                                            {"gl_renderer", glr->glRenderer()},
                                                            {"vtk", vtk},
                                                            {"rows", jrows},
-                                                           {"equal_error", jeq}}
+                                                           {"equal_error", jeq},
+                                                           {"fronts", jfront}}
                                                           .dump(2)
                                                    << "\n";
   std::ofstream csv(args.outDir + "/vtk-compare.csv");

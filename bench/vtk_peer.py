@@ -3,12 +3,15 @@
 
 Usage (needs an X display; bench/vtk.sh runs it under xvfb-run):
   /usr/bin/python3 bench/vtk_peer.py EXPORT.json OUTDIR [--sizes 256,512] [--steps 0.5]
-                                     [--frames N] [--warmup N] [--mappers gpu,fixed]
+                                     [--image-sample-distances 1] [--frames N] [--warmup N]
+                                     [--mappers gpu,fixed]
 
 EXPORT.json comes from `lensroom-bench-error_time_peer export SCENE`: the volume file, its
 world-from-voxel matrix, the context TF as piecewise points in data units, the opacity reference
-thickness, Phong coefficients, the camera and the background. Writes OUTDIR/vtk-MAPPER-SIZE-stepS.png
-and OUTDIR/vtk.json (median/min/max ms of N frames after the warm-up frames).
+thickness, Phong coefficients, the camera and the background. Every mapper runs at every size,
+step (SampleDistance, in our voxels) and image sample distance (VTK's other knob: rays every N
+pixels, the image interpolated between them). Writes OUTDIR/vtk-MAPPER-SIZE-stepS-isdD.png and
+OUTDIR/vtk.json (median/min/max ms of N frames after the warm-up frames).
 
 How the frame is matched (bench/README.md says where it cannot be):
   * volume: vtkNIFTIImageReader ignores the NIfTI orientation (origin 0, axes as stored; with
@@ -19,7 +22,7 @@ How the frame is matched (bench/README.md says where it cannot be):
     ScalarOpacityUnitDistance = our opacity_reference_mm (both correct alpha as
     1 - (1 - a)^(step / unit)).
   * sampling: trilinear; AutoAdjustSampleDistances off, SampleDistance = our step in mm (the GPU
-    mapper ignores SampleDistance otherwise), image sample distance 1 for the CPU mapper.
+    mapper ignores SampleDistance otherwise), ImageSampleDistance as given (min = max = it).
   * shading: ambient/diffuse/specular/power from the scene, VTK's default headlight, two-sided.
   * camera: position, focal point, view up, vertical view angle; background from the scene.
 """
@@ -33,19 +36,22 @@ import vtk  # python3-vtk9
 
 
 def parse_args(argv):
-    opts = {"sizes": [256, 512], "steps": [0.5], "frames": 5, "warmup": 2,
+    opts = {"sizes": [256, 512], "steps": [0.5], "isds": [1.0], "frames": 5, "warmup": 2,
             "mappers": ["gpu", "fixed"]}
     pos = []
     i = 0
     while i < len(argv):
         a = argv[i]
-        if a in ("--sizes", "--steps", "--frames", "--warmup", "--mappers") and i + 1 < len(argv):
+        if a in ("--sizes", "--steps", "--image-sample-distances", "--frames", "--warmup",
+                 "--mappers") and i + 1 < len(argv):
             v = argv[i + 1]
             i += 2
             if a == "--sizes":
                 opts["sizes"] = [int(x) for x in v.split(",")]
             elif a == "--steps":
                 opts["steps"] = [float(x) for x in v.split(",")]
+            elif a == "--image-sample-distances":
+                opts["isds"] = [float(x) for x in v.split(",")]
             elif a == "--mappers":
                 opts["mappers"] = v.split(",")
             else:
@@ -132,75 +138,80 @@ def main():
     win = vtk.vtkRenderWindow()
     win.SetOffScreenRendering(1)
     win.SetMultiSamples(0)
-    for mapper_name in opts["mappers"]:
-        for size in opts["sizes"]:
-            for step in opts["steps"]:
-                step_mm = step * scene["finest_spacing_mm"]
-                if mapper_name == "gpu":
-                    mapper = vtk.vtkGPUVolumeRayCastMapper()
-                    mapper.SetLockSampleDistanceToInputSpacing(False)
-                    mapper.SetUseJittering(False)
-                else:
-                    mapper = vtk.vtkFixedPointVolumeRayCastMapper()
-                    mapper.SetImageSampleDistance(1.0)
-                    mapper.SetMinimumImageSampleDistance(1.0)
-                    mapper.SetMaximumImageSampleDistance(1.0)
-                    mapper.SetInteractiveSampleDistance(step_mm)
-                mapper.SetAutoAdjustSampleDistances(False)
-                mapper.SetSampleDistance(step_mm)
-                mapper.SetInputConnection(reader.GetOutputPort())
-                volume = vtk.vtkVolume()
-                volume.SetMapper(mapper)
-                volume.SetProperty(prop)
-                volume.SetUserMatrix(user_matrix(reader, scene))
+    combos = [(m, size, step, isd) for m in opts["mappers"] for size in opts["sizes"]
+              for step in opts["steps"] for isd in opts["isds"]]
+    for mapper_name, size, step, isd in combos:
+        step_mm = step * scene["finest_spacing_mm"]
+        if mapper_name == "gpu":
+            mapper = vtk.vtkGPUVolumeRayCastMapper()
+            mapper.SetLockSampleDistanceToInputSpacing(False)
+            mapper.SetUseJittering(False)
+            mapper.SetImageSampleDistance(isd)
+            mapper.SetMinimumImageSampleDistance(isd)
+            mapper.SetMaximumImageSampleDistance(isd)
+        else:
+            mapper = vtk.vtkFixedPointVolumeRayCastMapper()
+            mapper.SetImageSampleDistance(isd)
+            mapper.SetMinimumImageSampleDistance(isd)
+            mapper.SetMaximumImageSampleDistance(isd)
+            mapper.SetInteractiveSampleDistance(step_mm)
+        mapper.SetAutoAdjustSampleDistances(False)
+        mapper.SetSampleDistance(step_mm)
+        mapper.SetInputConnection(reader.GetOutputPort())
+        volume = vtk.vtkVolume()
+        volume.SetMapper(mapper)
+        volume.SetProperty(prop)
+        volume.SetUserMatrix(user_matrix(reader, scene))
 
-                ren = vtk.vtkRenderer()
-                ren.SetBackground(*scene["background"])
-                ren.TwoSidedLightingOn()
-                ren.AddVolume(volume)
-                cam = ren.GetActiveCamera()
-                if cam_in["projection"] != "perspective":
-                    sys.exit("vtk_peer: only perspective cameras are matched")
-                cam.SetPosition(*cam_in["eye"])
-                cam.SetFocalPoint(*cam_in["target"])
-                cam.SetViewUp(*cam_in["up"])
-                cam.SetViewAngle(cam_in["fov_y_deg"])
-                ren.ResetCameraClippingRange()
+        ren = vtk.vtkRenderer()
+        ren.SetBackground(*scene["background"])
+        ren.TwoSidedLightingOn()
+        ren.AddVolume(volume)
+        cam = ren.GetActiveCamera()
+        if cam_in["projection"] != "perspective":
+            sys.exit("vtk_peer: only perspective cameras are matched")
+        cam.SetPosition(*cam_in["eye"])
+        cam.SetFocalPoint(*cam_in["target"])
+        cam.SetViewUp(*cam_in["up"])
+        cam.SetViewAngle(cam_in["fov_y_deg"])
+        ren.ResetCameraClippingRange()
 
-                win.SetSize(size, size)
-                win.AddRenderer(ren)
-                for _ in range(opts["warmup"]):
-                    win.Render()
-                if gl_renderer == "unknown":
-                    gl_renderer = gl_renderer_string(win)
-                ms = []
-                for _ in range(max(1, opts["frames"])):
-                    t0 = time.perf_counter()
-                    win.Render()
-                    ms.append((time.perf_counter() - t0) * 1e3)
-                ms.sort()
-                n = len(ms)
-                median = ms[n // 2] if n % 2 else 0.5 * (ms[n // 2 - 1] + ms[n // 2])
+        win.SetSize(size, size)
+        win.AddRenderer(ren)
+        for _ in range(opts["warmup"]):
+            win.Render()
+        if gl_renderer == "unknown":
+            gl_renderer = gl_renderer_string(win)
+        ms = []
+        for _ in range(max(1, opts["frames"])):
+            t0 = time.perf_counter()
+            win.Render()
+            ms.append((time.perf_counter() - t0) * 1e3)
+        ms.sort()
+        n = len(ms)
+        median = ms[n // 2] if n % 2 else 0.5 * (ms[n // 2 - 1] + ms[n // 2])
 
-                grab = vtk.vtkWindowToImageFilter()
-                grab.SetInput(win)
-                grab.SetInputBufferTypeToRGB()
-                grab.ReadFrontBufferOff()
-                grab.Update()
-                png = f"vtk-{mapper_name}-{size}-step{step:g}.png"
-                writer = vtk.vtkPNGWriter()
-                writer.SetFileName(os.path.join(out_dir, png))
-                writer.SetInputConnection(grab.GetOutputPort())
-                writer.Write()
-                runs.append({"mapper": "gpu" if mapper_name == "gpu" else "fixed-point",
-                             "vtk_class": mapper.GetClassName(), "size": size, "step": step,
-                             "step_mm": step_mm, "median_ms": median, "min_ms": ms[0],
-                             "max_ms": ms[-1], "frames": n, "png": png})
-                print(f"vtk {mapper.GetClassName()} {size}x{size} step {step_mm:g} mm: "
-                      f"median {median:.0f} ms (min {ms[0]:.0f}, max {ms[-1]:.0f})", file=sys.stderr)
-                mapper.ReleaseGraphicsResources(win)
-                win.RemoveRenderer(ren)
-                del ren, volume, mapper
+        grab = vtk.vtkWindowToImageFilter()
+        grab.SetInput(win)
+        grab.SetInputBufferTypeToRGB()
+        grab.ReadFrontBufferOff()
+        grab.Update()
+        png = f"vtk-{mapper_name}-{size}-step{step:g}-isd{isd:g}.png"
+        writer = vtk.vtkPNGWriter()
+        writer.SetFileName(os.path.join(out_dir, png))
+        writer.SetInputConnection(grab.GetOutputPort())
+        writer.Write()
+        runs.append({"mapper": "gpu" if mapper_name == "gpu" else "fixed-point",
+                     "vtk_class": mapper.GetClassName(), "size": size, "step": step,
+                     "step_mm": step_mm, "image_sample_distance": isd,
+                     "median_ms": median, "min_ms": ms[0],
+                     "max_ms": ms[-1], "frames": n, "png": png})
+        print(f"vtk {mapper.GetClassName()} {size}x{size} step {step_mm:g} mm, "
+              f"image sample distance {isd:g}: "
+              f"median {median:.0f} ms (min {ms[0]:.0f}, max {ms[-1]:.0f})", file=sys.stderr)
+        mapper.ReleaseGraphicsResources(win)
+        win.RemoveRenderer(ren)
+        del ren, volume, mapper
 
     with open(os.path.join(out_dir, "vtk.json"), "w") as f:
         json.dump({"vtk_version": vtk.vtkVersion.GetVTKVersion(), "gl_renderer": gl_renderer,
