@@ -98,6 +98,7 @@ struct StepRow {
   double firstRenderMs = NAN, fullRenderMs = NAN;
   int previews = 0;
   double surgeonGapMs = NAN, birdseyeGapMs = NAN;
+  double surgeonGapDrawnMs = NAN;  // GL frames the render thread drew within the surgeon's gap
   std::string error;
 };
 
@@ -110,17 +111,40 @@ struct RunResult {
   int slowFirstDraws = 0;      // first draws of a built variant that generated code again there
 };
 
-double largestGap(const std::vector<Conn::Got>& frames, std::uint32_t view, Clock::time_point from,
-                  Clock::time_point to) {
+struct Gap {
+  double ms = 0;
+  Clock::time_point from, to;
+};
+
+Gap largestGap(const std::vector<Conn::Got>& frames, std::uint32_t view, Clock::time_point from,
+               Clock::time_point to) {
   Clock::time_point last = from;
-  double gap = 0;
+  Gap gap{0, from, from};
+  auto consider = [&](Clock::time_point at) {
+    if (msBetween(last, at) > gap.ms) gap = {msBetween(last, at), last, at};
+    last = at;
+  };
   for (const auto& f : frames) {
     if (f.header.viewId != view || f.at < from) continue;
     if (f.at > to) break;
-    gap = std::max(gap, msBetween(last, f.at));
-    last = f.at;
+    consider(f.at);
   }
-  return std::max(gap, msBetween(last, to));
+  consider(to);
+  return gap;
+}
+
+// What the render thread drew (GL frames, not the preview thread's) that arrived within a gap:
+// their render and encode times, from the headers of every connection's frames (each view has
+// one subscriber here). A gap much longer than this was waiting, not drawing.
+double drawnWithin(const std::vector<const std::vector<Conn::Got>*>& all, const Gap& g) {
+  double ms = 0;
+  for (const auto* frames : all) {
+    for (const auto& f : *frames) {
+      if (f.at <= g.from || f.at > g.to || (f.header.flags & protocol::kFramePreview)) continue;
+      ms += static_cast<double>(f.header.renderMs) + static_cast<double>(f.header.encodeMs);
+    }
+  }
+  return ms;
 }
 
 double medianInterval(const std::vector<Conn::Got>& frames, std::uint32_t view) {
@@ -269,8 +293,10 @@ RunResult run(const Options& o, const std::string& name, const fs::path& dir,
           (rad.frames[i].header.flags & protocol::kFramePreview))
         ++row.previews;
     }
-    row.surgeonGapMs = largestGap(sur.frames, surView, sent, until);
-    row.birdseyeGapMs = largestGap(obs.frames, birdseye, sent, until);
+    const Gap surGap = largestGap(sur.frames, surView, sent, until);
+    row.surgeonGapMs = surGap.ms;
+    row.surgeonGapDrawnMs = drawnWithin({&rad.frames, &sur.frames, &obs.frames}, surGap);
+    row.birdseyeGapMs = largestGap(obs.frames, birdseye, sent, until).ms;
     if (!row.error.empty())
       std::fprintf(stderr, "live (%s): step \"%s\": %s\n", name.c_str(), s.title.c_str(),
                    row.error.c_str());
@@ -343,17 +369,17 @@ int main(int argc, char** argv) {
         r.surgeonIntervalMs, r.birdseyeIntervalMs, r.renderThreadBuilds, r.slowFirstDraws);
     std::printf(
         "| step | first frame ms (its render) | full-quality GL frame ms (its render) | previews | "
-        "largest gap ms: surgeon / bird's-eye |\n");
+        "largest gap ms: surgeon (GL frames drawn in it) / bird's-eye |\n");
     std::printf("|---|---|---|---|---|\n");
     json steps = json::array();
     for (const StepRow& s : r.steps) {
       const auto num = [](double v) {
         return std::isnan(v) ? std::string("none") : fmt::format("{:.0f}", v);
       };
-      std::printf("| %s | %s (%s) | %s (%s) | %d | %s / %s |%s\n", s.title.c_str(),
+      std::printf("| %s | %s (%s) | %s (%s) | %d | %s (%s) / %s |%s\n", s.title.c_str(),
                   num(s.firstMs).c_str(), num(s.firstRenderMs).c_str(), num(s.fullMs).c_str(),
                   num(s.fullRenderMs).c_str(), s.previews, num(s.surgeonGapMs).c_str(),
-                  num(s.birdseyeGapMs).c_str(),
+                  num(s.surgeonGapDrawnMs).c_str(), num(s.birdseyeGapMs).c_str(),
                   s.error.empty() ? "" : (" ERROR: " + s.error).c_str());
       failed |= !s.error.empty() || std::isnan(s.firstMs);
       const auto jnum = [](double v) { return std::isnan(v) ? json(nullptr) : json(v); };
@@ -364,6 +390,7 @@ int main(int argc, char** argv) {
                        {"full_render_ms", jnum(s.fullRenderMs)},
                        {"previews", s.previews},
                        {"surgeon_gap_ms", jnum(s.surgeonGapMs)},
+                       {"surgeon_gap_drawn_ms", jnum(s.surgeonGapDrawnMs)},
                        {"birdseye_gap_ms", jnum(s.birdseyeGapMs)},
                        {"error", s.error}});
     }
