@@ -5,15 +5,13 @@
 
 namespace lensroom::server {
 
-void Scheduler::markDirty(ViewId view, TimeUs t, bool continuous) {
+void Scheduler::markDirty(ViewId view, TimeUs t, bool continuous, bool first) {
   ViewState& v = views_[view];
   if (!v.dirty) v.dirtySinceUs = t;
   v.dirty = true;
   v.notBeforeUs = 0;  // input renders as soon as possible; only animation is paced
-  if (continuous)
-    v.lastContinuousUs = t;
-  else
-    v.discrete = true;
+  if (continuous) v.lastContinuousUs = t;
+  if (first && !continuous) v.discrete = true;
 }
 
 std::optional<RenderJob> Scheduler::next(TimeUs now, const std::function<bool(ViewId)>& subscribed,

@@ -10,9 +10,12 @@
 //  * An animating view (trace fading, sub-volume shrinking, 4D playing) stays dirty until the
 //    session says it has stopped, re-rendering at most every `animationIntervalUs`.
 //  * At most one render per view at a time.
-//  * A view changed by a discrete input (a mode, a preset, a sculpt step: not continuous) goes
-//    before views that only moved, so that a change is on screen one frame after it, at most once
-//    per `discretePriorityIntervalUs`; otherwise, and among equals, the oldest request first.
+//  * A view changed by a discrete input of its own user (a mode, a preset, a sculpt step: not
+//    continuous; markDirty's `first`) goes before the others, so that the change is on screen one
+//    frame after it, at most once per `discretePriorityIntervalUs`; otherwise, and among equals,
+//    the oldest request first. Other views the change touches (the bird's-eye view) wait their
+//    turn, so that a view that moves waits for one such frame, not for every view the change
+//    touched.
 //
 // Threading: not thread-safe; the server guards it with Shared::mutex (server/server.h).
 #include <cstdint>
@@ -28,8 +31,8 @@ namespace lensroom::server {
 struct SchedulerConfig {
   TimeUs refineDelayUs = 150'000;       // full quality this long after the last continuous input
   TimeUs animationIntervalUs = 33'333;  // animations re-render at most at 30 frames/s
-  // A view goes before the others for a discrete change at most this often: a client sending
-  // discrete inputs without pause gains one frame per interval, never the render thread.
+  // A view goes first (markDirty's `first`) at most this often: a client sending discrete inputs
+  // without pause gains one frame per interval, never the render thread.
   TimeUs discretePriorityIntervalUs = 1'000'000;
 };
 
@@ -45,7 +48,9 @@ class Scheduler {
   explicit Scheduler(SchedulerConfig c = {}) : config_(c) {}
 
   // An accepted input changed what the view shows. continuous: a pose, nudge, drag or scroll.
-  void markDirty(ViewId view, TimeUs t, bool continuous);
+  // first: a discrete change (a mode, a preset, a sculpt step) made by the view's own user, who
+  // waits for it: the view goes before the others (see the class comment).
+  void markDirty(ViewId view, TimeUs t, bool continuous, bool first = false);
 
   // The next render among views for which `subscribed(view)` holds, the oldest request first; or
   // nothing, with *wakeAtUs set to the time something becomes due (INT64_MAX: nothing pending).

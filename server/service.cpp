@@ -579,7 +579,10 @@ void RenderServer::acceptInput(std::uint64_t id, ConnShared& cs,
     disposition = observer_.accept(AcceptedInput{t, cs.userId, id, &msg, &shared_.session});
   if (msg.seq) cs.lastSeq = *msg.seq;
   const bool continuous = protocol::isContinuous(msg.body);
-  for (ViewId v : r.dirtyViews) shared_.scheduler.markDirty(v, t, continuous);
+  // The user who made a discrete change waits for it in their own view: that view goes first.
+  const std::optional<ViewId> own =
+      cs.userId.empty() ? std::nullopt : shared_.session.viewOfUser(cs.userId);
+  for (ViewId v : r.dirtyViews) shared_.scheduler.markDirty(v, t, continuous, own && v == *own);
   // A change of mode, preset, trace or sculpt: the render thread prefetches this user's next steps.
   if (!continuous && !r.dirtyViews.empty() && !cs.userId.empty() &&
       std::find(shared_.prefetchFor.begin(), shared_.prefetchFor.end(), cs.userId) ==

@@ -465,22 +465,22 @@ TEST(Scheduler, OldestRequestFirst) {
   EXPECT_EQ(sch.next(30, kAll, &wake)->view, 1u);
 }
 
-// A mode or preset change is on screen one frame after it, though other views have moved for
-// longer: a discrete change goes first, then the oldest request again.
+// A mode or preset change is on screen one frame after it in the view of the user who made it,
+// though other views have moved for longer; the other views it touches wait their turn.
 TEST(Scheduler, ADiscreteChangeGoesBeforeOlderMotion) {
   Scheduler sch;
   TimeUs wake = 0;
-  sch.markDirty(1, 10, true);   // the surgeon moving
-  sch.markDirty(3, 15, true);   // the bird's-eye view, following the surgeon
-  sch.markDirty(2, 20, false);  // the radiologist's preset
-  sch.markDirty(3, 20, false);  // ... which the bird's-eye view shows too
+  sch.markDirty(1, 10, true);         // the surgeon moving
+  sch.markDirty(3, 15, true);         // the bird's-eye view, following the surgeon
+  sch.markDirty(2, 20, false, true);  // the radiologist's preset, in the radiologist's view
+  sch.markDirty(3, 20, false);        // ... which the bird's-eye view shows too
   auto a = sch.next(30, kAll, &wake);
   auto b = sch.next(30, kAll, &wake);
   auto c = sch.next(30, kAll, &wake);
   ASSERT_TRUE(a && b && c);
-  EXPECT_EQ(a->view, 3u) << "discrete, and dirty since 15";
-  EXPECT_EQ(b->view, 2u);
-  EXPECT_EQ(c->view, 1u);
+  EXPECT_EQ(a->view, 2u) << "its user's discrete change";
+  EXPECT_EQ(b->view, 1u) << "then the oldest request";
+  EXPECT_EQ(c->view, 3u);
   // Once drawn, the next change of the same view is motion again: the oldest first.
   for (const auto& j : {*a, *b, *c}) sch.finished(j, false);
   sch.markDirty(1, 40, true);
@@ -496,7 +496,7 @@ TEST(Scheduler, DiscreteInputsWithoutPauseGoFirstOnceASecond) {
   int moverFrames = 0;
   for (TimeUs t = 0; t < 2'000'000; t += 50'000) {  // 20 frames a second
     sch.markDirty(1, t, true);                      // a user moving
-    sch.markDirty(2, t + 1, false);                 // the flood, newer each time
+    sch.markDirty(2, t + 1, false, true);           // the flood, newer each time
     auto job = sch.next(t + 2, kAll, &wake);
     ASSERT_TRUE(job);
     if (job->view == 1) ++moverFrames;
