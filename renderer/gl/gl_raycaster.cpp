@@ -967,27 +967,6 @@ class GlRaycaster::Builder {
     bool urgent = false;
   };
 
-  // The render thread's uploads go into the builder's raycaster where it lacks them.
-  static void plant(GlRaycaster& glr, std::map<const Volume*, VolumeEntry>& seed) {
-    for (auto& [v, made] : seed) {
-      const auto volume = made.volume.lock();
-      if (!volume) continue;
-      VolumeEntry* e = glr.findVolumeEntry(volume);
-      if (e == nullptr) {
-        made.lastUse = glr.frame_;
-        glr.volumes_[v] = std::move(made);
-        continue;
-      }
-      if (!e->texture) e->texture = made.texture;
-      if (made.shadingTexture && (!e->shadingTexture || e->shadingKind != made.shadingKind)) {
-        e->shadingTexture = made.shadingTexture;
-        e->shadingKind = made.shadingKind;
-      }
-      if (!e->bricks) e->bricks = made.bricks;
-      if (e->bricks == made.bricks) e->masks.insert(made.masks.begin(), made.masks.end());
-    }
-  }
-
   void run() {
     if (niceness_ != 0) {
       // Linux: a thread's nice value is its own (the rest of the process keeps its priority).
@@ -1034,7 +1013,7 @@ class GlRaycaster::Builder {
       if (glr) {
         try {
           glr->options() = job.options;
-          plant(*glr, job.seed);
+          glr->mergeUploads(std::move(job.seed));  // the render thread's and the builds' so far
           (void)glr->render(job.snapshot, job.settings);  // waits for the frame: built and drawn
           glFinish();  // every upload complete before another context binds it
           auto it = glr->programs_.find(job.programKey);
@@ -1159,6 +1138,10 @@ void GlRaycaster::adoptUploads() {
     std::lock_guard<std::mutex> lock(buildShared_->mutex);
     madeThere = std::exchange(buildShared_->made, {});
   }
+  mergeUploads(std::move(madeThere));
+}
+
+void GlRaycaster::mergeUploads(std::map<const Volume*, VolumeEntry> madeThere) {
   for (auto& [v, made] : madeThere) {
     const auto volume = made.volume.lock();
     if (!volume) continue;

@@ -154,8 +154,11 @@ class GlRaycaster final : public Renderer {
   VolumeEntry& volumeEntry(const std::shared_ptr<const Volume>& v);
   // The entry of `v` if there is one (nothing is uploaded).
   VolumeEntry* findVolumeEntry(const std::shared_ptr<const Volume>& v);
-  // Takes what the builder uploaded and this raycaster lacks.
+  // Takes what the builders uploaded and this raycaster lacks.
   void adoptUploads();
+  // Takes from `made` (another raycaster's entries) what this one lacks: textures, a shading
+  // texel of this raycaster's kind, brick masks.
+  void mergeUploads(std::map<const Volume*, VolumeEntry> made);
   TfEntry& tfEntry(const TransferFunction& tf);
   const std::vector<std::uint8_t>& brickMask(VolumeEntry& e, const TransferFunction& tf);
   bool hasBrickMask(const VolumeEntry& e, const TransferFunction& tf) const;
