@@ -373,12 +373,17 @@ class Meeting {
          nullptr,
          {"birdseye", R, S},
          [this] {
+           const std::size_t first = sent_.size();
            for (const auto& [p, view] :
                 {std::pair{rad_.get(), "self"}, {rad_.get(), "birdseye"}, {sur_.get(), "self"}}) {
              send(*p, protocol::ViewportSet{view, o_.width, o_.height});
            }
            for (Participant* p : {rad_.get(), sur_.get()})
              send(*p, protocol::TraceSettings{.enabled = false});
+           // The three connections are not ordered with one another: a subscription the server
+           // reads before the radiologist's viewports would draw the views' first frames at the
+           // default size. So nobody subscribes before the viewports are acknowledged.
+           awaitReplies(first);
            for (Participant* p : {rad_.get(), sur_.get(), screen_.get()}) {
              send(*p, protocol::Subscribe{views_});
            }
@@ -544,6 +549,20 @@ class Meeting {
   void send(Participant& p, const protocol::Body& m, const std::string& expectError = "") {
     sent_.push_back({&p, p.send(protocol::toJson(m)), protocol::messageTypeName(m),
                      protocol::isContinuous(m), expectError});
+  }
+
+  // Reads every connection until each discrete input sent since sent_[first] has its reply (or
+  // the step's time runs out; the step then reports what did not settle).
+  void awaitReplies(std::size_t first) {
+    const auto deadline =
+        Clock::now() + std::chrono::milliseconds(static_cast<long>(o_.stepTimeoutS * 1000));
+    auto replied = [&] {
+      for (std::size_t i = first; i < sent_.size(); ++i) {
+        if (!sent_[i].continuous && !sent_[i].who->replies.count(sent_[i].seq)) return false;
+      }
+      return true;
+    };
+    while (!gInterrupted && Clock::now() < deadline && !replied()) pumpAll(milliseconds(2));
   }
 
   // Keeps every connection read while the script waits between inputs.
