@@ -45,6 +45,7 @@ const float BIG = 1e30;
 // Camera: ray = origin + t * normalize(direction), t in world mm (camera.h pixelRay()).
 uniform ivec2 uSize;
 uniform ivec2 uOrigin;  // fragment path: the image's lower left corner in the framebuffer
+uniform ivec2 uDispatchRows;  // compute path: the GL rows (bottom up) drawn, [low, high)
 uniform int uOrtho;
 uniform vec3 uEye;       // perspective: the eye; orthographic: the view centre
 uniform vec3 uRight;     // perspective: right * tan(fov/2) * aspect; ortho: right * h/2 * aspect
@@ -135,7 +136,8 @@ void main() {
   uint li = gl_LocalInvocationIndex;
   ivec2 px = ivec2(gl_WorkGroupID.xy) * 8 +
              ivec2(int((li & 3u) | (((li >> 3) & 1u) << 2)), int(((li >> 2) & 1u) | ((li >> 4) << 1)));
-  if (px.x >= uSize.x || px.y >= uSize.y) return;
+  px.y += uDispatchRows.x;
+  if (px.x >= uSize.x || px.y >= uDispatchRows.y) return;
 #else
   ivec2 px = ivec2(gl_FragCoord.xy) - uOrigin;
 #endif

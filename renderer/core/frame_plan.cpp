@@ -78,6 +78,13 @@ FramePlan planFrame(const FrameSnapshot& snap, const RenderSettings& settings) {
   p.timeUs = snap.timeUs;
   p.width = scaled(snap.viewport.width, settings.resolutionScale);
   p.height = scaled(snap.viewport.height, settings.resolutionScale);
+  p.rowBegin = settings.rowBegin;
+  p.rowEnd = settings.rowEnd == 0 ? p.height : settings.rowEnd;
+  if (p.rowBegin < 0 || p.rowEnd > p.height || p.rowBegin >= p.rowEnd) {
+    throw std::invalid_argument("rows " + std::to_string(settings.rowBegin) + ".." +
+                                std::to_string(settings.rowEnd) + " are not a band of the " +
+                                std::to_string(p.height) + " rows of the image");
+  }
   p.geometry = regionGeometryAt(scene, *p.user, snap.timeUs);
   p.regions = resolvedRegionsAt(*p.user, snap.timeUs);
   p.shown = shownLensesAt(scene, *p.user, snap.timeUs);

@@ -56,11 +56,13 @@ struct FramePlan {
   RegionSet regions;                  // the user's own assignments, slice history applied
   std::vector<ShownLens> shown;       // the lenses the view shows, in precedence order
   std::vector<PlannedRegion> region;  // 4 + shown.size(): own regions, then the shown lenses
+  int rowBegin = 0, rowEnd = 1;       // the rows drawn (RenderSettings::rowBegin)
   int width = 1, height = 1;          // the image: viewport x resolution scale, at least 1 x 1
 };
 
 // Throws std::invalid_argument naming what is wrong: no scene, a step or resolution scale that
-// is not a finite number > 0, a scene that does not validate, an unknown user.
+// is not a finite number > 0, a scene that does not validate, an unknown user, rows that are not
+// a band of the image.
 FramePlan planFrame(const FrameSnapshot& snapshot, const RenderSettings& settings);
 
 }  // namespace lensroom

@@ -108,6 +108,7 @@ struct Plan {
   std::vector<glm::dvec3> lightColour;
   glm::dvec3 lensCentre{0.0};
   int width = 1, height = 1;
+  int rowBegin = 0, rowEnd = 1;
 };
 
 Sampler makeSampler(const Dataset& d, TimeUs t, const TransferFunction& tf) {
@@ -136,6 +137,8 @@ Plan makePlan(const FrameSnapshot& snap, const RenderSettings& settings) {
   p.lensCentre = p.user->lens.solid.pose.position;
   p.width = fp.width;
   p.height = fp.height;
+  p.rowBegin = fp.rowBegin;
+  p.rowEnd = fp.rowEnd;
   auto samplerPlan = [&](const PlannedRegion& pr) {
     RegionPlan rp;
     rp.a = pr.assignment;
@@ -362,10 +365,11 @@ RenderResult ReferenceRenderer::render(const FrameSnapshot& snapshot,
   const auto start = std::chrono::steady_clock::now();
   const Plan plan = makePlan(snapshot, settings);
   const int w = plan.width, h = plan.height;
+  const int rowBegin = plan.rowBegin, rowEnd = plan.rowEnd;
   RenderResult result;
-  result.image = Image(w, h);
+  result.image = Image(w, rowEnd - rowBegin);
   const int tile = std::max(1, settings.tileSize);
-  const int tilesX = (w + tile - 1) / tile, tilesY = (h + tile - 1) / tile;
+  const int tilesX = (w + tile - 1) / tile, tilesY = (rowEnd - rowBegin + tile - 1) / tile;
   const int tiles = tilesX * tilesY;
   std::vector<std::int64_t> tileSamples(static_cast<std::size_t>(tiles), 0);
   std::atomic<int> next{0};
@@ -375,12 +379,12 @@ RenderResult ReferenceRenderer::render(const FrameSnapshot& snapshot,
       const int t = next.fetch_add(1);
       if (t >= tiles) return;
       Tracer tr{plan};
-      const int x0 = (t % tilesX) * tile, y0 = (t / tilesX) * tile;
-      for (int y = y0; y < std::min(h, y0 + tile); ++y) {
+      const int x0 = (t % tilesX) * tile, y0 = rowBegin + (t / tilesX) * tile;
+      for (int y = y0; y < std::min(rowEnd, y0 + tile); ++y) {
         for (int x = x0; x < std::min(w, x0 + tile); ++x) {
           const Rgba acc = tr.trace(pixelRay(plan.camera, w, h, x, y));
           const glm::dvec3 c = acc.c + (1.0 - acc.a) * bg;
-          std::uint8_t* px = result.image.pixel(x, y);
+          std::uint8_t* px = result.image.pixel(x, y - rowBegin);
           px[0] = to8(c.r);
           px[1] = to8(c.g);
           px[2] = to8(c.b);

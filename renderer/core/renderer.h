@@ -68,12 +68,17 @@ struct RenderSettings {
   bool traceBlending = true;        // off: trace drawn with w = 1 (no context in the trace)
   int threads = 0;                  // 0: hardware concurrency
   int tileSize = 16;                // pixels per tile side (work unit of the threads)
+  // Only image rows [rowBegin, rowEnd) (row 0 at the top; rowEnd 0: to the last row): the result
+  // is that band, width x (rowEnd - rowBegin), each pixel exactly as in the whole frame. A long
+  // frame drawn in pieces between other views' frames (the server's full-quality frames).
+  int rowBegin = 0;
+  int rowEnd = 0;
 };
 
 struct RenderStats {
   std::int64_t samples = 0;  // volume and slice samples taken (gradient taps not counted)
   double ms = 0.0;           // wall time of render()
-  int width = 0;
+  int width = 0;             // the whole image's (a band is part of it: RenderSettings::rowBegin)
   int height = 0;
 };
 

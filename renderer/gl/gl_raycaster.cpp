@@ -567,6 +567,7 @@ void GlRaycaster::setUniforms(const GlFrame& f, GLuint p, const RenderSettings& 
   glProgramUniform2i(p, loc("uSize"), W, H);
   const glm::ivec2 origin = options_.compute ? glm::ivec2(0) : binOrigin(W, H);
   glProgramUniform2i(p, loc("uOrigin"), origin.x, origin.y);
+  glProgramUniform2i(p, loc("uDispatchRows"), H - f.fp.rowEnd, H - f.fp.rowBegin);
   if (cam.projection == Projection::Perspective) {
     const double th = std::tan(glm::radians(cam.fovYDegrees) * 0.5);
     set1i("uOrtho", 0);
@@ -737,8 +738,8 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   if (f.ds.empty()) {
     if (planOnly) return {};
     // Nothing visible anywhere: the background, no pass at all.
-    result.image = Image(W, H);
-    for (int i = 0; i < W * H; ++i) {
+    result.image = Image(W, f.fp.rowEnd - f.fp.rowBegin);
+    for (int i = 0; i < W * result.image.height; ++i) {
       std::uint8_t* px = &result.image.rgba[static_cast<std::size_t>(i) * 4];
       for (int c = 0; c < 3; ++c) {
         px[c] = static_cast<std::uint8_t>(std::lround(std::clamp(bg[c], 0.0, 1.0) * 255.0));
@@ -785,19 +786,27 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
     targetW_ = targetW;
     targetH_ = targetH;
   }
+  // The band of rows drawn (all of them but for a frame in pieces), in GL rows, bottom up.
+  const int bandRows = f.fp.rowEnd - f.fp.rowBegin, bandLow = H - f.fp.rowEnd;
   prog.use();
   if (options_.compute) {
     glBindImageTexture(0, target_.id(), 0, GL_FALSE, 0, GL_WRITE_ONLY, GL_RGBA8);
-    glDispatchCompute(static_cast<GLuint>((W + 7) / 8), static_cast<GLuint>((H + 7) / 8), 1);
+    glDispatchCompute(static_cast<GLuint>((W + 7) / 8), static_cast<GLuint>((bandRows + 7) / 8), 1);
     glMemoryBarrier(GL_FRAMEBUFFER_BARRIER_BIT | GL_PIXEL_BUFFER_BARRIER_BIT |
                     GL_BUFFER_UPDATE_BARRIER_BIT);
   } else {
     glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fbo_.id());
     glViewport(origin.x, origin.y, W, H);
+    const bool band = bandRows < H;
+    if (band) {
+      glEnable(GL_SCISSOR_TEST);
+      glScissor(origin.x, origin.y + bandLow, W, bandRows);
+    }
     glDisable(GL_DEPTH_TEST);
     glDisable(GL_BLEND);
     glBindVertexArray(vao_.id());
     glDrawArrays(GL_TRIANGLES, 0, 3);
+    if (band) glDisable(GL_SCISSOR_TEST);
     glMemoryBarrier(GL_BUFFER_UPDATE_BARRIER_BIT);
   }
   // The frame's sample count and pixels are copied out on the GPU's timeline, so the next
@@ -812,7 +821,7 @@ std::string GlRaycaster::submitOrPlan(const FrameSnapshot& snapshot, const Rende
   const GLenum err = glGetError();
   if (err != GL_NO_ERROR)
     throw std::runtime_error(fmt::format("GL raycaster: GL error 0x{:x}", err));
-  readback_.start(fbo_.id(), origin.x, origin.y, W, H);
+  readback_.start(fbo_.id(), origin.x, origin.y + bandLow, W, bandRows);
   evict();
   out.result = std::move(result);
   out.readback = true;
@@ -920,6 +929,7 @@ class GlRaycaster::Builder {
     snapshot.viewport.width = snapshot.viewport.height = 8;
     RenderSettings s = settings;
     s.resolutionScale = 1.0;
+    s.rowBegin = s.rowEnd = 0;
     options.backgroundBuilds = false;
     Job job{key,     programKey,      std::move(snapshot), s,
             options, std::move(seed), Clock::now(),        urgent};

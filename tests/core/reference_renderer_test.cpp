@@ -198,6 +198,45 @@ TEST(ReferenceRenderer, DeterministicRegardlessOfThreadsAndTiles) {
   EXPECT_EQ(ra.stats.samples, rb.stats.samples);
 }
 
+// A frame drawn in bands (the server's full-quality frames in pieces) is the whole frame's rows,
+// byte for byte, whatever the tiles; a band outside the image is refused.
+TEST(ReferenceRenderer, ABandIsTheWholeFramesRows) {
+  Scene s = emptyScene(40, orthoCamera(30.0));
+  s.datasets.push_back(makeDataset("v", makeVolume(24, [](int i, int j, int k) {
+                                     return 0.5 +
+                                            0.5 * std::sin(0.4 * i) * std::cos(0.3 * j + 0.2 * k);
+                                   })));
+  s.transferFunctions["a"] = rampTf({1.0, 0.8, 0.6}, 0.2);
+  s.transferFunctions["b"] = rampTf({0.2, 0.6, 1.0}, 0.6);
+  applyPreset(s, "main", "focus-context", {"v", "a", "v", "b"});
+  ReferenceRenderer ref;
+  RenderSettings whole;
+  whole.tileSize = 7;
+  const RenderResult all = ref.render(snap(s), whole);
+  ASSERT_EQ(all.image.height, 40);
+  std::int64_t samples = 0;
+  for (const auto& [b, e] : {std::pair{0, 13}, {13, 14}, {14, 40}}) {
+    RenderSettings band = whole;
+    band.rowBegin = b;
+    band.rowEnd = e;
+    const RenderResult r = ref.render(snap(s), band);
+    ASSERT_EQ(r.image.width, 40);
+    ASSERT_EQ(r.image.height, e - b);
+    const std::size_t row = 40 * 4;
+    EXPECT_TRUE(std::equal(r.image.rgba.begin(), r.image.rgba.end(),
+                           all.image.rgba.begin() + static_cast<std::ptrdiff_t>(b * row)))
+        << "rows " << b << ".." << e;
+    samples += r.stats.samples;
+  }
+  EXPECT_EQ(samples, all.stats.samples);
+  for (const auto& [b, e] : {std::pair{-1, 4}, {4, 41}, {5, 5}, {9, 3}}) {
+    RenderSettings band = whole;
+    band.rowBegin = b;
+    band.rowEnd = e;
+    EXPECT_THROW(ref.render(snap(s), band), std::invalid_argument) << b << ".." << e;
+  }
+}
+
 TEST(ReferenceRenderer, HalvingTheStepConverges) {
   // A smooth field with a shaded focus lens: the error against a fine step must shrink with the
   // step (midpoint sampling of each piece: error ~ step^2 for smooth integrands).

@@ -625,5 +625,37 @@ TEST_F(GlRaycasterGlTest, FragmentPathMatchesComputePath) {
   }
 }
 
+// A band of rows (a full-quality frame drawn in pieces) is those rows of the whole frame, on both
+// paths, at a size spanning llvmpipe's bins and at one drawn across a bin corner.
+TEST_F(GlRaycasterGlTest, ABandIsTheWholeFramesRows) {
+  for (const bool compute : {false, true}) {
+    for (const Viewport v : {Viewport{96, 80}, Viewport{40, 24}}) {
+      glr_->options().compute = compute;
+      FrameSnapshot snap = makeSnapshot(headScene(), "main");
+      snap.viewport = v;
+      const RenderResult all = glr_->render(snap, {});
+      ASSERT_EQ(all.image.height, v.height);
+      const int third = v.height / 3;
+      std::int64_t samples = 0;
+      for (const auto& [b, e] : {std::pair{0, third}, {third, third + 1}, {third + 1, v.height}}) {
+        RenderSettings band;
+        band.rowBegin = b;
+        band.rowEnd = e;
+        const RenderResult r = glr_->render(snap, band);
+        ASSERT_EQ(r.image.width, v.width);
+        ASSERT_EQ(r.image.height, e - b);
+        const auto row = static_cast<std::ptrdiff_t>(v.width) * 4;
+        EXPECT_TRUE(
+            std::equal(r.image.rgba.begin(), r.image.rgba.end(), all.image.rgba.begin() + b * row))
+            << (compute ? "compute" : "fragment") << " " << v.width << "x" << v.height << " rows "
+            << b << ".." << e;
+        samples += static_cast<std::int64_t>(r.stats.samples);
+      }
+      EXPECT_EQ(samples, static_cast<std::int64_t>(all.stats.samples))
+          << (compute ? "compute" : "fragment") << " " << v.width << "x" << v.height;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace lensroom::test
