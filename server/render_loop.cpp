@@ -4,6 +4,7 @@
 #include <iostream>
 #include <limits>
 
+#include "renderer/core/frame_plan.h"
 #include "renderer/core/reference_renderer.h"
 #include "renderer/gl/gl_raycaster.h"
 #include "server/jpeg.h"
@@ -14,6 +15,12 @@
 namespace lensroom::server {
 
 using Clock = std::chrono::steady_clock;
+
+// A full-quality frame is drawn in bands of about this much render time (RenderServer::
+// PieceFrame): what a view that moves waits, at most, for another view's full-quality frame.
+constexpr double kPieceMs = 30.0;
+// Thinner bands than this cost more in per-draw overhead than they save in waiting.
+constexpr int kPieceMinRows = 8;
 
 // ---- render thread ------------------------------------------------------------------------
 
@@ -48,6 +55,26 @@ void RenderServer::renderMain() {
   constexpr int kPrefetchPerTurn = 4;
   JpegEncoder encoder;
   std::unique_lock<std::mutex> lock(shared_.mutex);
+  // A finished render (frame nullptr: it failed) to its subscribers; called without the lock,
+  // returns with it held.
+  auto publish = [&](const RenderJob& j, std::shared_ptr<OutFrame> f, std::uint64_t builds) {
+    // Read before the lock: the builder takes its own lock, and calls back into ours.
+    std::optional<gl::GlRaycaster::CompileStats> compiles;
+    if (const auto* gl = dynamic_cast<const gl::GlRaycaster*>(renderer.get()))
+      compiles = gl->buildStats();
+    lock.lock();
+    if (compiles) {
+      shared_.shaderPrograms = static_cast<std::uint64_t>(compiles->programs);
+      shared_.shaderCompileSeconds = compiles->ms / 1000.0;
+      shared_.shaderFirstDrawSeconds = compiles->firstDrawMs / 1000.0;
+    }
+    deliverFrame(j, std::move(f), false, builds);
+    lock.unlock();
+    wakeService();
+    lock.lock();
+  };
+  std::deque<PieceFrame> pieces;  // full-quality frames being drawn, a band at a time
+  bool bandLast = false;          // the last thing drawn was a band: a ready job goes next
   while (!shared_.stopRender) {
     if (renderer && prefetched && toPrefetch.empty()) {
       for (FrameSnapshot& f : framesToPrefetch(*renderer, false))
@@ -83,8 +110,40 @@ void RenderServer::renderMain() {
       }
       return false;
     };
-    const std::optional<RenderJob> job =
-        renderer ? shared_.scheduler.next(now, subscribed, &wake) : std::nullopt;
+    // A piecewise frame whose view has moved since its snapshot is stale: dropped, and the view
+    // renders again (at interactive quality while it moves).
+    std::erase_if(pieces, [&](const PieceFrame& p) {
+      if (!shared_.scheduler.movedSince(p.job.view, p.job.timeUs)) return false;
+      shared_.scheduler.finished(p.job, false);
+      metrics_.add("lensroom_frames_abandoned_total", {{"view", std::to_string(p.job.view)}});
+      return true;
+    });
+    // A band of a piecewise frame and a ready job take turns, so that a view that moves waits
+    // for one band of another view's full-quality frame, not for the whole of it.
+    std::optional<RenderJob> job;
+    if (renderer && (pieces.empty() || bandLast))
+      job = shared_.scheduler.next(now, subscribed, &wake);
+    if (!job && !pieces.empty()) {
+      PieceFrame p = std::move(pieces.front());
+      pieces.pop_front();
+      lock.unlock();
+      bool done = true, ok = true;
+      try {
+        done = drawPiece(*renderer, p);
+        if (done) encodeFrame(p.result, p.job, false, encoder, *p.frame);
+      } catch (const std::exception& e) {
+        ok = false;
+        logger().error("render of view {} failed: {}", p.job.view, e.what());
+      }
+      bandLast = true;
+      if (done) {
+        publish(p.job, ok ? std::move(p.frame) : nullptr, p.buildsBefore);
+      } else {
+        lock.lock();
+        pieces.push_back(std::move(p));
+      }
+      continue;
+    }
     if (!job && !prefetched) {
       prefetched = true;
       for (FrameSnapshot& f : framesToPrefetch(*renderer, true)) toPrefetch.push_back(std::move(f));
@@ -116,26 +175,54 @@ void RenderServer::renderMain() {
         shared_.previewWake.notify_one();
         continue;
       }
+      if (job->fullQuality) {
+        // Its first band next, then a band after each other job that is ready.
+        lock.lock();
+        pieces.push_back({*job, std::move(snap), std::move(frame), buildsBefore, {}, 0});
+        bandLast = false;
+        continue;
+      }
       encodeFrame(renderer->render(snap, settings), *job, false, encoder, *frame);
     } catch (const std::exception& e) {
       ok = false;
       logger().error("render of view {} failed: {}", job->view, e.what());
     }
-    // Read before the lock: the builder takes its own lock, and calls back into ours.
-    std::optional<gl::GlRaycaster::CompileStats> compiles;
-    if (const auto* gl = dynamic_cast<const gl::GlRaycaster*>(renderer.get()))
-      compiles = gl->buildStats();
-    lock.lock();
-    if (compiles) {
-      shared_.shaderPrograms = static_cast<std::uint64_t>(compiles->programs);
-      shared_.shaderCompileSeconds = compiles->ms / 1000.0;
-      shared_.shaderFirstDrawSeconds = compiles->firstDrawMs / 1000.0;
-    }
-    deliverFrame(*job, ok ? std::move(frame) : nullptr, false, buildsBefore);
-    lock.unlock();
-    wakeService();
-    lock.lock();
+    bandLast = false;
+    publish(*job, ok ? std::move(frame) : nullptr, buildsBefore);
   }
+}
+
+bool RenderServer::drawPiece(Renderer& renderer, PieceFrame& p) {
+  RenderSettings s = renderSettings(true);
+  const Viewport size = imageSize(p.snapshot.viewport, s.resolutionScale);
+  // As many rows as kPieceMs allows at what this view's last band cost per pixel (a quarter of
+  // the frame before anything is known), at least kPieceMinRows.
+  const int left = size.height - p.rowsDone;
+  int rows = std::max(1, size.height / 4);
+  if (const auto known = pieceMsPerPixel_.find(p.job.view);
+      known != pieceMsPerPixel_.end() && known->second > 0.0) {
+    rows = static_cast<int>(std::min<double>(left, kPieceMs / (known->second * size.width)));
+  }
+  rows = std::min(left, std::max(rows, kPieceMinRows));
+  s.rowBegin = p.rowsDone;
+  s.rowEnd = p.rowsDone + rows;
+  const RenderResult band = renderer.render(p.snapshot, s);
+  if (band.image.width != size.width || band.image.height != rows)
+    throw std::logic_error("a band of the wrong size from the renderer");
+  pieceMsPerPixel_[p.job.view] = band.stats.ms / (static_cast<double>(rows) * size.width);
+  RenderResult& whole = p.result;
+  if (p.rowsDone == 0) {
+    whole.image = Image(size.width, size.height);
+    whole.depth = band.depth;
+    whole.stats.width = size.width;
+    whole.stats.height = size.height;
+  }
+  std::copy(band.image.rgba.begin(), band.image.rgba.end(),
+            whole.image.rgba.begin() + static_cast<std::ptrdiff_t>(p.rowsDone) * size.width * 4);
+  whole.stats.samples += band.stats.samples;
+  whole.stats.ms += band.stats.ms;
+  p.rowsDone += rows;
+  return p.rowsDone == size.height;
 }
 
 void RenderServer::renderStore(Renderer& renderer, std::unique_lock<std::mutex>& lock) {

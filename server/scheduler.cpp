@@ -82,6 +82,12 @@ void Scheduler::finished(const RenderJob& job, bool stillAnimating) {
   }
 }
 
+bool Scheduler::movedSince(ViewId v, TimeUs t) const {
+  auto it = views_.find(v);
+  return it != views_.end() && it->second.lastContinuousUs != INT64_MIN &&
+         it->second.lastContinuousUs > t;
+}
+
 bool Scheduler::dirty(ViewId v) const {
   auto it = views_.find(v);
   return it != views_.end() && (it->second.dirty || it->second.needsRefine);

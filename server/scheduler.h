@@ -59,6 +59,8 @@ class Scheduler {
   // The render of `job` finished; `stillAnimating`: the session's animating(view, job.timeUs).
   void finished(const RenderJob& job, bool stillAnimating);
 
+  // Continuous input has touched the view after session time t (a frame started at t is stale).
+  bool movedSince(ViewId v, TimeUs t) const;
   bool dirty(ViewId v) const;
   bool busy(ViewId v) const;
   std::uint64_t framesStarted(ViewId v) const;

@@ -85,6 +85,8 @@ void declareServerMetrics(Metrics& m) {
   m.declare("lensroom_frames_sent_total", T::Counter, "Frames handed to a socket, by view.");
   m.declare("lensroom_frames_dropped_total", T::Counter,
             "Frames replaced by a newer one of their view before a slow reader took them.");
+  m.declare("lensroom_frames_abandoned_total", T::Counter,
+            "Full-quality frames given up part-drawn because their view moved, by view.");
   m.declare("lensroom_render_failures_total", T::Counter, "Renders that failed.");
   m.declare("lensroom_render_seconds", T::Histogram, "Render time per frame, by quality.", seconds);
   m.declare("lensroom_encode_seconds", T::Histogram, "Encode time per frame, by quality.", seconds);

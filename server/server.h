@@ -232,6 +232,16 @@ class RenderServer {
     std::shared_ptr<OutFrame> frame;  // its acknowledged sequence numbers already set
     std::uint64_t buildsBefore = 0;
   };
+  // A full-quality frame drawn a band of rows at a time (render thread only), so that the views
+  // that move meanwhile wait for one band, not for the whole frame.
+  struct PieceFrame {
+    RenderJob job;
+    FrameSnapshot snapshot;
+    std::shared_ptr<OutFrame> frame;  // its acknowledged sequence numbers already set
+    std::uint64_t buildsBefore = 0;
+    RenderResult result;  // the rows drawn so far, in an image of the whole frame
+    int rowsDone = 0;
+  };
   struct Shared {
     mutable std::mutex mutex;
     std::condition_variable renderWake;  // render thread waits here
@@ -267,6 +277,9 @@ class RenderServer {
   // on one core, so that neither the render thread nor any other view waits for a compile.
   void previewMain();
   // `result` encoded into `frame`'s payload and header (any thread, no lock held).
+  // Draws the next band of `p`, about kPieceMs of rendering; true when the frame is complete.
+  // No lock held; throws what the renderer throws.
+  bool drawPiece(Renderer& renderer, PieceFrame& p);
   void encodeFrame(const RenderResult& result, const RenderJob& job, bool preview,
                    JpegEncoder& encoder, OutFrame& frame) const;
   // The job is finished: its frame (nullptr when the render failed) goes to every subscriber's
@@ -322,6 +335,8 @@ class RenderServer {
   lws_context* context_ = nullptr;  // guarded by contextMutex_
   std::thread serviceThread_, renderThread_, previewThread_;
   std::unique_ptr<StoreWorker> storeWorker_;  // from start() to stop()
+  // Render thread: what a full-quality pixel of each view cost in its last band (drawPiece).
+  std::map<ViewId, double> pieceMsPerPixel_;
   bool started_ = false;
 
   // Service thread only.

@@ -51,6 +51,14 @@ int scaled(int n, double scale) {
   return std::max(1, static_cast<int>(std::lround(n * scale)));
 }
 
+}  // namespace
+
+Viewport imageSize(const Viewport& viewport, double resolutionScale) {
+  return {scaled(viewport.width, resolutionScale), scaled(viewport.height, resolutionScale)};
+}
+
+namespace {
+
 // The region's data when its mode shows anything (Scene::validate() has checked the references).
 void resolveData(const Scene& scene, PlannedRegion& r) {
   if (r.assignment.mode == Mode::Hidden) return;
@@ -76,8 +84,9 @@ FramePlan planFrame(const FrameSnapshot& snap, const RenderSettings& settings) {
   p.user = scene.findUser(snap.userId);
   if (p.user == nullptr) throw std::invalid_argument("unknown user \"" + snap.userId + "\"");
   p.timeUs = snap.timeUs;
-  p.width = scaled(snap.viewport.width, settings.resolutionScale);
-  p.height = scaled(snap.viewport.height, settings.resolutionScale);
+  const Viewport size = imageSize(snap.viewport, settings.resolutionScale);
+  p.width = size.width;
+  p.height = size.height;
   p.rowBegin = settings.rowBegin;
   p.rowEnd = settings.rowEnd == 0 ? p.height : settings.rowEnd;
   if (p.rowBegin < 0 || p.rowEnd > p.height || p.rowBegin >= p.rowEnd) {

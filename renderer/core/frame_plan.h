@@ -60,6 +60,9 @@ struct FramePlan {
   int width = 1, height = 1;          // the image: viewport x resolution scale, at least 1 x 1
 };
 
+// The image a viewport gives at a resolution scale: round(viewport * scale), at least 1 x 1.
+Viewport imageSize(const Viewport& viewport, double resolutionScale);
+
 // Throws std::invalid_argument naming what is wrong: no scene, a step or resolution scale that
 // is not a finite number > 0, a scene that does not validate, an unknown user, rows that are not
 // a band of the image.

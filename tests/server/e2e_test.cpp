@@ -1,13 +1,16 @@
 // End to end on loopback: the real server, the CPU reference renderer at 32x32, and test clients
 // that play a radiologist, a surgeon and an observer.
 #include <atomic>
+#include <condition_variable>
 #include <fstream>
+#include <mutex>
 #include <thread>
 
 #include <gtest/gtest.h>
 
 #include "client/jpeg_decoder.h"
 #include "protocol/json_reader.h"
+#include "renderer/core/frame_plan.h"
 #include "renderer/core/image.h"
 #include "server/jpeg.h"
 #include "server/png.h"
@@ -508,18 +511,21 @@ TEST(ServerE2E, ConfiguredAuthorityRuleIsEnforcedAndAnnounced) {
   EXPECT_FALSE(srv->inspect([](const server::Session& s) { return s.controllerOf("sur"); }));
 }
 
-// A renderer that counts: the scheduling tests need no pixels.
+// The image (or band of it: a full-quality frame comes in bands) a renderer returns.
+Image blankImage(const FrameSnapshot& s, const RenderSettings& st) {
+  const Viewport size = imageSize(s.viewport, st.resolutionScale);
+  return Image(size.width, (st.rowEnd == 0 ? size.height : st.rowEnd) - st.rowBegin);
+}
+
+// A renderer that counts frames (their first bands): the scheduling tests need no pixels.
 class CountingRenderer final : public Renderer {
  public:
   explicit CountingRenderer(std::atomic<int>* n) : n_(n) {}
   std::string name() const override { return "counting"; }
   RenderResult render(const FrameSnapshot& s, const RenderSettings& st) override {
-    ++*n_;
+    if (st.rowBegin == 0) ++*n_;
     RenderResult r;
-    const int w = std::max(1, static_cast<int>(std::lround(s.viewport.width * st.resolutionScale)));
-    const int h =
-        std::max(1, static_cast<int>(std::lround(s.viewport.height * st.resolutionScale)));
-    r.image = Image(w, h);
+    r.image = blankImage(s, st);
     return r;
   }
 
@@ -545,10 +551,7 @@ class NoiseRenderer final : public Renderer {
   std::string name() const override { return "noise"; }
   RenderResult render(const FrameSnapshot& s, const RenderSettings& st) override {
     RenderResult r;
-    const int w = std::max(1, static_cast<int>(std::lround(s.viewport.width * st.resolutionScale)));
-    const int h =
-        std::max(1, static_cast<int>(std::lround(s.viewport.height * st.resolutionScale)));
-    r.image = Image(w, h);
+    r.image = blankImage(s, st);
     for (auto& b : r.image.rgba) {
       state_ = state_ * 6364136223846793005ull + 1442695040888963407ull;  // Knuth's LCG, fixed seed
       b = static_cast<std::uint8_t>(state_ >> 56);
@@ -660,6 +663,170 @@ TEST(ServerE2E, StaticSceneCostsNoRendersAndMovesRefine) {
   const int refined = renders.load();
   EXPECT_FALSE(c.waitFrame([](const Frame&) { return true; }, 500ms));
   EXPECT_EQ(renders.load(), refined);
+}
+
+// A renderer that takes 2 ms per row of a full-quality frame, paints row y of every image with
+// the value y, and keeps a log of what it drew; it can hold the radiologist's second full-quality
+// band until the test lets it go.
+class BandRenderer final : public Renderer {
+ public:
+  struct Draw {
+    std::string user;
+    bool full;
+    int rowBegin, rowEnd;
+  };
+  struct Log {
+    std::mutex mutex;
+    std::condition_variable changed;
+    std::vector<Draw> draws;
+    bool holdSecondBand = false, holding = false;
+  };
+  explicit BandRenderer(std::shared_ptr<Log> log) : log_(std::move(log)) {}
+  std::string name() const override { return "bands"; }
+  RenderResult render(const FrameSnapshot& s, const RenderSettings& st) override {
+    const bool full = st.resolutionScale == 1.0;
+    const Viewport size = imageSize(s.viewport, st.resolutionScale);
+    const int end = st.rowEnd == 0 ? size.height : st.rowEnd;
+    {
+      std::unique_lock<std::mutex> lock(log_->mutex);
+      if (full && s.userId == "rad" && st.rowBegin > 0 && log_->holdSecondBand) {
+        log_->holding = true;
+        log_->changed.notify_all();
+        log_->changed.wait(lock, [&] { return !log_->holdSecondBand; });
+        log_->holding = false;
+      }
+      log_->draws.push_back({s.userId, full, st.rowBegin, end});
+      log_->changed.notify_all();
+    }
+    if (full) std::this_thread::sleep_for(std::chrono::milliseconds(2 * (end - st.rowBegin)));
+    RenderResult r;
+    r.image = blankImage(s, st);
+    for (int y = 0; y < r.image.height; ++y) {
+      for (int x = 0; x < r.image.width; ++x) {
+        std::uint8_t* px = r.image.pixel(x, y);
+        px[0] = px[1] = px[2] = static_cast<std::uint8_t>(st.rowBegin + y);
+        px[3] = 255;
+      }
+    }
+    r.stats.ms = full ? 2.0 * (end - st.rowBegin) : 0.1;
+    return r;
+  }
+
+ private:
+  std::shared_ptr<Log> log_;
+};
+
+// A full-quality frame (here 200 ms of rendering) is drawn in bands between the frames of a view
+// that moves meanwhile, so the moving view waits for a band, not for the whole frame; the bands
+// make up the very image drawn whole.
+TEST(ServerE2E, AFullQualityFrameComesInBandsBetweenAMovingViewsFrames) {
+  auto log = std::make_shared<BandRenderer::Log>();
+  auto cfg = testConfig();
+  cfg.stillCodec = server::ServerConfig::StillCodec::Png;
+  cfg.refineDelayMs = 1000;  // the surgeon's view stays interactive while the test runs
+  auto srv = startServer(cfg, [log] { return std::make_unique<BandRenderer>(log); });
+  TestClient rad(srv->port()), sur(srv->port());
+  rad.hello("token-radiologist-0001");
+  sur.hello("token-surgeon-00000001");
+  for (TestClient* c : {&rad, &sur}) {
+    c->send({{"type", "viewport"}, {"width", 40}, {"height", 100}});
+    c->send({{"type", "trace"}, {"enabled", false}});
+    c->send({{"type", "subscribe"}, {"views", {"self"}}, {"seq", 1}});
+    ASSERT_TRUE(c->waitText([](const json& j) { return isAck(j, 1); }));
+  }
+  // Both views settle at full quality first.
+  for (TestClient* c : {&rad, &sur}) {
+    ASSERT_TRUE(c->waitFrame([](const Frame& f) {
+      return (f.header.flags & protocol::kFrameFullQuality) && f.header.height == 100;
+    }));
+  }
+  std::size_t before = 0;
+  {
+    std::lock_guard<std::mutex> lock(log->mutex);
+    before = log->draws.size();
+  }
+  rad.send({{"type", "set_assignment"}, {"region", "focus"}, {"mode", "slice"}, {"seq", 2}});
+  std::optional<Frame> still;
+  for (int i = 0; i < 200 && !still; ++i) {
+    sur.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 0.1}}, {"seq", 10 + i}});
+    sur.pump(5ms);
+    still = rad.waitFrame(
+        [](const Frame& f) {
+          return (f.header.flags & protocol::kFrameFullQuality) && f.header.lastInputSeq == 2;
+        },
+        5ms);
+  }
+  ASSERT_TRUE(still) << "no full-quality frame of the radiologist's change";
+  const Image got = server::decodePng(still->jpeg.data(), still->jpeg.size());
+  ASSERT_EQ(got.height, 100);
+  for (int y = 0; y < got.height; ++y) EXPECT_EQ(got.pixel(7, y)[0], y) << "row " << y;
+  std::lock_guard<std::mutex> lock(log->mutex);
+  // The radiologist's bands, in order, cover the rows once; the surgeon's frames come between.
+  int next = 0, bands = 0, between = 0;
+  bool inFrame = false;
+  for (std::size_t i = before; i < log->draws.size() && next < 100; ++i) {
+    const auto& d = log->draws[i];
+    if (d.user == "rad" && d.full) {
+      EXPECT_EQ(d.rowBegin, next);
+      next = d.rowEnd;
+      ++bands;
+      inFrame = true;
+    } else if (d.user == "sur" && !d.full && inFrame) {
+      ++between;
+    }
+  }
+  EXPECT_EQ(next, 100);
+  EXPECT_GE(bands, 4) << "200 ms of rendering in bands of about 30 ms";
+  std::string seen;
+  for (std::size_t i = before; i < log->draws.size(); ++i) {
+    const auto& d = log->draws[i];
+    seen += d.user + (d.full ? " full " : " interactive ") + std::to_string(d.rowBegin) + ".." +
+            std::to_string(d.rowEnd) + "\n";
+  }
+  // Between two bands a surgeon's frame goes first whenever the surgeon's next input is in by
+  // then; how often that is depends on how this machine runs the test's own thread.
+  EXPECT_GE(between, bands / 2) << "surgeon's frames between the bands:\n" << seen;
+}
+
+// A view that moves while its full-quality frame is part-drawn gives that frame up: what comes
+// next shows the move, at interactive quality, and the stale still never arrives.
+TEST(ServerE2E, APartDrawnFullQualityFrameIsDroppedWhenItsViewMoves) {
+  auto log = std::make_shared<BandRenderer::Log>();
+  auto srv = startServer(testConfig(), [log] { return std::make_unique<BandRenderer>(log); });
+  TestClient rad(srv->port());
+  rad.hello("token-radiologist-0001");
+  rad.send({{"type", "viewport"}, {"width", 40}, {"height", 100}});
+  rad.send({{"type", "trace"}, {"enabled", false}});
+  rad.send({{"type", "subscribe"}, {"views", {"self"}}, {"seq", 1}});
+  ASSERT_TRUE(rad.waitFrame([](const Frame& f) {
+    return (f.header.flags & protocol::kFrameFullQuality) && f.header.height == 100;
+  }));
+  {
+    std::lock_guard<std::mutex> lock(log->mutex);
+    log->holdSecondBand = true;
+  }
+  rad.send({{"type", "set_assignment"}, {"region", "focus"}, {"mode", "slice"}, {"seq", 2}});
+  {
+    std::unique_lock<std::mutex> lock(log->mutex);
+    ASSERT_TRUE(log->changed.wait_for(lock, 10s, [&] { return log->holding; }));
+  }
+  // The move is applied (the ack of the message after it says so) while the band is held.
+  rad.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 1}}, {"seq", 3}});
+  rad.send({{"type", "trace"}, {"enabled", false}, {"seq", 4}});
+  ASSERT_TRUE(rad.waitText([](const json& j) { return isAck(j, 4); }));
+  {
+    std::lock_guard<std::mutex> lock(log->mutex);
+    log->holdSecondBand = false;
+  }
+  log->changed.notify_all();
+  const auto next = rad.waitFrame([](const Frame& f) { return f.header.lastInputSeq >= 2; });
+  ASSERT_TRUE(next);
+  EXPECT_GE(next->header.lastInputSeq, 3) << "the part-drawn frame of seq 2 was sent";
+  EXPECT_EQ(next->header.flags & protocol::kFrameFullQuality, 0u);
+  const auto full = rad.waitFrame(
+      [](const Frame& f) { return (f.header.flags & protocol::kFrameFullQuality) != 0; });
+  ASSERT_TRUE(full) << "the view refines once it stops";
+  EXPECT_GE(full->header.lastInputSeq, 3);
 }
 
 // Stills for diagnostic reading (frames.still_codec): full-quality frames lossless PNG (the
