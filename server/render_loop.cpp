@@ -1,6 +1,8 @@
 // The render and preview threads (server.h): which view to draw next, drawing it, previews while
 // a GL variant builds, encoding, and publishing each frame to its subscribers.
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <limits>
 
@@ -21,6 +23,20 @@ using Clock = std::chrono::steady_clock;
 constexpr double kPieceMs = 30.0;
 // Thinner bands than this cost more in per-draw overhead than they save in waiting.
 constexpr int kPieceMinRows = 8;
+// How long a frame whose GL variant is building waits for the build before the preview thread
+// draws it instead: a variant in the driver's shader cache builds in 10-70 ms on llvmpipe, about
+// one frame time; a new one takes seconds. Other views render meanwhile.
+constexpr auto kBuildWait = std::chrono::milliseconds(80);
+
+// LENSROOM_RENDER_LOG=1: a line per draw of the render thread on stderr (when, which view, what,
+// how long), to see what a view that waited was waiting for.
+void renderLog(TimeUs now, ViewId view, const std::string& what, double ms) {
+  static const bool on = std::getenv("LENSROOM_RENDER_LOG") != nullptr;
+  if (on) {
+    std::fprintf(stderr, "lensroom: render: %.1f ms: view %llu %s %.1f ms\n", now / 1000.0,
+                 static_cast<unsigned long long>(view), what.c_str(), ms);
+  }
+}
 
 // ---- render thread ------------------------------------------------------------------------
 
@@ -75,6 +91,34 @@ void RenderServer::renderMain() {
   };
   std::deque<PieceFrame> pieces;  // full-quality frames being drawn, a band at a time
   bool bandLast = false;          // the last thing drawn was a band: a ready job goes next
+  // Frames whose GL variant is building, until their build is done or kBuildWait is over.
+  struct Waiting {
+    PreviewJob p;
+    Clock::time_point until;
+    std::uint64_t builds;  // Shared::buildsFinished when last looked at
+  };
+  std::deque<Waiting> waiting;
+  // A job whose renderer is ready (lock held, and held again on return): a full-quality frame
+  // joins the pieces, its first band next; an interactive frame is drawn at once.
+  auto start = [&](PreviewJob p) {
+    if (p.job.fullQuality) {
+      pieces.push_back({p.job, std::move(p.snapshot), std::move(p.frame), p.buildsBefore, {}, 0});
+      bandLast = false;
+      return;
+    }
+    lock.unlock();
+    bool ok = true;
+    try {
+      const RenderResult r = renderer->render(p.snapshot, renderSettings(false));
+      renderLog(sessionNow(), p.job.view, "interactive", r.stats.ms);
+      encodeFrame(r, p.job, false, encoder, *p.frame);
+    } catch (const std::exception& e) {
+      ok = false;
+      logger().error("render of view {} failed: {}", p.job.view, e.what());
+    }
+    bandLast = false;
+    publish(p.job, ok ? std::move(p.frame) : nullptr, p.buildsBefore);
+  };
   while (!shared_.stopRender) {
     if (renderer && prefetched && toPrefetch.empty()) {
       for (FrameSnapshot& f : framesToPrefetch(*renderer, false))
@@ -110,6 +154,35 @@ void RenderServer::renderMain() {
       }
       return false;
     };
+    // A frame whose GL variant was building is drawn here if the build is done within
+    // kBuildWait (a variant in the driver's cache builds in 10-70 ms), else by the preview
+    // thread; this thread goes on with the other views meanwhile.
+    const auto clockNow = Clock::now();
+    for (auto it = waiting.begin(); it != waiting.end();) {
+      if (it->builds != shared_.buildsFinished) {
+        it->builds = shared_.buildsFinished;
+        lock.unlock();
+        bool ready = true;  // a frame that cannot render says why in render()
+        try {
+          ready = renderer->prepare(it->p.snapshot, renderSettings(it->p.job.fullQuality));
+        } catch (const std::exception&) {
+        }
+        lock.lock();
+        if (ready) {
+          start(std::move(it->p));
+          it = waiting.erase(it);
+          continue;
+        }
+      }
+      if (clockNow >= it->until) {
+        renderLog(sessionNow(), it->p.job.view, "to the preview thread", 0.0);
+        shared_.previewJobs.push_back(std::move(it->p));
+        shared_.previewWake.notify_one();
+        it = waiting.erase(it);
+        continue;
+      }
+      ++it;
+    }
     // A piecewise frame whose view has moved since its snapshot is stale: dropped, and the view
     // renders again (at interactive quality while it moves).
     std::erase_if(pieces, [&](const PieceFrame& p) {
@@ -129,7 +202,12 @@ void RenderServer::renderMain() {
       lock.unlock();
       bool done = true, ok = true;
       try {
+        const int from = p.rowsDone;
+        const double before = p.result.stats.ms;
         done = drawPiece(*renderer, p);
+        renderLog(sessionNow(), p.job.view,
+                  fmt::format("band {}-{} of {}", from, p.rowsDone, p.result.image.height),
+                  p.result.stats.ms - before);
         if (done) encodeFrame(p.result, p.job, false, encoder, *p.frame);
       } catch (const std::exception& e) {
         ok = false;
@@ -151,65 +229,77 @@ void RenderServer::renderMain() {
     }
     if (!job && !toPrefetch.empty()) continue;
     if (!job) {
-      if (wake == std::numeric_limits<TimeUs>::max() || !renderer) {
+      auto until = wake == std::numeric_limits<TimeUs>::max()
+                       ? Clock::time_point::max()
+                       : epoch_ + std::chrono::microseconds(wake - startUs_);
+      for (const Waiting& w : waiting) until = std::min(until, w.until);
+      if (until == Clock::time_point::max() || !renderer) {
         shared_.renderWake.wait(lock);
       } else {
-        shared_.renderWake.wait_until(lock, epoch_ + std::chrono::microseconds(wake - startUs_));
+        shared_.renderWake.wait_until(lock, until);
       }
       continue;
     }
-    FrameSnapshot snap = shared_.session.snapshot(job->view, job->timeUs);
-    const std::uint64_t buildsBefore = shared_.buildsFinished;
-    auto frame = std::make_shared<OutFrame>();
-    for (const auto& [id, c] : shared_.conns) frame->seqs[id] = c.lastSeq;
+    PreviewJob p{*job, shared_.session.snapshot(job->view, job->timeUs),
+                 std::make_shared<OutFrame>(), shared_.buildsFinished};
+    for (const auto& [id, c] : shared_.conns) p.frame->seqs[id] = c.lastSeq;
     lock.unlock();
-
-    bool ok = true;
+    bool ready = true;
     try {
-      const RenderSettings settings = renderSettings(job->fullQuality);
-      if (!renderer->prepare(snap, settings)) {
-        // The GL variant of this frame is building on the renderer's builder thread: the preview
-        // thread draws it meanwhile, and this thread goes on with the other views.
-        lock.lock();
-        shared_.previewJobs.push_back({*job, std::move(snap), std::move(frame), buildsBefore});
-        shared_.previewWake.notify_one();
-        continue;
-      }
-      if (job->fullQuality) {
-        // Its first band next, then a band after each other job that is ready.
-        lock.lock();
-        pieces.push_back({*job, std::move(snap), std::move(frame), buildsBefore, {}, 0});
-        bandLast = false;
-        continue;
-      }
-      encodeFrame(renderer->render(snap, settings), *job, false, encoder, *frame);
-    } catch (const std::exception& e) {
-      ok = false;
-      logger().error("render of view {} failed: {}", job->view, e.what());
+      ready = renderer->prepare(p.snapshot, renderSettings(job->fullQuality));
+    } catch (const std::exception&) {
     }
-    bandLast = false;
-    publish(*job, ok ? std::move(frame) : nullptr, buildsBefore);
+    lock.lock();
+    if (!ready) {
+      // Its GL variant is building on the renderer's builder thread.
+      renderLog(sessionNow(), job->view, "waits for its variant", 0.0);
+      waiting.push_back({std::move(p), Clock::now() + kBuildWait, shared_.buildsFinished});
+      continue;
+    }
+    start(std::move(p));
   }
 }
 
 bool RenderServer::drawPiece(Renderer& renderer, PieceFrame& p) {
   RenderSettings s = renderSettings(true);
   const Viewport size = imageSize(p.snapshot.viewport, s.resolutionScale);
-  // As many rows as kPieceMs allows at what this view's last band cost per pixel (a quarter of
-  // the frame before anything is known), at least kPieceMinRows.
-  const int left = size.height - p.rowsDone;
-  int rows = std::max(1, size.height / 4);
-  if (const auto known = pieceMsPerPixel_.find(p.job.view);
-      known != pieceMsPerPixel_.end() && known->second > 0.0) {
-    rows = static_cast<int>(std::min<double>(left, kPieceMs / (known->second * size.width)));
+  // As many rows as kPieceMs allows at what each row of this view cost in its last full-quality
+  // frame (a band's time spread over its rows). The cost varies down the image (the middle rows
+  // cross the most volume), so a band is sized row by row. A row not drawn before is guessed at
+  // the mean of those that were; with none, the band is an eighth of the frame.
+  std::vector<double>& cost = pieceRowMs_[p.job.view];
+  if (cost.size() != static_cast<std::size_t>(size.height))
+    cost.assign(static_cast<std::size_t>(size.height), -1.0);
+  double known = 0.0;
+  int knownRows = 0;
+  for (const double c : cost) {
+    if (c >= 0.0) {
+      known += c;
+      ++knownRows;
+    }
   }
-  rows = std::min(left, std::max(rows, kPieceMinRows));
+  const int left = size.height - p.rowsDone;
+  int rows = 0;
+  if (knownRows == 0) {
+    rows = std::max(1, size.height / 8);
+  } else {
+    const double mean = known / knownRows;
+    double sum = 0.0;
+    for (; rows < left; ++rows) {
+      const double c = cost[static_cast<std::size_t>(p.rowsDone + rows)];
+      const double guess = c >= 0.0 ? c : mean;
+      if (rows >= kPieceMinRows && sum + guess > kPieceMs) break;
+      sum += guess;
+    }
+  }
+  rows = std::clamp(rows, std::min(left, kPieceMinRows), left);
   s.rowBegin = p.rowsDone;
   s.rowEnd = p.rowsDone + rows;
   const RenderResult band = renderer.render(p.snapshot, s);
   if (band.image.width != size.width || band.image.height != rows)
     throw std::logic_error("a band of the wrong size from the renderer");
-  pieceMsPerPixel_[p.job.view] = band.stats.ms / (static_cast<double>(rows) * size.width);
+  for (int r = s.rowBegin; r < s.rowEnd; ++r)
+    cost[static_cast<std::size_t>(r)] = band.stats.ms / rows;
   RenderResult& whole = p.result;
   if (p.rowsDone == 0) {
     whole.image = Image(size.width, size.height);

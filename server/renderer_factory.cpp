@@ -18,10 +18,8 @@ RendererFactory rendererFactoryFor(const ServerConfig& c) {
   const std::string which = c.renderer;
   gl::GlOptions options;
   options.backgroundBuilds = c.backgroundBuilds;
-  // A variant in the shader cache builds in 10-70 ms on llvmpipe: about one frame time, which the
-  // render thread waits rather than send a preview first; a cold build takes seconds, and the
-  // preview goes out after this wait.
-  options.buildWaitMs = 80.0;
+  // prepare() never waits: the render loop gives a building variant its time while it draws the
+  // other views (render_loop.cpp, kBuildWait).
   return [which, options]() -> std::unique_ptr<Renderer> {
     if (which == "gl") {
       try {

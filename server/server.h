@@ -335,8 +335,8 @@ class RenderServer {
   lws_context* context_ = nullptr;  // guarded by contextMutex_
   std::thread serviceThread_, renderThread_, previewThread_;
   std::unique_ptr<StoreWorker> storeWorker_;  // from start() to stop()
-  // Render thread: what a full-quality pixel of each view cost in its last band (drawPiece).
-  std::map<ViewId, double> pieceMsPerPixel_;
+  // Render thread: what each row of each view's last full-quality frame cost, ms (drawPiece).
+  std::map<ViewId, std::vector<double>> pieceRowMs_;
   bool started_ = false;
 
   // Service thread only.

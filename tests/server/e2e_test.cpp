@@ -666,8 +666,8 @@ TEST(ServerE2E, StaticSceneCostsNoRendersAndMovesRefine) {
 }
 
 // A renderer that takes 2 ms per row of a full-quality frame, paints row y of every image with
-// the value y, and keeps a log of what it drew; it can hold the radiologist's second full-quality
-// band until the test lets it go.
+// the value y, and keeps a log of what it drew. While `holdBands` is set it holds each of the
+// radiologist's full-quality bands after the first until the test releases it.
 class BandRenderer final : public Renderer {
  public:
   struct Draw {
@@ -679,7 +679,8 @@ class BandRenderer final : public Renderer {
     std::mutex mutex;
     std::condition_variable changed;
     std::vector<Draw> draws;
-    bool holdSecondBand = false, holding = false;
+    bool holdBands = false, holding = false;
+    int released = 0, held = 0;
   };
   explicit BandRenderer(std::shared_ptr<Log> log) : log_(std::move(log)) {}
   std::string name() const override { return "bands"; }
@@ -689,10 +690,11 @@ class BandRenderer final : public Renderer {
     const int end = st.rowEnd == 0 ? size.height : st.rowEnd;
     {
       std::unique_lock<std::mutex> lock(log_->mutex);
-      if (full && s.userId == "rad" && st.rowBegin > 0 && log_->holdSecondBand) {
+      if (full && s.userId == "rad" && st.rowBegin > 0 && log_->holdBands) {
+        const int mine = ++log_->held;
         log_->holding = true;
         log_->changed.notify_all();
-        log_->changed.wait(lock, [&] { return !log_->holdSecondBand; });
+        log_->changed.wait(lock, [&] { return !log_->holdBands || log_->released >= mine; });
         log_->holding = false;
       }
       log_->draws.push_back({s.userId, full, st.rowBegin, end});
@@ -716,14 +718,15 @@ class BandRenderer final : public Renderer {
   std::shared_ptr<Log> log_;
 };
 
-// A full-quality frame (here 200 ms of rendering) is drawn in bands between the frames of a view
-// that moves meanwhile, so the moving view waits for a band, not for the whole frame; the bands
-// make up the very image drawn whole.
+// A full-quality frame (here 200 ms of rendering) is drawn in bands, and a view that moves
+// meanwhile gets its frame between two bands, so it waits for a band, not for the whole frame;
+// the bands make up the very image drawn whole. Each band is held until the surgeon's next move
+// is applied, so what comes between is the scheduler's choice, not this machine's timing.
 TEST(ServerE2E, AFullQualityFrameComesInBandsBetweenAMovingViewsFrames) {
   auto log = std::make_shared<BandRenderer::Log>();
   auto cfg = testConfig();
   cfg.stillCodec = server::ServerConfig::StillCodec::Png;
-  cfg.refineDelayMs = 1000;  // the surgeon's view stays interactive while the test runs
+  cfg.refineDelayMs = 5000;  // the surgeon's view stays interactive while the test runs
   auto srv = startServer(cfg, [log] { return std::make_unique<BandRenderer>(log); });
   TestClient rad(srv->port()), sur(srv->port());
   rad.hello("token-radiologist-0001");
@@ -744,48 +747,70 @@ TEST(ServerE2E, AFullQualityFrameComesInBandsBetweenAMovingViewsFrames) {
   {
     std::lock_guard<std::mutex> lock(log->mutex);
     before = log->draws.size();
+    log->holdBands = true;
   }
   rad.send({{"type", "set_assignment"}, {"region", "focus"}, {"mode", "slice"}, {"seq", 2}});
+  auto isStill = [](const Frame& f) {
+    return (f.header.flags & protocol::kFrameFullQuality) && f.header.lastInputSeq == 2;
+  };
   std::optional<Frame> still;
-  for (int i = 0; i < 200 && !still; ++i) {
-    sur.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 0.1}}, {"seq", 10 + i}});
-    sur.pump(5ms);
-    still = rad.waitFrame(
-        [](const Frame& f) {
-          return (f.header.flags & protocol::kFrameFullQuality) && f.header.lastInputSeq == 2;
-        },
-        5ms);
+  for (int k = 0; k < 100 && !still; ++k) {
+    {
+      std::unique_lock<std::mutex> lock(log->mutex);
+      if (!log->changed.wait_for(lock, 200ms, [&] { return log->holding; })) {
+        lock.unlock();
+        still = rad.waitFrame(isStill, 10ms);
+        continue;
+      }
+    }
+    // The surgeon's frame drawn between the last two bands has come (its slot is free again);
+    // the surgeon moves, and the move is applied before the next band is let go.
+    if (k > 0) {
+      ASSERT_TRUE(sur.waitFrame([&](const Frame& f) { return f.header.lastInputSeq >= 99 + k; }))
+          << "no surgeon's frame between bands " << k << " and " << k + 1;
+    }
+    sur.send({{"type", "lens_nudge"}, {"translate_mm", {0, 0, 0.1}}, {"seq", 100 + k}});
+    sur.send({{"type", "trace"}, {"enabled", false}, {"seq", 1000 + k}});
+    ASSERT_TRUE(sur.waitText([&](const json& j) { return isAck(j, 1000 + k); }));
+    {
+      std::lock_guard<std::mutex> lock(log->mutex);
+      ++log->released;
+    }
+    log->changed.notify_all();
+    still = rad.waitFrame(isStill, 1ms);
   }
+  if (!still) still = rad.waitFrame(isStill);
   ASSERT_TRUE(still) << "no full-quality frame of the radiologist's change";
   const Image got = server::decodePng(still->jpeg.data(), still->jpeg.size());
   ASSERT_EQ(got.height, 100);
   for (int y = 0; y < got.height; ++y) EXPECT_EQ(got.pixel(7, y)[0], y) << "row " << y;
   std::lock_guard<std::mutex> lock(log->mutex);
-  // The radiologist's bands, in order, cover the rows once; the surgeon's frames come between.
+  log->holdBands = false;
+  log->changed.notify_all();
+  // The radiologist's bands, in order, cover the rows once.
   int next = 0, bands = 0, between = 0;
-  bool inFrame = false;
-  for (std::size_t i = before; i < log->draws.size() && next < 100; ++i) {
-    const auto& d = log->draws[i];
-    if (d.user == "rad" && d.full) {
-      EXPECT_EQ(d.rowBegin, next);
-      next = d.rowEnd;
-      ++bands;
-      inFrame = true;
-    } else if (d.user == "sur" && !d.full && inFrame) {
-      ++between;
-    }
-  }
-  EXPECT_EQ(next, 100);
-  EXPECT_GE(bands, 4) << "200 ms of rendering in bands of about 30 ms";
+  bool surgeonSinceBand = false;
   std::string seen;
   for (std::size_t i = before; i < log->draws.size(); ++i) {
     const auto& d = log->draws[i];
     seen += d.user + (d.full ? " full " : " interactive ") + std::to_string(d.rowBegin) + ".." +
             std::to_string(d.rowEnd) + "\n";
+    if (next == 100) continue;
+    if (d.user == "rad" && d.full) {
+      EXPECT_EQ(d.rowBegin, next);
+      next = d.rowEnd;
+      between += bands > 0 && surgeonSinceBand;
+      surgeonSinceBand = false;
+      ++bands;
+    } else if (d.user == "sur") {
+      surgeonSinceBand = true;
+    }
   }
-  // Between two bands a surgeon's frame goes first whenever the surgeon's next input is in by
-  // then; how often that is depends on how this machine runs the test's own thread.
-  EXPECT_GE(between, bands / 2) << "surgeon's frames between the bands:\n" << seen;
+  EXPECT_EQ(next, 100);
+  EXPECT_GE(bands, 4) << "200 ms of rendering in bands of about 30 ms\n" << seen;
+  // The surgeon's first move comes while the second band is drawn: from then on, a surgeon's
+  // frame between every two bands.
+  EXPECT_EQ(between, bands - 2) << seen;
 }
 
 // A view that moves while its full-quality frame is part-drawn gives that frame up: what comes
@@ -803,7 +828,7 @@ TEST(ServerE2E, APartDrawnFullQualityFrameIsDroppedWhenItsViewMoves) {
   }));
   {
     std::lock_guard<std::mutex> lock(log->mutex);
-    log->holdSecondBand = true;
+    log->holdBands = true;
   }
   rad.send({{"type", "set_assignment"}, {"region", "focus"}, {"mode", "slice"}, {"seq", 2}});
   {
@@ -816,7 +841,7 @@ TEST(ServerE2E, APartDrawnFullQualityFrameIsDroppedWhenItsViewMoves) {
   ASSERT_TRUE(rad.waitText([](const json& j) { return isAck(j, 4); }));
   {
     std::lock_guard<std::mutex> lock(log->mutex);
-    log->holdSecondBand = false;
+    log->holdBands = false;
   }
   log->changed.notify_all();
   const auto next = rad.waitFrame([](const Frame& f) { return f.header.lastInputSeq >= 2; });
