@@ -32,7 +32,9 @@ std::optional<RenderJob> Scheduler::next(TimeUs now, const std::function<bool(Vi
       since = v.dirtySinceUs;
     } else if (v.needsRefine) {
       due = v.lastContinuousUs + config_.refineDelayUs;
-      since = due;
+      // After a quick frame of a discrete change the view did not move: the refinement is due at
+      // once, and waits its turn behind requests older than that frame.
+      since = std::max(due, v.refineSinceUs);
     } else {
       continue;
     }
@@ -58,9 +60,17 @@ std::optional<RenderJob> Scheduler::next(TimeUs now, const std::function<bool(Vi
   ViewState& v = views_[best];
   const bool moving =
       v.lastContinuousUs != INT64_MIN && now - v.lastContinuousUs < config_.refineDelayUs;
+  // A view that goes first for a discrete change while other views move shows the change at
+  // interactive quality first, then refines: its user sees the change after one quick frame,
+  // and the views that move wait for that frame, not for a full-quality one.
+  bool othersMoving = false;
+  for (const auto& [id, o] : views_) {
+    othersMoving |= id != best && o.lastContinuousUs != INT64_MIN &&
+                    now - o.lastContinuousUs < config_.refineDelayUs;
+  }
   RenderJob job;
   job.view = best;
-  job.fullQuality = !moving;
+  job.fullQuality = !moving && !(bestDiscrete && othersMoving);
   job.timeUs = now;
   job.frameNumber = ++v.frames;
   if (bestDiscrete) v.lastPriorityUs = now;
@@ -74,6 +84,7 @@ void Scheduler::finished(const RenderJob& job, bool stillAnimating) {
   ViewState& v = views_[job.view];
   v.rendering = false;
   v.needsRefine = !job.fullQuality;
+  v.refineSinceUs = job.timeUs;
   v.animating = stillAnimating;
   if (stillAnimating && !v.dirty) {
     v.dirty = true;

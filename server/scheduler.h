@@ -15,7 +15,8 @@
 //    frame after it, at most once per `discretePriorityIntervalUs`; otherwise, and among equals,
 //    the oldest request first. Other views the change touches (the bird's-eye view) wait their
 //    turn, so that a view that moves waits for one such frame, not for every view the change
-//    touched.
+//    touched. While other views move, that first frame is at interactive quality (a full-quality
+//    one follows as after motion), so the change shows after one quick frame.
 //
 // Threading: not thread-safe; the server guards it with Shared::mutex (server/server.h).
 #include <cstdint>
@@ -75,7 +76,8 @@ class Scheduler {
     TimeUs lastPriorityUs = INT64_MIN;  // when it last went first for a discrete change
     TimeUs dirtySinceUs = 0;
     TimeUs lastContinuousUs = INT64_MIN;
-    TimeUs notBeforeUs = 0;  // animation pacing
+    TimeUs refineSinceUs = 0;  // when the interactive frame a refinement follows was started
+    TimeUs notBeforeUs = 0;    // animation pacing
     std::uint64_t frames = 0;
   };
   SchedulerConfig config_;

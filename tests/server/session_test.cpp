@@ -488,6 +488,33 @@ TEST(Scheduler, ADiscreteChangeGoesBeforeOlderMotion) {
   EXPECT_EQ(sch.next(60, kAll, &wake)->view, 1u);
 }
 
+// While another view moves, the change goes first as an interactive frame and then refines; with
+// nothing else moving it is drawn at full quality at once.
+TEST(Scheduler, ADiscreteChangeBesideMotionShowsQuicklyThenRefines) {
+  Scheduler sch;  // refineDelayUs: 150 ms
+  TimeUs wake = 0;
+  sch.markDirty(1, 10, true);         // the surgeon moving
+  sch.markDirty(2, 20, false, true);  // the radiologist's preset
+  auto quick = sch.next(30, kAll, &wake);
+  ASSERT_TRUE(quick);
+  EXPECT_EQ(quick->view, 2u);
+  EXPECT_FALSE(quick->fullQuality) << "beside motion: a quick frame first";
+  sch.finished(*quick, false);
+  auto mover = sch.next(40, kAll, &wake);
+  ASSERT_TRUE(mover);
+  EXPECT_EQ(mover->view, 1u);
+  auto refine = sch.next(41, kAll, &wake);
+  ASSERT_TRUE(refine) << "the refinement is due at once: the view itself did not move";
+  EXPECT_EQ(refine->view, 2u);
+  EXPECT_TRUE(refine->fullQuality);
+  // Alone (the surgeon stopped long ago), a change is drawn at full quality at once.
+  for (const auto& j : {*mover, *refine}) sch.finished(j, false);
+  sch.markDirty(2, 2'000'000, false, true);
+  auto alone = sch.next(2'000'010, kAll, &wake);
+  ASSERT_TRUE(alone);
+  EXPECT_TRUE(alone->fullQuality);
+}
+
 // A client sending discrete inputs without pause (tried as a hostile client would) does not
 // take the render thread from the others: its view goes first at most once a second.
 TEST(Scheduler, DiscreteInputsWithoutPauseGoFirstOnceASecond) {
