@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <iostream>
 #include <limits>
+#include <set>
 
 #include "renderer/core/frame_plan.h"
 #include "renderer/core/reference_renderer.h"
@@ -90,7 +91,8 @@ void RenderServer::renderMain() {
     lock.lock();
   };
   std::deque<PieceFrame> pieces;  // full-quality frames being drawn, a band at a time
-  bool bandLast = false;          // the last thing drawn was a band: a ready job goes next
+  // Views drawn since the last band: each view that is due gets one frame between two bands.
+  std::set<ViewId> sinceBand;
   // Frames whose GL variant is building, until their build is done or kBuildWait is over.
   struct Waiting {
     PreviewJob p;
@@ -103,7 +105,6 @@ void RenderServer::renderMain() {
   auto start = [&](PreviewJob p) {
     if (p.job.fullQuality) {
       pieces.push_back({p.job, std::move(p.snapshot), std::move(p.frame), p.buildsBefore, {}, 0});
-      bandLast = false;
       return;
     }
     lock.unlock();
@@ -116,7 +117,6 @@ void RenderServer::renderMain() {
       ok = false;
       logger().error("render of view {} failed: {}", p.job.view, e.what());
     }
-    bandLast = false;
     publish(p.job, ok ? std::move(p.frame) : nullptr, p.buildsBefore);
   };
   while (!shared_.stopRender) {
@@ -191,11 +191,18 @@ void RenderServer::renderMain() {
       metrics_.add("lensroom_frames_abandoned_total", {{"view", std::to_string(p.job.view)}});
       return true;
     });
-    // A band of a piecewise frame and a ready job take turns, so that a view that moves waits
-    // for one band of another view's full-quality frame, not for the whole of it.
+    // Between two bands of a piecewise frame every view that is due gets one frame, so that a
+    // view that moves waits for one band of another view's full-quality frame, not for the whole
+    // of it, and the pieces still advance while several views move.
     std::optional<RenderJob> job;
-    if (renderer && (pieces.empty() || bandLast))
+    if (renderer && pieces.empty()) {
+      sinceBand.clear();
       job = shared_.scheduler.next(now, subscribed, &wake);
+    } else if (renderer) {
+      job = shared_.scheduler.next(
+          now, [&](ViewId v) { return subscribed(v) && sinceBand.count(v) == 0; }, &wake);
+      if (job) sinceBand.insert(job->view);
+    }
     if (!job && !pieces.empty()) {
       PieceFrame p = std::move(pieces.front());
       pieces.pop_front();
@@ -213,7 +220,7 @@ void RenderServer::renderMain() {
         ok = false;
         logger().error("render of view {} failed: {}", p.job.view, e.what());
       }
-      bandLast = true;
+      sinceBand.clear();
       if (done) {
         publish(p.job, ok ? std::move(p.frame) : nullptr, p.buildsBefore);
       } else {
