@@ -67,6 +67,36 @@ Scene headScene(int size = 64) {
   return s;
 }
 
+// Counts the background builds a raycaster reports (setOnBuilt), for tests that wait for them.
+class BuildCounter {
+ public:
+  explicit BuildCounter(gl::GlRaycaster& r) {
+    r.setOnBuilt([this] {
+      std::lock_guard<std::mutex> lock(m_);
+      ++built_;
+      cv_.notify_all();
+    });
+  }
+  // Waits until at least n builds have been reported since the start or the last reset().
+  bool waitFor(int n, std::chrono::milliseconds limit = std::chrono::minutes(5)) {
+    std::unique_lock<std::mutex> lock(m_);
+    return cv_.wait_for(lock, limit, [&] { return built_ >= n; });
+  }
+  int count() {
+    std::lock_guard<std::mutex> lock(m_);
+    return built_;
+  }
+  void reset() {
+    std::lock_guard<std::mutex> lock(m_);
+    built_ = 0;
+  }
+
+ private:
+  std::mutex m_;
+  std::condition_variable cv_;
+  int built_ = 0;
+};
+
 class GlRaycasterGlTest : public GlRaycasterTest {
  protected:
   // Floor 40 dB (the aim) for every case: the GL march runs in float with llvmpipe's
@@ -443,22 +473,13 @@ TEST_F(GlRaycasterGlTest, PrepareBuildsVariantsOnTheBuilderThread) {
   gl::GlOptions o;
   o.backgroundBuilds = true;
   gl::GlRaycaster background(o);
-  std::mutex m;
-  std::condition_variable cv;
-  int built = 0;
-  background.setOnBuilt([&] {
-    std::lock_guard<std::mutex> lock(m);
-    ++built;
-    cv.notify_all();
-  });
+  BuildCounter builds(background);
   EXPECT_FALSE(background.prepare(focus, {}));
   EXPECT_FALSE(background.prepare(focus, {})) << "asked twice, built once";
   EXPECT_FALSE(background.prepare(contextOnly, {}));
-  {
-    std::unique_lock<std::mutex> lock(m);
-    ASSERT_TRUE(cv.wait_for(lock, std::chrono::minutes(5), [&] { return built == 2; }));
-  }
+  ASSERT_TRUE(builds.waitFor(2));
   EXPECT_EQ(background.buildsPending(), 0u);
+  EXPECT_EQ(builds.count(), 2);
   EXPECT_TRUE(background.prepare(focus, {}));
   EXPECT_TRUE(background.prepare(contextOnly, {}));
   EXPECT_EQ(background.compileStats().programs, 0) << "the builder's programs are its own";
@@ -473,10 +494,7 @@ TEST_F(GlRaycasterGlTest, PrepareBuildsVariantsOnTheBuilderThread) {
   s2.transferFunctions["ctx"].opacity = {{0.3, 0.0}, {1.0, 0.3}};
   const FrameSnapshot newTf = makeSnapshot(s2, "main");
   EXPECT_FALSE(background.prepare(newTf, {}));
-  {
-    std::unique_lock<std::mutex> lock(m);
-    ASSERT_TRUE(cv.wait_for(lock, std::chrono::minutes(5), [&] { return built == 3; }));
-  }
+  ASSERT_TRUE(builds.waitFor(3));
   EXPECT_TRUE(background.prepare(newTf, {}));
   EXPECT_EQ(background.render(newTf, {}).image.rgba, glr_->render(newTf, {}).image.rgba);
   EXPECT_EQ(background.compileStats().uploads, 0);
@@ -506,21 +524,10 @@ TEST_F(GlRaycasterGlTest, AnEvictedVolumeComesBackFromTheBuilder) {
   gl::GlOptions o;
   o.backgroundBuilds = true;
   gl::GlRaycaster background(o);
-  std::mutex m;
-  std::condition_variable cv;
-  int built = 0;
-  background.setOnBuilt([&] {
-    std::lock_guard<std::mutex> lock(m);
-    ++built;
-    cv.notify_all();
-  });
-  auto waitForBuilds = [&](int n) {
-    std::unique_lock<std::mutex> lock(m);
-    return cv.wait_for(lock, std::chrono::minutes(5), [&] { return built >= n; });
-  };
+  BuildCounter builds(background);
   EXPECT_FALSE(background.prepare(focus, {}));
   EXPECT_FALSE(background.prepare(elsewhere, {}));
-  ASSERT_TRUE(waitForBuilds(2));
+  ASSERT_TRUE(builds.waitFor(2));
   ASSERT_TRUE(background.prepare(focus, {}));
   const RenderResult first = background.render(focus, {});
   // Long enough away from the head volume for the raycaster to give its textures back.
@@ -529,7 +536,7 @@ TEST_F(GlRaycasterGlTest, AnEvictedVolumeComesBackFromTheBuilder) {
     (void)background.render(elsewhere, {});
   }
   ASSERT_FALSE(background.prepare(focus, {})) << "the head volume's uploads were given back";
-  ASSERT_TRUE(waitForBuilds(3));
+  ASSERT_TRUE(builds.waitFor(3));
   EXPECT_TRUE(background.prepare(focus, {}));
   EXPECT_EQ(background.render(focus, {}).image.rgba, first.image.rgba);
   EXPECT_EQ(background.compileStats().uploads, 0)
@@ -573,20 +580,10 @@ TEST_F(GlRaycasterGlTest, AWantedBuildDoesNotQueueBehindGuesses) {
   o.backgroundBuilds = true;
   o.buildWaitMs = 5 * 60 * 1000.0;  // prepare() returns when the build is done
   gl::GlRaycaster background(o);
-  std::mutex m;
-  std::condition_variable cv;
-  int built = 0;
-  background.setOnBuilt([&] {
-    std::lock_guard<std::mutex> lock(m);
-    ++built;
-    cv.notify_all();
-  });
+  BuildCounter builds(background);
   ASSERT_TRUE(background.prepare(first, {}));
-  {
-    std::unique_lock<std::mutex> lock(m);
-    ASSERT_TRUE(cv.wait_for(lock, std::chrono::minutes(1), [&] { return built == 1; }));
-    built = 0;
-  }
+  ASSERT_TRUE(builds.waitFor(1, std::chrono::minutes(1)));
+  builds.reset();
   for (const FrameSnapshot& g : guesses) background.prefetch(g, {});
   EXPECT_EQ(background.buildsPending(), guesses.size());
   std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the first guess has started
