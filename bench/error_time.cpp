@@ -212,6 +212,16 @@ int main(int argc, char** argv) {
         "step 0.125; * = Pareto front of its scene\n",
         args.frames, args.warmup);
 
+    // The machine's limit: a plain march over the default head volume on the same device; each
+    // row's counted samples per second are also given as a fraction of the one-fetch march.
+    const Scene head = loadSceneFile("scenes/default.json");
+    const Volume& vol = head.datasets.front().frameAt(0);
+    const MarchResult m1 = plainMarch(vol, size, 1, args.frames);
+    const MarchResult m7 = plainMarch(vol, size, 7, args.frames);
+    auto ofMarch = [&](const Row& r) {
+      return r.t.samples / (r.t.medianMs * 1e-3) / m1.samplesPerSecond;
+    };
+
     std::vector<Row> rows;
     for (const SceneCase& sc : scenes) {
       const Scene scene = loadSceneFile(sc.path);
@@ -252,25 +262,20 @@ int main(int argc, char** argv) {
       fmt::print("\n### {} ({})\n\n", sc.path, sc.mode);
       fmt::print(
           "| config | step | scale | ms median | min | max | PSNR dB | RMSE | max err | samples | "
-          "M samples/s | front |\n");
-      fmt::print("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+          "M samples/s | of the bare march | front |\n");
+      fmt::print("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
       for (std::size_t i = first; i < rows.size(); ++i) {
         const Row& r = rows[i];
         fmt::print(
-            "| {} | {} | {} | {:.0f} | {:.0f} | {:.0f} | {} | {:.2f} | {} | {:.1f} M | {:.0f} | {} "
-            "|\n",
+            "| {} | {} | {} | {:.0f} | {:.0f} | {:.0f} | {} | {:.2f} | {} | {:.1f} M | {:.0f} | "
+            "{:.2f} | {} |\n",
             r.cfg.name, r.cfg.step, r.cfg.scale, r.t.medianMs, r.t.minMs, r.t.maxMs,
             bench::psnrText(r.m.rgb.psnr), r.m.rgb.rmse, r.m.rgb.maxAbs, r.t.samples / 1e6,
-            r.t.samples / (r.t.medianMs * 1e-3) / 1e6, r.pareto ? "*" : "");
+            r.t.samples / (r.t.medianMs * 1e-3) / 1e6, ofMarch(r), r.pareto ? "*" : "");
       }
       std::fflush(stdout);
     }
 
-    // The machine's limit: a plain march over the default head volume on the same device.
-    const Scene head = loadSceneFile("scenes/default.json");
-    const Volume& vol = head.datasets.front().frameAt(0);
-    const MarchResult m1 = plainMarch(vol, size, 1, args.frames);
-    const MarchResult m7 = plainMarch(vol, size, 7, args.frames);
     double bestSps = 0;
     for (const Row& r : rows) bestSps = std::max(bestSps, r.t.samples / (r.t.medianMs * 1e-3));
     fmt::print(
@@ -295,15 +300,15 @@ int main(int argc, char** argv) {
                 {"seven_fetch_ms", m7.ms}}}};
     std::ofstream csv(outDir / "error_time.csv");
     csv << "scene,mode,config,step,resolution_scale,bricks,segments,early,median_ms,min_ms,max_ms,"
-           "psnr,rmse,max_abs,samples,msamples_per_s,pareto\n";
+           "psnr,rmse,max_abs,samples,msamples_per_s,bare_march_fraction,pareto\n";
     for (const Row& r : rows) {
       const double msps = r.t.samples / (r.t.medianMs * 1e-3) / 1e6;
       csv << fmt::format(
-          "{},{},{},{},{},{},{},{},{:.2f},{:.2f},{:.2f},{:.3f},{:.4f},{},{},{:.2f},{}\n", r.scene,
-          r.mode, r.cfg.name, r.cfg.step, r.cfg.scale, int(r.cfg.bricks), int(r.cfg.segments),
-          int(r.cfg.early), r.t.medianMs, r.t.minMs, r.t.maxMs,
+          "{},{},{},{},{},{},{},{},{:.2f},{:.2f},{:.2f},{:.3f},{:.4f},{},{},{:.2f},{:.3f},{}\n",
+          r.scene, r.mode, r.cfg.name, r.cfg.step, r.cfg.scale, int(r.cfg.bricks),
+          int(r.cfg.segments), int(r.cfg.early), r.t.medianMs, r.t.minMs, r.t.maxMs,
           bench::finiteOr(r.m.rgb.psnr, 200.0), r.m.rgb.rmse, r.m.rgb.maxAbs, r.t.samples, msps,
-          int(r.pareto));
+          ofMarch(r), int(r.pareto));
       j["rows"].push_back({{"scene", r.scene},
                            {"mode", r.mode},
                            {"config", r.cfg.name},
@@ -320,6 +325,7 @@ int main(int argc, char** argv) {
                            {"max_abs", r.m.rgb.maxAbs},
                            {"samples", r.t.samples},
                            {"msamples_per_s", msps},
+                           {"bare_march_fraction", ofMarch(r)},
                            {"pareto", r.pareto}});
     }
     std::ofstream(outDir / "error_time.json") << j.dump(2) << "\n";
