@@ -101,7 +101,8 @@ void RenderServer::renderMain() {
   };
   std::deque<Waiting> waiting;
   // A job whose renderer is ready (lock held, and held again on return): a full-quality frame
-  // joins the pieces, its first band next; an interactive frame is drawn at once.
+  // joins the pieces, drawn band by band between the other views' frames; an interactive frame
+  // is drawn at once.
   auto start = [&](PreviewJob p) {
     if (p.job.fullQuality) {
       pieces.push_back({p.job, std::move(p.snapshot), std::move(p.frame), p.buildsBefore, {}, 0});
