@@ -27,6 +27,19 @@ Scene slabScene(double alpha) {
   return s;
 }
 
+// A smooth wave field in a 40x40 orthographic view with a focus lens on a second TF.
+Scene waveScene() {
+  Scene s = emptyScene(40, orthoCamera(30.0));
+  s.datasets.push_back(makeDataset("v", makeVolume(24, [](int i, int j, int k) {
+                                     return 0.5 +
+                                            0.5 * std::sin(0.4 * i) * std::cos(0.3 * j + 0.2 * k);
+                                   })));
+  s.transferFunctions["a"] = rampTf({1.0, 0.8, 0.6}, 0.2);
+  s.transferFunctions["b"] = rampTf({0.2, 0.6, 1.0}, 0.6);
+  applyPreset(s, "main", "focus-context", {"v", "a", "v", "b"});
+  return s;
+}
+
 }  // namespace
 
 TEST(ReferenceRenderer, ConstantSlabIsExactBeerLambertAtAnyStep) {
@@ -178,14 +191,7 @@ TEST(ReferenceRenderer, ChromadepthRedAtFrontBlueAtBack) {
 }
 
 TEST(ReferenceRenderer, DeterministicRegardlessOfThreadsAndTiles) {
-  Scene s = emptyScene(40, orthoCamera(30.0));
-  s.datasets.push_back(makeDataset("v", makeVolume(24, [](int i, int j, int k) {
-                                     return 0.5 +
-                                            0.5 * std::sin(0.4 * i) * std::cos(0.3 * j + 0.2 * k);
-                                   })));
-  s.transferFunctions["a"] = rampTf({1.0, 0.8, 0.6}, 0.2);
-  s.transferFunctions["b"] = rampTf({0.2, 0.6, 1.0}, 0.6);
-  applyPreset(s, "main", "focus-context", {"v", "a", "v", "b"});
+  const Scene s = waveScene();
   ReferenceRenderer ref;
   RenderSettings a;
   a.threads = 1;
@@ -201,14 +207,7 @@ TEST(ReferenceRenderer, DeterministicRegardlessOfThreadsAndTiles) {
 // A frame drawn in bands (the server's full-quality frames in pieces) is the whole frame's rows,
 // byte for byte, whatever the tiles; a band outside the image is refused.
 TEST(ReferenceRenderer, ABandIsTheWholeFramesRows) {
-  Scene s = emptyScene(40, orthoCamera(30.0));
-  s.datasets.push_back(makeDataset("v", makeVolume(24, [](int i, int j, int k) {
-                                     return 0.5 +
-                                            0.5 * std::sin(0.4 * i) * std::cos(0.3 * j + 0.2 * k);
-                                   })));
-  s.transferFunctions["a"] = rampTf({1.0, 0.8, 0.6}, 0.2);
-  s.transferFunctions["b"] = rampTf({0.2, 0.6, 1.0}, 0.6);
-  applyPreset(s, "main", "focus-context", {"v", "a", "v", "b"});
+  const Scene s = waveScene();
   ReferenceRenderer ref;
   RenderSettings whole;
   whole.tileSize = 7;
