@@ -25,9 +25,10 @@ constexpr double kPieceMs = 30.0;
 // Thinner bands than this cost more in per-draw overhead than they save in waiting.
 constexpr int kPieceMinRows = 8;
 // How long a frame whose GL variant is building waits for the build before the preview thread
-// draws it instead: a variant in the driver's shader cache builds in 10-70 ms on llvmpipe, about
-// one frame time; a new one takes seconds. Other views render meanwhile.
-constexpr auto kBuildWait = std::chrono::milliseconds(80);
+// draws it instead: a variant in the driver's shader cache builds in 10-70 ms on llvmpipe alone,
+// 50-160 ms beside a meeting's frames and the other builder; a new one takes seconds. The wait
+// holds nothing else up (other views render meanwhile), and a preview costs 0.3-0.5 s of a core.
+constexpr auto kBuildWait = std::chrono::milliseconds(200);
 
 // LENSROOM_RENDER_LOG=1: a line per draw of the render thread on stderr (when, which view, what,
 // how long), to see what a view that waited was waiting for.
